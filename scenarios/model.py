@@ -19,6 +19,9 @@ PartValueMode = Literal["mean", "sum"]
 SrpDecayUnit = Literal["period", "iteration"]
 LucMode = Literal["fixed", "uncertainty"]
 PriorExpiry = Literal["never", "searched"]
+HeadingModel = Literal["random_walk", "fixed"]
+SeparationRule = Literal["step", "snapshot"]
+UrpStencil = Literal["uav", "field"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -100,6 +103,13 @@ class TargetMotion:
     """Lower bound of a random target speed, m/s."""
     random_speed_max_m_s: float
     """Upper bound of a random target speed, m/s."""
+    heading_model: HeadingModel = "random_walk"
+    """How a target whose heading is random (Table 1 'Random') moves: `random_walk` draws
+    a new uniform heading each iteration (with `heading_redraw_probability`), `fixed`
+    flies the heading drawn at the start in a straight line. Targets reflect at the borders."""
+    heading_redraw_probability: float = 1.0
+    """Under `random_walk`, the probability that a target draws a new heading at an iteration
+    (1: every iteration; 0: never, the straight lines of `fixed` up to rounding)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -122,6 +132,10 @@ class UavSpec:
     """Explicit start cells, one per UAV; overrides start_edge when given."""
     altitude_m: float
     """Flight altitude above the origin for the MAVLink side, metres."""
+    separation_rule: SeparationRule = "step"
+    """How constraint C_c (d_min) is kept: `step`, among the moves of one iteration (no two
+    UAVs end within d_min; conflicts resolved in system-id order); `snapshot`, each move keeps
+    d_min from the other UAVs' positions before the iteration (release 0.1)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -167,6 +181,10 @@ class IapfParams:
     """No UAV repulsion beyond this distance, km."""
     urp_distance_margin_km: float
     """Distances below d_min + margin are clamped there in eq. (10), which is singular at d_min."""
+    urp_stencil: UrpStencil = "uav"
+    """Where eq. (15)'s 9-cell stencil takes eq. (10) from: `uav`, the force between the
+    UAVs at the UAV's own cell, the same at all 9 cells; `field`, evaluated at each cell
+    (release 0.1)."""
     decision_std_limit_deg: float | None
     """Threshold of std(F_i) in eq. (15), degrees; None means phi_max / 2."""
 

@@ -182,6 +182,7 @@ def _rules(s: Scenario) -> Iterator[Rule]:
     yield at_least(
         "target_motion.random_speed_max_m_s", m.random_speed_max_m_s, m.random_speed_min_m_s
     )
+    yield between("target_motion.heading_redraw_probability", m.heading_redraw_probability, 0, 1)
 
     seen = set()
     for i, h in enumerate(s.threats):

@@ -51,9 +51,18 @@ targets:
 
 # OPEN: the range of a `random` speed. Table 1's listed speeds span 10-50 m/s.
 # A random heading is uniform in [0, 2 pi). Targets reflect at the borders.
+# OPEN: how a "Random" moving direction moves. We read it as a new heading every
+# iteration (a random walk: 2-8 km from the start after 250 iterations), because
+# the paper's text only makes sense for targets that stay near where they were last
+# seen: L_uc, "the uncertainty of the target", is R (eq. 5); IAPF "can help UAVs
+# quickly approach those targets with prior information" (Sect. 3.4); CS_ACT waits
+# until at most one prior target is undetected (Sect. 2.3.5). `fixed`: one heading
+# per run, a straight line (release 0.1). docs/model.md gives the evidence.
 target_motion:
   random_speed_min_m_s: 10.0
   random_speed_max_m_s: 50.0
+  heading_model: random_walk
+  heading_redraw_probability: 1.0   # a new heading every iteration
 
 # Table 2: threats, unknown until sensed (Sect. 3.1).
 threats:
@@ -72,13 +81,15 @@ uavs:
   start_edge: south         # OPEN: evenly spaced along the south edge, heading north
   start_cells: null         # or an explicit list of [ix, iy], one per UAV
   altitude_m: 120.0         # OPEN: MAVLink side only; the planner is 2-D
+  separation_rule: step     # OPEN: C_c among the moves of one iteration, conflicts resolved in
+                            # system-id order (snapshot: d_min from the positions before the move)
 
 iapf:
   k_att: 10.0               # OPEN: not in Table 3; on the scale of k_srp=3, k_trp=20
   l_uc_km: null             # Sect. 2.2.1: L_uc "can be set as" R
   l_uc_mode: fixed          # OPEN: `uncertainty` grows L_uc by how far the target may have gone
-  prior_expiry: searched    # OPEN: a prior is spent once its predicted position was searched in
-                            # vain (never: it attracts until found); docs/model.md, sweep S2
+  prior_expiry: never       # Sect. 2.2.1: a prior attracts until its target is found (searched:
+                            # spent once its predicted position was searched in vain; release 0.1)
   l_max_km: null            # eq. (6): N_max / N_T,known + 2R = 250/12 + 6 = 26.8 km
   k_srp: 3.0                # Table 3
   beta: 0.9                 # Table 3
@@ -94,6 +105,8 @@ iapf:
   urp_c_km: 1.0             # OPEN: c of eq. (10)
   urp_range_km: 6.0         # OPEN: no UAV repulsion beyond 6 km
   urp_distance_margin_km: 0.1     # OPEN: eq. (10) is singular at d_min
+  urp_stencil: uav          # OPEN: eq. (10) is the force between two UAVs at distance d_ij, taken at
+                            # the UAV's cell for all 9 cells of eq. (15) (field: at each cell, 0.1)
   decision_std_limit_deg: null    # eq. (15): phi_max / 2 = 22.5 degrees
 
 cs:
