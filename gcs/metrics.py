@@ -4,6 +4,13 @@ Targets found and coverage are computed from what the ground station learns
 (detections and positions), so a networked run computes them the same way.
 Threat violations need the true threats: metrics may read the truth, planners
 may not.
+
+Coverage is reported two ways (docs/model.md, "Coverage"): `coverage` counts
+the cells whose centre has been inside a live UAV's detection disc (eq. 2 as
+written); `coverage_with_threats` also counts the cells inside a threat known to
+the swarm, which Algorithm 1 gives a constant s_map = gamma and which no sensor
+can reach from outside threat 3. The second is the reading we compare with the
+paper's numbers: its 99.8 % with 20 UAVs is above the first one's ceiling.
 """
 
 from __future__ import annotations
@@ -13,8 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from scenarios.grid import cell_centres_km, stamp_discs, vector_norm
-from scenarios.model import Scenario
+from scenarios.grid import cell_centres_km, cells_in_circles, stamp_discs
+from scenarios.model import Scenario, ThreatSpec
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -31,8 +38,12 @@ class Curves:
     """J_T(k) with the targets' values v_i (eq. 1)."""
     coverage: list[float] = field(default_factory=list)
     """J_E(k): fraction of cells ever inside a detection disc up to k (eq. 2)."""
+    coverage_with_threats: list[float] = field(default_factory=list)
+    """J_E(k) counting the cells inside threats known at k as searched too."""
     threat_violations: list[int] = field(default_factory=list)
     """Cumulative UAV-iterations spent inside any true threat."""
+    shared_cells: list[int] = field(default_factory=list)
+    """Cells holding two or more live UAVs at k (constraint C_c broken)."""
     alive: list[int] = field(default_factory=list)
     """UAVs alive at k."""
 
@@ -44,14 +55,25 @@ class MissionMetrics:
         self.scenario = scenario
         a = scenario.area
         self.searched = np.zeros((a.cells_x, a.cells_y), dtype=bool)  # grid(m, n) of eq. (2)
+        self._with_threats = np.zeros((a.cells_x, a.cells_y), dtype=bool)
+        self._cells = a.cells_x * a.cells_y
+        self._searched_n = 0
+        self._with_threats_n = 0
         self.values = {t.id: t.value for t in scenario.targets}
         self.found_step: dict[int, int] = {}
+        self._found_value = 0.0
         self.curves = Curves()
-        self._threat_c = np.array([t.centre_km for t in scenario.threats]).reshape(-1, 2)
-        self._threat_r = np.array([t.radius_km for t in scenario.threats]).reshape(-1)
+        self._inside = {t.id: _strictly_inside(scenario, t) for t in scenario.threats}
+        self._inside_any = np.zeros((a.cells_x, a.cells_y), dtype=bool)
+        for mask in self._inside.values():
+            self._inside_any |= mask
+        self._inside_known = np.zeros((a.cells_x, a.cells_y), dtype=bool)
+        self._known: set[int] = set()
         self.threat_violations = 0
         self.threat_violations_known = 0
         """Violations of a threat already known to the swarm (constraint C_r broken)."""
+        self.shared_cells = 0
+        """Sum over iterations of the cells holding two or more live UAVs."""
 
     def record(
         self,
@@ -59,23 +81,67 @@ class MissionMetrics:
         cells: IntArray,
         alive: BoolArray,
         detected_ids: list[int],
-        known_threat_ids: set[int] | frozenset[int],
+        known: dict[int, ThreatSpec],
     ) -> None:
-        """Add snapshot `step`: live UAVs at `cells`, targets detected at this step."""
+        """Add snapshot `step`: live UAVs at `cells`, targets first detected at this step.
+
+        `known` are the threats known to the swarm after this step's reports:
+        their cells count for `coverage_with_threats` from this step on, and a
+        UAV inside one known before this step broke constraint C_r.
+        """
         live = cells[alive]
-        stamp_discs(self.searched, self.scenario.area, live, self.scenario.sensor_radius_km, True)
-        for t in detected_ids:
-            self.found_step.setdefault(t, step)
-        if self._threat_c.shape[0] and live.shape[0]:
-            pos = cell_centres_km(self.scenario.area, live)
-            d = vector_norm(pos[:, None, :] - self._threat_c[None, :, :])
-            inside = d < self._threat_r[None, :]
-            self.threat_violations += int(inside.any(axis=1).sum())
-            known = np.array([t.id in known_threat_ids for t in self.scenario.threats])
-            self.threat_violations_known += int((inside & known[None, :]).any(axis=1).sum())
+        area = self.scenario.area
+        radius = self.scenario.sensor_radius_km
+        self._searched_n += stamp_discs(self.searched, area, live, radius, True)
+        self._with_threats_n += stamp_discs(self._with_threats, area, live, radius, True)
+        if live.shape[0]:
+            self.threat_violations += int(
+                np.count_nonzero(self._inside_any[live[:, 0], live[:, 1]])
+            )
+            if self._known:
+                inside = self._inside_known[live[:, 0], live[:, 1]]
+                self.threat_violations_known += int(np.count_nonzero(inside))
+        for tid in sorted(set(known) - self._known):
+            threat = known[tid]
+            mask = cells_in_circles(area, [threat.centre_km], [threat.radius_km], strict=False)
+            self._with_threats_n += int(np.count_nonzero(mask & ~self._with_threats))
+            self._with_threats |= mask
+            if tid in self._inside:
+                self._inside_known |= self._inside[tid]
+            self._known.add(tid)
+        for target_id in detected_ids:
+            if target_id not in self.found_step:
+                self.found_step[target_id] = step
+                self._found_value += self.values[target_id]
+        shared = shared_cell_count(live, area.cells_y)
+        self.shared_cells += shared
         c = self.curves
         c.targets_found.append(len(self.found_step))
-        c.targets_value.append(float(sum(self.values[t] for t in self.found_step)))  # eq. (1)
-        c.coverage.append(float(self.searched.mean()))  # eq. (2)
+        c.targets_value.append(self._found_value)  # eq. (1)
+        c.coverage.append(self._searched_n / self._cells)  # eq. (2)
+        c.coverage_with_threats.append(self._with_threats_n / self._cells)
         c.threat_violations.append(self.threat_violations)
-        c.alive.append(int(alive.sum()))
+        c.shared_cells.append(shared)
+        c.alive.append(int(np.count_nonzero(alive)))
+
+
+def shared_cell_count(cells: IntArray, cells_y: int) -> int:
+    """How many cells hold two or more of `cells` (N, 2)."""
+    if cells.shape[0] < 2:
+        return 0
+    key = np.sort(cells[:, 0] * cells_y + cells[:, 1])
+    same = key[1:] == key[:-1]
+    if not same.any():
+        return 0
+    starts = same & np.concatenate([[True], ~same[:-1]])
+    return int(np.count_nonzero(starts))
+
+
+def _strictly_inside(scenario: Scenario, threat: ThreatSpec) -> BoolArray:
+    """(cells_x, cells_y): cells whose centre is strictly inside the true threat."""
+    a = scenario.area
+    xs = cell_centres_km(a, np.stack([np.arange(a.cells_x), np.zeros(a.cells_x)], axis=-1))[:, 0]
+    ys = cell_centres_km(a, np.stack([np.zeros(a.cells_y), np.arange(a.cells_y)], axis=-1))[:, 1]
+    dx = xs[:, None] - threat.centre_km[0]
+    dy = ys[None, :] - threat.centre_km[1]
+    return np.asarray(np.sqrt(dx * dx + dy * dy) < threat.radius_km, dtype=bool)

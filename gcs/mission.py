@@ -1,13 +1,14 @@
 """The ground station's record of a mission, shared by the simulator and `gcs serve`.
 
-Each iteration the ground station receives one `StepReport` per UAV (in the
-simulator, from the onboard planners in the same loop; over MAVLink, from the
-vehicles' private messages). `MissionLog.record_step` then does exactly what
-the cloud server does with them: the first report of a target is its
-detection (lowest UAV index first), new threats become known, the metrics are
-recorded, and the scheduler (HL-APF only) updates its search map and returns
-the new assignments. Both drivers go through this one class, which is why
-their results can be compared field by field.
+Each iteration the ground station receives every UAV's report as one
+`StepReports` table (in the simulator, built from the onboard step in the same
+loop; over MAVLink, from the vehicles' private messages, one `StepReport` row
+per vehicle). `MissionLog.record_step` then does exactly what the cloud server
+does with them: the first report of a target is its detection (lowest UAV
+index first), new threats become known, the metrics are recorded, and the
+scheduler (HL-APF only) updates its search map and returns the new
+assignments. Both drivers go through this one class, which is why their
+results can be compared field by field.
 """
 
 from __future__ import annotations
@@ -17,15 +18,17 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from gcs.cs import Assignment, CloudScheduler, CsSnapshot, ThreatInfo, UavReport
+from gcs.cs import Assignment, CloudScheduler, CsSnapshot
 from gcs.metrics import MissionMetrics
 from gcs.result import Detection, RunResult
 from protocol.states import AssignmentState
 from scenarios.grid import quantize_km
-from scenarios.model import Scenario
+from scenarios.model import Scenario, ThreatSpec
 from scenarios.priors import scenario_priors
 
 IntArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
 FALLBACK_TIERS = {
     "separation": (1, 3, 5),
@@ -34,28 +37,34 @@ FALLBACK_TIERS = {
     "stuck": (99,),
 }
 """Which move tiers (`vehicles.airframe`) count as which constraint fallback."""
+_TIER_FLAGS = {name: np.isin(np.arange(100), tiers) for name, tiers in FALLBACK_TIERS.items()}
 
 
 @dataclass(frozen=True, kw_only=True)
-class SeenTarget:
-    """A target a UAV saw this step that it did not know as found."""
+class Sighting:
+    """A target a UAV saw at a step, which its knowledge did not hold as found."""
 
+    uav: int
+    """UAV index."""
     target_id: int
+    """Target label."""
     position_km: tuple[float, float]
+    """Where the target was seen (records only), km."""
 
 
 @dataclass(frozen=True, kw_only=True)
-class SeenThreat:
-    """A threat a UAV sensed this step that it did not know."""
+class ThreatSighting:
+    """A threat a UAV sensed at a step, which its knowledge did not hold."""
 
-    threat_id: int
-    centre_km: tuple[float, float]
-    radius_km: float
+    uav: int
+    """UAV index."""
+    threat: ThreatSpec
+    """The threat's circle as the UAV reported it."""
 
 
 @dataclass(frozen=True, kw_only=True)
 class StepReport:
-    """What one UAV tells the ground station about iteration `step`."""
+    """What one UAV tells the ground station about iteration `step` (one vehicle's row)."""
 
     uav: int
     """UAV index (system id minus the first system id)."""
@@ -71,8 +80,61 @@ class StepReport:
     """CS_flag after this step's release check."""
     move_tier: int
     """Constraint tier of this step's move (0: all constraints met; -1: no move)."""
-    targets: tuple[SeenTarget, ...] = ()
-    threats: tuple[SeenThreat, ...] = ()
+    targets: tuple[Sighting, ...] = ()
+    threats: tuple[ThreatSighting, ...] = ()
+
+
+@dataclass(frozen=True, kw_only=True)
+class StepReports:
+    """Every UAV's report of one iteration, as columns (row u is UAV u)."""
+
+    cells: IntArray
+    """(N, 2) cell after the move."""
+    headings: IntArray
+    """(N,) heading index after the move."""
+    alive: BoolArray
+    """(N,) alive flags."""
+    field_magnitude: FloatArray
+    """(N,) |F_i| of the decision (0 at iteration 0)."""
+    assignment_state: IntArray
+    """(N,) `AssignmentState` after the release check."""
+    move_tier: IntArray
+    """(N,) constraint tier of the move (-1: no move)."""
+    targets: tuple[Sighting, ...] = ()
+    """Targets seen, by UAV and then target id."""
+    threats: tuple[ThreatSighting, ...] = ()
+    """Threats sensed, by UAV and then threat id."""
+
+    @classmethod
+    def of(cls, reports: list[StepReport]) -> StepReports:
+        """The table of one row per UAV 0..N-1 (any order)."""
+        rows = sorted(reports, key=lambda r: r.uav)
+        if [r.uav for r in rows] != list(range(len(rows))):
+            raise ValueError(f"expected one report per UAV 0..{len(rows) - 1}")
+        return cls(
+            cells=np.array([r.cell for r in rows], dtype=np.int64).reshape(-1, 2),
+            headings=np.array([r.heading for r in rows], dtype=np.int64),
+            alive=np.array([r.alive for r in rows], dtype=bool),
+            field_magnitude=np.array([r.field_magnitude for r in rows], dtype=np.float64),
+            assignment_state=np.array([int(r.assignment_state) for r in rows], dtype=np.int64),
+            move_tier=np.array([r.move_tier for r in rows], dtype=np.int64),
+            targets=tuple(t for r in rows for t in sorted(r.targets, key=lambda t: t.target_id)),
+            threats=tuple(h for r in rows for h in sorted(r.threats, key=lambda h: h.threat.id)),
+        )
+
+    def row(self, uav: int) -> StepReport:
+        """UAV `uav`'s report as a row."""
+        return StepReport(
+            uav=uav,
+            cell=(int(self.cells[uav, 0]), int(self.cells[uav, 1])),
+            heading=int(self.headings[uav]),
+            alive=bool(self.alive[uav]),
+            field_magnitude=float(self.field_magnitude[uav]),
+            assignment_state=AssignmentState(int(self.assignment_state[uav])),
+            move_tier=int(self.move_tier[uav]),
+            targets=tuple(t for t in self.targets if t.uav == uav),
+            threats=tuple(h for h in self.threats if h.uav == uav),
+        )
 
 
 class MissionLog:
@@ -87,7 +149,7 @@ class MissionLog:
         self.scheduler = CloudScheduler(scenario, priors) if planner == "hl-apf" else None
         self.metrics = MissionMetrics(scenario)
         self.found: dict[int, int] = {}
-        self.threats: dict[int, ThreatInfo] = {}
+        self.threats: dict[int, ThreatSpec] = {}
         self.threat_step: dict[int, int] = {}
         self.detections: list[Detection] = []
         self.assignments: list[Assignment] = []
@@ -97,67 +159,67 @@ class MissionLog:
         self.alive = np.zeros((scenario.steps + 1, n), dtype=bool)
         self._was_alive = np.ones(n, dtype=bool)
 
-    def record_step(self, step: int, reports: list[StepReport]) -> list[Assignment]:
-        """Absorb every UAV's report of `step` (one per UAV, any order); return assignments."""
+    def record_step(self, step: int, reports: StepReports) -> list[Assignment]:
+        """Absorb every UAV's report of `step`; return the cloud server's new assignments."""
         n = self.scenario.uavs.count
-        by_uav = sorted(reports, key=lambda r: r.uav)
-        if [r.uav for r in by_uav] != list(range(n)):
-            raise ValueError(f"step {step}: expected one report per UAV 0..{n - 1}")
-        cells = np.array([r.cell for r in by_uav], dtype=np.int64).reshape(n, 2)
-        alive = np.array([r.alive for r in by_uav], dtype=bool)
+        if reports.cells.shape != (n, 2):
+            raise ValueError(f"step {step}: expected reports of {n} UAVs")
+        cells = reports.cells
+        alive = reports.alive
         for u in np.flatnonzero(self._was_alive & ~alive):
             self.failures.append((int(u), step))
         self._was_alive = alive.copy()
         new_ids: list[int] = []
-        known_before = frozenset(self.threats)
-        for r in by_uav:
-            if not r.alive:
+        for t in reports.targets:
+            if not alive[t.uav] or t.target_id in self.found:
                 continue
-            for t in sorted(r.targets, key=lambda t: t.target_id):
-                if t.target_id in self.found:
-                    continue
-                self.found[t.target_id] = step
-                new_ids.append(t.target_id)
-                self.detections.append(
-                    Detection(
-                        step=step, uav=r.uav, target_id=t.target_id, position_km=t.position_km
-                    )
+            self.found[t.target_id] = step
+            new_ids.append(t.target_id)
+            self.detections.append(
+                Detection(step=step, uav=t.uav, target_id=t.target_id, position_km=t.position_km)
+            )
+        for h in reports.threats:
+            if alive[h.uav] and h.threat.id not in self.threats:
+                self.threats[h.threat.id] = ThreatSpec(
+                    id=h.threat.id,
+                    centre_km=(
+                        quantize_km(h.threat.centre_km[0]),
+                        quantize_km(h.threat.centre_km[1]),
+                    ),
+                    radius_km=quantize_km(h.threat.radius_km),
                 )
-            for h in r.threats:
-                if h.threat_id not in self.threats:
-                    self.threats[h.threat_id] = ThreatInfo(
-                        threat_id=h.threat_id,
-                        centre_km=(quantize_km(h.centre_km[0]), quantize_km(h.centre_km[1])),
-                        radius_km=quantize_km(h.radius_km),
-                    )
-                    self.threat_step[h.threat_id] = step
-            if step > 0:
-                for name, tiers in FALLBACK_TIERS.items():
-                    self.fallbacks[name] += int(r.move_tier in tiers)
-        self.metrics.record(step, cells, alive, sorted(new_ids), known_before)
+                self.threat_step[h.threat.id] = step
+        if step > 0:
+            tiers = np.clip(reports.move_tier[alive], 0, 99)
+            for name, flags in _TIER_FLAGS.items():
+                self.fallbacks[name] += int(np.count_nonzero(flags[tiers]))
+        self.metrics.record(step, cells, alive, sorted(new_ids), self.threats)
         self.cells[step] = cells
         self.alive[step] = alive
         if self.scheduler is None:
             return []
         snap = CsSnapshot(
             step=step,
-            uavs=tuple(
-                UavReport(
-                    uav_id=r.uav,
-                    cell=r.cell,
-                    heading=r.heading,
-                    field_magnitude=r.field_magnitude,
-                    assignment_state=r.assignment_state,
-                    alive=r.alive,
-                )
-                for r in by_uav
-            ),
+            cells=cells,
+            field_magnitude=reports.field_magnitude,
+            assignment_state=reports.assignment_state,
+            alive=alive,
             detected_target_ids=frozenset(self.found),
             threats=tuple(self.threats[k] for k in sorted(self.threats)),
         )
         out = self.scheduler.step(snap)
         self.assignments.extend(out)
         return out
+
+    def goal_cells(self) -> IntArray:
+        """(N, 2) the goal cell each UAV holds after the last step's assignments; -1 for none.
+
+        What the ground station relays with the positions (`vehicles.knowledge.Snapshot`).
+        """
+        n = self.scenario.uavs.count
+        if self.scheduler is None:
+            return np.full((n, 2), -1, dtype=np.int64)
+        return self.scheduler.goal_cells()
 
     def result(self, target_km: npt.NDArray[np.float64], wall_time_s: float) -> RunResult:
         """The run's record; `target_km` are the true tracks, for plots only."""
@@ -178,6 +240,7 @@ class MissionLog:
             failures=list(self.failures),
             threat_violations=self.metrics.threat_violations,
             threat_violations_known=self.metrics.threat_violations_known,
+            shared_cells=self.metrics.shared_cells,
             constraint_fallbacks=dict(self.fallbacks),
             cs_activated_step=s.activated_step if s else None,
             wall_time_s=wall_time_s,

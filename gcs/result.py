@@ -50,9 +50,34 @@ class RunResult:
     """(UAV index, iteration) of each failure."""
     threat_violations: int
     threat_violations_known: int
+    shared_cells: int
+    """Sum over iterations of the cells holding two or more live UAVs (C_c broken)."""
     constraint_fallbacks: dict[str, int]
     cs_activated_step: int | None
     wall_time_s: float = field(default=0.0)
+
+    def goal_cells(self) -> IntArray:
+        """(steps + 1, U, 2) the goal cell each UAV held after each step, -1 for none.
+
+        What the ground station relayed with the positions of that step: the
+        releases the step reported are taken off, its new assignments put on.
+        """
+        n = self.scenario.uavs.count
+        goals = np.full((self.scenario.steps + 1, n, 2), -1, dtype=np.int64)
+        held: dict[int, tuple[int, int]] = {}
+        releases = sorted(self.releases, key=lambda r: r.step)
+        assignments = sorted(self.assignments, key=lambda a: a.step)
+        r = a = 0
+        for step in range(self.scenario.steps + 1):
+            while r < len(releases) and releases[r].step == step:
+                held.pop(releases[r].uav_id, None)
+                r += 1
+            while a < len(assignments) and assignments[a].step == step:
+                held[assignments[a].uav_id] = assignments[a].centre_cell
+                a += 1
+            for u, cell in held.items():
+                goals[step, u] = cell
+        return goals
 
     def summary(self) -> dict[str, object]:
         """Deterministic JSON-ready summary (no wall time)."""
@@ -69,8 +94,10 @@ class RunResult:
             "targets_found": c.targets_found[-1],
             "targets_value": c.targets_value[-1],
             "coverage": c.coverage[-1],
+            "coverage_with_threats": c.coverage_with_threats[-1],
             "threat_violations": self.threat_violations,
             "threat_violations_after_known": self.threat_violations_known,
+            "shared_cells": self.shared_cells,
             "constraint_fallbacks": dict(self.constraint_fallbacks),
             "found_at_step": {str(t.id): self.found_step.get(t.id) for t in s.targets},
             "threat_known_at_step": {
@@ -100,7 +127,9 @@ class RunResult:
             "curves": {
                 "targets_found": c.targets_found,
                 "coverage": [round(v, 6) for v in c.coverage],
+                "coverage_with_threats": [round(v, 6) for v in c.coverage_with_threats],
                 "threat_violations": c.threat_violations,
+                "shared_cells": c.shared_cells,
                 "alive": c.alive,
             },
         }
@@ -114,9 +143,11 @@ def human_summary(run: RunResult) -> str:
         f"scenario {s.name}  planner {run.planner}  seed {run.seed}  "
         f"uavs {s.uavs.count}  steps {s.steps}",
         f"targets found     {c.targets_found[-1]} / {len(s.targets)}",
-        f"coverage          {100.0 * c.coverage[-1]:.1f} %",
+        f"coverage          {100.0 * c.coverage[-1]:.1f} % sensed, "
+        f"{100.0 * c.coverage_with_threats[-1]:.1f} % with known threats",
         f"threat violations {run.threat_violations} "
         f"({run.threat_violations_known} after the threat was known)",
+        f"shared cells      {run.shared_cells} (two UAVs in one cell, summed over iterations)",
     ]
     if run.planner == "hl-apf":
         act = run.cs_activated_step

@@ -126,6 +126,8 @@ def to_mavlink(message: PrivateMessage) -> codec.MavlinkMessage:
                 cell_y=message.cell_y,
                 heading=int(message.heading_sector),
                 flags=FLAG_ALIVE if message.alive else 0,
+                goal_x=-1 if message.goal_cell is None else message.goal_cell[0],
+                goal_y=-1 if message.goal_cell is None else message.goal_cell[1],
             )
     raise TypeError(f"not a private message: {message!r}")  # pragma: no cover
 
@@ -221,6 +223,7 @@ def _swarm_position(msg: Any) -> SwarmPosition:
         cell_y=msg.cell_y,
         heading_sector=msg.heading,
         alive=bool(msg.flags & FLAG_ALIVE),
+        goal_cell=None if msg.goal_x < 0 or msg.goal_y < 0 else (msg.goal_x, msg.goal_y),
     )
 
 

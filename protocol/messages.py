@@ -320,6 +320,8 @@ class SwarmPosition:
     """Grid heading, 0..7 counter-clockwise from east."""
     alive: bool
     """The vehicle is alive and searching."""
+    goal_cell: tuple[int, int] | None = None
+    """The vehicle's cloud-server goal cell for the next step (int16 each), None for none."""
 
     def __post_init__(self) -> None:
         p = type(self).__name__
@@ -330,6 +332,16 @@ class SwarmPosition:
         _set(self, "cell_y", checks.check_uint(f"{p}.cell_y", self.cell_y, 16))
         _check_sector(self, p, self.heading_sector)
         _set(self, "alive", bool(self.alive))
+        if self.goal_cell is not None:
+            gx, gy = self.goal_cell
+            _set(
+                self,
+                "goal_cell",
+                (
+                    checks.check_range(f"{p}.goal_cell[0]", gx, 0, 32767),
+                    checks.check_range(f"{p}.goal_cell[1]", gy, 0, 32767),
+                ),
+            )
 
 
 PrivateMessage = (

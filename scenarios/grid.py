@@ -10,6 +10,7 @@ from functools import lru_cache
 import numpy as np
 import numpy.typing as npt
 
+from scenarios import _grid
 from scenarios.model import Area
 
 FloatArray = npt.NDArray[np.float64]
@@ -83,25 +84,20 @@ def stamp_discs(
     cells: npt.ArrayLike,
     radius_km: float,
     value: float | bool,
-) -> None:
+) -> int:
     """Set `grid[cell]` to `value` for every cell centre within `radius_km` of a cell in `cells`.
 
     `cells` are the integer centre cells (N, 2) of the discs, for instance the
     UAVs' positions: a UAV flies over its cell's centre, so the cells it senses
     are those whose centres lie within R of it (eq. 2, Algorithm 1 lines 10-15).
+    `grid` is a C-contiguous bool or float64 grid. Returns how many cells
+    changed (for a bool grid: how many were newly set).
     """
-    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    if c.size == 0:
-        return
-    pts = (c[:, None, :] + disc_offsets(area, radius_km)[None, :, :]).reshape(-1, 2)
-    ok = (
-        (pts[:, 0] >= 0)
-        & (pts[:, 0] < area.cells_x)
-        & (pts[:, 1] >= 0)
-        & (pts[:, 1] < area.cells_y)
-    )
-    pts = pts[ok]
-    grid[pts[:, 0], pts[:, 1]] = value
+    c = np.ascontiguousarray(cells, dtype=np.int64).reshape(-1, 2)
+    offsets = disc_offsets(area, radius_km)
+    if grid.dtype == np.bool_:
+        return int(_grid.stamp(grid.view(np.uint8), c, offsets, np.uint8(bool(value))))
+    return int(_grid.stamp(np.asarray(grid, dtype=np.float64), c, offsets, float(value)))
 
 
 def cells_in_circles(

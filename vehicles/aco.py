@@ -8,15 +8,17 @@ their parameters in docs/hapf-aco.md.
 
 Per snapshot k (`after_sensing`): predict the TPM, update it in every live
 UAV's sensor disc, relax and reduce the pheromone (`vehicles.aco_maps`).
-Per decision (`decide`): force F = TPM attraction + eq. (9) + eq. (10) at the
+Per decision (`rank`): force F = TPM attraction + eq. (9) + eq. (10) at the
 UAV's cell; heuristic eta_j from the TPM mass in the disc at each candidate j
 and the angle between move j and F; ACS pseudo-random proportional rule over
-the candidates of the best constraint tier (`vehicles.airframe`).
+the candidates of the best constraint tier (`vehicles.airframe`). The pick is
+ranked first, then the other moves by their probability, so that when C_c
+takes the pick (`vehicles.airframe.resolve`) the UAV takes the likeliest move left.
 
-Like the IAPF, `decide` is vectorised across UAVs and a UAV's row depends only
+Like the IAPF, `rank` is vectorised across UAVs and a UAV's row depends only
 on its own inputs and the shared snapshot: the decision of UAV u at snapshot
 k uses draws 2k and 2k + 1 of its own stream `rng(seed, Stream.ACO, u)`,
-whatever other UAVs are decided in the same call and however often `decide`
+whatever other UAVs are decided in the same call and however often `rank`
 is called. A vehicle deciding alone therefore moves as it does in the batch.
 The planner reads only `knowledge`, never the truth.
 """
@@ -26,10 +28,10 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from scenarios.grid import cell_centres_km, disc_offsets, km_to_cell
+from scenarios.grid import disc_offsets, km_to_cell
 from scenarios.model import Area, Scenario
 from scenarios.seeding import Stream, rng
-from vehicles import iapf
+from vehicles import _kernels, iapf
 from vehicles.aco_maps import (
     disc_looks,
     initial_tpm,
@@ -37,8 +39,14 @@ from vehicles.aco_maps import (
     tpm_predict,
     tpm_update,
 )
-from vehicles.airframe import INFEASIBLE, UNIT_DIRECTIONS, Candidates, candidates, choose
-from vehicles.fields import threat_repulsion, uav_repulsion
+from vehicles.airframe import (
+    INFEASIBLE,
+    UNIT_DIRECTIONS,
+    Candidates,
+    as_flags,
+    candidates,
+    snapshot_tiers,
+)
 from vehicles.knowledge import SwarmKnowledge
 
 __all__ = [
@@ -114,7 +122,7 @@ def select(probabilities: FloatArray, draws: FloatArray, q0: float) -> IntArray:
     (argmax P_j, ties to the first candidate in `TURNS` order, straight first);
     otherwise it explores, taking the first j whose cumulative P exceeds draw
     1 (roulette wheel). Both draws are always consumed. Rows without a
-    feasible candidate return 0 (`choose` then keeps the UAV in place).
+    feasible candidate return 0 (`resolve` then keeps the UAV in place).
     """
     exploit = np.argmax(probabilities, axis=1)
     cdf = np.cumsum(probabilities, axis=1)
@@ -200,6 +208,7 @@ class AcoPlanner:
         self._disc = disc_offsets(area, scenario.sensor_radius_km)
         self._draws = np.zeros((scenario.uavs.count, 0, DRAWS_PER_DECISION))
         self._streams = [rng(seed, Stream.ACO, u) for u in range(scenario.uavs.count)]
+        self._params = iapf.kernel_params(scenario)
 
     # -- per snapshot ------------------------------------------------------
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
@@ -261,18 +270,17 @@ class AcoPlanner:
     def force(self, knowledge: SwarmKnowledge, uav_idx: IntArray) -> FloatArray:
         """(R5') F (U, 2) at each UAV's cell: TPM attraction (R5) + eq. (9) + eq. (10).
 
-        The repulsion fields and their constants are the IAPF's
-        (`vehicles.fields`, `scenario.iapf`): the HL-APF paper takes eq. (9)
-        from ref. [24] itself.
+        The repulsion fields and their constants are the IAPF's (the compiled
+        `vehicles._kernels` fields, `scenario.iapf`): the HL-APF paper takes
+        eq. (9) from ref. [24] itself.
         """
         if self.tpm is None:
             raise RuntimeError("AcoPlanner: after_sensing must run before the first decision")
         sc = self.scenario
-        ip = sc.iapf
         ac = sc.aco
+        uav_idx = np.ascontiguousarray(uav_idx, dtype=np.int64)
         blocked, _ = knowledge.obstacles()
         cells = knowledge.cells[uav_idx]
-        x_km = cell_centres_km(sc.area, cells)[:, None, :]
         f = tpm_attraction(
             sc.area,
             self.tpm,
@@ -283,35 +291,48 @@ class AcoPlanner:
             ac.attraction_range_km,
         )
         centres, radii = knowledge.threat_arrays()
-        f_trp = threat_repulsion(  # eq. (9)
-            x_km, centres, radii, ip.k_trp, ip.d_max_km, ip.d0_km, ip.threat_distance_floor_km
+        f_trp = np.empty((uav_idx.shape[0], 2))
+        f_urp = np.empty((uav_idx.shape[0], 2))
+        _kernels.repulsion_at(  # eq. (9), eq. (10)
+            uav_idx,
+            knowledge.cells,
+            as_flags(knowledge.alive),
+            centres,
+            radii,
+            self._params,
+            f_trp,
+            f_urp,
         )
-        f_urp = uav_repulsion(  # eq. (10)
-            x_km,
-            knowledge.positions_km(),
-            iapf.others_mask(knowledge, uav_idx),
-            ip.urp_b,
-            ip.urp_c_km,
-            sc.uavs.min_separation_km,
-            ip.urp_distance_margin_km,
-            ip.urp_range_km,
-        )
-        return f + f_trp[:, 0, :] + f_urp[:, 0, :]  # (R5')
+        return f + f_trp + f_urp  # (R5')
 
-    def candidates(self, knowledge: SwarmKnowledge, uav_idx: IntArray) -> Candidates:
-        """The 8 moves of each UAV ranked by constraint tier (`vehicles.airframe`)."""
+    def tiers(self, knowledge: SwarmKnowledge, uav_idx: IntArray) -> tuple[Candidates, IntArray]:
+        """The 8 moves of each UAV and the tiers its transition rule draws among.
+
+        Under the `snapshot` separation rule C_c is known before the move and
+        enters the tier; under `step` it is resolved after the choice
+        (`vehicles.airframe.resolve`), so the tiers here leave it out.
+        """
+        sc = self.scenario
         blocked, kernel = knowledge.obstacles()
-        return candidates(
-            area=self.scenario.area,
-            cells=knowledge.cells[uav_idx],
-            headings=knowledge.headings[uav_idx],
-            max_turn_steps=self.scenario.max_turn_steps,
+        cand = candidates(
+            cells=knowledge.cells,
+            headings=knowledge.headings,
+            uavs=uav_idx,
+            max_turn_steps=sc.max_turn_steps,
             blocked=blocked,
             kernel=kernel,
-            others_km=knowledge.positions_km(),
-            others_mask=iapf.others_mask(knowledge, uav_idx),
-            min_separation_km=self.scenario.uavs.min_separation_km,
         )
+        if sc.uavs.separation_rule == "snapshot":
+            tier = snapshot_tiers(
+                cand,
+                uav_idx,
+                knowledge.swarm(),
+                min_separation_km=sc.uavs.min_separation_km,
+                cell_km=sc.area.cell_km_x,
+            )
+        else:
+            tier = np.where(cand.pair >= 3, INFEASIBLE, 2 * cand.pair).astype(np.int64)
+        return cand, tier
 
     def probabilities(
         self, knowledge: SwarmKnowledge, uav_idx: IntArray
@@ -323,7 +344,8 @@ class AcoPlanner:
                 "call after_sensing first"
             )
         ac = self.scenario.aco
-        cand = self.candidates(knowledge, uav_idx)
+        uav_idx = np.ascontiguousarray(uav_idx, dtype=np.int64)
+        cand, tier = self.tiers(knowledge, uav_idx)
         force = self.force(knowledge, uav_idx)
         area = self.scenario.area
         cx = np.clip(cand.cells[..., 0], 0, area.cells_x - 1)
@@ -335,30 +357,30 @@ class AcoPlanner:
             force,
             ac.epsilon,
         )
-        p = transition_probabilities(tau_j, eta_j, best_tier(cand.tier), ac.alpha, ac.beta)
+        p = transition_probabilities(tau_j, eta_j, best_tier(tier), ac.alpha, ac.beta)
         return cand, p, force
 
-    def decide(
-        self, knowledge: SwarmKnowledge, uav_idx: IntArray, assignment_km: FloatArray
-    ) -> iapf.Decision:
-        """Moves of UAVs `uav_idx` by the ACS rule; `assignment_km` must be all NaN.
+    def rank(
+        self, knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray
+    ) -> iapf.Ranking:
+        """Moves of UAVs `chain` ranked by the ACS rule; `goals_km` must be all NaN.
 
-        HAPF-ACO has no cloud server, so an assignment means the planner was
-        wired to a scheduler by mistake: it raises rather than silently
-        ignoring it or borrowing eq. (14).
+        HAPF-ACO has no cloud server, so a goal means the planner was wired to
+        a scheduler by mistake: it raises rather than silently ignoring it or
+        borrowing eq. (14).
         """
-        uav_idx = np.asarray(uav_idx, dtype=np.int64).reshape(-1)
-        assigned = np.asarray(assignment_km, dtype=np.float64).reshape(-1, 2)
-        if not np.isnan(assigned).all():
-            raise ValueError("hapf-aco has no cloud server: assignment_km must be all NaN")
-        cand, p, force = self.probabilities(knowledge, uav_idx)
-        pick = select(p, self._uniforms(uav_idx, knowledge.step), self.scenario.aco.q0)  # (R8)
-        # choose() takes the best tier first; the pick lies in it (P is zero elsewhere)
-        preference = np.ones(p.shape)
+        chain = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
+        goals = np.asarray(goals_km, dtype=np.float64).reshape(-1, 2)
+        if not np.isnan(goals).all():
+            raise ValueError("hapf-aco has no cloud server: goals_km must be all NaN")
+        cand, p, force = self.probabilities(knowledge, chain)
+        pick = select(p, self._uniforms(chain, knowledge.step), self.scenario.aco.q0)  # (R8)
+        # the pick first; should C_c take it, the likeliest move left
+        preference = 2.0 - p
         preference[np.arange(pick.shape[0]), pick] = 0.0
-        moves = choose(cand, preference, knowledge.cells[uav_idx], knowledge.headings[uav_idx])
-        return iapf.Decision(
-            moves=moves,
+        return iapf.Ranking(
+            candidates=cand,
+            preference=preference,
             field_magnitude=np.linalg.norm(force, axis=-1),
-            mode=np.full(uav_idx.shape[0], int(iapf.Mode.FIELD), dtype=np.int64),
+            mode=np.full(chain.shape[0], int(iapf.Mode.FIELD), dtype=np.int64),
         )

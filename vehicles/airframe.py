@@ -16,6 +16,13 @@ Candidates are ranked in tiers so that the hard constraints come first:
   5  as 4, too close to another UAV
   INFEASIBLE  outside the area (C_b) or inside a known threat (C_r)
 
+A planner ranks its moves by the *pair* (tier // 2: 0, 1, 2, or 3 for
+infeasible) and a preference; `resolve` then adds C_c and chooses. Under the
+`step` separation rule (`uavs.separation_rule`) the UAVs choose in system-id
+order and each keeps d_min from the cells already chosen at this iteration, so
+no two UAVs end in one cell unless one has no separated move left; under
+`snapshot` (release 0.1) each keeps d_min from the others' cells before the move.
+
 "Viable" means the move leads to a state from which the UAV can fly on forever
 within the turn limit without leaving the area or entering a known threat: the
 viability kernel, computed once per set of known threats. With it a planner
@@ -31,8 +38,9 @@ from functools import lru_cache
 import numpy as np
 import numpy.typing as npt
 
-from scenarios.grid import cell_centres_km, cells_in_circles, vector_norm
+from scenarios.grid import cells_in_circles
 from scenarios.model import Area
+from vehicles import _kernels
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -49,20 +57,10 @@ TURNS: IntArray = np.array([0, 1, -1, 2, -2, 3, -3, 4], dtype=np.int64)
 
 This order is the fixed tie-break rule of every planner.
 """
-INFEASIBLE = 99
+INFEASIBLE: int = _kernels.INFEASIBLE
 """Tier of a move out of the area or into a known threat."""
-
-
-@dataclass(frozen=True, kw_only=True)
-class Candidates:
-    """The 8 possible moves of each of U UAVs, in `TURNS` order."""
-
-    headings: IntArray
-    """(U, 8) heading index after the move."""
-    cells: IntArray
-    """(U, 8, 2) cell after the move."""
-    tier: IntArray
-    """(U, 8) constraint tier (module docstring); lower is better."""
+SEPARATION_RULES = {"step": 0, "snapshot": 1}
+"""`uavs.separation_rule` -> the rule number of `_kernels.resolve`."""
 
 
 @lru_cache(maxsize=128)
@@ -112,46 +110,49 @@ def viability_kernel(area: Area, max_turn_steps: int, blocked: BoolArray) -> Boo
     )
 
 
+@dataclass(frozen=True, kw_only=True)
+class Candidates:
+    """The 8 possible moves of each of U UAVs, in `TURNS` order."""
+
+    headings: IntArray
+    """(U, 8) heading index after the move."""
+    cells: IntArray
+    """(U, 8, 2) cell after the move."""
+    pair: IntArray
+    """(U, 8) tier pair (module docstring): the tier without C_c; 3 is infeasible."""
+
+
+def as_flags(grid: BoolArray) -> npt.NDArray[np.uint8]:
+    """A boolean grid as the uint8 view the kernels read (no copy)."""
+    return np.ascontiguousarray(grid).view(np.uint8)
+
+
 def candidates(
     *,
-    area: Area,
     cells: IntArray,
     headings: IntArray,
+    uavs: IntArray,
     max_turn_steps: int,
     blocked: BoolArray,
     kernel: BoolArray,
-    others_km: FloatArray,
-    others_mask: BoolArray,
-    min_separation_km: float,
 ) -> Candidates:
-    """Rank the 8 moves of each UAV by the constraint tiers.
-
-    `others_km` (N, 2) are the positions of all UAVs at the snapshot and
-    `others_mask` (U, N) says which of them UAV u must keep `min_separation_km`
-    from (alive and not itself).
-    """
-    new_h = (headings[:, None] + TURNS[None, :]) % 8
-    new_cells = cells[:, None, :] + DIRECTIONS[new_h]
-    x = new_cells[..., 0]
-    y = new_cells[..., 1]
-    in_area = (x >= 0) & (x < area.cells_x) & (y >= 0) & (y < area.cells_y)
-    xc = np.clip(x, 0, area.cells_x - 1)
-    yc = np.clip(y, 0, area.cells_y - 1)
-    hard = in_area & ~blocked[xc, yc]
-    viable = hard & kernel[new_h, xc, yc]
-    if others_km.shape[0] > 0 and min_separation_km > 0:
-        pos = cell_centres_km(area, new_cells)
-        d = vector_norm(pos[:, :, None, :] - others_km[None, None, :, :])
-        close = (d < min_separation_km - 1e-9) & others_mask[:, None, :]
-        separated = ~close.any(axis=-1)
-    else:
-        separated = np.ones_like(hard)
-    within_turn = np.abs(TURNS)[None, :] <= max_turn_steps
-    tier = np.full(hard.shape, INFEASIBLE, dtype=np.int64)
-    tier = np.where(hard & ~within_turn, np.where(separated, 4, 5), tier)
-    tier = np.where(hard & within_turn, np.where(separated, 2, 3), tier)
-    tier = np.where(viable & within_turn, np.where(separated, 0, 1), tier)
-    return Candidates(headings=new_h, cells=new_cells, tier=tier)
+    """The 8 moves of UAVs `uavs` (rows of `cells` (N, 2) and `headings` (N,)) with their pairs."""
+    u = np.ascontiguousarray(uavs, dtype=np.int64)
+    out_cells = np.empty((u.shape[0], 8, 2), dtype=np.int64)
+    out_headings = np.empty((u.shape[0], 8), dtype=np.int64)
+    out_pair = np.empty((u.shape[0], 8), dtype=np.int64)
+    _kernels.candidate_pairs(
+        u,
+        np.ascontiguousarray(cells, dtype=np.int64),
+        np.ascontiguousarray(headings, dtype=np.int64),
+        as_flags(blocked),
+        as_flags(kernel),
+        max_turn_steps,
+        out_cells,
+        out_headings,
+        out_pair,
+    )
+    return Candidates(headings=out_headings, cells=out_cells, pair=out_pair)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -166,17 +167,86 @@ class Moves:
     """(U,) tier of the chosen move (INFEASIBLE: no move possible, the UAV stays)."""
 
 
-def choose(c: Candidates, preference: FloatArray, cells: IntArray, headings: IntArray) -> Moves:
-    """Pick, per UAV, the best tier and within it the lowest `preference` (U, 8).
+@dataclass(frozen=True, kw_only=True)
+class Swarm:
+    """The snapshot `resolve` keeps the UAVs apart in: every UAV's cell, heading and state."""
 
-    `preference` must lie in [0, 100). Ties go to the first candidate in
-    `TURNS` order. A UAV with no feasible move stays where it is.
+    cells: IntArray
+    """(N, 2) cells."""
+    headings: IntArray
+    """(N,) heading indices."""
+    alive: BoolArray
+    """(N,) alive flags."""
+    scratch: npt.NDArray[np.int64]
+    """(cells_x, cells_y) all-zero int64 grid the kernels count occupants in (left zero)."""
+
+
+def resolve(
+    c: Candidates,
+    preference: FloatArray,
+    chain: IntArray,
+    swarm: Swarm,
+    *,
+    rule: str,
+    min_separation_km: float,
+    cell_km: float,
+    component: IntArray | None = None,
+) -> Moves:
+    """Pick each UAV's move: the best tier (C_c from `rule`), then the lowest `preference`.
+
+    `chain` (C,) are the UAVs of the rows of `c` and `preference` (C, 8), in
+    ascending index (system id) order; `preference` must lie in [0, 100). Ties
+    go to the first candidate in `TURNS` order. Under the `step` rule the rows
+    of one conflict component (`component` (C,) labels, from
+    `vehicles.step.conflict_components`; None: every UAV alone) are resolved
+    together (`_kernels.resolve`). A UAV with no feasible move stays where it is.
     """
-    key = c.tier * 1000.0 + preference
-    best = np.argmin(key, axis=1)
-    rows = np.arange(best.shape[0])
-    tier = c.tier[rows, best]
-    stuck = tier >= INFEASIBLE
-    new_h = np.where(stuck, headings, c.headings[rows, best])
-    new_cells = np.where(stuck[:, None], cells, c.cells[rows, best])
-    return Moves(headings=new_h, cells=new_cells, tier=tier)
+    n = chain.shape[0]
+    chain = np.ascontiguousarray(chain, dtype=np.int64)
+    labels = chain if component is None else np.ascontiguousarray(component, dtype=np.int64)
+    groups = (
+        np.arange(n, dtype=np.int64)
+        if component is None
+        else np.lexsort((chain, labels)).astype(np.int64)
+    )
+    out_cells = np.empty((n, 2), dtype=np.int64)
+    out_headings = np.empty(n, dtype=np.int64)
+    out_tier = np.empty(n, dtype=np.int64)
+    _kernels.resolve(
+        chain,
+        labels,
+        groups,
+        c.cells,
+        c.headings,
+        c.pair,
+        np.ascontiguousarray(preference, dtype=np.float64),
+        swarm.cells,
+        swarm.headings,
+        as_flags(swarm.alive),
+        SEPARATION_RULES[rule],
+        min_separation_km,
+        cell_km,
+        swarm.scratch,
+        out_cells,
+        out_headings,
+        out_tier,
+    )
+    return Moves(headings=out_headings, cells=out_cells, tier=out_tier)
+
+
+def snapshot_tiers(
+    c: Candidates, chain: IntArray, swarm: Swarm, *, min_separation_km: float, cell_km: float
+) -> IntArray:
+    """(C, 8) tiers under the `snapshot` rule: C_c against the others' cells before the move."""
+    close = np.empty(c.pair.shape, dtype=np.uint8)
+    _kernels.snapshot_close(
+        np.ascontiguousarray(chain, dtype=np.int64),
+        c.cells,
+        swarm.cells,
+        as_flags(swarm.alive),
+        min_separation_km,
+        cell_km,
+        swarm.scratch,
+        close,
+    )
+    return np.where(c.pair >= 3, INFEASIBLE, 2 * c.pair + close).astype(np.int64)

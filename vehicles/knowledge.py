@@ -1,131 +1,193 @@
-"""What the swarm knows: priors, detections, known threats, the UAVs' tracks.
+"""What the swarm knows: priors, detections, known threats, the UAVs' tracks and goals.
 
 Knowledge is not truth. A planner sees only this: the priors the ground station
-sent, targets and threats reported by any UAV, and the positions of the UAVs at
-each snapshot. In the simulator one `SwarmKnowledge` is shared by all UAVs (the
-cloud server relays everything every step); in the vehicle process each vehicle
-keeps its own, fed by its own sensing and the ground station's relays, and the
-two are equal at every snapshot.
+sent, targets and threats reported by any UAV, and each UAV's position and
+cloud-server goal at each snapshot. After every iteration the swarm shares a
+`Snapshot` (in the simulator the loop builds it; over MAVLink it is the ground
+station's relays) and every holder of a `SwarmKnowledge` absorbs it the same
+way, so the simulator's one copy and each vehicle's own copy are equal at
+every snapshot, bit for bit.
+
+The state is plain arrays (the kernels of `vehicles._kernels` read them): the
+UAVs' cells, headings, alive flags and goal cells; the search-repulsion
+centres of eq. (7) with a bucket index for the kernels' local look-ups; the
+known threats with their obstacle grids.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from scenarios.grid import cell_centres_km, quantize_km
-from scenarios.model import Scenario
+from scenarios.model import Scenario, ThreatSpec
 from scenarios.priors import PriorTrack, TargetPrior
-from vehicles.airframe import blocked_cells, viability_kernel
+from vehicles import _kernels
+from vehicles.airframe import Swarm, blocked_cells, viability_kernel
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 
+NO_GOAL = -1
+"""A goal cell coordinate meaning "no assignment" (CS_flag = 0)."""
+
+
+def sensed_threat(threat_id: int, centre_km: tuple[float, float], radius_km: float) -> ThreatSpec:
+    """A threat as its detection describes it, to the 1 mm the wire carries (`quantize_km`)."""
+    return ThreatSpec(
+        id=threat_id,
+        centre_km=(quantize_km(centre_km[0]), quantize_km(centre_km[1])),
+        radius_km=quantize_km(radius_km),
+    )
+
 
 @dataclass(frozen=True, kw_only=True)
-class KnownThreat:
-    """A threat some UAV has sensed: its exact circle becomes known to all."""
+class Snapshot:
+    """What the swarm shares after iteration `step`: the ground station's relays of it."""
 
-    threat_id: int
-    """Threat label."""
-    centre_km: tuple[float, float]
-    """Centre, km."""
-    radius_km: float
-    """Radius, km."""
     step: int
-    """Iteration at which it became known."""
-
-    @classmethod
-    def sensed(
-        cls, threat_id: int, centre_km: tuple[float, float], radius_km: float, step: int
-    ) -> KnownThreat:
-        """A threat as its detection describes it, to the resolution of the wire."""
-        return cls(
-            threat_id=threat_id,
-            centre_km=(quantize_km(centre_km[0]), quantize_km(centre_km[1])),
-            radius_km=quantize_km(radius_km),
-            step=step,
-        )
+    """The iteration it describes."""
+    cells: IntArray
+    """(N, 2) every UAV's cell after its move (a failed or lost UAV: its last cell)."""
+    headings: IntArray
+    """(N,) heading indices."""
+    alive: BoolArray
+    """(N,) alive flags."""
+    goal_cells: IntArray
+    """(N, 2) each UAV's cloud-server goal cell for the next iteration, `NO_GOAL` for none."""
+    found: tuple[int, ...] = ()
+    """Target ids some live UAV reported at this iteration."""
+    threats: tuple[ThreatSpec, ...] = field(default=())
+    """Threats some live UAV reported at this iteration (as `sensed_threat` rounds them)."""
 
 
 class SwarmKnowledge:
-    """Shared knowledge of the swarm, updated in the order of a step's events."""
+    """Shared knowledge of the swarm, updated one `Snapshot` at a time."""
 
     def __init__(self, scenario: Scenario, n_uavs: int, priors: tuple[TargetPrior, ...]) -> None:
+        area = scenario.area
         self.scenario = scenario
         self.n_uavs = n_uavs
         self.priors = priors
-        self.found_step: dict[int, int] = {}
-        """Target id -> iteration it was first detected."""
-        self.threats: dict[int, KnownThreat] = {}
         self.step = -1
+        """The last snapshot absorbed (-1: none)."""
         self.cells = np.zeros((n_uavs, 2), dtype=np.int64)
         self.headings = np.zeros(n_uavs, dtype=np.int64)
         self.alive = np.ones(n_uavs, dtype=bool)
-        self._n_srp = scenario.n_srp
-        self._block = np.zeros((n_uavs, 2), dtype=np.float64)
-        self._block_count = np.zeros(n_uavs, dtype=np.int64)
-        self._block_alive = np.ones(n_uavs, dtype=bool)
-        self._srp_centres: list[FloatArray] = []
-        self._srp_births: list[int] = []
-        self._srp_array = np.zeros((0, 2))
-        self._srp_birth_array = np.zeros(0)
-        self._threat_cache: tuple[int, BoolArray, BoolArray] | None = None
+        self.goal_cells = np.full((n_uavs, 2), NO_GOAL, dtype=np.int64)
+        self.found_step: dict[int, int] = {}
+        """Target id -> iteration it was first reported."""
+        self.threats: dict[int, ThreatSpec] = {}
+        """Known threats by id."""
+        self.threat_step: dict[int, int] = {}
+        """Threat id -> iteration it became known."""
+        self.prior_spent_step: dict[int, int] = {}
+        """Prior target id -> iteration its predicted position was searched in vain."""
+        self.scratch = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
+        """An all-zero grid the separation kernels count occupants in (they leave it zero)."""
         self._priors = PriorTrack(scenario, priors)
         self._prior_gain = np.array(
             [scenario.iapf.k_att * p.value for p in priors], dtype=np.float64
         )
-        self.prior_spent_step: dict[int, int] = {}
-        """Prior target id -> iteration its predicted position was searched in vain."""
+        self._prior_live = np.ones(len(priors), dtype=bool)
+        self._n_srp = scenario.n_srp
+        self._block = np.zeros((n_uavs, 2), dtype=np.float64)
+        self._block_count = np.zeros(n_uavs, dtype=np.int64)
+        self._block_alive = np.ones(n_uavs, dtype=bool)
+        self._srp_km = np.zeros((max(16, 4 * n_uavs), 2), dtype=np.float64)
+        self._srp_birth = np.zeros(self._srp_km.shape[0], dtype=np.float64)
+        self._srp_n = 0
+        reach = srp_reach_km(scenario)
+        self.srp_grid = BucketGrid.covering(scenario, reach)
+        self._srp_start = np.zeros(self.srp_grid.count + 1, dtype=np.int64)
+        self._srp_order = np.zeros(self._srp_km.shape[0], dtype=np.int64)
+        self._threat_centres = np.zeros((0, 2), dtype=np.float64)
+        self._threat_radii = np.zeros(0, dtype=np.float64)
+        self._obstacles: tuple[BoolArray, BoolArray] | None = None
 
     # -- updates ---------------------------------------------------------
-    def add_target_detections(self, step: int, target_ids: list[int]) -> list[int]:
-        """Record detections; return the ids that are new (first detection)."""
-        new = [t for t in target_ids if t not in self.found_step]
-        for t in new:
-            self.found_step[t] = step
-        return new
+    def absorb(self, snap: Snapshot) -> None:
+        """Take in the snapshot of the next iteration: detections, threats, then positions.
 
-    def add_threat(self, threat: KnownThreat) -> bool:
-        """Record a sensed threat; return True when it was not known before."""
-        if threat.threat_id in self.threats:
-            return False
-        self.threats[threat.threat_id] = threat
-        return True
-
-    def observe(self, step: int, cells: IntArray, headings: IntArray, alive: BoolArray) -> None:
-        """Record every UAV's position at snapshot `step` (steps must increase by one).
-
-        Also builds the search-repulsion centres of eq. (7): the mean of each
-        UAV's positions over iterations k*N_srp .. k*N_srp + N_srp - 1, born at
-        the block's last iteration. A UAV that dies mid-block leaves no centre
-        for that block.
+        Steps must follow one another (0, 1, 2, ...).
         """
-        if step != self.step + 1:
-            raise ValueError(f"observe(step={step}) after step {self.step}")
+        if snap.step != self.step + 1:
+            raise ValueError(f"absorb(step={snap.step}) after step {self.step}")
+        for target_id in sorted(set(snap.found)):
+            if target_id not in self.found_step:
+                self.found_step[target_id] = snap.step
+        new_threat = False
+        for threat in sorted(snap.threats, key=lambda t: t.id):
+            if threat.id not in self.threats:
+                self.threats[threat.id] = threat
+                self.threat_step[threat.id] = snap.step
+                new_threat = True
+        if new_threat:
+            ts = [self.threats[k] for k in sorted(self.threats)]
+            self._threat_centres = np.array([t.centre_km for t in ts], dtype=np.float64)
+            self._threat_radii = np.array([t.radius_km for t in ts], dtype=np.float64)
+            self._obstacles = None
+        self._observe(snap)
+        if self.found_step:
+            self._prior_live = np.array(
+                [self.prior_is_live(p.target_id) for p in self.priors], dtype=bool
+            )
+
+    def _observe(self, snap: Snapshot) -> None:
+        """Positions of snapshot k; every N_srp snapshots a search-repulsion centre per UAV.
+
+        eq. (7): a centre is the mean of a UAV's positions over iterations
+        k N_srp .. k N_srp + N_srp - 1, born at the block's last iteration. A UAV
+        that dies mid-block leaves no centre for that block.
+        """
+        n = self.n_uavs
+        step = snap.step
         self.step = step
-        self.cells = np.array(cells, dtype=np.int64).reshape(self.n_uavs, 2)
-        self.headings = np.array(headings, dtype=np.int64).reshape(self.n_uavs)
-        self.alive = np.array(alive, dtype=bool).reshape(self.n_uavs)
+        np.copyto(self.cells, np.asarray(snap.cells, dtype=np.int64).reshape(n, 2))
+        np.copyto(self.headings, np.asarray(snap.headings, dtype=np.int64).reshape(n))
+        np.copyto(self.alive, np.asarray(snap.alive, dtype=bool).reshape(n))
+        np.copyto(self.goal_cells, np.asarray(snap.goal_cells, dtype=np.int64).reshape(n, 2))
         self._block_alive &= self.alive
         if self.scenario.iapf.prior_expiry == "searched":
             searched = self._priors.searched(step, self.positions_km()[self.alive])
             for tid, hit in zip(self._priors.ids, searched, strict=True):
                 if hit and int(tid) not in self.found_step:
                     self.prior_spent_step.setdefault(int(tid), step)
+            if self.prior_spent_step:
+                self._prior_live = np.array(
+                    [self.prior_is_live(p.target_id) for p in self.priors], dtype=bool
+                )
         self._block += cell_centres_km(self.scenario.area, self.cells)
         self._block_count += 1
         if (step + 1) % self._n_srp == 0:
             centres = self._block / self._block_count[:, None]  # eq. (7)
-            for u in np.flatnonzero(self._block_alive):
-                self._srp_centres.append(centres[u])
-                self._srp_births.append(step)
+            born = np.flatnonzero(self._block_alive)
+            self._add_srp(centres[born], step)
             self._block[:] = 0.0
             self._block_count[:] = 0
             self._block_alive = self.alive.copy()
+
+    def _add_srp(self, centres: FloatArray, step: int) -> None:
+        k = centres.shape[0]
+        if k == 0:
+            return
+        need = self._srp_n + k
+        if need > self._srp_km.shape[0]:
+            cap = max(need, 2 * self._srp_km.shape[0])
+            self._srp_km = np.resize(self._srp_km, (cap, 2))
+            self._srp_birth = np.resize(self._srp_birth, cap)
+            self._srp_order = np.zeros(cap, dtype=np.int64)
+        self._srp_km[self._srp_n : need] = centres
+        self._srp_birth[self._srp_n : need] = float(step)
+        self._srp_n = need
+        g = self.srp_grid
+        _kernels.bucket_index(
+            self._srp_km[:need], g.bucket_km, g.nbx, g.nby, self._srp_start, self._srp_order
+        )
 
     # -- views for the planners ------------------------------------------
     def attraction_sources(self, step: int) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -134,66 +196,97 @@ class SwarmKnowledge:
         A prior is live until its target is detected or, with
         `iapf.prior_expiry: searched`, until it is spent (`PriorTrack.searched`).
         """
-        live = np.array([self.prior_is_live(p.target_id) for p in self.priors], dtype=bool)
+        live = self._prior_live
         if not live.any():
             return np.zeros((0, 2)), np.zeros(0), np.zeros(0)
         pts = self._priors.predicted_km(step)
-        return pts[live], self._prior_gain[live], self._priors.l_uc_km(step)[live]
+        luc = self._priors.l_uc_km(step)
+        if live.all():
+            return pts, self._prior_gain, luc
+        return pts[live], self._prior_gain[live], luc[live]
 
     def prior_is_live(self, target_id: int) -> bool:
         """The prior still attracts: target not detected and prior not spent."""
         return target_id not in self.found_step and target_id not in self.prior_spent_step
 
-    def srp_sources(self, step: int) -> tuple[FloatArray, FloatArray]:
-        """Search-repulsion centres (S, 2) km and their decay e^(-beta t) (S,), eq. (8).
+    def srp_sources(self) -> tuple[FloatArray, FloatArray, IntArray, IntArray]:
+        """Search-repulsion centres (S, 2) km, their birth iterations (S,), and their buckets.
 
-        Only centres that can act on some live UAV's neighbourhood (within
-        L_srp2 + one diagonal cell of its position) are returned. The filter
-        uses the whole swarm's snapshot, so a vehicle deciding alone gets the
-        same sources, in the same order, as the simulator deciding for all.
+        The buckets (`srp_grid`, CSR starts and order) let a kernel visit only
+        the centres within reach of a UAV (eq. 8 acts within L_srp2).
         """
-        if not self._srp_centres:
-            return np.zeros((0, 2)), np.zeros(0)
-        if len(self._srp_array) != len(self._srp_centres):
-            self._srp_array = np.array(self._srp_centres, dtype=np.float64)
-            self._srp_birth_array = np.array(self._srp_births, dtype=np.float64)
-        centres = self._srp_array
-        reach = self.scenario.iapf.l_srp2_km + float(
-            np.hypot(self.scenario.area.cell_km_x, self.scenario.area.cell_km_y)
-        )
-        live = self.positions_km()[self.alive]
-        d2 = ((centres[:, None, :] - live[None, :, :]) ** 2).sum(axis=-1)
-        near = (d2 <= reach * reach).any(axis=1)
-        age = step - self._srp_birth_array[near]
-        if self.scenario.iapf.srp_decay_unit == "period":
-            age = age / self._n_srp
-        return centres[near], np.exp(-self.scenario.iapf.beta * age)
+        n = self._srp_n
+        return self._srp_km[:n], self._srp_birth[:n], self._srp_start, self._srp_order[:n]
 
     def threat_arrays(self) -> tuple[FloatArray, FloatArray]:
         """Known threats' centres (M, 2) km and radii (M,) km, in id order."""
-        ts = [self.threats[k] for k in sorted(self.threats)]
-        if not ts:
-            return np.zeros((0, 2)), np.zeros(0)
-        return (
-            np.array([t.centre_km for t in ts], dtype=np.float64),
-            np.array([t.radius_km for t in ts], dtype=np.float64),
-        )
+        return self._threat_centres, self._threat_radii
 
     def obstacles(self) -> tuple[BoolArray, BoolArray]:
         """Blocked cells and the viability kernel for the known threats (cached)."""
-        n = len(self.threats)
-        if self._threat_cache is None or self._threat_cache[0] != n:
+        if self._obstacles is None:
             centres, radii = self.threat_arrays()
             blocked = blocked_cells(self.scenario.area, centres, radii)
             kernel = viability_kernel(self.scenario.area, self.scenario.max_turn_steps, blocked)
-            self._threat_cache = (n, blocked, kernel)
-        return self._threat_cache[1], self._threat_cache[2]
+            self._obstacles = (blocked, kernel)
+        return self._obstacles
 
     @property
     def undetected_prior_count(self) -> int:
         """How many priors are still live (neither detected nor spent)."""
-        return sum(1 for p in self.priors if self.prior_is_live(p.target_id))
+        return int(np.count_nonzero(self._prior_live))
 
     def positions_km(self) -> FloatArray:
         """Every UAV's position (N, 2) km at the last snapshot."""
         return cell_centres_km(self.scenario.area, self.cells)
+
+    def goals_km(self, uavs: IntArray) -> FloatArray:
+        """(U, 2) the goal centres of UAVs `uavs`, km; NaN rows for no goal."""
+        g = self.goal_cells[uavs]
+        out = cell_centres_km(self.scenario.area, g)
+        out[g[:, 0] == NO_GOAL] = np.nan
+        return out
+
+    def swarm(self) -> Swarm:
+        """The snapshot's cells, headings and alive flags for `vehicles.airframe.resolve`."""
+        return Swarm(
+            cells=self.cells, headings=self.headings, alive=self.alive, scratch=self.scratch
+        )
+
+
+@dataclass(frozen=True, kw_only=True)
+class BucketGrid:
+    """Square buckets over the area for the kernels' "who is within reach" look-ups."""
+
+    bucket_km: float
+    """Side of a bucket, km (at least the reach looked up, so 3 x 3 buckets suffice)."""
+    nbx: int
+    """Buckets along x."""
+    nby: int
+    """Buckets along y."""
+
+    @property
+    def count(self) -> int:
+        """Number of buckets."""
+        return self.nbx * self.nby
+
+    @classmethod
+    def covering(cls, scenario: Scenario, reach_km: float) -> BucketGrid:
+        """Buckets of side `reach_km` (at least one cell) over the scenario's area."""
+        a = scenario.area
+        side = max(reach_km, a.cell_km_x)
+        return cls(
+            bucket_km=side,
+            nbx=max(1, math.ceil(a.size_km_x / side)),
+            nby=max(1, math.ceil(a.size_km_y / side)),
+        )
+
+
+def srp_reach_km(scenario: Scenario) -> float:
+    """How far a searched-path centre can act on a UAV's 3 x 3 cells: L_srp2 + one diagonal."""
+    return scenario.iapf.l_srp2_km + math.hypot(scenario.area.cell_km_x, scenario.area.cell_km_y)
+
+
+def urp_reach_km(scenario: Scenario) -> float:
+    """How far another UAV can act on a UAV's 3 x 3 cells (eq. 10's range) + one diagonal."""
+    return scenario.iapf.urp_range_km + math.hypot(scenario.area.cell_km_x, scenario.area.cell_km_y)

@@ -9,7 +9,7 @@ import numpy.typing as npt
 
 from protocol.states import Planner
 from scenarios.model import Scenario
-from vehicles import iapf
+from vehicles.iapf import IapfPlanner, Ranking
 from vehicles.knowledge import SwarmKnowledge
 
 FloatArray = npt.NDArray[np.float64]
@@ -17,36 +17,22 @@ IntArray = npt.NDArray[np.int64]
 
 
 class OnboardPlanner(Protocol):
-    """What the simulator and the vehicle process need of an onboard planner."""
+    """What `vehicles.step` needs of an onboard planner."""
 
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
         """Update any planner state once `knowledge` holds snapshot `knowledge.step`.
 
-        `sensed_uavs` are the indices of the UAVs whose sensor discs this
-        planner instance should take as searched this step.
+        `sensed_uavs` are the indices of the UAVs whose sensor discs count as
+        searched at this snapshot (the live ones).
         """
 
-    def decide(
-        self, knowledge: SwarmKnowledge, uav_idx: IntArray, assignment_km: FloatArray
-    ) -> iapf.Decision:
-        """Moves of UAVs `uav_idx` from the current snapshot."""
+    def rank(self, knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray) -> Ranking:
+        """The candidate moves of UAVs `chain` (ascending) ranked from the current snapshot.
+
+        `goals_km` (C, 2) are their cloud-server goals, NaN rows for none. A
+        UAV's rows must depend only on its own inputs and the snapshot.
+        """
         ...
-
-
-class IapfPlanner:
-    """The improved APF of Sect. 2.2: stateless beyond the shared knowledge."""
-
-    def __init__(self, scenario: Scenario) -> None:
-        self.scenario = scenario
-
-    def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
-        """Nothing to do: every field is derived from the knowledge."""
-
-    def decide(
-        self, knowledge: SwarmKnowledge, uav_idx: IntArray, assignment_km: FloatArray
-    ) -> iapf.Decision:
-        """eq. (14)/(15) decisions."""
-        return iapf.decide(self.scenario, knowledge, uav_idx, assignment_km)
 
 
 def make_planner(planner: Planner, scenario: Scenario, seed: int) -> OnboardPlanner:

@@ -9,30 +9,70 @@ is the only onboard code that reads the truth.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import numpy.typing as npt
 
-from scenarios.grid import vector_norm
+from scenarios.model import Scenario
+from vehicles import _kernels
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 
 
-def _distances(a_km: FloatArray, b_km: FloatArray) -> FloatArray:
-    return vector_norm(a_km[:, None, :] - b_km[None, :, :])
+@dataclass(frozen=True, kw_only=True)
+class Sensed:
+    """What UAVs `uavs` sensed at one iteration, as (row, index) pairs."""
+
+    targets: IntArray
+    """(K, 2) rows: position in `uavs`, index of the target in the scenario's order."""
+    threats: IntArray
+    """(H, 2) rows: position in `uavs`, index of the threat in the scenario's order."""
 
 
-def sense_targets(uavs_km: FloatArray, targets_km: FloatArray, radius_km: float) -> BoolArray:
-    """(U, T): True where target t is within `radius_km` of UAV u."""
-    if targets_km.shape[0] == 0 or uavs_km.shape[0] == 0:
-        return np.zeros((uavs_km.shape[0], targets_km.shape[0]), dtype=bool)
-    return _distances(uavs_km, targets_km) <= radius_km
+class MockSensor:
+    """The truth of one run (targets' tracks, threats) and the disc sensor over it."""
 
+    def __init__(self, scenario: Scenario, tracks_km: FloatArray | None) -> None:
+        self.scenario = scenario
+        self.tracks_km = np.zeros((1, 0, 2)) if tracks_km is None else tracks_km
+        """(steps + 1, T, 2) true target positions (None given: no targets, threats only)."""
+        ids = [] if tracks_km is None else [t.id for t in scenario.targets]
+        self.target_ids = np.array(ids, dtype=np.int64)
+        self.threat_ids = np.array([t.id for t in scenario.threats], dtype=np.int64)
+        self._threat_km = np.array([t.centre_km for t in scenario.threats], dtype=np.float64)
+        self._threat_km = self._threat_km.reshape(-1, 2)
+        self._threat_r = np.array([t.radius_km for t in scenario.threats], dtype=np.float64)
 
-def sense_threats(
-    uavs_km: FloatArray, centres_km: FloatArray, radii_km: FloatArray, radius_km: float
-) -> BoolArray:
-    """(U, M): True where UAV u's disc touches threat m's disc."""
-    if centres_km.shape[0] == 0 or uavs_km.shape[0] == 0:
-        return np.zeros((uavs_km.shape[0], centres_km.shape[0]), dtype=bool)
-    return _distances(uavs_km, centres_km) - radii_km[None, :] <= radius_km
+    def sense(
+        self,
+        step: int,
+        uavs: IntArray,
+        cells: IntArray,
+        target_known: BoolArray,
+        threat_known: BoolArray,
+    ) -> Sensed:
+        """Targets within R and threats touching R of each UAV of `uavs` at its cell.
+
+        `target_known` (T,) and `threat_known` (M,) mask what the UAV's knowledge
+        already holds (found targets, known threats): those are not reported again.
+        """
+        n = uavs.shape[0]
+        out_t = np.empty((n * self.target_ids.shape[0], 2), dtype=np.int64)
+        out_h = np.empty((n * self.threat_ids.shape[0], 2), dtype=np.int64)
+        nt, nh = _kernels.sense(
+            np.ascontiguousarray(uavs, dtype=np.int64),
+            np.ascontiguousarray(cells, dtype=np.int64),
+            self.scenario.area.cell_km_x,
+            self.scenario.sensor_radius_km,
+            self.tracks_km[step if self.target_ids.size else 0],
+            np.ascontiguousarray(target_known).view(np.uint8),
+            self._threat_km,
+            self._threat_r,
+            np.ascontiguousarray(threat_known).view(np.uint8),
+            out_t,
+            out_h,
+        )
+        return Sensed(targets=out_t[:nt], threats=out_h[:nh])

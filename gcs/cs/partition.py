@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
 
+from scenarios import _grid
 from scenarios.grid import km_to_cell
 from scenarios.model import Area
 
@@ -36,14 +38,16 @@ class Partition:
 
     def values(self, s_map: FloatArray, mode: str) -> FloatArray:
         """eq. (12): part_value_k, the sum (or by default the mean) of s_map over sub-area k."""
-        sums = np.add.reduceat(
-            np.add.reduceat(s_map, self.x_edges[:-1], axis=0), self.y_edges[:-1], axis=1
-        )  # (N_cols, N_rows), indexed [c, r]
-        per_k = sums.T.reshape(-1)  # k = row * N + column
+        per_k = np.empty(self.count, dtype=np.float64)  # k = row * N + column
+        _grid.block_sums(s_map, self.x_edges, self.y_edges, per_k)
         if mode == "sum":
             return per_k
-        sizes = np.outer(np.diff(self.y_edges), np.diff(self.x_edges)).reshape(-1)
-        return per_k / sizes
+        return per_k / self.sizes
+
+    @cached_property
+    def sizes(self) -> FloatArray:
+        """(N * N,) cells in each sub-area."""
+        return np.outer(np.diff(self.y_edges), np.diff(self.x_edges)).reshape(-1).astype(np.float64)
 
     def subarea_of(self, cell: tuple[int, int]) -> int:
         """Index of the sub-area containing `cell`."""

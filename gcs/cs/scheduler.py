@@ -3,7 +3,8 @@
 The interface is the one the networked ground station calls: each step it
 passes a `CsSnapshot` of what it knows (the UAVs' reports, detections, known
 threats) and gets back the new assignments. The scheduler keeps its own state
-(the search map, who is assigned where, cool-downs) and never sees the truth.
+(the search map, who is assigned where, cool-downs) as arrays over the UAVs
+and never sees the truth.
 """
 
 from __future__ import annotations
@@ -11,56 +12,37 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 
 from gcs.cs.partition import Partition, make_partition
 from gcs.cs.search_map import SearchMap
 from protocol.states import AssignmentState
 from scenarios.grid import cell_centres_km, vector_norm
-from scenarios.model import Scenario
+from scenarios.model import Scenario, ThreatSpec
 from scenarios.priors import PriorTrack, TargetPrior
 
-
-@dataclass(frozen=True, kw_only=True)
-class UavReport:
-    """What the ground station knows of one UAV at a snapshot."""
-
-    uav_id: int
-    """UAV index (simulator) or MAVLink system id (ground station)."""
-    cell: tuple[int, int]
-    """Current grid cell."""
-    heading: int
-    """Heading index 0..7."""
-    field_magnitude: float
-    """|F_i| reported by the onboard planner: the idle state of eq. (13)."""
-    assignment_state: AssignmentState
-    """CS_flag as the UAV reports it."""
-    alive: bool = True
-    """False once the UAV failed or its link was lost."""
-
-
-@dataclass(frozen=True, kw_only=True)
-class ThreatInfo:
-    """A known threat."""
-
-    threat_id: int
-    """Threat label."""
-    centre_km: tuple[float, float]
-    """Centre, km."""
-    radius_km: float
-    """Radius, km."""
+IntArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
 
 @dataclass(frozen=True, kw_only=True)
 class CsSnapshot:
-    """Everything the scheduler may use at one step."""
+    """Everything the scheduler may use at one step: what the UAVs reported, as columns."""
 
     step: int
     """Iteration of the snapshot."""
-    uavs: tuple[UavReport, ...]
-    """Every UAV of the mission, in id order."""
+    cells: IntArray
+    """(N, 2) every UAV's cell (row u: UAV u)."""
+    field_magnitude: FloatArray
+    """(N,) |F_i| reported by the onboard planner: the idle state of eq. (13)."""
+    assignment_state: IntArray
+    """(N,) CS_flag as each UAV reports it (`AssignmentState`)."""
+    alive: BoolArray
+    """(N,) False once a UAV failed or its link was lost."""
     detected_target_ids: frozenset[int]
     """Ids of all targets detected so far."""
-    threats: tuple[ThreatInfo, ...]
+    threats: tuple[ThreatSpec, ...]
     """Known threats, in id order."""
 
 
@@ -83,14 +65,6 @@ class Assignment:
 
 
 @dataclass
-class _UavBook:
-    subarea: int = -1
-    centre_cell: tuple[int, int] = (0, 0)
-    released_step: int | None = None
-    assigned_step: int | None = None
-
-
-@dataclass
 class CsEvent:
     """A release seen by the CS (for records and plots)."""
 
@@ -106,6 +80,7 @@ class CloudScheduler:
 
     def __init__(self, scenario: Scenario, priors: tuple[TargetPrior, ...]) -> None:
         cs = scenario.cs
+        n = scenario.uavs.count
         self.scenario = scenario
         self.partition: Partition = make_partition(scenario.area, cs.partitions)
         self.search_map = SearchMap(
@@ -121,103 +96,90 @@ class CloudScheduler:
         """Priors whose predicted position was searched in vain (`iapf.prior_expiry`)."""
         self.active = not cs.use_activation
         self.activated_step: int | None = None if cs.use_activation else 0
-        self.books: dict[int, _UavBook] = {}
+        self.subarea = np.full(n, -1, dtype=np.int64)
+        """(N,) the sub-area each UAV is assigned to, -1 for none."""
+        self.released_step = np.full(n, -1, dtype=np.int64)
+        """(N,) the step of each UAV's last release, -1 for never."""
         self.releases: list[CsEvent] = []
         # Goals are the centres of the centre cells: a cell survives the trip over MAVLink
         # (DO_REPOSITION in degE7) exactly, so both drivers fly to the same point.
         self._centres_km = cell_centres_km(scenario.area, self.partition.centre_cells)
 
-    def is_ready(self, uav: UavReport, step: int) -> bool:
-        """Ready (Sect. 2.3.5): alive, not assigned, and not in its cool-down."""
-        book = self.books.setdefault(uav.uav_id, _UavBook())
-        if not uav.alive or book.subarea >= 0:
-            return False
-        if book.released_step is None:
-            return True
+    def ready(self, alive: BoolArray, step: int) -> BoolArray:
+        """(N,) ready (Sect. 2.3.5): alive, not assigned, and not in its cool-down."""
+        ok = alive & (self.subarea < 0)
         if not self.scenario.cs.use_cooldown:
-            return True
+            return ok
         # Sect. 2.4: not assigned in the N_cool iterations after its release
-        return step > book.released_step + self.scenario.cs.n_cool
+        cooled = (self.released_step < 0) | (step > self.released_step + self.scenario.cs.n_cool)
+        return np.asarray(ok & cooled, dtype=bool)
 
     def _absorb(self, snap: CsSnapshot) -> None:
         """Update the books from the UAVs' reported assignment states."""
-        for u in snap.uavs:
-            book = self.books.setdefault(u.uav_id, _UavBook())
-            if book.subarea < 0:
-                continue
-            released = u.assignment_state in (
-                AssignmentState.RELEASED_ARRIVED,
-                AssignmentState.RELEASED_THREAT,
-            )
-            if u.alive and not released:
+        for u in np.flatnonzero(self.subarea >= 0):
+            state = int(snap.assignment_state[u])
+            alive = bool(snap.alive[u])
+            released = state in (AssignmentState.RELEASED_ARRIVED, AssignmentState.RELEASED_THREAT)
+            if alive and not released:
                 continue
             # a lost or failed UAV gives its sub-area back at once, with no cool-down
-            state = u.assignment_state if u.alive else AssignmentState.NONE
             self.releases.append(
                 CsEvent(
-                    uav_id=u.uav_id,
+                    uav_id=int(u),
                     step=snap.step,
-                    state=state,
-                    subarea=book.subarea,
-                    position_cell=u.cell,
+                    state=AssignmentState(state) if alive else AssignmentState.NONE,
+                    subarea=int(self.subarea[u]),
+                    position_cell=(int(snap.cells[u, 0]), int(snap.cells[u, 1])),
                 )
             )
-            book.subarea = -1
-            if u.alive:
-                book.released_step = snap.step
+            self.subarea[u] = -1
+            if alive:
+                self.released_step[u] = snap.step
 
     def step(self, snap: CsSnapshot) -> list[Assignment]:
         """Update the search map and return this step's new assignments."""
         self._absorb(snap)
-        alive = [u for u in snap.uavs if u.alive]
-        assigned_cells = [b.centre_cell for b in self.books.values() if b.subarea >= 0]
+        alive_cells = snap.cells[snap.alive]
+        held = self.subarea[self.subarea >= 0]
         threats = tuple((t.centre_km[0], t.centre_km[1], t.radius_km) for t in snap.threats)
-        alive_cells = np.array([u.cell for u in alive], dtype=np.int64).reshape(-1, 2)
-        self.search_map.update(
-            alive_cells,
-            np.array(assigned_cells, dtype=np.int64).reshape(-1, 2),
-            threats,
-        )
+        self.search_map.update(alive_cells, self.partition.centre_cells[held], threats)
         if self.scenario.iapf.prior_expiry == "searched":
             live_km = cell_centres_km(self.scenario.area, alive_cells)
             hit = self._prior_track.searched(snap.step, live_km)
             self.prior_spent |= {int(t) for t in self._prior_track.ids[hit]}
         if not self.active:
             pending = self.prior_target_ids - snap.detected_target_ids - self.prior_spent
-            remaining = len(pending)
-            if remaining <= self.scenario.cs.activation_remaining_targets:  # Sect. 2.3.5
+            if len(pending) <= self.scenario.cs.activation_remaining_targets:  # Sect. 2.3.5
                 self.active = True
                 self.activated_step = snap.step
         if not self.active:
             return []
         out: list[Assignment] = []
-        ready = [u for u in alive if self.is_ready(u, snap.step)]
+        ready = np.flatnonzero(self.ready(snap.alive, snap.step))
         for _ in range(self.scenario.cs.max_assignments_per_step):
-            if not ready:
+            if ready.size == 0:
                 break
-            choice = self.best(ready)
+            choice = self.best(snap, ready)
             if choice is None:
                 break
             k, u, value = choice
-            book = self.books[u.uav_id]
-            book.subarea = k
-            book.centre_cell = tuple(int(v) for v in self.partition.centre_cells[k])  # type: ignore[assignment]
-            book.assigned_step = snap.step
+            self.subarea[u] = k
+            cell = self.partition.centre_cells[k]
             centre = self._centres_km[k]
             out.append(
                 Assignment(
-                    uav_id=u.uav_id,
+                    uav_id=u,
                     step=snap.step,
                     subarea=k,
-                    centre_cell=book.centre_cell,
+                    centre_cell=(int(cell[0]), int(cell[1])),
                     centre_km=(float(centre[0]), float(centre[1])),
                     priority=value,
                 )
             )
-            ready = [r for r in ready if r.uav_id != u.uav_id]
+            ready = ready[ready != u]
         return out
 
-    def priorities(self, ready: list[UavReport]) -> np.ndarray:
+    def priorities(self, snap: CsSnapshot, ready: IntArray) -> FloatArray:
         """eq. (13) for every (sub-area, ready UAV): w_p0 part_value_k + w_p1 d_ik + w_p2 F_i.
 
         The minimum over UAVs of each row is priority_value_k; the argmin of the
@@ -226,24 +188,32 @@ class CloudScheduler:
         """
         cs = self.scenario.cs
         part_value = self.partition.values(self.search_map.values, cs.part_value)  # eq. (12)
-        pos = cell_centres_km(self.scenario.area, np.array([u.cell for u in ready]))
+        pos = cell_centres_km(self.scenario.area, snap.cells[ready])
         d = vector_norm(self._centres_km[:, None, :] - pos[None, :, :])
-        f = np.array([u.field_magnitude for u in ready], dtype=np.float64)
-        table = cs.w_p0 * part_value[:, None] + cs.w_p1 * d + cs.w_p2 * f[None, :]  # eq. (13)
-        taken = [b.subarea for b in self.books.values() if b.subarea >= 0]
-        table[taken, :] = np.inf
+        f = snap.field_magnitude[ready]
+        table: FloatArray = (
+            cs.w_p0 * part_value[:, None] + cs.w_p1 * d + cs.w_p2 * f[None, :]
+        )  # eq. (13)
+        table[self.subarea[self.subarea >= 0], :] = np.inf
         return table
 
-    def best(self, ready: list[UavReport]) -> tuple[int, UavReport, float] | None:
-        table = self.priorities(ready)
+    def best(self, snap: CsSnapshot, ready: IntArray) -> tuple[int, int, float] | None:
+        """(sub-area, UAV, priority) of the table's minimum; None when none is finite."""
+        table = self.priorities(snap, ready)
         flat = int(np.argmin(table))  # ties: lower sub-area, then lower UAV id
-        k, i = divmod(flat, len(ready))
+        k, i = divmod(flat, ready.shape[0])
         value = float(table[k, i])
         if not np.isfinite(value):
             return None
-        return k, ready[i], value
+        return k, int(ready[i]), value
 
     def assignment_of(self, uav_id: int) -> int:
         """The sub-area UAV `uav_id` is assigned to, or -1."""
-        book = self.books.get(uav_id)
-        return book.subarea if book is not None else -1
+        return int(self.subarea[uav_id])
+
+    def goal_cells(self) -> IntArray:
+        """(N, 2) each UAV's goal: the centre cell of its sub-area, -1 without one."""
+        out = np.full((self.subarea.shape[0], 2), -1, dtype=np.int64)
+        held = self.subarea >= 0
+        out[held] = self.partition.centre_cells[self.subarea[held]]
+        return out

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from scenarios import _grid
 from scenarios.grid import cells_in_circles, stamp_discs
 from scenarios.model import Area
 
@@ -40,12 +41,12 @@ class SearchMap:
         `threats`: known threats as (x_km, y_km, radius_km).
         """
         s = self.values
-        s *= self.tau  # line 5
-        s[(s > 0.0) & (s < self.infimum)] = self.infimum  # lines 6-8
+        _grid.decay_floor(s, self.tau, self.infimum)  # lines 5-8
         stamp_discs(s, self.area, uav_cells, self.radius_km, 1.0)  # lines 10-12
         stamp_discs(s, self.area, assigned_cells, self.radius_km, 1.0)  # lines 13-15
         if threats != self._threat_key:
             self._threat_key = threats
             arr = np.array(threats, dtype=np.float64).reshape(-1, 3)
             self._threat_mask = cells_in_circles(self.area, arr[:, :2], arr[:, 2], strict=False)
-        s[self._threat_mask] = self.gamma  # lines 17-21
+        if threats:
+            _grid.fill_where(s, self._threat_mask.view(np.uint8), self.gamma)  # lines 17-21

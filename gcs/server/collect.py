@@ -18,11 +18,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from gcs.mission import SeenTarget, SeenThreat, StepReport
+from gcs.mission import Sighting, StepReport, ThreatSighting
 from gcs.server.geo import latlon_km
 from protocol.geo import GridGeo
 from protocol.messages import PlannerStatus, PrivateMessage, TargetDetection, ThreatDetection
 from protocol.states import AssignmentState
+from scenarios.model import ThreatSpec
 
 
 @dataclass(slots=True)
@@ -99,14 +100,17 @@ def to_step_report(
         raise ValueError(f"UAV {uav}: no planner status to build a step report from")
     alive = alive and s.alive
     targets = tuple(
-        SeenTarget(target_id=t.target_id, position_km=latlon_km(geo, t.lat_deg, t.lon_deg))
+        Sighting(uav=uav, target_id=t.target_id, position_km=latlon_km(geo, t.lat_deg, t.lon_deg))
         for t in sorted(report.targets.values(), key=lambda t: t.target_id)
     )
     threats = tuple(
-        SeenThreat(
-            threat_id=h.threat_id,
-            centre_km=latlon_km(geo, h.lat_deg, h.lon_deg),
-            radius_km=h.radius_m / 1000.0,
+        ThreatSighting(
+            uav=uav,
+            threat=ThreatSpec(
+                id=h.threat_id,
+                centre_km=latlon_km(geo, h.lat_deg, h.lon_deg),
+                radius_km=h.radius_m / 1000.0,
+            ),
         )
         for h in sorted(report.threats.values(), key=lambda h: h.threat_id)
     )

@@ -17,7 +17,7 @@ import logging
 from collections.abc import Sequence
 
 from gcs.cs import Assignment
-from gcs.mission import StepReport
+from gcs.mission import StepReport, StepReports
 from gcs.server.collect import StepCollector, to_step_report
 from gcs.server.flight import Flight
 from gcs.server.geo import cell_centre_e7
@@ -66,7 +66,7 @@ class Lockstep:
             f.collector = collector
             await self._collect(collector, first, resend)
             reports = self._reports(collector)
-            assignments = f.log.record_step(k, reports)
+            assignments = f.log.record_step(k, StepReports.of(reports))
             f.collector = None
             f.next_step = k + 1
             for r in reports:
@@ -80,6 +80,7 @@ class Lockstep:
                 step=k,
                 roster=f.roster,
                 reports=reports,
+                goal_cells=f.log.goal_cells(),
                 collected=collector.reports,
             )
             tick = relays.next_tick(f.plan.mission_id)

@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from dataclasses import replace
 
 from gcs.cs import Assignment
-from gcs.mission import StepReport
+from gcs.mission import StepReport, StepReports
 from gcs.server.collect import StepCollector
 from gcs.server.flight import Flight
 from gcs.server.geo import cell_centre_e7
@@ -68,7 +68,7 @@ class Realtime(Lockstep):
                 station.send_bundle(f.active_sysids(), bundle)
                 await self._until(collector, t0 + (k + 1) * period_s, bundle)
                 reports = self._on_time(collector)
-                assignments = f.log.record_step(k, reports)
+                assignments = f.log.record_step(k, StepReports.of(reports))
                 f.collector = None
                 f.next_step = k + 1
                 for r in reports:
@@ -80,6 +80,7 @@ class Realtime(Lockstep):
                     step=k,
                     roster=f.roster,
                     reports=reports,
+                    goal_cells=f.log.goal_cells(),
                     collected={s: r for s, r in collector.reports.items() if collector.complete(s)},
                 )
                 bundle = [*relays.messages, relays.next_tick(f.plan.mission_id)]

@@ -2,17 +2,20 @@
 
 After collecting step k (docs/lockstep.md, One step, 5) every vehicle gets one
 HLAPF_SWARM_POSITION per UAV of the mission (failed and lost ones too, with
-alive=0, at their last cell) and every target and threat detection that a UAV
-alive at k reported, unchanged. The tick of step k+1 then counts them, so a
-vehicle knows when it holds all of them. The relays are ordered by UAV index
-and then by target or threat id; a vehicle treats them as sets, the order only
-makes the .tlog reproducible.
+alive=0, at their last cell; each with its cloud-server goal) and every target
+and threat detection that a UAV alive at k reported, unchanged. The tick of
+step k+1 then counts them, so a vehicle knows when it holds all of them. The
+relays are ordered by UAV index and then by target or threat id; a vehicle
+treats them as sets, the order only makes the .tlog reproducible.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
 
 from gcs.mission import StepReport
 from gcs.server.collect import VehicleReport
@@ -64,11 +67,14 @@ def step_relays(
     roster: Roster,
     reports: list[StepReport],
     collected: Mapping[int, VehicleReport],
+    goal_cells: npt.NDArray[np.int64],
 ) -> Relays:
     """The relays of `step` from the reports given to `MissionLog` and what was collected.
 
     `collected` maps system ids to their collected messages; only UAVs whose
-    report says alive contribute detections.
+    report says alive contribute detections. `goal_cells` (N, 2) are the cloud
+    server's goals after the step (`MissionLog.goal_cells`, -1 for none): every
+    vehicle resolves its move against its neighbours', which depend on theirs.
     """
     by_uav = sorted(reports, key=lambda r: r.uav)
     positions = tuple(
@@ -80,6 +86,11 @@ def step_relays(
             cell_y=r.cell[1],
             heading_sector=r.heading,
             alive=r.alive,
+            goal_cell=(
+                None
+                if goal_cells[r.uav, 0] < 0
+                else (int(goal_cells[r.uav, 0]), int(goal_cells[r.uav, 1]))
+            ),
         )
         for r in by_uav
     )

@@ -163,6 +163,8 @@
       <field type="uint16_t" name="cell_y">Grid cell index along y (north).</field>
       <field type="uint8_t" name="heading" enum="HLAPF_HEADING_SECTOR">Grid heading sector, 0..7 counter-clockwise from east.</field>
       <field type="uint8_t" name="flags" enum="HLAPF_VEHICLE_FLAGS" display="bitmask">Vehicle state bits.</field>
+      <field type="int16_t" name="goal_x" invalid="-1">Grid cell index along x of the vehicle's cloud-server goal for the next step (the centre cell of its assigned sub-area), -1 for none. Every vehicle needs every goal: a move is resolved against the moves of the vehicles near it (constraint C_c), which depend on their goals.</field>
+      <field type="int16_t" name="goal_y" invalid="-1">Grid cell index along y of that goal, -1 for none.</field>
     </message>
   </messages>
 </mavlink>

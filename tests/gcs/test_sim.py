@@ -35,19 +35,27 @@ def test_constraints_hold_over_whole_runs(seed: int, planner: str, uavs: int) ->
     cells = run.uav_cells
     # C_b: never outside the area
     assert (cells >= 0).all() and (cells[..., 0] < 100).all() and (cells[..., 1] < 100).all()
-    # C_m: every move is one cell in a direction within 45 degrees of the previous one
+    # every move is one cell; C_m (within 45 degrees of the previous heading) holds except
+    # where a UAV turned harder to keep C_c, and the summary counts exactly those
     moves = np.diff(cells, axis=0)
     heading = np.full(uavs, 2)
+    beyond = 0
     for k in range(moves.shape[0]):
         for u in range(uavs):
             if not run.uav_alive[k + 1, u]:
                 continue
             h = int(np.flatnonzero((moves[k, u] == DIRECTIONS).all(axis=1))[0])
-            assert (h - heading[u]) % 8 in (0, 1, 7), (k, u)
+            beyond += (h - heading[u]) % 8 not in (0, 1, 7)
             heading[u] = h
+    assert beyond == run.constraint_fallbacks["beyond_turn_limit"]
+    assert beyond <= 0.001 * moves.shape[0] * uavs
+    # C_c: no two live UAVs in one cell at any step
+    for k in range(cells.shape[0]):
+        live = cells[k][run.uav_alive[k]]
+        assert len({tuple(c) for c in live}) == live.shape[0], k
+    assert run.shared_cells == 0
     # C_r: no step inside a threat once it was known
     assert run.threat_violations_known == 0
-    assert run.constraint_fallbacks["beyond_turn_limit"] == 0
 
 
 def test_no_threat_is_ever_entered_over_seeds() -> None:

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import pytest
 
-from gcs.mission import MissionLog, SeenTarget, SeenThreat, StepReport
+from gcs.mission import MissionLog, Sighting, StepReport, StepReports, ThreatSighting
 from gcs.sim import simulate
 from protocol import ardupilot, codec, encoding
 from protocol.command import CommandInt, CommandLong
@@ -36,6 +36,7 @@ from protocol.messages import (
 )
 from scenarios import Scenario, load_scenario, scenario_hash
 from scenarios.failures import failure_schedule
+from scenarios.model import ThreatSpec
 from scenarios.priors import scenario_priors
 from scenarios.truth import draw_motion, target_tracks
 
@@ -193,25 +194,30 @@ async def lockstep(link: MavlinkLink, scenario: Scenario) -> MissionLog:
                     assignment_state=s.assignment_state,
                     move_tier=-1 if s.move_tier is None else s.move_tier,
                     targets=tuple(
-                        SeenTarget(
+                        Sighting(
+                            uav=sysid - 1,
                             target_id=t.target_id,
                             position_km=geo.latlon_to_km(t.lat_deg, t.lon_deg),
                         )
                         for t in c.targets.values()
                     ),
                     threats=tuple(
-                        SeenThreat(
-                            threat_id=h.threat_id,
-                            centre_km=geo.latlon_to_km(h.lat_deg, h.lon_deg),
-                            radius_km=h.radius_m / 1000.0,
+                        ThreatSighting(
+                            uav=sysid - 1,
+                            threat=ThreatSpec(
+                                id=h.threat_id,
+                                centre_km=geo.latlon_to_km(h.lat_deg, h.lon_deg),
+                                radius_km=h.radius_m / 1000.0,
+                            ),
                         )
                         for h in c.threats.values()
                     ),
                 )
             )
-        assignments = log.record_step(k, reports)
+        assignments = log.record_step(k, StepReports.of(reports))
         if k == scenario.steps:
             break
+        goals = log.goal_cells()
         relays: list[PrivateMessage] = [
             SwarmPosition(
                 mission_id=MISSION,
@@ -221,6 +227,9 @@ async def lockstep(link: MavlinkLink, scenario: Scenario) -> MissionLog:
                 cell_y=r.cell[1],
                 heading_sector=r.heading,
                 alive=r.alive,
+                goal_cell=None
+                if goals[r.uav, 0] < 0
+                else (int(goals[r.uav, 0]), int(goals[r.uav, 1])),
             )
             for r in reports
         ]

@@ -165,7 +165,7 @@ def test_wire_format_is_pinned() -> None:
         60103: (39, 14),
         60104: (150, 51),
         60105: (117, 48),
-        60106: (34, 15),
+        60106: (74, 19),
     }
     actual = {
         msg_id: (m.mavlink_map[msg_id].crc_extra, m.mavlink_map[msg_id].unpacker.size)

@@ -25,7 +25,8 @@ from vehicles.aco import (
     transition_probabilities,
 )
 from vehicles.airframe import INFEASIBLE, TURNS, UNIT_DIRECTIONS
-from vehicles.knowledge import SwarmKnowledge
+from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge
+from vehicles.step import onboard_step
 
 SHORT_STEPS = 60
 
@@ -42,14 +43,26 @@ def runs(short: Scenario) -> dict[int, RunResult]:
 
 
 def knowledge_at(
-    scenario: Scenario, cells: list[tuple[int, int]], headings: list[int] | None = None
+    scenario: Scenario,
+    cells: list[tuple[int, int]],
+    headings: list[int] | None = None,
+    found: tuple[int, ...] = (),
 ) -> SwarmKnowledge:
     """A snapshot-0 knowledge with the UAVs at `cells` (the rest at the south-west corner)."""
     n = scenario.uavs.count
     k = SwarmKnowledge(scenario, n, scenario_priors(scenario))
     all_cells = np.array([*cells, *[(0, 0)] * (n - len(cells))], dtype=np.int64)
     h = np.array([*(headings or [2] * len(cells)), *[2] * (n - len(cells))], dtype=np.int64)
-    k.observe(0, all_cells, h, np.arange(n) < len(cells))
+    k.absorb(
+        Snapshot(
+            step=0,
+            cells=all_cells,
+            headings=h,
+            alive=np.arange(n) < len(cells),
+            goal_cells=np.full((n, 2), NO_GOAL),
+            found=found,
+        )
+    )
     return k
 
 
@@ -191,8 +204,7 @@ def test_after_sensing_attributes_a_new_detection_to_the_disc_with_most_mass(
     paper: Scenario,
 ) -> None:
     # UAV 0 over prior 1 at (80, 70) km, UAV 1 over background far away
-    k = knowledge_at(paper, [(80, 70), (20, 90)])
-    k.add_target_detections(0, [1])
+    k = knowledge_at(paper, [(80, 70), (20, 90)], found=(1,))
     planner = AcoPlanner(paper, 0)
     planner.after_sensing(k, np.array([0, 1]))
     assert planner.tpm is not None
@@ -219,17 +231,22 @@ def test_after_sensing_rejects_a_stale_snapshot(paper: Scenario) -> None:
         planner.after_sensing(k, np.array([0]))
 
 
-def test_decide_needs_the_current_snapshot_and_refuses_assignments(paper: Scenario) -> None:
+def test_rank_needs_the_current_snapshot_and_refuses_assignments(paper: Scenario) -> None:
     k = knowledge_at(paper, [(10, 10)])
     planner = AcoPlanner(paper, 0)
     with pytest.raises(RuntimeError, match="after_sensing"):
-        planner.decide(k, np.array([0]), np.full((1, 2), np.nan))
+        planner.rank(k, np.array([0]), np.full((1, 2), np.nan))
     planner.after_sensing(k, np.array([0]))
     with pytest.raises(ValueError, match="cloud server"):
-        planner.decide(k, np.array([0]), np.array([[50.0, 50.0]]))
-    d = planner.decide(k, np.array([0]), np.full((1, 2), np.nan))
+        planner.rank(k, np.array([0]), np.array([[50.0, 50.0]]))
+    d = planner.rank(k, np.array([0]), np.full((1, 2), np.nan))
     assert d.mode[0] == iapf.Mode.FIELD
     assert d.field_magnitude[0] == pytest.approx(np.linalg.norm(planner.force(k, np.array([0]))))
+    # the ACS pick first, then the other moves by their probability
+    _, p, _ = planner.probabilities(k, np.array([0]))
+    order = np.argsort(d.preference[0], kind="stable")
+    assert d.preference[0, order[0]] == 0.0
+    assert list(p[0, order[1:]]) == sorted(p[0, order[1:]], reverse=True)
 
 
 def test_probabilities_are_zero_off_the_best_tier_at_a_border(paper: Scenario) -> None:
@@ -237,22 +254,22 @@ def test_probabilities_are_zero_off_the_best_tier_at_a_border(paper: Scenario) -
     k = knowledge_at(paper, [(0, 50), (5, 50)], headings=[4, 4])
     planner = AcoPlanner(paper, 0)
     planner.after_sensing(k, np.array([0, 1]))
-    cand, p, _ = planner.probabilities(k, np.array([0, 1]))
-    ok = best_tier(cand.tier)
+    _, tier = planner.tiers(k, np.array([0, 1]))
+    _, p, _ = planner.probabilities(k, np.array([0, 1]))
+    ok = best_tier(tier)
     assert np.all(p[~ok] == 0.0)
     np.testing.assert_allclose(p.sum(axis=1), 1.0)
-    assert cand.tier[0, 0] == INFEASIBLE and p[0, 0] == 0.0
+    assert tier[0, 0] == INFEASIBLE and p[0, 0] == 0.0
 
 
-def test_decide_is_idempotent(paper: Scenario) -> None:
+def test_rank_is_idempotent(paper: Scenario) -> None:
     k = knowledge_at(paper, [(10, 10), (30, 10), (50, 10)])
     planner = AcoPlanner(paper, 5)
     planner.after_sensing(k, np.array([0, 1, 2]))
     idx = np.array([0, 1, 2])
-    nan = np.full((3, 2), np.nan)
-    a = planner.decide(k, idx, nan)
-    b = planner.decide(k, idx, nan)
-    np.testing.assert_array_equal(a.moves.cells, b.moves.cells)
+    a = onboard_step(k, planner, idx)
+    b = onboard_step(k, planner, idx)
+    np.testing.assert_array_equal(a.cells, b.cells)
 
 
 # -- whole runs ------------------------------------------------------------------
@@ -273,15 +290,19 @@ def test_a_uav_deciding_alone_moves_as_in_the_batch(
     checked = [0]
 
     class Checking(AcoPlanner):
-        def decide(
-            self, knowledge: SwarmKnowledge, uav_idx: np.ndarray, assignment_km: np.ndarray
-        ) -> iapf.Decision:
-            batch = super().decide(knowledge, uav_idx, assignment_km)
-            for row, u in enumerate(uav_idx):
+        def rank(
+            self, knowledge: SwarmKnowledge, chain: np.ndarray, goals_km: np.ndarray
+        ) -> iapf.Ranking:
+            batch = super().rank(knowledge, chain, goals_km)
+            if chain.shape[0] < 2:
+                return batch
+            for row, u in enumerate(chain):
                 alone = copy.deepcopy(self)  # a vehicle's own planner, same history
-                d = AcoPlanner.decide(alone, knowledge, np.array([u]), assignment_km[row : row + 1])
-                assert np.array_equal(d.moves.cells[0], batch.moves.cells[row])
-                assert d.moves.headings[0] == batch.moves.headings[row]
+                alone.__class__ = AcoPlanner
+                d = onboard_step(knowledge, alone, np.array([u]))
+                a = AcoPlanner.rank(alone, knowledge, np.array([u]), goals_km[row : row + 1])
+                assert np.array_equal(a.preference[0], batch.preference[row])
+                assert np.array_equal(a.candidates.cells[0], batch.candidates.cells[row])
                 assert d.field_magnitude[0] == pytest.approx(batch.field_magnitude[row], rel=1e-12)
                 checked[0] += 1
             return batch

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -12,9 +13,11 @@ from vehicles.airframe import (
     INFEASIBLE,
     TURNS,
     Candidates,
+    Moves,
+    Swarm,
     blocked_cells,
     candidates,
-    choose,
+    resolve,
     viability_kernel,
 )
 
@@ -25,33 +28,42 @@ def kernel_for(paper: Scenario, threats: list[tuple[float, float, float]]):
     return blocked, viability_kernel(paper.area, 1, blocked)
 
 
+def swarm_of(paper: Scenario, cells: list[tuple[int, int]], headings: list[int]) -> Swarm:
+    """A swarm snapshot: these UAVs, all alive."""
+    a = paper.area
+    return Swarm(
+        cells=np.array(cells, dtype=np.int64).reshape(-1, 2),
+        headings=np.array(headings, dtype=np.int64),
+        alive=np.ones(len(cells), dtype=bool),
+        scratch=np.zeros((a.cells_x, a.cells_y), dtype=np.int64),
+    )
+
+
 def one_uav(
-    paper: Scenario,
-    cell: tuple[int, int],
-    heading: int,
-    blocked: np.ndarray,
-    kernel: np.ndarray,
-    others_km: np.ndarray | None = None,
+    paper: Scenario, cell: tuple[int, int], heading: int, blocked: np.ndarray, kernel: np.ndarray
 ) -> Candidates:
-    """The candidates of one UAV at `cell`, 45-degree turns, d_min 1 km."""
-    others = np.zeros((0, 2)) if others_km is None else others_km
+    """The candidates of one UAV at `cell` with 45-degree turns."""
     return candidates(
-        area=paper.area,
         cells=np.array([cell]),
         headings=np.array([heading]),
+        uavs=np.array([0]),
         max_turn_steps=1,
         blocked=blocked,
         kernel=kernel,
-        others_km=others,
-        others_mask=np.ones((1, others.shape[0]), dtype=bool),
-        min_separation_km=1.0,
+    )
+
+
+def choose_alone(c: Candidates, preference: np.ndarray, swarm: Swarm, rule: str = "step") -> Moves:
+    """UAV 0 of `swarm` picks among its candidates `c`, the others keeping their cells."""
+    return resolve(
+        c, preference, np.array([0]), swarm, rule=rule, min_separation_km=1.0, cell_km=1.0
     )
 
 
 def test_three_forward_moves_for_45_degrees(paper: Scenario) -> None:
     blocked, kernel = kernel_for(paper, [])
     c = one_uav(paper, (50, 50), 2, blocked, kernel)
-    forward = c.tier[0] == 0
+    forward = c.pair[0] == 0
     assert set(c.headings[0][forward]) == {1, 2, 3}  # NE, N, NW: the dark cells of Fig. 1
     assert [tuple(x) for x in c.cells[0][forward]] == [
         (50, 51),
@@ -73,16 +85,86 @@ def test_a_threat_is_never_entered_and_no_trap(paper: Scenario) -> None:
     assert blocked[50, 50] and not blocked[50, 57]
     c = one_uav(paper, (50, 43), 2, blocked, kernel)
     # straight north goes into the disc: not allowed at all
-    assert c.tier[0][list(TURNS).index(0)] == INFEASIBLE
+    assert c.pair[0][list(TURNS).index(0)] == 3
+    m = choose_alone(c, np.zeros((1, 8)), swarm_of(paper, [(50, 43)], [2]))
+    assert m.tier[0] < INFEASIBLE and tuple(m.cells[0]) != (50, 44)
 
 
-def test_separation_lowers_the_tier(paper: Scenario) -> None:
+@pytest.mark.parametrize("rule", ["step", "snapshot"])
+def test_separation_from_the_cells_before_the_move(paper: Scenario, rule: str) -> None:
     blocked, kernel = kernel_for(paper, [])
-    other = np.array([[50.5, 51.5]])  # the centre of cell (50, 51)
-    c = one_uav(paper, (50, 50), 2, blocked, kernel, others_km=other)
-    assert c.tier[0][0] == 1  # straight north would share the other UAV's cell
-    m = choose(c, np.zeros((1, 8)), np.array([[50, 50]]), np.array([2]))
+    c = one_uav(paper, (50, 50), 2, blocked, kernel)
+    swarm = swarm_of(paper, [(50, 50), (50, 51)], [2, 6])  # the other in cell (50, 51)
+    pref = np.zeros((1, 8))
+    pref[0, 0] = -1.0  # straight north would be the first choice, into the other's cell
+    m = choose_alone(c, pref + 1.0, swarm, rule)
     assert m.tier[0] == 0 and m.headings[0] == 3  # left (counter-clockwise) first on a tie
+    assert not swarm.scratch.any()  # the kernel leaves its grid as it found it
+
+
+def test_two_uavs_never_end_in_one_cell(paper: Scenario) -> None:
+    """Both want (51, 51): the lower system id gets it, the other its next-best cell."""
+    blocked, kernel = kernel_for(paper, [])
+    swarm = swarm_of(paper, [(50, 50), (52, 50)], [1, 3])  # NE and NW: crossing at (51, 51)
+    c = candidates(
+        cells=swarm.cells,
+        headings=swarm.headings,
+        uavs=np.array([0, 1]),
+        max_turn_steps=1,
+        blocked=blocked,
+        kernel=kernel,
+    )
+    pref = np.ones((2, 8))
+    pref[:, 0] = 0.0  # both fly straight on
+    both = resolve(
+        c,
+        pref,
+        np.array([0, 1]),
+        swarm,
+        rule="step",
+        min_separation_km=1.0,
+        cell_km=1.0,
+        component=np.array([0, 0]),
+    )
+    assert tuple(both.cells[0]) == (51, 51) and tuple(both.cells[1]) != (51, 51)
+    assert both.tier.tolist() == [0, 0]
+    old = resolve(
+        c, pref, np.array([0, 1]), swarm, rule="snapshot", min_separation_km=1.0, cell_km=1.0
+    )
+    assert [tuple(x) for x in old.cells] == [(51, 51), (51, 51)]  # release 0.1 let them share
+
+
+def test_a_higher_priority_uav_yields_when_a_later_one_has_no_other_move(
+    paper: Scenario,
+) -> None:
+    """The east-border squeeze of seed 0: UAV 2 can only go to (99, 47) or (98, 47)."""
+    blocked, kernel = kernel_for(paper, [])
+    swarm = swarm_of(paper, [(97, 46), (98, 46), (99, 46)], [1, 1, 2])
+    chain = np.array([0, 1, 2])
+    c = candidates(
+        cells=swarm.cells,
+        headings=swarm.headings,
+        uavs=chain,
+        max_turn_steps=1,
+        blocked=blocked,
+        kernel=kernel,
+    )
+    pref = np.tile(np.arange(8, dtype=np.float64), (3, 1))  # each prefers straight on
+    greedy = resolve(c, pref, chain, swarm, rule="step", min_separation_km=1.0, cell_km=1.0)
+    assert len({tuple(x) for x in greedy.cells}) == 2 and greedy.tier[2] == 1  # UAV 2 squeezed
+    m = resolve(
+        c,
+        pref,
+        chain,
+        swarm,
+        rule="step",
+        min_separation_km=1.0,
+        cell_km=1.0,
+        component=np.zeros(3, dtype=np.int64),
+    )
+    cells = [tuple(x) for x in m.cells]
+    assert len(set(cells)) == 3 and max(m.tier) == 0  # all separated, all viable
+    assert cells[0] != tuple(greedy.cells[0]) or cells[1] != tuple(greedy.cells[1])
 
 
 @settings(max_examples=60, deadline=None)
@@ -99,7 +181,7 @@ def test_a_viable_state_always_keeps_a_viable_forward_move(
     if not kernel[h, x, y]:
         return
     c = one_uav(paper, (x, y), h, blocked, kernel)
-    m = choose(c, np.array([pref]), np.array([[x, y]]), np.array([h]))
+    m = choose_alone(c, np.array([pref]), swarm_of(paper, [(x, y)], [h]))
     assert m.tier[0] == 0
     turn = (int(m.headings[0]) - h + 4) % 8 - 4
     assert abs(turn) <= 1

@@ -39,7 +39,7 @@ from vehicles.companion.checks import Level
 from vehicles.companion.config import CompanionConfig, DetectionSource
 from vehicles.companion.core import Companion, Phase, Side
 from vehicles.companion.steering import guided_target
-from vehicles.knowledge import KnownThreat, SwarmKnowledge
+from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge, sensed_threat
 
 GCS = (255, 190)
 MISSION_ID = 4242
@@ -650,7 +650,16 @@ def test_the_guided_target_stops_at_the_edge_and_before_a_known_threat() -> None
     assert guided_target(scenario, None, (0, 0), 5, 1) == (0, 0)  # the south-west corner
     knowledge = SwarmKnowledge(scenario, 1, ())
     threat = scenario.threats[0]
-    knowledge.add_threat(KnownThreat.sensed(threat.id, threat.centre_km, threat.radius_km, 0))
+    knowledge.absorb(
+        Snapshot(
+            step=0,
+            cells=np.array([[0, 0]]),
+            headings=np.array([2]),
+            alive=np.array([True]),
+            goal_cells=np.array([[NO_GOAL, NO_GOAL]]),
+            threats=(sensed_threat(threat.id, threat.centre_km, threat.radius_km),),
+        )
+    )
     blocked = knowledge.obstacles()[0]
     row = int(threat.centre_km[1] / scenario.area.cell_km_y)
     first = int(np.flatnonzero(blocked[:, row])[0])

@@ -2,32 +2,28 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from vehicles.fields import (
-    circular_std,
-    search_repulsion,
-    target_attraction,
-    threat_repulsion,
-    uav_repulsion,
-    uav_repulsion_magnitude,
-)
+from scenarios import load_scenario
+from vehicles.fields import Sources, circular_std, field_at, uav_repulsion_magnitude
 
-EAST = np.array([[1.0, 0.0]])
-
-
-def at(x: float, y: float) -> np.ndarray:
-    return np.array([[[x, y]]], dtype=np.float64)
+_PAPER = load_scenario("paper")
+SCENARIO = dataclasses.replace(_PAPER, iapf=dataclasses.replace(_PAPER.iapf, l_max_km=26.8))
+"""The paper's constants (k_srp 3, k_trp 20, d_max 3, b = c = 1, ...), with L_max = 26.8 km."""
+EAST = (1.0, 0.0)
+NORTH = (0.0, 1.0)
 
 
 def attraction(x: float, y: float, target: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
-    return target_attraction(
-        at(x, y), EAST, np.array([target]), np.array([10.0]), np.array([3.0]), 26.8
-    )[0, 0]
+    src = Sources(
+        priors_km=np.array([target]), prior_gains=np.array([10.0]), prior_luc_km=np.array([3.0])
+    )
+    return np.array(field_at(SCENARIO, (x, y), EAST, src).attraction)
 
 
 def test_attraction_inside_l_uc_follows_own_motion() -> None:
@@ -52,9 +48,8 @@ def test_attraction_is_zero_beyond_l_max_anywhere(d: float, angle: float) -> Non
 
 
 def srp(x: float, decay: float = 1.0) -> np.ndarray:
-    return search_repulsion(
-        at(x, 0.0), np.array([[0.0, 1.0]]), np.array([[0.0, 0.0]]), np.array([decay]), 3.0, 3.0, 6.0
-    )[0, 0]
+    src = Sources(srp_km=np.array([[0.0, 0.0]]), srp_decay=np.array([decay]))
+    return np.array(field_at(SCENARIO, (x, 0.0), NORTH, src).search_repulsion)
 
 
 def test_search_repulsion_piecewise() -> None:
@@ -75,9 +70,8 @@ def test_search_repulsion_shrinks_with_distance(d: float, delta: float) -> None:
 
 
 def threat(d_centre: float, radius: float = 3.0) -> np.ndarray:
-    return threat_repulsion(
-        at(d_centre, 0.0), np.array([[0.0, 0.0]]), np.array([radius]), 20.0, 3.0, 0.0, 0.1
-    )[0, 0]
+    src = Sources(threats_km=np.array([[0.0, 0.0]]), threat_radii_km=np.array([radius]))
+    return np.array(field_at(SCENARIO, (d_centre, 0.0), EAST, src).threat_repulsion)
 
 
 def test_threat_repulsion_from_the_edge() -> None:
@@ -101,45 +95,47 @@ def test_threat_repulsion_shrinks_with_distance(d: float, delta: float) -> None:
 def test_uav_repulsion_values() -> None:
     # eq. (10) with b = c = 1, d_min = 1: e^2 / (e^2 - e)^2 ~ 0.339 at 2 km
     e = math.e
-    assert math.isclose(
-        float(uav_repulsion_magnitude(np.array(2.0), 1, 1, 1, 0.1)), e**2 / (e**2 - e) ** 2
-    )
-    assert math.isclose(
-        float(uav_repulsion_magnitude(np.array(3.0), 1, 1, 1, 0.1)), e**3 / (e**3 - e) ** 2
-    )
+    assert math.isclose(uav_repulsion_magnitude(2.0, 1, 1, 1, 0.1), e**2 / (e**2 - e) ** 2)
+    assert math.isclose(uav_repulsion_magnitude(3.0, 1, 1, 1, 0.1), e**3 / (e**3 - e) ** 2)
     # clamped below d_min + margin
-    assert float(uav_repulsion_magnitude(np.array(0.5), 1, 1, 1, 0.1)) == float(
-        uav_repulsion_magnitude(np.array(1.1), 1, 1, 1, 0.1)
-    )
-    f = uav_repulsion(
-        at(2.0, 0.0),
-        np.array([[0.0, 0.0], [2.0, 0.0]]),
-        np.array([[True, False]]),
-        1.0,
-        1.0,
-        1.0,
-        0.1,
-        6.0,
-    )[0, 0]
-    assert np.allclose(f, [e**2 / (e**2 - e) ** 2, 0.0])  # away from UAV 0; itself masked
-    far = uav_repulsion(
-        at(7.0, 0.0), np.array([[0.0, 0.0]]), np.array([[True]]), 1.0, 1.0, 1.0, 0.1, 6.0
-    )
-    assert np.allclose(far, 0.0)
+    assert uav_repulsion_magnitude(0.5, 1, 1, 1, 0.1) == uav_repulsion_magnitude(1.1, 1, 1, 1, 0.1)
+    f = field_at(SCENARIO, (2.0, 0.0), EAST, Sources(uavs_km=np.array([[0.0, 0.0]])))
+    assert np.allclose(f.uav_repulsion, [e**2 / (e**2 - e) ** 2, 0.0])  # away from the UAV
+    far = field_at(SCENARIO, (7.0, 0.0), EAST, Sources(uavs_km=np.array([[0.0, 0.0]])))
+    assert np.allclose(far.uav_repulsion, 0.0)  # beyond the 6 km range
 
 
 @given(st.floats(1.1, 10.0), st.floats(0.001, 5.0))
 def test_uav_repulsion_shrinks_with_distance(d: float, delta: float) -> None:
-    near = float(uav_repulsion_magnitude(np.array(d), 1, 1, 1, 0.1))
-    far = float(uav_repulsion_magnitude(np.array(d + delta), 1, 1, 1, 0.1))
+    near = uav_repulsion_magnitude(d, 1, 1, 1, 0.1)
+    far = uav_repulsion_magnitude(d + delta, 1, 1, 1, 0.1)
     assert far <= near
 
 
 def test_circular_std() -> None:
-    same = np.tile(np.array([1.0, 1.0]), (1, 9, 1))
-    assert np.allclose(circular_std(same), 0.0, atol=1e-6)
-    opposite = np.array([[[1.0, 0.0], [-1.0, 0.0]]])
-    assert np.isinf(circular_std(opposite)).all()
-    spread = np.array([[[math.cos(a), math.sin(a)] for a in (-0.2, 0.0, 0.2)]])
+    same = np.tile(np.array([1.0, 1.0]), (9, 1))
+    assert math.isclose(circular_std(same), 0.0, abs_tol=1e-6)
+    opposite = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    assert math.isinf(circular_std(opposite))
+    spread = np.array([[math.cos(a), math.sin(a)] for a in (-0.2, 0.0, 0.2)])
     r = (1 + 2 * math.cos(0.2)) / 3
-    assert np.allclose(circular_std(spread), math.sqrt(-2 * math.log(r)))
+    assert math.isclose(circular_std(spread), math.sqrt(-2 * math.log(r)))
+    # a zero force has no direction and counts as a zero vector; all zero: infinity
+    assert math.isinf(circular_std(np.zeros((9, 2))))
+
+
+def test_the_total_adds_the_four_fields_in_the_kernels_order() -> None:
+    src = Sources(
+        priors_km=np.array([[10.0, 0.0]]),
+        prior_gains=np.array([10.0]),
+        prior_luc_km=np.array([3.0]),
+        srp_km=np.array([[-4.0, 0.0]]),
+        srp_decay=np.array([0.5]),
+        threats_km=np.array([[0.0, 5.0]]),
+        threat_radii_km=np.array([3.0]),
+        uavs_km=np.array([[0.0, -2.0]]),
+    )
+    f = field_at(SCENARIO, (0.0, 0.0), EAST, src)
+    parts = [f.attraction, f.search_repulsion, f.threat_repulsion, f.uav_repulsion]
+    assert all(np.linalg.norm(p) > 0 for p in parts)  # every field acts here
+    assert np.allclose(f.total, np.sum(parts, axis=0))

@@ -1,59 +1,122 @@
-"""Shared knowledge: search-repulsion centres (eq. 7), priors, detections."""
+"""Shared knowledge: search-repulsion centres (eq. 7), priors, detections, goals."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from scenarios import Scenario, load_scenario
+from scenarios.model import ThreatSpec
 from scenarios.priors import scenario_priors
-from vehicles.knowledge import SwarmKnowledge
+from vehicles.iapf import IapfPlanner
+from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge, sensed_threat
+
+
+def snap(
+    step: int,
+    cells: list[list[int]],
+    headings: list[int],
+    alive: list[bool],
+    *,
+    found: tuple[int, ...] = (),
+    threats: tuple[ThreatSpec, ...] = (),
+    goals: list[list[int]] | None = None,
+) -> Snapshot:
+    n = len(cells)
+    return Snapshot(
+        step=step,
+        cells=np.array(cells, dtype=np.int64),
+        headings=np.array(headings, dtype=np.int64),
+        alive=np.array(alive, dtype=bool),
+        goal_cells=np.array(goals if goals is not None else [[NO_GOAL, NO_GOAL]] * n),
+        found=found,
+        threats=threats,
+    )
 
 
 def test_srp_centre_is_the_mean_of_n_srp_positions(paper: Scenario) -> None:
     k = SwarmKnowledge(paper, 1, ())
     for step in range(10):
-        k.observe(step, np.array([[step, 0]]), np.array([0]), np.array([True]))
-    centres, decay = k.srp_sources(9)
+        k.absorb(snap(step, [[step, 0]], [0], [True]))
+    centres, births, _, _ = k.srp_sources()
     assert np.allclose(centres, [[5.0, 0.5]])  # eq. (7): mean of x = 0.5 .. 9.5
-    assert np.allclose(decay, [1.0])
+    assert births.tolist() == [9.0]  # born at the block's last iteration
     for step in range(10, 20):
-        k.observe(step, np.array([[step - 10, 1]]), np.array([0]), np.array([True]))
-    centres, decay = k.srp_sources(19)
-    assert np.allclose(centres, [[5.0, 0.5], [5.0, 1.5]])
-    assert np.allclose(decay, [np.exp(-0.9), 1.0])  # one N_srp period old
-    # centres out of reach of every UAV (beyond L_srp2 + a diagonal cell) are left out
-    k.observe(20, np.array([[40, 40]]), np.array([0]), np.array([True]))
-    assert k.srp_sources(20)[0].shape == (0, 2)
+        k.absorb(snap(step, [[step - 10, 1]], [0], [True]))
+    centres, births, _, _ = k.srp_sources()
+    assert np.allclose(centres, [[5.0, 0.5], [5.0, 1.5]]) and births.tolist() == [9.0, 19.0]
 
 
-def test_srp_decay_in_iterations() -> None:
-    s = load_scenario("paper", overrides=["iapf.srp_decay_unit=iteration"])
-    k = SwarmKnowledge(s, 1, ())
-    for step in range(12):
-        k.observe(step, np.array([[step, 0]]), np.array([0]), np.array([True]))
-    _, decay = k.srp_sources(12)
-    assert np.allclose(decay, [np.exp(-0.9 * 3)])
+def field_on_own_path(scenario: Scenario) -> float:
+    """|F| of a UAV that flew 10 cells east along y = 0 and is 3 steps past the centre."""
+    k = SwarmKnowledge(scenario, 1, ())
+    for step in range(13):
+        k.absorb(snap(step, [[step, 0]], [0], [True]))
+    # the centre (5.0, 0.5) was born at step 9; the UAV at (12.5, 0.5) is beyond L_srp1 (7.5 km)
+    ranking = IapfPlanner(scenario).rank(k, np.array([0]), np.full((1, 2), np.nan))
+    return float(ranking.field_magnitude[0])
+
+
+def test_srp_decay_counts_periods_or_iterations() -> None:
+    # eq. (8), 2nd case at d = 7.5 > L_srp2 = 6: no field; move the UAV closer via L_srp2
+    periods = load_scenario("paper", overrides=["iapf.l_srp2_km=8.0"])
+    iterations = load_scenario(
+        "paper", overrides=["iapf.l_srp2_km=8.0", "iapf.srp_decay_unit=iteration"]
+    )
+    d = 7.5
+    base = 3.0 * 3.0**2 / d**2  # k_srp L_srp1^2 / d^2
+    assert np.isclose(field_on_own_path(periods), base * np.exp(-0.9 * 3 / 10))
+    assert np.isclose(field_on_own_path(iterations), base * np.exp(-0.9 * 3))
 
 
 def test_dead_uav_leaves_no_centre_for_its_block(paper: Scenario) -> None:
     k = SwarmKnowledge(paper, 2, ())
     for step in range(10):
-        alive = np.array([True, step < 5])
-        k.observe(step, np.array([[step, 0], [step, 5]]), np.array([0, 0]), alive)
-    centres, _ = k.srp_sources(9)
+        k.absorb(snap(step, [[step, 0], [step, 5]], [0, 0], [True, step < 5]))
+    centres, _, _, _ = k.srp_sources()
     assert centres.shape == (1, 2)
 
 
 def test_priors_are_predicted_and_dropped_once_found(paper: Scenario) -> None:
     k = SwarmKnowledge(paper, 1, scenario_priors(paper))
-    k.observe(0, np.array([[50, 50]]), np.array([2]), np.array([True]))
+    k.absorb(snap(0, [[50, 50]], [2], [True]))
     pts, gains, l_uc = k.attraction_sources(0)
     assert pts.shape == (12, 2) and np.allclose(gains, 10.0) and np.allclose(l_uc, 3.0)
     pts10, _, _ = k.attraction_sources(10)
     # targets 1-8 stay at their last known position; 9-12 are dead-reckoned
     assert np.allclose(pts10[:8], pts[:8])
     assert np.allclose(pts10[8], np.array([8, 15]) + 1.0 * np.array([np.cos(1.0), np.sin(1.0)]))
-    assert k.add_target_detections(3, [9, 13]) == [9, 13]
-    assert k.add_target_detections(4, [9]) == []
+    k.absorb(snap(1, [[50, 51]], [2], [True], found=(9, 13)))
+    k.absorb(snap(2, [[50, 52]], [2], [True], found=(9,)))
+    assert k.found_step == {9: 1, 13: 1}  # the first report is the one that counts
     assert k.attraction_sources(5)[0].shape == (11, 2)
     assert k.undetected_prior_count == 11
+
+
+def test_threats_and_goals_come_with_the_snapshot(paper: Scenario) -> None:
+    k = SwarmKnowledge(paper, 2, ())
+    threat = sensed_threat(3, (60.0000004, 30.0), 6.0)
+    assert threat.centre_km == (60.0, 30.0)  # to the 1 mm of the wire
+    k.absorb(snap(0, [[10, 0], [20, 0]], [2, 2], [True, True], threats=(threat,)))
+    k.absorb(
+        snap(
+            1,
+            [[10, 1], [20, 1]],
+            [2, 2],
+            [True, True],
+            threats=(threat,),
+            goals=[[-1, -1], [12, 12]],
+        )
+    )
+    assert k.threat_step == {3: 0} and k.threats[3] == threat
+    blocked, _ = k.obstacles()
+    assert blocked[60, 30] and not blocked[10, 1]
+    goals = k.goals_km(np.array([0, 1]))
+    assert np.isnan(goals[0]).all() and np.allclose(goals[1], [12.5, 12.5])
+
+
+def test_snapshots_must_follow_each_other(paper: Scenario) -> None:
+    k = SwarmKnowledge(paper, 1, ())
+    k.absorb(snap(0, [[10, 0]], [2], [True]))
+    with pytest.raises(ValueError, match="after step 0"):
+        k.absorb(snap(2, [[10, 2]], [2], [True]))

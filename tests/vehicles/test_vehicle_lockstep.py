@@ -141,6 +141,7 @@ def sim_relays(scenario: Scenario, result: RunResult, k: int) -> list[PrivateMes
     """The relays of step k as a ground station would send them, from the simulator's record."""
     geo = scenario_geo(scenario)
     headings = headings_of(scenario, result)
+    goals = result.goal_cells()[k]
     relays: list[PrivateMessage] = [
         SwarmPosition(
             mission_id=MISSION_ID,
@@ -150,6 +151,7 @@ def sim_relays(scenario: Scenario, result: RunResult, k: int) -> list[PrivateMes
             cell_y=int(result.uav_cells[k, u, 1]),
             heading_sector=int(headings[k, u]),
             alive=bool(result.uav_alive[k, u]),
+            goal_cell=None if goals[u, 0] < 0 else (int(goals[u, 0]), int(goals[u, 1])),
         )
         for u in range(scenario.uavs.count)
     ]

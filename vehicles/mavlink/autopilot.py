@@ -29,7 +29,7 @@ from scenarios.grid import cell_centres_km
 from scenarios.model import Scenario
 from vehicles.mavlink.guided import KnownThreats, grid_step
 from vehicles.mavlink.modes import BEHAVIOUR, Behaviour, parse_mode
-from vehicles.sensor import sense_threats
+from vehicles.sensor import MockSensor
 
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_DENIED = 2
@@ -45,6 +45,9 @@ CLIMB_RATE_M_S = 5.0
 """Climb and descent rate towards the target altitude (ArduPlane's TECS default scale)."""
 
 MAV_SEVERITY_WARNING = 4
+_ONE = np.zeros(1, dtype=np.int64)
+"""The one aircraft a mock-sensor call asks about."""
+_NO_TARGETS = np.zeros(0, dtype=bool)
 MAV_SEVERITY_INFO = 6
 
 Cell = tuple[int, int]
@@ -134,6 +137,7 @@ class Autopilot:
         self.mission_seq = 1
         """Current mission item (MISSION_CURRENT)."""
         self.threats = KnownThreats(scenario)
+        self._threat_sensor = MockSensor(scenario, None)
         self.takeoff_alt_m = scenario.uavs.altitude_m
         """TKOFF_ALT: take-off altitude when MAV_CMD_NAV_TAKEOFF gives none."""
         self.rtl_alt_m = scenario.uavs.altitude_m
@@ -388,11 +392,11 @@ class Autopilot:
         threats = self.scenario.threats
         if not threats:
             return
-        here = cell_centres_km(self.scenario.area, self.cell)[None, :]
-        centres = np.array([t.centre_km for t in threats], dtype=np.float64)
-        radii = np.array([t.radius_km for t in threats], dtype=np.float64)
-        touched = sense_threats(here, centres, radii, self.scenario.sensor_radius_km)[0]
-        for m in np.flatnonzero(touched):
+        known = np.array([t.id in self.threats for t in threats], dtype=bool)
+        sensed = self._threat_sensor.sense(
+            0, _ONE, np.array([self.cell], dtype=np.int64), _NO_TARGETS, known
+        )
+        for _, m in sensed.threats:
             t = threats[m]
             if self.threats.add(t.id, t.centre_km, t.radius_km):
                 self.events.append(Text(MAV_SEVERITY_WARNING, f"Threat {t.id} sensed"))

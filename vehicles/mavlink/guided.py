@@ -25,17 +25,17 @@ from vehicles.airframe import (
     TURNS,
     UNIT_DIRECTIONS,
     Moves,
+    Swarm,
     blocked_cells,
     candidates,
-    choose,
+    resolve,
     viability_kernel,
 )
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-_NO_OTHERS_KM = np.zeros((0, 2))
-_NO_OTHERS_MASK = np.zeros((1, 0), dtype=bool)
+_ALONE = np.zeros(1, dtype=np.int64)
 _KEEP_PREFERENCE = (np.abs(TURNS).astype(np.float64) / 10.0)[None, :]
 """Straight first, then the gentlest turn (left before right: `TURNS` order)."""
 _CIRCLE_PREFERENCE = np.where(TURNS == 1, 0.0, 1.0 + np.abs(TURNS))[None, :].astype(np.float64)
@@ -50,6 +50,9 @@ class KnownThreats:
         self._scenario = scenario
         self._circles: dict[int, tuple[tuple[float, float], float]] = {}
         self._cache: tuple[int, BoolArray, BoolArray] | None = None
+        area = scenario.area
+        self.scratch = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
+        """The all-zero grid `vehicles.airframe.resolve` counts in (unused alone: no others)."""
 
     def __contains__(self, threat_id: int) -> bool:
         return threat_id in self._circles
@@ -90,15 +93,12 @@ def grid_step(
     headings = np.array([heading], dtype=np.int64)
     blocked, kernel = threats.obstacles()
     cand = candidates(
-        area=area,
         cells=cells,
         headings=headings,
+        uavs=_ALONE,
         max_turn_steps=scenario.max_turn_steps,
         blocked=blocked,
         kernel=kernel,
-        others_km=_NO_OTHERS_KM,
-        others_mask=_NO_OTHERS_MASK,
-        min_separation_km=scenario.uavs.min_separation_km,
     )
     here_km = cell_centres_km(area, cells[0])
     to_goal = None if goal_km is None else np.array(goal_km) - here_km
@@ -112,4 +112,15 @@ def grid_step(
         diag_km = float(np.hypot(area.size_km_x, area.size_km_y))
         dist = np.linalg.norm(cell_centres_km(area, cand.cells[0]) - np.array(goal_km), axis=-1)
         preference = (np.arccos(cos) + 1e-3 * dist / diag_km)[None, :]
-    return choose(cand, preference, cells, headings)
+    alone = Swarm(
+        cells=cells, headings=headings, alive=np.ones(1, dtype=bool), scratch=threats.scratch
+    )
+    return resolve(
+        cand,
+        preference,
+        _ALONE,
+        alone,
+        rule="snapshot",
+        min_separation_km=0.0,
+        cell_km=area.cell_km_x,
+    )

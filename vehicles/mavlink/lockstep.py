@@ -1,14 +1,15 @@
 """The onboard planner of a networked mission, in lockstep with the ground station.
 
-Charter (docs/lockstep.md is the contract; gcs/sim.py the reference loop):
+Charter (docs/lockstep.md is the contract; `vehicles.step` the one step):
 `LockstepPlanner` turns the ground station's private messages into this
 vehicle's reports. HLAPF_MISSION_START is checked against the vehicle's own
 scenario (hash, system id, steps) and refused loudly with a STATUSTEXT; the
-priors are held until complete; each HLAPF_TICK runs one step, exactly as the
-simulator runs it for this UAV, only when the vehicle holds exactly the relays
-the tick counts; a repeated tick gets the stored report again; no step runs
-twice. Before running step k the relays of step k-1 enter the knowledge in the
-order of `gcs.sim.share`: detections, threats, positions.
+priors are held until complete; each HLAPF_TICK runs one step, with the same
+`vehicles.step.onboard_step` the simulator calls for the whole swarm, only
+when the vehicle holds exactly the relays the tick counts; a repeated tick
+gets the stored report again; no step runs twice. Before running step k the
+relays of step k-1 become the `Snapshot` the simulator shares
+(`vehicles.step.share`).
 
 The truth (targets' tracks from the mission's seed, the threats) is read only
 to sense; the planner sees the priors, the relays and its own position.
@@ -47,10 +48,10 @@ from scenarios.priors import TargetPrior as KnownPrior
 from scenarios.priors import scenario_priors
 from scenarios.schema import START_HEADING, start_cells
 from scenarios.truth import draw_motion, target_tracks
-from vehicles.assignment import release_check
-from vehicles.knowledge import KnownThreat, SwarmKnowledge
+from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge, sensed_threat
 from vehicles.planner import OnboardPlanner, make_planner
-from vehicles.sensor import sense_targets, sense_threats
+from vehicles.sensor import MockSensor
+from vehicles.step import onboard_step, share
 
 _log = logging.getLogger(__name__)
 
@@ -140,12 +141,10 @@ class MissionRun:
         self.realtime = realtime
         """The ground station ticks on the wall clock: a late report of ours leaves a stale
         relay of our position (ours wins), and missed steps are caught up (`_catch_up`)."""
-        motion = draw_motion(scenario, start.seed)
-        self._truth_ids = motion.ids
-        self._truth_km = target_tracks(scenario, motion)
-        self._threat_c = np.array([t.centre_km for t in scenario.threats], dtype=np.float64)
-        self._threat_c = self._threat_c.reshape(-1, 2)
-        self._threat_r = np.array([t.radius_km for t in scenario.threats], dtype=np.float64)
+        self.sensor = MockSensor(
+            scenario, target_tracks(scenario, draw_motion(scenario, start.seed))
+        )
+        """The mock sensor over the mission's truth (read only to sense)."""
         self._expected_priors = len(scenario.prior_targets)
         self._priors: dict[int, TargetPrior] = {}
         self.knowledge: SwarmKnowledge | None = None
@@ -281,33 +280,44 @@ class MissionRun:
     # --- the step (gcs/sim.py) -------------------------------------------------------
 
     def _share(self, step: int, relays: _Relays) -> bool:
-        """The relays of ``step`` into the knowledge, in the order of `gcs.sim.share`."""
+        """The relays of ``step`` into the knowledge: the simulator's `Snapshot` of it."""
         knowledge = self.knowledge
         assert knowledge is not None and self.planner is not None
         n, first = self.start.uav_count, self.start.first_sysid
         if sorted(relays.positions) != list(range(first, first + n)):
             _log.warning("vehicle %d: step %d relays name other vehicles", self.sysid, step)
             return False
-        target_ids = sorted({t.target_id for t in relays.targets.values()})
-        knowledge.add_target_detections(step, target_ids)
-        threats = {t.threat_id: t for t in relays.threats.values()}
-        for threat_id in sorted(threats):
-            t = threats[threat_id]
-            centre_km = self.geo.latlon_to_km(t.lat_deg, t.lon_deg)
-            radius_km = t.radius_m / 1000.0
-            knowledge.add_threat(KnownThreat.sensed(threat_id, centre_km, radius_km, step))
         order = [relays.positions[first + u] for u in range(n)]
         cells = np.array([(p.cell_x, p.cell_y) for p in order], dtype=np.int64)
         headings = np.array([int(p.heading_sector) for p in order], dtype=np.int64)
+        goals = np.array(
+            [p.goal_cell if p.goal_cell is not None else (NO_GOAL, NO_GOAL) for p in order],
+            dtype=np.int64,
+        )
         mine = order[self.u]
         if (mine.cell_x, mine.cell_y) != self.cell:
             if self.realtime:  # our report was late: the relay is where we were before
                 cells[self.u], headings[self.u] = self.cell, self.heading
             else:
                 _log.warning("vehicle %d: step %d relay puts it elsewhere", self.sysid, step)
-        alive = np.array([p.alive for p in order], dtype=bool)
-        knowledge.observe(step, cells, headings, alive)
-        self.planner.after_sensing(knowledge, np.flatnonzero(alive))
+        threats = {t.threat_id: t for t in relays.threats.values()}
+        snapshot = Snapshot(
+            step=step,
+            cells=cells,
+            headings=headings,
+            alive=np.array([p.alive for p in order], dtype=bool),
+            goal_cells=goals,
+            found=tuple(sorted({t.target_id for t in relays.targets.values()})),
+            threats=tuple(
+                sensed_threat(
+                    tid,
+                    self.geo.latlon_to_km(threats[tid].lat_deg, threats[tid].lon_deg),
+                    threats[tid].radius_m / 1000.0,
+                )
+                for tid in sorted(threats)
+            ),
+        )
+        share(knowledge, self.planner, snapshot)
         return True
 
     def _run_step(self, k: int) -> tuple[Outgoing, ...]:
@@ -321,21 +331,17 @@ class MissionRun:
         if self.alive and self.hooks is not None:
             fix = self.hooks.position_fix(self, k)
         if k > 0 and self.alive:
-            me = np.array([self.u])
-            t_c, t_r = knowledge.threat_arrays()
-            # onboard, before deciding: release on arrival or a centre in a known threat
-            state = release_check(
-                self.scenario, knowledge.positions_km()[me], self.centre_km[None, :], t_c, t_r
-            )[0]
-            self.state = AssignmentState(int(state))
+            decided = onboard_step(
+                knowledge, self.planner, np.array([self.u]), own_goals_km=self.centre_km[None, :]
+            )
+            self.state = AssignmentState(int(decided.assignment_state[0]))
             if self.state >= AssignmentState.RELEASED_ARRIVED:
                 self.centre_km = np.full(2, np.nan)
             if fix is None:
-                decision = self.planner.decide(knowledge, me, self.centre_km[None, :])
-                self.cell = (int(decision.moves.cells[0, 0]), int(decision.moves.cells[0, 1]))
-                self.heading = int(decision.moves.headings[0])
-                self.field_magnitude = float(decision.field_magnitude[0])
-                self.move_tier = int(decision.moves.tier[0])
+                self.cell = (int(decided.cells[0, 0]), int(decided.cells[0, 1]))
+                self.heading = int(decided.headings[0])
+                self.field_magnitude = float(decided.field_magnitude[0])
+                self.move_tier = int(decided.tier[0])
         if fix is not None:  # the aircraft is off the plan: report where it is, no move
             self.cell, self.heading = fix
             self.field_magnitude, self.move_tier = 0.0, None
@@ -367,32 +373,27 @@ class MissionRun:
     ) -> tuple[list[Outgoing], list[Outgoing]]:
         """The mock sensor at step k in ``cell`` (default: this UAV's): targets and threats
         the knowledge does not hold yet."""
-        scenario = self.scenario
-        here = cell_centres_km(scenario.area, np.array([self.cell if cell is None else cell]))
-        radius = scenario.sensor_radius_km
-        seen = sense_targets(here, self._truth_km[k], radius)[0]
-        touched = sense_threats(here, self._threat_c, self._threat_r, radius)[0]
+        sensor = self.sensor
+        here = np.array([self.cell if cell is None else cell], dtype=np.int64)
+        target_known = np.array([int(t) in knowledge.found_step for t in sensor.target_ids])
+        threat_known = np.array([int(t) in knowledge.threats for t in sensor.threat_ids])
+        sensed = sensor.sense(k, np.zeros(1, dtype=np.int64), here, target_known, threat_known)
         targets: list[Outgoing] = []
-        for t in np.flatnonzero(seen):
-            target_id = int(self._truth_ids[t])
-            if target_id in knowledge.found_step:
-                continue
-            lat, lon = self.geo.km_to_latlon(*self._truth_km[k, t])
+        for _, t in sensed.targets:
+            lat, lon = self.geo.km_to_latlon(*sensor.tracks_km[k, t])
             targets.append(
                 TargetDetection(
                     mission_id=self.start.mission_id,
                     step=k,
                     vehicle_id=self.sysid,
-                    target_id=target_id,
+                    target_id=int(sensor.target_ids[t]),
                     lat_deg=lat,
                     lon_deg=lon,
                 )
             )
         threats: list[Outgoing] = []
-        for m in np.flatnonzero(touched):
-            threat = scenario.threats[m]
-            if threat.id in knowledge.threats:
-                continue
+        for _, m in sensed.threats:
+            threat = self.scenario.threats[m]
             lat, lon = self.geo.km_to_latlon(*threat.centre_km)
             threats.append(
                 ThreatDetection(

@@ -282,7 +282,7 @@ class Vehicle:
             ap.guided_cell = ap.cell  # let go of the target: circle here
         if run.knowledge is not None:
             for threat in run.knowledge.threats.values():
-                ap.threats.add(threat.threat_id, threat.centre_km, threat.radius_km)
+                ap.threats.add(threat.id, threat.centre_km, threat.radius_km)
 
     def _set_mode_message(self, msg: MavlinkMessage) -> MavlinkMessage:
         """SET_MODE (the old message MAVProxy may use): ArduPilot acks it as command 11."""

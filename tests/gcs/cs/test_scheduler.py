@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
 
-from gcs.cs import CloudScheduler, CsSnapshot, ThreatInfo, UavReport
+from gcs.cs import CloudScheduler, CsSnapshot
 from protocol.states import AssignmentState
 from scenarios import Scenario
-from scenarios.model import Area
+from scenarios.model import Area, ThreatSpec
 from scenarios.priors import TargetPrior
+
+UAVS = 10
+"""The paper's swarm: UAVs a test does not name are out of the mission (not alive)."""
 
 
 def small(paper: Scenario, **cs: object) -> Scenario:
@@ -30,25 +34,51 @@ def priors(*ids: int) -> tuple[TargetPrior, ...]:
     )
 
 
+@dataclass(frozen=True)
+class Uav:
+    """One UAV's row of a snapshot."""
+
+    uav_id: int
+    cell: tuple[int, int]
+    field_magnitude: float
+    assignment_state: AssignmentState
+    alive: bool
+
+
 def uav(
     i: int,
     cell: tuple[int, int],
     f: float = 0.0,
     state: AssignmentState = AssignmentState.NONE,
     alive: bool = True,
-) -> UavReport:
-    return UavReport(
-        uav_id=i, cell=cell, heading=2, field_magnitude=f, assignment_state=state, alive=alive
-    )
+) -> Uav:
+    return Uav(i, cell, f, state, alive)
 
 
 def snap(
     step: int,
-    *uavs: UavReport,
+    *uavs: Uav,
     found: frozenset[int] = frozenset(),
-    threats: tuple[ThreatInfo, ...] = (),
+    threats: tuple[ThreatSpec, ...] = (),
 ) -> CsSnapshot:
-    return CsSnapshot(step=step, uavs=uavs, detected_target_ids=found, threats=threats)
+    cells = np.zeros((UAVS, 2), dtype=np.int64)
+    f = np.zeros(UAVS)
+    state = np.zeros(UAVS, dtype=np.int64)
+    alive = np.zeros(UAVS, dtype=bool)
+    for u in uavs:
+        cells[u.uav_id] = u.cell
+        f[u.uav_id] = u.field_magnitude
+        state[u.uav_id] = u.assignment_state
+        alive[u.uav_id] = u.alive
+    return CsSnapshot(
+        step=step,
+        cells=cells,
+        field_magnitude=f,
+        assignment_state=state,
+        alive=alive,
+        detected_target_ids=found,
+        threats=threats,
+    )
 
 
 def test_priority_eq_13_by_hand(paper: Scenario) -> None:
@@ -56,8 +86,9 @@ def test_priority_eq_13_by_hand(paper: Scenario) -> None:
     cs = CloudScheduler(s, ())
     cs.search_map.values[:] = 0.0
     cs.search_map.values[:10, :10] = 0.5  # sub-area 0 half searched
-    ready = [uav(0, (4, 4), f=2.0), uav(1, (14, 14), f=0.5)]
-    table = cs.priorities(ready)
+    now = snap(0, uav(0, (4, 4), f=2.0), uav(1, (14, 14), f=0.5))
+    ready = np.array([0, 1])
+    table = cs.priorities(now, ready)
     # goals: the centres of the centre cells; UAVs at (4.5, 4.5), (14.5, 14.5) km
     d = np.array(
         [
@@ -69,10 +100,10 @@ def test_priority_eq_13_by_hand(paper: Scenario) -> None:
     expected = 10.0 * part[:, None] + 0.1 * d + 1.0 * np.array([2.0, 0.5])[None, :]
     assert np.allclose(table, expected)
     # the minimum names the sub-area and the UAV: UAV 1 (idle, close) to sub-area 3
-    best = cs.best(ready)
+    best = cs.best(now, ready)
     assert best is not None
     k, chosen, value = best
-    assert (k, chosen.uav_id) == (3, 1) and np.isclose(value, expected[3, 1])
+    assert (k, chosen) == (3, 1) and np.isclose(value, expected[3, 1])
 
 
 def test_activation_waits_for_prior_targets(paper: Scenario) -> None:

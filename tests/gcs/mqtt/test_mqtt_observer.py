@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from gcs.mission import StepReport
+from gcs.mission import StepReport, StepReports
 from gcs.mqtt import MissionInfo, MqttBridge, MqttSettings
 from gcs.mqtt.observer import MqttObserver, OperatorAbortError
 from gcs.server.flight import Flight, MissionPlan
@@ -50,7 +50,7 @@ async def fly(
             out = flight.roster.dropout(u)
             gone = out is not None and out.step <= k
             reports.append(flight.out_report(u) if gone else flown_report(s, u, k))
-        flight.log.record_step(k, reports)
+        flight.log.record_step(k, StepReports.of(reports))
         flight.next_step = k + 1
         for r in reports:
             flight.last[r.uav] = r

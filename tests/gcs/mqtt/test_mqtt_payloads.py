@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.mission import MissionLog, SeenTarget, SeenThreat, StepReport
+from gcs.mission import MissionLog, Sighting, StepReport, StepReports, ThreatSighting
 from gcs.mqtt import payloads
 from gcs.mqtt.info import MissionInfo, replay_mission_id
 from gcs.mqtt.payloads import LinkStatus, MissionStatus
@@ -41,16 +41,10 @@ def reports(s: Scenario, k: int) -> list[StepReport]:
             field_magnitude=0.25 * u,
             assignment_state=AssignmentState.NONE,
             move_tier=0 if k else -1,
-            targets=(SeenTarget(target_id=1, position_km=(1.5, 2.5)),) if (u, k) == (1, 1) else (),
-            threats=(
-                (
-                    SeenThreat(
-                        threat_id=threat.id, centre_km=threat.centre_km, radius_km=threat.radius_km
-                    ),
-                )
-                if (u, k) == (0, 2)
-                else ()
+            targets=(
+                (Sighting(uav=u, target_id=1, position_km=(1.5, 2.5)),) if (u, k) == (1, 1) else ()
             ),
+            threats=((ThreatSighting(uav=u, threat=threat),) if (u, k) == (0, 2) else ()),
         )
         for u in range(3)
     ]
@@ -63,7 +57,7 @@ def flown(scenario: Scenario) -> tuple[list[MissionStep], RunResult]:
     live = []
     for k in range(scenario.steps + 1):
         r = reports(scenario, k)
-        log.record_step(k, r)
+        log.record_step(k, StepReports.of(r))
         live.append(step_from_log(log, k, r))
     return live, log.result(np.zeros((scenario.steps + 1, len(scenario.targets), 2)), 0.0)
 

@@ -110,8 +110,9 @@ def test_the_step_report_carries_the_status_and_the_sightings(paper: Scenario) -
     assert r.assignment_state is AssignmentState.ACTIVE
     assert [t.target_id for t in r.targets] == [4]
     (h,) = r.threats
-    assert (quantize_km(h.centre_km[0]), quantize_km(h.centre_km[1])) == (42.5, 17.25)
-    assert quantize_km(h.radius_km) == 5.5
+    assert h.uav == 0 and h.threat.id == 2
+    assert (quantize_km(h.threat.centre_km[0]), quantize_km(h.threat.centre_km[1])) == (42.5, 17.25)
+    assert quantize_km(h.threat.radius_km) == 5.5
 
 
 def test_no_move_is_the_simulators_minus_one_and_dead_reports_see_nothing(

@@ -6,7 +6,7 @@ import asyncio
 import io
 import logging
 
-from gcs.mission import StepReport
+from gcs.mission import StepReport, StepReports
 from gcs.server.flight import Flight, MissionPlan
 from gcs.server.progress import StatusLine
 from protocol.states import AssignmentState
@@ -18,18 +18,20 @@ def flight_after_step_0() -> Flight:
     f = Flight(MissionPlan.make(s, "hl-apf", 0, mission_id=1))
     f.log.record_step(
         0,
-        [
-            StepReport(
-                uav=u,
-                cell=(10 * u, 0),
-                heading=2,
-                alive=u != 1,
-                field_magnitude=0.0,
-                assignment_state=AssignmentState.NONE,
-                move_tier=-1,
-            )
-            for u in range(3)
-        ],
+        StepReports.of(
+            [
+                StepReport(
+                    uav=u,
+                    cell=(10 * u, 0),
+                    heading=2,
+                    alive=u != 1,
+                    field_magnitude=0.0,
+                    assignment_state=AssignmentState.NONE,
+                    move_tier=-1,
+                )
+                for u in range(3)
+            ]
+        ),
     )
     return f
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from gcs.mission import StepReport
 from gcs.server.collect import VehicleReport
 from gcs.server.relay import first_tick, step_relays
@@ -55,7 +57,9 @@ def test_every_uav_position_and_every_live_sighting_is_relayed_and_counted() -> 
         roster=roster,
         reports=[report(2), report(0), report(1, alive=False)],
         collected=collected,
+        goal_cells=np.array([[-1, -1], [4, 5], [-1, -1]]),
     )
+    assert [p.goal_cell for p in relays.positions] == [None, (4, 5), None]
     assert [(p.vehicle_id, p.alive, (p.cell_x, p.cell_y)) for p in relays.positions] == [
         (11, True, (0, 0)),
         (12, False, (1, 2)),

@@ -1,0 +1,21 @@
+"""Type stubs of the compiled grid kernels (`_grid.pyx` documents each function)."""
+
+import numpy as np
+import numpy.typing as npt
+
+def stamp(
+    grid: npt.NDArray[np.uint8] | npt.NDArray[np.float64],
+    cells: npt.NDArray[np.int64],
+    offsets: npt.NDArray[np.int64],
+    value: float | np.uint8,
+) -> int: ...
+def decay_floor(grid: npt.NDArray[np.float64], tau: float, infimum: float) -> None: ...
+def fill_where(
+    grid: npt.NDArray[np.float64], mask: npt.NDArray[np.uint8], value: float
+) -> None: ...
+def block_sums(
+    grid: npt.NDArray[np.float64],
+    x_edges: npt.NDArray[np.int64],
+    y_edges: npt.NDArray[np.int64],
+    out: npt.NDArray[np.float64],
+) -> None: ...

@@ -1,0 +1,25 @@
+"""Build of the compiled kernels; everything else is configured in pyproject.toml.
+
+The hot loops of the onboard step, the cloud server and the metrics are Cython
+(docs/architecture.md, "Compiled kernels"): compiled once at install time, so a
+vehicle process imports them in a millisecond instead of compiling anything.
+"""
+
+from Cython.Build import cythonize
+from setuptools import Extension, setup
+
+KERNELS = ["vehicles/_kernels.pyx", "scenarios/_grid.pyx"]
+
+setup(
+    ext_modules=cythonize(
+        [
+            Extension(
+                path[: -len(".pyx")].replace("/", "."),
+                [path],
+                extra_compile_args=["-O3"],
+            )
+            for path in KERNELS
+        ],
+        compiler_directives={"language_level": 3},
+    )
+)
