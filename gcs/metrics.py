@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from scenarios.grid import cell_centres_km, cells_in_circles, stamp_discs
+from scenarios import _grid
+from scenarios.grid import cell_centres_km, cells_in_circles, disc_offsets
 from scenarios.model import Scenario, ThreatSpec
 
 FloatArray = npt.NDArray[np.float64]
@@ -54,9 +55,12 @@ class MissionMetrics:
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         a = scenario.area
-        self.searched = np.zeros((a.cells_x, a.cells_y), dtype=bool)  # grid(m, n) of eq. (2)
-        self._with_threats = np.zeros((a.cells_x, a.cells_y), dtype=bool)
+        shape = (a.cells_x, a.cells_y)
+        self.searched = np.zeros(shape, dtype=bool)  # grid(m, n) of eq. (2)
+        self._with_threats = np.zeros(shape, dtype=bool)
         self._cells = a.cells_x * a.cells_y
+        self._offsets = disc_offsets(a, scenario.sensor_radius_km)
+        self._scratch = np.zeros(shape, dtype=np.int64)
         self._searched_n = 0
         self._with_threats_n = 0
         self.values = {t.id: t.value for t in scenario.targets}
@@ -64,10 +68,10 @@ class MissionMetrics:
         self._found_value = 0.0
         self.curves = Curves()
         self._inside = {t.id: _strictly_inside(scenario, t) for t in scenario.threats}
-        self._inside_any = np.zeros((a.cells_x, a.cells_y), dtype=bool)
+        self._inside_any = np.zeros(shape, dtype=bool)
         for mask in self._inside.values():
             self._inside_any |= mask
-        self._inside_known = np.zeros((a.cells_x, a.cells_y), dtype=bool)
+        self._inside_known = np.zeros(shape, dtype=bool)
         self._known: set[int] = set()
         self.threat_violations = 0
         self.threat_violations_known = 0
@@ -89,18 +93,39 @@ class MissionMetrics:
         their cells count for `coverage_with_threats` from this step on, and a
         UAV inside one known before this step broke constraint C_r.
         """
-        live = cells[alive]
+        live = np.ascontiguousarray(cells[alive], dtype=np.int64)
+        new_s, new_w, violations, violations_known, shared = _grid.metrics_step(
+            self.searched.view(np.uint8),
+            self._with_threats.view(np.uint8),
+            self._inside_any.view(np.uint8),
+            self._inside_known.view(np.uint8),
+            live,
+            self._offsets,
+            self._scratch,
+        )
+        self._searched_n += new_s
+        self._with_threats_n += new_w
+        self.threat_violations += violations
+        self.threat_violations_known += violations_known
+        self.shared_cells += shared
+        if len(known) > len(self._known):
+            self._learn(known)
+        for target_id in detected_ids:
+            if target_id not in self.found_step:
+                self.found_step[target_id] = step
+                self._found_value += self.values[target_id]
+        c = self.curves
+        c.targets_found.append(len(self.found_step))
+        c.targets_value.append(self._found_value)  # eq. (1)
+        c.coverage.append(self._searched_n / self._cells)  # eq. (2)
+        c.coverage_with_threats.append(self._with_threats_n / self._cells)
+        c.threat_violations.append(self.threat_violations)
+        c.shared_cells.append(shared)
+        c.alive.append(int(live.shape[0]))
+
+    def _learn(self, known: dict[int, ThreatSpec]) -> None:
+        """Threats newly known: their cells count as searched for `coverage_with_threats`."""
         area = self.scenario.area
-        radius = self.scenario.sensor_radius_km
-        self._searched_n += stamp_discs(self.searched, area, live, radius, True)
-        self._with_threats_n += stamp_discs(self._with_threats, area, live, radius, True)
-        if live.shape[0]:
-            self.threat_violations += int(
-                np.count_nonzero(self._inside_any[live[:, 0], live[:, 1]])
-            )
-            if self._known:
-                inside = self._inside_known[live[:, 0], live[:, 1]]
-                self.threat_violations_known += int(np.count_nonzero(inside))
         for tid in sorted(set(known) - self._known):
             threat = known[tid]
             mask = cells_in_circles(area, [threat.centre_km], [threat.radius_km], strict=False)
@@ -109,32 +134,6 @@ class MissionMetrics:
             if tid in self._inside:
                 self._inside_known |= self._inside[tid]
             self._known.add(tid)
-        for target_id in detected_ids:
-            if target_id not in self.found_step:
-                self.found_step[target_id] = step
-                self._found_value += self.values[target_id]
-        shared = shared_cell_count(live, area.cells_y)
-        self.shared_cells += shared
-        c = self.curves
-        c.targets_found.append(len(self.found_step))
-        c.targets_value.append(self._found_value)  # eq. (1)
-        c.coverage.append(self._searched_n / self._cells)  # eq. (2)
-        c.coverage_with_threats.append(self._with_threats_n / self._cells)
-        c.threat_violations.append(self.threat_violations)
-        c.shared_cells.append(shared)
-        c.alive.append(int(np.count_nonzero(alive)))
-
-
-def shared_cell_count(cells: IntArray, cells_y: int) -> int:
-    """How many cells hold two or more of `cells` (N, 2)."""
-    if cells.shape[0] < 2:
-        return 0
-    key = np.sort(cells[:, 0] * cells_y + cells[:, 1])
-    same = key[1:] == key[:-1]
-    if not same.any():
-        return 0
-    starts = same & np.concatenate([[True], ~same[:-1]])
-    return int(np.count_nonzero(starts))
 
 
 def _strictly_inside(scenario: Scenario, threat: ThreatSpec) -> BoolArray:

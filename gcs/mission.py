@@ -37,7 +37,11 @@ FALLBACK_TIERS = {
     "stuck": (99,),
 }
 """Which move tiers (`vehicles.airframe`) count as which constraint fallback."""
-_TIER_FLAGS = {name: np.isin(np.arange(100), tiers) for name, tiers in FALLBACK_TIERS.items()}
+_FALLBACK_NAMES = tuple(FALLBACK_TIERS)
+_TIER_CATEGORY = np.full(101, len(FALLBACK_TIERS), dtype=np.int64)
+"""Move tier (0..99, 100 for -1: no move) -> index in `FALLBACK_TIERS`, or one past it."""
+for _i, _tiers in enumerate(FALLBACK_TIERS.values()):
+    _TIER_CATEGORY[list(_tiers)] = _i
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -84,7 +88,7 @@ class StepReport:
     threats: tuple[ThreatSighting, ...] = ()
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(slots=True, kw_only=True)
 class StepReports:
     """Every UAV's report of one iteration, as columns (row u is UAV u)."""
 
@@ -158,6 +162,9 @@ class MissionLog:
         self.cells = np.zeros((scenario.steps + 1, n, 2), dtype=np.int64)
         self.alive = np.zeros((scenario.steps + 1, n), dtype=bool)
         self._was_alive = np.ones(n, dtype=bool)
+        self._all_alive = True
+        self._found_ids: frozenset[int] = frozenset()
+        self._known_threats: tuple[ThreatSpec, ...] = ()
 
     def record_step(self, step: int, reports: StepReports) -> list[Assignment]:
         """Absorb every UAV's report of `step`; return the cloud server's new assignments."""
@@ -166,9 +173,11 @@ class MissionLog:
             raise ValueError(f"step {step}: expected reports of {n} UAVs")
         cells = reports.cells
         alive = reports.alive
-        for u in np.flatnonzero(self._was_alive & ~alive):
-            self.failures.append((int(u), step))
-        self._was_alive = alive.copy()
+        if not self._all_alive or not alive.all():
+            for u in np.flatnonzero(self._was_alive & ~alive):
+                self.failures.append((int(u), step))
+            np.copyto(self._was_alive, alive)
+            self._all_alive = bool(alive.all())
         new_ids: list[int] = []
         for t in reports.targets:
             if not alive[t.uav] or t.target_id in self.found:
@@ -189,10 +198,15 @@ class MissionLog:
                     radius_km=quantize_km(h.threat.radius_km),
                 )
                 self.threat_step[h.threat.id] = step
+                self._known_threats = tuple(self.threats[k] for k in sorted(self.threats))
+        if new_ids:
+            self._found_ids = frozenset(self.found)
         if step > 0:
-            tiers = np.clip(reports.move_tier[alive], 0, 99)
-            for name, flags in _TIER_FLAGS.items():
-                self.fallbacks[name] += int(np.count_nonzero(flags[tiers]))
+            tiers = reports.move_tier[alive]
+            counts = np.bincount(_TIER_CATEGORY[np.where(tiers < 0, 100, tiers)], minlength=5)
+            if counts[:4].any():
+                for i, name in enumerate(_FALLBACK_NAMES):
+                    self.fallbacks[name] += int(counts[i])
         self.metrics.record(step, cells, alive, sorted(new_ids), self.threats)
         self.cells[step] = cells
         self.alive[step] = alive
@@ -204,8 +218,8 @@ class MissionLog:
             field_magnitude=reports.field_magnitude,
             assignment_state=reports.assignment_state,
             alive=alive,
-            detected_target_ids=frozenset(self.found),
-            threats=tuple(self.threats[k] for k in sorted(self.threats)),
+            detected_target_ids=self._found_ids,
+            threats=self._known_threats,
         )
         out = self.scheduler.step(snap)
         self.assignments.extend(out)

@@ -19,3 +19,23 @@ def block_sums(
     y_edges: npt.NDArray[np.int64],
     out: npt.NDArray[np.float64],
 ) -> None: ...
+def search_map_update(
+    s: npt.NDArray[np.float64],
+    uav_cells: npt.NDArray[np.int64],
+    assigned_cells: npt.NDArray[np.int64],
+    offsets: npt.NDArray[np.int64],
+    tau: float,
+    infimum: float,
+    gamma: float,
+    threat_mask: npt.NDArray[np.uint8],
+    threats: bool,
+) -> None: ...
+def metrics_step(
+    searched: npt.NDArray[np.uint8],
+    with_threats: npt.NDArray[np.uint8],
+    inside_any: npt.NDArray[np.uint8],
+    inside_known: npt.NDArray[np.uint8],
+    live_cells: npt.NDArray[np.int64],
+    offsets: npt.NDArray[np.int64],
+    scratch: npt.NDArray[np.int64],
+) -> tuple[int, int, int, int, int]: ...

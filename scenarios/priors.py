@@ -74,8 +74,17 @@ class PriorTrack:
                 ]
             )
         self._spread_km_per_step = spread * scenario.dt_s / 1000.0
-        self._cached_step = -1
-        self._cached = self._pos
+        self._track: npt.NDArray[np.float64] | None = None
+        if self._reckoned.any():  # every iteration's predicted positions, once
+            moved = positions_at(
+                scenario, self._pos, self._speed, self._heading, np.arange(scenario.steps + 1)
+            )
+            self._track = np.where(self._reckoned[None, :, None], moved, self._pos[None, :, :])
+        self._luc = (
+            scenario.l_uc_km
+            + self._spread_km_per_step[None, :]
+            * np.arange(scenario.steps + 1, dtype=np.float64)[:, None]
+        )
 
     def predicted_km(self, step: int) -> npt.NDArray[np.float64]:
         """(P, 2) predicted positions at `step`.
@@ -84,16 +93,17 @@ class PriorTrack:
         dead-reckoned along its course, reflecting at the borders; the others
         (targets 1-8) stay at their last known position.
         """
-        if not self._reckoned.any():
+        if self._track is None:
             return self._pos
-        if self._cached_step != step:
-            moved = positions_at(self.scenario, self._pos, self._speed, self._heading, [step])[0]
-            self._cached = np.where(self._reckoned[:, None], moved, self._pos)
-            self._cached_step = step
-        return self._cached
+        if 0 <= step < self._track.shape[0]:
+            return self._track[step]
+        moved = positions_at(self.scenario, self._pos, self._speed, self._heading, [step])[0]
+        return np.where(self._reckoned[:, None], moved, self._pos)
 
     def l_uc_km(self, step: int) -> npt.NDArray[np.float64]:
         """(P,) L_uc of eq. (5) at `step` (grows only with `iapf.l_uc_mode: uncertainty`)."""
+        if 0 <= step < self._luc.shape[0]:
+            return self._luc[step]
         return self.scenario.l_uc_km + self._spread_km_per_step * step
 
     def searched(self, step: int, uavs_km: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:

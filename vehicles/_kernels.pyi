@@ -85,10 +85,18 @@ def iapf_rank(
     out_mag: _F,
     out_mode: _I,
 ) -> None: ...
+def release(
+    chain: _I,
+    cells: _I,
+    cell_km: float,
+    goals_km: _F,
+    thr_km: _F,
+    thr_r: _F,
+    arrival_km: float,
+    out_state: _I,
+) -> None: ...
 def resolve(
     chain: _I,
-    component: _I,
-    groups: _I,
     cand_cells: _I,
     cand_headings: _I,
     pair: _I,
@@ -99,6 +107,7 @@ def resolve(
     rule: int,
     d_min_km: float,
     cell_km: float,
+    reach_km: float,
     occupied: _I,
     out_cells: _I,
     out_headings: _I,

@@ -18,7 +18,7 @@ on its own inputs and the shared snapshot: a vehicle deciding alone computes
 the same bits as the simulator deciding for the whole swarm.
 """
 
-from libc.math cimport INFINITY, acos, ceil, exp, floor, isnan, log, sqrt
+from libc.math cimport INFINITY, NAN, acos, ceil, exp, floor, isnan, log, sqrt
 from libc.stdlib cimport free, malloc
 
 cdef long[8] DX = [1, 1, 0, -1, -1, -1, 0, 1]
@@ -428,6 +428,51 @@ cdef class _UavBuckets:
         return 0
 
 
+# -- the release of an assignment (Sect. 2.4, vehicles/assignment.py) ----------------
+
+def release(
+    const long[::1] chain, const long[:, ::1] cells, double cell_km, double[:, ::1] goals_km,
+    const double[:, ::1] thr_km, const double[::1] thr_r, double arrival_km,
+    long[::1] out_state,
+):
+    """Each UAV of `chain` checks its goal (row of `goals_km`, NaN for none) before deciding.
+
+    Arrived (within `arrival_km` of the goal) or the goal inside a known threat:
+    the goal is cleared (NaN) and the state says why (2 RELEASED_ARRIVED, 3
+    RELEASED_THREAT); a goal kept is 1 ACTIVE; none is 0 NONE.
+    """
+    cdef long c, u, m
+    cdef double gx, gy, dx, dy
+    cdef bint in_threat, arrived
+    with nogil:
+        for c in range(chain.shape[0]):
+            gx = goals_km[c, 0]
+            gy = goals_km[c, 1]
+            if isnan(gx):
+                out_state[c] = 0
+                continue
+            u = chain[c]
+            dx = (cells[u, 0] + 0.5) * cell_km - gx
+            dy = (cells[u, 1] + 0.5) * cell_km - gy
+            arrived = sqrt(dx * dx + dy * dy) <= arrival_km + 1e-9
+            in_threat = False
+            for m in range(thr_km.shape[0]):
+                dx = gx - thr_km[m, 0]
+                dy = gy - thr_km[m, 1]
+                if sqrt(dx * dx + dy * dy) < thr_r[m]:
+                    in_threat = True
+                    break
+            if in_threat:
+                out_state[c] = 3
+            elif arrived:
+                out_state[c] = 2
+            else:
+                out_state[c] = 1
+            if out_state[c] >= 2:
+                goals_km[c, 0] = NAN
+                goals_km[c, 1] = NAN
+
+
 # -- candidate moves and their constraint tiers (vehicles/airframe.py) ----------------
 
 cdef inline long _candidate(
@@ -750,18 +795,17 @@ cdef bint _search(
 
 
 def resolve(
-    const long[::1] chain, const long[::1] component, const long[::1] groups,
-    const long[:, :, ::1] cand_cells,
+    const long[::1] chain, const long[:, :, ::1] cand_cells,
     const long[:, ::1] cand_headings, const long[:, ::1] pair, const double[:, ::1] pref,
     const long[:, ::1] cells, const long[::1] headings, const unsigned char[::1] alive,
-    long rule, double d_min_km, double cell_km, long[:, ::1] occupied,
+    long rule, double d_min_km, double cell_km, double reach_km, long[:, ::1] occupied,
     long[:, ::1] out_cells, long[::1] out_headings, long[::1] out_tier,
 ):
     """Choose each UAV's move: best constraint tier first, then the lowest preference.
 
     `rule` 0 ("step"): C_c holds among the moves of this step. Within each
-    conflict component (`component` (C,) labels; `groups` (C,) the rows sorted
-    by component and then index), the UAVs take, in index order, their best
+    conflict component (the UAVs of `chain` linked by being within `reach_km`
+    of each other, and those they link to), the UAVs take, in index order, their best
     moves such that every UAV of the component keeps d_min from the others' new
     cells: a lower-indexed UAV yields its best move only when a later one would
     be left with no separated move. The search first allows each UAV only moves
@@ -784,10 +828,30 @@ def resolve(
     cdef long* rows = <long*>malloc((n if n > 0 else 1) * sizeof(long))
     cdef long* chosen = <long*>malloc((n if n > 0 else 1) * sizeof(long))
     cdef long* n_allowed = <long*>malloc((n if n > 0 else 1) * sizeof(long))
+    cdef long* label = <long*>malloc((n if n > 0 else 1) * sizeof(long))
+    cdef long* near = <long*>malloc((n if n > 0 else 1) * sizeof(long))
     cdef long limit
-    if ranked == NULL or n_feasible == NULL or rows == NULL or chosen == NULL or n_allowed == NULL:
+    if (ranked == NULL or n_feasible == NULL or rows == NULL or chosen == NULL
+            or n_allowed == NULL or label == NULL or near == NULL):
         free(ranked); free(n_feasible); free(rows); free(chosen); free(n_allowed)
+        free(label); free(near)
         raise MemoryError("resolve")
+    # the chain's cells, bucketed, to find the conflict components
+    cdef long nbx = <long>ceil(cells_x * cell_km / reach_km) if reach_km > 0.0 else 1
+    cdef long nby = <long>ceil(cells_y * cell_km / reach_km) if reach_km > 0.0 else 1
+    if nbx < 1:
+        nbx = 1
+    if nby < 1:
+        nby = 1
+    cdef double[:, ::1] pos = _chain_positions(chain, cells, cell_km)
+    cdef long* bstarts = <long*>malloc((nbx * nby + 1) * sizeof(long))
+    cdef long* border = <long*>malloc((n if n > 0 else 1) * sizeof(long))
+    if bstarts == NULL or border == NULL:
+        free(ranked); free(n_feasible); free(rows); free(chosen); free(n_allowed)
+        free(label); free(near); free(bstarts); free(border)
+        raise MemoryError("resolve")
+    if n > 0 and reach_km > 0.0:
+        _fill_buckets(pos, NULL, reach_km, nbx, nby, bstarts, border)
     with nogil:
         # each row's feasible moves by (pair, preference, TURNS order)
         for c in range(n):
@@ -810,13 +874,39 @@ def resolve(
             for i in range(cells.shape[0]):
                 if alive[i]:
                     occupied[cells[i, 0], cells[i, 1]] += 1
-        # conflict components one by one (`groups`: rows by component, then index)
-        start = 0
-        while start < n:
+        # conflict components one by one, each in ascending index order
+        for c in range(n):
+            label[c] = -1
+        for start in range(n):
+            if label[start] >= 0:
+                continue
             m = 0
-            while start + m < n and component[groups[start + m]] == component[groups[start]]:
-                rows[m] = groups[start + m]
-                m += 1
+            if rule == 0 and sep_on:
+                # breadth-first over the rows within reach: the component of `start`
+                label[start] = start
+                rows[0] = start
+                m = 1
+                r = 0
+                while r < m:
+                    k = _gather(pos[rows[r], 0], pos[rows[r], 1], reach_km, pos, bstarts, border,
+                                reach_km, nbx, nby, rows[r], near, n)
+                    for i in range(k):
+                        if label[near[i]] < 0:
+                            label[near[i]] = start
+                            rows[m] = near[i]
+                            m += 1
+                    r += 1
+                for r in range(1, m):  # rows ascending: system-id order
+                    k = rows[r]
+                    i = r
+                    while i > 0 and rows[i - 1] > k:
+                        rows[i] = rows[i - 1]
+                        i -= 1
+                    rows[i] = k
+            else:
+                label[start] = start
+                rows[0] = start
+                m = 1
             ok = False
             if rule == 0 and sep_on and m > 1:
                 # first with each UAV's best pair only, then allowing non-viable moves,
@@ -876,7 +966,6 @@ def resolve(
                         out_headings[c] = cand_headings[c, best]
                     if rule == 0 and sep_on:
                         occupied[out_cells[c, 0], out_cells[c, 1]] += 1
-            start += m
         # leave the scratch grid as it came: all zero
         if sep_on:
             for i in range(cells.shape[0]):
@@ -886,6 +975,17 @@ def resolve(
             for c in range(n):
                 occupied[out_cells[c, 0], out_cells[c, 1]] -= 1
     free(ranked); free(n_feasible); free(rows); free(chosen); free(n_allowed)
+    free(label); free(near); free(bstarts); free(border)
+
+
+cdef double[:, ::1] _chain_positions(const long[::1] chain, const long[:, ::1] cells, double cell_km):
+    import numpy
+    cdef long c
+    cdef double[:, ::1] pos = numpy.empty((chain.shape[0], 2), dtype=numpy.float64)
+    for c in range(chain.shape[0]):
+        pos[c, 0] = (cells[chain[c], 0] + 0.5) * cell_km
+        pos[c, 1] = (cells[chain[c], 1] + 0.5) * cell_km
+    return pos
 
 
 def snapshot_close(

@@ -32,6 +32,7 @@ fallbacks that only another UAV in the way can force.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -110,7 +111,7 @@ def viability_kernel(area: Area, max_turn_steps: int, blocked: BoolArray) -> Boo
     )
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(slots=True, kw_only=True)
 class Candidates:
     """The 8 possible moves of each of U UAVs, in `TURNS` order."""
 
@@ -155,7 +156,7 @@ def candidates(
     return Candidates(headings=out_headings, cells=out_cells, pair=out_pair)
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(slots=True, kw_only=True)
 class Moves:
     """The chosen move of each UAV."""
 
@@ -167,7 +168,7 @@ class Moves:
     """(U,) tier of the chosen move (INFEASIBLE: no move possible, the UAV stays)."""
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(slots=True, kw_only=True)
 class Swarm:
     """The snapshot `resolve` keeps the UAVs apart in: every UAV's cell, heading and state."""
 
@@ -181,6 +182,11 @@ class Swarm:
     """(cells_x, cells_y) all-zero int64 grid the kernels count occupants in (left zero)."""
 
 
+def conflict_reach_km(min_separation_km: float, cell_km: float) -> float:
+    """How near two UAVs must be now to possibly end within d_min after one move each."""
+    return min_separation_km + 2.0 * math.hypot(cell_km, cell_km) + 1e-9
+
+
 def resolve(
     c: Candidates,
     preference: FloatArray,
@@ -190,32 +196,22 @@ def resolve(
     rule: str,
     min_separation_km: float,
     cell_km: float,
-    component: IntArray | None = None,
 ) -> Moves:
     """Pick each UAV's move: the best tier (C_c from `rule`), then the lowest `preference`.
 
     `chain` (C,) are the UAVs of the rows of `c` and `preference` (C, 8), in
     ascending index (system id) order; `preference` must lie in [0, 100). Ties
-    go to the first candidate in `TURNS` order. Under the `step` rule the rows
-    of one conflict component (`component` (C,) labels, from
-    `vehicles.step.conflict_components`; None: every UAV alone) are resolved
-    together (`_kernels.resolve`). A UAV with no feasible move stays where it is.
+    go to the first candidate in `TURNS` order. Under the `step` rule the UAVs
+    of one conflict component (within `conflict_reach_km` of each other, and
+    those they link to) are resolved together (`_kernels.resolve`), so `chain`
+    must hold whole components. A UAV with no feasible move stays where it is.
     """
     n = chain.shape[0]
-    chain = np.ascontiguousarray(chain, dtype=np.int64)
-    labels = chain if component is None else np.ascontiguousarray(component, dtype=np.int64)
-    groups = (
-        np.arange(n, dtype=np.int64)
-        if component is None
-        else np.lexsort((chain, labels)).astype(np.int64)
-    )
     out_cells = np.empty((n, 2), dtype=np.int64)
     out_headings = np.empty(n, dtype=np.int64)
     out_tier = np.empty(n, dtype=np.int64)
     _kernels.resolve(
-        chain,
-        labels,
-        groups,
+        np.ascontiguousarray(chain, dtype=np.int64),
         c.cells,
         c.headings,
         c.pair,
@@ -226,6 +222,7 @@ def resolve(
         SEPARATION_RULES[rule],
         min_separation_km,
         cell_km,
+        conflict_reach_km(min_separation_km, cell_km),
         swarm.scratch,
         out_cells,
         out_headings,

@@ -3,7 +3,8 @@
 While a UAV holds an assignment it flies eq. (14) towards the sub-area centre.
 It lets go when it has arrived (within the arrival radius of the centre) or
 when the centre lies inside a known threat; the ground station then starts its
-cool-down. The state is reported to the ground station every step.
+cool-down. The state is reported to the ground station every step. The check
+is the compiled `vehicles._kernels.release`.
 """
 
 from __future__ import annotations
@@ -11,12 +12,30 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from protocol.states import AssignmentState
-from scenarios.grid import vector_norm
+from scenarios.grid import km_to_cell
 from scenarios.model import Scenario
+from vehicles import _kernels
+from vehicles.knowledge import SwarmKnowledge
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
+
+
+def release_goals(knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray) -> IntArray:
+    """`AssignmentState` (C,) of UAVs `chain` before they decide; released goals become NaN."""
+    state = np.empty(chain.shape[0], dtype=np.int64)
+    t_c, t_r = knowledge.threat_arrays()
+    _kernels.release(
+        chain,
+        knowledge.cells,
+        knowledge.scenario.area.cell_km_x,
+        goals_km,
+        t_c,
+        t_r,
+        knowledge.scenario.arrival_radius_km,
+        state,
+    )
+    return state
 
 
 def release_check(
@@ -26,18 +45,17 @@ def release_check(
     threat_centres_km: FloatArray,
     threat_radii_km: FloatArray,
 ) -> IntArray:
-    """State (U,) after a move, for UAVs at `positions_km` holding `centres_km` (NaN: none)."""
-    state = np.full(positions_km.shape[0], AssignmentState.NONE, dtype=np.int64)
-    held = ~np.isnan(centres_km[:, 0])
-    if not held.any():
-        return state
-    c = np.nan_to_num(centres_km)
-    arrived = vector_norm(positions_km - c) <= scenario.arrival_radius_km + 1e-9
-    in_threat = np.zeros_like(held)
-    if threat_centres_km.shape[0]:
-        d = vector_norm(c[:, None, :] - threat_centres_km[None, :, :])
-        in_threat = np.asarray((d < threat_radii_km[None, :]).any(axis=1), dtype=bool)
-    state[held] = AssignmentState.ACTIVE
-    state[held & in_threat] = AssignmentState.RELEASED_THREAT
-    state[held & arrived & ~in_threat] = AssignmentState.RELEASED_ARRIVED
+    """State (U,) of UAVs at the cell centres `positions_km` holding `centres_km` (NaN: none)."""
+    n = positions_km.shape[0]
+    state = np.empty(n, dtype=np.int64)
+    _kernels.release(
+        np.arange(n, dtype=np.int64),
+        km_to_cell(scenario.area, positions_km),
+        scenario.area.cell_km_x,
+        np.array(centres_km, dtype=np.float64).reshape(n, 2),
+        np.ascontiguousarray(threat_centres_km, dtype=np.float64).reshape(-1, 2),
+        np.ascontiguousarray(threat_radii_km, dtype=np.float64).reshape(-1),
+        scenario.arrival_radius_km,
+        state,
+    )
     return state

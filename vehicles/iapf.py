@@ -51,7 +51,7 @@ class Mode(IntEnum):
     """eq. (14): the move closest to the assigned sub-area centre."""
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(slots=True, kw_only=True)
 class Ranking:
     """A planner's view of the moves of the UAVs it was asked about, before C_c."""
 
@@ -121,7 +121,7 @@ class IapfPlanner:
         prior_km, prior_gain, prior_luc = knowledge.attraction_sources(step)
         srp_km, srp_birth, srp_start, srp_order = knowledge.srp_sources()
         thr_km, thr_r = knowledge.threat_arrays()
-        blocked, viable = knowledge.obstacles()
+        blocked, viable = knowledge.obstacle_flags()
         cells = np.empty((n, 8, 2), dtype=np.int64)
         headings = np.empty((n, 8), dtype=np.int64)
         pair = np.empty((n, 8), dtype=np.int64)
@@ -133,18 +133,18 @@ class IapfPlanner:
             knowledge.cells,
             knowledge.headings,
             as_flags(knowledge.alive),
-            np.ascontiguousarray(goals_km, dtype=np.float64),
-            np.ascontiguousarray(prior_km),
-            np.ascontiguousarray(prior_gain),
-            np.ascontiguousarray(prior_luc),
+            goals_km,
+            prior_km,
+            prior_gain,
+            prior_luc,
             srp_km,
             srp_birth,
             srp_start,
             srp_order,
             thr_km,
             thr_r,
-            as_flags(blocked),
-            as_flags(viable),
+            blocked,
+            viable,
             step,
             self._params,
             cells,

@@ -26,7 +26,7 @@ from scenarios.grid import cell_centres_km, quantize_km
 from scenarios.model import Scenario, ThreatSpec
 from scenarios.priors import PriorTrack, TargetPrior
 from vehicles import _kernels
-from vehicles.airframe import Swarm, blocked_cells, viability_kernel
+from vehicles.airframe import Swarm, as_flags, blocked_cells, viability_kernel
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -45,7 +45,7 @@ def sensed_threat(threat_id: int, centre_km: tuple[float, float], radius_km: flo
     )
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(slots=True, kw_only=True)
 class Snapshot:
     """What the swarm shares after iteration `step`: the ground station's relays of it."""
 
@@ -89,6 +89,9 @@ class SwarmKnowledge:
         """Prior target id -> iteration its predicted position was searched in vain."""
         self.scratch = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
         """An all-zero grid the separation kernels count occupants in (they leave it zero)."""
+        self._swarm = Swarm(
+            cells=self.cells, headings=self.headings, alive=self.alive, scratch=self.scratch
+        )
         self._priors = PriorTrack(scenario, priors)
         self._prior_gain = np.array(
             [scenario.iapf.k_att * p.value for p in priors], dtype=np.float64
@@ -108,6 +111,10 @@ class SwarmKnowledge:
         self._threat_centres = np.zeros((0, 2), dtype=np.float64)
         self._threat_radii = np.zeros(0, dtype=np.float64)
         self._obstacles: tuple[BoolArray, BoolArray] | None = None
+        self._obstacle_flags: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] = (
+            np.zeros((1, 1), dtype=np.uint8),
+            np.zeros((1, 1, 1), dtype=np.uint8),
+        )
 
     # -- updates ---------------------------------------------------------
     def absorb(self, snap: Snapshot) -> None:
@@ -117,9 +124,11 @@ class SwarmKnowledge:
         """
         if snap.step != self.step + 1:
             raise ValueError(f"absorb(step={snap.step}) after step {self.step}")
+        found = False
         for target_id in sorted(set(snap.found)):
             if target_id not in self.found_step:
                 self.found_step[target_id] = snap.step
+                found = True
         new_threat = False
         for threat in sorted(snap.threats, key=lambda t: t.id):
             if threat.id not in self.threats:
@@ -131,18 +140,18 @@ class SwarmKnowledge:
             self._threat_centres = np.array([t.centre_km for t in ts], dtype=np.float64)
             self._threat_radii = np.array([t.radius_km for t in ts], dtype=np.float64)
             self._obstacles = None
-        self._observe(snap)
-        if self.found_step:
+        if self._observe(snap) or found:
             self._prior_live = np.array(
                 [self.prior_is_live(p.target_id) for p in self.priors], dtype=bool
             )
 
-    def _observe(self, snap: Snapshot) -> None:
+    def _observe(self, snap: Snapshot) -> bool:
         """Positions of snapshot k; every N_srp snapshots a search-repulsion centre per UAV.
 
         eq. (7): a centre is the mean of a UAV's positions over iterations
         k N_srp .. k N_srp + N_srp - 1, born at the block's last iteration. A UAV
-        that dies mid-block leaves no centre for that block.
+        that dies mid-block leaves no centre for that block. Returns whether a
+        prior was newly spent (`iapf.prior_expiry: searched`).
         """
         n = self.n_uavs
         step = snap.step
@@ -152,15 +161,17 @@ class SwarmKnowledge:
         np.copyto(self.alive, np.asarray(snap.alive, dtype=bool).reshape(n))
         np.copyto(self.goal_cells, np.asarray(snap.goal_cells, dtype=np.int64).reshape(n, 2))
         self._block_alive &= self.alive
+        spent = False
         if self.scenario.iapf.prior_expiry == "searched":
             searched = self._priors.searched(step, self.positions_km()[self.alive])
             for tid, hit in zip(self._priors.ids, searched, strict=True):
-                if hit and int(tid) not in self.found_step:
-                    self.prior_spent_step.setdefault(int(tid), step)
-            if self.prior_spent_step:
-                self._prior_live = np.array(
-                    [self.prior_is_live(p.target_id) for p in self.priors], dtype=bool
-                )
+                if (
+                    hit
+                    and int(tid) not in self.found_step
+                    and int(tid) not in self.prior_spent_step
+                ):
+                    self.prior_spent_step[int(tid)] = step
+                    spent = True
         self._block += cell_centres_km(self.scenario.area, self.cells)
         self._block_count += 1
         if (step + 1) % self._n_srp == 0:
@@ -170,6 +181,7 @@ class SwarmKnowledge:
             self._block[:] = 0.0
             self._block_count[:] = 0
             self._block_alive = self.alive.copy()
+        return spent
 
     def _add_srp(self, centres: FloatArray, step: int) -> None:
         k = centres.shape[0]
@@ -229,7 +241,13 @@ class SwarmKnowledge:
             blocked = blocked_cells(self.scenario.area, centres, radii)
             kernel = viability_kernel(self.scenario.area, self.scenario.max_turn_steps, blocked)
             self._obstacles = (blocked, kernel)
+            self._obstacle_flags = (as_flags(blocked), as_flags(kernel))
         return self._obstacles
+
+    def obstacle_flags(self) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
+        """`obstacles` as the uint8 views the kernels read."""
+        self.obstacles()
+        return self._obstacle_flags
 
     @property
     def undetected_prior_count(self) -> int:
@@ -249,9 +267,7 @@ class SwarmKnowledge:
 
     def swarm(self) -> Swarm:
         """The snapshot's cells, headings and alive flags for `vehicles.airframe.resolve`."""
-        return Swarm(
-            cells=self.cells, headings=self.headings, alive=self.alive, scratch=self.scratch
-        )
+        return self._swarm
 
 
 @dataclass(frozen=True, kw_only=True)

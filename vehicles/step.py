@@ -25,16 +25,14 @@ Sans I/O, no clock, no global random state: plain data in, decisions out.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
-from protocol.states import AssignmentState
 from vehicles import _kernels
-from vehicles.airframe import as_flags, resolve
-from vehicles.assignment import release_check
+from vehicles.airframe import as_flags, conflict_reach_km, resolve
+from vehicles.assignment import release_goals
 from vehicles.knowledge import BucketGrid, Snapshot, SwarmKnowledge
 from vehicles.planner import OnboardPlanner
 
@@ -43,7 +41,7 @@ IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(slots=True, kw_only=True)
 class StepResult:
     """The decisions of iteration `step` for the UAVs asked about, row by row."""
 
@@ -81,7 +79,7 @@ def conflict_components(knowledge: SwarmKnowledge, uavs: IntArray) -> IntArray:
     """
     scenario = knowledge.scenario
     cell_km = scenario.area.cell_km_x
-    reach = scenario.uavs.min_separation_km + 2.0 * math.hypot(cell_km, cell_km) + 1e-9
+    reach = conflict_reach_km(scenario.uavs.min_separation_km, cell_km)
     grid = BucketGrid.covering(scenario, reach)
     label = np.empty(knowledge.n_uavs, dtype=np.int64)
     _kernels.conflict_components(
@@ -114,20 +112,17 @@ def onboard_step(
     scenario = knowledge.scenario
     uavs = np.ascontiguousarray(uavs, dtype=np.int64)
     rule = scenario.uavs.separation_rule
-    component = None
     chain = uavs
-    if rule == "step" and scenario.uavs.min_separation_km > 0:
-        label = conflict_components(knowledge, uavs)
-        chain = np.flatnonzero(label >= 0).astype(np.int64)
-        component = label[chain]
+    n_live = int(np.count_nonzero(knowledge.alive))
+    if rule == "step" and scenario.uavs.min_separation_km > 0 and uavs.shape[0] < n_live:
+        chain = np.flatnonzero(conflict_components(knowledge, uavs) >= 0).astype(np.int64)
     goals = knowledge.goals_km(chain)
-    rows = np.searchsorted(chain, uavs)
+    whole = chain.shape[0] == uavs.shape[0]
+    rows = np.arange(uavs.shape[0]) if whole else np.searchsorted(chain, uavs)
     if own_goals_km is not None:
         goals[rows] = own_goals_km
-    t_c, t_r = knowledge.threat_arrays()
     # onboard, before deciding: release on arrival or a centre in a known threat
-    state = release_check(scenario, knowledge.positions_km()[chain], goals, t_c, t_r)
-    goals[state >= AssignmentState.RELEASED_ARRIVED] = np.nan
+    state = release_goals(knowledge, chain, goals)
     ranking = planner.rank(knowledge, chain, goals)
     moves = resolve(
         ranking.candidates,
@@ -137,8 +132,18 @@ def onboard_step(
         rule=rule,
         min_separation_km=scenario.uavs.min_separation_km,
         cell_km=scenario.area.cell_km_x,
-        component=component,
     )
+    if whole:
+        return StepResult(
+            step=knowledge.step + 1,
+            uavs=uavs,
+            cells=moves.cells,
+            headings=moves.headings,
+            tier=moves.tier,
+            field_magnitude=ranking.field_magnitude,
+            assignment_state=state,
+            mode=ranking.mode,
+        )
     return StepResult(
         step=knowledge.step + 1,
         uavs=uavs,

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from gcs.cs import _priority
 from gcs.cs.partition import Partition, make_partition
 from gcs.cs.search_map import SearchMap
 from protocol.states import AssignmentState
@@ -22,11 +23,13 @@ from scenarios.model import Scenario, ThreatSpec
 from scenarios.priors import PriorTrack, TargetPrior
 
 IntArray = npt.NDArray[np.int64]
+_RELEASED = int(AssignmentState.RELEASED_ARRIVED)
+"""States from this one on let the assignment go (RELEASED_ARRIVED, RELEASED_THREAT)."""
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(slots=True, kw_only=True)
 class CsSnapshot:
     """Everything the scheduler may use at one step: what the UAVs reported, as columns."""
 
@@ -101,6 +104,8 @@ class CloudScheduler:
         self.released_step = np.full(n, -1, dtype=np.int64)
         """(N,) the step of each UAV's last release, -1 for never."""
         self.releases: list[CsEvent] = []
+        self._goals: IntArray | None = None
+        self._part_value = np.empty(self.partition.count, dtype=np.float64)
         # Goals are the centres of the centre cells: a cell survives the trip over MAVLink
         # (DO_REPOSITION in degE7) exactly, so both drivers fly to the same point.
         self._centres_km = cell_centres_km(scenario.area, self.partition.centre_cells)
@@ -116,12 +121,14 @@ class CloudScheduler:
 
     def _absorb(self, snap: CsSnapshot) -> None:
         """Update the books from the UAVs' reported assignment states."""
-        for u in np.flatnonzero(self.subarea >= 0):
+        held = self.subarea >= 0
+        if not held.any():
+            return
+        # released (arrived or centre in a threat), or lost / failed
+        let_go = held & ((snap.assignment_state >= _RELEASED) | ~snap.alive)
+        for u in np.flatnonzero(let_go):
             state = int(snap.assignment_state[u])
             alive = bool(snap.alive[u])
-            released = state in (AssignmentState.RELEASED_ARRIVED, AssignmentState.RELEASED_THREAT)
-            if alive and not released:
-                continue
             # a lost or failed UAV gives its sub-area back at once, with no cool-down
             self.releases.append(
                 CsEvent(
@@ -133,6 +140,7 @@ class CloudScheduler:
                 )
             )
             self.subarea[u] = -1
+            self._goals = None
             if alive:
                 self.released_step[u] = snap.step
 
@@ -141,8 +149,7 @@ class CloudScheduler:
         self._absorb(snap)
         alive_cells = snap.cells[snap.alive]
         held = self.subarea[self.subarea >= 0]
-        threats = tuple((t.centre_km[0], t.centre_km[1], t.radius_km) for t in snap.threats)
-        self.search_map.update(alive_cells, self.partition.centre_cells[held], threats)
+        self.search_map.update(alive_cells, self.partition.centre_cells[held], snap.threats)
         if self.scenario.iapf.prior_expiry == "searched":
             live_km = cell_centres_km(self.scenario.area, alive_cells)
             hit = self._prior_track.searched(snap.step, live_km)
@@ -164,6 +171,7 @@ class CloudScheduler:
                 break
             k, u, value = choice
             self.subarea[u] = k
+            self._goals = None
             cell = self.partition.centre_cells[k]
             centre = self._centres_km[k]
             out.append(
@@ -198,12 +206,31 @@ class CloudScheduler:
         return table
 
     def best(self, snap: CsSnapshot, ready: IntArray) -> tuple[int, int, float] | None:
-        """(sub-area, UAV, priority) of the table's minimum; None when none is finite."""
-        table = self.priorities(snap, ready)
-        flat = int(np.argmin(table))  # ties: lower sub-area, then lower UAV id
-        k, i = divmod(flat, ready.shape[0])
-        value = float(table[k, i])
-        if not np.isfinite(value):
+        """(sub-area, UAV, priority) of the minimum of `priorities`; None when none is finite.
+
+        Compiled (`gcs.cs._priority.best_assignment`): the same sums and the
+        same order as the table, without building it. Ties: the lower
+        sub-area, then the lower UAV id.
+        """
+        cs = self.scenario.cs
+        taken = np.zeros(self.partition.count, dtype=np.uint8)
+        taken[self.subarea[self.subarea >= 0]] = 1
+        k, i, value = _priority.best_assignment(
+            self.search_map.values,
+            self.partition.x_edges,
+            self.partition.y_edges,
+            cs.part_value == "mean",
+            self._centres_km,
+            np.ascontiguousarray(snap.cells[ready]),
+            self.scenario.area.cell_km_x,
+            np.ascontiguousarray(snap.field_magnitude[ready]),
+            taken,
+            cs.w_p0,
+            cs.w_p1,
+            cs.w_p2,
+            self._part_value,
+        )
+        if k < 0 or not np.isfinite(value):
             return None
         return k, int(ready[i]), value
 
@@ -212,8 +239,11 @@ class CloudScheduler:
         return int(self.subarea[uav_id])
 
     def goal_cells(self) -> IntArray:
-        """(N, 2) each UAV's goal: the centre cell of its sub-area, -1 without one."""
-        out = np.full((self.subarea.shape[0], 2), -1, dtype=np.int64)
-        held = self.subarea >= 0
-        out[held] = self.partition.centre_cells[self.subarea[held]]
-        return out
+        """(N, 2) each UAV's goal: the centre cell of its sub-area, -1 without one (read-only)."""
+        if self._goals is None:
+            out = np.full((self.subarea.shape[0], 2), -1, dtype=np.int64)
+            held = self.subarea >= 0
+            out[held] = self.partition.centre_cells[self.subarea[held]]
+            out.setflags(write=False)
+            self._goals = out
+        return self._goals

@@ -1,4 +1,8 @@
-"""The cloud server's search map, Algorithm 1 (Sect. 2.3.2)."""
+"""The cloud server's search map, Algorithm 1 (Sect. 2.3.2).
+
+One UPDATE is one call of the compiled `scenarios._grid.search_map_update`,
+which cites each line of Algorithm 1 where it computes it.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +10,11 @@ import numpy as np
 import numpy.typing as npt
 
 from scenarios import _grid
-from scenarios.grid import cells_in_circles, stamp_discs
-from scenarios.model import Area
+from scenarios.grid import cells_in_circles, disc_offsets
+from scenarios.model import Area, ThreatSpec
 
 FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
 
 
 class SearchMap:
@@ -24,29 +29,39 @@ class SearchMap:
         self.gamma = gamma
         self.radius_km = radius_km
         self.values: FloatArray = np.zeros((area.cells_x, area.cells_y))  # Alg. 1 line 2
-        self._threat_mask = np.zeros((area.cells_x, area.cells_y), dtype=bool)
-        self._threat_key: tuple[tuple[float, float, float], ...] = ()
+        self._offsets = disc_offsets(area, radius_km)
+        self._threat_mask = np.zeros((area.cells_x, area.cells_y), dtype=np.uint8)
+        self._threat_ids: tuple[int, ...] = ()
 
     def update(
-        self,
-        uav_cells: npt.ArrayLike,
-        assigned_cells: npt.ArrayLike,
-        threats: tuple[tuple[float, float, float], ...],
+        self, uav_cells: IntArray, assigned_cells: IntArray, threats: tuple[ThreatSpec, ...]
     ) -> None:
         """One UPDATE of Algorithm 1.
 
         `uav_cells` (M, 2): cells of the live UAVs (their detect range is
-        stamped); `assigned_cells` (A, 2): destinations of the current
-        assignments (the detect range there is stamped too, lines 13-15);
-        `threats`: known threats as (x_km, y_km, radius_km).
+        stamped, lines 10-12); `assigned_cells` (A, 2): destinations of the
+        current assignments (the detect range there is stamped too, lines
+        13-15); `threats`: the known threats (their range is set to gamma,
+        lines 17-21).
         """
-        s = self.values
-        _grid.decay_floor(s, self.tau, self.infimum)  # lines 5-8
-        stamp_discs(s, self.area, uav_cells, self.radius_km, 1.0)  # lines 10-12
-        stamp_discs(s, self.area, assigned_cells, self.radius_km, 1.0)  # lines 13-15
-        if threats != self._threat_key:
-            self._threat_key = threats
-            arr = np.array(threats, dtype=np.float64).reshape(-1, 3)
-            self._threat_mask = cells_in_circles(self.area, arr[:, :2], arr[:, 2], strict=False)
-        if threats:
-            _grid.fill_where(s, self._threat_mask.view(np.uint8), self.gamma)  # lines 17-21
+        ids = tuple(t.id for t in threats)
+        if ids != self._threat_ids:
+            self._threat_ids = ids
+            mask = cells_in_circles(
+                self.area,
+                [t.centre_km for t in threats],
+                [t.radius_km for t in threats],
+                strict=False,
+            )
+            self._threat_mask = mask.astype(np.uint8)
+        _grid.search_map_update(
+            self.values,
+            np.ascontiguousarray(uav_cells, dtype=np.int64).reshape(-1, 2),
+            np.ascontiguousarray(assigned_cells, dtype=np.int64).reshape(-1, 2),
+            self._offsets,
+            self.tau,
+            self.infimum,
+            self.gamma,
+            self._threat_mask,
+            bool(ids),
+        )

@@ -62,10 +62,9 @@ def test_the_four_sets_on_the_command_line_give_the_same_runs() -> None:
     """`gcs simulate --set ...` (the issue's words) equals the recorded HL-APF run."""
     run = next(r for r in GOLDEN["runs"] if r["planner"] == "hl-apf" and r["uavs"] == 10)
     sets = [a for s in ROUND1_SETS for a in ("--set", s)]
+    command = [sys.executable, "-m", "gcs", "simulate", "--planner", "hl-apf"]
     out = subprocess.run(
-        [sys.executable, "-m", "gcs", "simulate", "--planner", "hl-apf", "--seed", str(run["seed"])]
-        + sets
-        + ["--json"],
+        [*command, "--seed", str(run["seed"]), *sets, "--json"],
         capture_output=True,
         text=True,
         check=True,

@@ -117,14 +117,7 @@ def test_two_uavs_never_end_in_one_cell(paper: Scenario) -> None:
     pref = np.ones((2, 8))
     pref[:, 0] = 0.0  # both fly straight on
     both = resolve(
-        c,
-        pref,
-        np.array([0, 1]),
-        swarm,
-        rule="step",
-        min_separation_km=1.0,
-        cell_km=1.0,
-        component=np.array([0, 0]),
+        c, pref, np.array([0, 1]), swarm, rule="step", min_separation_km=1.0, cell_km=1.0
     )
     assert tuple(both.cells[0]) == (51, 51) and tuple(both.cells[1]) != (51, 51)
     assert both.tier.tolist() == [0, 0]
@@ -150,21 +143,14 @@ def test_a_higher_priority_uav_yields_when_a_later_one_has_no_other_move(
         kernel=kernel,
     )
     pref = np.tile(np.arange(8, dtype=np.float64), (3, 1))  # each prefers straight on
-    greedy = resolve(c, pref, chain, swarm, rule="step", min_separation_km=1.0, cell_km=1.0)
-    assert len({tuple(x) for x in greedy.cells}) == 2 and greedy.tier[2] == 1  # UAV 2 squeezed
-    m = resolve(
-        c,
-        pref,
-        chain,
-        swarm,
-        rule="step",
-        min_separation_km=1.0,
-        cell_km=1.0,
-        component=np.zeros(3, dtype=np.int64),
-    )
+    # alone, UAVs 0 and 1 fly straight on to (98, 47) and (99, 47): UAV 2's only two moves
+    first = resolve(c, pref, chain[:2], swarm, rule="step", min_separation_km=1.0, cell_km=1.0)
+    assert [tuple(x) for x in first.cells] == [(98, 47), (99, 47)]
+    assert [tuple(x) for x in c.cells[2][c.pair[2] == 0]] == [(99, 47), (98, 47)]
+    m = resolve(c, pref, chain, swarm, rule="step", min_separation_km=1.0, cell_km=1.0)
     cells = [tuple(x) for x in m.cells]
     assert len(set(cells)) == 3 and max(m.tier) == 0  # all separated, all viable
-    assert cells[0] != tuple(greedy.cells[0]) or cells[1] != tuple(greedy.cells[1])
+    assert cells[0] == (97, 47)  # UAV 0 yields its first choice, so UAV 2 keeps a move
 
 
 @settings(max_examples=60, deadline=None)

@@ -6,7 +6,7 @@ import numpy as np
 
 from gcs.cs.partition import make_partition
 from gcs.cs.search_map import SearchMap
-from scenarios.model import Area
+from scenarios.model import Area, ThreatSpec
 
 AREA = Area(size_km_x=6.0, size_km_y=6.0, cells_x=6, cells_y=6)
 
@@ -49,7 +49,7 @@ def test_assigned_destination_is_stamped() -> None:
 
 def test_known_threat_is_the_constant_gamma() -> None:
     m = fresh()
-    m.update([[2, 2]], np.zeros((0, 2)), ((2.5, 2.5, 1.0),))
+    m.update([[2, 2]], np.zeros((0, 2)), (ThreatSpec(id=1, centre_km=(2.5, 2.5), radius_km=1.0),))
     assert m.values[2, 2] == 0.2 and m.values[1, 2] == 0.2  # lines 17-21 after stamping
     assert m.values[4, 4] == 0.0
 
