@@ -435,6 +435,16 @@ def release(
     const double[:, ::1] thr_km, const double[::1] thr_r, double arrival_km,
     long[::1] out_state,
 ):
+    """Each UAV of `chain` checks its goal before deciding (`_release_rows`)."""
+    with nogil:
+        _release_rows(chain, cells, cell_km, goals_km, thr_km, thr_r, arrival_km, out_state)
+
+
+cdef void _release_rows(
+    const long[::1] chain, const long[:, ::1] cells, double cell_km, double[:, ::1] goals_km,
+    const double[:, ::1] thr_km, const double[::1] thr_r, double arrival_km,
+    long[::1] out_state,
+) noexcept nogil:
     """Each UAV of `chain` checks its goal (row of `goals_km`, NaN for none) before deciding.
 
     Arrived (within `arrival_km` of the goal) or the goal inside a known threat:
@@ -444,33 +454,32 @@ def release(
     cdef long c, u, m
     cdef double gx, gy, dx, dy
     cdef bint in_threat, arrived
-    with nogil:
-        for c in range(chain.shape[0]):
-            gx = goals_km[c, 0]
-            gy = goals_km[c, 1]
-            if isnan(gx):
-                out_state[c] = 0
-                continue
-            u = chain[c]
-            dx = (cells[u, 0] + 0.5) * cell_km - gx
-            dy = (cells[u, 1] + 0.5) * cell_km - gy
-            arrived = sqrt(dx * dx + dy * dy) <= arrival_km + 1e-9
-            in_threat = False
-            for m in range(thr_km.shape[0]):
-                dx = gx - thr_km[m, 0]
-                dy = gy - thr_km[m, 1]
-                if sqrt(dx * dx + dy * dy) < thr_r[m]:
-                    in_threat = True
-                    break
-            if in_threat:
-                out_state[c] = 3
-            elif arrived:
-                out_state[c] = 2
-            else:
-                out_state[c] = 1
-            if out_state[c] >= 2:
-                goals_km[c, 0] = NAN
-                goals_km[c, 1] = NAN
+    for c in range(chain.shape[0]):
+        gx = goals_km[c, 0]
+        gy = goals_km[c, 1]
+        if isnan(gx):
+            out_state[c] = 0
+            continue
+        u = chain[c]
+        dx = (cells[u, 0] + 0.5) * cell_km - gx
+        dy = (cells[u, 1] + 0.5) * cell_km - gy
+        arrived = sqrt(dx * dx + dy * dy) <= arrival_km + 1e-9
+        in_threat = False
+        for m in range(thr_km.shape[0]):
+            dx = gx - thr_km[m, 0]
+            dy = gy - thr_km[m, 1]
+            if sqrt(dx * dx + dy * dy) < thr_r[m]:
+                in_threat = True
+                break
+        if in_threat:
+            out_state[c] = 3
+        elif arrived:
+            out_state[c] = 2
+        else:
+            out_state[c] = 1
+        if out_state[c] >= 2:
+            goals_km[c, 0] = NAN
+            goals_km[c, 1] = NAN
 
 
 # -- candidate moves and their constraint tiers (vehicles/airframe.py) ----------------
@@ -541,9 +550,27 @@ def iapf_rank(
     double[:, ::1] out_pref, double[::1] out_mag, long[::1] out_mode,
 ):
     """Rank the 8 moves of each UAV of `chain` (vehicles.iapf.IapfPlanner.rank documents it)."""
+    _iapf_rank(chain, cells, headings, alive, goals_km, prior_km, prior_gain, prior_luc,
+               srp_km, srp_birth, srp_start, srp_order, thr_km, thr_r, blocked, viable, step,
+               p, out_cells, out_headings, out_pair, out_pref, out_mag, out_mode)
+
+
+cdef int _iapf_rank(
+    const long[::1] chain,
+    const long[:, ::1] cells, const long[::1] headings, const unsigned char[::1] alive,
+    const double[:, ::1] goals_km,
+    const double[:, ::1] prior_km, const double[::1] prior_gain, const double[::1] prior_luc,
+    const double[:, ::1] srp_km, const double[::1] srp_birth,
+    const long[::1] srp_start, const long[::1] srp_order,
+    const double[:, ::1] thr_km, const double[::1] thr_r,
+    const unsigned char[:, ::1] blocked, const unsigned char[:, :, ::1] viable,
+    long step, IapfParams p,
+    long[:, :, ::1] out_cells, long[:, ::1] out_headings, long[:, ::1] out_pair,
+    double[:, ::1] out_pref, double[::1] out_mag, long[::1] out_mode,
+) except -1:
     cdef long n_chain = chain.shape[0]
     if n_chain == 0:
-        return
+        return 0
     cdef _UavBuckets ub = _UavBuckets()
     ub.build(cells, alive, p.c.cell_km, p.c.uav_bucket_km, p.c.uav_nbx, p.c.uav_nby)
     cdef long* near_srp = <long*>malloc(MAX_LOCAL * sizeof(long))
@@ -566,6 +593,7 @@ def iapf_rank(
         raise RuntimeError(
             f"iapf_rank: more than {MAX_LOCAL} field sources within reach of one UAV"
         )
+    return 0
 
 
 cdef long _rank_all(
@@ -596,6 +624,14 @@ cdef long _rank_all(
     cdef bint consistent, assigned
     cdef double reach_srp = p.l_srp2_km + diag_cell
     cdef double reach_uav = p.urp_range_km + diag_cell
+    cdef double reach_prior = p.l_max_km + diag_cell + 1e-9
+    cdef long n_prior_near, n_thr_near, np_all = prior_km.shape[0], nt_all = thr_km.shape[0]
+    cdef long* near_prior = <long*>malloc((np_all if np_all > 0 else 1) * sizeof(long))
+    cdef long* near_thr = <long*>malloc((nt_all if nt_all > 0 else 1) * sizeof(long))
+    cdef double ddx2, ddy2
+    if near_prior == NULL or near_thr == NULL:
+        free(near_prior); free(near_thr)
+        return -1
     for c in range(chain.shape[0]):
         u = chain[c]
         h = headings[u]
@@ -611,6 +647,7 @@ cdef long _rank_all(
             n_srp_near = _gather(x0, y0, reach_srp, srp_km, srp_start, srp_order,
                                  p.srp_bucket_km, p.srp_nbx, p.srp_nby, -1, near_srp, MAX_LOCAL)
             if n_srp_near < 0:
+                free(near_prior); free(near_thr)
                 return -1
         for k in range(n_srp_near):
             age = <double>step - srp_birth[near_srp[k]]
@@ -620,7 +657,23 @@ cdef long _rank_all(
         n_uav_near = _gather(x0, y0, reach_uav, uav_pos, uav_start, uav_order,
                              p.uav_bucket_km, p.uav_nbx, p.uav_nby, u, near_uav, MAX_LOCAL)
         if n_uav_near < 0:
+            free(near_prior); free(near_thr)
             return -1
+        # priors and threats that can act on the 9 cells (the others add exactly nothing)
+        n_prior_near = 0
+        for i in range(np_all):
+            ddx2 = prior_km[i, 0] - x0
+            ddy2 = prior_km[i, 1] - y0
+            if sqrt(ddx2 * ddx2 + ddy2 * ddy2) <= reach_prior:
+                near_prior[n_prior_near] = i
+                n_prior_near += 1
+        n_thr_near = 0
+        for i in range(nt_all):
+            ddx2 = thr_km[i, 0] - x0
+            ddy2 = thr_km[i, 1] - y0
+            if sqrt(ddx2 * ddx2 + ddy2 * ddy2) <= thr_r[i] + p.d_max_km + diag_cell + 1e-9:
+                near_thr[n_thr_near] = i
+                n_thr_near += 1
         # the total field at the UAV's cell and its 8 neighbours (eqs. 5 + 8 + 9 + 10)
         for q in range(9):
             x = (cx + NX[q] + 0.5) * L
@@ -628,7 +681,8 @@ cdef long _rank_all(
             a[0] = 0.0; a[1] = 0.0; s[0] = 0.0; s[1] = 0.0
             tt[0] = 0.0; tt[1] = 0.0; uu[0] = 0.0; uu[1] = 0.0
             near = 0.0
-            for i in range(prior_km.shape[0]):
+            for k in range(n_prior_near):
+                i = near_prior[k]
                 near += _attraction(x, y, prior_km[i, 0], prior_km[i, 1], prior_gain[i],
                                     prior_luc[i], p.l_max_km, a)
             a[0] += near * vx
@@ -639,7 +693,8 @@ cdef long _rank_all(
                 near += _search_repulsion(x, y, srp_km[i, 0], srp_km[i, 1], decay[k], p, s)
             s[0] += near * vx
             s[1] += near * vy
-            for i in range(thr_km.shape[0]):
+            for k in range(n_thr_near):
+                i = near_thr[k]
                 _threat_repulsion(x, y, thr_km[i, 0], thr_km[i, 1], thr_r[i], p, tt)
             if q == 0 or not p.urp_at_uav:
                 for k in range(n_uav_near):
@@ -686,7 +741,37 @@ cdef long _rank_all(
             else:
                 out_pref[c, j] = PI + (ang if mag > 0.0 else 1.0)
         out_mode[c] = 2 if assigned else (1 if consistent else 0)
+    free(near_prior); free(near_thr)
     return 0
+
+
+# -- the whole IAPF step of a set of UAVs, in one call ---------------------------------
+
+def iapf_step(
+    const long[::1] chain,
+    const long[:, ::1] cells, const long[::1] headings, const unsigned char[::1] alive,
+    double[:, ::1] goals_km,
+    const double[:, ::1] prior_km, const double[::1] prior_gain, const double[::1] prior_luc,
+    const double[:, ::1] srp_km, const double[::1] srp_birth,
+    const long[::1] srp_start, const long[::1] srp_order,
+    const double[:, ::1] thr_km, const double[::1] thr_r,
+    const unsigned char[:, ::1] blocked, const unsigned char[:, :, ::1] viable,
+    long step, IapfParams p, double arrival_km, long rule, double reach_km,
+    long[:, ::1] occupied,
+    long[:, :, ::1] work_cells, long[:, ::1] work_headings, long[:, ::1] work_pair,
+    double[:, ::1] work_pref,
+    long[:, ::1] out_cells, long[::1] out_headings, long[::1] out_tier, double[::1] out_mag,
+    long[::1] out_state, long[::1] out_mode,
+):
+    """`release`, `iapf_rank` and `resolve` in one call (vehicles.step.onboard_step's IAPF path)."""
+    with nogil:
+        _release_rows(chain, cells, p.c.cell_km, goals_km, thr_km, thr_r, arrival_km, out_state)
+    _iapf_rank(chain, cells, headings, alive, goals_km, prior_km, prior_gain, prior_luc,
+               srp_km, srp_birth, srp_start, srp_order, thr_km, thr_r, blocked, viable, step,
+               p, work_cells, work_headings, work_pair, work_pref, out_mag, out_mode)
+    _resolve(chain, work_cells, work_headings, work_pair, work_pref, cells, headings, alive,
+             rule, p.c.d_min_km, p.c.cell_km, reach_km, occupied, out_cells, out_headings,
+             out_tier)
 
 
 # -- constraint C_c among the moves of one step --------------------------------------
@@ -801,6 +886,18 @@ def resolve(
     long rule, double d_min_km, double cell_km, double reach_km, long[:, ::1] occupied,
     long[:, ::1] out_cells, long[::1] out_headings, long[::1] out_tier,
 ):
+    """Choose each UAV's move: best constraint tier first, then the lowest preference (`_resolve`)."""
+    _resolve(chain, cand_cells, cand_headings, pair, pref, cells, headings, alive, rule,
+             d_min_km, cell_km, reach_km, occupied, out_cells, out_headings, out_tier)
+
+
+cdef int _resolve(
+    const long[::1] chain, const long[:, :, ::1] cand_cells,
+    const long[:, ::1] cand_headings, const long[:, ::1] pair, const double[:, ::1] pref,
+    const long[:, ::1] cells, const long[::1] headings, const unsigned char[::1] alive,
+    long rule, double d_min_km, double cell_km, double reach_km, long[:, ::1] occupied,
+    long[:, ::1] out_cells, long[::1] out_headings, long[::1] out_tier,
+) except -1:
     """Choose each UAV's move: best constraint tier first, then the lowest preference.
 
     `rule` 0 ("step"): C_c holds among the moves of this step. Within each
@@ -976,6 +1073,7 @@ def resolve(
                 occupied[out_cells[c, 0], out_cells[c, 1]] -= 1
     free(ranked); free(n_feasible); free(rows); free(chosen); free(n_allowed)
     free(label); free(near); free(bstarts); free(border)
+    return 0
 
 
 cdef double[:, ::1] _chain_positions(const long[::1] chain, const long[:, ::1] cells, double cell_km):

@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from scenarios.model import Scenario
 from vehicles import _kernels
-from vehicles.airframe import Candidates, as_flags
+from vehicles.airframe import SEPARATION_RULES, Candidates, as_flags, conflict_reach_km
 from vehicles.knowledge import BucketGrid, SwarmKnowledge, srp_reach_km, urp_reach_km
 
 FloatArray = npt.NDArray[np.float64]
@@ -104,12 +104,94 @@ def kernel_params(scenario: Scenario) -> _kernels.IapfParams:
     )
 
 
+@dataclass(slots=True, kw_only=True)
+class Decided:
+    """The moves of the UAVs a planner decided, after the release check and C_c."""
+
+    cells: IntArray
+    """(C, 2) cell after the move."""
+    headings: IntArray
+    """(C,) heading index after the move."""
+    tier: IntArray
+    """(C,) constraint tier of the move (`vehicles.airframe`)."""
+    field_magnitude: FloatArray
+    """(C,) |F_i| at the UAV's cell: the idle state of eq. (13)."""
+    assignment_state: IntArray
+    """(C,) `AssignmentState` after the release check."""
+    mode: IntArray
+    """(C,) `Mode` of each decision."""
+
+
 class IapfPlanner:
     """The improved APF of Sect. 2.2: stateless beyond the shared knowledge."""
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self._params = kernel_params(scenario)
+        self._rule = SEPARATION_RULES[scenario.uavs.separation_rule]
+        self._reach_km = conflict_reach_km(scenario.uavs.min_separation_km, scenario.area.cell_km_x)
+        self._work: dict[int, tuple[IntArray, IntArray, IntArray, FloatArray]] = {}
+
+    def decide(self, knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray) -> Decided:
+        """`rank`, with the release check before and `vehicles.airframe.resolve` after, in one
+        compiled call (`_kernels.iapf_step`): what `vehicles.step.onboard_step` would do with
+        `rank`, at less cost. `goals_km` (C, 2) are the goals before the release (NaN: none);
+        released ones become NaN."""
+        n = chain.shape[0]
+        work = self._work.get(n)
+        if work is None:
+            work = (
+                np.empty((n, 8, 2), dtype=np.int64),
+                np.empty((n, 8), dtype=np.int64),
+                np.empty((n, 8), dtype=np.int64),
+                np.empty((n, 8), dtype=np.float64),
+            )
+            self._work[n] = work
+        step = knowledge.step
+        prior_km, prior_gain, prior_luc = knowledge.attraction_sources(step)
+        srp_km, srp_birth, srp_start, srp_order = knowledge.srp_sources()
+        thr_km, thr_r = knowledge.threat_arrays()
+        blocked, viable = knowledge.obstacle_flags()
+        out = Decided(
+            cells=np.empty((n, 2), dtype=np.int64),
+            headings=np.empty(n, dtype=np.int64),
+            tier=np.empty(n, dtype=np.int64),
+            field_magnitude=np.empty(n, dtype=np.float64),
+            assignment_state=np.empty(n, dtype=np.int64),
+            mode=np.empty(n, dtype=np.int64),
+        )
+        _kernels.iapf_step(
+            chain,
+            knowledge.cells,
+            knowledge.headings,
+            as_flags(knowledge.alive),
+            goals_km,
+            prior_km,
+            prior_gain,
+            prior_luc,
+            srp_km,
+            srp_birth,
+            srp_start,
+            srp_order,
+            thr_km,
+            thr_r,
+            blocked,
+            viable,
+            step,
+            self._params,
+            self.scenario.arrival_radius_km,
+            self._rule,
+            self._reach_km,
+            knowledge.scratch,
+            *work,
+            out.cells,
+            out.headings,
+            out.tier,
+            out.field_magnitude,
+            out.assignment_state,
+            out.mode,
+        )
+        return out
 
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
         """Nothing to do: every field is derived from the knowledge."""

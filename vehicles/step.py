@@ -121,36 +121,36 @@ def onboard_step(
     rows = np.arange(uavs.shape[0]) if whole else np.searchsorted(chain, uavs)
     if own_goals_km is not None:
         goals[rows] = own_goals_km
-    # onboard, before deciding: release on arrival or a centre in a known threat
-    state = release_goals(knowledge, chain, goals)
-    ranking = planner.rank(knowledge, chain, goals)
-    moves = resolve(
-        ranking.candidates,
-        ranking.preference,
-        chain,
-        knowledge.swarm(),
-        rule=rule,
-        min_separation_km=scenario.uavs.min_separation_km,
-        cell_km=scenario.area.cell_km_x,
-    )
-    if whole:
-        return StepResult(
-            step=knowledge.step + 1,
-            uavs=uavs,
-            cells=moves.cells,
-            headings=moves.headings,
-            tier=moves.tier,
-            field_magnitude=ranking.field_magnitude,
-            assignment_state=state,
-            mode=ranking.mode,
+    fused = getattr(planner, "decide", None)
+    if fused is not None:  # the same three steps in one compiled call (the IAPF's)
+        d = fused(knowledge, chain, goals)
+        cells, headings, tier, state = d.cells, d.headings, d.tier, d.assignment_state
+        magnitude, mode = d.field_magnitude, d.mode
+    else:
+        # onboard, before deciding: release on arrival or a centre in a known threat
+        state = release_goals(knowledge, chain, goals)
+        ranking = planner.rank(knowledge, chain, goals)
+        moves = resolve(
+            ranking.candidates,
+            ranking.preference,
+            chain,
+            knowledge.swarm(),
+            rule=rule,
+            min_separation_km=scenario.uavs.min_separation_km,
+            cell_km=scenario.area.cell_km_x,
         )
+        cells, headings, tier = moves.cells, moves.headings, moves.tier
+        magnitude, mode = ranking.field_magnitude, ranking.mode
+    if not whole:
+        cells, headings, tier = cells[rows], headings[rows], tier[rows]
+        magnitude, state, mode = magnitude[rows], state[rows], mode[rows]
     return StepResult(
         step=knowledge.step + 1,
         uavs=uavs,
-        cells=moves.cells[rows],
-        headings=moves.headings[rows],
-        tier=moves.tier[rows],
-        field_magnitude=ranking.field_magnitude[rows],
-        assignment_state=state[rows],
-        mode=ranking.mode[rows],
+        cells=cells,
+        headings=headings,
+        tier=tier,
+        field_magnitude=magnitude,
+        assignment_state=state,
+        mode=mode,
     )

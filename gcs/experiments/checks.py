@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gcs.experiments.paper import COVERAGE_TOLERANCE, TARGETS_TOLERANCE, Claim, Published
+from gcs.experiments.record import PAPER_COVERAGE
 from gcs.experiments.results import SettingResults
 from gcs.experiments.stats import Describe, describe
 
@@ -33,7 +34,9 @@ class NumberCheck:
     targets: Describe
     """Our targets found."""
     coverage: Describe
-    """Our coverage (fraction)."""
+    """Our coverage in the reading compared with the paper's (`PAPER_COVERAGE`), fraction."""
+    coverage_sensed: Describe
+    """Our coverage of cells sensed only (eq. 2 as written), fraction."""
 
     @property
     def targets_gap(self) -> float | None:
@@ -102,7 +105,8 @@ def check_number(published: Published, res: SettingResults) -> NumberCheck:
     return NumberCheck(
         published=published,
         targets=res.describe("targets_found"),
-        coverage=res.describe("coverage"),
+        coverage=res.describe(PAPER_COVERAGE),
+        coverage_sensed=res.describe("coverage"),
     )
 
 
@@ -115,10 +119,11 @@ def paired_difference(left: SettingResults, right: SettingResults, metric: str) 
 
 
 def check_claim(claim: Claim, by_key: Mapping[str, SettingResults]) -> ClaimCheck:
-    """Judge one ordering."""
+    """Judge one ordering (a coverage claim in the reading compared with the paper's)."""
+    metric = PAPER_COVERAGE if claim.metric == "coverage" else claim.metric
     return ClaimCheck(
         claim=claim,
-        difference=paired_difference(by_key[claim.left], by_key[claim.right], claim.metric),
+        difference=paired_difference(by_key[claim.left], by_key[claim.right], metric),
     )
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from matplotlib.axes import Axes
 
 from gcs.experiments.grid import Setting
+from gcs.experiments.record import PAPER_COVERAGE
 from gcs.experiments.results import SettingResults
 from gcs.experiments.stats import mean_band
 from gcs.plot import draw_run
@@ -27,6 +28,8 @@ from gcs.sim import simulate
 DPI = 120
 PLANNER_LABELS = {"hl-apf": "HL-APF", "iapf": "IAPF", "hapf-aco": "HAPF-ACO"}
 PLANNER_COLOURS = {"hl-apf": "tab:red", "iapf": "tab:blue", "hapf-aco": "tab:green"}
+COVERAGE_LABEL = "area coverage (%), known threats counted"
+"""The coverage drawn: the reading compared with the paper's (`PAPER_COVERAGE`)."""
 
 
 def planner_label(planner: str) -> str:
@@ -48,7 +51,7 @@ def draw_curve(
     """Mean of `metric` over runs vs iteration, with its 95 % band."""
     if res.n == 0:
         return
-    scale = 100.0 if metric == "coverage" else 1.0
+    scale = 100.0 if metric.startswith("coverage") else 1.0
     mean, low, high = mean_band(res.curve(metric))
     k = np.arange(mean.size)
     (line,) = ax.plot(k, scale * mean, lw=1.4, color=colour, label=f"{label} (n={res.n})")
@@ -67,9 +70,9 @@ def figure_curves(
     cols = list(colours) if colours is not None else [None] * len(series)
     for (label, res), colour in zip(series, cols, strict=True):
         draw_curve(axes[0], res, "targets_found", label=label, colour=colour)
-        draw_curve(axes[1], res, "coverage", label=label, colour=colour)
+        draw_curve(axes[1], res, PAPER_COVERAGE, label=label, colour=colour)
     axes[0].set_ylabel("targets found")
-    axes[1].set_ylabel("area coverage (%)")
+    axes[1].set_ylabel(COVERAGE_LABEL)
     for ax in axes:
         ax.set_xlabel("iteration")
         ax.grid(alpha=0.3)
@@ -105,7 +108,7 @@ def figure_final_bars(
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     for ax, metric, ylabel, scale in (
         (axes[0], "targets_found", "targets found", 1.0),
-        (axes[1], "coverage", "area coverage (%)", 100.0),
+        (axes[1], PAPER_COVERAGE, COVERAGE_LABEL, 100.0),
     ):
         for j, planner in enumerate(planners):
             xs, means, errs = [], [], []
@@ -152,7 +155,7 @@ def figure_trajectories(
             run,
             title=f"{planner_label(s.planner)}, {s.uavs} UAVs, seed {seed}: "
             f"{c.targets_found[-1]}/{len(s.scenario.targets)} targets, "
-            f"{100 * c.coverage[-1]:.1f} %",
+            f"{100 * c.coverage_with_threats[-1]:.1f} %",
         )
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()

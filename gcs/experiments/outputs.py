@@ -102,7 +102,7 @@ def curves_arrays(results: Sequence[SettingResults]) -> dict[str, npt.NDArray[np
         arrays[f"{k}/seeds"] = np.array(res.seeds, dtype=np.int64)
         arrays[f"{k}/run_ids"] = np.array([r.run_id for r in res.records], dtype="<U16")
         for c in CURVES:
-            dtype = np.float64 if c == "coverage" else np.int32
+            dtype = np.float64 if c.startswith("coverage") else np.int32
             arrays[f"{k}/{c}"] = res.curve(c).astype(dtype)
     arrays["settings"] = np.array(json.dumps({"format": SUMMARY_FORMAT, "settings": index}))
     return arrays
@@ -165,9 +165,9 @@ def fmt_ci(d: Describe, *, scale: float = 1.0, digits: int = 2) -> str:
 def summary_table(results: Sequence[SettingResults]) -> str:
     """Markdown table: one row per setting, mean ± 95 % half-width."""
     lines = [
-        "| setting | planner | UAVs | set | failures | runs | targets found | coverage (%) "
-        "| threat violations |",
-        "|---|---|---:|---|---|---:|---:|---:|---:|",
+        "| setting | planner | UAVs | set | failures | runs | targets found "
+        "| coverage, known threats counted (%) | coverage, sensed (%) | threat violations |",
+        "|---|---|---:|---|---|---:|---:|---:|---:|---:|",
     ]
     for r in results:
         s = r.setting
@@ -175,6 +175,7 @@ def summary_table(results: Sequence[SettingResults]) -> str:
             f"| {s.key} | {s.planner} | {s.uavs} | {s.set_name} | {s.failure_label} "
             f"| {r.n}{'' if r.n == r.expected else f'/{r.expected}'} "
             f"| {fmt_ci(r.describe('targets_found'))} "
+            f"| {fmt_ci(r.describe('coverage_with_threats'), scale=100.0)} "
             f"| {fmt_ci(r.describe('coverage'), scale=100.0)} "
             f"| {fmt_ci(r.describe('threat_violations'))} |"
         )

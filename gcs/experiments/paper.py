@@ -25,6 +25,27 @@ TABLE4_SETS = (
     OverrideSet(name="set3", overrides=("cs.use_cooldown=false",)),
 )
 """Table 4: CS_ACT + cool-down; only cool-down; only CS_ACT."""
+TABLE4_RUNS_FACTOR = 2
+"""Table 4's settings run this many times the seeds of the others (200 at the default 100):
+its sets differ by 0.1-0.25 targets in the paper, which 100 paired seeds cannot order."""
+SENSITIVITY_SETS = (
+    OverrideSet(name="straight", overrides=("target_motion.heading_model=fixed",)),
+    OverrideSet(
+        name="straight-spent",
+        overrides=("target_motion.heading_model=fixed", "iapf.prior_expiry=searched"),
+    ),
+    OverrideSet(
+        name="release-0.1",
+        overrides=(
+            "target_motion.heading_model=fixed",
+            "iapf.prior_expiry=searched",
+            "iapf.urp_stencil=field",
+            "uavs.separation_rule=snapshot",
+        ),
+    ),
+)
+"""The readings we did not keep (docs/model.md): targets with a random direction flying one
+heading in a straight line; the same with spent priors; release 0.1's whole reading."""
 FIG9_FAILURE_STEPS = (50, 100, 150, 200)
 FIG9_FAILED_UAVS = 4
 
@@ -38,6 +59,7 @@ EXPERIMENTS = {
     "sect3.3": "3.3 Number of UAVs (Figs. 6, 7, 8)",
     "sect3.4": "3.4 CS mechanisms (Table 4)",
     "sect3.5": "3.5 Robustness to UAV failures (Fig. 9)",
+    "sensitivity": "Sensitivity: straight-line targets and release 0.1's reading",
 }
 
 
@@ -61,6 +83,7 @@ def paper_grids(
         uavs: tuple[int, ...],
         sets: tuple[OverrideSet, ...] = (OverrideSet(name="default"),),
         failures: tuple[FailureSetting, ...] = ((),),
+        n_runs: int = runs,
     ) -> GridSpec:
         return GridSpec(
             scenario=scenario,
@@ -69,15 +92,16 @@ def paper_grids(
             sets=sets,
             failures=failures,
             steps=steps,
-            runs=runs,
+            runs=n_runs,
             base_seed=base_seed,
         )
 
     return {
         "sect3.2": spec(PLANNERS_32, (10,)),
         "sect3.3": spec(PLANNERS_32, UAV_COUNTS_33),
-        "sect3.4": spec(("hl-apf",), (10,), sets=TABLE4_SETS),
+        "sect3.4": spec(("hl-apf",), (10,), sets=TABLE4_SETS, n_runs=TABLE4_RUNS_FACTOR * runs),
         "sect3.5": spec(("hl-apf",), (10,), failures=fig9_failures(run_steps)),
+        "sensitivity": spec(("hl-apf",), (10, 20), sets=SENSITIVITY_SETS),
     }
 
 

@@ -14,16 +14,23 @@ from typing import Any
 
 from gcs.sim import RunResult
 
-RECORD_FORMAT = 1
-"""Version of the JSON layout of a record (the `format` key of each line)."""
+RECORD_FORMAT = 2
+"""Version of the JSON layout of a record (the `format` key of each line); 2 added both
+coverage readings and the shared cells (a store of format 1 is refused, not misread)."""
 
-CURVES = ("targets_found", "coverage", "threat_violations", "alive")
+CURVES = ("targets_found", "coverage", "coverage_with_threats", "threat_violations", "alive")
 """Per-iteration curves kept, index k = iteration 0..steps."""
+
+PAPER_COVERAGE = "coverage_with_threats"
+"""The coverage reading compared with the paper's numbers (docs/model.md, "Coverage"):
+cells sensed or inside a threat known to the swarm. `coverage` is cells sensed only."""
 
 FINALS = (
     "targets_found",
     "targets_value",
     "coverage",
+    "coverage_with_threats",
+    "shared_cells",
     "threat_violations",
     "threat_violations_after_known",
     "alive",
@@ -35,7 +42,7 @@ FINALS = (
     "fallback_not_viable",
     "fallback_stuck",
 )
-"""Final values kept; `coverage` is a fraction in [0, 1], `cs_activated_step` may be None."""
+"""Final values kept; coverages are fractions in [0, 1], `cs_activated_step` may be None."""
 
 Number = int | float
 
@@ -147,6 +154,8 @@ def make_record(result: RunResult, *, run_id: str, worker: str, package_version:
         "targets_found": int(result.curves.targets_found[-1]),
         "targets_value": float(result.curves.targets_value[-1]),
         "coverage": float(result.curves.coverage[-1]),
+        "coverage_with_threats": float(result.curves.coverage_with_threats[-1]),
+        "shared_cells": int(result.shared_cells),
         "threat_violations": int(result.threat_violations),
         "threat_violations_after_known": int(result.threat_violations_known),
         "alive": int(result.curves.alive[-1]),

@@ -23,6 +23,7 @@ from gcs.experiments.paper import (
     TARGETS_TOLERANCE,
     Published,
 )
+from gcs.experiments.record import PAPER_COVERAGE
 from gcs.experiments.results import SettingResults
 from gcs.experiments.stats import Describe
 
@@ -110,8 +111,9 @@ def _published_for(setting: Setting, inputs: ReportInputs) -> tuple[Published, N
 def experiment_table(exp: str, inputs: ReportInputs) -> str:
     """Our final values per setting, the paper's where it publishes one."""
     lines = [
-        "| setting | runs | targets found | coverage (%) | paper: targets | paper: coverage (%) |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| setting | runs | targets found | coverage (%) | coverage, sensed (%) "
+        "| paper: targets | paper: coverage (%) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for r in inputs.results[exp]:
         pub = _published_for(r.setting, inputs)
@@ -122,7 +124,8 @@ def experiment_table(exp: str, inputs: ReportInputs) -> str:
             pt, pc = f"{p.targets_found:g}{where}", f"{100 * p.coverage:.1f}{where}"
         lines.append(
             f"| {setting_label(r.setting)} | {r.n} | {fmt_ci(r.describe('targets_found'))} "
-            f"| {_pct(r.describe('coverage'))} | {pt} | {pc} |"
+            f"| {_pct(r.describe(PAPER_COVERAGE))} | {_pct(r.describe('coverage'))} "
+            f"| {pt} | {pc} |"
         )
     return "\n".join(lines)
 
@@ -182,9 +185,9 @@ def number_text(n: NumberCheck) -> str:
 def headline_table(numbers: Sequence[NumberCheck]) -> str:
     """The published numbers next to ours."""
     lines = [
-        "| setting | paper: targets | ours | Δ targets | paper: coverage (%) | ours | Δ points "
-        "| within 0.3 / 2 pts |",
-        "|---|---:|---:|---:|---:|---:|---:|:---:|",
+        "| setting | paper: targets | ours | Δ targets | paper: coverage (%) | ours "
+        "| Δ points | ours, sensed (%) | within 0.3 / 2 pts |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|:---:|",
     ]
     for n in numbers:
         p = n.published
@@ -192,7 +195,8 @@ def headline_table(numbers: Sequence[NumberCheck]) -> str:
         lines.append(
             f"| {p.label} | {p.targets_found:g} | {fmt_ci(n.targets)} "
             f"| {'-' if t is None else f'{t:+.2f}'} | {100 * p.coverage:.1f} | {_pct(n.coverage)} "
-            f"| {'-' if c is None else f'{c:+.1f}'} | {'yes' if n.within_tolerance else 'no'} |"
+            f"| {'-' if c is None else f'{c:+.1f}'} | {_pct(n.coverage_sensed)} "
+            f"| {'yes' if n.within_tolerance else 'no'} |"
         )
     return "\n".join(lines)
 
@@ -202,8 +206,8 @@ def table4_markdown(numbers: Sequence[NumberCheck]) -> str:
     rows = [n for n in numbers if n.published.experiment == "sect3.4"]
     lines = [
         "| set | mechanisms | paper: targets | ours: targets | paper: coverage (%) "
-        "| ours: coverage (%) |",
-        "|---|---|---:|---:|---:|---:|",
+        "| ours: coverage (%) | ours: coverage, sensed (%) |",
+        "|---|---|---:|---:|---:|---:|---:|",
     ]
     for n in rows:
         p = n.published
@@ -211,7 +215,7 @@ def table4_markdown(numbers: Sequence[NumberCheck]) -> str:
         mechanisms = TABLE4_MECHANISMS.get(f"set{number}", p.description)
         lines.append(
             f"| {number} | {mechanisms} | {p.targets_found:g} | {fmt_ci(n.targets)} "
-            f"| {100 * p.coverage:.1f} | {_pct(n.coverage)} |"
+            f"| {100 * p.coverage:.1f} | {_pct(n.coverage)} | {_pct(n.coverage_sensed)} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -226,8 +230,13 @@ def render(inputs: ReportInputs, report_path: Path) -> str:
     prov = inputs.provenance
     versions = prov.get("versions", {})
     vtext = ", ".join(f"{k} {v}" for k, v in versions.items()) if isinstance(versions, dict) else ""
-    any_grid = next(iter(inputs.grids.values()))
-    seeds = any_grid.seeds
+    runs_per = {exp: len(g.seeds) for exp, g in inputs.grids.items()}
+    seeds = (
+        inputs.grids["sect3.2"].seeds
+        if "sect3.2" in inputs.grids
+        else next(iter(inputs.grids.values())).seeds
+    )
+    more = sorted({(n, exp) for exp, n in runs_per.items() if n != len(seeds)})
     steps = {s.steps for g in inputs.grids.values() for s in g.settings}
     hashes = sorted({s.scenario_hash[:12] for g in inputs.grids.values() for s in g.settings})
     compute = sum(r.compute_s for r in _distinct(inputs.results))
@@ -241,8 +250,9 @@ def render(inputs: ReportInputs, report_path: Path) -> str:
         "",
         f"- command: `{prov.get('command')}`",
         f"- versions: {vtext}; git {prov.get('git_revision')}; {prov.get('platform')}",
-        f"- runs per setting: {len(seeds)}, seeds {seeds[0]}..{seeds[-1]}, the same seeds for "
-        "every setting (paired comparisons); iterations per run: "
+        f"- runs per setting: {len(seeds)}, seeds {seeds[0]}..{seeds[-1]}"
+        + "".join(f" ({EXPERIMENTS[e].split(' (')[0]}: {n})" for n, e in more)
+        + ", the same seeds for every setting (paired comparisons); iterations per run: "
         + ", ".join(str(s) for s in sorted(steps)),
         f"- scenario hashes: {', '.join(hashes)}",
         f"- wall time: {inputs.elapsed_s:.1f} s for this invocation on {inputs.executor} "
@@ -254,8 +264,12 @@ def render(inputs: ReportInputs, report_path: Path) -> str:
         "",
         "Values are means over the runs with the half-width of the t-based 95 % interval of "
         "the mean; orderings are judged on paired differences (same seed), with their 95 % "
-        "interval. Coverage counts cells whose centre was inside a detection disc "
-        "(docs/model.md); about 99.7 % is reachable (threat 3's core).",
+        "interval. Coverage is given two ways (docs/model.md, Coverage): the cells whose "
+        "centre was inside a detection disc (*sensed*; about 99.7 % is reachable, threat 3's "
+        "core cannot be sensed), and those cells plus the cells inside threats known to the "
+        "swarm (*coverage*, the paper's likely reading: Algorithm 1 gives them a constant "
+        "s_map = gamma, and the paper's 99.8 % with 20 UAVs is above the first reading's "
+        "ceiling). The second is the one compared with the paper's numbers.",
         "",
         "## Published numbers",
         "",

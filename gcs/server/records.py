@@ -3,10 +3,14 @@
     runs/serve-<seed>-<UTC time>/
         mission.tlog   every MAVLink packet in and out (protocol.tlog; mavlogdump.py reads it)
         summary.json   RunResult.summary(), the bytes `gcs serve --json` prints
-        curves.csv     one row per step: targets found and their value, coverage,
-                       threat violations, UAVs alive
-        serve.json     the ground station's record: mission id, who left the mission
-                       at which step and why, addresses, link counters, wall times
+        curves.csv     one row per step: targets found and their value, coverage
+                       (sensed, and with the known threats), threat violations,
+                       shared cells, UAVs alive
+        serve.json     the ground station's record: mission id, lockstep or real time,
+                       who left the mission at which step and why, addresses, link
+                       counters, wall times
+        scenario.json  the resolved scenario flown (`scenarios.scenario_to_dict`), so
+                       that `gcs check` can recompute the run from mission.tlog
 
 The summary is what `gcs simulate --json` prints for the same scenario,
 planner and seed; the ground station's own facts go to serve.json so that the
@@ -23,11 +27,13 @@ from pathlib import Path
 
 from gcs.result import RunResult
 from gcs.server.serve import ServeOutcome
+from scenarios.load import scenario_to_dict
 
 TLOG_NAME = "mission.tlog"
 SUMMARY_NAME = "summary.json"
 CURVES_NAME = "curves.csv"
 SERVE_NAME = "serve.json"
+SCENARIO_NAME = "scenario.json"
 
 
 def default_folder(seed: int, *, root: str | Path = "runs", now_s: float | None = None) -> Path:
@@ -47,9 +53,14 @@ def summary_json(result: RunResult) -> str:
 
 
 def write_records(folder: str | Path, outcome: ServeOutcome) -> list[Path]:
-    """Write summary.json, curves.csv and serve.json into `folder`; return their paths."""
+    """Write summary.json, curves.csv, serve.json and scenario.json into `folder`."""
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
+    scenario = out / SCENARIO_NAME
+    scenario.write_text(
+        json.dumps(scenario_to_dict(outcome.result.scenario), indent=1, sort_keys=True) + "\n",
+        encoding="utf-8",
+    )
     summary = out / SUMMARY_NAME
     summary.write_text(summary_json(outcome.result) + "\n", encoding="utf-8")
     curves = out / CURVES_NAME
@@ -57,29 +68,52 @@ def write_records(folder: str | Path, outcome: ServeOutcome) -> list[Path]:
     with curves.open("w", newline="", encoding="utf-8") as f:
         w = csv.writer(f)
         w.writerow(
-            ["step", "targets_found", "targets_value", "coverage", "threat_violations", "alive"]
+            [
+                "step",
+                "targets_found",
+                "targets_value",
+                "coverage",
+                "coverage_with_threats",
+                "threat_violations",
+                "shared_cells",
+                "alive",
+            ]
         )
         for k, row in enumerate(
             zip(
                 c.targets_found,
                 c.targets_value,
                 c.coverage,
+                c.coverage_with_threats,
                 c.threat_violations,
+                c.shared_cells,
                 c.alive,
                 strict=True,
             )
         ):
-            found, value, coverage, violations, alive = row
-            w.writerow([k, found, value, f"{coverage:.6f}", violations, alive])
+            found, value, coverage, with_threats, violations, shared, alive = row
+            w.writerow(
+                [
+                    k,
+                    found,
+                    value,
+                    f"{coverage:.6f}",
+                    f"{with_threats:.6f}",
+                    violations,
+                    shared,
+                    alive,
+                ]
+            )
     serve = out / SERVE_NAME
     serve.write_text(json.dumps(serve_record(outcome), indent=2, sort_keys=True) + "\n")
-    return [summary, curves, serve]
+    return [summary, curves, serve, scenario]
 
 
 def serve_record(outcome: ServeOutcome) -> dict[str, object]:
     """The ground station's facts about a flown mission, JSON-ready."""
     return {
         "mission_id": outcome.mission_id,
+        "realtime": outcome.realtime,
         "dropouts": [
             {"uav": d.uav, "sysid": d.sysid, "step": d.step, "reason": d.reason.value}
             for d in outcome.dropouts

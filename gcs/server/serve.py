@@ -59,6 +59,8 @@ class ServeOutcome:
     """Wall time of the steps."""
     late_reports: dict[int, int] = field(default_factory=dict)
     """Real-time mode: UAV -> steps recorded without its report."""
+    realtime: bool = False
+    """Flown on the wall clock (`--realtime`), not in lockstep."""
 
 
 async def serve(
@@ -137,6 +139,7 @@ async def serve(
             setup_s=times["ticking"] - opened,
             mission_s=mission_s,
             late_reports=dict(driver.late) if isinstance(driver, Realtime) else {},
+            realtime=isinstance(driver, Realtime),
         )
     finally:
         link.close()

@@ -53,22 +53,23 @@ def test_reproduce_paper_smoke(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert main(argv) == 0
     cap = capsys.readouterr()
     assert "| Table 4 set 1: HL-APF, 10 UAVs, CS_ACT + cool-down | 19.62 |" in cap.out
-    # 15 distinct settings (sharing: 3.2 within 3.3, set 1 and no failure = default HL-APF)
-    assert "30 runs computed" in cap.err
+    # 15 distinct settings x 2 seeds (sharing: 3.2 within 3.3, set 1 and no failure = default
+    # HL-APF), Table 4's three sets x 2 more seeds, the sensitivity's 3 sets x 2 UAV counts x 2
+    assert "48 runs computed" in cap.err
     for name in ("fig4", "fig5", "fig6", "fig7", "fig8", "fig9"):
         assert _is_png(tmp_path / "figures" / f"{name}.png"), name
-    for exp in ("sect3.2", "sect3.3", "sect3.4", "sect3.5"):
+    for exp in ("sect3.2", "sect3.3", "sect3.4", "sect3.5", "sensitivity"):
         for f in ("finals.csv", "curves.npz", "summary.json", "summary.md"):
             assert (out / exp / f).stat().st_size > 0
     text = report.read_text()
-    for heading in ("## 3.2", "## 3.3", "## 3.4", "## 3.5", "## Gaps", "## Discussion"):
+    for heading in ("## 3.2", "## 3.3", "## 3.4", "## 3.5", "## Sensitivity", "## Gaps", "## Disc"):
         assert heading in text
     assert "19.62" in text and "96.0" in text and "19.9" in text and "99.8" in text
     assert "We tried *everything*.\n\n- item\n" in text
     assert text.index("BEGIN HUMAN DISCUSSION") < text.index("We tried") < text.index("END HUMAN")
     for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", text):
         assert (report.parent / link).is_file(), link
-    assert "seeds 0..1" in text and "hlapf-gcs" in text
+    assert "seeds 0..1 (3.4 CS mechanisms: 4)" in text and "hlapf-gcs" in text
     # everything is reused the second time
     assert main(argv) == 0
-    assert "all 30 runs were already stored" in capsys.readouterr().err
+    assert "all 48 runs were already stored" in capsys.readouterr().err

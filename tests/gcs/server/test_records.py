@@ -6,6 +6,8 @@ import csv
 import json
 from pathlib import Path
 
+import pytest
+
 from gcs.server import records
 from gcs.server.roster import Dropout, DropReason
 from gcs.server.serve import ServeOutcome
@@ -13,6 +15,7 @@ from gcs.server.station import StationStats
 from gcs.sim import simulate
 from protocol.link import LinkStats
 from scenarios import load_scenario
+from scenarios.schema import to_scenario
 
 
 def outcome() -> ServeOutcome:
@@ -32,17 +35,24 @@ def outcome() -> ServeOutcome:
 def test_records_are_written_next_to_each_other(tmp_path: Path) -> None:
     o = outcome()
     paths = records.write_records(tmp_path / "run", o)
-    assert [p.name for p in paths] == ["summary.json", "curves.csv", "serve.json"]
+    assert [p.name for p in paths] == ["summary.json", "curves.csv", "serve.json", "scenario.json"]
     summary = (tmp_path / "run" / "summary.json").read_text()
     assert summary == json.dumps(o.result.summary(), sort_keys=True) + "\n"
     rows = list(csv.DictReader((tmp_path / "run" / "curves.csv").open()))
     assert len(rows) == 21 and rows[0]["step"] == "0"
     assert [int(r["targets_found"]) for r in rows] == o.result.curves.targets_found
+    assert [float(r["coverage_with_threats"]) for r in rows] == pytest.approx(
+        o.result.curves.coverage_with_threats, abs=1e-6
+    )
+    assert [int(r["shared_cells"]) for r in rows] == o.result.curves.shared_cells
     serve = json.loads((tmp_path / "run" / "serve.json").read_text())
     assert serve["dropouts"] == [{"uav": 3, "sysid": 4, "step": 12, "reason": "lost"}]
     assert serve["link"]["malformed_datagrams"] == 2
     assert serve["station"]["refused_packets"] == 1
     assert serve["vehicles"] == {"1": "127.0.0.1:5001"}
+    assert serve["realtime"] is False
+    flown = to_scenario(json.loads((tmp_path / "run" / "scenario.json").read_text()))
+    assert flown == o.result.scenario  # the resolved scenario, for `gcs check`
 
 
 def test_default_folders_are_unique(tmp_path: Path) -> None:
