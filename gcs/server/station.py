@@ -28,6 +28,7 @@ from gcs.server.commands import Commander
 from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
 from gcs.server.errors import MissionError
 from gcs.server.fleet import FleetRegistry, Heard, Heartbeat, Position
+from gcs.server.pace import TIMED_MESSAGES, AutopilotClocks
 from protocol import ardupilot, encoding
 from protocol.codec import MavlinkMessage
 from protocol.geo import e7_to_deg
@@ -106,6 +107,8 @@ class Station:
         self.changed = asyncio.Event()
         """Set whenever a system is registered, lost or back; waiters clear it."""
         self.stats = StationStats()
+        self.clocks = AutopilotClocks(speedup=config.speedup)
+        """Each autopilot's time_boot_ms: real time is paced by it (`gcs.server.pace`)."""
         self._said: set[tuple[int, str]] = set()
 
     # --- sending ----------------------------------------------------------------
@@ -174,6 +177,8 @@ class Station:
             if self.listener is not None:
                 self.listener.back(sysid)
         kind = msg.get_type()
+        if kind in TIMED_MESSAGES:
+            self.clocks.heard(sysid, int(msg.time_boot_ms))
         if kind == "HEARTBEAT" and msg.autopilot != _AUTOPILOT_INVALID:
             # the autopilot's, not a companion's or a gimbal's on the same system
             self.fleet.heartbeat(

@@ -118,8 +118,8 @@ class Clock:
 
     @property
     def boot_ms(self) -> int:
-        """Milliseconds since boot, as uint32."""
-        return _uint32((self.now_s - self.boot_s) * 1000.0)
+        """Simulated milliseconds since boot, as uint32 (SITL counts simulated time)."""
+        return _uint32(self.sim_s * 1000.0)
 
 
 class Telemetry:
