@@ -196,4 +196,3 @@ class Realtime(Lockstep):
         self._background.add(task)
         task.add_done_callback(self._background.discard)
         return task
-

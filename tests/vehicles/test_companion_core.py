@@ -8,6 +8,7 @@ refusals first, silence, a position off the plan, a position outside the area.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,6 +32,7 @@ from protocol.messages import (
     ThreatDetection,
     Tick,
 )
+from protocol.sansio import RetryPolicy
 from scenarios import Scenario, load_scenario, scenario_hash
 from scenarios.priors import scenario_priors
 from scenarios.schema import start_cells
@@ -38,6 +40,7 @@ from scenarios.truth import draw_motion, target_tracks
 from vehicles.companion.checks import Level
 from vehicles.companion.config import CompanionConfig, DetectionSource
 from vehicles.companion.core import Companion, Phase, Side
+from vehicles.companion.speed import SpeedControl, SpeedLimits
 from vehicles.companion.steering import guided_target
 from vehicles.knowledge import KnownThreat, SwarmKnowledge
 
@@ -69,6 +72,14 @@ class Aircraft:
     autopilot: int = 3
     mav_type: int = 1
     fence: float | None = 1.0
+    fix_type: int = 3
+    """GPS_RAW_INT.fix_type (3: 3-D)."""
+    ekf_healthy: bool = True
+    """SYS_STATUS's AHRS health bit."""
+    boot_ms: int = 0
+    """time_boot_ms of its GLOBAL_POSITION_INT."""
+    speeds: list[tuple[float, float, float]] = field(default_factory=list)
+    """(speed type, speed, throttle) of every DO_CHANGE_SPEED received."""
     reposition_script: list[int | None] = field(default_factory=list)
     """Results for the next DO_REPOSITIONs (None: no answer); then ACCEPTED."""
     terminated: bool = False
@@ -93,11 +104,26 @@ class Aircraft:
             M.MAVLink_heartbeat_message(self.mav_type, self.autopilot, base, self.mode, status, 3)
         )
 
+    def gps(self) -> Any:
+        lat, lon = self.geo.cell_to_e7(*self.cell)
+        return self._msg(
+            M.MAVLink_gps_raw_int_message(0, self.fix_type, lat, lon, 684_000, 100, 100, 0, 0, 10)
+        )
+
+    def sys_status(self) -> Any:
+        ahrs = M.MAV_SYS_STATUS_AHRS
+        health = ahrs if self.ekf_healthy else 0
+        return self._msg(
+            M.MAVLink_sys_status_message(ahrs, ahrs, health, 0, 12600, -1, 100, 0, 0, 0, 0, 0, 0)
+        )
+
     def position(self) -> Any:
         lat, lon = self.geo.cell_to_e7(*self.cell)
         hdg = 65535 if self.heading is None else round(sector_to_yaw_deg(self.heading) * 100)
         return self._msg(
-            M.MAVLink_global_position_int_message(0, lat, lon, 684_000, 100_000, 0, 0, 0, hdg)
+            M.MAVLink_global_position_int_message(
+                self.boot_ms, lat, lon, 684_000, 100_000, 0, 0, 0, hdg
+            )
         )
 
     def answer(self, data: bytes, now_s: float) -> list[Any]:
@@ -134,6 +160,8 @@ class Aircraft:
                 after.append(self._msg(version))
             elif msg.command == M.MAV_CMD_DO_FLIGHTTERMINATION:
                 self.terminated = True
+            elif msg.command == M.MAV_CMD_DO_CHANGE_SPEED:
+                self.speeds.append((msg.param1, msg.param2, msg.param3))
             if result is None:
                 continue
             ack = M.MAVLink_command_ack_message(
@@ -174,6 +202,8 @@ class Rig:
 
     def telemetry(self) -> None:
         self.from_autopilot(self.aircraft.heartbeat())
+        self.from_autopilot(self.aircraft.gps())
+        self.from_autopilot(self.aircraft.sys_status())
         self.from_autopilot(self.aircraft.position())
 
     def advance(self, dt_s: float) -> None:
@@ -605,6 +635,8 @@ def test_the_start_checks_stop_a_companion_that_cannot_fly(
     craft = Aircraft(scenario, 5, start_cell(scenario), **kinds)
     rig = Rig(craft)
     rig.from_autopilot(craft.heartbeat())
+    rig.from_autopilot(craft.gps())
+    rig.from_autopilot(craft.sys_status())
     if "cell" in aircraft:  # 20 km south of the area
         lat, lon = scenario_geo(scenario).km_to_latlon(50.0, -20.0)
         rig.from_autopilot(
@@ -630,8 +662,7 @@ def test_a_silent_autopilot_is_judged_once_its_requests_time_out_and_a_sysid_is_
     rig = Rig(mine, sysid=4)
     rig.from_autopilot(other.heartbeat())  # another aircraft on a shared link
     assert rig.companion.phase is Phase.WAITING
-    rig.from_autopilot(mine.heartbeat())
-    rig.from_autopilot(mine.position())
+    rig.telemetry()
     assert rig.companion.phase is Phase.CHECKING and rig.companion.view.component == 1
     rig.advance(2.5)
     assert rig.companion.phase is Phase.CHECKING  # still asking (3 s for FENCE_ENABLE)
@@ -655,3 +686,98 @@ def test_the_guided_target_stops_at_the_edge_and_before_a_known_threat() -> None
     row = int(threat.centre_km[1] / scenario.area.cell_km_y)
     first = int(np.flatnonzero(blocked[:, row])[0])
     assert guided_target(scenario, knowledge, (first - 3, row), 0, 5) == (first - 1, row)
+
+
+# --- issue 20: waiting for the aircraft, assignments once, the airspeed per step -------------
+
+POLICY = RetryPolicy(timeout_s=0.25, backoff=2.0, max_timeout_s=1.0, max_attempts=4)
+
+
+def null_island(craft: Aircraft) -> object:
+    """ArduPlane's GLOBAL_POSITION_INT before its EKF has an origin: near 0, 0."""
+    return craft._msg(M.MAVLink_global_position_int_message(0, 3000, -700, 0, 0, 0, 0, 0, 65535))
+
+
+def test_a_position_before_the_fix_is_not_judged_and_the_wait_is_said() -> None:
+    scenario = one_uav()
+    craft = Aircraft(scenario, 1, start_cell(scenario), fix_type=1, ekf_healthy=False)
+    rig = Rig(craft, progress_period_s=5.0, ready_timeout_s=60.0)
+    rig.from_autopilot(craft.heartbeat())
+    rig.from_autopilot(craft.gps())
+    rig.from_autopilot(craft.sys_status())
+    rig.from_autopilot(null_island(craft))
+    rig.advance(12.0)  # beyond the 10 s of the requests: still waiting, not failed
+    assert rig.companion.phase is Phase.CHECKING
+    said = [t for t in rig.texts() if "waited" in t]
+    assert len(said) == 2 and "3-D GPS fix (fix type 1)" in said[0] and "healthy EKF" in said[0]
+    craft.fix_type, craft.ekf_healthy = 3, True
+    rig.from_autopilot(craft.gps())
+    rig.from_autopilot(craft.sys_status())
+    assert rig.companion.phase is Phase.CHECKING  # the last position came before the fix
+    rig.from_autopilot(craft.position())
+    rig.advance(0.1)
+    assert rig.companion.phase is Phase.READY, rig.companion.findings
+
+
+def test_no_fix_within_the_bound_is_one_clear_error() -> None:
+    scenario = one_uav()
+    craft = Aircraft(scenario, 1, start_cell(scenario), fix_type=0)
+    rig = Rig(craft, ready_timeout_s=30.0)
+    rig.telemetry()
+    rig.advance(29.0)
+    assert rig.companion.phase is Phase.CHECKING
+    rig.advance(2.0)
+    assert rig.companion.phase is Phase.FAILED
+    (error,) = [f.text for f in rig.companion.findings if f.level is Level.ERROR]
+    assert error.startswith("not ready after 30 s: no 3-D GPS fix (fix type 0)")
+
+
+def test_a_resent_assignment_is_acknowledged_and_counted_once() -> None:
+    scenario = one_uav()
+    rig = started(scenario)
+    run_step(rig, 0, [])
+    lat_e7, lon_e7 = scenario_geo(scenario).cell_to_e7(40, 50)
+    go = ardupilot.do_reposition(1, lat_e7=lat_e7, lon_e7=lon_e7, alt_m=100, target_component=191)
+    for _ in range(3):  # the ground station resends while the acknowledgement is on its way
+        rig.from_gcs(go.to_message())
+    acks = rig.take("COMMAND_ACK")
+    assert [a.result for a in acks] == [M.MAV_RESULT_ACCEPTED] * 3
+    assert all((a.target_system, a.target_component) == GCS for a in acks)
+    stats = rig.companion.stats
+    assert (stats.assignments, stats.resent_assignments) == (1, 2)
+
+
+def test_each_step_asks_the_airspeed_that_flies_it_in_dt() -> None:
+    scenario = one_uav()
+    rig = started(scenario)
+    craft = rig.aircraft
+    report = run_step(rig, 0, [])
+    follow(rig, status_of(report))
+    planned = status_of(run_step(rig, 1, relays_of(report)))
+    cells = math.hypot(planned.cell_x - craft.cell[0], planned.cell_y - craft.cell[1])
+    assert cells in (1.0, math.sqrt(2.0))
+    kind, speed_m_s, throttle = craft.speeds[-1]
+    assert (kind, throttle) == (0, -1)  # airspeed; the throttle left alone
+    assert speed_m_s == pytest.approx(scenario.uavs.speed_m_s * cells, abs=0.1)
+    # the same position half a step later by the autopilot's clock: behind, so faster
+    craft.boot_ms += round(scenario.dt_s * 500)
+    rig.telemetry()
+    left_s = scenario.dt_s / 2
+    want = min(1.5 * scenario.uavs.speed_m_s, 1000.0 * scenario.area.cell_km_x * cells / left_s)
+    assert craft.speeds[-1][1] == pytest.approx(want, abs=0.1)
+
+
+def test_a_diagonal_step_is_flown_faster_within_the_limits() -> None:
+    limits = SpeedLimits(min_m_s=10.0, max_m_s=30.0)
+    control = SpeedControl(
+        sysid=1, autopilot_component=1, source_component=191, limits=limits, ack_policy=POLICY
+    )
+    control.step((1.5, 1.5), boot_s=100.0, dt_s=50.0)
+    (send,) = control.position((0.5, 0.5), boot_s=100.0, now_s=0.0)
+    assert send.message.param2 == pytest.approx(28.3)  # 1414 m in 50 s
+    assert control.position((0.6, 0.6), boot_s=105.0, now_s=0.0) == []  # not due yet
+    (late,) = control.position((0.6, 0.6), boot_s=130.0, now_s=0.0)
+    assert late.message.param2 == 30.0  # 1273 m in 20 s: as fast as allowed
+    control.step((1.5, 2.5), boot_s=150.0, dt_s=50.0)
+    (slow,) = control.position((1.5, 2.4), boot_s=150.0, now_s=0.0)
+    assert slow.message.param2 == 10.0  # 100 m left: as slow as allowed

@@ -24,6 +24,10 @@ ARMED_FLAG = 128
 """MAV_MODE_FLAG_SAFETY_ARMED in HEARTBEAT.base_mode."""
 _NO_HEADING = 65535
 """GLOBAL_POSITION_INT.hdg when the heading is unknown."""
+GPS_FIX_3D = 3
+"""GPS_RAW_INT.fix_type of a 3-D fix (4 DGPS, 5 RTK float, 6 RTK fixed are better)."""
+AHRS_SENSOR = 0x200000
+"""MAV_SYS_STATUS_AHRS: ArduPilot reports its EKF's health in this bit of SYS_STATUS."""
 _NOT_AN_AUTOPILOT = frozenset({6, 18, 26, 27})
 """MAV_TYPE of systems that are never the aircraft: GCS, onboard controller, gimbal, ADS-B."""
 
@@ -76,6 +80,8 @@ class Fix:
     lon_deg: float
     relative_alt_m: float
     """Altitude above home."""
+    boot_s: float = 0.0
+    """The autopilot's time since boot when it was measured (time_boot_ms)."""
 
 
 class AutopilotView:
@@ -95,6 +101,16 @@ class AutopilotView:
         self.position_s: float | None = None
         self.capabilities: int | None = None
         """AUTOPILOT_VERSION.capabilities, once one came."""
+        self.gps_fix_type: int | None = None
+        """GPS_RAW_INT.fix_type (3: a 3-D fix; None: no GPS_RAW_INT yet)."""
+        self.fix_s: float | None = None
+        """When the first GPS_RAW_INT with a 3-D fix (or better) came."""
+        self.positions_after_fix = 0
+        """GLOBAL_POSITION_INTs received after that GPS_RAW_INT."""
+        self.sensors_health: int | None = None
+        """SYS_STATUS.onboard_control_sensors_health (None: no SYS_STATUS yet)."""
+        self.sensors_present: int | None = None
+        """SYS_STATUS.onboard_control_sensors_present."""
 
     def is_autopilot(self, msg: MavlinkMessage) -> bool:
         """Whether ``msg`` comes from the autopilot (adopting it on its first HEARTBEAT)."""
@@ -124,9 +140,28 @@ class AutopilotView:
         elif kind == "GLOBAL_POSITION_INT":
             self.position = self._fix(msg)
             self.position_s = now_s
+            if self.fix_s is not None:
+                self.positions_after_fix += 1
         elif kind == "AUTOPILOT_VERSION":
             self.capabilities = int(msg.capabilities)
+        elif kind == "GPS_RAW_INT":
+            self.gps_fix_type = int(msg.fix_type)
+            if self.gps_fix_type >= GPS_FIX_3D and self.fix_s is None:
+                self.fix_s = now_s
+        elif kind == "SYS_STATUS":
+            self.sensors_present = int(msg.onboard_control_sensors_present)
+            self.sensors_health = int(msg.onboard_control_sensors_health)
         return True
+
+    def ekf_healthy(self) -> bool | None:
+        """SYS_STATUS's AHRS bit (ArduPilot: the EKF is healthy); None before a SYS_STATUS."""
+        if self.sensors_health is None:
+            return None
+        return bool(self.sensors_health & AHRS_SENSOR)
+
+    def position_after_fix(self) -> bool:
+        """A GLOBAL_POSITION_INT came after the 3-D fix: the first one that can be believed."""
+        return self.positions_after_fix > 0
 
     def _fix(self, msg: MavlinkMessage) -> Fix:
         lat, lon = e7_to_deg(int(msg.lat)), e7_to_deg(int(msg.lon))
@@ -143,6 +178,7 @@ class AutopilotView:
             lat_deg=lat,
             lon_deg=lon,
             relative_alt_m=msg.relative_alt / 1000.0,
+            boot_s=int(msg.time_boot_ms) / 1000.0,
         )
 
     def fix(self, now_s: float) -> Fix | None:

@@ -36,7 +36,11 @@ PLANE_TYPES = frozenset({1, *range(19, 26)})
 ARDUPILOT = 3
 """MAV_AUTOPILOT_ARDUPILOTMEGA."""
 GLOBAL_POSITION_INT = 33
+GPS_RAW_INT = 24
+SYS_STATUS = 1
 AUTOPILOT_VERSION = 148
+READINESS_RATE_HZ = 2.0
+"""GPS_RAW_INT and SYS_STATUS are asked for at this rate while the checks wait on them."""
 FENCE_PARAM = "FENCE_ENABLE"
 _PARAM_POLICY = RetryPolicy(timeout_s=1.0, backoff=1.0, max_timeout_s=1.0, max_attempts=3)
 
@@ -70,12 +74,29 @@ class StartChecks:
         rate_hz: float,
         timeout_s: float,
         ack_policy: RetryPolicy,
+        ready_timeout_s: float = 120.0,
+        progress_period_s: float = 5.0,
     ) -> None:
         assert view.sysid is not None and view.component is not None
         self.scenario = scenario
         self.view = view
         self.rate_hz = rate_hz
         self.timeout_s = timeout_s
+        self.ready_timeout_s = ready_timeout_s
+        """How long to wait for a 3-D fix, a healthy EKF and a position after the fix."""
+        self.progress_period_s = progress_period_s
+        """While waiting for them, say what is missing this often."""
+        self.progress: list[str] = []
+        """What the checks are waiting for, said every `progress_period_s` (taken by the
+        companion)."""
+        self._intervals = [(GPS_RAW_INT, READINESS_RATE_HZ), (SYS_STATUS, READINESS_RATE_HZ)]
+        """Asked for after GLOBAL_POSITION_INT, one at a time, unless they stream already."""
+        self._interval_of: int | None = GLOBAL_POSITION_INT
+        """The message whose SET_MESSAGE_INTERVAL is in flight (None: none)."""
+        self._interval_results: dict[int, CommandDone] = {}
+        self._started_s = 0.0
+        self._ready_deadline_s: float | None = None
+        self._next_progress_s: float | None = None
         self._target = (view.sysid, view.component)
         self._commands = CommandManager(
             policy=ack_policy, source_system=view.sysid, source_component=component
@@ -98,23 +119,28 @@ class StartChecks:
         """When `poll` next has work."""
         if self.done:
             return None
-        times = (self._commands.deadline_s, self._param.deadline_s, self._deadline_s)
+        times = (
+            self._commands.deadline_s,
+            self._param.deadline_s,
+            self._deadline_s,
+            self._ready_deadline_s,
+            self._next_progress_s,
+        )
         return min((t for t in times if t is not None), default=None)
 
     def start(self, now_s: float) -> list[Send]:
         """Send the requests: position rate, AUTOPILOT_VERSION, FENCE_ENABLE."""
         m = codec.mavlink_module()
         system, component = self._target
+        self._started_s = now_s
         self._deadline_s = now_s + self.timeout_s
+        self._ready_deadline_s = now_s + self.ready_timeout_s
+        self._next_progress_s = now_s + self.progress_period_s
         out: list[Send] = []
+        first = self._next_interval()
+        assert first is not None
         for request in (
-            CommandLong(
-                target_system=system,
-                target_component=component,
-                command=m.MAV_CMD_SET_MESSAGE_INTERVAL,
-                param1=GLOBAL_POSITION_INT,
-                param2=1e6 / self.rate_hz,
-            ),
+            first,
             CommandLong(
                 target_system=system,
                 target_component=component,
@@ -122,18 +148,41 @@ class StartChecks:
                 param1=AUTOPILOT_VERSION,
             ),
         ):
-            out.extend(self._sends(self._commands.submit(request, now_s)))
+            out.extend(self._sends(self._commands.submit(request, now_s), now_s))
         read = m.MAVLink_param_request_read_message(
             system, component, FENCE_PARAM.encode("ascii"), -1
         )
         out.append(self._param.send(Send(read, system, component), now_s))
         return out
 
+    def _next_interval(self) -> CommandLong | None:
+        """SET_MESSAGE_INTERVAL of the next message to ask for (one transaction at a time)."""
+        m = codec.mavlink_module()
+        if self._interval_of == GLOBAL_POSITION_INT and not self._interval_results:
+            msg_id, rate_hz = GLOBAL_POSITION_INT, self.rate_hz
+        else:
+            heard = {GPS_RAW_INT: self.view.gps_fix_type, SYS_STATUS: self.view.sensors_health}
+            waiting = [(i, r) for i, r in self._intervals if heard[i] is None]
+            self._intervals = waiting[1:]
+            if not waiting:
+                self._interval_of = None
+                return None
+            msg_id, rate_hz = waiting[0]
+        self._interval_of = msg_id
+        system, component = self._target
+        return CommandLong(
+            target_system=system,
+            target_component=component,
+            command=m.MAV_CMD_SET_MESSAGE_INTERVAL,
+            param1=msg_id,
+            param2=1e6 / rate_hz,
+        )
+
     def receive(self, msg: MavlinkMessage, now_s: float) -> list[Send]:
         """An autopilot message: acks of the requests, the parameter's value."""
         if self.done:
             return []
-        out = self._sends(self._commands.receive(msg, now_s))
+        out = self._sends(self._commands.receive(msg, now_s), now_s)
         if msg.get_type() == "PARAM_VALUE" and _param_id(msg) == FENCE_PARAM:
             self.fence = float(msg.param_value)
             self._param.stop()
@@ -144,7 +193,7 @@ class StartChecks:
         """Resends, and the verdict once everything is in or the time is up."""
         if self.done:
             return []
-        out = self._sends(self._commands.poll(now_s))
+        out = self._sends(self._commands.poll(now_s), now_s)
         if self._param.expired(now_s):
             if self._param.exhausted:
                 self._param.stop()
@@ -153,32 +202,72 @@ class StartChecks:
         self._maybe_finish(now_s)
         return out
 
-    def _sends(self, actions: Sequence[object]) -> list[Send]:
+    def _sends(self, actions: Sequence[object], now_s: float) -> list[Send]:
+        m = codec.mavlink_module()
         out = []
         for action in actions:
             if isinstance(action, Send):
                 out.append(action)
             elif isinstance(action, CommandDone):
-                self._outcomes[action.request.command] = action
+                command = action.request.command
+                if command == m.MAV_CMD_SET_MESSAGE_INTERVAL:
+                    if self._interval_of is not None:
+                        self._interval_results[self._interval_of] = action
+                    following = self._next_interval()
+                    if following is not None:
+                        out.extend(self._sends(self._commands.submit(following, now_s), now_s))
+                    continue
+                self._outcomes[command] = action
         return out
 
     def _maybe_finish(self, now_s: float) -> None:
+        if self._ready_deadline_s is None:
+            return  # not started
+        missing = self.not_ready()
+        if missing and self._next_progress_s is not None and now_s >= self._next_progress_s:
+            waited_s = now_s - self._started_s
+            self.progress.append(f"waited {waited_s:.0f} s for: {', '.join(missing)}")
+            self._next_progress_s = now_s + self.progress_period_s
+        if self._deadline_s is not None:  # the requests
+            if self._asking() and now_s < self._deadline_s:
+                return
+            self._deadline_s = None
+        if missing and now_s < self._ready_deadline_s:
+            return
+        self.done = True
+        self._ready_deadline_s = self._next_progress_s = None
+        self.findings = self._judge()
+
+    def _asking(self) -> bool:
+        """Some request is still unanswered."""
         m = codec.mavlink_module()
         version = self._outcomes.get(m.MAV_CMD_REQUEST_MESSAGE)
-        waiting = (
-            m.MAV_CMD_SET_MESSAGE_INTERVAL not in self._outcomes
+        return (
+            self._interval_of is not None
             or version is None
             or (version.outcome.accepted and self.view.capabilities is None)
             or self._param.deadline_s is not None
             or self.view.position is None
         )
-        if waiting and (self._deadline_s is None or now_s < self._deadline_s):
-            return
-        self.done = True
-        self.findings = self._judge()
+
+    def not_ready(self) -> list[str]:
+        """What the aircraft still lacks before its position can be judged (empty: ready)."""
+        view, out = self.view, []
+        fix = view.gps_fix_type
+        if fix is None:
+            out.append("GPS_RAW_INT")
+        elif view.fix_s is None:
+            out.append(f"3-D GPS fix (fix type {fix})")
+        ekf = view.ekf_healthy()
+        if ekf is None:
+            out.append("SYS_STATUS")
+        elif not ekf:
+            out.append("healthy EKF (SYS_STATUS AHRS)")
+        if view.fix_s is not None and not view.position_after_fix():
+            out.append("position after the fix")
+        return out
 
     def _judge(self) -> list[Finding]:
-        m = codec.mavlink_module()
         view, out = self.view, []
         beat = view.beat
         assert beat is not None  # the view adopted the autopilot on its HEARTBEAT
@@ -194,7 +283,15 @@ class StartChecks:
         elif not command_int:
             out.append(_error("AUTOPILOT_VERSION lacks COMMAND_INT: DO_REPOSITION cannot be sent"))
         position = view.position
-        if position is None:
+        missing = self.not_ready()
+        if missing:
+            out.append(
+                _error(
+                    f"not ready after {self.ready_timeout_s:g} s: no {', '.join(missing)} "
+                    "(the position is not believed before)"
+                )
+            )
+        elif position is None:
             out.append(
                 _error("no GLOBAL_POSITION_INT: set SRn_POSITION or allow SET_MESSAGE_INTERVAL")
             )
@@ -208,7 +305,7 @@ class StartChecks:
             )
         else:
             out.append(Finding(Level.OK, f"position in cell {position.cell}"))
-        interval = self._outcomes.get(m.MAV_CMD_SET_MESSAGE_INTERVAL)
+        interval = self._interval_results.get(GLOBAL_POSITION_INT)
         if interval is None or not interval.outcome.accepted:
             said = "no answer" if interval is None else interval.outcome.name
             out.append(_warning(f"GLOBAL_POSITION_INT rate not set ({said}): set SRn_POSITION"))

@@ -37,6 +37,7 @@ from vehicles.companion.autopilot import AutopilotView
 from vehicles.companion.checks import Finding, Level, StartChecks
 from vehicles.companion.config import CompanionConfig, DetectionSource
 from vehicles.companion.detections import PayloadDetections, Sensor, TruthDetections
+from vehicles.companion.speed import SpeedControl
 from vehicles.companion.steering import Accepted, Refused, Steering, guided_target
 from vehicles.companion.tracking import AircraftHooks
 from vehicles.mavlink.commands import AMSL_FRAMES, RELATIVE_FRAMES, CommandRequest
@@ -94,7 +95,9 @@ class CompanionStats:
     forwarded_down: int = 0
     """Packets passed from the ground station to the autopilot."""
     assignments: int = 0
-    """DO_REPOSITION assignments accepted from the ground station."""
+    """DO_REPOSITION assignments accepted from the ground station (each once)."""
+    resent_assignments: int = 0
+    """Copies of an assignment already taken (the ground station's resends)."""
     bad_private: int = 0
     """Private messages whose values our types refuse."""
 
@@ -121,6 +124,9 @@ class Companion:
         self.phase = Phase.WAITING
         self.planner: LockstepPlanner | None = None
         self.steering: Steering | None = None
+        self.speed: SpeedControl | None = None
+        self._assigned: tuple[tuple[int, int], int] | None = None
+        """The latest assignment taken: its cell, and the step the planner had run then."""
         self.checks: StartChecks | None = None
         self.findings: list[Finding] = []
         self.stats = CompanionStats()
@@ -150,6 +156,8 @@ class Companion:
             times.append(self.checks.deadline_s)
         if self.steering is not None:
             times.append(self.steering.deadline_s)
+        if self.speed is not None:
+            times.append(self.speed.deadline_s)
         return min((t for t in times if t is not None), default=None)
 
     # --- driving ------------------------------------------------------------------
@@ -182,6 +190,9 @@ class Companion:
         if self.steering is not None:
             self._to_autopilot(self.steering.poll(now_s), out)
             self._steering_events(out)
+        if self.speed is not None:
+            self._to_autopilot(self.speed.poll(now_s), out)
+            self._speed_events()
         return out
 
     # --- the autopilot's side -----------------------------------------------------------
@@ -205,6 +216,11 @@ class Companion:
         if self.steering is not None:
             self._to_autopilot(self.steering.receive(msg, self._now_s), out)
             self._steering_events(out)
+        if self.speed is not None:
+            self._to_autopilot(self.speed.receive(msg, self._now_s), out)
+            if msg.get_type() == "GLOBAL_POSITION_INT":
+                self._pace(out)
+            self._speed_events()
         if msg.get_type() == "HEARTBEAT":
             self._watch_state(out)
 
@@ -233,6 +249,14 @@ class Companion:
             ack_policy=cfg.ack_policy,
             refusal_policy=cfg.refusal_policy,
         )
+        if cfg.speed_control:
+            self.speed = SpeedControl(
+                sysid=sysid,
+                autopilot_component=component,
+                source_component=cfg.component,
+                limits=cfg.speed_limits(),
+                ack_policy=cfg.ack_policy,
+            )
         self.checks = StartChecks(
             scenario=self.scenario,
             view=self.view,
@@ -240,13 +264,21 @@ class Companion:
             rate_hz=cfg.position_rate_hz,
             timeout_s=cfg.check_timeout_s,
             ack_policy=cfg.ack_policy,
+            ready_timeout_s=cfg.ready_timeout_s,
+            progress_period_s=cfg.progress_period_s,
         )
         self.phase = Phase.CHECKING
         self._to_autopilot(self.checks.start(self._now_s), out)
 
     def _check_verdict(self, out: Outbox) -> None:
         checks = self.checks
-        if checks is None or not checks.done or self.phase is not Phase.CHECKING:
+        if checks is None or self.phase is not Phase.CHECKING:
+            return
+        for text in checks.progress:
+            _log.info("start checks: %s", text)
+            self._text(out, MAV_SEVERITY["info"], f"Companion: {text}")
+        checks.progress.clear()
+        if not checks.done:
             return
         self.findings = checks.findings
         for finding in checks.findings:
@@ -284,6 +316,8 @@ class Companion:
             run.terminate()
             if self.steering is not None:
                 self.steering.stop()
+            if self.speed is not None:
+                self.speed.stop()
 
     def _payload(self, msg: MavlinkMessage) -> None:
         """A private message from another component of our system: a payload's detection."""
@@ -337,8 +371,11 @@ class Companion:
             return
         if run is not run_before:
             _log.info("mission %d accepted", run.start.mission_id)
+            self._assigned = None
             if self.steering is not None:
                 self.steering.stop()
+            if self.speed is not None:
+                self.speed.stop()
         elif run.last_step != step_before:
             self._after_step(out)
 
@@ -349,6 +386,8 @@ class Companion:
         run = planner.run
         if not run.alive:
             steering.stop()
+            if self.speed is not None:
+                self.speed.stop()
             return
         if run.last_step == 0:
             return
@@ -357,6 +396,32 @@ class Companion:
         )
         self._to_autopilot(steering.steer(target, self._now_s), out)
         self._steering_events(out)
+        if self.speed is not None and run.finished:
+            self.speed.stop()
+        elif self.speed is not None:
+            fix = self.view.fix(self._now_s)
+            goal_km = self.geo.cell_to_km(*run.cell)
+            self.speed.step(goal_km, None if fix is None else fix.boot_s, self.scenario.dt_s)
+            self._pace(out)
+
+    def _pace(self, out: Outbox) -> None:
+        """The latest position to the speed control: the airspeed for the rest of the step."""
+        fix = self.view.fix(self._now_s)
+        if self.speed is None or fix is None:
+            return
+        here_km = self.geo.latlon_to_km(fix.lat_deg, fix.lon_deg)
+        self._to_autopilot(self.speed.position(here_km, fix.boot_s, self._now_s), out)
+
+    def _speed_events(self) -> None:
+        assert self.speed is not None
+        for event in self.speed.take_events():
+            if not event.accepted:
+                _log.warning(
+                    "autopilot %d: airspeed %.1f m/s refused (%s): check AIRSPEED_MIN/MAX",
+                    self.sysid,
+                    event.speed_m_s,
+                    event.outcome,
+                )
 
     def _command(self, msg: MavlinkMessage, out: Outbox) -> None:
         """A command to our component: DO_REPOSITION is the ground station's assignment."""
@@ -387,11 +452,17 @@ class Companion:
         found = self.geo.e7_to_cell(request.lat_e7, request.lon_e7)
         if not found.in_bounds:
             return int(m.MAV_RESULT_DENIED)  # the planner never leaves the area (C_b)
-        if not planner.active:
+        if not planner.active or planner.run is None:
             return int(m.MAV_RESULT_FAILED)
-        planner.assign((found.ix, found.iy))
+        cell, step = (found.ix, found.iy), planner.run.last_step
+        if self._assigned == (cell, step):
+            # a resend (its acknowledgement was lost or late): acknowledged, counted once
+            self.stats.resent_assignments += 1
+            return int(m.MAV_RESULT_ACCEPTED)
+        self._assigned = (cell, step)
+        planner.assign(cell)
         self.stats.assignments += 1
-        _log.info("assignment from the ground station: cell (%d, %d)", found.ix, found.iy)
+        _log.info("assignment from the ground station: cell (%d, %d)", *cell)
         return int(m.MAV_RESULT_ACCEPTED)
 
     # --- output -----------------------------------------------------------------------
