@@ -93,6 +93,12 @@ def _add_vehicle_options(p: argparse.ArgumentParser) -> None:
         "as an autopilot for a companion (vehicles attach)",
     )
     v.add_argument(
+        "--takeoff-command",
+        action="store_true",
+        help="accept MAV_CMD_NAV_TAKEOFF as a QuadPlane does (ArduPlane without one answers "
+        "FAILED and takes off in mode TAKEOFF; gcs serve --spawn uses this)",
+    )
+    v.add_argument(
         "--log-level",
         default="info",
         choices=["debug", "info", "warning", "error"],
@@ -289,6 +295,7 @@ def _run(args: argparse.Namespace) -> int:
                 first_sysid=args.first_sysid,
                 speedup=args.speedup,
                 autopilot_only=args.autopilot_only,
+                takeoff_command=args.takeoff_command,
             ),
             connection=offset_connection(spec, i),
             tlog_path=None if args.tlog_dir is None else args.tlog_dir / f"vehicle-{sysid}.tlog",
@@ -326,6 +333,7 @@ def _spawn(args: argparse.Namespace) -> int:
         tlog_dir=args.tlog_dir,
         log_level=args.log_level,
         autopilot_only=args.autopilot_only,
+        takeoff_command=args.takeoff_command,
     )
     return asyncio.run(spawn(plan))
 

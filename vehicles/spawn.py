@@ -43,6 +43,8 @@ class SpawnPlan:
     log_level: str
     autopilot_only: bool = False
     """Children without the onboard planner (``--autopilot-only``)."""
+    takeoff_command: bool = False
+    """Children accept MAV_CMD_NAV_TAKEOFF as a QuadPlane does (``--takeoff-command``)."""
 
     def groups(self) -> list[range]:
         """The system ids of each child process."""
@@ -78,6 +80,8 @@ class SpawnPlan:
             cmd += ["--tlog-dir", str(self.tlog_dir)]
         if self.autopilot_only:
             cmd.append("--autopilot-only")
+        if self.takeoff_command:
+            cmd.append("--takeoff-command")
         return cmd
 
 

@@ -22,7 +22,7 @@ from gcs.mqtt.options import add_mqtt_options, mqtt_settings_from_args
 from gcs.mqtt.settings import MqttSettings
 from gcs.result import human_summary
 from gcs.server import records
-from gcs.server.config import ServeConfig
+from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.errors import MissionError
 from gcs.server.flight import PLANNERS
 from gcs.server.observe import StepObserver
@@ -71,10 +71,17 @@ def add_parser(sub: Any) -> None:
         "mavlink-router UDP server) instead of listening (docs/hardware.md)",
     )
     g.add_argument(
+        "--takeoff",
+        choices=[t.value for t in Takeoff],
+        help="how the set-up takes off: mode (ArduPlane: mode TAKEOFF to TKOFF_ALT, then "
+        "GUIDED), command (GUIDED, arm, NAV_TAKEOFF: a QuadPlane), none (airborne already). "
+        "Default: mode; command with --spawn",
+    )
+    g.add_argument(
         "--no-takeoff",
         action="store_true",
-        help="the aircraft are airborne already: set-up is GUIDED and arm only (ArduPlane "
-        "takes NAV_TAKEOFF as a command only on QuadPlanes)",
+        help="the same as --takeoff none: the aircraft are airborne already, set-up is GUIDED "
+        "and arm only",
     )
     g.add_argument(
         "--expect",
@@ -204,10 +211,21 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         discovery_timeout_s=args.discovery_timeout,
         connect=args.connect,
         realtime=args.realtime,
-        takeoff=not args.no_takeoff,
+        takeoff=takeoff_of(args),
         step_s=step_s,
         speedup=args.speedup,
     )
+
+
+def takeoff_of(args: argparse.Namespace) -> Takeoff:
+    """--takeoff, --no-takeoff, or the default (command for our own spawned vehicles)."""
+    if args.no_takeoff:
+        if args.takeoff not in (None, Takeoff.NONE.value):
+            fail_usage(f"--no-takeoff: not with --takeoff {args.takeoff}")
+        return Takeoff.NONE
+    if args.takeoff is not None:
+        return Takeoff(args.takeoff)
+    return Takeoff.COMMAND if args.spawn else Takeoff.MODE
 
 
 def scenario_args(args: argparse.Namespace) -> list[str]:

@@ -9,11 +9,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import Enum
 
 from protocol.sansio import RetryPolicy
 
 GCS_SYSTEM_ID = 255
 """Our MAVLink system id (docs/lockstep.md: the ground station is system 255)."""
+
+
+class Takeoff(Enum):
+    """How the set-up gets the aircraft into the air (`gcs.server.takeoff`)."""
+
+    MODE = "mode"
+    """ArduPlane: mode TAKEOFF, arm, climb to TKOFF_ALT, then GUIDED."""
+    COMMAND = "command"
+    """GUIDED, arm, MAV_CMD_NAV_TAKEOFF: a QuadPlane (`vehicles spawn --takeoff-command`)."""
+    NONE = "none"
+    """Airborne already: GUIDED and arm only (ACCEPTED when armed)."""
 
 
 def _command_policy() -> RetryPolicy:
@@ -53,9 +65,13 @@ class ServeConfig:
     """Resend timing of COMMAND_LONG/COMMAND_INT (mode, arm, take-off, reposition)."""
     realtime: bool = False
     """Real-time mode: tick on the wall clock, never wait for a report beyond the period."""
-    takeoff: bool = True
-    """Command MAV_CMD_NAV_TAKEOFF in the set-up; False when the aircraft are airborne
-    already (ArduPlane takes NAV_TAKEOFF as a command only on QuadPlanes)."""
+    takeoff: Takeoff = Takeoff.MODE
+    """How the set-up takes off (ArduPlane's way by default)."""
+    takeoff_timeout_s: float = 300.0
+    """`Takeoff.MODE`: how long arming (waiting for the pre-arm checks) and the climb to
+    TKOFF_ALT may take, for every aircraft together."""
+    progress_period_s: float = 5.0
+    """While waiting for the aircraft (the climb), say how far each got this often."""
     step_s: float = 1.0
     """Real-time mode: mission time of one step (the scenario's dt in flight)."""
     speedup: float = 1.0
@@ -72,6 +88,8 @@ class ServeConfig:
             "heartbeat_period_s",
             "announce_period_s",
             "tick_resend_s",
+            "takeoff_timeout_s",
+            "progress_period_s",
             "step_s",
             "speedup",
         ):

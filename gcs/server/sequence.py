@@ -1,4 +1,4 @@
-"""The mission set-up, in order: discovery, announcement, priors, mode, arm, take-off.
+"""The mission set-up, in order: discovery, announcement, priors (then `gcs.server.takeoff`).
 
 docs/lockstep.md, Mission set-up. Each phase waits on `Flight.changed` or the
 station's `changed` with a deadline, so nothing polls faster than events
@@ -14,13 +14,11 @@ import asyncio
 import logging
 from collections.abc import Callable
 
-from gcs.server.errors import DiscoveryTimeoutError, SetupTimeoutError, VehicleRefusedError
+from gcs.server.errors import DiscoveryTimeoutError, SetupTimeoutError
 from gcs.server.flight import Flight
 from gcs.server.roster import DropReason
 from gcs.server.station import Station
 from gcs.server.waiting import wait_event
-from protocol import ardupilot, codec
-from protocol.command import CommandOutcome, CommandRequest
 
 _log = logging.getLogger("gcs.server")
 
@@ -80,65 +78,6 @@ async def announce(station: Station, flight: Flight, *, period_s: float, timeout
             repeat_s = now + period_s
         await _wait(flight.changed, min(deadline, repeat_s), clock)
     station.send_bundle(flight.active_sysids(), flight.priors)
-
-
-async def take_off(station: Station, flight: Flight, *, timeout_s: float) -> None:
-    """GUIDED, arm, take off: each vehicle in turn of the three, all vehicles at once.
-
-    Without `ServeConfig.takeoff` the aircraft are airborne already (a real
-    ArduPlane is launched in TAKEOFF or AUTO): GUIDED and arm (ACCEPTED when
-    armed) only.
-    """
-    alt_m = flight.plan.scenario.uavs.altitude_m
-
-    async def one(sysid: int) -> None:
-        requests = [
-            ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED),
-            ardupilot.arm(sysid),
-        ]
-        if station.config.takeoff:
-            requests.append(ardupilot.takeoff(sysid, alt_m))
-        for request in requests:
-            if not await _command(station, flight, request):
-                return
-
-    try:
-        async with asyncio.timeout(timeout_s):
-            await asyncio.gather(*(one(s) for s in flight.active_sysids()))
-    except TimeoutError:
-        raise SetupTimeoutError(
-            f"mode, arming and take-off took longer than {timeout_s:g} s"
-        ) from None
-
-
-async def _command(station: Station, flight: Flight, request: CommandRequest) -> bool:
-    """Run a set-up command until accepted; False if its vehicle was lost meanwhile."""
-    sysid = request.target_system
-    name = command_name(request.command)
-    while True:
-        done = await station.commander.run(request)
-        if done is None:
-            return False
-        if done.outcome.accepted:
-            return True
-        if done.outcome is CommandOutcome.TIMED_OUT:
-            link = station.fleet.get(sysid)
-            if link is not None and not link.connected:
-                return False
-            raise VehicleRefusedError(
-                f"system id {sysid} did not acknowledge {name} in {done.attempts} attempts "
-                "although its link is up"
-            )
-        raise VehicleRefusedError(
-            f"system id {sysid} answered {name} with {done.outcome.name} "
-            f"after {done.attempts} attempt(s)"
-        )
-
-
-def command_name(command: int) -> str:
-    """MAV_CMD_... name of a command id, for messages to the operator."""
-    entry = codec.mavlink_module().enums["MAV_CMD"].get(command)
-    return entry.name if entry is not None else f"MAV_CMD {command}"
 
 
 def _ids(sysids: list[int]) -> str:

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.result import RunResult
-from gcs.server import sequence
+from gcs.server import sequence, takeoff
 from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
 from gcs.server.flight import Flight, MissionPlan
 from gcs.server.lockstep import Lockstep
@@ -119,7 +119,7 @@ async def serve(
                 period_s=config.announce_period_s,
                 timeout_s=config.setup_timeout_s,
             )
-            await sequence.take_off(station, flight, timeout_s=config.setup_timeout_s)
+            await takeoff.take_off(station, flight, timeout_s=config.setup_timeout_s)
             times["ticking"] = time.perf_counter()
             await driver.run()
             times["done"] = time.perf_counter()

@@ -76,6 +76,7 @@ def spawn_command(
         *scenario_args,
         "--gcs",
         gcs_address_for_vehicles(bound),
+        "--takeoff-command",  # a QuadPlane's take-off: lockstep starts without a climb
     ]
 
 

@@ -29,6 +29,7 @@ from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
 from gcs.server.errors import MissionError
 from gcs.server.fleet import FleetRegistry, Heard, Heartbeat, Position
 from gcs.server.pace import TIMED_MESSAGES, AutopilotClocks
+from gcs.server.params import ParamValues
 from protocol import ardupilot, encoding
 from protocol.codec import MavlinkMessage
 from protocol.geo import e7_to_deg
@@ -109,6 +110,8 @@ class Station:
         self.stats = StationStats()
         self.clocks = AutopilotClocks(speedup=config.speedup)
         """Each autopilot's time_boot_ms: real time is paced by it (`gcs.server.pace`)."""
+        self.params = ParamValues()
+        """PARAM_VALUEs the vehicles sent (the take-off reads TKOFF_ALT)."""
         self._said: set[tuple[int, str]] = set()
 
     # --- sending ----------------------------------------------------------------
@@ -203,6 +206,8 @@ class Station:
             )
         elif kind == "COMMAND_ACK":
             self.commander.receive(msg)
+        elif kind == "PARAM_VALUE":
+            self.params.heard(sysid, _param_id(msg.param_id), float(msg.param_value))
         elif kind == "STATUSTEXT":
             text = msg.text
             if isinstance(text, bytes | bytearray):
@@ -316,6 +321,12 @@ class Station:
         except BaseExceptionGroup as group_error:
             raise _first_error(group_error) from None
         return result[0]
+
+
+def _param_id(raw: object) -> str:
+    if isinstance(raw, bytes | bytearray):
+        raw = bytes(raw).split(b"\0", 1)[0].decode("ascii", "replace")
+    return str(raw).rstrip("\0")
 
 
 def _first_error(group: BaseExceptionGroup[BaseException]) -> BaseException:

@@ -50,10 +50,10 @@ def test_the_autopilot_only_vehicle_flies_a_guided_target() -> None:
     b = bench(autopilot_only=True)
     b.send(encoding.to_mavlink(START))  # ignored: it must not take the aircraft over
     m = codec.mavlink_module()
-    for request in (
-        ardupilot.set_mode(2, ardupilot.PlaneMode.GUIDED),
+    for request in (  # ArduPlane's take-off: armed in TAKEOFF it climbs; then GUIDED
+        ardupilot.set_mode(2, ardupilot.PlaneMode.TAKEOFF),
         ardupilot.arm(2),
-        ardupilot.takeoff(2, 100.0),
+        ardupilot.set_mode(2, ardupilot.PlaneMode.GUIDED),
     ):
         ack, _ = b.command(request)
         assert ack.result == m.MAV_RESULT_ACCEPTED

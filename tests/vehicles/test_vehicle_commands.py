@@ -76,8 +76,11 @@ def test_arming_as_ardupilot(bench: VehicleBench) -> None:
     assert result(bench, ardupilot.arm(SYSID)) == MAV_RESULT_ACCEPTED
     assert result(bench, ardupilot.arm(SYSID)) == MAV_RESULT_ACCEPTED  # twice is fine
     assert result(bench, long(400, 0.5)) == MAV_RESULT_UNSUPPORTED  # neither arm nor disarm
-    assert result(bench, ardupilot.takeoff(SYSID, 100.0)) == MAV_RESULT_ACCEPTED
-    assert result(bench, ardupilot.takeoff(SYSID, 150.0)) == MAV_RESULT_ACCEPTED  # a retry
+    # no QuadPlane: ArduPlane answers NAV_TAKEOFF with FAILED, armed or not ...
+    assert result(bench, ardupilot.takeoff(SYSID, 100.0)) == MAV_RESULT_FAILED
+    # ... and takes off in mode TAKEOFF once armed
+    assert result(bench, ardupilot.set_mode(SYSID, ardupilot.PlaneMode.TAKEOFF)) == 0
+    assert bench.vehicle.autopilot.airborne
     assert result(bench, ardupilot.arm(SYSID, armed=False)) == MAV_RESULT_FAILED  # flying
     hb = heartbeat(bench)
     assert hb.base_mode & 128  # MAV_MODE_FLAG_SAFETY_ARMED
@@ -182,8 +185,8 @@ def test_message_intervals(bench: VehicleBench) -> None:
 
 def test_flight_termination(bench: VehicleBench) -> None:
     mav = codec.mavlink_module()
+    bench.command(ardupilot.set_mode(SYSID, ardupilot.PlaneMode.TAKEOFF))
     bench.command(ardupilot.arm(SYSID))
-    bench.command(ardupilot.takeoff(SYSID, 100.0))
     assert result(bench, long(mav.MAV_CMD_DO_FLIGHTTERMINATION, 0.0)) == MAV_RESULT_ACCEPTED
     assert result(bench, long(mav.MAV_CMD_DO_FLIGHTTERMINATION, 1.0)) == MAV_RESULT_ACCEPTED
     hb = heartbeat(bench)

@@ -26,8 +26,8 @@ GEO = scenario_geo(SCENARIO)
 
 def flying_autopilot(cell: tuple[int, int], heading: int) -> Autopilot:
     ap = Autopilot(scenario=SCENARIO, geo=GEO, start_cell=cell, start_heading=heading)
-    ap.arm(force=False)
-    ap.takeoff(100.0, 0.0)
+    ap.set_mode(ardupilot.PlaneMode.TAKEOFF, 0.0)
+    ap.arm(force=False)  # armed in TAKEOFF: it takes off (ArduPlane's way)
     ap.set_mode(ardupilot.PlaneMode.GUIDED, 0.0)
     for t in SCENARIO.threats:  # every threat known: the constraints must hold them off
         ap.threats.add(t.id, t.centre_km, t.radius_km)
@@ -133,8 +133,8 @@ def test_auto_mission_upload_fly_download(paper: Scenario) -> None:
     assert (got.items[0].x, got.items[0].y) == home  # item 0 is the vehicle's own home
     assert got.items[1:] == plan[1:]
     for request in (
+        ardupilot.set_mode(1, ardupilot.PlaneMode.TAKEOFF),
         ardupilot.arm(1),
-        ardupilot.takeoff(1, 100.0),
         ardupilot.set_mode(1, ardupilot.PlaneMode.AUTO),
     ):
         ack, _ = bench.command(request)
@@ -169,8 +169,9 @@ def test_telemetry_position_altitude_and_interpolation(paper: Scenario) -> None:
     assert (position.lat, position.lon) == GEO.cell_to_e7(*start)
     assert position.relative_alt == 0 and position.alt == round(paper.origin.alt_m * 1000)
     assert position.hdg == 0  # heading north off the south edge
+    bench.vehicle.params.set("TKOFF_ALT", 100.0)
+    bench.command(ardupilot.set_mode(3, ardupilot.PlaneMode.TAKEOFF))
     bench.command(ardupilot.arm(3))
-    bench.command(ardupilot.takeoff(3, 100.0))
     sent = bench.advance(4.0)
     climbs = [r.relative_alt for r in sent if r.get_type() == "GLOBAL_POSITION_INT"]
     assert climbs == sorted(climbs) and 15_000 <= climbs[-1] <= 25_000  # 5 m/s

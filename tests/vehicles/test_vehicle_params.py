@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from protocol import codec
+from protocol import ardupilot, codec
 from scenarios import Scenario
 from vehicles.mavlink.bench import VehicleBench
 from vehicles.mavlink.params import MAV_PARAM_TYPE_INT16, MAV_PARAM_TYPE_REAL32
@@ -87,8 +87,8 @@ def test_stream_rates_follow_sr0_params_and_request_data_stream(bench: VehicleBe
 
 def test_sim_speedup_sets_the_pace(bench: VehicleBench) -> None:
     ap = bench.vehicle.autopilot
-    ap.arm(force=False)
-    ap.takeoff(100.0, bench.vehicle.sim_s)
+    ap.set_mode(ardupilot.PlaneMode.TAKEOFF, bench.vehicle.sim_s)
+    ap.arm(force=False, sim_s=bench.vehicle.sim_s)
     bench.advance(10.0)  # 40 simulated seconds: 4 steps of dt 10 s
     assert bench.vehicle.stats_steps == 4
     bench.send(set_param("SIM_SPEEDUP", 10.0))

@@ -134,6 +134,8 @@ class Autopilot:
         self.mission_seq = 1
         """Current mission item (MISSION_CURRENT)."""
         self.threats = KnownThreats(scenario)
+        self.takeoff_command = False
+        """MAV_CMD_NAV_TAKEOFF is a command (a QuadPlane's); else FAILED, as ArduPlane's."""
         self.takeoff_alt_m = scenario.uavs.altitude_m
         """TKOFF_ALT: take-off altitude when MAV_CMD_NAV_TAKEOFF gives none."""
         self.rtl_alt_m = scenario.uavs.altitude_m
@@ -203,12 +205,19 @@ class Autopilot:
             self.climb.set_target(self.rtl_alt_m, sim_s)
         return MAV_RESULT_ACCEPTED
 
-    def arm(self, *, force: bool) -> int:
-        """Arm; already armed is fine. A terminated aircraft cannot arm again."""
+    def arm(self, *, force: bool, sim_s: float = 0.0) -> int:
+        """Arm; already armed is fine. A terminated aircraft cannot arm again.
+
+        Armed in TAKEOFF, the aircraft takes off (ArduPlane's `ModeTakeoff`).
+        """
         del force  # no pre-arm checks to skip: the simulated aircraft is always ready
         if self.terminated:
             return MAV_RESULT_FAILED
         self.armed = True
+        if self.behaviour is Behaviour.TAKEOFF and not self.airborne:
+            self.loiter_cell = None
+            self.airborne = True
+            self.climb.set_target(self.takeoff_alt_m, sim_s)
         return MAV_RESULT_ACCEPTED
 
     def disarm(self, *, force: bool, sim_s: float) -> int:
@@ -227,7 +236,7 @@ class Autopilot:
         """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arms, 0 disarms, param2 21196 forces."""
         force = param2 == FORCE_ARM_MAGIC
         if param1 == 1.0:
-            return self.arm(force=force)
+            return self.arm(force=force, sim_s=sim_s)
         if param1 == 0.0:
             return self.disarm(force=force, sim_s=sim_s)
         return MAV_RESULT_UNSUPPORTED
@@ -235,11 +244,12 @@ class Autopilot:
     def takeoff(self, alt_m: float, sim_s: float) -> int:
         """MAV_CMD_NAV_TAKEOFF: climb to ``alt_m`` above home (TKOFF_ALT if 0 or NaN).
 
-        Refused while disarmed, as ArduPilot's user take-off is. Repeated in the
-        air it only changes the target altitude, so a retried command whose ACK
-        was lost is still ACCEPTED.
+        Only with `takeoff_command` (a QuadPlane's user take-off); ArduPlane
+        answers FAILED otherwise. Refused while disarmed, as ArduPilot's user
+        take-off is. Repeated in the air it only changes the target altitude,
+        so a retried command whose ACK was lost is still ACCEPTED.
         """
-        if self.terminated or not self.armed:
+        if self.terminated or not self.armed or not self.takeoff_command:
             return MAV_RESULT_FAILED
         target_m = alt_m if math.isfinite(alt_m) and alt_m > 0 else self.takeoff_alt_m
         self.airborne = True

@@ -73,6 +73,8 @@ class VehicleConfig:
     autopilot_only: bool = False
     """No onboard planner: HLAPF messages are not answered at all, as a real autopilot
     without our planner; it flies guided targets only (a companion's, `vehicles attach`)."""
+    takeoff_command: bool = False
+    """Accept MAV_CMD_NAV_TAKEOFF as a QuadPlane does (ArduPlane without one: FAILED)."""
 
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 254:
@@ -104,6 +106,7 @@ class Vehicle:
             start_cell=(int(start[0]), int(start[1])),
             start_heading=START_HEADING[scenario.uavs.start_edge],
         )
+        self.autopilot.takeoff_command = config.takeoff_command
         self.params = ParamTable(
             vehicle_params(sysid=config.sysid, scenario=scenario, speedup=config.speedup),
             on_change=self._param_changed,

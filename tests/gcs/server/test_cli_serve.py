@@ -8,6 +8,7 @@ import pytest
 
 from gcs.cli.main import build_parser, main
 from gcs.cli.serve import config_from_args, scenario_args
+from gcs.server.config import Takeoff
 from scenarios import load_scenario
 
 
@@ -54,7 +55,7 @@ def test_connect_dials_out_and_a_step_lasts_the_scenarios_dt_by_default() -> Non
     )
     scenario = load_scenario("paper", overrides=["dt_s=50", "uavs.speed_m_s=20"])  # SITL
     config = config_from_args(args, scenario)
-    assert config.connection == "udpout:10.0.0.2:14550" and not config.takeoff
+    assert config.connection == "udpout:10.0.0.2:14550" and config.takeoff is Takeoff.NONE
     assert config.step_s == 50.0 and config.period_s == 50.0  # one cell flown per step
 
 

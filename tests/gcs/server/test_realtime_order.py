@@ -8,14 +8,20 @@ included (issue 20: they used to apply one step late).
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
 
 import pytest
-from serve_fakes import Flown, fly, simulated
+import serve_fakes
+from serve_fakes import Flown, simulated
 
+from gcs.server.config import Takeoff
 from scenarios import load_scenario
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(60)]
+
+fly = functools.partial(serve_fakes.fly, takeoff=Takeoff.COMMAND)
+"""The fakes report no altitude, so they take off by command (a QuadPlane's way)."""
 
 
 def run(coro: object) -> Flown:

@@ -9,6 +9,7 @@ the one the fault explains.
 from __future__ import annotations
 
 import asyncio
+import functools
 import json
 import socket
 import time
@@ -16,9 +17,10 @@ from collections.abc import Awaitable, Callable
 from typing import Any
 
 import pytest
-from serve_fakes import FakeVehicle, Faults, Flown, fly, simulated
+import serve_fakes
+from serve_fakes import FakeVehicle, Faults, Flown, simulated
 
-from gcs.server.config import ServeConfig
+from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.errors import (
     DiscoveryTimeoutError,
     MissionError,
@@ -34,6 +36,9 @@ from scenarios import load_scenario
 from scenarios.failures import failure_schedule
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(60)]
+
+fly = functools.partial(serve_fakes.fly, takeoff=Takeoff.COMMAND)
+"""The fakes report no altitude, so they take off by command (a QuadPlane's way)."""
 
 
 def run(coro: Awaitable[Flown]) -> Flown:

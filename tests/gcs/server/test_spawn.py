@@ -45,6 +45,7 @@ def test_the_spawn_command_carries_the_scenario_options() -> None:
         "40",
         "--gcs",
         "udpout:127.0.0.1:9",
+        "--takeoff-command",
     ]
 
 
