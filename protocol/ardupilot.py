@@ -36,12 +36,17 @@ class PlaneMode(IntEnum):
     MANUAL = 0
     CIRCLE = 1
     STABILIZE = 2
+    TRAINING = 3
+    ACRO = 4
     FLY_BY_WIRE_A = 5
+    FLY_BY_WIRE_B = 6
     CRUISE = 7
+    AUTOTUNE = 8
     AUTO = 10
     RTL = 11
     LOITER = 12
     TAKEOFF = 13
+    AVOID_ADSB = 14
     GUIDED = 15
 
 

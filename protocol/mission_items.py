@@ -30,6 +30,8 @@ MAV_MISSION_TYPE_ALL = 255
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
 MAV_CMD_NAV_WAYPOINT = 16
+GLOBAL_FRAMES = frozenset({0, 3, 5, 6, 10, 11})
+"""Frames whose x/y are latitude/longitude (degE7 in MISSION_ITEM_INT, degrees in MISSION_ITEM)."""
 
 
 class MissionType(IntEnum):
@@ -108,9 +110,42 @@ class MissionItem:
             mission_type=int(mission_type),
         )
 
+    def to_float_message(
+        self,
+        *,
+        target_system: int,
+        target_component: int,
+        mission_type: int = MissionType.MISSION,
+    ) -> MavlinkMessage:
+        """The legacy MISSION_ITEM (x/y in degrees) carrying this item, for MISSION_REQUEST."""
+        return codec.mavlink_module().MAVLink_mission_item_message(
+            target_system=target_system,
+            target_component=target_component,
+            seq=self.seq,
+            frame=self.frame,
+            command=self.command,
+            current=0,
+            autocontinue=int(self.autocontinue),
+            param1=self.param1,
+            param2=self.param2,
+            param3=self.param3,
+            param4=self.param4,
+            x=self.x / 1e7 if self.frame in GLOBAL_FRAMES else self.x / 1e4,
+            y=self.y / 1e7 if self.frame in GLOBAL_FRAMES else self.y / 1e4,
+            z=self.z,
+            mission_type=int(mission_type),
+        )
+
     @classmethod
     def from_message(cls, msg: MavlinkMessage) -> MissionItem:
-        """The item in a parsed MISSION_ITEM_INT; ValueError names a bad field."""
+        """The item in a parsed MISSION_ITEM_INT or legacy MISSION_ITEM (x/y in degrees, or
+        metres in local frames, as ArduPilot converts them); ValueError names a bad field."""
+        x, y = msg.x, msg.y
+        if msg.get_type() == "MISSION_ITEM":
+            scale = 1e7 if msg.frame in GLOBAL_FRAMES else 1e4
+            if not (math.isfinite(x) and math.isfinite(y)):
+                raise ValueError(f"MISSION_ITEM {msg.seq}: x/y must be finite, got {x}, {y}")
+            x, y = round(x * scale), round(y * scale)
         return cls(
             seq=msg.seq,
             frame=msg.frame,
@@ -119,8 +154,8 @@ class MissionItem:
             param2=msg.param2,
             param3=msg.param3,
             param4=msg.param4,
-            x=msg.x,
-            y=msg.y,
+            x=x,
+            y=y,
             z=msg.z,
             autocontinue=bool(msg.autocontinue),
         )

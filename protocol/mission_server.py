@@ -9,9 +9,10 @@ and answers the ground station, as ArduPilot does:
   the uploader repeats the last item, it acknowledges again. One upload at a
   time: another ground station meanwhile is DENIED. A silent uploader is
   cancelled with MISSION_ACK(OPERATION_CANCELLED) after the last attempt.
-- download: stateless; each MISSION_REQUEST_LIST gets MISSION_COUNT and each
-  MISSION_REQUEST_INT (or legacy MISSION_REQUEST) its MISSION_ITEM_INT, so the
-  downloader's retries suffice.
+- download: stateless; each MISSION_REQUEST_LIST gets MISSION_COUNT, each
+  MISSION_REQUEST_INT its MISSION_ITEM_INT and each legacy MISSION_REQUEST its
+  float MISSION_ITEM, so the downloader's retries suffice. An upload takes
+  either kind of item.
 - home: item 0 of the MISSION plan is reported as the vehicle's home when one
   is set; with a home an empty mission downloads as [home].
 """
@@ -114,7 +115,7 @@ class MissionServer:
         mission_type = int(getattr(msg, "mission_type", 0))
         if kind == "MISSION_COUNT":
             return self._on_count(peer, mission_type, msg.count, now_s)
-        if kind == "MISSION_ITEM_INT":
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):  # ArduPilot takes either in an upload
             return self._on_item(peer, mission_type, msg, now_s)
         if kind == "MISSION_ACK":
             session = self._session
@@ -138,9 +139,13 @@ class MissionServer:
             items = self.download_items(mission_type)
             if not 0 <= msg.seq < len(items):
                 return [mission_ack(*peer, MAV_MISSION_INVALID_SEQUENCE, mission_type)]
-            item = items[msg.seq].to_message(
-                target_system=peer[0], target_component=peer[1], mission_type=mission_type
+            # MISSION_REQUEST is answered with the legacy float MISSION_ITEM, as ArduPilot does
+            build = (
+                items[msg.seq].to_message
+                if kind.endswith("_INT")
+                else items[msg.seq].to_float_message
             )
+            item = build(target_system=peer[0], target_component=peer[1], mission_type=mission_type)
             return [Send(item, *peer)]
         if kind == "MISSION_CLEAR_ALL":
             if mission_type == MAV_MISSION_TYPE_ALL:

@@ -255,7 +255,7 @@ def test_plan_types_are_separate_and_legacy_request_is_answered() -> None:
         0.0,
     )
     assert isinstance(reply[0], Send)
-    assert reply[0].message.get_type() == "MISSION_ITEM_INT"
+    assert reply[0].message.get_type() == "MISSION_ITEM"  # legacy asks, legacy answers (ArduPilot)
     assert MissionItem.from_message(reply[0].message) == fence[1]
 
 

@@ -114,8 +114,11 @@ def test_reposition_rules(bench: VehicleBench, paper: Scenario) -> None:
         SYSID, lat_e7=lat, lon_e7=lon, alt_m=120.0, change_mode=False
     )
     assert result(bench, no_mode_change) == MAV_RESULT_FAILED  # MANUAL, no change-mode flag
+    # ArduPlane flies to any point; the grid airframe to the area's nearest cell
     outside = ardupilot.do_reposition(SYSID, lat_e7=lat - 20_000_000, lon_e7=lon, alt_m=120.0)
-    assert result(bench, outside) == MAV_RESULT_DENIED
+    assert result(bench, outside) == MAV_RESULT_ACCEPTED
+    assert bench.vehicle.autopilot.guided_cell == (geo.e7_to_cell(lat - 20_000_000, lon).ix, 0)
+    assert bench.vehicle.lockstep.run is None  # (and never an assignment of the planner)
     bad_frame = ardupilot.do_reposition(SYSID, lat_e7=lat, lon_e7=lon, alt_m=120.0, frame=1)
     assert result(bench, bad_frame) == MAV_RESULT_DENIED
     good = ardupilot.do_reposition(SYSID, lat_e7=lat, lon_e7=lon, alt_m=120.0)
@@ -177,7 +180,7 @@ def test_message_intervals(bench: VehicleBench) -> None:
     assert not any(r.get_type() == "ATTITUDE" for r in bench.advance(2.0))
     assert result(bench, long(511, 30, 0)) == MAV_RESULT_ACCEPTED  # back to SR0_EXTRA1 (2 Hz)
     assert 3 <= sum(r.get_type() == "ATTITUDE" for r in bench.advance(2.0)) <= 5
-    assert result(bench, long(511, 12345, 1000)) == MAV_RESULT_FAILED
+    assert result(bench, long(511, 12345, 1000)) == MAV_RESULT_DENIED  # ArduPilot's answer
     assert result(bench, long(511, 30, -5)) == MAV_RESULT_DENIED
     heartbeats = sum(r.get_type() == "HEARTBEAT" for r in bench.advance(5.0))
     assert 4 <= heartbeats <= 6

@@ -140,6 +140,13 @@ class Autopilot:
         """TKOFF_ALT: take-off altitude when MAV_CMD_NAV_TAKEOFF gives none."""
         self.rtl_alt_m = scenario.uavs.altitude_m
         """RTL_ALTITUDE: altitude of the return home (< 0: keep the current one)."""
+        self.airspeed_min_m_s = 0.5 * scenario.uavs.speed_m_s
+        """AIRSPEED_MIN: the slowest DO_CHANGE_SPEED accepted."""
+        self.airspeed_max_m_s = 1.5 * scenario.uavs.speed_m_s
+        """AIRSPEED_MAX: the fastest DO_CHANGE_SPEED accepted."""
+        self.airspeed_m_s: float | None = None
+        """The airspeed DO_CHANGE_SPEED set (None: cruise); the grid airframe flies one cell
+        per step whatever it is (docs/vehicles.md)."""
         self.wp_radius_m = 90.0
         """WP_RADIUS: a waypoint is reached within this distance of it (or in its cell)."""
         self.last_turn = 0
@@ -191,6 +198,7 @@ class Autopilot:
         if mode is self.mode:
             return MAV_RESULT_ACCEPTED
         self.mode = mode
+        self.airspeed_m_s = None  # ArduPlane forgets DO_CHANGE_SPEED on a mode change
         behaviour = BEHAVIOUR[mode]
         if behaviour is Behaviour.GUIDED:
             self.guided_cell = self.cell  # ArduPlane loiters where GUIDED is entered
@@ -266,6 +274,26 @@ class Autopilot:
             return MAV_RESULT_FAILED
         self.set_mode(PlaneMode.GUIDED, sim_s)
         self.set_guided(cell, alt_m, sim_s)
+        return MAV_RESULT_ACCEPTED
+
+    def change_speed(self, speed_type: int, speed_m_s: float) -> int:
+        """MAV_CMD_DO_CHANGE_SPEED as ArduPlane takes it: in GUIDED or AUTO only.
+
+        Airspeed (type 0) within AIRSPEED_MIN..AIRSPEED_MAX, or -2 for cruise;
+        a ground speed (type 1) is ArduPlane's minimum ground speed, accepted.
+        """
+        if self.behaviour not in (Behaviour.GUIDED, Behaviour.AUTO):
+            return MAV_RESULT_FAILED
+        if speed_type == 1:
+            return MAV_RESULT_ACCEPTED
+        if speed_type != 0:
+            return MAV_RESULT_FAILED
+        if speed_m_s == -2.0:
+            self.airspeed_m_s = None
+            return MAV_RESULT_ACCEPTED
+        if not self.airspeed_min_m_s <= speed_m_s <= self.airspeed_max_m_s:
+            return MAV_RESULT_FAILED
+        self.airspeed_m_s = speed_m_s
         return MAV_RESULT_ACCEPTED
 
     def set_guided(self, cell: Cell, alt_m: float | None, sim_s: float) -> bool:

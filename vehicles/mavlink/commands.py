@@ -35,6 +35,7 @@ from vehicles.mavlink.telemetry import AUTOPILOT_VERSION, HOME_POSITION, StreamS
 MAV_CMD_NAV_LOITER_UNLIM = 17
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_CMD_DO_SET_MODE = 176
 MAV_CMD_DO_FLIGHTTERMINATION = 185
 MAV_CMD_DO_REPOSITION = 192
@@ -160,12 +161,19 @@ def _takeoff(ctx: CommandContext, r: CommandRequest) -> Outcome:
 
 
 def location(
-    autopilot: Autopilot, lat_e7: int | None, lon_e7: int | None, z: float, frame: int
+    autopilot: Autopilot,
+    lat_e7: int | None,
+    lon_e7: int | None,
+    z: float,
+    frame: int,
+    *,
+    clamp: bool = False,
 ) -> tuple[tuple[int, int], float | None] | None:
     """The cell of a commanded point and its altitude above home, or None if unusable.
 
     Unusable: no position, an unsupported frame, or a point outside the area
-    (the airframe may not leave it, constraint C_b).
+    (the airframe may not leave it, constraint C_b); with ``clamp`` a point
+    outside is the nearest cell of the area instead.
     """
     if lat_e7 is None or lon_e7 is None:
         return None
@@ -176,21 +184,29 @@ def location(
     else:
         return None
     cell, inside = autopilot.cell_of_e7(lat_e7, lon_e7)
-    if not inside:
+    if not inside and not clamp:
         return None
     return cell, alt_m if alt_m is not None and math.isfinite(alt_m) and alt_m > 0 else None
 
 
 def _reposition(ctx: CommandContext, r: CommandRequest) -> Outcome:
-    target = location(ctx.autopilot, r.lat_e7, r.lon_e7, r.z, r.frame)
+    # ArduPlane flies to any point (its fence, if enabled, may DENY it); the grid
+    # airframe cannot leave the area, so a point beyond it is its nearest cell
+    target = location(ctx.autopilot, r.lat_e7, r.lon_e7, r.z, r.frame, clamp=True)
     if target is None:
         return Outcome(MAV_RESULT_DENIED)
     cell, alt_m = target
+    assert r.lat_e7 is not None and r.lon_e7 is not None
+    inside = ctx.autopilot.cell_of_e7(r.lat_e7, r.lon_e7)[1]
     change_mode = bool(int(r.params[1]) & MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
     result = ctx.autopilot.reposition(cell, alt_m, change_mode=change_mode, sim_s=ctx.sim_s)
-    if result == MAV_RESULT_ACCEPTED:
+    if result == MAV_RESULT_ACCEPTED and inside:
         ctx.lockstep.assign(cell)  # the CS assignment: eq. (14) towards this cell's centre
     return Outcome(result)
+
+
+def _change_speed(ctx: CommandContext, r: CommandRequest) -> Outcome:
+    return Outcome(ctx.autopilot.change_speed(int(r.params[0]), r.params[1]))
 
 
 def _request_message(ctx: CommandContext, r: CommandRequest) -> Outcome:
@@ -217,7 +233,7 @@ def _home_position(ctx: CommandContext, r: CommandRequest) -> Outcome:
 def _set_message_interval(ctx: CommandContext, r: CommandRequest) -> Outcome:
     msg_id, interval_us = int(r.params[0]), r.params[1]
     if msg_id not in ctx.message_ids:
-        return Outcome(MAV_RESULT_FAILED)
+        return Outcome(MAV_RESULT_DENIED)  # ArduPilot: a message it cannot send
     if not math.isfinite(interval_us) or interval_us < -1:
         return Outcome(MAV_RESULT_DENIED)
     ctx.schedule.set_interval_us(msg_id, interval_us, ctx.now_s)
@@ -267,6 +283,7 @@ HANDLERS: dict[int, Handler] = {
     MAV_CMD_DO_SET_MODE: _set_mode,
     MAV_CMD_NAV_TAKEOFF: _takeoff,
     MAV_CMD_DO_REPOSITION: _reposition,
+    MAV_CMD_DO_CHANGE_SPEED: _change_speed,
     MAV_CMD_REQUEST_MESSAGE: _request_message,
     MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _request_capabilities,
     MAV_CMD_GET_HOME_POSITION: _home_position,

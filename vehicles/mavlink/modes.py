@@ -41,12 +41,17 @@ BEHAVIOUR: dict[PlaneMode, Behaviour] = {
     PlaneMode.MANUAL: Behaviour.KEEP_HEADING,
     PlaneMode.CIRCLE: Behaviour.LOITER,
     PlaneMode.STABILIZE: Behaviour.KEEP_HEADING,
+    PlaneMode.TRAINING: Behaviour.KEEP_HEADING,
+    PlaneMode.ACRO: Behaviour.KEEP_HEADING,
     PlaneMode.FLY_BY_WIRE_A: Behaviour.KEEP_HEADING,
+    PlaneMode.FLY_BY_WIRE_B: Behaviour.KEEP_HEADING,
     PlaneMode.CRUISE: Behaviour.KEEP_HEADING,
+    PlaneMode.AUTOTUNE: Behaviour.KEEP_HEADING,
     PlaneMode.AUTO: Behaviour.AUTO,
     PlaneMode.RTL: Behaviour.RTL,
     PlaneMode.LOITER: Behaviour.LOITER,
     PlaneMode.TAKEOFF: Behaviour.TAKEOFF,
+    PlaneMode.AVOID_ADSB: Behaviour.GUIDED,
     PlaneMode.GUIDED: Behaviour.GUIDED,
 }
 """The modes this vehicle accepts; any other mode number is refused (MAV_RESULT_FAILED)."""
@@ -58,6 +63,7 @@ _NAVIGATION_MODES = frozenset(
         PlaneMode.RTL,
         PlaneMode.LOITER,
         PlaneMode.GUIDED,
+        PlaneMode.AVOID_ADSB,
         PlaneMode.CIRCLE,
         PlaneMode.TAKEOFF,
     }

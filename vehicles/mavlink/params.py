@@ -80,6 +80,41 @@ def vehicle_params(*, sysid: int, scenario: Scenario, speedup: float) -> tuple[P
             doc="cruise airspeed, m/s: the scenario's, one cell per decision step",
         ),
         ParamSpec(
+            name="AIRSPEED_MIN",
+            default=0.5 * scenario.uavs.speed_m_s,
+            param_type=MAV_PARAM_TYPE_REAL32,
+            min_value=1.0,
+            max_value=1000.0,
+            doc="slowest airspeed DO_CHANGE_SPEED may ask for, m/s (the grid airframe still "
+            "flies one cell per step)",
+        ),
+        ParamSpec(
+            name="AIRSPEED_MAX",
+            default=1.5 * scenario.uavs.speed_m_s,
+            param_type=MAV_PARAM_TYPE_REAL32,
+            min_value=1.0,
+            max_value=1000.0,
+            doc="fastest airspeed DO_CHANGE_SPEED may ask for, m/s",
+        ),
+        ParamSpec(
+            name="ARMING_CHECK",
+            default=1,
+            param_type=MAV_PARAM_TYPE_INT32,
+            min_value=0,
+            max_value=2**31 - 1,
+            doc="pre-arm checks to run (1: all); the simulated aircraft passes every one, so "
+            "it arms with any value",
+        ),
+        ParamSpec(
+            name="FENCE_ENABLE",
+            default=0,
+            param_type=MAV_PARAM_TYPE_INT8,
+            min_value=0,
+            max_value=0,
+            read_only=True,
+            doc="no geofence: the airframe never leaves the scenario's area (constraint C_b)",
+        ),
+        ParamSpec(
             name="TKOFF_ALT",
             default=alt_m,
             param_type=MAV_PARAM_TYPE_REAL32,

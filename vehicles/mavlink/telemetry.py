@@ -136,7 +136,10 @@ class Telemetry:
         """Whether the position moves smoothly between cells (off while lockstep holds it)."""
         m = codec.mavlink_module()
         self._m = m
-        self._sensors = _flags("MAV_SYS_STATUS_SENSOR_", _SENSOR_NAMES)
+        self._sensors = _flags("MAV_SYS_STATUS_SENSOR_", _SENSOR_NAMES) | _flags(
+            "MAV_SYS_STATUS_",
+            ("AHRS", "PREARM_CHECK"),  # the EKF, the pre-arm checks: passing
+        )
         self._capabilities = _flags("MAV_PROTOCOL_CAPABILITY_", _CAPABILITY_NAMES)
         self._builders: dict[int, Callable[[Clock], MavlinkMessage]] = {
             HEARTBEAT: self.heartbeat,

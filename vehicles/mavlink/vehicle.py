@@ -32,7 +32,7 @@ from protocol.states import AssignmentState
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 from scenarios.schema import START_HEADING, start_cells
-from vehicles.mavlink import commands
+from vehicles.mavlink import commands, services
 from vehicles.mavlink.autopilot import Autopilot, Reached, Text
 from vehicles.mavlink.lockstep import LockstepPlanner, StatusText
 from vehicles.mavlink.params import ParamTable, vehicle_params
@@ -225,6 +225,8 @@ class Vehicle:
             out = commands.handle(self, commands.CommandRequest.from_message(msg))
         elif kind == "SET_MODE":
             out = [self._set_mode_message(msg)]
+        elif kind in ("TIMESYNC", "FILE_TRANSFER_PROTOCOL"):
+            out = self._service(msg)
         elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
             self._position_target(msg)
         elif kind.startswith("PARAM_"):
@@ -286,6 +288,14 @@ class Vehicle:
         if run.knowledge is not None:
             for threat in run.knowledge.threats.values():
                 ap.threats.add(threat.threat_id, threat.centre_km, threat.radius_km)
+
+    def _service(self, msg: MavlinkMessage) -> list[MavlinkMessage]:
+        """TIMESYNC and MAVFTP, answered as ArduPilot does (`services`)."""
+        if msg.get_type() == "TIMESYNC":
+            reply = services.timesync_reply(msg, round(self._sim_s * 1e9))
+        else:
+            reply = services.ftp_reply(msg)
+        return [] if reply is None else [reply]
 
     def _set_mode_message(self, msg: MavlinkMessage) -> MavlinkMessage:
         """SET_MODE (the old message MAVProxy may use): ArduPilot acks it as command 11."""
@@ -358,6 +368,10 @@ class Vehicle:
             ap.rtl_alt_m = value
         elif name == "WP_RADIUS":
             ap.wp_radius_m = value
+        elif name == "AIRSPEED_MIN":
+            ap.airspeed_min_m_s = value
+        elif name == "AIRSPEED_MAX":
+            ap.airspeed_max_m_s = value
         elif name == "SYSID_MYGCS":
             self.lockstep.gcs_sysid = int(value)
 
