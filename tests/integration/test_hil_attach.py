@@ -46,6 +46,15 @@ def position(lat_e7: int, lon_e7: int) -> Any:
     return M.MAVLink_global_position_int_message(0, lat_e7, lon_e7, 584_000, 0, 0, 0, 0, 65535)
 
 
+def fixed() -> list[Any]:
+    """GPS_RAW_INT with a 3-D fix and SYS_STATUS with a healthy EKF: the position counts."""
+    ahrs = M.MAV_SYS_STATUS_AHRS
+    return [
+        M.MAVLink_gps_raw_int_message(0, 3, 0, 0, 0, 100, 100, 0, 0, 10),
+        M.MAVLink_sys_status_message(ahrs, ahrs, ahrs, 0, 12600, -1, 100, 0, 0, 0, 0, 0, 0),
+    ]
+
+
 def answers(msg: Any) -> list[Any]:
     """What an ArduPilot answers the companion's start-up requests."""
     if msg.get_type() == "PARAM_REQUEST_READ":
@@ -73,6 +82,8 @@ async def router_side(router: MavlinkLink, sysid: int) -> list[str]:
     x, y = start_cells(SCENARIO)[sysid - 1]
     lat, lon = GEO.cell_to_e7(int(x), int(y))
     router.send(packed(autopilot_heartbeat(), (sysid, 1)), companion)
+    for msg in fixed():
+        router.send(packed(msg, (sysid, 1)), companion)
     router.send(packed(position(lat, lon), (sysid, 1)), companion)
     start = MissionStart(
         mission_id=5,

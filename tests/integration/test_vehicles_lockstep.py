@@ -159,10 +159,10 @@ async def lockstep(link: MavlinkLink, scenario: Scenario) -> MissionLog:
                 value=p.value,
             )
         )
-    for sysid in sysids:
-        assert await command(link, ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED)) == 0
+    for sysid in sysids:  # ArduPlane's take-off: armed in TAKEOFF it climbs; then GUIDED
+        assert await command(link, ardupilot.set_mode(sysid, ardupilot.PlaneMode.TAKEOFF)) == 0
         assert await command(link, ardupilot.arm(sysid)) == 0
-        assert await command(link, ardupilot.takeoff(sysid, scenario.uavs.altitude_m)) == 0
+        assert await command(link, ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED)) == 0
     log = MissionLog(scenario, "hl-apf", SEED)
     fails = failure_schedule(scenario, SEED)
     failed: set[int] = set()

@@ -5,7 +5,7 @@
        vehicles spawn -n 2 --gcs udpin:127.0.0.1:P        (vehicles listen on P, P+1)
        mavproxy.py --master=udpout:127.0.0.1:P --master=udpout:127.0.0.1:P+1
                    --out=udpout:127.0.0.1:Q --non-interactive --logfile=mav.tlog
-                   --cmd="arm throttle; mode guided; takeoff 100; guided LAT LON 150"
+                   --cmd="mode takeoff; arm throttle; mode guided; guided LAT LON 150"
 
    MAVProxy runs --cmd at once, so its masters must be able to send before they
    have heard anything: udpout masters. A client on Q flies the other vehicle
@@ -173,7 +173,8 @@ def test_mavproxy_sees_the_vehicles_flies_them_and_logs_them(tmp_path: Path) -> 
                     f"--state-basedir={tmp_path}",
                     f"--logfile={tlog}",
                     "--default-modules=link,mode,cmdlong,param,wp,arm,log",
-                    f"--cmd=arm throttle; mode guided; takeoff 100; guided {lat:.7f} {lon:.7f} 150",
+                    # ArduPlane's take-off: armed in TAKEOFF it climbs (NAV_TAKEOFF: FAILED)
+                    f"--cmd=mode takeoff; arm throttle; mode guided; guided {lat:.7f} {lon:.7f} 150",
                 ],
                 stdin=subprocess.DEVNULL,
                 stdout=out,
@@ -232,9 +233,9 @@ async def through_mavproxy(client: MavlinkLink) -> dict[str, Any]:
             seen.add(got.message.get_srcSystem())
     result: dict[str, Any] = {"mavproxy_flew_vehicle_1": await approach(client, 1, MAVPROXY_TARGET)}
     m = codec.mavlink_module()
-    assert await command(client, ardupilot.set_mode(2, ardupilot.PlaneMode.GUIDED)) == 0
+    assert await command(client, ardupilot.set_mode(2, ardupilot.PlaneMode.TAKEOFF)) == 0
     assert await command(client, ardupilot.arm(2)) == 0
-    assert await command(client, ardupilot.takeoff(2, 100.0)) == 0
+    assert await command(client, ardupilot.set_mode(2, ardupilot.PlaneMode.GUIDED)) == 0
     interval = CommandLong(
         target_system=2, target_component=1, command=511, param1=33, param2=50_000
     )

@@ -185,7 +185,12 @@ def test_mode_arm_takeoff_reposition_and_it_flies_there(swarm: Swarm) -> None:
         assert await command(link, ardupilot.takeoff(sysid, 100.0)) == m.MAV_RESULT_FAILED
         assert await command(link, ardupilot.arm(sysid)) == m.MAV_RESULT_ACCEPTED
         assert await command(link, ardupilot.arm(sysid)) == m.MAV_RESULT_ACCEPTED
-        assert await command(link, ardupilot.takeoff(sysid, 100.0)) == m.MAV_RESULT_ACCEPTED
+        # no QuadPlane: NAV_TAKEOFF stays FAILED; ArduPlane takes off in mode TAKEOFF
+        assert await command(link, ardupilot.takeoff(sysid, 100.0)) == m.MAV_RESULT_FAILED
+        takeoff = ardupilot.set_mode(sysid, ardupilot.PlaneMode.TAKEOFF)
+        assert await command(link, takeoff) == m.MAV_RESULT_ACCEPTED
+        guided = ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED)
+        assert await command(link, guided) == m.MAV_RESULT_ACCEPTED
         interval = CommandLong(
             target_system=sysid,
             target_component=1,

@@ -333,6 +333,13 @@ def follow(rig: Rig, status: PlannerStatus) -> None:
     rig.telemetry()
 
 
+def held(rig: Rig, status0: PlannerStatus) -> None:
+    """Step 0 makes no move: the aircraft is steered over its start cell (then forgotten)."""
+    assert [cell for _, cell in rig.aircraft.repositions] == [(status0.cell_x, status0.cell_y)]
+    rig.aircraft.repositions.clear()
+    rig.texts()
+
+
 def start_cell(scenario: Scenario, u: int = 0) -> tuple[int, int]:
     cell = start_cells(scenario)[u]
     return int(cell[0]), int(cell[1])
@@ -408,8 +415,9 @@ def test_a_refused_target_is_retried_with_back_off_until_the_autopilot_accepts_i
     scenario = one_uav()
     rig = started(scenario, mode=PlaneMode.MANUAL, armed=False)
     craft = rig.aircraft
-    craft.reposition_script = [M.MAV_RESULT_FAILED, M.MAV_RESULT_FAILED]
     status0 = status_of(run_step(rig, 0, []))
+    held(rig, status0)
+    craft.reposition_script = [M.MAV_RESULT_FAILED, M.MAV_RESULT_FAILED]
     follow(rig, status0)
     status1 = status_of(run_step(rig, 1, relays_of([status0])))
     steering = rig.companion.steering
@@ -417,13 +425,13 @@ def test_a_refused_target_is_retried_with_back_off_until_the_autopilot_accepts_i
     cell1 = (status1.cell_x, status1.cell_y)
     want = guided_target(scenario, None, cell1, status1.heading_sector, 1)
     assert steering.target == want and len(craft.repositions) == 1
-    assert steering.accepted is None  # refused: not assumed done
+    assert steering.accepted != want  # refused: not assumed done
     x, y = want
     assert rig.texts() == [f"Target {x},{y}: FAILED (MANUAL, disarmed), retrying"]
     rig.advance(0.2)
     assert len(craft.repositions) == 1  # the back-off: 0.25 s after the refusal
     rig.advance(0.1)
-    assert len(craft.repositions) == 2 and steering.accepted is None
+    assert len(craft.repositions) == 2 and steering.accepted != want
     assert rig.texts() == []  # a run of refusals is said once
     craft.mode, craft.armed = PlaneMode.GUIDED, True  # the ground station's set-up, say
     rig.telemetry()
@@ -439,8 +447,9 @@ def test_an_unanswered_target_is_resent_then_retried_and_a_denied_one_is_reporte
     scenario = one_uav()
     rig = started(scenario)
     craft = rig.aircraft
-    craft.reposition_script = [None, None, None, None, M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED]
     status0 = status_of(run_step(rig, 0, []))
+    held(rig, status0)
+    craft.reposition_script = [None, None, None, None, M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_DENIED]
     follow(rig, status0)
     status1 = status_of(run_step(rig, 1, relays_of([status0])))
     steering = rig.companion.steering
@@ -491,7 +500,8 @@ def test_the_assignment_is_a_do_reposition_to_the_companion_acknowledged_by_it()
     (ack,) = rig.take("COMMAND_ACK")
     assert (ack.command, ack.result) == (M.MAV_CMD_DO_REPOSITION, M.MAV_RESULT_ACCEPTED)
     assert (ack.target_system, ack.target_component) == GCS
-    assert rig.aircraft.repositions == []  # the companion's, not forwarded to the autopilot
+    # the companion's, not forwarded to the autopilot (which only holds over its start cell)
+    assert [cell for _, cell in rig.aircraft.repositions] == [start_cell(scenario)]
     run = rig.companion.planner.run if rig.companion.planner else None
     assert run is not None and np.allclose(run.centre_km, geo.cell_to_km(40, 50))
     outside = CommandInt(

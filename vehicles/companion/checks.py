@@ -232,11 +232,18 @@ class StartChecks:
             if self._asking() and now_s < self._deadline_s:
                 return
             self._deadline_s = None
-        if missing and now_s < self._ready_deadline_s:
+        if missing and now_s < self._ready_deadline_s and not self._unflyable():
             return
         self.done = True
         self._ready_deadline_s = self._next_progress_s = None
         self.findings = self._judge()
+
+    def _unflyable(self) -> bool:
+        """Not an ArduPilot plane: no fix would make it one, so judge without waiting."""
+        beat = self.view.beat
+        return beat is not None and (
+            beat.autopilot != ARDUPILOT or beat.mav_type not in PLANE_TYPES
+        )
 
     def _asking(self) -> bool:
         """Some request is still unanswered."""

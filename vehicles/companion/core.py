@@ -380,7 +380,7 @@ class Companion:
             self._after_step(out)
 
     def _after_step(self, out: Outbox) -> None:
-        """A step ran: steer the autopilot to its cell (the first step makes no move)."""
+        """A step ran: steer the autopilot to its cell (step 0: circle the start cell)."""
         planner, steering = self.planner, self.steering
         assert planner is not None and planner.run is not None and steering is not None
         run = planner.run
@@ -389,7 +389,9 @@ class Companion:
             if self.speed is not None:
                 self.speed.stop()
             return
-        if run.last_step == 0:
+        if run.last_step == 0:  # no move yet: hold the aircraft over its start cell
+            self._to_autopilot(steering.steer(run.cell, self._now_s), out)
+            self._steering_events(out)
             return
         target = guided_target(
             self.scenario, run.knowledge, run.cell, run.heading, self.config.lookahead_cells

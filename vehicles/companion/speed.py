@@ -126,10 +126,11 @@ class SpeedControl:
         if self._next_update_s is not None and boot_s < self._next_update_s:
             return []
         self._next_update_s = boot_s + self._dt_s / self.limits.updates_per_step
-        left_s = self._arrive_s - boot_s
+        # late (the next tick waits for a slower aircraft): what is left, in one update
+        left_s = max(self._arrive_s - boot_s, self._dt_s / self.limits.updates_per_step)
         distance_m = 1000.0 * math.dist(here_km, self._goal_km)
         lim = self.limits
-        wanted = lim.max_m_s if left_s <= 0 else distance_m / left_s
+        wanted = distance_m / left_s
         speed = min(lim.max_m_s, max(lim.min_m_s, wanted))
         if self.asked_m_s is not None and abs(speed - self.asked_m_s) < lim.deadband_m_s:
             return []
