@@ -199,7 +199,11 @@ class Probe:
         msg = self.wait(("SYS_STATUS",), lambda m: True, 3.0)
         for name in SENSOR_BITS:
             bit = getattr(mavutil.mavlink, f"MAV_SYS_STATUS_{name}")
-            has = "-" if msg is None else ("yes" if msg.onboard_control_sensors_present & bit else "no")
+            has = (
+                "-"
+                if msg is None
+                else ("yes" if msg.onboard_control_sensors_present & bit else "no")
+            )
             self.add(f"SYS_STATUS present {name}", has)
 
     def timesync(self) -> None:
@@ -300,7 +304,10 @@ class Probe:
             reply = self.wait(("MISSION_ITEM", "MISSION_ITEM_INT"), lambda m: m.seq == 0, 1.0)
             if reply is not None:
                 break
-        self.add("MISSION_REQUEST item 0 answered with", "no answer" if reply is None else reply.get_type())
+        self.add(
+            "MISSION_REQUEST item 0 answered with",
+            "no answer" if reply is None else reply.get_type(),
+        )
         mav.mission_ack_send(self.sysid, self.compid, 0, 0)
 
     def ftp(self) -> None:

@@ -194,6 +194,33 @@ def _add_attach(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         metavar="HZ",
         help="GLOBAL_POSITION_INT rate asked of the autopilot (default 10)",
     )
+    c.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="how long the start checks wait for a 3-D GPS fix, a healthy EKF and a position "
+        "after the fix (default 120)",
+    )
+    c.add_argument(
+        "--min-speed",
+        type=float,
+        metavar="M_S",
+        help="slowest airspeed asked for each step (default half the scenario's speed; "
+        "not below AIRSPEED_MIN)",
+    )
+    c.add_argument(
+        "--max-speed",
+        type=float,
+        metavar="M_S",
+        help="fastest airspeed asked for (default 1.5 times the scenario's speed; not above "
+        "AIRSPEED_MAX)",
+    )
+    c.add_argument(
+        "--no-speed-control",
+        action="store_true",
+        help="leave the airspeed alone (no DO_CHANGE_SPEED each step)",
+    )
     c.add_argument("--tlog", type=Path, metavar="PATH", help="write the traffic here")
     c.add_argument(
         "--log-level",
@@ -355,16 +382,28 @@ def _attach(args: argparse.Namespace) -> int:
             raise UsageError(f"{flag} must be >= 0, got {value}")
     if not 0 < args.position_rate <= 50:
         raise UsageError(f"--position-rate must be in (0, 50] Hz, got {args.position_rate}")
-    config = CompanionConfig(
-        scenario=scenario,
-        sysid=args.sysid,
-        component=args.component,
-        detections=DetectionSource(args.detections),
-        gcs_sysid=args.gcs_sysid,
-        tolerance_cells=args.tolerance,
-        lookahead_cells=args.lookahead,
-        position_rate_hz=args.position_rate,
-    )
+    if not args.ready_timeout > 0:
+        raise UsageError(f"--ready-timeout must be > 0, got {args.ready_timeout}")
+    for flag, speed in (("--min-speed", args.min_speed), ("--max-speed", args.max_speed)):
+        if speed is not None and not 0 < speed < 1000:
+            raise UsageError(f"{flag} must be in (0, 1000) m/s, got {speed}")
+    try:
+        config = CompanionConfig(
+            scenario=scenario,
+            sysid=args.sysid,
+            component=args.component,
+            detections=DetectionSource(args.detections),
+            gcs_sysid=args.gcs_sysid,
+            tolerance_cells=args.tolerance,
+            lookahead_cells=args.lookahead,
+            position_rate_hz=args.position_rate,
+            ready_timeout_s=args.ready_timeout,
+            speed_control=not args.no_speed_control,
+            min_speed_m_s=args.min_speed,
+            max_speed_m_s=args.max_speed,
+        )
+    except ValueError as exc:  # e.g. --min-speed above --max-speed
+        raise UsageError(str(exc)) from None
     if args.tlog is not None:
         args.tlog.parent.mkdir(parents=True, exist_ok=True)
     launch = CompanionLaunch(config=config, autopilot=autopilot, gcs=gcs, tlog_path=args.tlog)

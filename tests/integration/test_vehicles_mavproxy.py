@@ -174,7 +174,8 @@ def test_mavproxy_sees_the_vehicles_flies_them_and_logs_them(tmp_path: Path) -> 
                     f"--logfile={tlog}",
                     "--default-modules=link,mode,cmdlong,param,wp,arm,log",
                     # ArduPlane's take-off: armed in TAKEOFF it climbs (NAV_TAKEOFF: FAILED)
-                    f"--cmd=mode takeoff; arm throttle; mode guided; guided {lat:.7f} {lon:.7f} 150",
+                    "--cmd=mode takeoff; arm throttle; mode guided; "
+                    f"guided {lat:.7f} {lon:.7f} 150",
                 ],
                 stdin=subprocess.DEVNULL,
                 stdout=out,
