@@ -49,7 +49,7 @@ MAX_NAP_S = 0.05
 
 
 class Realtime(Lockstep):
-    """The steps of a set-up `Flight` on the wall clock."""
+    """The steps of a set-up `Flight` on the autopilots' clocks (or the wall clock)."""
 
     def __init__(
         self, station: Station, flight: Flight, observers: Sequence[StepObserver] = ()

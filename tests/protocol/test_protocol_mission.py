@@ -316,3 +316,30 @@ def test_clear_all() -> None:
     )
     server.receive(parser.parse_buffer(codec.pack(codec.make_mavlink(GCS, 190), clear_all))[0], 0.0)
     assert server.items(MissionType.RALLY) == ()
+
+
+def test_an_upload_of_float_mission_items_is_taken_as_ardupilot_takes_it() -> None:
+    """DroneKit answers MISSION_REQUEST(_INT) with the legacy float MISSION_ITEM."""
+    _, server = setup()
+    m = codec.mavlink_module()
+    gcs = codec.make_mavlink(GCS, 190)
+
+    def heard(msg: Any) -> Any:
+        return codec.make_mavlink(0, 0).parse_buffer(codec.pack(gcs, msg))[0]
+
+    count = m.MAVLink_mission_count_message(VEHICLE, 1, 2, 0)
+    (ask,) = server.receive(heard(count), 0.0)
+    assert isinstance(ask, Send) and ask.message.seq == 0
+    items = [(-35.3632610, 149.1652300, 0.0), (-35.3600000, 149.1700000, 100.0)]
+    answers: list[object] = []
+    for seq, (lat, lon, alt) in enumerate(items):
+        item = m.MAVLink_mission_item_message(
+            VEHICLE, 1, seq, 3, 16, 0, 1, 0, 0, 0, 0, lat, lon, alt, 0
+        )
+        answers = server.receive(heard(item), 0.1 * (seq + 1))
+    assert any(isinstance(a, Send) and a.message.get_type() == "MISSION_ACK" for a in answers)
+    stored = server.items()
+    assert len(stored) == 2
+    # float32 degrees on the wire (3.8e-6 degrees apart at 35 S): within half a metre
+    assert abs(stored[1].x - round(items[1][0] * 1e7)) <= 20
+    assert abs(stored[1].y - round(items[1][1] * 1e7)) <= 20

@@ -208,3 +208,52 @@ def test_deg_e7_of_command_long_rounds(bench: VehicleBench) -> None:
         bench.vehicle.autopilot.guided_cell
         == bench.vehicle.geo.e7_to_cell(deg_to_e7(lat_deg), deg_to_e7(lon_deg))[:2]
     )
+
+
+def test_change_speed_as_arduplane(bench: VehicleBench) -> None:
+    mav = codec.mavlink_module()
+    speed = mav.MAV_CMD_DO_CHANGE_SPEED
+    ap = bench.vehicle.autopilot
+    assert result(bench, long(speed, 0, 100.0, -1)) == MAV_RESULT_FAILED  # MANUAL: ignored
+    bench.command(ardupilot.set_mode(SYSID, ardupilot.PlaneMode.GUIDED))
+    low, high = ap.airspeed_min_m_s, ap.airspeed_max_m_s  # the paper's 100 m/s: 50..150
+    assert result(bench, long(speed, 0, 120.0, -1)) == MAV_RESULT_ACCEPTED
+    assert ap.airspeed_m_s == 120.0
+    assert result(bench, long(speed, 0, high + 1, -1)) == MAV_RESULT_FAILED
+    assert result(bench, long(speed, 0, low - 1, -1)) == MAV_RESULT_FAILED
+    assert ap.airspeed_m_s == 120.0  # a refused speed changes nothing
+    assert result(bench, long(speed, 1, 5.0, -1)) == MAV_RESULT_ACCEPTED  # minimum ground speed
+    assert result(bench, long(speed, 0, -2.0, -1)) == MAV_RESULT_ACCEPTED  # back to cruise
+    assert ap.airspeed_m_s is None
+    assert result(bench, long(speed, 0, 120.0, -1)) == MAV_RESULT_ACCEPTED
+    bench.command(ardupilot.set_mode(SYSID, ardupilot.PlaneMode.LOITER))
+    assert ap.airspeed_m_s is None  # forgotten on a mode change, as ArduPlane's
+
+
+def test_arduplane_modes_a_pilot_uses_are_accepted(bench: VehicleBench) -> None:
+    for mode in (3, 4, 6, 8, 14):  # TRAINING, ACRO, FBWB, AUTOTUNE, AVOID_ADSB
+        assert result(bench, ardupilot.set_mode(SYSID, mode)) == MAV_RESULT_ACCEPTED
+        assert heartbeat(bench).custom_mode == mode
+    for mode in (9, 16, 17, 24):  # no such mode, INITIALISING, QuadPlane, THERMAL
+        assert result(bench, ardupilot.set_mode(SYSID, mode)) == MAV_RESULT_FAILED
+
+
+def test_timesync_and_mavftp_are_answered(bench: VehicleBench) -> None:
+    mav = codec.mavlink_module()
+    bench.advance(2.0)
+    (sync,) = bench.send(mav.MAVLink_timesync_message(0, 123_456))
+    assert sync.get_type() == "TIMESYNC" and sync.ts1 == 123_456 and sync.tc1 > 0
+    assert bench.send(mav.MAVLink_timesync_message(5, 123_456)) == []  # an answer, not ours
+    path = b"@PARAM/param.pck"
+    header = bytes([7, 0, 0, 4, len(path), 0, 0, 0, 0, 0, 0, 0])  # seq 7, OpenFileRO
+    request = mav.MAVLink_file_transfer_protocol_message(
+        0, SYSID, 1, list((header + path).ljust(251, b"\0"))
+    )
+    (nak,) = bench.send(request)
+    data = bytes(nak.payload)
+    assert (data[0], data[3], data[5], data[12]) == (8, 129, 4, 10)  # NAK FileNotFound
+    reset = mav.MAVLink_file_transfer_protocol_message(
+        0, SYSID, 1, list(bytes([8, 0, 0, 2]).ljust(251, b"\0"))
+    )
+    (ack,) = bench.send(reset)
+    assert bytes(ack.payload)[3] == 128  # ResetSessions: ACK
