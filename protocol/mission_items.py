@@ -92,23 +92,8 @@ class MissionItem:
         mission_type: int = MissionType.MISSION,
     ) -> MavlinkMessage:
         """The MISSION_ITEM_INT carrying this item."""
-        return codec.mavlink_module().MAVLink_mission_item_int_message(
-            target_system=target_system,
-            target_component=target_component,
-            seq=self.seq,
-            frame=self.frame,
-            command=self.command,
-            current=0,
-            autocontinue=int(self.autocontinue),
-            param1=self.param1,
-            param2=self.param2,
-            param3=self.param3,
-            param4=self.param4,
-            x=self.x,
-            y=self.y,
-            z=self.z,
-            mission_type=int(mission_type),
-        )
+        fields = self._fields(target_system, target_component, mission_type)
+        return codec.mavlink_module().MAVLink_mission_item_int_message(x=self.x, y=self.y, **fields)
 
     def to_float_message(
         self,
@@ -118,23 +103,31 @@ class MissionItem:
         mission_type: int = MissionType.MISSION,
     ) -> MavlinkMessage:
         """The legacy MISSION_ITEM (x/y in degrees) carrying this item, for MISSION_REQUEST."""
+        scale = 1e7 if self.frame in GLOBAL_FRAMES else 1e4
+        fields = self._fields(target_system, target_component, mission_type)
         return codec.mavlink_module().MAVLink_mission_item_message(
-            target_system=target_system,
-            target_component=target_component,
-            seq=self.seq,
-            frame=self.frame,
-            command=self.command,
-            current=0,
-            autocontinue=int(self.autocontinue),
-            param1=self.param1,
-            param2=self.param2,
-            param3=self.param3,
-            param4=self.param4,
-            x=self.x / 1e7 if self.frame in GLOBAL_FRAMES else self.x / 1e4,
-            y=self.y / 1e7 if self.frame in GLOBAL_FRAMES else self.y / 1e4,
-            z=self.z,
-            mission_type=int(mission_type),
+            x=self.x / scale, y=self.y / scale, **fields
         )
+
+    def _fields(
+        self, target_system: int, target_component: int, mission_type: int
+    ) -> dict[str, float | int]:
+        """Every field of MISSION_ITEM(_INT) but x and y."""
+        return {
+            "target_system": target_system,
+            "target_component": target_component,
+            "seq": self.seq,
+            "frame": self.frame,
+            "command": self.command,
+            "current": 0,
+            "autocontinue": int(self.autocontinue),
+            "param1": self.param1,
+            "param2": self.param2,
+            "param3": self.param3,
+            "param4": self.param4,
+            "z": self.z,
+            "mission_type": int(mission_type),
+        }
 
     @classmethod
     def from_message(cls, msg: MavlinkMessage) -> MissionItem:
