@@ -51,10 +51,13 @@ async def take_off(station: Station, flight: Flight, *, timeout_s: float) -> Non
     config = station.config
     method = config.takeoff
     bound_s = config.takeoff_timeout_s if method is Takeoff.MODE else timeout_s
+    where: dict[int, str] = {}
+    """System id -> how far its take-off got (named if the deadline passes)."""
 
     async def one(sysid: int) -> None:
         if method is Takeoff.MODE:
-            await _by_mode(station, flight, sysid)
+            await _by_mode(station, flight, sysid, where)
+            where.pop(sysid, None)
             return
         requests = [
             ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED),
@@ -71,11 +74,15 @@ async def take_off(station: Station, flight: Flight, *, timeout_s: float) -> Non
             await asyncio.gather(*(one(s) for s in flight.active_sysids()))
     except TimeoutError:
         what = "take-off" if method is Takeoff.MODE else "mode, arming and take-off"
-        raise SetupTimeoutError(f"{what} took longer than {bound_s:g} s") from None
+        stuck = "; ".join(f"system id {s}: {text}" for s, text in sorted(where.items()))
+        raise SetupTimeoutError(
+            f"{what} took longer than {bound_s:g} s" + (f" ({stuck})" if stuck else "")
+        ) from None
 
 
-async def _by_mode(station: Station, flight: Flight, sysid: int) -> None:
-    """TKOFF_ALT, mode TAKEOFF, arm, climb, GUIDED."""
+async def _by_mode(station: Station, flight: Flight, sysid: int, where: dict[int, str]) -> None:
+    """TKOFF_ALT, mode TAKEOFF, arm, climb, GUIDED; `where` says how far it got."""
+    where[sysid] = f"reading {TKOFF_ALT}"
     target_m = await read_param(station, sysid, TKOFF_ALT)
     if target_m is None:
         raise VehicleRefusedError(
@@ -83,17 +90,21 @@ async def _by_mode(station: Station, flight: Flight, sysid: int) -> None:
             f"{PARAM_ATTEMPTS} attempts: the take-off altitude is unknown"
         )
     _log.info("system id %d: mode TAKEOFF to TKOFF_ALT %g m", sysid, target_m)
+    where[sysid] = "setting mode TAKEOFF"
     if not await command(station, ardupilot.set_mode(sysid, ardupilot.PlaneMode.TAKEOFF)):
         return
-    if not await _arm(station, sysid):
+    where[sysid] = "arming (not yet accepted)"
+    if not await _arm(station, sysid, where):
         return
+    where[sysid] = f"climbing to {target_m:g} m"
     if not await _climb(station, sysid, target_m):
         return
+    where[sysid] = "setting mode GUIDED"
     if await command(station, ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED)):
         _log.info("system id %d: take-off done, GUIDED", sysid)
 
 
-async def _arm(station: Station, sysid: int) -> bool:
+async def _arm(station: Station, sysid: int, where: dict[int, str]) -> bool:
     """Arm, retrying while the autopilot says not yet (its pre-arm checks)."""
     request = ardupilot.arm(sysid)
     refusals = 0
@@ -108,6 +119,7 @@ async def _arm(station: Station, sysid: int) -> bool:
         if done.outcome not in _MAY_PASS:
             _refused(sysid, request, done)
         refusals += 1
+        where[sysid] = f"arming refused {refusals} time(s), last {done.outcome.name}"
         if refusals == 1:
             _log.warning(
                 "system id %d refused arming (%s): waiting for its pre-arm checks "

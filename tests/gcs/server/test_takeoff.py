@@ -4,7 +4,9 @@ The simulated vehicles (`vehicles spawn`, without --takeoff-command) answer as
 ArduPlane without QuadPlane: NAV_TAKEOFF FAILED, a take-off in mode TAKEOFF
 once armed, TKOFF_ALT readable. `--takeoff mode` flies them; `--takeoff
 command` is refused with a clear error that says what to use instead. The
-fakes answer no parameter, so the mode take-off stops naming TKOFF_ALT.
+fakes answer no parameter, so the mode take-off stops naming TKOFF_ALT; an
+autopilot whose arming never passes ends it at the deadline, named with its
+last refusal.
 """
 
 from __future__ import annotations
@@ -18,8 +20,11 @@ import sys
 import pytest
 import serve_fakes
 
-from gcs.server.config import Takeoff
-from gcs.server.errors import VehicleRefusedError
+from gcs.server.config import ServeConfig, Takeoff
+from gcs.server.errors import SetupTimeoutError, VehicleRefusedError
+from gcs.server.serve import serve
+from protocol import ardupilot, codec
+from protocol.link import open_link
 from scenarios import load_scenario
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
@@ -113,3 +118,50 @@ def test_an_autopilot_without_tkoff_alt_stops_the_mode_take_off_naming_it() -> N
 
     with pytest.raises(VehicleRefusedError, match="did not answer PARAM_REQUEST_READ TKOFF_ALT"):
         asyncio.run(go())
+
+
+async def refusing_autopilot(port: int, stop: asyncio.Event) -> None:
+    """An ArduPlane whose pre-arm checks never pass: TKOFF_ALT 50, modes ACCEPTED, arming FAILED."""
+    m = codec.mavlink_module()
+    link = await open_link(f"udpout:127.0.0.1:{port}", source_system=1, source_component=1)
+    try:
+        while not stop.is_set():
+            link.send(ardupilot.vehicle_heartbeat(ardupilot.PlaneMode.MANUAL, armed=False))
+            try:
+                got = await link.recv_match(lambda r: True, timeout_s=0.2)
+            except TimeoutError:
+                continue
+            msg = got.message
+            if msg.get_type() == "HLAPF_MISSION_START":  # any "HLAPF:" text answers it
+                link.send(m.MAVLink_statustext_message(6, b"HLAPF: mission accepted"))
+            elif msg.get_type() == "PARAM_REQUEST_READ":
+                link.send(m.MAVLink_param_value_message(b"TKOFF_ALT", 50.0, 9, 1, 0))
+            elif msg.get_type() == "COMMAND_LONG":
+                refused = msg.command == m.MAV_CMD_COMPONENT_ARM_DISARM
+                result = m.MAV_RESULT_FAILED if refused else m.MAV_RESULT_ACCEPTED
+                link.send(m.MAVLink_command_ack_message(msg.command, result, 0, 0, 255, 190))
+    finally:
+        link.close()
+
+
+def test_arming_that_never_passes_ends_the_take_off_naming_the_vehicle_and_the_refusal() -> None:
+    s = load_scenario("paper", uavs=1, steps=2)
+    port = free_udp_port()
+
+    async def go() -> None:
+        stop = asyncio.Event()
+        autopilot = asyncio.create_task(refusing_autopilot(port, stop))
+        config = ServeConfig(
+            listen=f"udpin:127.0.0.1:{port}", takeoff_timeout_s=3.0, setup_timeout_s=10.0
+        )
+        try:
+            await serve(s, "iapf", 0, config)
+        finally:
+            stop.set()
+            await autopilot
+
+    with pytest.raises(SetupTimeoutError) as caught:
+        asyncio.run(asyncio.wait_for(go(), 30))
+    text = str(caught.value)
+    assert "take-off took longer than 3 s" in text
+    assert "system id 1: arming refused" in text and "last FAILED" in text
