@@ -93,6 +93,12 @@ def _add_vehicle_options(p: argparse.ArgumentParser) -> None:
         "as an autopilot for a companion (vehicles attach)",
     )
     v.add_argument(
+        "--takeoff-command",
+        action="store_true",
+        help="accept MAV_CMD_NAV_TAKEOFF as a QuadPlane does (ArduPlane without one answers "
+        "FAILED and takes off in mode TAKEOFF; gcs serve --spawn uses this)",
+    )
+    v.add_argument(
         "--log-level",
         default="info",
         choices=["debug", "info", "warning", "error"],
@@ -187,6 +193,33 @@ def _add_attach(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         default=10.0,
         metavar="HZ",
         help="GLOBAL_POSITION_INT rate asked of the autopilot (default 10)",
+    )
+    c.add_argument(
+        "--ready-timeout",
+        type=float,
+        default=120.0,
+        metavar="S",
+        help="how long the start checks wait for a 3-D GPS fix, a healthy EKF and a position "
+        "after the fix (default 120)",
+    )
+    c.add_argument(
+        "--min-speed",
+        type=float,
+        metavar="M_S",
+        help="slowest airspeed asked for each step (default half the scenario's speed; "
+        "not below AIRSPEED_MIN)",
+    )
+    c.add_argument(
+        "--max-speed",
+        type=float,
+        metavar="M_S",
+        help="fastest airspeed asked for (default 1.5 times the scenario's speed; not above "
+        "AIRSPEED_MAX)",
+    )
+    c.add_argument(
+        "--no-speed-control",
+        action="store_true",
+        help="leave the airspeed alone (no DO_CHANGE_SPEED each step)",
     )
     c.add_argument("--tlog", type=Path, metavar="PATH", help="write the traffic here")
     c.add_argument(
@@ -289,6 +322,7 @@ def _run(args: argparse.Namespace) -> int:
                 first_sysid=args.first_sysid,
                 speedup=args.speedup,
                 autopilot_only=args.autopilot_only,
+                takeoff_command=args.takeoff_command,
             ),
             connection=offset_connection(spec, i),
             tlog_path=None if args.tlog_dir is None else args.tlog_dir / f"vehicle-{sysid}.tlog",
@@ -326,6 +360,7 @@ def _spawn(args: argparse.Namespace) -> int:
         tlog_dir=args.tlog_dir,
         log_level=args.log_level,
         autopilot_only=args.autopilot_only,
+        takeoff_command=args.takeoff_command,
     )
     return asyncio.run(spawn(plan))
 
@@ -347,16 +382,28 @@ def _attach(args: argparse.Namespace) -> int:
             raise UsageError(f"{flag} must be >= 0, got {value}")
     if not 0 < args.position_rate <= 50:
         raise UsageError(f"--position-rate must be in (0, 50] Hz, got {args.position_rate}")
-    config = CompanionConfig(
-        scenario=scenario,
-        sysid=args.sysid,
-        component=args.component,
-        detections=DetectionSource(args.detections),
-        gcs_sysid=args.gcs_sysid,
-        tolerance_cells=args.tolerance,
-        lookahead_cells=args.lookahead,
-        position_rate_hz=args.position_rate,
-    )
+    if not args.ready_timeout > 0:
+        raise UsageError(f"--ready-timeout must be > 0, got {args.ready_timeout}")
+    for flag, speed in (("--min-speed", args.min_speed), ("--max-speed", args.max_speed)):
+        if speed is not None and not 0 < speed < 1000:
+            raise UsageError(f"{flag} must be in (0, 1000) m/s, got {speed}")
+    try:
+        config = CompanionConfig(
+            scenario=scenario,
+            sysid=args.sysid,
+            component=args.component,
+            detections=DetectionSource(args.detections),
+            gcs_sysid=args.gcs_sysid,
+            tolerance_cells=args.tolerance,
+            lookahead_cells=args.lookahead,
+            position_rate_hz=args.position_rate,
+            ready_timeout_s=args.ready_timeout,
+            speed_control=not args.no_speed_control,
+            min_speed_m_s=args.min_speed,
+            max_speed_m_s=args.max_speed,
+        )
+    except ValueError as exc:  # e.g. --min-speed above --max-speed
+        raise UsageError(str(exc)) from None
     if args.tlog is not None:
         args.tlog.parent.mkdir(parents=True, exist_ok=True)
     launch = CompanionLaunch(config=config, autopilot=autopilot, gcs=gcs, tlog_path=args.tlog)

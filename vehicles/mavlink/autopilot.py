@@ -138,10 +138,19 @@ class Autopilot:
         """Current mission item (MISSION_CURRENT)."""
         self.threats = KnownThreats(scenario)
         self._threat_sensor = MockSensor(scenario, None)
+        self.takeoff_command = False
+        """MAV_CMD_NAV_TAKEOFF is a command (a QuadPlane's); else FAILED, as ArduPlane's."""
         self.takeoff_alt_m = scenario.uavs.altitude_m
         """TKOFF_ALT: take-off altitude when MAV_CMD_NAV_TAKEOFF gives none."""
         self.rtl_alt_m = scenario.uavs.altitude_m
         """RTL_ALTITUDE: altitude of the return home (< 0: keep the current one)."""
+        self.airspeed_min_m_s = 0.5 * scenario.uavs.speed_m_s
+        """AIRSPEED_MIN: the slowest DO_CHANGE_SPEED accepted."""
+        self.airspeed_max_m_s = 1.5 * scenario.uavs.speed_m_s
+        """AIRSPEED_MAX: the fastest DO_CHANGE_SPEED accepted."""
+        self.airspeed_m_s: float | None = None
+        """The airspeed DO_CHANGE_SPEED set (None: cruise); the grid airframe flies one cell
+        per step whatever it is (docs/vehicles.md)."""
         self.wp_radius_m = 90.0
         """WP_RADIUS: a waypoint is reached within this distance of it (or in its cell)."""
         self.last_turn = 0
@@ -193,6 +202,7 @@ class Autopilot:
         if mode is self.mode:
             return MAV_RESULT_ACCEPTED
         self.mode = mode
+        self.airspeed_m_s = None  # ArduPlane forgets DO_CHANGE_SPEED on a mode change
         behaviour = BEHAVIOUR[mode]
         if behaviour is Behaviour.GUIDED:
             self.guided_cell = self.cell  # ArduPlane loiters where GUIDED is entered
@@ -207,12 +217,19 @@ class Autopilot:
             self.climb.set_target(self.rtl_alt_m, sim_s)
         return MAV_RESULT_ACCEPTED
 
-    def arm(self, *, force: bool) -> int:
-        """Arm; already armed is fine. A terminated aircraft cannot arm again."""
+    def arm(self, *, force: bool, sim_s: float = 0.0) -> int:
+        """Arm; already armed is fine. A terminated aircraft cannot arm again.
+
+        Armed in TAKEOFF, the aircraft takes off (ArduPlane's `ModeTakeoff`).
+        """
         del force  # no pre-arm checks to skip: the simulated aircraft is always ready
         if self.terminated:
             return MAV_RESULT_FAILED
         self.armed = True
+        if self.behaviour is Behaviour.TAKEOFF and not self.airborne:
+            self.loiter_cell = None
+            self.airborne = True
+            self.climb.set_target(self.takeoff_alt_m, sim_s)
         return MAV_RESULT_ACCEPTED
 
     def disarm(self, *, force: bool, sim_s: float) -> int:
@@ -231,7 +248,7 @@ class Autopilot:
         """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arms, 0 disarms, param2 21196 forces."""
         force = param2 == FORCE_ARM_MAGIC
         if param1 == 1.0:
-            return self.arm(force=force)
+            return self.arm(force=force, sim_s=sim_s)
         if param1 == 0.0:
             return self.disarm(force=force, sim_s=sim_s)
         return MAV_RESULT_UNSUPPORTED
@@ -239,11 +256,12 @@ class Autopilot:
     def takeoff(self, alt_m: float, sim_s: float) -> int:
         """MAV_CMD_NAV_TAKEOFF: climb to ``alt_m`` above home (TKOFF_ALT if 0 or NaN).
 
-        Refused while disarmed, as ArduPilot's user take-off is. Repeated in the
-        air it only changes the target altitude, so a retried command whose ACK
-        was lost is still ACCEPTED.
+        Only with `takeoff_command` (a QuadPlane's user take-off); ArduPlane
+        answers FAILED otherwise. Refused while disarmed, as ArduPilot's user
+        take-off is. Repeated in the air it only changes the target altitude,
+        so a retried command whose ACK was lost is still ACCEPTED.
         """
-        if self.terminated or not self.armed:
+        if self.terminated or not self.armed or not self.takeoff_command:
             return MAV_RESULT_FAILED
         target_m = alt_m if math.isfinite(alt_m) and alt_m > 0 else self.takeoff_alt_m
         self.airborne = True
@@ -260,6 +278,26 @@ class Autopilot:
             return MAV_RESULT_FAILED
         self.set_mode(PlaneMode.GUIDED, sim_s)
         self.set_guided(cell, alt_m, sim_s)
+        return MAV_RESULT_ACCEPTED
+
+    def change_speed(self, speed_type: int, speed_m_s: float) -> int:
+        """MAV_CMD_DO_CHANGE_SPEED as ArduPlane takes it: in GUIDED or AUTO only.
+
+        Airspeed (type 0) within AIRSPEED_MIN..AIRSPEED_MAX, or -2 for cruise;
+        a ground speed (type 1) is ArduPlane's minimum ground speed, accepted.
+        """
+        if self.behaviour not in (Behaviour.GUIDED, Behaviour.AUTO):
+            return MAV_RESULT_FAILED
+        if speed_type == 1:
+            return MAV_RESULT_ACCEPTED
+        if speed_type != 0:
+            return MAV_RESULT_FAILED
+        if speed_m_s == -2.0:
+            self.airspeed_m_s = None
+            return MAV_RESULT_ACCEPTED
+        if not self.airspeed_min_m_s <= speed_m_s <= self.airspeed_max_m_s:
+            return MAV_RESULT_FAILED
+        self.airspeed_m_s = speed_m_s
         return MAV_RESULT_ACCEPTED
 
     def set_guided(self, cell: Cell, alt_m: float | None, sim_s: float) -> bool:
