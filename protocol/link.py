@@ -17,6 +17,10 @@ Behaviour:
 - Optionally every packet in and out goes to a .tlog (``protocol.tlog``).
 - Received messages wait in a bounded queue; when it is full the oldest is
   dropped and counted, so a stalled consumer cannot exhaust memory.
+- With a signing key (``protocol.signing``) every packet sent is signed and
+  every packet received must be: unsigned, wrongly signed and replayed packets
+  are dropped before anything else sees them (no peer is learnt from them,
+  nothing is queued or logged) and counted in ``signing.stats``.
 """
 
 from __future__ import annotations
@@ -34,9 +38,19 @@ from typing import Any, Self
 
 from protocol import codec
 from protocol.connection import ConnectionSpec, LinkMode, parse_connection
+from protocol.peerlog import PeerWarnings
+from protocol.signing import LinkSigning, SigningKey, Verdict
 from protocol.tlog import TlogWriter, now_us
 
 _log = logging.getLogger(__name__)
+_peer_log = PeerWarnings(_log)
+
+_REFUSAL_TEXT = {
+    Verdict.UNSIGNED: "no signature",
+    Verdict.BAD_SIGNATURE: "wrong signature",
+    Verdict.REPLAYED: "replayed (timestamp not later than its stream's last)",
+    Verdict.STALE_STREAM: "a new stream over a minute behind our timestamp",
+}
 
 Address = tuple[str, int]
 """A UDP peer as (host, port)."""
@@ -97,9 +111,12 @@ class _Protocol(asyncio.DatagramProtocol):
     def datagram_received(self, data: bytes, addr: Any) -> None:
         try:
             self._link._on_datagram(data, _normalise(addr))
-        except Exception:  # a receiver must survive anything a datagram can do
+        except Exception as exc:  # a receiver must survive anything a datagram can do
             self._link.stats.malformed_datagrams += 1
-            _log.exception("error handling datagram from %s", addr)
+            _peer_log.warn(
+                "datagram-error", "error handling a datagram from %s: %r", str(addr), exc
+            )
+            _log.debug("error handling a datagram from %s", addr, exc_info=True)
 
     def error_received(self, exc: Exception) -> None:
         self._link.stats.socket_errors += 1
@@ -121,6 +138,7 @@ class MavlinkLink:
         tlog: TlogWriter | None,
         queue_size: int,
         clock_us: Callable[[], int],
+        signing: LinkSigning | None = None,
     ) -> None:
         self.spec = spec
         """The connection string this link was opened from."""
@@ -135,6 +153,10 @@ class MavlinkLink:
         self._peers: dict[int, Address] = {}
         self._transport: asyncio.DatagramTransport | None = None
         self._closed = False
+        self.signing = signing
+        """The link's signing state and counters (None: signing is off)."""
+        if signing is not None:
+            signing.configure(mav)
 
     # --- properties -------------------------------------------------------------
 
@@ -173,7 +195,10 @@ class MavlinkLink:
     # --- sending ----------------------------------------------------------------
 
     def pack(self, message: codec.MavlinkMessage) -> bytes:
-        """Serialise with our system/component ids and the next sequence number."""
+        """Serialise with our system/component ids and the next sequence number (signed
+        when the link signs)."""
+        if self.signing is not None:
+            return self.signing.pack(self._mav, message)
         return codec.pack(self._mav, message)
 
     def send(self, message: codec.MavlinkMessage | bytes, addr: Address | None = None) -> int:
@@ -213,7 +238,12 @@ class MavlinkLink:
         if not destinations:
             self.stats.unroutable_sends += 1
             return 0
-        data = bytes(message) if isinstance(message, bytes | bytearray) else self.pack(message)
+        if isinstance(message, bytes | bytearray):
+            data = bytes(message)
+            if self.signing is not None:
+                data = self.signing.sign_packets(data)
+        else:
+            data = self.pack(message)
         self.stats.messages_out += 1
         if self._tlog is not None:
             self._tlog.write_packets(data, timestamp_us=self._clock_us())
@@ -281,6 +311,8 @@ class MavlinkLink:
             if kind == "BAD_DATA":
                 bad += 1
                 continue
+            if self.signing is not None and not self._signed(msg, addr):
+                continue
             if kind.startswith("UNKNOWN_"):
                 self.stats.unknown_messages += 1
                 if self._tlog is not None:
@@ -297,6 +329,22 @@ class MavlinkLink:
         if bad or not messages:
             self.stats.malformed_datagrams += 1
             self.stats.bad_packets += max(bad, 1)
+
+    def _signed(self, msg: codec.MavlinkMessage, addr: Address) -> bool:
+        assert self.signing is not None
+        verdict = self.signing.check(msg.get_msgbuf())
+        if verdict is Verdict.SIGNED:
+            return True
+        _peer_log.warn(
+            f"signing:{verdict.value}",
+            "%s: dropped %s from system %d at %s:%d: %s (signing is on)",
+            str(self.spec),
+            msg.get_type(),
+            msg.get_srcSystem(),
+            *addr,
+            _REFUSAL_TEXT[verdict],
+        )
+        return False
 
     def _enqueue(self, received: Received) -> None:
         if self._queue.qsize() >= self._queue_size:
@@ -360,11 +408,15 @@ async def open_link(
     tlog_path: str | Path | None = None,
     queue_size: int = 4096,
     clock_us: Callable[[], int] = now_us,
+    signing_key: SigningKey | None = None,
+    link_id: int = 0,
 ) -> MavlinkLink:
     """Open a link from a connection string such as ``udpin:0.0.0.0:14550``.
 
     ``source_system``/``source_component`` go into every packet we send;
-    ``tlog_path`` logs all traffic; ``clock_us`` stamps the log.
+    ``tlog_path`` logs all traffic; ``clock_us`` stamps the log. With
+    ``signing_key`` the link signs what it sends (with ``link_id`` in the
+    signature block) and accepts only correctly signed packets.
     """
     spec = parse_connection(connection) if isinstance(connection, str) else connection
     if queue_size < 1:
@@ -386,8 +438,15 @@ async def open_link(
         sock.close()
         raise
     tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+    signing = None if signing_key is None else LinkSigning(signing_key, link_id=link_id)
     link = MavlinkLink(
-        spec=spec, mav=mav, remote=remote, tlog=tlog, queue_size=queue_size, clock_us=clock_us
+        spec=spec,
+        mav=mav,
+        remote=remote,
+        tlog=tlog,
+        queue_size=queue_size,
+        clock_us=clock_us,
+        signing=signing,
     )
     loop = asyncio.get_running_loop()
     transport, _ = await loop.create_datagram_endpoint(lambda: _Protocol(link), sock=sock)

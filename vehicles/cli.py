@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from protocol.connection import ConnectionSpec, ConnectionStringError, LinkMode, parse_connection
+from protocol.signing import SigningKey, SigningKeyError, key_file_is_private, read_key
 from scenarios import Scenario, ScenarioError, load_scenario
 
 PROG = "vehicles"
@@ -86,6 +87,7 @@ def _add_vehicle_options(p: argparse.ArgumentParser) -> None:
         help="simulated seconds per wall second outside a lockstep mission (default 1)",
     )
     v.add_argument("--tlog-dir", type=Path, metavar="DIR", help="write vehicle-<sysid>.tlog here")
+    _add_signing_option(v)
     v.add_argument(
         "--autopilot-only",
         action="store_true",
@@ -189,6 +191,7 @@ def _add_attach(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         help="GLOBAL_POSITION_INT rate asked of the autopilot (default 10)",
     )
     c.add_argument("--tlog", type=Path, metavar="PATH", help="write the traffic here")
+    _add_signing_option(c)
     c.add_argument(
         "--log-level",
         default="info",
@@ -196,6 +199,33 @@ def _add_attach(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         help="log level on stderr (default info)",
     )
     _add_scenario_options(attach)
+
+
+def _add_signing_option(g: argparse._ArgumentGroup) -> None:
+    g.add_argument(
+        "--signing-key",
+        type=Path,
+        metavar="FILE",
+        help="MAVLink 2 signing: sign every packet and drop every packet not signed with "
+        "the key in FILE (the ground station's, from gcs keygen)",
+    )
+
+
+def signing_key_of(path: Path | None) -> SigningKey | None:
+    """The key of --signing-key FILE, None without it (UsageError on a bad file)."""
+    if path is None:
+        return None
+    try:
+        key = read_key(path)
+    except SigningKeyError as exc:
+        raise UsageError(f"--signing-key: {exc}") from None
+    if not key_file_is_private(path):
+        print(
+            f"{PROG}: warning: --signing-key {path}: other users may read the key "
+            f"(chmod 600 {path})",
+            file=sys.stderr,
+        )
+    return key
 
 
 def _failures(texts: list[str]) -> list[tuple[int, int]]:
@@ -279,6 +309,7 @@ def _run(args: argparse.Namespace) -> int:
     spec = connection_of(args.gcs)
     scenario = load_args_scenario(args)
     sysids = check_sysids(args.sysid, args.count, first_sysid=args.first_sysid, scenario=scenario)
+    key = signing_key_of(args.signing_key)
     if args.tlog_dir is not None:
         args.tlog_dir.mkdir(parents=True, exist_ok=True)
     launches = [
@@ -292,6 +323,7 @@ def _run(args: argparse.Namespace) -> int:
             ),
             connection=offset_connection(spec, i),
             tlog_path=None if args.tlog_dir is None else args.tlog_dir / f"vehicle-{sysid}.tlog",
+            signing_key=key,
         )
         for i, sysid in enumerate(sysids)
     ]
@@ -308,6 +340,7 @@ def _spawn(args: argparse.Namespace) -> int:
     if args.per_process < 1:
         raise UsageError(f"--per-process must be >= 1, got {args.per_process}")
     offset_connection(spec, args.n - 1)  # every vehicle's port must exist
+    signing_key_of(args.signing_key)  # a bad key file is refused here, not by every child
     scenario_args = ["--scenario", args.scenario]
     for text in args.overrides:
         scenario_args += ["--set", text]
@@ -326,6 +359,7 @@ def _spawn(args: argparse.Namespace) -> int:
         tlog_dir=args.tlog_dir,
         log_level=args.log_level,
         autopilot_only=args.autopilot_only,
+        signing_key_path=None if args.signing_key is None else args.signing_key.resolve(),
     )
     return asyncio.run(spawn(plan))
 
@@ -359,7 +393,13 @@ def _attach(args: argparse.Namespace) -> int:
     )
     if args.tlog is not None:
         args.tlog.parent.mkdir(parents=True, exist_ok=True)
-    launch = CompanionLaunch(config=config, autopilot=autopilot, gcs=gcs, tlog_path=args.tlog)
+    launch = CompanionLaunch(
+        config=config,
+        autopilot=autopilot,
+        gcs=gcs,
+        tlog_path=args.tlog,
+        signing_key=signing_key_of(args.signing_key),
+    )
     return asyncio.run(run_companion(launch))
 
 

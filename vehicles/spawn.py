@@ -43,6 +43,8 @@ class SpawnPlan:
     log_level: str
     autopilot_only: bool = False
     """Children without the onboard planner (``--autopilot-only``)."""
+    signing_key_path: Path | None = None
+    """The children's ``--signing-key`` file (the key is never on a command line)."""
 
     def groups(self) -> list[range]:
         """The system ids of each child process."""
@@ -78,6 +80,8 @@ class SpawnPlan:
             cmd += ["--tlog-dir", str(self.tlog_dir)]
         if self.autopilot_only:
             cmd.append("--autopilot-only")
+        if self.signing_key_path is not None:
+            cmd += ["--signing-key", str(self.signing_key_path)]
         return cmd
 
 

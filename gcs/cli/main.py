@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from gcs.cli import experiment, reproduce, serve, simulate
+from gcs.cli import experiment, keygen, reproduce, serve, simulate
 from gcs.cli.common import UsageError, report_error
 from scenarios import ScenarioError
 
@@ -26,6 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_parser(sub)
     experiment.add_parser(sub)
     reproduce.add_parser(sub)
+    keygen.add_parser(sub)
     return parser
 
 

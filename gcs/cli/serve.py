@@ -6,6 +6,7 @@ import argparse
 import asyncio
 import contextlib
 import logging
+import math
 import secrets
 import signal
 import sys
@@ -16,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.cli.common import add_scenario_options, fail_usage, scenario_from_args
+from gcs.cli.keygen import signing_key_option
 from gcs.mqtt import MissionInfo, MqttBridge
 from gcs.mqtt.observer import MqttObserver
 from gcs.mqtt.options import add_mqtt_options, mqtt_settings_from_args
@@ -116,6 +118,21 @@ def add_parser(sub: Any) -> None:
         metavar="S",
         help="how long to wait for the expected vehicles (default: 60)",
     )
+    g.add_argument(
+        "--report-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="lockstep: a vehicle that has not reported a step (or acknowledged an "
+        "assignment) this long after the tick is lost, even if it heartbeats (default: 10)",
+    )
+    g.add_argument(
+        "--signing-key",
+        type=Path,
+        metavar="FILE",
+        help="MAVLink 2 signing: sign every packet and drop every packet not signed with "
+        "the key in FILE (gcs keygen FILE); with --spawn the vehicles get it too",
+    )
     t = p.add_argument_group("clock")
     t.add_argument(
         "--realtime",
@@ -190,11 +207,12 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
     for flag, value in (
         ("--link-timeout", args.link_timeout),
         ("--discovery-timeout", args.discovery_timeout),
+        ("--report-timeout", args.report_timeout),
         ("--step-s", step_s),
         ("--speedup", args.speedup),
     ):
-        if not value > 0:
-            fail_usage(f"{flag} must be > 0, got {value}")
+        if not (value > 0 and math.isfinite(value)):
+            fail_usage(f"{flag} must be a finite number > 0, got {value}")
     expect = args.expect if args.expect is not None else args.spawn
     return ServeConfig(
         listen=listen,
@@ -207,6 +225,8 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         takeoff=not args.no_takeoff,
         step_s=step_s,
         speedup=args.speedup,
+        report_timeout_s=args.report_timeout,
+        signing_key=signing_key_option(args.signing_key),
     )
 
 
@@ -302,6 +322,7 @@ async def _serve(
                 bound,
                 per_process=args.per_process,
                 first_sysid=args.first_sysid,
+                signing_key_path=args.signing_key,
             ),
             log_path=folder / "vehicles.log",
         )

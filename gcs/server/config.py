@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 
 from protocol.sansio import RetryPolicy
+from protocol.signing import SigningKey
 
 GCS_SYSTEM_ID = 255
 """Our MAVLink system id (docs/lockstep.md: the ground station is system 255)."""
@@ -63,6 +64,13 @@ class ServeConfig:
     mission_id: int | None = None
     """Mission id to announce; None draws a fresh one, so packets of an earlier run
     cannot enter this one."""
+    report_timeout_s: float = 10.0
+    """Lockstep: a vehicle whose report of a step (or acknowledgement of an assignment)
+    is not complete this long after the tick is out of the mission as lost, even if it
+    heartbeats: a vehicle that talks but does not fly the mission must not hang it."""
+    signing_key: SigningKey | None = field(default=None, repr=False)
+    """MAVLink 2 signing: sign every packet and accept only packets signed with this key
+    (None: signing off)."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -72,6 +80,7 @@ class ServeConfig:
             "heartbeat_period_s",
             "announce_period_s",
             "tick_resend_s",
+            "report_timeout_s",
             "step_s",
             "speedup",
         ):

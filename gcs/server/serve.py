@@ -89,6 +89,7 @@ async def serve(
         source_system=GCS_SYSTEM_ID,
         source_component=ardupilot.GCS_COMPONENT,
         tlog_path=tlog_path,
+        signing_key=config.signing_key,
     )
     try:
         _log.info(

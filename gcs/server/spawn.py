@@ -62,8 +62,10 @@ def spawn_command(
     *,
     per_process: int = 1,
     first_sysid: int = 1,
+    signing_key_path: Path | None = None,
 ) -> list[str]:
-    """The full `vehicles spawn` command line."""
+    """The full `vehicles spawn` command line (a key goes by its file, never on the line)."""
+    key = [] if signing_key_path is None else ["--signing-key", str(signing_key_path.resolve())]
     return [
         *vehicles_executable(),
         "spawn",
@@ -76,6 +78,7 @@ def spawn_command(
         *scenario_args,
         "--gcs",
         gcs_address_for_vehicles(bound),
+        *key,
     ]
 
 

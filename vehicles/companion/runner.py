@@ -20,6 +20,7 @@ from pathlib import Path
 
 from protocol.connection import ConnectionSpec
 from protocol.link import LinkClosedError, MavlinkLink, Received, open_link
+from protocol.signing import SigningKey
 from vehicles.companion.config import CompanionConfig
 from vehicles.companion.core import Companion, Outbox, Phase, Side
 
@@ -42,6 +43,8 @@ class CompanionLaunch:
     tlog_path: Path | None = None
     """A .tlog of the autopilot link's traffic (the ground station link's goes to
     ``<stem>-gcs.tlog`` beside it)."""
+    signing_key: SigningKey | None = None
+    """MAVLink 2 signing on both links (the autopilot must hold the key too)."""
 
 
 async def _pump(link: MavlinkLink, side: Side, queue: asyncio.Queue[tuple[Side, Received]]) -> None:
@@ -55,13 +58,23 @@ async def run_companion(launch: CompanionLaunch) -> int:
     config = launch.config
     tlog = launch.tlog_path
     autopilot = await open_link(
-        launch.autopilot, source_system=0, source_component=config.component, tlog_path=tlog
+        launch.autopilot,
+        source_system=0,
+        source_component=config.component,
+        tlog_path=tlog,
+        signing_key=launch.signing_key,
+        link_id=0,
     )
     gcs: MavlinkLink | None = None
     if launch.gcs is not None:
         gcs_tlog = None if tlog is None else tlog.with_name(f"{tlog.stem}-gcs{tlog.suffix}")
         gcs = await open_link(
-            launch.gcs, source_system=0, source_component=config.component, tlog_path=gcs_tlog
+            launch.gcs,
+            source_system=0,
+            source_component=config.component,
+            tlog_path=gcs_tlog,
+            signing_key=launch.signing_key,
+            link_id=1,
         )
     _log.info(
         "companion: autopilot on %s%s",

@@ -9,6 +9,11 @@ for (REQUEST_MESSAGE, ...) follow the ACK.
 Both encodings are accepted for every command; a location comes in COMMAND_INT
 as x/y degE7 with a frame, in COMMAND_LONG as param5/param6 degrees (relative
 altitude), as ArduPilot converts it.
+
+Parameters are floats on the wire and may be NaN, infinite or absurd: a
+parameter used as a number (a mode, a message id, an item index, an interval)
+is checked with `whole` first, and one that is not a finite number in range
+gets DENIED, never an exception.
 """
 
 from __future__ import annotations
@@ -54,6 +59,18 @@ AMSL_FRAMES = frozenset({0, 5})
 """MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_INT: altitude above mean sea level."""
 RELATIVE_FRAMES = frozenset({3, 6, 10, 11})
 """GLOBAL_RELATIVE_ALT(_INT) and GLOBAL_TERRAIN_ALT(_INT): the terrain is flat here."""
+MIN_INTERVAL_US = 20_000
+"""SET_MESSAGE_INTERVAL: at most 50 Hz per message, as the SR0_* stream rates."""
+MAX_INTERVAL_US = 2**31 - 1
+"""MESSAGE_INTERVAL.interval_us is an int32."""
+
+
+def whole(value: float, low: int, high: int) -> int | None:
+    """A float parameter as the integer it stands for (truncated, as C casts it), or None
+    when it is NaN, infinite or outside ``low..high``."""
+    if not math.isfinite(value) or not low <= value < high + 1:
+        return None
+    return int(value)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -150,9 +167,12 @@ def _arm_disarm(ctx: CommandContext, r: CommandRequest) -> Outcome:
 
 
 def _set_mode(ctx: CommandContext, r: CommandRequest) -> Outcome:
-    if not int(r.params[0]) & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+    base, custom = whole(r.params[0], 0, 255), whole(r.params[1], 0, 2**32 - 1)
+    if base is None or custom is None:
+        return Outcome(MAV_RESULT_DENIED)
+    if not base & MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
         return Outcome(MAV_RESULT_DENIED)  # only custom (ArduPilot) modes have a meaning
-    return Outcome(ctx.autopilot.set_mode(int(r.params[1]), ctx.sim_s))
+    return Outcome(ctx.autopilot.set_mode(custom, ctx.sim_s))
 
 
 def _takeoff(ctx: CommandContext, r: CommandRequest) -> Outcome:
@@ -181,12 +201,26 @@ def location(
     return cell, alt_m if alt_m is not None and math.isfinite(alt_m) and alt_m > 0 else None
 
 
+def item_latlon_e7(msg: MavlinkMessage) -> tuple[int | None, int | None]:
+    """A MISSION_ITEM(_INT)'s x/y as degE7 (None where a float one is not a finite latitude
+    or longitude)."""
+    if msg.get_type() == "MISSION_ITEM_INT":
+        return int(msg.x), int(msg.y)
+    lat, lon = float(msg.x), float(msg.y)
+    if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) <= 90 and abs(lon) <= 180):
+        return None, None
+    return round(lat * 1e7), round(lon * 1e7)
+
+
 def _reposition(ctx: CommandContext, r: CommandRequest) -> Outcome:
     target = location(ctx.autopilot, r.lat_e7, r.lon_e7, r.z, r.frame)
     if target is None:
         return Outcome(MAV_RESULT_DENIED)
     cell, alt_m = target
-    change_mode = bool(int(r.params[1]) & MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
+    flags = whole(r.params[1], 0, 2**32 - 1)
+    if flags is None:
+        return Outcome(MAV_RESULT_DENIED)
+    change_mode = bool(flags & MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
     result = ctx.autopilot.reposition(cell, alt_m, change_mode=change_mode, sim_s=ctx.sim_s)
     if result == MAV_RESULT_ACCEPTED:
         ctx.lockstep.assign(cell)  # the CS assignment: eq. (14) towards this cell's centre
@@ -194,7 +228,10 @@ def _reposition(ctx: CommandContext, r: CommandRequest) -> Outcome:
 
 
 def _request_message(ctx: CommandContext, r: CommandRequest) -> Outcome:
-    msg = ctx.build_message(int(r.params[0]))
+    msg_id = whole(r.params[0], 0, 2**24 - 1)
+    if msg_id is None:
+        return Outcome(MAV_RESULT_DENIED)
+    msg = ctx.build_message(msg_id)
     if msg is None:
         return Outcome(MAV_RESULT_FAILED)
     return Outcome(MAV_RESULT_ACCEPTED, [msg])
@@ -215,17 +252,23 @@ def _home_position(ctx: CommandContext, r: CommandRequest) -> Outcome:
 
 
 def _set_message_interval(ctx: CommandContext, r: CommandRequest) -> Outcome:
-    msg_id, interval_us = int(r.params[0]), r.params[1]
+    msg_id, interval_us = whole(r.params[0], 0, 2**24 - 1), r.params[1]
+    if msg_id is None:
+        return Outcome(MAV_RESULT_DENIED)
     if msg_id not in ctx.message_ids:
         return Outcome(MAV_RESULT_FAILED)
-    if not math.isfinite(interval_us) or interval_us < -1:
+    if not math.isfinite(interval_us) or interval_us < -1 or interval_us > MAX_INTERVAL_US:
+        return Outcome(MAV_RESULT_DENIED)
+    if 0 < interval_us < MIN_INTERVAL_US:
         return Outcome(MAV_RESULT_DENIED)
     ctx.schedule.set_interval_us(msg_id, interval_us, ctx.now_s)
     return Outcome(MAV_RESULT_ACCEPTED)
 
 
 def _get_message_interval(ctx: CommandContext, r: CommandRequest) -> Outcome:
-    msg_id = int(r.params[0])
+    msg_id = whole(r.params[0], 0, 2**24 - 1)
+    if msg_id is None:
+        return Outcome(MAV_RESULT_DENIED)
     if msg_id not in ctx.message_ids:
         return Outcome(MAV_RESULT_FAILED)
     reply = codec.mavlink_module().MAVLink_message_interval_message(
@@ -251,14 +294,19 @@ def _mode_command(mode: PlaneMode) -> Handler:
 
 
 def _mission_start(ctx: CommandContext, r: CommandRequest) -> Outcome:
-    first = int(r.params[0])
+    first = whole(r.params[0], -(2**31), 2**31 - 1)
+    if first is None:
+        return Outcome(MAV_RESULT_DENIED)
     if first > 0 and not ctx.autopilot.set_mission_current(first):
         return Outcome(MAV_RESULT_DENIED)
     return Outcome(ctx.autopilot.set_mode(PlaneMode.AUTO, ctx.sim_s))
 
 
 def _set_mission_current(ctx: CommandContext, r: CommandRequest) -> Outcome:
-    ok = ctx.autopilot.set_mission_current(int(r.params[0]))
+    seq = whole(r.params[0], -(2**31), 2**31 - 1)
+    if seq is None:
+        return Outcome(MAV_RESULT_DENIED)
+    ok = ctx.autopilot.set_mission_current(seq)
     return Outcome(MAV_RESULT_ACCEPTED if ok else MAV_RESULT_FAILED)
 
 

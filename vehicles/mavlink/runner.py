@@ -5,6 +5,12 @@ the vehicle up to its deadline, feeds it every message that arrives and sends
 what it answers. Several vehicles may share one process and event loop
 (``vehicles spawn --per-process K``); each still has its own system id,
 socket and optional .tlog.
+
+What arrives passes the vehicle's source check first (`vehicles.mavlink.sources`):
+only its ground station, from the address it joined, is obeyed; with a signing
+key the link itself drops every packet not signed with it. A message the
+vehicle fails on is counted and named in a rate-limited warning, never a
+traceback: no packet may stop an autopilot.
 """
 
 from __future__ import annotations
@@ -18,10 +24,14 @@ from pathlib import Path
 
 from protocol.codec import MavlinkMessage
 from protocol.connection import ConnectionSpec
-from protocol.link import LinkClosedError, MavlinkLink, open_link
+from protocol.link import Address, LinkClosedError, MavlinkLink, open_link
+from protocol.peerlog import PeerWarnings
+from protocol.signing import SigningKey
+from vehicles.mavlink.sources import GcsGate
 from vehicles.mavlink.vehicle import AUTOPILOT_COMPONENT, Vehicle, VehicleConfig
 
 _log = logging.getLogger("vehicles")
+_warnings = PeerWarnings(_log)
 
 IDLE_WAIT_S = 1.0
 """Longest wait for a message when the vehicle has nothing scheduled."""
@@ -38,11 +48,16 @@ class VehicleLaunch:
     """The ground-station link (``udpout:`` to it, or ``udpin:`` to wait for it)."""
     tlog_path: Path | None = None
     """Where to write the .tlog of all its traffic, if anywhere."""
+    signing_key: SigningKey | None = None
+    """MAVLink 2 signing: sign everything, accept only what is signed with this key."""
 
 
-def _send_all(link: MavlinkLink, messages: list[MavlinkMessage]) -> None:
+def _send_all(link: MavlinkLink, messages: list[MavlinkMessage], to: Address | None) -> None:
+    # a listening vehicle answers its ground station only, not whoever spoke last
     for msg in messages:
-        link.send(msg)
+        if to is None and link.remote_address is None:
+            continue  # nobody to talk to yet
+        link.send(msg, to)
 
 
 async def run_vehicle(launch: VehicleLaunch) -> None:
@@ -53,14 +68,23 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
         source_system=config.sysid,
         source_component=AUTOPILOT_COMPONENT,
         tlog_path=launch.tlog_path,
+        signing_key=launch.signing_key,
     )
     host, port = link.local_address
-    _log.info("vehicle %d on %s (local %s:%d)", config.sysid, launch.connection, host, port)
+    signed = "" if launch.signing_key is None else f", signing key {launch.signing_key.fingerprint}"
+    _log.info(
+        "vehicle %d on %s (local %s:%d%s)", config.sysid, launch.connection, host, port, signed
+    )
     vehicle = Vehicle(config, now_s=time.monotonic())
+    gate = GcsGate.dialling(config.sysid, link.remote_address)
     errors = 0
+
+    def to() -> Address | None:
+        return None if gate.fixed else gate.address
+
     try:
         while True:
-            _send_all(link, vehicle.poll(time.monotonic()))
+            _send_all(link, vehicle.poll(time.monotonic()), to())
             deadline = vehicle.deadline_s
             if deadline is None:
                 wait_s = IDLE_WAIT_S
@@ -70,24 +94,41 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
                 received = await asyncio.wait_for(link.recv(), timeout=wait_s)
             except TimeoutError:
                 continue
+            now = time.monotonic()
+            if not gate.admit(
+                received.message,
+                received.addr,
+                now,
+                gcs_sysid=int(vehicle.params["SYSID_MYGCS"]),
+                in_mission=vehicle.lockstep.active,
+            ):
+                continue
             try:
-                _send_all(link, vehicle.receive(received.message, time.monotonic()))
-            except Exception:  # a vehicle survives any message, as an autopilot must
+                _send_all(link, vehicle.receive(received.message, now), to())
+            except Exception as exc:  # a vehicle survives any message, as an autopilot must
                 errors += 1
-                _log.exception(
-                    "vehicle %d: error handling %s", config.sysid, received.message.get_type()
+                _warnings.warn(
+                    f"{config.sysid}:error",
+                    "vehicle %d: ignored a %s it could not handle: %s",
+                    config.sysid,
+                    received.message.get_type(),
+                    f"{type(exc).__name__}: {exc}",
                 )
+                _log.debug("vehicle %d: the error", config.sysid, exc_info=True)
     except LinkClosedError:
         _log.info("vehicle %d: link closed", config.sysid)
     finally:
         link.close()
         _log.info(
-            "vehicle %d stopped: %d messages in, %d out, %d malformed datagrams, %d errors",
+            "vehicle %d stopped: %d messages in, %d out, %d malformed datagrams, %d errors, "
+            "%d refused (not its ground station), %d refused (signing)",
             config.sysid,
             link.stats.messages_in,
             link.stats.messages_out,
             link.stats.malformed_datagrams,
             errors,
+            gate.stats.refused,
+            0 if link.signing is None else link.signing.stats.refused,
         )
 
 

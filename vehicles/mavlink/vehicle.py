@@ -321,10 +321,7 @@ class Vehicle:
         if msg.current == _ALTITUDE_REQUEST:
             ok = ap.change_altitude(float(msg.z), self._sim_s)
         else:
-            if msg.get_type() == "MISSION_ITEM_INT":
-                lat_e7, lon_e7 = int(msg.x), int(msg.y)
-            else:
-                lat_e7, lon_e7 = round(msg.x * 1e7), round(msg.y * 1e7)
+            lat_e7, lon_e7 = commands.item_latlon_e7(msg)
             target = commands.location(ap, lat_e7, lon_e7, float(msg.z), int(msg.frame))
             if target is not None and ap.set_guided(target[0], target[1], self._sim_s):
                 self.lockstep.assign(target[0])
