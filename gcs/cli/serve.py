@@ -212,7 +212,7 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         ("--speedup", args.speedup),
     ):
         if not (value > 0 and math.isfinite(value)):
-            fail_usage(f"{flag} must be a finite number > 0, got {value}")
+            fail_usage(f"{flag} must be > 0 and finite, got {value}")
     expect = args.expect if args.expect is not None else args.spawn
     return ServeConfig(
         listen=listen,
@@ -378,7 +378,7 @@ def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
     for d in outcome.dropouts:
         print(
             f"UAV {d.uav} (system id {d.sysid}) out of the mission from step {d.step}: "
-            f"{d.reason.value}",
+            f"{d.reason.value}{f' ({d.detail})' if d.detail else ''}",
             file=sys.stderr,
         )
     stats = outcome.link_stats

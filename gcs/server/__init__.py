@@ -19,6 +19,7 @@ from gcs.server.config import ServeConfig
 from gcs.server.errors import (
     DiscoveryTimeoutError,
     MissionError,
+    NoVehicleLeftError,
     ScenarioMismatchError,
     SetupTimeoutError,
     VehicleRefusedError,
@@ -28,6 +29,7 @@ from gcs.server.serve import ServeOutcome, serve
 __all__ = [
     "DiscoveryTimeoutError",
     "MissionError",
+    "NoVehicleLeftError",
     "ScenarioMismatchError",
     "ServeConfig",
     "ServeOutcome",

@@ -16,12 +16,17 @@ class MissionError(Exception):
 class DiscoveryTimeoutError(MissionError):
     """Not every expected vehicle sent a HEARTBEAT in time."""
 
-    def __init__(self, missing: list[int], timeout_s: float) -> None:
+    def __init__(
+        self, missing: list[int], timeout_s: float, *, contested: list[int] | None = None
+    ) -> None:
         self.missing = sorted(missing)
+        self.contested = sorted(contested or [])
         ids = ", ".join(str(s) for s in self.missing)
+        rivals = ", ".join(str(s) for s in self.contested)
+        claimed = f"; heartbeating from two addresses: {rivals}" if self.contested else ""
         super().__init__(
             f"no HEARTBEAT within {timeout_s:g} s from system id(s) {ids} "
-            f"({len(self.missing)} of the expected vehicles missing)"
+            f"({len(self.missing)} of the expected vehicles missing{claimed})"
         )
 
 
@@ -39,3 +44,7 @@ class SetupTimeoutError(MissionError):
 
 class VehicleRefusedError(MissionError):
     """A vehicle refused a set-up command (mode, arm, take-off)."""
+
+
+class NoVehicleLeftError(MissionError):
+    """Every vehicle left the mission during its set-up (refused, silent, lost)."""

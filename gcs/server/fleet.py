@@ -6,10 +6,20 @@ which links went silent (`check_links`). It never assumes a single vehicle and
 never decides who flies the mission (that is `gcs.server.roster`); it answers
 "who is this, where does it live, is its link up".
 
-One system id lives at one UDP address. A packet with a known system id from
-another address is a second process with the same id (or a foreign system
-reusing it); the registry refuses it rather than let it steal the first one's
-replies, because `protocol.link` would otherwise route to whichever spoke last.
+One system id lives at one UDP address, and only a HEARTBEAT registers it
+there: any other packet of an unknown system id is ignored (`unregistered`).
+A packet with a known system id from another address is a second process with
+the same id (or a foreign system reusing it); the registry refuses it rather
+than let it steal the first one's replies, because `protocol.link` would
+otherwise route to whichever spoke last.
+
+Before the mission starts (`freeze`), the first claimant of a system id does
+not keep it for good: if it falls silent for the link timeout, the next
+address that heartbeats with that id takes it over; while both heartbeat, the
+id is `contested` and discovery does not count it (the operator is told who
+claims it). From `freeze` on, the registered address keeps its id whatever
+happens, because the mission's relays and commands are bound to it.
+
 A silent system is lost after `link_timeout_s` (ground stations use 3.5-5 s);
 when it speaks again from its own address its link is up again, and the
 caller learns it came back.
@@ -41,6 +51,11 @@ class Heard(Enum):
     """A packet of a system whose link was lost: the link is up again."""
     DUPLICATE = "duplicate"
     """The system id is registered at another address: refused, ignore the packet."""
+    MOVED = "moved"
+    """Before the mission, a system id whose address fell silent heartbeats from another
+    one: registered there now, as if new."""
+    UNREGISTERED = "unregistered"
+    """An unknown system id in a packet that is not a HEARTBEAT: ignore the packet."""
 
 
 @dataclass(slots=True)
@@ -117,6 +132,11 @@ class FleetRegistry:
         self._links: dict[int, VehicleLink] = {}
         self.refused: dict[tuple[int, Address], int] = {}
         """(system id, address) of refused duplicates -> packets dropped."""
+        self.unregistered = 0
+        """Packets of unknown system ids that were not a HEARTBEAT (ignored)."""
+        self.frozen = False
+        """The mission has started: no system id moves to another address any more."""
+        self._rivals: dict[int, dict[Address, float]] = {}
 
     def __contains__(self, sysid: object) -> bool:
         return sysid in self._links
@@ -137,22 +157,39 @@ class FleetRegistry:
         """System ids whose link is up, in order."""
         return [s for s in sorted(self._links) if self._links[s].connected]
 
-    def heard(self, sysid: int, component: int, address: Address, now_s: float) -> Heard:
-        """Account for one valid packet from (`sysid`, `component`) at `address`."""
+    def freeze(self) -> None:
+        """The mission starts: every registered system id stays at its address."""
+        self.frozen = True
+
+    def heard(
+        self,
+        sysid: int,
+        component: int,
+        address: Address,
+        now_s: float,
+        *,
+        heartbeat: bool = True,
+    ) -> Heard:
+        """Account for one valid packet from (`sysid`, `component`) at `address`.
+
+        `heartbeat`: the packet is a HEARTBEAT, which alone may register a system id.
+        """
         link = self._links.get(sysid)
         if link is None:
-            self._links[sysid] = VehicleLink(
-                sysid=sysid,
-                address=address,
-                first_heard_s=now_s,
-                last_heard_s=now_s,
-                components={component},
-                packets=1,
-            )
+            if not heartbeat:
+                self.unregistered += 1
+                return Heard.UNREGISTERED
+            self._links[sysid] = self._new_link(sysid, component, address, now_s)
             return Heard.NEW
         if link.address != address:
+            if heartbeat and not self.frozen and now_s - link.last_heard_s > self.link_timeout_s:
+                self._links[sysid] = self._new_link(sysid, component, address, now_s)
+                self._rivals.pop(sysid, None)
+                return Heard.MOVED
             key = (sysid, address)
             self.refused[key] = self.refused.get(key, 0) + 1
+            if heartbeat:
+                self._rivals.setdefault(sysid, {})[address] = now_s
             return Heard.DUPLICATE
         link.last_heard_s = max(link.last_heard_s, now_s)
         link.components.add(component)
@@ -162,6 +199,23 @@ class FleetRegistry:
             link.lost_s = None
             return Heard.BACK
         return Heard.KNOWN
+
+    @staticmethod
+    def _new_link(sysid: int, component: int, address: Address, now_s: float) -> VehicleLink:
+        return VehicleLink(
+            sysid=sysid,
+            address=address,
+            first_heard_s=now_s,
+            last_heard_s=now_s,
+            components={component},
+            packets=1,
+        )
+
+    def contested(self, sysid: int, now_s: float) -> list[Address]:
+        """Other addresses that heartbeat with `sysid` within the link timeout (rivals of its
+        registered address), in order."""
+        rivals = self._rivals.get(sysid, {})
+        return sorted(a for a, t in rivals.items() if now_s - t <= self.link_timeout_s)
 
     def heartbeat(self, sysid: int, beat: Heartbeat) -> None:
         """Store a system's latest HEARTBEAT (after `heard` accepted its packet)."""

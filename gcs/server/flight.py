@@ -12,22 +12,30 @@ out from step k (reported alive=False at its last cell, as the simulator
 reports a failed UAV); one lost after it is out from step k+1. A lost vehicle
 that comes back stays out (`gcs.server.roster` says why) and its packets are
 ignored; the log says so once.
+
+One vehicle never aborts the mission on its own: a vehicle that refuses the
+scenario leaves it (as refused, with its words), and so does one whose report
+`gcs.server.validate` refuses; only when no vehicle is left during the set-up
+is the mission aborted (`gcs.server.sequence`). A refusal that names another
+mission than ours is not about this one and is ignored.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
+import re
 import secrets
 from dataclasses import dataclass, replace
 
 from gcs.mission import MissionLog, StepReport
 from gcs.server.collect import StepCollector
-from gcs.server.errors import ScenarioMismatchError
 from gcs.server.geo import prior_latlon
 from gcs.server.roster import DropReason, Roster
+from gcs.server.validate import ReportCheck
 from protocol.geo import GridGeo, scenario_geo
 from protocol.messages import MissionStart, PrivateMessage, TargetPrior
+from protocol.peerlog import escape
 from protocol.states import PLANNER_NAMES, AssignmentState, Planner
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
@@ -41,6 +49,9 @@ MISMATCH_PREFIX = "HLAPF: scenario mismatch"
 
 ANSWER_PREFIX = "HLAPF:"
 """Any other STATUSTEXT starting so, after the announcement, is the vehicle's answer to it."""
+
+_MISSION_IN_TEXT = re.compile(r"\(mission (\d+)\)")
+"""How a vehicle's refusal names the mission it refuses (docs/lockstep.md)."""
 
 PLANNERS: dict[str, Planner] = PLANNER_NAMES
 """The planners `gcs serve` flies: the onboard IAPF alone or with the cloud server, and the
@@ -130,6 +141,8 @@ class Flight:
         self.priors = plan.prior_messages(self.geo)
         self.changed = asyncio.Event()
         """Set when a report completes, a vehicle answers, or a vehicle drops out."""
+        self.check = ReportCheck(s, self.geo)
+        """What the station refuses in reports, and the count of it."""
         self.answered: set[int] = set()
         """System ids that answered the announcement."""
         self.collector: StepCollector | None = None
@@ -162,22 +175,30 @@ class Flight:
         if uav is None or not self.roster.is_active(uav):
             return
         if getattr(message, "mission_id", None) == self.plan.mission_id:
+            refused = self.check.message(message)
+            if refused is not None:
+                self.faulty(sysid, f"report refused ({refused})")
+                return
             self._answer(sysid)
         if self.collector is not None and self.collector.add(sysid, message):
             self.changed.set()
 
     def statustext(self, sysid: int, severity: int, text: str) -> None:
-        """A refusal aborts the mission; any other 'HLAPF:' text answers the announcement.
+        """A refusal takes its vehicle out; any other 'HLAPF:' text answers the announcement.
 
         Only a vehicle still in the mission can refuse it: one that left it is
-        told nothing more, so whatever it says cannot concern this mission.
+        told nothing more, so whatever it says cannot concern this mission;
+        nor can a refusal that names another mission.
         """
         uav = self.roster.uav(sysid)
         if uav is None or not self.roster.is_active(uav):
             return
         if text.startswith(MISMATCH_PREFIX):
-            raise ScenarioMismatchError(sysid, text)
-        if text.startswith(ANSWER_PREFIX):
+            named = _MISSION_IN_TEXT.search(text)
+            if named is not None and int(named.group(1)) != self.plan.mission_id:
+                return
+            self.faulty(sysid, text[:200], reason=DropReason.REFUSED)
+        elif text.startswith(ANSWER_PREFIX):
             self._answer(sysid)
 
     def lost(self, sysid: int) -> None:
@@ -185,11 +206,22 @@ class Flight:
         uav = self.roster.uav(sysid)
         if uav is None or not self.started:  # before the announcement, discovery waits for it
             return
+        self.drop(uav, self._first_owed(sysid), DropReason.LOST)
+
+    def faulty(self, sysid: int, detail: str, *, reason: DropReason = DropReason.REFUSED) -> None:
+        """A vehicle of the mission refused it or reported the impossible: out from the
+        first step it still owes (step 0 during the set-up), with `detail` as the why."""
+        uav = self.roster.uav(sysid)
+        if uav is not None:
+            self.drop(uav, self._first_owed(sysid), reason, detail)
+
+    def _first_owed(self, sysid: int) -> int:
+        """The first step whose report `sysid` has not completed."""
         c = self.collector
         step = self.next_step
         if c is not None and c.step == step and c.complete(sysid):
             step += 1
-        self.drop(uav, step, DropReason.LOST)
+        return step
 
     def arrived(self, sysid: int) -> None:
         """A vehicle of the mission heard only after it started stays out (said once)."""
@@ -219,17 +251,18 @@ class Flight:
 
     # --- state ----------------------------------------------------------------------
 
-    def drop(self, uav: int, step: int, reason: DropReason) -> bool:
+    def drop(self, uav: int, step: int, reason: DropReason, detail: str = "") -> bool:
         """Take UAV `uav` out of the mission from `step`; False if it was out already."""
-        out = self.roster.drop(uav, step, reason)
+        out = self.roster.drop(uav, step, reason, detail)
         if out is None:
             return False
         _log.warning(
-            "UAV %d (system id %d) leaves the mission at step %d: %s",
+            "UAV %d (system id %d) leaves the mission at step %d: %s%s",
             uav,
             out.sysid,
             step,
             reason.value,
+            f" ({escape(detail)})" if detail else "",
         )
         self.changed.set()
         return True

@@ -6,8 +6,15 @@ vehicle's report, resending relays and tick to those that are late, record
 the step in `MissionLog` (the same code as `gcs simulate`), then relay the
 positions and detections of k and send the cloud server's assignments as
 DO_REPOSITION, each acknowledged, before the next tick. Nothing waits on the
-wall clock except resends and the link timeout, so the run is the simulator's
-run for the same scenario and seed, whatever the network's timing.
+wall clock except resends, the link timeout and the report timeout, so the
+run is the simulator's run for the same scenario and seed, whatever the
+network's timing.
+
+The report timeout (`ServeConfig.report_timeout_s`) bounds every wait on one
+vehicle: a vehicle that heartbeats but has not completed its report of a step,
+or acknowledged its assignment, that long after it was asked is out of the
+mission as lost (the paper's UAV failure), so no vehicle can hang the mission.
+A complete report passes `gcs.server.validate` before it is recorded.
 """
 
 from __future__ import annotations
@@ -102,12 +109,22 @@ class Lockstep:
         clock = station.clock
         station.send_bundle(f.active_sysids(), first)
         interval = station.config.tick_resend_s
+        timeout_s = station.config.report_timeout_s
+        give_up = clock() + timeout_s
         due = clock() + interval
         while True:
             pending = collector.pending(f.active_sysids())
             if not pending:
                 return
-            remaining = due - clock()
+            if clock() >= give_up:
+                for sysid in pending:
+                    f.faulty(
+                        sysid,
+                        f"no complete report of step {collector.step} within {timeout_s:g} s",
+                        reason=DropReason.LOST,
+                    )
+                continue
+            remaining = min(due, give_up) - clock()
             if remaining > 0:
                 await wait_event(f.changed, remaining)
                 f.changed.clear()
@@ -139,7 +156,13 @@ class Lockstep:
         sysid = f.roster.sysid(uav)
         if not collector.complete(sysid):
             return None
-        report = to_step_report(f.geo, uav, collector.reports[sysid])
+        collected = collector.reports[sysid]
+        assert collected.status is not None
+        refused = f.check.report(collected.status, collected.targets.values())
+        if refused is not None:
+            f.drop(uav, collector.step, DropReason.REFUSED, f"report refused ({refused})")
+            return f.out_report(uav)
+        report = to_step_report(f.geo, uav, collected)
         if not report.alive:
             f.drop(uav, collector.step, DropReason.FAILURE)
         return report
@@ -187,11 +210,23 @@ class Lockstep:
         await asyncio.gather(*(one(a) for a in assignments if f.roster.is_active(a.uav_id)))
 
     async def _until_accepted(self, uav: int, request: CommandRequest, next_step: int) -> None:
-        """Resubmit while the vehicle is up and silent; a refusal takes it out of the mission."""
+        """Resubmit while the vehicle is up and silent, up to the report timeout; a refusal
+        takes it out of the mission."""
         f = self.flight
+        clock = self.station.clock
+        timeout_s = self.station.config.report_timeout_s
+        give_up = clock() + timeout_s
         while f.roster.is_active(uav):
             done = await self.station.commander.run(request)
             if done is None or done.outcome.accepted:
+                return
+            if done.outcome is CommandOutcome.TIMED_OUT and clock() >= give_up:
+                f.drop(
+                    uav,
+                    next_step,
+                    DropReason.LOST,
+                    f"no acknowledgement of DO_REPOSITION within {timeout_s:g} s",
+                )
                 return
             if done.outcome is CommandOutcome.TIMED_OUT:
                 _log.warning(
@@ -206,5 +241,10 @@ class Lockstep:
                 request.target_system,
                 done.outcome.name,
             )
-            f.drop(uav, next_step, DropReason.REFUSED)
+            f.drop(
+                uav,
+                next_step,
+                DropReason.REFUSED,
+                f"answered DO_REPOSITION with {done.outcome.name}",
+            )
             return

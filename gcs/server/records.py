@@ -6,11 +6,16 @@
         curves.csv     one row per step: targets found and their value, coverage,
                        threat violations, UAVs alive
         serve.json     the ground station's record: mission id, who left the mission
-                       at which step and why, addresses, link counters, wall times
+                       at which step and why, addresses, link counters, what was
+                       refused, wall times
 
 The summary is what `gcs simulate --json` prints for the same scenario,
 planner and seed; the ground station's own facts go to serve.json so that the
-summary stays comparable.
+summary stays comparable. One hook: when the ground station refused anything
+from the network (`refused_counts`: bad signatures, duplicate system ids,
+malformed datagrams, refused reports), summary.json also carries those counts
+under "refused", so that a result flown under attack says so where it is
+read; the `--json` line stays the simulator's bytes.
 """
 
 from __future__ import annotations
@@ -46,12 +51,42 @@ def summary_json(result: RunResult) -> str:
     return json.dumps(result.summary(), sort_keys=True)
 
 
+def refused_counts(outcome: ServeOutcome) -> dict[str, int]:
+    """What the ground station refused from the network, by kind; zero counts included.
+
+    Packets of system ids not registered yet (`station.unregistered_packets`) and
+    late packets of earlier steps are part of every run and are not in here.
+    """
+    signing = outcome.signing_stats
+    counts = {
+        "malformed_datagrams": outcome.link_stats.malformed_datagrams,
+        "duplicate_sysid_packets": outcome.station_stats.refused_packets,
+        "bad_private_messages": outcome.station_stats.bad_private,
+        "unsigned_packets": 0 if signing is None else signing.unsigned_in,
+        "bad_signature_packets": 0 if signing is None else signing.bad_signature_in,
+        "replayed_packets": 0 if signing is None else signing.replayed_in,
+        "stale_stream_packets": 0 if signing is None else signing.stale_stream_in,
+    }
+    for reason, n in sorted(outcome.refused_reports.items()):
+        counts[f"report_{reason}"] = n
+    return counts
+
+
+def summary_record(outcome: ServeOutcome) -> dict[str, object]:
+    """summary.json: `RunResult.summary()`, plus "refused" when anything was refused."""
+    record = outcome.result.summary()
+    refused = {k: n for k, n in refused_counts(outcome).items() if n}
+    if refused:
+        record["refused"] = refused
+    return record
+
+
 def write_records(folder: str | Path, outcome: ServeOutcome) -> list[Path]:
     """Write summary.json, curves.csv and serve.json into `folder`; return their paths."""
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     summary = out / SUMMARY_NAME
-    summary.write_text(summary_json(outcome.result) + "\n", encoding="utf-8")
+    summary.write_text(json.dumps(summary_record(outcome), sort_keys=True) + "\n", encoding="utf-8")
     curves = out / CURVES_NAME
     c = outcome.result.curves
     with curves.open("w", newline="", encoding="utf-8") as f:
@@ -81,12 +116,22 @@ def serve_record(outcome: ServeOutcome) -> dict[str, object]:
     return {
         "mission_id": outcome.mission_id,
         "dropouts": [
-            {"uav": d.uav, "sysid": d.sysid, "step": d.step, "reason": d.reason.value}
+            {
+                "uav": d.uav,
+                "sysid": d.sysid,
+                "step": d.step,
+                "reason": d.reason.value,
+                "detail": d.detail,
+            }
             for d in outcome.dropouts
         ],
         "vehicles": {str(s): f"{a[0]}:{a[1]}" for s, a in sorted(outcome.vehicles.items())},
         "link": dataclasses.asdict(outcome.link_stats),
         "station": dataclasses.asdict(outcome.station_stats),
+        "signing": None
+        if outcome.signing_stats is None
+        else dataclasses.asdict(outcome.signing_stats),
+        "refused": refused_counts(outcome),
         "late_reports": {str(u): n for u, n in sorted(outcome.late_reports.items())},
         "setup_s": round(outcome.setup_s, 3),
         "mission_s": round(outcome.mission_s, 3),

@@ -20,9 +20,10 @@ class DropReason(Enum):
     FAILURE = "failure"
     """A scenario failure (`failures:` / `--fail`), commanded by the ground station."""
     LOST = "lost"
-    """Its link went silent for longer than the link timeout."""
+    """Its link went silent for longer than the link timeout, or it heartbeats but did not
+    answer (a report, an acknowledgement) within the report timeout."""
     REFUSED = "refused"
-    """It refused or never acknowledged a command while its link was up."""
+    """It refused the mission or a command, or sent a report the ground station refused."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,6 +38,8 @@ class Dropout:
     """First step at which it is reported not alive."""
     reason: DropReason
     """Why."""
+    detail: str = ""
+    """What happened, in words (empty when the reason says it all)."""
 
 
 class Roster:
@@ -75,11 +78,11 @@ class Roster:
         """Whether UAV `uav` still flies the mission."""
         return uav not in self._out
 
-    def drop(self, uav: int, step: int, reason: DropReason) -> Dropout | None:
+    def drop(self, uav: int, step: int, reason: DropReason, detail: str = "") -> Dropout | None:
         """Take UAV `uav` out from `step` on; None if it was out already."""
         if uav in self._out:
             return None
-        out = Dropout(uav=uav, sysid=self.sysid(uav), step=step, reason=reason)
+        out = Dropout(uav=uav, sysid=self.sysid(uav), step=step, reason=reason, detail=detail)
         self._out[uav] = out
         return out
 

@@ -2,10 +2,12 @@
 
 docs/lockstep.md, Mission set-up. Each phase waits on `Flight.changed` or the
 station's `changed` with a deadline, so nothing polls faster than events
-arrive. A vehicle lost during set-up leaves the mission (the rest fly); a
-vehicle that refuses the scenario, or refuses or never acknowledges a set-up
-command while its link is up, aborts the mission with an error naming it,
-because flying without it would hide a configuration fault from the operator.
+arrive. A vehicle lost during set-up leaves the mission (the rest fly), and so
+does a vehicle that refuses the scenario (`Flight.statustext`), does not answer
+the announcement in time, or refuses or never acknowledges a set-up command:
+one vehicle's fault (or one forged packet) never aborts the mission, and the
+stderr report and serve.json name the vehicle and why. Only when no vehicle is
+left is the mission aborted (`NoVehicleLeftError`).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import asyncio
 import logging
 from collections.abc import Callable
 
-from gcs.server.errors import DiscoveryTimeoutError, SetupTimeoutError, VehicleRefusedError
+from gcs.server.errors import DiscoveryTimeoutError, NoVehicleLeftError
 from gcs.server.flight import Flight
 from gcs.server.roster import DropReason
 from gcs.server.station import Station
@@ -24,6 +26,9 @@ from protocol.command import CommandOutcome, CommandRequest
 
 _log = logging.getLogger("gcs.server")
 
+CONTESTED_RECHECK_S = 0.5
+"""Discovery looks again this often whether a contested system id is settled."""
+
 
 async def _wait(event: asyncio.Event, until_s: float, clock: Callable[[], float]) -> None:
     """Wait for `event` (then clear it) or the deadline, whichever comes first."""
@@ -32,21 +37,40 @@ async def _wait(event: asyncio.Event, until_s: float, clock: Callable[[], float]
 
 
 async def discover(station: Station, flight: Flight, *, expect: int, timeout_s: float) -> None:
-    """Wait for a HEARTBEAT-alive link from `expect` of the mission's system ids.
+    """Wait for a HEARTBEAT-registered, live link from `expect` of the mission's system ids.
 
-    Vehicles of the mission that are not there when enough have come are out
-    from step 0. Raises DiscoveryTimeoutError naming the missing system ids.
+    A system id heartbeating from two addresses is contested and not counted
+    until one of them falls silent (`gcs.server.fleet`). Vehicles of the
+    mission that are not there when enough have come are out from step 0.
+    Raises DiscoveryTimeoutError naming the missing (and contested) system ids.
     """
     clock = station.clock
+    fleet = station.fleet
     deadline = clock() + timeout_s
     wanted = list(flight.roster.sysids)
+    told: set[int] = set()
     while True:
-        present = [s for s in wanted if s in station.fleet and station.fleet[s].connected]
+        now = clock()
+        contested = {s: fleet.contested(s, now) for s in wanted if s in fleet}
+        contested = {s: rivals for s, rivals in contested.items() if rivals}
+        for sysid, rivals in contested.items():
+            if sysid not in told:
+                told.add(sysid)
+                _log.error(
+                    "system id %d heartbeats from %s and from %s: not counted until one of "
+                    "them falls silent",
+                    sysid,
+                    _address(fleet[sysid].address),
+                    ", ".join(_address(a) for a in rivals),
+                )
+        present = [s for s in wanted if s in fleet and fleet[s].connected and s not in contested]
         if len(present) >= expect:
             break
-        if clock() >= deadline:
-            raise DiscoveryTimeoutError([s for s in wanted if s not in present], timeout_s)
-        await _wait(station.changed, deadline, clock)
+        if now >= deadline:
+            raise DiscoveryTimeoutError(
+                [s for s in wanted if s not in present], timeout_s, contested=sorted(contested)
+            )
+        await _wait(station.changed, min(deadline, now + CONTESTED_RECHECK_S), clock)
     for sysid in wanted:
         if sysid not in present:
             uav = flight.roster.uav(sysid)
@@ -58,11 +82,14 @@ async def discover(station: Station, flight: Flight, *, expect: int, timeout_s: 
 async def announce(station: Station, flight: Flight, *, period_s: float, timeout_s: float) -> None:
     """Send HLAPF_MISSION_START (then the priors) until every vehicle answered.
 
-    A mismatching vehicle's STATUSTEXT raises ScenarioMismatchError from the
-    receive loop; silence beyond `timeout_s` raises SetupTimeoutError.
+    From here on no system id moves to another address (`FleetRegistry.freeze`).
+    A vehicle that refuses the scenario leaves the mission (`Flight.statustext`),
+    and so does one that has not answered within `timeout_s`; with none left,
+    NoVehicleLeftError.
     """
     clock = station.clock
     flight.started = True
+    station.fleet.freeze()
     deadline = clock() + timeout_s
     repeat_s = clock()
     while True:
@@ -71,14 +98,19 @@ async def announce(station: Station, flight: Flight, *, period_s: float, timeout
             break
         now = clock()
         if now >= deadline:
-            raise SetupTimeoutError(
-                f"no answer to HLAPF_MISSION_START within {timeout_s:g} s from system id(s) "
-                f"{_ids(waiting)}"
-            )
+            for sysid in waiting:
+                _drop(
+                    flight,
+                    sysid,
+                    DropReason.LOST,
+                    f"no answer to HLAPF_MISSION_START within {timeout_s:g} s",
+                )
+            break
         if now >= repeat_s:
             station.send_bundle(waiting, [flight.start])
             repeat_s = now + period_s
         await _wait(flight.changed, min(deadline, repeat_s), clock)
+    _any_left(flight, "the announcement")
     station.send_bundle(flight.active_sysids(), flight.priors)
 
 
@@ -87,9 +119,11 @@ async def take_off(station: Station, flight: Flight, *, timeout_s: float) -> Non
 
     Without `ServeConfig.takeoff` the aircraft are airborne already (a real
     ArduPlane is launched in TAKEOFF or AUTO): GUIDED and arm (ACCEPTED when
-    armed) only.
+    armed) only. A vehicle that refuses or does not acknowledge a command, or
+    is not done within `timeout_s`, leaves the mission.
     """
     alt_m = flight.plan.scenario.uavs.altitude_m
+    done: set[int] = set()
 
     async def one(sysid: int) -> None:
         requests = [
@@ -101,38 +135,68 @@ async def take_off(station: Station, flight: Flight, *, timeout_s: float) -> Non
         for request in requests:
             if not await _command(station, flight, request):
                 return
+        done.add(sysid)
 
+    sysids = flight.active_sysids()
     try:
         async with asyncio.timeout(timeout_s):
-            await asyncio.gather(*(one(s) for s in flight.active_sysids()))
+            await asyncio.gather(*(one(s) for s in sysids))
     except TimeoutError:
-        raise SetupTimeoutError(
-            f"mode, arming and take-off took longer than {timeout_s:g} s"
-        ) from None
+        for sysid in sysids:
+            if sysid not in done:
+                _drop(
+                    flight,
+                    sysid,
+                    DropReason.LOST,
+                    f"mode, arming and take-off not done within {timeout_s:g} s",
+                )
+    _any_left(flight, "mode, arming and take-off")
 
 
 async def _command(station: Station, flight: Flight, request: CommandRequest) -> bool:
-    """Run a set-up command until accepted; False if its vehicle was lost meanwhile."""
+    """Run a set-up command until accepted; False (the vehicle is out) if it was lost,
+    refused it or never acknowledged it."""
     sysid = request.target_system
     name = command_name(request.command)
-    while True:
-        done = await station.commander.run(request)
-        if done is None:
+    done = await station.commander.run(request)
+    if done is None:
+        return False
+    if done.outcome.accepted:
+        return True
+    if done.outcome is CommandOutcome.TIMED_OUT:
+        link = station.fleet.get(sysid)
+        if link is not None and not link.connected:
             return False
-        if done.outcome.accepted:
-            return True
-        if done.outcome is CommandOutcome.TIMED_OUT:
-            link = station.fleet.get(sysid)
-            if link is not None and not link.connected:
-                return False
-            raise VehicleRefusedError(
-                f"system id {sysid} did not acknowledge {name} in {done.attempts} attempts "
-                "although its link is up"
-            )
-        raise VehicleRefusedError(
-            f"system id {sysid} answered {name} with {done.outcome.name} "
-            f"after {done.attempts} attempt(s)"
+        _drop(
+            flight,
+            sysid,
+            DropReason.LOST,
+            f"no acknowledgement of {name} in {done.attempts} attempts although its link is up",
         )
+        return False
+    _drop(
+        flight,
+        sysid,
+        DropReason.REFUSED,
+        f"answered {name} with {done.outcome.name} after {done.attempts} attempt(s)",
+    )
+    return False
+
+
+def _drop(flight: Flight, sysid: int, reason: DropReason, detail: str) -> None:
+    uav = flight.roster.uav(sysid)
+    if uav is not None:
+        flight.drop(uav, 0, reason, detail)
+
+
+def _any_left(flight: Flight, phase: str) -> None:
+    """Raise NoVehicleLeftError when every vehicle has left the mission during `phase`."""
+    if not flight.active_sysids():
+        why = "; ".join(
+            f"system id {d.sysid}: {d.reason.value}" + (f" ({d.detail})" if d.detail else "")
+            for d in flight.roster.dropouts
+        )
+        raise NoVehicleLeftError(f"no vehicle is left after {phase}: {why}")
 
 
 def command_name(command: int) -> str:
@@ -143,3 +207,7 @@ def command_name(command: int) -> str:
 
 def _ids(sysids: list[int]) -> str:
     return ", ".join(str(s) for s in sysids)
+
+
+def _address(address: tuple[str, int]) -> str:
+    return f"{address[0]}:{address[1]}"

@@ -28,6 +28,7 @@ from gcs.server.roster import Dropout
 from gcs.server.station import Station, StationStats
 from protocol import ardupilot
 from protocol.link import Address, LinkStats, open_link
+from protocol.signing import SigningStats
 from scenarios.model import Scenario
 from scenarios.truth import draw_motion, target_tracks
 
@@ -59,6 +60,10 @@ class ServeOutcome:
     """Wall time of the steps."""
     late_reports: dict[int, int] = field(default_factory=dict)
     """Real-time mode: UAV -> steps recorded without its report."""
+    signing_stats: SigningStats | None = None
+    """With signing: packets accepted, refused (unsigned, wrong key, replayed) and signed."""
+    refused_reports: dict[str, int] = field(default_factory=dict)
+    """Report messages refused by `gcs.server.validate`, by reason."""
 
 
 async def serve(
@@ -138,6 +143,8 @@ async def serve(
             setup_s=times["ticking"] - opened,
             mission_s=mission_s,
             late_reports=dict(driver.late) if isinstance(driver, Realtime) else {},
+            signing_stats=None if link.signing is None else link.signing.stats,
+            refused_reports=dict(sorted(flight.check.counts.items())),
         )
     finally:
         link.close()

@@ -13,6 +13,10 @@ Sends are addressed by the registry's address of a system id, never by
 `protocol.link`'s peer table: the link learns a peer from every packet, so a
 second process with the same system id would otherwise capture the first
 one's traffic.
+
+What peers say reaches stderr through `protocol.peerlog.PeerWarnings`:
+escaped (a STATUSTEXT may hold terminal escapes) and rate-limited (a flood of
+refused packets is a count, not a screenful).
 """
 
 from __future__ import annotations
@@ -33,8 +37,13 @@ from protocol.codec import MavlinkMessage
 from protocol.geo import e7_to_deg
 from protocol.link import Address, LinkClosedError, MavlinkLink, Received
 from protocol.messages import PrivateMessage
+from protocol.peerlog import PeerWarnings
 
 _log = logging.getLogger("gcs.server")
+_peer_log = PeerWarnings(_log)
+
+MAX_TEXTS_PER_SYSTEM = 64
+"""Distinct STATUSTEXTs remembered per system (to show each once); beyond, rate-limited only."""
 
 T = TypeVar("T")
 
@@ -78,6 +87,8 @@ class StationStats:
     """Packets dropped because their system id is registered at another address."""
     bad_private: int = 0
     """Private messages of our dialect whose values our types refuse."""
+    unregistered_packets: int = 0
+    """Packets of system ids not registered (by a HEARTBEAT) yet: ignored."""
 
 
 class Station:
@@ -106,7 +117,7 @@ class Station:
         self.changed = asyncio.Event()
         """Set whenever a system is registered, lost or back; waiters clear it."""
         self.stats = StationStats()
-        self._said: set[tuple[int, str]] = set()
+        self._said: dict[int, set[str]] = {}
 
     # --- sending ----------------------------------------------------------------
 
@@ -160,11 +171,23 @@ class Station:
         msg = received.message
         sysid = msg.get_srcSystem()
         now = self.clock()
-        verdict = self.fleet.heard(sysid, msg.get_srcComponent(), received.addr, now)
+        kind = msg.get_type()
+        verdict = self.fleet.heard(
+            sysid, msg.get_srcComponent(), received.addr, now, heartbeat=kind == "HEARTBEAT"
+        )
+        if verdict is Heard.UNREGISTERED:
+            self.stats.unregistered_packets += 1
+            return
         if verdict is Heard.DUPLICATE:
             self._refuse(sysid, received)
             return
-        if verdict is Heard.NEW:
+        if verdict is Heard.MOVED:
+            _log.warning(
+                "system id %d: its first address fell silent before the mission; now at %s:%d",
+                sysid,
+                *received.addr,
+            )
+        if verdict in (Heard.NEW, Heard.MOVED):
             _log.info("system id %d heard at %s:%d", sysid, *received.addr)
             self.changed.set()
             if self.listener is not None:
@@ -173,7 +196,6 @@ class Station:
             self.changed.set()
             if self.listener is not None:
                 self.listener.back(sysid)
-        kind = msg.get_type()
         if kind == "HEARTBEAT" and msg.autopilot != _AUTOPILOT_INVALID:
             # the autopilot's, not a companion's or a gimbal's on the same system
             self.fleet.heartbeat(
@@ -212,31 +234,40 @@ class Station:
                 typed = encoding.from_mavlink(msg)
             except ValueError as exc:
                 self.stats.bad_private += 1
-                _log.warning("system id %d sent a bad %s: %s", sysid, kind, exc)
+                _peer_log.warn(
+                    f"bad-private:{sysid}", "system id %d sent a bad %s: %s", sysid, kind, str(exc)
+                )
                 return
             if typed is not None and self.listener is not None:
                 self.listener.private(sysid, typed)
 
     def _say(self, sysid: int, severity: int, text: str) -> None:
         # A vehicle repeats itself (e.g. answering each repeated announcement):
-        # show each distinct text once per system.
-        if (sysid, text) in self._said:
+        # show each distinct text once per system (up to a bound), escaped, rate-limited.
+        said = self._said.setdefault(sysid, set())
+        if text in said:
             return
-        self._said.add((sysid, text))
+        if len(said) < MAX_TEXTS_PER_SYSTEM:
+            said.add(text)
         level = logging.WARNING if severity <= _SEVERITY_WARNING else logging.INFO
-        _log.log(level, "system id %d says: %s", sysid, text)
+        _peer_log.warn(f"text:{sysid}", "system id %d says: %s", sysid, text, level=level)
 
     def _refuse(self, sysid: int, received: Received) -> None:
         self.stats.refused_packets += 1
         key = (sysid, received.addr)
         if self.fleet.refused.get(key) == 1:  # say it once per address
             owner = self.fleet[sysid].address
-            _log.error(
-                "refused system id %d from %s:%d: that id is already registered at %s:%d "
-                "(two systems with one system id; give each vehicle its own)",
+            when = "the mission has started" if self.fleet.frozen else "it is alive"
+            _peer_log.warn(
+                "duplicate",
+                "refused system id %d from %s:%d: that id is registered at %s:%d and %s "
+                "(two systems with one system id: a misconfigured vehicle, or someone "
+                "else's; signing (--signing-key) keeps the latter out)",
                 sysid,
                 *received.addr,
                 *owner,
+                when,
+                level=logging.ERROR,
             )
 
     async def receive_loop(self) -> None:

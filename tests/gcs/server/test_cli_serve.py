@@ -20,6 +20,8 @@ from scenarios import load_scenario
         (["--spawn", "0"], "--spawn must be in 1..10"),
         (["--uavs", "4", "--spawn", "5"], "--spawn must be in 1..4"),
         (["--link-timeout", "0"], "--link-timeout must be > 0"),
+        (["--report-timeout", "inf"], "--report-timeout must be > 0 and finite, got inf"),
+        (["--signing-key", "/nonexistent/key"], "--signing-key: /nonexistent/key:"),
         (["--per-process", "0", "--spawn", "2"], "--per-process must be >= 1"),
         (["--first-sysid", "250"], "--first-sysid must be in 1..245"),
         (["--fail", "four@100"], "--fail 'four@100': expected N@STEP"),

@@ -73,3 +73,39 @@ def test_components_of_one_system_share_its_address() -> None:
 def test_a_timeout_must_be_positive() -> None:
     with pytest.raises(ValueError, match="link_timeout_s"):
         FleetRegistry(link_timeout_s=0.0)
+
+
+def test_only_a_heartbeat_registers_a_system_id() -> None:
+    fleet = FleetRegistry(link_timeout_s=5.0)
+    assert fleet.heard(2, 1, A, 0.0, heartbeat=False) is Heard.UNREGISTERED
+    assert 2 not in fleet and fleet.unregistered == 1
+    assert fleet.heard(2, 1, A, 0.1) is Heard.NEW
+    assert fleet.heard(2, 1, A, 0.2, heartbeat=False) is Heard.KNOWN
+
+
+def test_a_first_claimant_that_falls_silent_before_the_mission_gives_way() -> None:
+    fleet = FleetRegistry(link_timeout_s=1.0)
+    fleet.heard(2, 1, A, 0.0)  # a rogue heartbeats once as vehicle 2
+    assert fleet.heard(2, 1, B, 0.5) is Heard.DUPLICATE
+    assert fleet.contested(2, 0.5) == [B]
+    assert fleet.heard(2, 1, B, 1.5, heartbeat=False) is Heard.DUPLICATE  # not a heartbeat
+    assert fleet.heard(2, 1, B, 1.6) is Heard.MOVED
+    assert fleet[2].address == B and fleet.contested(2, 1.6) == []
+    assert fleet.heard(2, 1, A, 1.7) is Heard.DUPLICATE  # the rogue is the duplicate now
+
+
+def test_two_live_claimants_contest_a_system_id_until_one_falls_silent() -> None:
+    fleet = FleetRegistry(link_timeout_s=1.0)
+    for t in (0.0, 0.5, 1.0):
+        fleet.heard(4, 1, A, t)
+        fleet.heard(4, 1, B, t + 0.1)
+    assert fleet.contested(4, 1.1) == [B]
+    assert fleet.contested(4, 2.2) == []  # B fell silent: A keeps it
+
+
+def test_from_the_mission_start_no_system_id_moves() -> None:
+    fleet = FleetRegistry(link_timeout_s=1.0)
+    fleet.heard(3, 1, A, 0.0)
+    fleet.freeze()
+    assert fleet.heard(3, 1, B, 5.0) is Heard.DUPLICATE
+    assert fleet[3].address == A

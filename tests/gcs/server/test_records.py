@@ -33,16 +33,30 @@ def test_records_are_written_next_to_each_other(tmp_path: Path) -> None:
     o = outcome()
     paths = records.write_records(tmp_path / "run", o)
     assert [p.name for p in paths] == ["summary.json", "curves.csv", "serve.json"]
-    summary = (tmp_path / "run" / "summary.json").read_text()
-    assert summary == json.dumps(o.result.summary(), sort_keys=True) + "\n"
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    # anything refused from the network is recorded beside the simulator's summary
+    refused = {"malformed_datagrams": 2, "duplicate_sysid_packets": 1}
+    assert summary == {**o.result.summary(), "refused": refused}
     rows = list(csv.DictReader((tmp_path / "run" / "curves.csv").open()))
     assert len(rows) == 21 and rows[0]["step"] == "0"
     assert [int(r["targets_found"]) for r in rows] == o.result.curves.targets_found
     serve = json.loads((tmp_path / "run" / "serve.json").read_text())
-    assert serve["dropouts"] == [{"uav": 3, "sysid": 4, "step": 12, "reason": "lost"}]
+    assert serve["dropouts"] == [{"uav": 3, "sysid": 4, "step": 12, "reason": "lost", "detail": ""}]
     assert serve["link"]["malformed_datagrams"] == 2
     assert serve["station"]["refused_packets"] == 1
     assert serve["vehicles"] == {"1": "127.0.0.1:5001"}
+    assert serve["refused"]["malformed_datagrams"] == 2
+    assert serve["refused"]["unsigned_packets"] == 0
+    assert serve["signing"] is None
+
+
+def test_a_clean_run_has_the_simulators_summary_bytes(tmp_path: Path) -> None:
+    o = outcome()
+    o.link_stats.malformed_datagrams = 0
+    o.station_stats.refused_packets = 0
+    records.write_records(tmp_path / "run", o)
+    summary = (tmp_path / "run" / "summary.json").read_text()
+    assert summary == records.summary_json(o.result) + "\n"
 
 
 def test_default_folders_are_unique(tmp_path: Path) -> None:

@@ -19,12 +19,7 @@ import pytest
 from serve_fakes import FakeVehicle, Faults, Flown, fly, simulated
 
 from gcs.server.config import ServeConfig
-from gcs.server.errors import (
-    DiscoveryTimeoutError,
-    MissionError,
-    ScenarioMismatchError,
-    VehicleRefusedError,
-)
+from gcs.server.errors import DiscoveryTimeoutError, MissionError, NoVehicleLeftError
 from gcs.server.flight import Flight
 from gcs.server.roster import DropReason
 from gcs.server.serve import serve
@@ -206,10 +201,22 @@ def test_malformed_datagrams_are_counted_and_ignored() -> None:
     assert result.outcome.link_stats.malformed_datagrams >= 5 * (len(junk) - 1)
 
 
-def test_a_vehicle_with_another_scenario_aborts_the_mission_naming_it() -> None:
+def test_a_vehicle_with_another_scenario_leaves_the_mission_and_the_rest_fly() -> None:
     s = load_scenario("paper", steps=20)
-    with pytest.raises(ScenarioMismatchError, match="system id 5"):
-        run(fly(s, "hl-apf", 0, faults={4: Faults(wrong_scenario=True)}))
+    flown = run(fly(s, "hl-apf", 0, faults={4: Faults(wrong_scenario=True)}))
+    (out,) = flown.outcome.dropouts
+    assert (out.uav, out.sysid, out.step, out.reason) == (4, 5, 0, DropReason.REFUSED)
+    assert "scenario mismatch" in out.detail
+    summary = json.loads(flown.summary)
+    assert summary["failures"] == [{"uav": 4, "step": 0}]
+    assert set(summary["curves"]["alive"]) == {9}
+
+
+def test_when_every_vehicle_refuses_the_scenario_the_mission_is_aborted() -> None:
+    s = load_scenario("paper", uavs=2, steps=5)
+    faults = {u: Faults(wrong_scenario=True) for u in range(2)}
+    with pytest.raises(NoVehicleLeftError, match=r"system id 1: refused .*scenario mismatch"):
+        run(fly(s, "iapf", 0, faults=faults))
 
 
 def test_missing_vehicles_are_named_when_discovery_times_out() -> None:
@@ -241,10 +248,13 @@ def test_fewer_vehicles_than_uavs_fly_when_expected_so(caplog: pytest.LogCapture
     assert straggler.ran_step == -1
 
 
-def test_a_vehicle_refusing_set_up_commands_aborts_naming_it() -> None:
+def test_a_vehicle_refusing_set_up_commands_leaves_the_mission_naming_the_command() -> None:
     s = load_scenario("paper", steps=20)
-    with pytest.raises(VehicleRefusedError, match="system id 2 answered MAV_CMD_DO_SET_MODE"):
-        run(fly(s, "hl-apf", 0, faults={1: Faults(refuse_commands=True)}))
+    flown = run(fly(s, "hl-apf", 0, faults={1: Faults(refuse_commands=True)}))
+    (out,) = flown.outcome.dropouts
+    assert (out.uav, out.step, out.reason) == (1, 0, DropReason.REFUSED)
+    assert out.detail.startswith("answered MAV_CMD_DO_SET_MODE with DENIED")
+    assert json.loads(flown.summary)["failures"] == [{"uav": 1, "step": 0}]
 
 
 def test_the_tlog_holds_every_packet_in_and_out(tmp_path: Any) -> None:
