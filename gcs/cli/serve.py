@@ -381,12 +381,14 @@ def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
             f"{d.reason.value}{f' ({d.detail})' if d.detail else ''}",
             file=sys.stderr,
         )
-    stats = outcome.link_stats
-    if stats.malformed_datagrams:
-        print(f"malformed datagrams ignored: {stats.malformed_datagrams}", file=sys.stderr)
-    if outcome.station_stats.refused_packets:
+    refused = {k: n for k, n in records.refused_counts(outcome).items() if n}
+    if refused:
+        listed = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in refused.items())
+        print(f"refused from the network: {listed} (serve.json)", file=sys.stderr)
+    if outcome.signing_stats is not None:
         print(
-            f"packets refused (duplicate system ids): {outcome.station_stats.refused_packets}",
+            f"signing: {outcome.signing_stats.signed_in} signed packets in, "
+            f"{outcome.signing_stats.signed_out} out",
             file=sys.stderr,
         )
     print(

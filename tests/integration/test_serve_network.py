@@ -448,15 +448,28 @@ def test_a_duplicate_system_id_is_refused_and_malformed_datagrams_ignored(
 ) -> None:
     _, args = loaded("--uavs", "4", "--steps", "40")
     gcs = GcsProcess(
-        ["--listen", "udpin:127.0.0.1:0", "--seed", "9", *args[2:], "--json"], tmp_path
+        [
+            "--listen",
+            "udpin:127.0.0.1:0",
+            "--seed",
+            "9",
+            "--link-timeout",
+            "2",
+            *args[2:],
+            "--json",
+        ],
+        tmp_path,
     )
     port = gcs.port()
     for sysid in (1, 2, 3):
         procs.vehicle(sysid, port, args)
     gcs.wait_for(r"system id 3 heard")
-    procs.vehicle(3, port, args)  # a second process with system id 3
-    # the mission waits for vehicle 4, started once the twin has been refused
-    gcs.wait_for(r"refused system id 3 from 127\.0\.0\.1:\d+: that id is already registered")
+    twin = procs.vehicle(3, port, args)  # a second process with system id 3
+    # neither claimant of 3 counts while both heartbeat: the operator is told who they are
+    gcs.wait_for(r"refused system id 3 from 127\.0\.0\.1:\d+: that id is registered at")
+    gcs.wait_for(r"system id 3 heartbeats from 127\.0\.0\.1:\d+ and from 127\.0\.0\.1:\d+")
+    os.killpg(twin.pid, signal.SIGKILL)
+    twin.wait(timeout=10)
     procs.vehicle(4, port, args)
     junk = [b"\xfd\x09\x00", bytes(range(200)), b"\xfe" * 30, b"hello"]
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -466,21 +479,26 @@ def test_a_duplicate_system_id_is_refused_and_malformed_datagrams_ignored(
     code, out = gcs.finish()
     assert code == 0, gcs.stderr
     assert out == simulate_json("--seed", "9", *args[2:])
-    assert "packets refused (duplicate system ids)" in gcs.stderr
-    assert "malformed datagrams ignored: 20" in gcs.stderr
+    assert re.search(r"refused from the network: 20 malformed datagrams, \d+ duplicate", gcs.stderr)
+    refused = json.loads((tmp_path / "run" / "summary.json").read_text())["refused"]
+    assert refused["malformed_datagrams"] == 20 and refused["duplicate_sysid_packets"] > 0
 
 
 @pytest.mark.timeout(60)
-def test_a_vehicle_with_another_scenario_aborts_naming_it(tmp_path: Path, procs: Processes) -> None:
-    gcs = GcsProcess(["--listen", "udpin:127.0.0.1:0", "--uavs", "2", "--steps", "10"], tmp_path)
+def test_a_vehicle_with_another_scenario_leaves_and_the_rest_fly(
+    tmp_path: Path, procs: Processes
+) -> None:
+    gcs = GcsProcess(
+        ["--listen", "udpin:127.0.0.1:0", "--uavs", "2", "--steps", "10", "--json"], tmp_path
+    )
     port = gcs.port()
     procs.vehicle(1, port, ["--uavs", "2", "--steps", "10"])
     procs.vehicle(2, port, ["--uavs", "2", "--steps", "10", "--set", "iapf.k_att=9"])
-    code, _ = gcs.finish(timeout_s=40)
-    assert code == 1
-    assert "mission aborted: system id 2 refused the mission: 'HLAPF: scenario mismatch" in (
-        gcs.stderr
-    )
+    code, out = gcs.finish(timeout_s=40)
+    assert code == 0, gcs.stderr
+    left = "UAV 1 (system id 2) out of the mission from step 0: refused (HLAPF: scenario mismatch"
+    assert left in gcs.stderr
+    assert json.loads(out)["failures"] == [{"uav": 1, "step": 0}]
 
 
 @pytest.mark.timeout(60)
