@@ -18,6 +18,16 @@ That task is created with `asyncio.create_task` rather than in a TaskGroup
 around the caller, because a TaskGroup cancels its parent when a child
 fails, and the parent is the mission.
 
+Commands are taken only with `MqttSettings.control` (`--mqtt-control`);
+without it the bridge subscribes to nothing. Every command gets exactly one
+reply, also when there is no room for it: more than `command_limit` waiting
+for a boundary, or more than the client's incoming queue holds, are answered
+"busy" instead of being dropped in silence. Retained and empty messages on a
+command topic are not commands and get none (`gcs.mqtt.commands.Ignored`); over
+MQTT 5 the subscription asks the broker to keep the retain flag of live
+messages (retain-as-published) and not to send stored ones, so that a
+retained command is recognised whenever it arrives.
+
 Call everything from the event loop's thread.
 """
 
@@ -37,11 +47,12 @@ from typing import Self
 import aiomqtt
 from paho.mqtt.packettypes import PacketTypes
 from paho.mqtt.properties import Properties
+from paho.mqtt.subscribeoptions import SubscribeOptions
 
 from gcs.cs import Assignment
 from gcs.mqtt import payloads
 from gcs.mqtt.backoff import Backoff
-from gcs.mqtt.commands import Action, Command, ReplyRoute, parse_command
+from gcs.mqtt.commands import Action, Command, Ignored, Refusal, ReplyRoute, parse_command
 from gcs.mqtt.errors import CommandError
 from gcs.mqtt.info import MissionInfo
 from gcs.mqtt.outbox import Outbox, Outgoing
@@ -79,6 +90,8 @@ class BridgeStats:
     """Messages still queued (at close: never delivered)."""
     commands_applied: int
     commands_refused: int
+    commands_ignored: int = 0
+    """Retained or empty messages on a command topic (not commands: no reply)."""
 
 
 class MqttBridge:
@@ -115,6 +128,7 @@ class MqttBridge:
         self._connect_failures = 0
         self._applied = 0
         self._refused = 0
+        self._ignored = 0
 
     # --- lifecycle -------------------------------------------------------------------
 
@@ -187,6 +201,7 @@ class MqttBridge:
             pending=len(self._outbox),
             commands_applied=self._applied,
             commands_refused=self._refused,
+            commands_ignored=self._ignored,
         )
 
     # --- publishing: encode, queue, return -------------------------------------------
@@ -347,16 +362,16 @@ class MqttBridge:
             correlation_data=route.correlation_data,
         )
 
-    def _on_message(self, message: aiomqtt.Message) -> None:
+    def _parse(self, message: aiomqtt.Message) -> Command | Refusal | Ignored | None:
         name = self.topics.command_name(message.topic.value)
-        if name is None:
-            return
+        if name is None or not self.settings.control:
+            return None
         props = message.properties
         response_topic = getattr(props, "ResponseTopic", None) if props is not None else None
         correlation = getattr(props, "CorrelationData", None) if props is not None else None
         raw = message.payload
         payload = raw if isinstance(raw, bytes) else str(raw if raw is not None else "").encode()
-        parsed = parse_command(
+        return parse_command(
             self.info,
             self.topics,
             name,
@@ -365,7 +380,25 @@ class MqttBridge:
             response_topic=response_topic if isinstance(response_topic, str) else None,
             correlation_data=bytes(correlation) if correlation is not None else None,
         )
-        if not isinstance(parsed, Command):
+
+    def _on_overflow(self, message: aiomqtt.Message) -> None:
+        """The client's incoming queue is full: answer the command instead of dropping it."""
+        parsed = self._parse(message)
+        if isinstance(parsed, Ignored):
+            self._ignored += 1
+        elif parsed is not None:
+            self._answer(
+                parsed.route, error="busy: the command queue is full; send it again", step=None
+            )
+
+    def _on_message(self, message: aiomqtt.Message) -> None:
+        parsed = self._parse(message)
+        if parsed is None:
+            return
+        if isinstance(parsed, Ignored):
+            self._ignored += 1
+            _log.debug("mqtt: ignored a message on %s: %s", message.topic.value, parsed.why)
+        elif not isinstance(parsed, Command):
             self._answer(parsed.route, error=parsed.reason, step=None)
         elif len(self._commands) >= self.settings.command_limit:
             self._answer(
@@ -400,6 +433,7 @@ class MqttBridge:
             keepalive=s.keepalive_s,
             tls_params=s.tls_parameters(),
             max_queued_incoming_messages=4 * s.command_limit,
+            queue_type=_answering_queue(self._on_overflow),
             # small messages one after another: without this, Nagle's algorithm and
             # the broker's delayed ACK cost up to 40 ms per message
             socket_options=((socket.IPPROTO_TCP, socket.TCP_NODELAY, 1),),
@@ -428,9 +462,21 @@ class MqttBridge:
             await asyncio.sleep(self._backoff.next_delay_s())
 
     async def _session(self, client: aiomqtt.Client) -> None:
-        await client.subscribe(
-            self.topics.commands_filter, qos=QOS_EVENT, timeout=self.settings.publish_timeout_s
-        )
+        if self.settings.control and self.settings.protocol_v5:
+            # retain-as-published: a live retained command keeps its flag and is ignored;
+            # retain handling 2: stored retained commands are not sent at all
+            options = SubscribeOptions(qos=QOS_EVENT, retainAsPublished=True, retainHandling=2)
+            await client.subscribe(
+                self.topics.commands_filter,
+                options=options,
+                timeout=self.settings.publish_timeout_s,
+            )
+        elif self.settings.control:
+            await client.subscribe(
+                self.topics.commands_filter,
+                qos=QOS_EVENT,
+                timeout=self.settings.publish_timeout_s,
+            )
         self._outbox.republish_retained()
         self._is_connected.set()
         _log.info("mqtt: connected to %s", self.settings.url)
@@ -472,6 +518,22 @@ class MqttBridge:
         props = Properties(PacketTypes.PUBLISH)
         props.CorrelationData = item.correlation_data
         return props
+
+
+def _answering_queue(
+    on_overflow: Callable[[aiomqtt.Message], None],
+) -> type[asyncio.Queue[aiomqtt.Message]]:
+    """aiomqtt's incoming queue, but one that hands a message it has no room for to
+    `on_overflow` (which answers it) instead of discarding it with a log line."""
+
+    class AnsweringQueue(asyncio.Queue[aiomqtt.Message]):
+        def put_nowait(self, item: aiomqtt.Message) -> None:
+            if self.full():
+                on_overflow(item)
+                return
+            super().put_nowait(item)
+
+    return AnsweringQueue
 
 
 def _describe(exc: BaseException) -> str:

@@ -1,12 +1,17 @@
 """Operator commands from `<prefix>cmd/<name>`: parsed and checked before anyone sees them.
 
-A command is a JSON object (an empty payload is `{}`) with optional `id`
+A command is a JSON object (`{}` for none of the fields) with optional `id`
 (echoed in the reply), `reply_to` (a topic for the reply) and `schema`, plus
 the fields of its name. Anything else is refused with a reason: unknown names
-and fields, wrong types, positions outside the area, system ids not in the
-fleet, retained commands (a retained command would be applied again on every
-reconnect). What needs the mission's state (is it paused? is that vehicle
-still flying?) is checked by `MissionControl` when the command is applied.
+and fields, wrong types, JSON larger than `MAX_COMMAND_BYTES` or nested deeper
+than `MAX_JSON_DEPTH`, positions outside the area, system ids not in the
+fleet. What needs the mission's state (is it paused? is that vehicle still
+flying?) is checked by `MissionControl` when the command is applied.
+
+Two kinds of message are not commands at all and are ignored without a reply
+(`Ignored`): a retained message (it would be applied again on every
+reconnect, and clearing it publishes an empty retained one) and an empty
+payload (what clearing a retained message delivers).
 
 Replies go to, in order: the MQTT 5 response topic of the request, else its
 `reply_to`, else `<prefix>cmd/<name>/reply`; the MQTT 5 correlation data is
@@ -29,6 +34,9 @@ from scenarios.priors import TargetPrior
 
 MAX_COMMAND_BYTES = 16_384
 """Larger payloads are refused unread."""
+MAX_JSON_DEPTH = 8
+"""Deeper nesting of objects and arrays is refused before the JSON is parsed (a command
+needs depth 1; Python's parser would recurse once per level)."""
 MAX_TEXT_CHARS = 200
 """Longest accepted `id`, `reason` or other string."""
 COMMON_FIELDS = frozenset({"schema", "id", "reply_to"})
@@ -131,7 +139,40 @@ class Refusal:
     reason: str
 
 
+@dataclass(frozen=True, kw_only=True)
+class Ignored:
+    """A message on a command topic that is not a command (retained, or empty): no reply."""
+
+    why: str
+
+
 Fields = dict[str, object]
+
+
+def json_depth(text: bytes) -> int:
+    """How deeply objects and arrays nest in `text` (JSON), without parsing it.
+
+    Brackets inside strings do not count; malformed text gets some number and is
+    refused by the parser afterwards.
+    """
+    depth = deepest = 0
+    in_string = escaped = False
+    for byte in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif byte == 0x5C:  # backslash
+                escaped = True
+            elif byte == 0x22:  # quote
+                in_string = False
+        elif byte == 0x22:
+            in_string = True
+        elif byte in (0x7B, 0x5B):  # { [
+            depth += 1
+            deepest = max(deepest, depth)
+        elif byte in (0x7D, 0x5D):  # } ]
+            depth -= 1
+    return deepest
 
 
 def _number(fields: Fields, key: str, *, default: float | None = None) -> float | None:
@@ -286,17 +327,23 @@ def parse_command(
     retained: bool = False,
     response_topic: str | None = None,
     correlation_data: bytes | None = None,
-) -> Command | Refusal:
+) -> Command | Refusal | Ignored:
     """Check one command message; a `Refusal` carries the reason and where to send it."""
+    if retained:
+        return Ignored(why="retained (publish commands without the retain flag)")
+    if not payload.strip():
+        return Ignored(why="empty payload (send {} for a command without fields)")
     fields: Fields = {}
     reason = None
     if len(payload) > MAX_COMMAND_BYTES:
         reason = f"payload: larger than {MAX_COMMAND_BYTES} bytes"
-    elif payload.strip():
+    elif json_depth(payload) > MAX_JSON_DEPTH:
+        reason = f"payload: JSON nested deeper than {MAX_JSON_DEPTH} levels"
+    else:
         try:
             decoded = json.loads(payload.decode("utf-8"))
-        except (UnicodeDecodeError, ValueError) as exc:
-            reason = f"payload: not JSON ({exc})"
+        except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+            reason = f"payload: not JSON ({type(exc).__name__}: {str(exc)[:80]})"
         else:
             if isinstance(decoded, dict):
                 fields = decoded
@@ -304,8 +351,6 @@ def parse_command(
                 reason = f"payload: must be a JSON object, got {type(decoded).__name__}"
     route, complaint = _route(topics, name, fields, response_topic, correlation_data)
     reason = reason or complaint
-    if reason is None and retained:
-        reason = "retained commands are ignored: publish the command without the retain flag"
     if reason is None and "schema" in fields and fields["schema"] != 1:
         reason = f"schema: this ground station speaks schema 1, got {fields['schema']!r}"
     if reason is None and name not in _PARSERS:

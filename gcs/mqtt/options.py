@@ -40,6 +40,12 @@ def add_mqtt_options(p: argparse.ArgumentParser) -> argparse._ArgumentGroup:
         metavar="PASS",
         help="password (or in the URL; either way other local users can see it in ps)",
     )
+    g.add_argument(
+        "--mqtt-control",
+        action="store_true",
+        help="take operator commands from <prefix>cmd/+ (off: publish only); needs broker "
+        "credentials",
+    )
     return g
 
 
@@ -52,6 +58,7 @@ def mqtt_settings_from_args(args: argparse.Namespace) -> MqttSettings | None:
         "--mqtt-key": args.mqtt_key,
         "--mqtt-username": args.mqtt_username,
         "--mqtt-password": args.mqtt_password,
+        "--mqtt-control": args.mqtt_control or None,
     }
     if args.mqtt is None:
         given = [flag for flag, value in companions.items() if value is not None]
@@ -67,6 +74,7 @@ def mqtt_settings_from_args(args: argparse.Namespace) -> MqttSettings | None:
             key_path=args.mqtt_key,
             username=args.mqtt_username,
             password=args.mqtt_password,
+            control=args.mqtt_control,
         )
     except MqttSettingsError as exc:
         fail_usage(str(exc))

@@ -69,6 +69,11 @@ class MqttSettings:
     """How long closing the bridge may wait for queued messages to reach the broker."""
     keepalive_s: int = 15
     """MQTT keep-alive; the broker publishes the last will after 1.5 times this of silence."""
+    control: bool = False
+    """Take operator commands from `<prefix>cmd/+` (`--mqtt-control`). Off: the bridge only
+    publishes and subscribes to nothing. On, it needs credentials (a user name or a client
+    certificate), so that the broker knows who the ground station is and its ACLs can say
+    who may command it."""
 
     def __post_init__(self) -> None:
         if not self.host:
@@ -87,6 +92,12 @@ class MqttSettings:
                     raise MqttSettingsError(f"{flag}: needs an mqtts:// URL (TLS)")
         if self.key_path is not None and self.cert_path is None:
             raise MqttSettingsError("--mqtt-key: needs --mqtt-cert")
+        if self.control and self.username is None and self.cert_path is None:
+            raise MqttSettingsError(
+                "--mqtt-control: needs broker credentials (a user name in the URL or "
+                "--mqtt-username, or --mqtt-cert): commands from an anonymous broker would "
+                "let anyone on it steer the mission (docs/mqtt.md, Security)"
+            )
         for flag, path in (
             ("--mqtt-ca", self.ca_path),
             ("--mqtt-cert", self.cert_path),

@@ -27,6 +27,8 @@ def gcs_args(*args: str) -> list[str]:
         (["--mqtt-step-s", "1"], "--mqtt-step-s: needs --mqtt URL"),
         (["--mqtt", "mqtt://h", "--mqtt-step-s", "-1"], "--mqtt-step-s: must be >= 0"),
         (["--mqtt", "mqtt://h", "--mqtt-cert", "c.pem"], "--mqtt-cert: needs an mqtts://"),
+        (["--mqtt-control"], "--mqtt-control: needs --mqtt URL"),
+        (["--mqtt", "mqtt://h", "--mqtt-control"], "--mqtt-control: needs broker credentials"),
     ],
 )
 def test_cli_usage_errors_exit_2(

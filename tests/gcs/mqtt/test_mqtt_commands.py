@@ -11,9 +11,11 @@ from gcs.mqtt.commands import (
     AddTargetPrior,
     Command,
     DisableVehicle,
+    Ignored,
     Pause,
     Refusal,
     Resume,
+    json_depth,
     parse_command,
 )
 from gcs.mqtt.control import MissionControl
@@ -32,7 +34,9 @@ def info() -> MissionInfo:
     )
 
 
-def parse(info: MissionInfo, name: str, payload: object = None, **kw: object) -> Command | Refusal:
+def parse(
+    info: MissionInfo, name: str, payload: object = None, **kw: object
+) -> Command | Refusal | Ignored:
     data = (
         b""
         if payload is None
@@ -43,7 +47,7 @@ def parse(info: MissionInfo, name: str, payload: object = None, **kw: object) ->
     return parse_command(info, TOPICS, name, data, **kw)  # type: ignore[arg-type]
 
 
-def refusal(result: Command | Refusal) -> str:
+def refusal(result: Command | Refusal | Ignored) -> str:
     assert isinstance(result, Refusal), result
     return result.reason
 
@@ -56,7 +60,7 @@ def inside(info: MissionInfo, x_km: float, y_km: float) -> tuple[float, float]:
 def test_each_command_parses(info: MissionInfo) -> None:
     lat, lon = inside(info, 40.25, 60.75)
     cases = {
-        "pause": (None, Pause()),
+        "pause": (b"{}", Pause()),
         "resume": ({}, Resume()),
         "abort": ({"reason": "weather"}, Abort(reason="weather")),
         "disable_vehicle": ({"sysid": 13}, DisableVehicle(sysid=13, uav=2)),
@@ -125,8 +129,26 @@ def test_prior_fields_are_range_checked(info: MissionInfo) -> None:
     )
 
 
-def test_retained_commands_are_refused(info: MissionInfo) -> None:
-    assert "retained commands are ignored" in refusal(parse(info, "pause", retained=True))
+def test_retained_and_empty_messages_are_not_commands(info: MissionInfo) -> None:
+    for got in (
+        parse(info, "pause", {}, retained=True),
+        parse(info, "pause", None),  # what clearing a retained message delivers
+        parse(info, "abort", b"  \n"),
+    ):
+        assert isinstance(got, Ignored), got
+
+
+def test_deeply_nested_json_is_refused_before_it_is_parsed(info: MissionInfo) -> None:
+    deep = b"[" * 100_000 + b"]" * 100_000  # json.loads would raise RecursionError
+    assert "nested deeper than 8 levels" in refusal(parse(info, "pause", deep[:16_000]))
+    nested = {"id": "n", "reason": "x"}
+    for _ in range(8):
+        nested = {"reason": nested}  # type: ignore[dict-item]
+    assert "nested deeper" in refusal(parse(info, "abort", nested))
+    # brackets inside strings do not nest
+    assert json_depth(b'{"reason": "[[[[[[[[[[[[{{{{{{\\"]]]]"}') == 1
+    got = parse(info, "abort", {"reason": "[[[[[[[[[[[[[[[[[[[["})
+    assert isinstance(got, Command)
 
 
 def test_replies_go_to_the_response_topic_then_reply_to_then_the_default(info: MissionInfo) -> None:

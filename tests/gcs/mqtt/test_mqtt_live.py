@@ -19,6 +19,8 @@ from scenarios import load_scenario
 pytestmark = [pytest.mark.mqtt, pytest.mark.integration]
 
 FAST = {"reconnect_min_s": 0.05, "reconnect_max_s": 0.2, "flush_timeout_s": 5.0}
+CONTROL = {"control": True, "username": "gcs"}
+"""Commands need --mqtt-control and credentials (the test broker takes any user name)."""
 
 
 def one_run(steps: int) -> RunResult:
@@ -39,7 +41,7 @@ def test_commands_are_applied_at_step_boundaries_and_bad_ones_change_nothing(
     control = MissionControl(info)
     prior_lat, prior_lon = info.geo.km_to_latlon(30.2, 40.7)
     new_target = next(t.id for t in info.scenario.targets if not t.has_prior)
-    settings = MqttSettings.from_url(broker.url, prefix="t/cmd", **FAST)
+    settings = MqttSettings.from_url(broker.url, prefix="t/cmd", **FAST, **CONTROL)
 
     async def body() -> dict[str, dict[str, Any]]:
         async with recorder(broker.port, "t/cmd/#") as rec, MqttBridge(settings, info) as bridge:
@@ -130,7 +132,7 @@ def test_commands_are_applied_at_step_boundaries_and_bad_ones_change_nothing(
 
 def test_mqtt5_response_topic_and_correlation_data(broker: Any, recorder: Any, arun: Any) -> None:
     info = replay_info(one_run(5))
-    settings = MqttSettings.from_url(broker.url, prefix="t/v5", **FAST)
+    settings = MqttSettings.from_url(broker.url, prefix="t/v5", **FAST, **CONTROL)
 
     async def body() -> Any:
         async with recorder(broker.port, "ops/#") as rec, MqttBridge(settings, info) as bridge:
@@ -138,7 +140,7 @@ def test_mqtt5_response_topic_and_correlation_data(broker: Any, recorder: Any, a
             props = Properties(PacketTypes.PUBLISH)
             props.ResponseTopic = "ops/answers/7"
             props.CorrelationData = b"\x00req-7"
-            await rec.client.publish("t/v5/cmd/pause", b"", qos=1, properties=props)
+            await rec.client.publish("t/v5/cmd/pause", b"{}", qos=1, properties=props)
             assert await bridge.wait_for_commands(5)
             bridge.apply_commands(3, MissionControl(info).apply)
             return await rec.wait_for(lambda m: m.topic == "ops/answers/7")
@@ -151,7 +153,7 @@ def test_mqtt5_response_topic_and_correlation_data(broker: Any, recorder: Any, a
 def test_the_replay_pauses_resumes_and_aborts(broker: Any, recorder: Any, arun: Any) -> None:
     result = one_run(200)
     info = replay_info(result, mission_id=77)
-    settings = MqttSettings.from_url(broker.url, prefix="t/rp", **FAST)
+    settings = MqttSettings.from_url(broker.url, prefix="t/rp", **FAST, **CONTROL)
 
     async def body() -> tuple[int, Any, dict[str, Any]]:
         async with recorder(broker.port, "t/rp/#") as rec:
@@ -201,3 +203,80 @@ def test_the_replay_pauses_resumes_and_aborts(broker: Any, recorder: Any, arun: 
     assert status["status"] == "aborted" and status["reason"] == "enough" and status["step"] == last
     assert max(m["step"] for m in rec.on("t/rp/metrics")) == last
     assert rec.on("t/rp/summary") == [], "an aborted replay has no summary of the full run"
+
+
+def test_without_mqtt_control_the_bridge_takes_no_commands(
+    broker: Any, recorder: Any, arun: Any
+) -> None:
+    info = replay_info(one_run(5))
+    settings = MqttSettings.from_url(broker.url, prefix="t/ro", **FAST)  # read-only
+
+    async def body() -> tuple[bool, list[str], Any]:
+        async with recorder(broker.port, "t/ro/#") as rec, MqttBridge(settings, info) as bridge:
+            assert await bridge.wait_connected(5)
+            await rec.client.publish("t/ro/cmd/abort", b'{"id": "a"}', qos=1)
+            waiting = await bridge.wait_for_commands(1.0)
+            await asyncio.sleep(0.2)
+            return waiting, [m.topic for m in rec.messages], bridge.stats()
+
+    waiting, topics, stats = arun(body(), 20)
+    assert not waiting and "t/ro/cmd/abort/reply" not in topics
+    assert (stats.commands_applied, stats.commands_refused, stats.commands_ignored) == (0, 0, 0)
+
+
+def test_a_retained_command_delivered_live_is_ignored(
+    broker: Any, recorder: Any, arun: Any
+) -> None:
+    info = replay_info(one_run(5))
+    settings = MqttSettings.from_url(broker.url, prefix="t/rt", **FAST, **CONTROL)
+
+    async def body() -> tuple[bool, Any, Any]:
+        async with recorder(broker.port, "t/rt/cmd/#") as rec, MqttBridge(settings, info) as bridge:
+            assert await bridge.wait_connected(5)
+            await rec.client.publish("t/rt/cmd/abort", b'{"id": "r"}', qos=1, retain=True)
+            await rec.client.publish("t/rt/cmd/abort", b"", qos=1, retain=True)  # cleared
+            await rec.client.publish("t/rt/cmd/pause", b'{"id": "live"}', qos=1)
+            assert await bridge.wait_for_commands(5)
+            await asyncio.sleep(0.3)  # the retained ones came first, if at all
+            (pause,) = bridge.take_commands()
+            return waiting_replies(rec), pause, bridge.stats()
+
+    replies, pause, stats = arun(body(), 20)
+    assert pause.route.request_id == "live"
+    assert replies == [] and stats.commands_ignored == 2
+
+
+def waiting_replies(rec: Any) -> list[Any]:
+    return [m for m in rec.messages if m.topic.endswith("/reply")]
+
+
+def test_a_flood_of_commands_gets_a_reply_for_every_one(
+    broker: Any, recorder: Any, arun: Any
+) -> None:
+    info = replay_info(one_run(5))
+    settings = MqttSettings.from_url(
+        broker.url, prefix="t/fl", command_limit=8, **{**FAST, "flush_timeout_s": 20.0}, **CONTROL
+    )
+    n = 3000
+
+    async def body() -> tuple[dict[Any, str], Any]:
+        async with recorder(broker.port, "t/fl/cmd/+/reply") as rec:
+            async with MqttBridge(settings, info) as bridge:
+                assert await bridge.wait_connected(5)
+                for i in range(n):
+                    await rec.client.publish("t/fl/cmd/pause", json.dumps({"id": i}), qos=0)
+                await rec.wait_for(lambda m: len(rec.messages) >= n - 8, timeout_s=30)
+                bridge.apply_commands(0, MissionControl(info).apply)
+                await rec.wait_for(lambda m: len(rec.messages) >= n, timeout_s=30)
+                stats = bridge.stats()
+            by_id = {}
+            for m in rec.messages:
+                reply = m.json()
+                by_id[reply["id"]] = reply["reason"] or reply["result"]
+            return by_id, stats
+
+    by_id, stats = arun(body(), 60)
+    assert sorted(by_id) == list(range(n))  # every command answered, exactly once
+    answers = set(by_id.values())
+    assert "ok" in answers and any(a.startswith("busy") for a in answers)
+    assert stats.commands_applied + stats.commands_refused == n

@@ -63,7 +63,10 @@ def setup(broker: Any, steps: int, prefix: str) -> tuple[Flight, MissionInfo, Mq
     scenario = load_scenario("paper", uavs=3, steps=steps)
     plan = MissionPlan.make(scenario, "hl-apf", 0, mission_id=31)
     info = MissionInfo(mission_id=31, scenario=scenario, planner="hl-apf", seed=0)
-    return Flight(plan), info, MqttSettings.from_url(broker.url, prefix=prefix, **FAST)
+    settings = MqttSettings.from_url(
+        broker.url, prefix=prefix, control=True, username="gcs", **FAST
+    )
+    return Flight(plan), info, settings
 
 
 def test_a_served_mission_pauses_disables_and_aborts(broker: Any, recorder: Any, arun: Any) -> None:
