@@ -6,6 +6,11 @@ what it packs. With one link (no ``--gcs``: a router such as mavlink-router
 or MAVProxy delivers both the autopilot's and the ground station's traffic
 on it) the side of a message is told by its system id: the ground station's
 (SYSID_MYGCS) or not.
+
+On a link that dials out (udpout) only its remote is heard: a packet from any
+other address is dropped and counted (`refused`), so nobody but the autopilot
+and the ground station (or the router carrying them) reaches the planner.
+With a signing key both links sign and accept only signed packets.
 """
 
 from __future__ import annotations
@@ -20,11 +25,13 @@ from pathlib import Path
 
 from protocol.connection import ConnectionSpec
 from protocol.link import LinkClosedError, MavlinkLink, Received, open_link
+from protocol.peerlog import PeerWarnings
 from protocol.signing import SigningKey
 from vehicles.companion.config import CompanionConfig
 from vehicles.companion.core import Companion, Outbox, Phase, Side
 
 _log = logging.getLogger("vehicles.companion")
+_warnings = PeerWarnings(_log)
 
 IDLE_WAIT_S = 1.0
 MIN_WAIT_S = 0.001
@@ -47,9 +54,18 @@ class CompanionLaunch:
     """MAVLink 2 signing on both links (the autopilot must hold the key too)."""
 
 
-async def _pump(link: MavlinkLink, side: Side, queue: asyncio.Queue[tuple[Side, Received]]) -> None:
+async def _pump(
+    link: MavlinkLink,
+    side: Side,
+    queue: asyncio.Queue[tuple[Side, Received]],
+    refused: list[int],
+) -> None:
+    remote = link.remote_address
     with contextlib.suppress(LinkClosedError):
         async for received in link:
+            if remote is not None and received.addr != remote:
+                refused[0] += 1  # not the peer this link dials: nobody we talk to
+                continue
             queue.put_nowait((side, received))
 
 
@@ -86,9 +102,10 @@ async def run_companion(launch: CompanionLaunch) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(signum, stop.set)
     queue: asyncio.Queue[tuple[Side, Received]] = asyncio.Queue()
-    pumps = [asyncio.create_task(_pump(autopilot, Side.AUTOPILOT, queue))]
+    refused = [0]
+    pumps = [asyncio.create_task(_pump(autopilot, Side.AUTOPILOT, queue, refused))]
     if gcs is not None:
-        pumps.append(asyncio.create_task(_pump(gcs, Side.GCS, queue)))
+        pumps.append(asyncio.create_task(_pump(gcs, Side.GCS, queue, refused)))
     companion = Companion(config, now_s=time.monotonic(), forward=gcs is not None)
 
     def send(out: Outbox) -> None:
@@ -119,8 +136,14 @@ async def run_companion(launch: CompanionLaunch) -> int:
                 side = Side.GCS
             try:
                 send(companion.receive(side, received.message, time.monotonic()))
-            except Exception:  # one bad message must not take the aircraft's planner down
-                _log.exception("companion: error handling %s", received.message.get_type())
+            except Exception as exc:  # one bad message must not take the planner down
+                _warnings.warn(
+                    "error",
+                    "companion: ignored a %s it could not handle: %s",
+                    received.message.get_type(),
+                    f"{type(exc).__name__}: {exc}",
+                )
+                _log.debug("companion: the error", exc_info=True)
         return 0
     finally:
         stopper.cancel()
@@ -133,11 +156,12 @@ async def run_companion(launch: CompanionLaunch) -> int:
         steering = companion.steering
         _log.info(
             "companion stopped: %d assignments, %d targets sent (%d refused), "
-            "%d position fixes, %d packets up, %d down",
+            "%d position fixes, %d packets up, %d down, %d refused (foreign address)",
             s.assignments,
             0 if steering is None else steering.sent,
             0 if steering is None else steering.refused_total,
             companion.hooks.fixes,
             s.forwarded_up,
             s.forwarded_down,
+            refused[0],
         )
