@@ -27,7 +27,6 @@ from protocol.link import Address
 from protocol.peerlog import PeerWarnings
 
 _log = logging.getLogger("vehicles")
-_warnings = PeerWarnings(_log)
 
 GCS_SILENCE_S = 5.0
 """A listening vehicle's ground station silent this long may be replaced (outside a mission)."""
@@ -89,6 +88,7 @@ class GcsGate:
     """Outside a mission, a learnt address silent this long may be replaced."""
     stats: GateStats = field(default_factory=GateStats)
     _last_heard_s: float = float("-inf")
+    _warnings: PeerWarnings = field(default_factory=lambda: PeerWarnings(_log), repr=False)
 
     @classmethod
     def dialling(cls, sysid: int, remote: Address | None) -> GcsGate:
@@ -145,8 +145,8 @@ class GcsGate:
         if target not in (0, self.sysid):
             return  # addressed to someone else anyway
         where = "none yet" if self.address is None else f"{self.address[0]}:{self.address[1]}"
-        _warnings.warn(
-            f"{self.sysid}:{name}",
+        self._warnings.warn(
+            name,
             "vehicle %d: refused %s from system %d at %s:%d: only its ground station "
             "(SYSID_MYGCS %d at %s) commands it",
             self.sysid,
