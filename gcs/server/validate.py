@@ -24,7 +24,6 @@ Reasons (the keys of `counts`):
   area, a threat whose disc does not reach the area;
 - ``unknown_threat``: a threat id the scenario does not have;
 - ``bad_threat``: a threat with a radius that is not finite and positive;
-- ``bad_value``: a field magnitude that is not finite;
 - ``far_detection``: a detection farther from the reporting vehicle's cell
   than any sensor of the mission could see (twice the sensor radius and two
   cell diagonals: generous for a companion's payload, a fraction of the area).
@@ -48,7 +47,6 @@ REASONS = (
     "out_of_area",
     "unknown_threat",
     "bad_threat",
-    "bad_value",
     "far_detection",
 )
 """Every reason a report is refused for, as counted."""
@@ -131,8 +129,6 @@ class ReportCheck:
                 f"{s.threat_count} threats; the scenario has {len(self._targets)} targets "
                 f"and {len(self._threats)} threats",
             )
-        if not math.isfinite(s.field_magnitude):
-            return ("bad_value", f"step {s.step} field magnitude {s.field_magnitude!r}")
         return None
 
     def _target(self, t: TargetDetection) -> tuple[str, str] | None:

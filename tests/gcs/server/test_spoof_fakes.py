@@ -1,0 +1,223 @@
+"""The ground station against rogues and broken vehicles, over real loopback sockets.
+
+A rogue that claims a system id first, a flood of hostile datagrams with the
+mission's own id, a vehicle that heartbeats but never reports or never
+acknowledges its assignment, a vehicle that reports a target the scenario does
+not have: none of them crashes or hangs `serve`; the rogue changes nothing,
+the broken vehicle alone leaves the mission, and each is counted.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import json
+import random
+import socket
+from collections.abc import Awaitable
+from typing import Any
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from serve_fakes import FakeVehicle, Flown, fly, simulated
+from wirefuzz import WireFuzzer
+
+from gcs.server.errors import DiscoveryTimeoutError
+from gcs.server.flight import Flight
+from gcs.server.roster import DropReason
+from protocol import ardupilot, codec
+from protocol.messages import TargetDetection
+from scenarios import load_scenario
+
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(90)]
+
+
+def run(coro: Awaitable[Flown]) -> Flown:
+    async def bounded() -> Flown:
+        return await asyncio.wait_for(coro, timeout=60)
+
+    return asyncio.run(bounded())
+
+
+def heartbeat_as(sysid: int) -> bytes:
+    beat = ardupilot.vehicle_heartbeat(ardupilot.PlaneMode.GUIDED, armed=False)
+    return codec.pack(codec.make_mavlink(sysid, 1), beat)
+
+
+class AtStep:
+    def __init__(self, step: int, action: Any) -> None:
+        self.step, self.action = step, action
+
+    async def step_done(self, step: int, flight: Flight) -> None:
+        if step == self.step:
+            result = self.action(flight)
+            if asyncio.iscoroutine(result):
+                await result
+
+
+def test_a_rogue_that_claims_a_system_id_first_does_not_lock_the_vehicle_out() -> None:
+    s = load_scenario("paper", uavs=3, steps=20)
+    rogue = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+    def claim(port: int) -> None:  # before any vehicle starts
+        for _ in range(3):
+            rogue.sendto(heartbeat_as(2), ("127.0.0.1", port))
+
+    try:
+        flown = run(fly(s, "iapf", 4, on_port=claim, link_timeout_s=0.6))
+    finally:
+        rogue.close()
+    assert flown.summary == simulated(s, "iapf", 4)
+    assert flown.outcome.vehicles[2] == flown.fleet[1].link.local_address  # type: ignore[union-attr]
+
+
+def test_a_system_id_claimed_from_two_live_addresses_is_not_flown() -> None:
+    s = load_scenario("paper", uavs=2, steps=10)
+    rogue = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+    async def keep_claiming(port: int) -> None:
+        while True:
+            rogue.sendto(heartbeat_as(1), ("127.0.0.1", port))
+            await asyncio.sleep(0.1)
+
+    tasks: list[asyncio.Task[None]] = []
+
+    def claim(port: int) -> None:
+        tasks.append(asyncio.get_running_loop().create_task(keep_claiming(port)))
+
+    try:
+        with pytest.raises(DiscoveryTimeoutError, match="heartbeating from two addresses: 1"):
+            run(fly(s, "iapf", 0, on_port=claim, link_timeout_s=0.5, discovery_timeout_s=2.0))
+    finally:
+        rogue.close()
+
+
+class Mute(FakeVehicle):
+    """Heartbeats throughout, but stops reporting from `step`."""
+
+    def __init__(self, *args: Any, step: int, **kw: Any) -> None:
+        super().__init__(*args, **kw)
+        self.mute_from = step
+
+    def _send_report(self) -> None:
+        if self.ran_step < self.mute_from:
+            super()._send_report()
+
+
+def test_a_vehicle_that_heartbeats_but_never_reports_is_lost_after_the_report_timeout() -> None:
+    s = load_scenario("paper", uavs=3, steps=15)
+    mute = Mute(s, 2, step=5)
+    flown = run(fly(s, "iapf", 1, fleet_uavs=[0, 1], extra=[mute], report_timeout_s=0.5))
+    (out,) = flown.outcome.dropouts
+    assert (out.uav, out.step, out.reason) == (2, 5, DropReason.LOST)
+    assert out.detail == "no complete report of step 5 within 0.5 s"
+    summary = json.loads(flown.summary)
+    assert summary["failures"] == [{"uav": 2, "step": 5}]
+    assert summary["curves"]["alive"][-1] == 2
+
+
+class Unacknowledging(FakeVehicle):
+    """Never acknowledges DO_REPOSITION (its other commands are fine)."""
+
+    def _command(self, msg: Any) -> None:
+        if msg.command != codec.mavlink_module().MAV_CMD_DO_REPOSITION:
+            super()._command(msg)
+
+
+def test_a_vehicle_that_never_acknowledges_its_assignment_cannot_hang_the_mission() -> None:
+    s = load_scenario("paper", uavs=4, steps=40, overrides=["cs.use_activation=false"])
+    fleet = [0, 1, 2]
+    deaf = Unacknowledging(s, 3)
+    flown = run(
+        fly(
+            s,
+            "hl-apf",
+            3,
+            fleet_uavs=fleet,
+            extra=[deaf],
+            report_timeout_s=0.5,
+            command_policy=_fast_commands(),
+        )
+    )
+    lost = [d for d in flown.outcome.dropouts if d.uav == 3]
+    assert lost and lost[0].reason is DropReason.LOST
+    assert "no acknowledgement of DO_REPOSITION" in lost[0].detail
+
+
+def _fast_commands() -> Any:
+    from protocol.sansio import RetryPolicy
+
+    return RetryPolicy(timeout_s=0.05, backoff=1.0, max_timeout_s=0.05, max_attempts=3)
+
+
+class Impossible(FakeVehicle):
+    """Reports a target the scenario does not have (id 9999) at step `step`."""
+
+    def __init__(self, *args: Any, step: int, far: bool = False, **kw: Any) -> None:
+        super().__init__(*args, **kw)
+        self.bad_step = step
+        self.far = far
+
+    def _run(self, step: int) -> None:
+        super()._run(step)
+        if step != self.bad_step:
+            return
+        assert self.mission is not None
+        *sightings, status = self.report
+        x_km, y_km = (99.0, 99.0) if self.far else (50.0, 50.0)
+        lat, lon = self.geo.km_to_latlon(x_km, y_km)
+        forged = TargetDetection(
+            mission_id=self.mission.mission_id,
+            step=step,
+            vehicle_id=self.sysid,
+            target_id=self.scenario.targets[0].id if self.far else 9999,
+            lat_deg=lat,
+            lon_deg=lon,
+        )
+        counted = dataclasses.replace(status, detection_count=status.detection_count + 1)
+        self.report = [*sightings, forged, counted]
+
+
+@pytest.mark.parametrize(
+    ("far", "reason"), [(False, "unknown_target"), (True, "far_detection")], ids=["id", "far"]
+)
+def test_a_vehicle_reporting_the_impossible_leaves_alone_and_is_counted(
+    far: bool, reason: str
+) -> None:
+    s = load_scenario("paper", uavs=3, steps=12)
+    bad = Impossible(s, 0, step=4, far=far)
+    flown = run(fly(s, "iapf", 2, fleet_uavs=[1, 2], extra=[bad]))
+    (out,) = flown.outcome.dropouts
+    assert (out.uav, out.step, out.reason) == (0, 4, DropReason.REFUSED)
+    assert out.detail.startswith(f"report refused ({reason}: ")
+    assert flown.outcome.refused_reports == {reason: 1}
+    assert json.loads(flown.summary)["failures"] == [{"uav": 0, "step": 4}]
+
+
+@settings(max_examples=3, deadline=None, suppress_health_check=list(HealthCheck))
+@given(seed=st.integers(min_value=0, max_value=2**32))
+def test_a_flood_of_hostile_datagrams_with_the_missions_id_changes_nothing(seed: int) -> None:
+    s = load_scenario("paper", uavs=4, steps=25, overrides=["cs.use_activation=false"])
+    port: list[int] = []
+    sent: list[int] = [0]
+
+    def spray(flight: Flight) -> None:
+        fuzz = WireFuzzer(
+            random.Random(seed), mission_id=flight.plan.mission_id, vehicle_sysids=(1, 2, 3, 4)
+        )
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            for _ in range(1500):
+                _, data = fuzz.datagram()
+                sock.sendto(data, ("127.0.0.1", port[0]))
+                sent[0] += 1
+
+    flown = run(
+        fly(s, "hl-apf", 5, observers=[AtStep(3, spray), AtStep(12, spray)], on_port=port.append)
+    )
+    assert flown.summary == simulated(s, "hl-apf", 5)
+    assert flown.outcome.dropouts == []
+    stats = flown.outcome.station_stats
+    assert flown.outcome.link_stats.malformed_datagrams > 0
+    assert stats.refused_packets + stats.unregistered_packets > 0
+    assert sent[0] == 3000
