@@ -166,7 +166,7 @@ def test_no_report_crashes_the_record_or_the_cloud_server(
         flight.private(sysid, status(vehicle_id=sysid, cell_x=cell[0], cell_y=cell[1]))
     driver = Lockstep(_NoStation(), flight)  # type: ignore[arg-type]
     if not collector.complete(1) and flight.roster.is_active(0):
-        flight.faulty(1, "incomplete in this test")  # what the report timeout would do
+        flight.faulty(1, "incomplete", reason=DropReason.LOST)  # as the report timeout does
     reports_ = driver._reports(collector)
     flight.log.record_step(0, [reports_[u] for u in uav_order])
     out = flight.roster.dropout(0)
