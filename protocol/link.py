@@ -40,7 +40,7 @@ from protocol import codec
 from protocol.connection import ConnectionSpec, LinkMode, parse_connection
 from protocol.peerlog import PeerWarnings
 from protocol.signing import LinkSigning, SigningKey, Verdict
-from protocol.tlog import TlogWriter, now_us
+from protocol.tlog import TlogWriter, now_us, split_packets
 
 _log = logging.getLogger(__name__)
 _peer_log = PeerWarnings(_log)
@@ -297,6 +297,13 @@ class MavlinkLink:
 
     def _on_datagram(self, data: bytes, addr: Address) -> None:
         self.stats.datagrams_in += 1
+        checked = False
+        if self.signing is not None:
+            framed = self._signed_packets(data, addr)
+            if framed is not None:  # signatures checked before the (costlier) decoding
+                if not framed:
+                    return
+                data, checked = framed, True
         parser = codec.make_mavlink(0, 0, robust=True)
         try:
             messages = parser.parse_buffer(data) or []
@@ -311,7 +318,7 @@ class MavlinkLink:
             if kind == "BAD_DATA":
                 bad += 1
                 continue
-            if self.signing is not None and not self._signed(msg, addr):
+            if self.signing is not None and not checked and not self._signed(msg, addr):
                 continue
             if kind.startswith("UNKNOWN_"):
                 self.stats.unknown_messages += 1
@@ -330,21 +337,44 @@ class MavlinkLink:
             self.stats.malformed_datagrams += 1
             self.stats.bad_packets += max(bad, 1)
 
+    def _signed_packets(self, data: bytes, addr: Address) -> bytes | None:
+        """The correctly signed packets of a well-framed datagram (None: not well framed)."""
+        try:
+            packets = split_packets(data)
+        except ValueError:
+            return None  # garbage or truncation: the parser counts it, then each message
+        return b"".join(p for p in packets if self._packet_signed(p, addr))
+
+    def _packet_signed(self, packet: bytes, addr: Address) -> bool:
+        assert self.signing is not None
+        verdict = self.signing.check(packet)
+        if verdict is Verdict.SIGNED:
+            return True
+        msg_id = packet[7] | packet[8] << 8 | packet[9] << 16 if len(packet) > 9 else -1
+        msgtype = codec.mavlink_module().mavlink_map.get(msg_id) if packet[0] == 0xFD else None
+        self._refused_unsigned(
+            verdict, msgtype.msgname if msgtype else f"message {msg_id}", packet[5], addr
+        )
+        return False
+
     def _signed(self, msg: codec.MavlinkMessage, addr: Address) -> bool:
         assert self.signing is not None
         verdict = self.signing.check(msg.get_msgbuf())
         if verdict is Verdict.SIGNED:
             return True
+        self._refused_unsigned(verdict, msg.get_type(), msg.get_srcSystem(), addr)
+        return False
+
+    def _refused_unsigned(self, verdict: Verdict, kind: str, sysid: int, addr: Address) -> None:
         _peer_log.warn(
             f"signing:{verdict.value}",
             "%s: dropped %s from system %d at %s:%d: %s (signing is on)",
             str(self.spec),
-            msg.get_type(),
-            msg.get_srcSystem(),
+            kind,
+            sysid,
             *addr,
             _REFUSAL_TEXT[verdict],
         )
-        return False
 
     def _enqueue(self, received: Received) -> None:
         if self._queue.qsize() >= self._queue_size:

@@ -57,7 +57,8 @@ async def drive(
         deadline = party.deadline_s
         wait_s = idle_poll_s if deadline is None else max(0.0, deadline - clock())
         try:
-            received = await asyncio.wait_for(link.recv(), timeout=wait_s)
+            async with asyncio.timeout(wait_s):  # wait_for (3.11) can drop a cancellation
+                received = await link.recv()
         except TimeoutError:
             results.extend(execute(link, party.poll(clock())))
             continue

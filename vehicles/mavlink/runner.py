@@ -91,7 +91,10 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
             else:
                 wait_s = max(MIN_WAIT_S, deadline - time.monotonic())
             try:
-                received = await asyncio.wait_for(link.recv(), timeout=wait_s)
+                # not asyncio.wait_for: in Python 3.11 it drops a cancellation that comes
+                # with a message, and a flooded vehicle would then ignore SIGTERM
+                async with asyncio.timeout(wait_s):
+                    received = await link.recv()
             except TimeoutError:
                 continue
             now = time.monotonic()
