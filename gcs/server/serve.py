@@ -97,14 +97,16 @@ async def serve(
         signing_key=config.signing_key,
     )
     try:
+        key = config.signing_key
         _log.info(
-            "%s on %s:%d for %d vehicle(s), system ids %d..%d; mission id %d",
+            "%s on %s:%d for %d vehicle(s), system ids %d..%d; mission id %d%s",
             "listening" if config.connect is None else f"connected to {config.connect} from",
             *link.local_address,
             expect,
             plan.first_sysid,
             plan.first_sysid + scenario.uavs.count - 1,
             plan.mission_id,
+            "" if key is None else f"; signing, key {key.fingerprint}",
         )
         station = Station(link, config)
         flight = Flight(plan)

@@ -22,6 +22,7 @@ from protocol.connection import parse_connection
 from protocol.geo import scenario_geo
 from protocol.link import MavlinkLink, Received, open_link
 from protocol.messages import MissionStart, Planner
+from protocol.signing import SigningKey
 from scenarios import load_scenario, scenario_hash
 from scenarios.schema import start_cells
 from vehicles.companion.config import CompanionConfig
@@ -99,13 +100,19 @@ async def router_side(router: MavlinkLink, sysid: int) -> list[str]:
     return texts
 
 
-def test_behind_a_router_one_link_carries_the_autopilot_and_the_ground_station() -> None:
+@pytest.mark.parametrize("key", [None, SigningKey(bytes(32 * [7]))], ids=["unsigned", "signed"])
+def test_behind_a_router_one_link_carries_the_autopilot_and_the_ground_station(
+    key: SigningKey | None,
+) -> None:
     async def main() -> list[str]:
-        router = await open_link("udpin:127.0.0.1:0", source_system=250, source_component=1)
+        router = await open_link(
+            "udpin:127.0.0.1:0", source_system=250, source_component=1, signing_key=key
+        )
         port = router.local_address[1]
         launch = CompanionLaunch(
             config=CompanionConfig(scenario=SCENARIO, sysid=2),
             autopilot=parse_connection(f"udpout:127.0.0.1:{port}"),
+            signing_key=key,
         )
         task = asyncio.create_task(run_companion(launch))
         try:

@@ -263,6 +263,10 @@ def test_a_rogue_changes_nothing(kind: str, signed: bool, key_file: Path, tmp_pa
     assert record["dropouts"] == []
     vehicles_log = (served.run / "vehicles.log").read_text()
     assert "Traceback" not in vehicles_log
+    if signed:  # the key is never logged, only its fingerprint
+        secret = key_file.read_text().strip()
+        assert secret not in served.stderr and secret not in vehicles_log
+        assert "; signing, key " in served.stderr and "signing key " in vehicles_log
     by_gate, by_signing = _refused_by_vehicles(vehicles_log)
     refused = record["refused"]
     if kind == "claim":
