@@ -43,7 +43,6 @@ from protocol.signing import LinkSigning, SigningKey, Verdict
 from protocol.tlog import TlogWriter, now_us, split_packets
 
 _log = logging.getLogger(__name__)
-_peer_log = PeerWarnings(_log)
 
 _REFUSAL_TEXT = {
     Verdict.UNSIGNED: "no signature",
@@ -113,7 +112,7 @@ class _Protocol(asyncio.DatagramProtocol):
             self._link._on_datagram(data, _normalise(addr))
         except Exception as exc:  # a receiver must survive anything a datagram can do
             self._link.stats.malformed_datagrams += 1
-            _peer_log.warn(
+            self._link.warnings.warn(
                 "datagram-error", "error handling a datagram from %s: %r", str(addr), exc
             )
             _log.debug("error handling a datagram from %s", addr, exc_info=True)
@@ -155,6 +154,8 @@ class MavlinkLink:
         self._closed = False
         self.signing = signing
         """The link's signing state and counters (None: signing is off)."""
+        self.warnings = PeerWarnings(_log)
+        """This link's rate-limited warnings about what peers sent."""
         if signing is not None:
             signing.configure(mav)
 
@@ -366,7 +367,7 @@ class MavlinkLink:
         return False
 
     def _refused_unsigned(self, verdict: Verdict, kind: str, sysid: int, addr: Address) -> None:
-        _peer_log.warn(
+        self.warnings.warn(
             f"signing:{verdict.value}",
             "%s: dropped %s from system %d at %s:%d: %s (signing is on)",
             str(self.spec),

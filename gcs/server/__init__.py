@@ -20,9 +20,6 @@ from gcs.server.errors import (
     DiscoveryTimeoutError,
     MissionError,
     NoVehicleLeftError,
-    ScenarioMismatchError,
-    SetupTimeoutError,
-    VehicleRefusedError,
 )
 from gcs.server.serve import ServeOutcome, serve
 
@@ -30,10 +27,7 @@ __all__ = [
     "DiscoveryTimeoutError",
     "MissionError",
     "NoVehicleLeftError",
-    "ScenarioMismatchError",
     "ServeConfig",
     "ServeOutcome",
-    "SetupTimeoutError",
-    "VehicleRefusedError",
     "serve",
 ]

@@ -30,21 +30,5 @@ class DiscoveryTimeoutError(MissionError):
         )
 
 
-class ScenarioMismatchError(MissionError):
-    """A vehicle answered the mission announcement with 'HLAPF: scenario mismatch'."""
-
-    def __init__(self, sysid: int, text: str) -> None:
-        self.sysid = sysid
-        super().__init__(f"system id {sysid} refused the mission: {text!r}")
-
-
-class SetupTimeoutError(MissionError):
-    """The announcement, priors, mode, arming or take-off did not complete in time."""
-
-
-class VehicleRefusedError(MissionError):
-    """A vehicle refused a set-up command (mode, arm, take-off)."""
-
-
 class NoVehicleLeftError(MissionError):
     """Every vehicle left the mission during its set-up (refused, silent, lost)."""

@@ -40,7 +40,6 @@ from protocol.messages import PrivateMessage
 from protocol.peerlog import PeerWarnings
 
 _log = logging.getLogger("gcs.server")
-_peer_log = PeerWarnings(_log)
 
 MAX_TEXTS_PER_SYSTEM = 64
 """Distinct STATUSTEXTs remembered per system (to show each once); beyond, rate-limited only."""
@@ -118,6 +117,7 @@ class Station:
         """Set whenever a system is registered, lost or back; waiters clear it."""
         self.stats = StationStats()
         self._said: dict[int, set[str]] = {}
+        self._peer_log = PeerWarnings(_log)
 
     # --- sending ----------------------------------------------------------------
 
@@ -234,7 +234,7 @@ class Station:
                 typed = encoding.from_mavlink(msg)
             except ValueError as exc:
                 self.stats.bad_private += 1
-                _peer_log.warn(
+                self._peer_log.warn(
                     f"bad-private:{sysid}", "system id %d sent a bad %s: %s", sysid, kind, str(exc)
                 )
                 return
@@ -250,7 +250,7 @@ class Station:
         if len(said) < MAX_TEXTS_PER_SYSTEM:
             said.add(text)
         level = logging.WARNING if severity <= _SEVERITY_WARNING else logging.INFO
-        _peer_log.warn(f"text:{sysid}", "system id %d says: %s", sysid, text, level=level)
+        self._peer_log.warn(f"text:{sysid}", "system id %d says: %s", sysid, text, level=level)
 
     def _refuse(self, sysid: int, received: Received) -> None:
         self.stats.refused_packets += 1
@@ -258,7 +258,7 @@ class Station:
         if self.fleet.refused.get(key) == 1:  # say it once per address
             owner = self.fleet[sysid].address
             when = "the mission has started" if self.fleet.frozen else "it is alive"
-            _peer_log.warn(
+            self._peer_log.warn(
                 "duplicate",
                 "refused system id %d from %s:%d: that id is registered at %s:%d and %s "
                 "(two systems with one system id: a misconfigured vehicle, or someone "

@@ -2,8 +2,8 @@
 
 Python 3.11's `asyncio.wait_for` returns the inner result when the awaited
 future completes in the same loop iteration as a cancellation, and the
-cancellation is gone: a mission told to abort (a vehicle refusing the
-scenario) would carry on until its next deadline. `asyncio.timeout` has no
+cancellation is gone: a mission told to abort (by an operator, or by the
+spawned vehicles' exit) would carry on until its next deadline. `asyncio.timeout` has no
 such race, so every timed wait of the server goes through here.
 """
 
