@@ -31,22 +31,20 @@ from __future__ import annotations
 import argparse
 import collections
 import json
-import os
 import random
 import re
-import signal
 import socket
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Any
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))  # wirefuzz is test code, not part of the package
+sys.path.insert(0, str(HERE.parent / "tests"))  # wirefuzz and served are test code
 
+from served import ServedProcess, gcs_command  # noqa: E402
 from wirefuzz import WireFuzzer  # noqa: E402
 
 from protocol.signing import generate_key, write_key  # noqa: E402
@@ -55,74 +53,9 @@ _STOPPED = re.compile(r"(\d+) refused \(not its ground station\), (\d+) refused 
 _ERRORS = re.compile(r"(\d+) errors,")
 
 
-def _gcs() -> list[str]:
-    beside = Path(sys.executable).with_name("gcs")
-    return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
-
-
-class Mission:
-    """One `gcs serve --spawn` child, its stderr read as it comes."""
-
-    def __init__(self, options: list[str], uavs: int, out: Path, extra: list[str]) -> None:
-        self.out = out
-        self.proc = subprocess.Popen(
-            [
-                *_gcs(),
-                "serve",
-                "--spawn",
-                str(uavs),
-                "--per-process",
-                str(uavs),
-                "--out",
-                str(out),
-                *options,
-                *extra,
-                "--json",
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            start_new_session=True,
-        )
-        self.lines: list[str] = []
-        self.stdout: list[str] = []
-        self._lock = threading.Lock()
-        threading.Thread(target=self._read_err, daemon=True).start()
-        threading.Thread(target=self._read_out, daemon=True).start()
-
-    def _read_err(self) -> None:
-        assert self.proc.stderr is not None
-        for line in self.proc.stderr:
-            with self._lock:
-                self.lines.append(line)
-
-    def _read_out(self) -> None:
-        assert self.proc.stdout is not None
-        self.stdout.append(self.proc.stdout.read())
-
-    def find(self, pattern: str) -> list[re.Match[str]]:
-        rx = re.compile(pattern)
-        with self._lock:
-            return [m for line in self.lines if (m := rx.search(line))]
-
-    @property
-    def running(self) -> bool:
-        return self.proc.poll() is None
-
-    def finish(self, timeout_s: float) -> int:
-        try:
-            self.proc.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait()
-            return -1
-        time.sleep(0.2)
-        return self.proc.returncode
-
-
 def simulate_json(options: list[str]) -> str:
     done = subprocess.run(
-        [*_gcs(), "simulate", *options, "--json"],
+        [*gcs_command(), "simulate", *options, "--json"],
         capture_output=True,
         text=True,
         check=True,
@@ -141,7 +74,8 @@ def fly_one(
     totals: dict[str, Any],
 ) -> dict[str, Any]:
     """One mission under fuzz; returns its figures (and adds to `totals`)."""
-    mission = Mission(options, args.uavs, folder, extra)
+    spawn = ["--spawn", str(args.uavs), "--per-process", str(args.uavs)]
+    mission = ServedProcess([*spawn, *options, *extra, "--json"], folder)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sent = 0
     period = 1.0 / args.rate if args.rate > 0 else 0.0
@@ -184,12 +118,12 @@ def fly_one(
                 if ahead > 0:
                     time.sleep(ahead)
         send_s = time.monotonic() - start
-        code = mission.finish(timeout_s=args.mission_timeout)
+        code, out = mission.finish(timeout_s=args.mission_timeout)
     finally:
         sock.close()
         if mission.running:
-            os.killpg(mission.proc.pid, signal.SIGKILL)
-    stderr = "".join(mission.lines)
+            mission.finish(timeout_s=0.0)
+    stderr = mission.stderr
     log_path = folder / "vehicles.log"
     vehicles_log = log_path.read_text() if log_path.exists() else ""
     record: dict[str, Any] = {}
@@ -201,7 +135,6 @@ def fly_one(
         totals["vehicles_refused"]["not_its_ground_station"] += int(gate)
         totals["vehicles_refused"]["signing"] += int(signing)
     errors = sum(int(n) for n in _ERRORS.findall(vehicles_log))
-    out = "".join(mission.stdout)
     figures = {
         "exit_code": code,
         "equal_to_simulate": out == totals["expected"],

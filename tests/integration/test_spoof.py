@@ -15,12 +15,9 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
 import re
-import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -28,6 +25,7 @@ from functools import cache
 from pathlib import Path
 
 import pytest
+from served import ServedProcess, gcs_command
 
 from protocol import ardupilot, codec, encoding
 from protocol.geo import scenario_geo
@@ -44,15 +42,10 @@ GEO = scenario_geo(SCENARIO)
 KINDS = ("terminate", "disarm", "reposition", "mission_start", "detection", "claim")
 
 
-def _gcs() -> list[str]:
-    beside = Path(sys.executable).with_name("gcs")
-    return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
-
-
 @cache
 def simulated() -> str:
     out = subprocess.run(
-        [*_gcs(), "simulate", *OPTIONS, "--json"],
+        [*gcs_command(), "simulate", *OPTIONS, "--json"],
         capture_output=True,
         text=True,
         check=True,
@@ -61,80 +54,10 @@ def simulated() -> str:
     return out.stdout
 
 
-class Served:
-    """`gcs serve --spawn 3` with its stderr read as it comes."""
-
-    def __init__(self, tmp: Path, extra: list[str]) -> None:
-        self.run = tmp / "run"
-        self.proc = subprocess.Popen(
-            [
-                *_gcs(),
-                "serve",
-                "--spawn",
-                "3",
-                "--per-process",
-                "3",
-                "--link-timeout",
-                "3",
-                "--out",
-                str(self.run),
-                *OPTIONS,
-                *extra,
-                "--json",
-            ],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-            start_new_session=True,
-        )
-        self.lines: list[str] = []
-        self.seen = threading.Condition()
-        self.out: list[str] = []
-        threading.Thread(target=self._err, daemon=True).start()
-        threading.Thread(target=self._stdout, daemon=True).start()
-
-    def _err(self) -> None:
-        assert self.proc.stderr is not None
-        for line in self.proc.stderr:
-            with self.seen:
-                self.lines.append(line)
-                self.seen.notify_all()
-
-    def _stdout(self) -> None:
-        assert self.proc.stdout is not None
-        self.out.append(self.proc.stdout.read())
-
-    def find(self, pattern: str) -> list[re.Match[str]]:
-        rx = re.compile(pattern)
-        with self.seen:
-            return [m for line in self.lines if (m := rx.search(line))]
-
-    def wait_for(
-        self, pattern: str, count: int = 1, timeout_s: float = 30.0
-    ) -> list[re.Match[str]]:
-        deadline = time.monotonic() + timeout_s
-        while True:
-            found = self.find(pattern)
-            if len(found) >= count or self.proc.poll() is not None:
-                return found
-            if time.monotonic() > deadline:
-                raise AssertionError(f"no {pattern!r} in:\n{''.join(self.lines)}")
-            with self.seen:
-                self.seen.wait(0.05)
-
-    def finish(self) -> tuple[int, str]:
-        try:
-            self.proc.wait(timeout=120)
-        finally:
-            if self.proc.poll() is None:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-                self.proc.wait()
-        time.sleep(0.1)
-        return self.proc.returncode, "".join(self.out)
-
-    @property
-    def stderr(self) -> str:
-        return "".join(self.lines)
+def serve(tmp: Path, extra: list[str]) -> ServedProcess:
+    """`gcs serve --spawn 3` (one vehicle process) with our options."""
+    spawn = ["--spawn", "3", "--per-process", "3", "--link-timeout", "3"]
+    return ServedProcess([*spawn, *OPTIONS, *extra, "--json"], tmp / "run")
 
 
 def _packets(kind: str, mission_id: int) -> list[tuple[bytes, str]]:
@@ -211,7 +134,7 @@ def _claim(port: int, stop: threading.Event) -> None:
             time.sleep(0.05)
 
 
-def _rogue(served: Served, kind: str, stop: threading.Event, sent: list[int]) -> None:
+def _rogue(served: ServedProcess, kind: str, stop: threading.Event, sent: list[int]) -> None:
     port = int(served.wait_for(r"listening on 127\.0\.0\.1:(\d+)")[0].group(1))
     if kind == "claim":
         _claim(port, stop)
@@ -221,7 +144,7 @@ def _rogue(served: Served, kind: str, stop: threading.Event, sent: list[int]) ->
     vehicles = [("127.0.0.1", int(m.group(2))) for m in heard]
     packets = _packets(kind, mission_id)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        while not stop.is_set() and served.proc.poll() is None:
+        while not stop.is_set() and served.running:
             for data, to in packets:
                 for address in vehicles if to == "vehicles" else [("127.0.0.1", port)]:
                     with contextlib.suppress(OSError):
@@ -246,7 +169,7 @@ def _refused_by_vehicles(log: str) -> tuple[int, int]:
 @pytest.mark.parametrize("signed", [True, False], ids=["signed", "unsigned"])
 @pytest.mark.parametrize("kind", KINDS)
 def test_a_rogue_changes_nothing(kind: str, signed: bool, key_file: Path, tmp_path: Path) -> None:
-    served = Served(tmp_path, ["--signing-key", str(key_file)] if signed else [])
+    served = serve(tmp_path, ["--signing-key", str(key_file)] if signed else [])
     stop = threading.Event()
     sent = [0]
     rogue = threading.Thread(target=_rogue, args=(served, kind, stop, sent), daemon=True)
@@ -259,9 +182,9 @@ def test_a_rogue_changes_nothing(kind: str, signed: bool, key_file: Path, tmp_pa
     assert code == 0, served.stderr
     assert out == simulated(), served.stderr
     assert "Traceback" not in served.stderr
-    record = json.loads((served.run / "serve.json").read_text())
+    record = json.loads((served.out / "serve.json").read_text())
     assert record["dropouts"] == []
-    vehicles_log = (served.run / "vehicles.log").read_text()
+    vehicles_log = (served.out / "vehicles.log").read_text()
     assert "Traceback" not in vehicles_log
     if signed:  # the key is never logged, only its fingerprint
         secret = key_file.read_text().strip()
