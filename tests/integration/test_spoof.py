@@ -34,7 +34,7 @@ from protocol.signing import generate_key, write_key
 from protocol.states import AssignmentState, Planner
 from scenarios import load_scenario, scenario_hash
 
-pytestmark = [pytest.mark.integration]
+pytestmark = [pytest.mark.fuzz, pytest.mark.integration]
 
 OPTIONS = ["--uavs", "3", "--steps", "120", "--set", "cs.use_activation=false", "--seed", "6"]
 SCENARIO = load_scenario("paper", uavs=3, steps=120, overrides=["cs.use_activation=false"])

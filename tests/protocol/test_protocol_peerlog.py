@@ -8,6 +8,8 @@ import pytest
 
 from protocol.peerlog import PeerWarnings, escape
 
+pytestmark = [pytest.mark.fuzz]
+
 
 def test_control_characters_and_bidi_overrides_are_escaped() -> None:
     assert escape("ok \x1b[2J\x07 done") == "ok \\x1b[2J\\x07 done"

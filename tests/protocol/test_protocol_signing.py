@@ -26,6 +26,8 @@ from protocol.signing import (
 )
 from protocol.tlog import read_tlog, split_packets
 
+pytestmark = [pytest.mark.fuzz]
+
 KEY = SigningKey(bytes(range(32)))
 OTHER = SigningKey(bytes(range(1, 33)))
 

@@ -31,6 +31,8 @@ from vehicles.mavlink.commands import HANDLERS
 from vehicles.mavlink.runner import VehicleLaunch, run_vehicle
 from vehicles.mavlink.vehicle import VehicleConfig
 
+pytestmark = [pytest.mark.fuzz]
+
 SCENARIO = load_scenario("paper", uavs=2, steps=20)
 KEY = SigningKey(bytes(range(32)))
 MAV_STATE_FLIGHT_TERMINATION = 8

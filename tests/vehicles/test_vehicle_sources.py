@@ -4,9 +4,13 @@ from __future__ import annotations
 
 from typing import Any
 
+import pytest
+
 from protocol import ardupilot, codec
 from vehicles.mavlink.bench import over_the_wire
 from vehicles.mavlink.sources import GcsGate
+
+pytestmark = [pytest.mark.fuzz]
 
 GCS = ("127.0.0.1", 14550)
 ROGUE = ("127.0.0.1", 40000)

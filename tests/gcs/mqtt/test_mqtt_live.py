@@ -205,6 +205,7 @@ def test_the_replay_pauses_resumes_and_aborts(broker: Any, recorder: Any, arun: 
     assert rec.on("t/rp/summary") == [], "an aborted replay has no summary of the full run"
 
 
+@pytest.mark.fuzz
 def test_without_mqtt_control_the_bridge_takes_no_commands(
     broker: Any, recorder: Any, arun: Any
 ) -> None:
@@ -224,6 +225,7 @@ def test_without_mqtt_control_the_bridge_takes_no_commands(
     assert (stats.commands_applied, stats.commands_refused, stats.commands_ignored) == (0, 0, 0)
 
 
+@pytest.mark.fuzz
 def test_a_retained_command_delivered_live_is_ignored(
     broker: Any, recorder: Any, arun: Any
 ) -> None:
@@ -250,6 +252,7 @@ def waiting_replies(rec: Any) -> list[Any]:
     return [m for m in rec.messages if m.topic.endswith("/reply")]
 
 
+@pytest.mark.fuzz
 def test_a_flood_of_commands_gets_a_reply_for_every_one(
     broker: Any, recorder: Any, arun: Any
 ) -> None:

@@ -30,7 +30,7 @@ from protocol import ardupilot, codec
 from protocol.messages import TargetDetection
 from scenarios import load_scenario
 
-pytestmark = [pytest.mark.integration, pytest.mark.timeout(90)]
+pytestmark = [pytest.mark.fuzz, pytest.mark.integration, pytest.mark.timeout(90)]
 
 
 def run(coro: Awaitable[Flown]) -> Flown:

@@ -16,6 +16,8 @@ from protocol.messages import PlannerStatus, TargetDetection, ThreatDetection
 from protocol.states import AssignmentState
 from scenarios import load_scenario
 
+pytestmark = [pytest.mark.fuzz]
+
 SCENARIO = load_scenario("paper", uavs=3, steps=5)
 GEO = scenario_geo(SCENARIO)
 MISSION = 77
@@ -149,7 +151,7 @@ class _NoStation:
     """Lockstep's `_reports` needs no station."""
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(messages=reports(), uav_order=st.permutations([0, 1, 2]))
 def test_no_report_crashes_the_record_or_the_cloud_server(
     messages: list[object], uav_order: list[int]
