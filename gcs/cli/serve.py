@@ -33,6 +33,7 @@ from gcs.server.serve import ServeOutcome, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
 from protocol.link import Address
+from protocol.peerlog import escape
 from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
@@ -378,7 +379,7 @@ def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
     for d in outcome.dropouts:
         print(
             f"UAV {d.uav} (system id {d.sysid}) out of the mission from step {d.step}: "
-            f"{d.reason.value}{f' ({d.detail})' if d.detail else ''}",
+            f"{d.reason.value}{f' ({escape(d.detail)})' if d.detail else ''}",
             file=sys.stderr,
         )
     refused = {k: n for k, n in records.refused_counts(outcome).items() if n}
