@@ -23,6 +23,7 @@ from gcs.server.station import Station
 from gcs.server.waiting import wait_event
 from protocol import ardupilot, codec
 from protocol.command import CommandOutcome, CommandRequest
+from protocol.peerlog import escape
 
 _log = logging.getLogger("gcs.server")
 
@@ -193,7 +194,8 @@ def _any_left(flight: Flight, phase: str) -> None:
     """Raise NoVehicleLeftError when every vehicle has left the mission during `phase`."""
     if not flight.active_sysids():
         why = "; ".join(
-            f"system id {d.sysid}: {d.reason.value}" + (f" ({d.detail})" if d.detail else "")
+            f"system id {d.sysid}: {d.reason.value}"
+            + (f" ({escape(d.detail)})" if d.detail else "")
             for d in flight.roster.dropouts
         )
         raise NoVehicleLeftError(f"no vehicle is left after {phase}: {why}")
