@@ -112,6 +112,11 @@ class CheckReport:
         return out
 
 
+STATION_FACTS = frozenset({"refused"})
+"""Keys of summary.json that the ground station adds (`gcs.server.records.summary_record`):
+facts of the network, not figures of the mission, so not recomputed."""
+
+
 def _short(value: Any) -> str:
     text = json.dumps(value, sort_keys=True)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -236,6 +241,8 @@ def check_run(run_dir: str | Path) -> CheckReport:
     curves_now = recomputed["curves"]
     assert isinstance(curves_now, dict)
     for key in sorted(summary):
+        if key in STATION_FACTS:
+            continue
         if key == "curves":
             for curve in sorted(summary["curves"]):
                 report.figures.append(

@@ -45,6 +45,8 @@ class SpawnPlan:
     """Children without the onboard planner (``--autopilot-only``)."""
     takeoff_command: bool = False
     """Children accept MAV_CMD_NAV_TAKEOFF as a QuadPlane does (``--takeoff-command``)."""
+    signing_key_path: Path | None = None
+    """The children's ``--signing-key`` file (the key is never on a command line)."""
 
     def groups(self) -> list[range]:
         """The system ids of each child process."""
@@ -82,6 +84,8 @@ class SpawnPlan:
             cmd.append("--autopilot-only")
         if self.takeoff_command:
             cmd.append("--takeoff-command")
+        if self.signing_key_path is not None:
+            cmd += ["--signing-key", str(self.signing_key_path)]
         return cmd
 
 

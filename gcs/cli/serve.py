@@ -6,6 +6,7 @@ import argparse
 import asyncio
 import contextlib
 import logging
+import math
 import secrets
 import signal
 import sys
@@ -16,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.cli.common import add_scenario_options, fail_usage, scenario_from_args
+from gcs.cli.keygen import signing_key_option
 from gcs.mqtt import MissionInfo, MqttBridge
 from gcs.mqtt.observer import MqttObserver
 from gcs.mqtt.options import add_mqtt_options, mqtt_settings_from_args
@@ -31,6 +33,7 @@ from gcs.server.serve import ServeOutcome, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
 from protocol.link import Address
+from protocol.peerlog import escape
 from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
@@ -123,6 +126,21 @@ def add_parser(sub: Any) -> None:
         metavar="S",
         help="how long to wait for the expected vehicles (default: 60)",
     )
+    g.add_argument(
+        "--report-timeout",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="lockstep: a vehicle that has not reported a step (or acknowledged an "
+        "assignment) this long after the tick is lost, even if it heartbeats (default: 10)",
+    )
+    g.add_argument(
+        "--signing-key",
+        type=Path,
+        metavar="FILE",
+        help="MAVLink 2 signing: sign every packet and drop every packet not signed with "
+        "the key in FILE (gcs keygen FILE); with --spawn the vehicles get it too",
+    )
     t = p.add_argument_group("clock")
     t.add_argument(
         "--realtime",
@@ -197,11 +215,12 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
     for flag, value in (
         ("--link-timeout", args.link_timeout),
         ("--discovery-timeout", args.discovery_timeout),
+        ("--report-timeout", args.report_timeout),
         ("--step-s", step_s),
         ("--speedup", args.speedup),
     ):
-        if not value > 0:
-            fail_usage(f"{flag} must be > 0, got {value}")
+        if not (value > 0 and math.isfinite(value)):
+            fail_usage(f"{flag} must be > 0 and finite, got {value}")
     expect = args.expect if args.expect is not None else args.spawn
     return ServeConfig(
         listen=listen,
@@ -214,6 +233,8 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         takeoff=takeoff_of(args),
         step_s=step_s,
         speedup=args.speedup,
+        report_timeout_s=args.report_timeout,
+        signing_key=signing_key_option(args.signing_key),
     )
 
 
@@ -320,6 +341,7 @@ async def _serve(
                 bound,
                 per_process=args.per_process,
                 first_sysid=args.first_sysid,
+                signing_key_path=args.signing_key,
             ),
             log_path=folder / "vehicles.log",
         )
@@ -375,15 +397,17 @@ def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
     for d in outcome.dropouts:
         print(
             f"UAV {d.uav} (system id {d.sysid}) out of the mission from step {d.step}: "
-            f"{d.reason.value}",
+            f"{d.reason.value}{f' ({escape(d.detail)})' if d.detail else ''}",
             file=sys.stderr,
         )
-    stats = outcome.link_stats
-    if stats.malformed_datagrams:
-        print(f"malformed datagrams ignored: {stats.malformed_datagrams}", file=sys.stderr)
-    if outcome.station_stats.refused_packets:
+    refused = {k: n for k, n in records.refused_counts(outcome).items() if n}
+    if refused:
+        listed = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in refused.items())
+        print(f"refused from the network: {listed} (serve.json)", file=sys.stderr)
+    if outcome.signing_stats is not None:
         print(
-            f"packets refused (duplicate system ids): {outcome.station_stats.refused_packets}",
+            f"signing: {outcome.signing_stats.signed_in} signed packets in, "
+            f"{outcome.signing_stats.signed_out} out",
             file=sys.stderr,
         )
     print(

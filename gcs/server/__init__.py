@@ -19,19 +19,15 @@ from gcs.server.config import ServeConfig
 from gcs.server.errors import (
     DiscoveryTimeoutError,
     MissionError,
-    ScenarioMismatchError,
-    SetupTimeoutError,
-    VehicleRefusedError,
+    NoVehicleLeftError,
 )
 from gcs.server.serve import ServeOutcome, serve
 
 __all__ = [
     "DiscoveryTimeoutError",
     "MissionError",
-    "ScenarioMismatchError",
+    "NoVehicleLeftError",
     "ServeConfig",
     "ServeOutcome",
-    "SetupTimeoutError",
-    "VehicleRefusedError",
     "serve",
 ]

@@ -2,10 +2,12 @@
 
 docs/lockstep.md, Mission set-up. Each phase waits on `Flight.changed` or the
 station's `changed` with a deadline, so nothing polls faster than events
-arrive. A vehicle lost during set-up leaves the mission (the rest fly); a
-vehicle that refuses the scenario, or refuses or never acknowledges a set-up
-command while its link is up, aborts the mission with an error naming it,
-because flying without it would hide a configuration fault from the operator.
+arrive. A vehicle lost during set-up leaves the mission (the rest fly), and so
+does a vehicle that refuses the scenario (`Flight.statustext`), does not answer
+the announcement in time, or refuses or never acknowledges a set-up command:
+one vehicle's fault (or one forged packet) never aborts the mission, and the
+stderr report and serve.json name the vehicle and why. Only when no vehicle is
+left is the mission aborted (`NoVehicleLeftError`).
 """
 
 from __future__ import annotations
@@ -14,13 +16,17 @@ import asyncio
 import logging
 from collections.abc import Callable
 
-from gcs.server.errors import DiscoveryTimeoutError, SetupTimeoutError
+from gcs.server.errors import DiscoveryTimeoutError, NoVehicleLeftError
 from gcs.server.flight import Flight
 from gcs.server.roster import DropReason
 from gcs.server.station import Station
 from gcs.server.waiting import wait_event
+from protocol.peerlog import escape
 
 _log = logging.getLogger("gcs.server")
+
+CONTESTED_RECHECK_S = 0.5
+"""Discovery looks again this often whether a contested system id is settled."""
 
 
 async def _wait(event: asyncio.Event, until_s: float, clock: Callable[[], float]) -> None:
@@ -30,21 +36,40 @@ async def _wait(event: asyncio.Event, until_s: float, clock: Callable[[], float]
 
 
 async def discover(station: Station, flight: Flight, *, expect: int, timeout_s: float) -> None:
-    """Wait for a HEARTBEAT-alive link from `expect` of the mission's system ids.
+    """Wait for a HEARTBEAT-registered, live link from `expect` of the mission's system ids.
 
-    Vehicles of the mission that are not there when enough have come are out
-    from step 0. Raises DiscoveryTimeoutError naming the missing system ids.
+    A system id heartbeating from two addresses is contested and not counted
+    until one of them falls silent (`gcs.server.fleet`). Vehicles of the
+    mission that are not there when enough have come are out from step 0.
+    Raises DiscoveryTimeoutError naming the missing (and contested) system ids.
     """
     clock = station.clock
+    fleet = station.fleet
     deadline = clock() + timeout_s
     wanted = list(flight.roster.sysids)
+    told: set[int] = set()
     while True:
-        present = [s for s in wanted if s in station.fleet and station.fleet[s].connected]
+        now = clock()
+        contested = {s: fleet.contested(s, now) for s in wanted if s in fleet}
+        contested = {s: rivals for s, rivals in contested.items() if rivals}
+        for sysid, rivals in contested.items():
+            if sysid not in told:
+                told.add(sysid)
+                _log.error(
+                    "system id %d heartbeats from %s and from %s: not counted until one of "
+                    "them falls silent",
+                    sysid,
+                    _address(fleet[sysid].address),
+                    ", ".join(_address(a) for a in rivals),
+                )
+        present = [s for s in wanted if s in fleet and fleet[s].connected and s not in contested]
         if len(present) >= expect:
             break
-        if clock() >= deadline:
-            raise DiscoveryTimeoutError([s for s in wanted if s not in present], timeout_s)
-        await _wait(station.changed, deadline, clock)
+        if now >= deadline:
+            raise DiscoveryTimeoutError(
+                [s for s in wanted if s not in present], timeout_s, contested=sorted(contested)
+            )
+        await _wait(station.changed, min(deadline, now + CONTESTED_RECHECK_S), clock)
     for sysid in wanted:
         if sysid not in present:
             uav = flight.roster.uav(sysid)
@@ -56,11 +81,14 @@ async def discover(station: Station, flight: Flight, *, expect: int, timeout_s: 
 async def announce(station: Station, flight: Flight, *, period_s: float, timeout_s: float) -> None:
     """Send HLAPF_MISSION_START (then the priors) until every vehicle answered.
 
-    A mismatching vehicle's STATUSTEXT raises ScenarioMismatchError from the
-    receive loop; silence beyond `timeout_s` raises SetupTimeoutError.
+    From here on no system id moves to another address (`FleetRegistry.freeze`).
+    A vehicle that refuses the scenario leaves the mission (`Flight.statustext`),
+    and so does one that has not answered within `timeout_s`; with none left,
+    NoVehicleLeftError.
     """
     clock = station.clock
     flight.started = True
+    station.fleet.freeze()
     deadline = clock() + timeout_s
     repeat_s = clock()
     while True:
@@ -69,16 +97,43 @@ async def announce(station: Station, flight: Flight, *, period_s: float, timeout
             break
         now = clock()
         if now >= deadline:
-            raise SetupTimeoutError(
-                f"no answer to HLAPF_MISSION_START within {timeout_s:g} s from system id(s) "
-                f"{_ids(waiting)}"
-            )
+            for sysid in waiting:
+                drop_vehicle(
+                    flight,
+                    sysid,
+                    DropReason.LOST,
+                    f"no answer to HLAPF_MISSION_START within {timeout_s:g} s",
+                )
+            break
         if now >= repeat_s:
             station.send_bundle(waiting, [flight.start])
             repeat_s = now + period_s
         await _wait(flight.changed, min(deadline, repeat_s), clock)
+    any_left(flight, "the announcement")
     station.send_bundle(flight.active_sysids(), flight.priors)
+
+
+def drop_vehicle(flight: Flight, sysid: int, reason: DropReason, detail: str) -> None:
+    """Take system id `sysid` out of the mission during set-up, with why."""
+    uav = flight.roster.uav(sysid)
+    if uav is not None:
+        flight.drop(uav, 0, reason, detail)
+
+
+def any_left(flight: Flight, phase: str) -> None:
+    """Raise NoVehicleLeftError when every vehicle has left the mission during `phase`."""
+    if not flight.active_sysids():
+        why = "; ".join(
+            f"system id {d.sysid}: {d.reason.value}"
+            + (f" ({escape(d.detail)})" if d.detail else "")
+            for d in flight.roster.dropouts
+        )
+        raise NoVehicleLeftError(f"no vehicle is left after {phase}: {why}")
 
 
 def _ids(sysids: list[int]) -> str:
     return ", ".join(str(s) for s in sysids)
+
+
+def _address(address: tuple[str, int]) -> str:
+    return f"{address[0]}:{address[1]}"

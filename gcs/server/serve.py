@@ -28,6 +28,7 @@ from gcs.server.roster import Dropout
 from gcs.server.station import Station, StationStats
 from protocol import ardupilot
 from protocol.link import Address, LinkStats, open_link
+from protocol.signing import SigningStats
 from scenarios.model import Scenario
 from scenarios.truth import draw_motion, target_tracks
 
@@ -61,6 +62,10 @@ class ServeOutcome:
     """Real-time mode: UAV -> steps recorded without its report."""
     realtime: bool = False
     """Flown on the wall clock (`--realtime`), not in lockstep."""
+    signing_stats: SigningStats | None = None
+    """With signing: packets accepted, refused (unsigned, wrong key, replayed) and signed."""
+    refused_reports: dict[str, int] = field(default_factory=dict)
+    """Report messages refused by `gcs.server.validate`, by reason."""
 
 
 async def serve(
@@ -91,16 +96,19 @@ async def serve(
         source_system=GCS_SYSTEM_ID,
         source_component=ardupilot.GCS_COMPONENT,
         tlog_path=tlog_path,
+        signing_key=config.signing_key,
     )
     try:
+        key = config.signing_key
         _log.info(
-            "%s on %s:%d for %d vehicle(s), system ids %d..%d; mission id %d",
+            "%s on %s:%d for %d vehicle(s), system ids %d..%d; mission id %d%s",
             "listening" if config.connect is None else f"connected to {config.connect} from",
             *link.local_address,
             expect,
             plan.first_sysid,
             plan.first_sysid + scenario.uavs.count - 1,
             plan.mission_id,
+            "" if key is None else f"; signing, key {key.fingerprint}",
         )
         station = Station(link, config)
         flight = Flight(plan)
@@ -140,6 +148,8 @@ async def serve(
             mission_s=mission_s,
             late_reports=dict(driver.late) if isinstance(driver, Realtime) else {},
             realtime=isinstance(driver, Realtime),
+            signing_stats=None if link.signing is None else link.signing.stats,
+            refused_reports=dict(sorted(flight.check.counts.items())),
         )
     finally:
         link.close()

@@ -10,8 +10,10 @@ deadline), waits for the climb (GLOBAL_POSITION_INT.relative_alt), saying
 how far each aircraft got every few seconds, and only then sets GUIDED.
 `Takeoff.COMMAND` is GUIDED, arm, NAV_TAKEOFF (QuadPlane, and the simulated
 vehicles of `vehicles spawn --takeoff-command`); `Takeoff.NONE` is GUIDED and
-arm for aircraft in the air already. Any refusal that cannot pass, or a
-deadline passed, aborts the mission naming the vehicle and the command.
+arm for aircraft in the air already. A refusal that cannot pass, no answer,
+or the deadline passed takes that vehicle out of the mission, naming it and
+the command (`gcs.server.sequence.drop_vehicle`); the mission is aborted only
+when no vehicle is left.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ import logging
 import math
 
 from gcs.server.config import Takeoff
-from gcs.server.errors import SetupTimeoutError, VehicleRefusedError
 from gcs.server.flight import Flight
+from gcs.server.roster import DropReason
+from gcs.server.sequence import any_left, drop_vehicle
 from gcs.server.station import Station
 from protocol import ardupilot, codec
 from protocol.command import CommandDone, CommandOutcome, CommandRequest
@@ -41,6 +44,15 @@ ARM_RETRY_S = 1.0
 _MAY_PASS = frozenset({CommandOutcome.FAILED, CommandOutcome.TEMPORARILY_REJECTED})
 
 
+class _LeavesError(Exception):
+    """A vehicle's take-off cannot go on: it leaves the mission (reason, detail)."""
+
+    def __init__(self, reason: DropReason, detail: str) -> None:
+        super().__init__(detail)
+        self.reason = reason
+        self.detail = detail
+
+
 async def take_off(station: Station, flight: Flight, *, timeout_s: float) -> None:
     """Every active vehicle through the take-off of `ServeConfig.takeoff`, all at once.
 
@@ -53,55 +65,74 @@ async def take_off(station: Station, flight: Flight, *, timeout_s: float) -> Non
     bound_s = config.takeoff_timeout_s if method is Takeoff.MODE else timeout_s
     where: dict[int, str] = {}
     """System id -> how far its take-off got (named if the deadline passes)."""
+    done: set[int] = set()
+    what = "take-off" if method is Takeoff.MODE else "mode, arming and take-off"
 
     async def one(sysid: int) -> None:
-        if method is Takeoff.MODE:
-            await _by_mode(station, flight, sysid, where)
-            where.pop(sysid, None)
-            return
-        requests = [
-            ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED),
-            ardupilot.arm(sysid),
-        ]
-        if method is Takeoff.COMMAND:
-            requests.append(ardupilot.takeoff(sysid, flight.plan.scenario.uavs.altitude_m))
-        for request in requests:
-            if not await command(station, request):
+        try:
+            if method is Takeoff.MODE:
+                if await _by_mode(station, flight, sysid, where):
+                    done.add(sysid)
                 return
+            requests = [
+                ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED),
+                ardupilot.arm(sysid),
+            ]
+            if method is Takeoff.COMMAND:
+                requests.append(ardupilot.takeoff(sysid, flight.plan.scenario.uavs.altitude_m))
+            for request in requests:
+                if not await command(station, request):
+                    return
+            done.add(sysid)
+        except _LeavesError as out:
+            drop_vehicle(flight, sysid, out.reason, out.detail)
 
+    sysids = flight.active_sysids()
     try:
         async with asyncio.timeout(bound_s):
-            await asyncio.gather(*(one(s) for s in flight.active_sysids()))
+            await asyncio.gather(*(one(s) for s in sysids))
     except TimeoutError:
-        what = "take-off" if method is Takeoff.MODE else "mode, arming and take-off"
-        stuck = "; ".join(f"system id {s}: {text}" for s, text in sorted(where.items()))
-        raise SetupTimeoutError(
-            f"{what} took longer than {bound_s:g} s" + (f" ({stuck})" if stuck else "")
-        ) from None
+        for sysid in sysids:
+            if sysid not in done and sysid in flight.active_sysids():
+                got = where.get(sysid)
+                drop_vehicle(
+                    flight,
+                    sysid,
+                    DropReason.LOST,
+                    f"{what} not done within {bound_s:g} s" + (f" ({got})" if got else ""),
+                )
+    any_left(flight, f"the {what}")
 
 
-async def _by_mode(station: Station, flight: Flight, sysid: int, where: dict[int, str]) -> None:
-    """TKOFF_ALT, mode TAKEOFF, arm, climb, GUIDED; `where` says how far it got."""
+async def _by_mode(station: Station, flight: Flight, sysid: int, where: dict[int, str]) -> bool:
+    """TKOFF_ALT, mode TAKEOFF, arm, climb, GUIDED; `where` says how far it got.
+
+    True when done; False if the vehicle was lost meanwhile.
+    """
     where[sysid] = f"reading {TKOFF_ALT}"
     target_m = await read_param(station, sysid, TKOFF_ALT)
     if target_m is None:
-        raise VehicleRefusedError(
-            f"system id {sysid} did not answer PARAM_REQUEST_READ {TKOFF_ALT} in "
-            f"{PARAM_ATTEMPTS} attempts: the take-off altitude is unknown"
+        raise _LeavesError(
+            DropReason.LOST,
+            f"no answer to PARAM_REQUEST_READ {TKOFF_ALT} in {PARAM_ATTEMPTS} attempts: "
+            "the take-off altitude is unknown",
         )
     _log.info("system id %d: mode TAKEOFF to TKOFF_ALT %g m", sysid, target_m)
     where[sysid] = "setting mode TAKEOFF"
     if not await command(station, ardupilot.set_mode(sysid, ardupilot.PlaneMode.TAKEOFF)):
-        return
+        return False
     where[sysid] = "arming (not yet accepted)"
     if not await _arm(station, sysid, where):
-        return
+        return False
     where[sysid] = f"climbing to {target_m:g} m"
     if not await _climb(station, sysid, target_m):
-        return
+        return False
     where[sysid] = "setting mode GUIDED"
-    if await command(station, ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED)):
-        _log.info("system id %d: take-off done, GUIDED", sysid)
+    if not await command(station, ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED)):
+        return False
+    _log.info("system id %d: take-off done, GUIDED", sysid)
+    where.pop(sysid, None)
+    return True
 
 
 async def _arm(station: Station, sysid: int, where: dict[int, str]) -> bool:
@@ -185,9 +216,10 @@ async def command(station: Station, request: CommandRequest) -> bool:
             link = station.fleet.get(sysid)
             if link is not None and not link.connected:
                 return False
-            raise VehicleRefusedError(
-                f"system id {sysid} did not acknowledge {command_name(request.command)} in "
-                f"{done.attempts} attempts although its link is up"
+            raise _LeavesError(
+                DropReason.LOST,
+                f"no acknowledgement of {command_name(request.command)} in "
+                f"{done.attempts} attempts although its link is up",
             )
         _refused(sysid, request, done)
 
@@ -197,9 +229,9 @@ def _refused(sysid: int, request: CommandRequest, done: CommandDone) -> None:
     hint = ""
     if request.command == codec.mavlink_module().MAV_CMD_NAV_TAKEOFF:
         hint = " (ArduPlane takes off by command only as a QuadPlane: use --takeoff mode)"
-    raise VehicleRefusedError(
-        f"system id {sysid} answered {name} with {done.outcome.name} "
-        f"after {done.attempts} attempt(s){hint}"
+    raise _LeavesError(
+        DropReason.REFUSED,
+        f"answered {name} with {done.outcome.name} after {done.attempts} attempt(s){hint}",
     )
 
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from gcs.server.config import ServeConfig
+from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.observe import StepObserver
 from gcs.server.serve import ServeOutcome, serve
 from gcs.sim import simulate
@@ -265,7 +265,12 @@ async def fly(
         for v in fleet:
             await v.start(address[1])
 
-    settings = {"listen": "udpin:127.0.0.1:0", "discovery_timeout_s": 10.0, **config}
+    settings = {
+        "listen": "udpin:127.0.0.1:0",
+        "discovery_timeout_s": 10.0,
+        "takeoff": Takeoff.COMMAND,  # the fakes take off by command (no TKOFF_ALT)
+        **config,
+    }
     try:
         outcome = await serve(
             scenario,

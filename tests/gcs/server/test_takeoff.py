@@ -4,9 +4,9 @@ The simulated vehicles (`vehicles spawn`, without --takeoff-command) answer as
 ArduPlane without QuadPlane: NAV_TAKEOFF FAILED, a take-off in mode TAKEOFF
 once armed, TKOFF_ALT readable. `--takeoff mode` flies them; `--takeoff
 command` is refused with a clear error that says what to use instead. The
-fakes answer no parameter, so the mode take-off stops naming TKOFF_ALT; an
-autopilot whose arming never passes ends it at the deadline, named with its
-last refusal.
+fakes answer no parameter, so each leaves the mission naming TKOFF_ALT (and
+with none left the mission is aborted); an autopilot whose arming never passes
+leaves at the deadline, named with its last refusal.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import pytest
 import serve_fakes
 
 from gcs.server.config import ServeConfig, Takeoff
-from gcs.server.errors import SetupTimeoutError, VehicleRefusedError
+from gcs.server.errors import NoVehicleLeftError
 from gcs.server.serve import serve
 from protocol import ardupilot, codec
 from protocol.link import open_link
@@ -110,14 +110,18 @@ def test_a_take_off_by_command_is_refused_by_a_plane_and_the_error_says_what_to_
     assert "Traceback" not in done.stderr
 
 
-def test_an_autopilot_without_tkoff_alt_stops_the_mode_take_off_naming_it() -> None:
+def test_autopilots_without_tkoff_alt_leave_the_mode_take_off_naming_it() -> None:
     s = load_scenario("paper", uavs=2, steps=3)
 
     async def go() -> object:
         return await asyncio.wait_for(serve_fakes.fly(s, "iapf", 0, takeoff=Takeoff.MODE), 60)
 
-    with pytest.raises(VehicleRefusedError, match="did not answer PARAM_REQUEST_READ TKOFF_ALT"):
+    with pytest.raises(NoVehicleLeftError) as caught:
         asyncio.run(go())
+    text = str(caught.value)
+    assert text.startswith("no vehicle is left after the take-off")
+    for sysid in (1, 2):
+        assert f"system id {sysid}: lost (no answer to PARAM_REQUEST_READ TKOFF_ALT" in text
 
 
 async def refusing_autopilot(port: int, stop: asyncio.Event) -> None:
@@ -144,7 +148,7 @@ async def refusing_autopilot(port: int, stop: asyncio.Event) -> None:
         link.close()
 
 
-def test_arming_that_never_passes_ends_the_take_off_naming_the_vehicle_and_the_refusal() -> None:
+def test_arming_that_never_passes_takes_the_vehicle_out_naming_the_refusal() -> None:
     s = load_scenario("paper", uavs=1, steps=2)
     port = free_udp_port()
 
@@ -160,8 +164,8 @@ def test_arming_that_never_passes_ends_the_take_off_naming_the_vehicle_and_the_r
             stop.set()
             await autopilot
 
-    with pytest.raises(SetupTimeoutError) as caught:
+    with pytest.raises(NoVehicleLeftError) as caught:
         asyncio.run(asyncio.wait_for(go(), 30))
     text = str(caught.value)
-    assert "take-off took longer than 3 s" in text
-    assert "system id 1: arming refused" in text and "last FAILED" in text
+    assert "system id 1: lost (take-off not done within 3 s" in text
+    assert "arming refused" in text and "last FAILED" in text
