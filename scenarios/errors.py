@@ -2,6 +2,13 @@
 
 from __future__ import annotations
 
+import reprlib
+from typing import Any
+
+_SHOWN = reprlib.Repr()
+_SHOWN.maxlevel, _SHOWN.maxlist, _SHOWN.maxdict = 3, 6, 6
+_SHOWN.maxstring = _SHOWN.maxother = 60
+
 
 class ScenarioError(ValueError):
     """A scenario file, override or option is wrong.
@@ -15,3 +22,8 @@ class ScenarioError(ValueError):
         self.path = path
         self.rule = rule
         super().__init__(f"{path}: {rule}" if path else rule)
+
+
+def shown(value: Any) -> str:
+    """`repr(value)` cut to one short line: a message quotes bad data, never all of it."""
+    return _SHOWN.repr(value)

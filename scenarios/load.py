@@ -8,6 +8,7 @@ before validation, so they are checked by the same rules as the file.
 
 from __future__ import annotations
 
+import codecs
 import dataclasses
 import hashlib
 import json
@@ -19,9 +20,9 @@ from typing import Any
 
 import yaml
 
-from scenarios.errors import ScenarioError
+from scenarios.errors import ScenarioError, shown
 from scenarios.model import Scenario
-from scenarios.schema import to_scenario
+from scenarios.schema import MAX_DEPTH, MAX_FILE_BYTES, to_scenario
 
 _PATH_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
 
@@ -32,15 +33,110 @@ def available_scenarios() -> list[str]:
     return sorted(p.name[: -len(".yaml")] for p in data.iterdir() if p.name.endswith(".yaml"))
 
 
-def _read_yaml(name_or_path: str, chain: tuple[str, ...]) -> tuple[dict[str, Any], str]:
-    """Return the raw mapping of a scenario file (after `extends`) and its stem."""
+class _DepthLimitedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing collections nested deeper than MAX_DEPTH.
+
+    The composer recurses per level, so a file of `[[[[...` would otherwise end
+    in a RecursionError instead of a message.
+    """
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        event = self.peek_event()
+        if not isinstance(event, yaml.MappingStartEvent | yaml.SequenceStartEvent):
+            return super().compose_node(parent, index)
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            mark = event.start_mark
+            raise _TooDeepError(0 if mark is None else mark.line + 1)
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
+
+
+class _TooDeepError(Exception):
+    def __init__(self, line: int) -> None:
+        self.line = line
+
+
+def parse_yaml(text: str, where: str, *, lines: bool = True) -> Any:
+    """YAML text -> data; a syntax error or too deep a nesting names `where` (and the line)."""
+    try:
+        return yaml.load(text, Loader=_DepthLimitedLoader)  # a SafeLoader subclass
+    except _TooDeepError as exc:
+        at = f"{where}:{exc.line}" if lines else where
+        raise ScenarioError(at, f"nested deeper than {MAX_DEPTH} levels") from None
+    except yaml.reader.ReaderError as exc:
+        char = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        raise ScenarioError(
+            where,
+            f"character U+{char:04X} at offset {exc.position} is not allowed in YAML "
+            "(a binary file, or UTF-16 without a byte-order mark?)",
+        ) from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f"{where}:{mark.line + 1}" if mark is not None and lines else where
+        raise ScenarioError(at, f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+
+
+_BOMS = (
+    (codecs.BOM_UTF32_LE, "utf-32"),
+    (codecs.BOM_UTF32_BE, "utf-32"),
+    (codecs.BOM_UTF8, "utf-8-sig"),
+    (codecs.BOM_UTF16_LE, "utf-16"),
+    (codecs.BOM_UTF16_BE, "utf-16"),
+)
+
+
+def read_scenario_file(path: Path) -> str:
+    """The text of a scenario file: UTF-8, or UTF-16/32 with a byte-order mark (as YAML allows).
+
+    Its size is checked before it is read (MAX_FILE_BYTES), so a huge file
+    costs nothing.
+    """
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ScenarioError(
+                str(path),
+                f"{size:,} bytes, more than the {MAX_FILE_BYTES:,} a scenario file may have",
+            )
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise ScenarioError(str(path), f"cannot read it: {exc.strerror or exc}") from None
+    encoding = next((enc for bom, enc in _BOMS if raw.startswith(bom)), "utf-8")
+    try:
+        return raw.decode(encoding)
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            str(path),
+            f"not {exc.encoding.upper()} text (byte 0x{raw[exc.start]:02x} at offset "
+            f"{exc.start}); save it as UTF-8",
+        ) from None
+
+
+def _read_yaml(name_or_path: str, chain: tuple[str, ...], via: str | None = None) -> dict[str, Any]:
+    """Return the raw mapping of a scenario file, merged over what it `extends`.
+
+    `via` is the file whose `extends` names this one (None: the command line's
+    --scenario), so that an error blames where the name was written. The
+    result's `name` is this file's own, or its stem: a file that extends
+    `paper` is not called `paper`.
+    """
+    blame = "--scenario" if via is None else f"{via}: extends"
     if name_or_path in chain:
-        raise ScenarioError("extends", f"cycle: {' -> '.join((*chain, name_or_path))}")
+        raise ScenarioError(blame, f"cycle: {' -> '.join((*chain, name_or_path))}")
     path = Path(name_or_path)
     if path.suffix in (".yaml", ".yml") or path.exists():
         if not path.is_file():
-            raise ScenarioError(str(path), "no such scenario file")
-        text = path.read_text(encoding="utf-8")
+            if via is None:
+                raise ScenarioError(str(path), "no such scenario file")
+            raise ScenarioError(blame, f"no such scenario file {str(path)!r}")
+        text = read_scenario_file(path)
         source = str(path)
         base_dir: Path | None = path.parent
     else:
@@ -48,28 +144,26 @@ def _read_yaml(name_or_path: str, chain: tuple[str, ...]) -> tuple[dict[str, Any
         if not shipped.is_file():
             names = ", ".join(available_scenarios())
             raise ScenarioError(
-                "--scenario", f"no scenario named {name_or_path!r} (shipped: {names}; or a path)"
+                blame, f"no scenario named {name_or_path!r} (shipped: {names}; or a path)"
             )
         text = shipped.read_text(encoding="utf-8")
         source = f"{name_or_path}.yaml"
         base_dir = None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{source}:{mark.line + 1}" if mark is not None else source
-        raise ScenarioError(where, f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    data = parse_yaml(text, source)
     if not isinstance(data, dict):
         raise ScenarioError(source, "must be a YAML mapping at the top level")
+    data.setdefault("name", path.stem)
     parent = data.pop("extends", None)
     if parent is None:
-        return data, path.stem
+        return data
     if not isinstance(parent, str):
-        raise ScenarioError("extends", f"must be a scenario name or path, got {parent!r}")
+        raise ScenarioError(
+            f"{source}: extends", f"must be a scenario name or path, got {shown(parent)}"
+        )
     if base_dir is not None and (base_dir / parent).exists():
         parent = str(base_dir / parent)
-    base, _ = _read_yaml(parent, (*chain, name_or_path))
-    return _merge(base, data), path.stem
+    base = _read_yaml(parent, (*chain, name_or_path), via=source)
+    return _merge(base, data)
 
 
 def _merge(base: dict[str, Any], top: Mapping[str, Any]) -> dict[str, Any]:
@@ -90,10 +184,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     path = path.strip()
     if not path:
         raise ScenarioError("--set", f"expected PATH=VALUE, got {text!r}")
-    try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError:
-        raise ScenarioError(f"--set {path}", f"value {raw!r} is not valid YAML") from None
+    value = parse_yaml(raw, f"--set {path}", lines=False) if raw.strip() else None
     return path, value
 
 
@@ -139,10 +230,10 @@ def load_scenario(
 ) -> Scenario:
     """Load, merge, override and validate a scenario. Raises ScenarioError.
 
-    `failures` are extra (count, step) UAV failures (`--fail 4@100`).
+    `failures` are extra (count, step) UAV failures (`--fail 4@100`). A rule
+    broken by `uavs` or `steps` names the option (`--steps: must be in ...`).
     """
-    data, stem = _read_yaml(name_or_path, ())
-    data.setdefault("name", stem)
+    data = _read_yaml(name_or_path, ())
     for text in overrides:
         apply_override(data, *parse_override(text))
     if uavs is not None:
@@ -157,9 +248,17 @@ def load_scenario(
     if extra:
         listed = data.get("failures") or []
         if not isinstance(listed, list):
-            raise ScenarioError("failures", f"must be a list, got {listed!r}")
+            raise ScenarioError("failures", f"must be a list, got {shown(listed)}")
         data["failures"] = [*listed, *extra]
-    return to_scenario(data)
+    flags = {"steps": "--steps" if steps is not None else None}
+    flags["uavs.count"] = "--uavs" if uavs is not None else None
+    try:
+        return to_scenario(data)
+    except ScenarioError as exc:
+        flag = flags.get(exc.path)
+        if flag is None:
+            raise
+        raise ScenarioError(flag, exc.rule) from None
 
 
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:

@@ -15,11 +15,40 @@ import typing
 from collections.abc import Callable, Iterator
 from typing import Any, Literal, get_args, get_origin, get_type_hints
 
-from scenarios.errors import ScenarioError
-from scenarios.model import Scenario, TargetSpec, UavSpec
+from scenarios.errors import ScenarioError, shown
+from scenarios.model import Area, Scenario, TargetSpec, UavSpec
 
 RANDOM = "random"
 """YAML spelling of a target speed or heading drawn per run (Table 1 'Random')."""
+
+# Bounds: what one run may ask for, so that a typo (`steps: 10000000000`) is one
+# line before anything is allocated instead of a MemoryError or an hour's wait.
+# Each message says the limit. The wire's integer fields set some of them.
+MAX_FILE_BYTES = 512 * 1024
+"""Largest scenario file (the paper's is 7 KB; 1000 targets take about 100 KB)."""
+MAX_DEPTH = 16
+"""Deepest nesting of YAML collections (targets[0].start_km, the schema's deepest, is at 4)."""
+MAX_STEPS = 100_000
+"""Iterations of a run: 400 times the paper's 250."""
+MAX_UAVS = 250
+"""UAVs of a swarm: system ids 1..250 stay below the ground station's 255."""
+MAX_TARGETS = 1000
+"""Targets of a scenario (the paper has 20)."""
+MAX_PRIOR_TARGETS = 255
+"""Targets with a prior: HLAPF_PRIOR counts the set in a uint8."""
+MAX_THREATS = 1000
+"""Threats of a scenario (the paper has 5)."""
+MAX_FAILURES = 1000
+"""Entries of `failures`."""
+MAX_CELLS_PER_AXIS = 2000
+"""Grid columns or rows (the paper: 100); a grid of the search map is 32 MB at 2000 x 2000."""
+MAX_AREA_KM = 1000.0
+"""Extent of the area along x or y: a search area, not a continent, for the WGS84 mapping."""
+MAX_RADIUS_CELLS = 100
+"""Sensor and ACO attraction radii in cells: each UAV stamps a disc of them every step."""
+MAX_TRACK_POSITIONS = 10_000_000
+"""(steps + 1) x (UAVs + targets): the positions one run records (160 MB of them)."""
+_LISTS = {"targets": MAX_TARGETS, "threats": MAX_THREATS, "failures": MAX_FAILURES}
 
 
 def _join(path: str, key: str | int) -> str:
@@ -62,48 +91,48 @@ def _coerce(value: Any, tp: Any, path: str) -> Any:
                 errors.append(exc)
         if len(errors) == 1:
             raise errors[0]
-        raise ScenarioError(path, f"must be {_type_name(tp)}, got {value!r}")
+        raise ScenarioError(path, f"must be {_type_name(tp)}, got {shown(value)}")
     if origin is Literal:
         if value not in get_args(tp):
-            raise ScenarioError(path, f"must be {_type_name(tp)}, got {value!r}")
+            raise ScenarioError(path, f"must be {_type_name(tp)}, got {shown(value)}")
         return value
     if origin is tuple:
         if not isinstance(value, list | tuple):
-            raise ScenarioError(path, f"must be a list, got {value!r}")
+            raise ScenarioError(path, f"must be a list, got {shown(value)}")
         args = get_args(tp)
         if len(args) == 2 and args[1] is Ellipsis:
             return tuple(_coerce(v, args[0], _join(path, i)) for i, v in enumerate(value))
         if len(value) != len(args):
-            raise ScenarioError(path, f"must be a list of {len(args)} values, got {value!r}")
+            raise ScenarioError(path, f"must be a list of {len(args)} values, got {shown(value)}")
         return tuple(
             _coerce(v, a, _join(path, i)) for i, (v, a) in enumerate(zip(value, args, strict=True))
         )
     if origin is frozenset:
         if not isinstance(value, list | tuple):
-            raise ScenarioError(path, f"must be a list, got {value!r}")
+            raise ScenarioError(path, f"must be a list, got {shown(value)}")
         items = [_coerce(v, get_args(tp)[0], _join(path, i)) for i, v in enumerate(value)]
         if len(set(items)) != len(items):
-            raise ScenarioError(path, f"must not repeat a value, got {value!r}")
+            raise ScenarioError(path, f"must not repeat a value, got {shown(value)}")
         return frozenset(items)
     if dataclasses.is_dataclass(tp):
         return build(typing.cast(type, tp), value, path)
     if tp is bool:
         if not isinstance(value, bool):
-            raise ScenarioError(path, f"must be true or false, got {value!r}")
+            raise ScenarioError(path, f"must be true or false, got {shown(value)}")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(path, f"must be an integer, got {value!r}")
+            raise ScenarioError(path, f"must be an integer, got {shown(value)}")
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(path, f"must be a number, got {value!r}")
+            raise ScenarioError(path, f"must be a number, got {shown(value)}")
         if not math.isfinite(value):
-            raise ScenarioError(path, f"must be a finite number, got {value!r}")
+            raise ScenarioError(path, f"must be a finite number, got {shown(value)}")
         return float(value)
     if tp is str:
         if not isinstance(value, str):
-            raise ScenarioError(path, f"must be a string, got {value!r}")
+            raise ScenarioError(path, f"must be a string, got {shown(value)}")
         return value
     raise TypeError(f"unsupported field type {tp!r} at {path}")  # a bug in the model
 
@@ -112,7 +141,7 @@ def build(cls: type, data: Any, path: str = "") -> Any:
     """Build dataclass `cls` from a YAML mapping; unknown keys are errors."""
     where = path or "scenario"
     if not isinstance(data, dict):
-        raise ScenarioError(where, f"must be a mapping, got {data!r}")
+        raise ScenarioError(where, f"must be a mapping, got {shown(data)}")
     hints = get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = sorted(str(k) for k in data if k not in fields)
@@ -140,27 +169,47 @@ def build(cls: type, data: Any, path: str = "") -> Any:
 Rule = tuple[str, bool, str]
 
 
+def _num(value: float) -> str:
+    """An integer in full (`1000000000000`), a float as `%g`."""
+    return str(value) if isinstance(value, int) else f"{value:g}"
+
+
 def _rules(s: Scenario) -> Iterator[Rule]:
     """Yield (path, ok, message) for every rule; the first failing one is reported."""
 
     def at_least(path: str, value: float, low: float, strict: bool = False) -> Rule:
         ok = value > low if strict else value >= low
-        return (path, ok, f"must be {'>' if strict else '>='} {low:g}, got {value:g}")
+        return (path, ok, f"must be {'>' if strict else '>='} {_num(low)}, got {_num(value)}")
 
     def between(path: str, value: float, low: float, high: float) -> Rule:
-        return (path, low <= value <= high, f"must be in [{low:g}, {high:g}], got {value:g}")
+        return (
+            path,
+            low <= value <= high,
+            f"must be in [{_num(low)}, {_num(high)}], got {_num(value)}",
+        )
+
+    def at_most(path: str, value: float, high: float) -> Rule:
+        return (path, value <= high, f"must be <= {_num(high)}, got {_num(value)}")
 
     a = s.area
     yield at_least("area.size_km_x", a.size_km_x, 0, strict=True)
     yield at_least("area.size_km_y", a.size_km_y, 0, strict=True)
-    yield at_least("area.cells_x", a.cells_x, 1)
-    yield at_least("area.cells_y", a.cells_y, 1)
+    yield at_most("area.size_km_x", a.size_km_x, MAX_AREA_KM)
+    yield at_most("area.size_km_y", a.size_km_y, MAX_AREA_KM)
+    yield between("area.cells_x", a.cells_x, 1, MAX_CELLS_PER_AXIS)
+    yield between("area.cells_y", a.cells_y, 1, MAX_CELLS_PER_AXIS)
     yield at_least("dt_s", s.dt_s, 0, strict=True)
-    yield at_least("steps", s.steps, 1)
+    yield between("steps", s.steps, 1, MAX_STEPS)
     yield between("origin.lat_deg", s.origin.lat_deg, -90, 90)
     yield between("origin.lon_deg", s.origin.lon_deg, -180, 180)
 
     yield ("targets", len(s.targets) > 0, "must list at least one target")
+    n_prior = len(s.prior_targets)
+    yield (
+        "targets",
+        n_prior <= MAX_PRIOR_TARGETS,
+        f"{n_prior} targets with a prior, more than the {MAX_PRIOR_TARGETS} allowed",
+    )
     seen: set[int] = set()
     for i, t in enumerate(s.targets):
         p = f"targets[{i}]"
@@ -194,6 +243,13 @@ def _rules(s: Scenario) -> Iterator[Rule]:
         yield between(f"{p}.centre_km[1]", h.centre_km[1], 0, a.size_km_y)
 
     yield from _uav_rules(s, s.uavs)
+    positions = (s.steps + 1) * (s.uavs.count + len(s.targets))
+    yield (
+        "steps",
+        positions <= MAX_TRACK_POSITIONS,
+        f"{s.steps} steps x ({s.uavs.count} UAVs + {len(s.targets)} targets) record "
+        f"{positions:,} positions, more than the {MAX_TRACK_POSITIONS:,} a run may keep",
+    )
 
     ip = s.iapf
     for name in ("k_att", "k_srp", "beta", "k_trp", "d0_km", "urp_b"):
@@ -236,6 +292,7 @@ def _rules(s: Scenario) -> Iterator[Rule]:
     for name in ("alpha", "beta", "k_att", "attraction_threshold", "attraction_range_km"):
         yield at_least(f"aco.{name}", getattr(ac, name), 0)
     yield at_least("aco.epsilon", ac.epsilon, 0, strict=True)
+    yield _radius_rule("aco.attraction_range_km", ac.attraction_range_km, a)
 
     for i, f in enumerate(s.failures):
         yield between(f"failures[{i}].count", f.count, 0, s.uavs.count)
@@ -246,7 +303,7 @@ def _rules(s: Scenario) -> Iterator[Rule]:
 
 def _uav_rules(s: Scenario, u: UavSpec) -> Iterator[Rule]:
     a = s.area
-    yield ("uavs.count", 1 <= u.count <= 250, f"must be in [1, 250], got {u.count}")
+    yield ("uavs.count", 1 <= u.count <= MAX_UAVS, f"must be in [1, {MAX_UAVS}], got {u.count}")
     yield ("uavs.speed_m_s", u.speed_m_s > 0, f"must be > 0, got {u.speed_m_s:g}")
     step_km = u.speed_m_s * s.dt_s / 1000.0
     one_cell = (
@@ -261,6 +318,7 @@ def _uav_rules(s: Scenario, u: UavSpec) -> Iterator[Rule]:
     turn_ok = u.max_turn_deg in (45.0, 90.0, 135.0)
     yield ("uavs.max_turn_deg", turn_ok, f"must be 45, 90 or 135, got {u.max_turn_deg:g}")
     yield ("uavs.sensor_radius_km", u.sensor_radius_km > 0, "must be > 0")
+    yield _radius_rule("uavs.sensor_radius_km", u.sensor_radius_km, a)
     yield ("uavs.min_separation_km", u.min_separation_km >= 0, "must be >= 0")
     if u.start_cells is not None:
         yield (
@@ -286,6 +344,15 @@ def _uav_rules(s: Scenario, u: UavSpec) -> Iterator[Rule]:
                 d > h.radius_km,
                 f"UAV {i} would start inside threat {h.id}",
             )
+
+
+def _radius_rule(path: str, radius_km: float, a: Area) -> Rule:
+    limit_km = MAX_RADIUS_CELLS * min(a.cell_km_x, a.cell_km_y)
+    return (
+        path,
+        radius_km <= limit_km,
+        f"must be <= {limit_km:g} ({MAX_RADIUS_CELLS} cells), got {radius_km:g}",
+    )
 
 
 def start_cells(s: Scenario) -> list[tuple[int, int]]:
@@ -317,7 +384,18 @@ def check_rules(s: Scenario) -> Scenario:
     return s
 
 
+def check_sizes(data: Any) -> None:
+    """Raise ScenarioError for a list longer than its bound, before anything is built."""
+    if not isinstance(data, dict):
+        return
+    for key, limit in _LISTS.items():
+        value = data.get(key)
+        if isinstance(value, list) and len(value) > limit:
+            raise ScenarioError(key, f"lists {len(value)}, more than the {limit} allowed")
+
+
 def to_scenario(data: Any) -> Scenario:
     """Build and check a Scenario from merged YAML data."""
+    check_sizes(data)
     scenario = build(Scenario, data)
     return check_rules(typing.cast(Scenario, scenario))

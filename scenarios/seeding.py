@@ -12,6 +12,10 @@ from enum import IntEnum
 
 import numpy as np
 
+MAX_SEED = 2**64 - 1
+"""Largest run seed: HLAPF_MISSION_START carries it as a uint64, so every seed
+`gcs simulate` takes can be flown by `gcs serve` too."""
+
 
 class Stream(IntEnum):
     """Subsystems that draw random numbers."""
@@ -26,7 +30,7 @@ class Stream(IntEnum):
 
 def rng(seed: int, stream: Stream, index: int = 0) -> np.random.Generator:
     """The generator of `stream` number `index` of the run with `seed`."""
-    if seed < 0:
-        raise ValueError(f"seed must be >= 0, got {seed}")
+    if not 0 <= seed <= MAX_SEED:
+        raise ValueError(f"seed must be in 0..{MAX_SEED}, got {seed}")
     seq = np.random.SeedSequence(entropy=seed, spawn_key=(int(stream), index))
     return np.random.Generator(np.random.PCG64(seq))

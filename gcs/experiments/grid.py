@@ -27,6 +27,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from gcs.sim import PLANNERS
 from scenarios import Scenario, ScenarioError, load_scenario, scenario_hash
+from scenarios.seeding import MAX_SEED
 
 FailureSetting = tuple[tuple[int, int], ...]
 """Extra UAV failures of one setting: (count, step) pairs, `()` for none."""
@@ -34,6 +35,8 @@ FailureSetting = tuple[tuple[int, int], ...]
 _SET_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 RUN_ID_CHARS = 16
 """Hex digits of a run id (64 bits: collisions are negligible for any grid)."""
+MAX_RUNS = 100_000
+"""Seeds per setting (the paper: 100); a grid lists all its runs before the first starts."""
 
 
 class GridError(ValueError):
@@ -254,8 +257,14 @@ def _check_spec(spec: GridSpec) -> None:
         raise GridError("failures", f"a failure setting is listed twice: {', '.join(labels)}")
     if spec.runs < 1:
         raise GridError("runs", f"must be >= 1, got {spec.runs}")
+    if spec.runs > MAX_RUNS:
+        raise GridError("runs", f"must be <= {MAX_RUNS}, got {spec.runs}")
     if spec.base_seed < 0:
         raise GridError("seed", f"must be >= 0, got {spec.base_seed}")
+    if spec.base_seed + spec.runs - 1 > MAX_SEED:
+        raise GridError(
+            "seed", f"the last seed {spec.base_seed + spec.runs - 1} exceeds {MAX_SEED} (a uint64)"
+        )
     if spec.steps is not None and spec.steps < 1:
         raise GridError("steps", f"must be >= 1, got {spec.steps}")
 
