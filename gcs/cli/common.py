@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import re
 import sys
 from typing import NoReturn
 
-from scenarios import Scenario, ScenarioError, load_scenario
+from scenarios import Scenario, load_scenario
+from scenarios.seeding import MAX_SEED
 
 
 class UsageError(Exception):
@@ -64,8 +67,9 @@ def parse_failures(texts: list[str]) -> list[tuple[int, int]]:
 
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """Load the scenario the common options describe (raises ScenarioError)."""
-    if getattr(args, "seed", 0) is not None and getattr(args, "seed", 0) < 0:
-        fail_usage(f"--seed must be >= 0, got {args.seed}")
+    seed = getattr(args, "seed", None)
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        fail_usage(f"--seed must be in 0..{MAX_SEED} (a uint64), got {seed}")
     if args.uavs is not None and args.uavs < 1:
         fail_usage(f"--uavs must be >= 1, got {args.uavs}")
     if args.steps is not None and args.steps < 1:
@@ -81,8 +85,19 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 def report_error(prog: str, exc: Exception) -> int:
     """Print a user's error without a traceback; return exit code 2."""
-    if isinstance(exc, ScenarioError):
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-    else:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+    print(f"{prog}: error: {exc}", file=sys.stderr)
     return 2
+
+
+def stdout_closed(prog: str) -> int:
+    """The reader of stdout left (`gcs simulate --json | head -c 100`): say so once, exit 1.
+
+    stdout is pointed at /dev/null, so that Python's final flush does not
+    complain a second time.
+    """
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    with contextlib.suppress(OSError):
+        print(f"{prog}: stdout was closed before all output was written", file=sys.stderr)
+    return 1

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 
 from gcs.cli import experiment, reproduce, serve, simulate
-from gcs.cli.common import UsageError, report_error
+from gcs.cli.common import UsageError, report_error, stdout_closed
 from scenarios import ScenarioError
 
 
@@ -34,9 +34,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # here, so that a closed pipe is reported below, not at exit
+        return code
     except (ScenarioError, UsageError) as exc:
         return report_error("gcs", exc)
+    except BrokenPipeError:
+        return stdout_closed("gcs")
     except KeyboardInterrupt:
         print("gcs: interrupted", file=sys.stderr)
         return 130

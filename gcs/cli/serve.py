@@ -23,7 +23,7 @@ from gcs.mqtt.settings import MqttSettings
 from gcs.result import human_summary
 from gcs.server import records
 from gcs.server.config import ServeConfig
-from gcs.server.errors import MissionError
+from gcs.server.errors import LinkOpenError, MissionError
 from gcs.server.flight import PLANNERS
 from gcs.server.observe import StepObserver
 from gcs.server.progress import StatusLine
@@ -227,6 +227,27 @@ def scenario_args(args: argparse.Namespace) -> list[str]:
     return out
 
 
+def _make_folder(folder: Path) -> Path | None:
+    """Create the records folder (--out); return the topmost folder created (None: it existed)."""
+    missing = [p for p in (folder, *folder.parents) if not p.exists()]
+    if folder.exists() and not folder.is_dir():
+        fail_usage(f"--out {folder}: is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        fail_usage(f"--out {folder}: {exc.strerror or exc}")
+    return missing[-1] if missing else None
+
+
+def _drop_if_empty(top: Path) -> None:
+    """Remove the folders this run created if nothing was written in them (a failed start)."""
+    if not top.is_dir() or any(p.is_file() for p in top.rglob("*")):
+        return
+    for p in sorted(top.rglob("*"), key=lambda q: len(q.parts), reverse=True):
+        p.rmdir()
+    top.rmdir()
+
+
 def _is_path(name: str) -> bool:
     return name.endswith((".yaml", ".yml")) or Path(name).exists()
 
@@ -240,14 +261,19 @@ def run(args: argparse.Namespace) -> int:
         # the bridge's topics and last will name the mission before it is announced
         config = replace(config, mission_id=secrets.randbits(32))
     folder = Path(args.out) if args.out else records.default_folder(args.seed)
-    folder.mkdir(parents=True, exist_ok=True)
     tlog = Path(args.tlog) if args.tlog else folder / records.TLOG_NAME
+    if args.tlog and not tlog.parent.is_dir():
+        fail_usage(f"--tlog {args.tlog}: no such directory {str(tlog.parent)!r}")
+    created = _make_folder(folder)
     line = StatusLine(sys.stderr) if sys.stderr.isatty() else None
     _configure_logging(line)
     observers: list[StepObserver] = [line] if line is not None else []
     t0 = time.perf_counter()
     try:
         outcome = asyncio.run(_serve(args, scenario, config, tlog, folder, observers, mqtt))
+    except LinkOpenError as exc:
+        flag = "--connect" if config.connect is not None else "--listen"
+        fail_usage(f"{flag} {exc.connection}: {exc.reason}")
     except MissionError as exc:
         if line is not None:
             line.clear()
@@ -260,12 +286,14 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if line is not None:
             line.clear()
+        if created is not None:
+            _drop_if_empty(created)
     records.write_records(folder, outcome)
     result = outcome.result
     if args.json:
-        print(records.summary_json(result))
+        print(records.summary_json(result), flush=True)
     else:
-        print(human_summary(result))
+        print(human_summary(result), flush=True)
     _report(outcome, folder, time.perf_counter() - t0)
     return 0
 

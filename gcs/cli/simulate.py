@@ -76,13 +76,19 @@ def run(args: argparse.Namespace) -> int:
         fail_usage("--mqtt-step-s: needs --mqtt URL")
     if not (math.isfinite(step_s) and step_s >= 0):
         fail_usage(f"--mqtt-step-s: must be >= 0, got {step_s}")
+    if args.plot is not None:
+        from gcs.plot import plot_problem
+
+        problem = plot_problem(args.plot)
+        if problem is not None:  # said now, not after the run
+            fail_usage(f"--plot {args.plot}: {problem}")
     result = simulate(scenario, args.planner, args.seed)
     if settings is not None:
         publish_run(result, settings, step_s)
     if args.json:
-        print(json.dumps(result.summary(), sort_keys=True))
+        print(json.dumps(result.summary(), sort_keys=True), flush=True)
     else:
-        print(human_summary(result))
+        print(human_summary(result), flush=True)
     print(f"wall time {result.wall_time_s:.2f} s", file=sys.stderr)
     if args.plot:
         from gcs.plot import plot_run

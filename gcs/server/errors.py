@@ -8,9 +8,35 @@ command line or scenario.
 
 from __future__ import annotations
 
+import errno
+import socket
+
 
 class MissionError(Exception):
     """The mission was aborted; the message says why and who."""
+
+
+class LinkOpenError(Exception):
+    """The ground station's UDP port could not be opened (in use, no such address or host).
+
+    Not a MissionError: nothing was flown, and the command line blames the
+    option that named the port (exit code 2).
+    """
+
+    def __init__(self, connection: str, exc: OSError) -> None:
+        self.connection = connection
+        reason = _REASONS.get(exc.errno or 0) or exc.strerror or str(exc)
+        if isinstance(exc, socket.gaierror):
+            reason = f"cannot resolve the host ({exc.strerror})"
+        self.reason = reason
+        super().__init__(f"{connection}: {reason}")
+
+
+_REASONS = {
+    errno.EADDRINUSE: "the port is in use (another gcs serve, MAVProxy or mavlink-router?)",
+    errno.EADDRNOTAVAIL: "not an address of this machine",
+    errno.EACCES: "permission denied (ports below 1024 need root)",
+}
 
 
 class DiscoveryTimeoutError(MissionError):
@@ -30,7 +56,10 @@ class ScenarioMismatchError(MissionError):
 
     def __init__(self, sysid: int, text: str) -> None:
         self.sysid = sysid
-        super().__init__(f"system id {sysid} refused the mission: {text!r}")
+        super().__init__(
+            f"system id {sysid} refused the mission: {text!r} (start the vehicles with the "
+            "ground station's --scenario, --set, --uavs, --steps and --fail)"
+        )
 
 
 class SetupTimeoutError(MissionError):

@@ -20,6 +20,7 @@ from typing import Any
 from gcs.result import RunResult
 from gcs.server import sequence
 from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
+from gcs.server.errors import LinkOpenError
 from gcs.server.flight import Flight, MissionPlan
 from gcs.server.lockstep import Lockstep
 from gcs.server.observe import StepObserver
@@ -74,6 +75,8 @@ async def serve(
 ) -> ServeOutcome:
     """Fly `scenario` with `planner` and `seed` over MAVLink; raises MissionError on abort.
 
+    LinkOpenError when the port cannot be opened: then nothing was written.
+
     `observers` see every recorded step; `watchers` run beside the mission and
     abort it by raising (they are read after `on_listening`, which may add to
     them).
@@ -84,17 +87,21 @@ async def serve(
     expect = scenario.uavs.count if config.expect is None else config.expect
     if expect > scenario.uavs.count:
         raise ValueError(f"expect: {expect} vehicles, but the scenario has {scenario.uavs.count}")
-    link = await open_link(
-        config.connection,
-        source_system=GCS_SYSTEM_ID,
-        source_component=ardupilot.GCS_COMPONENT,
-        tlog_path=tlog_path,
-    )
+    try:
+        link = await open_link(
+            config.connection,
+            source_system=GCS_SYSTEM_ID,
+            source_component=ardupilot.GCS_COMPONENT,
+            tlog_path=tlog_path,
+        )
+    except OSError as exc:  # the port is taken, the address not ours, the host unknown
+        raise LinkOpenError(config.connection, exc) from exc
     try:
         _log.info(
-            "%s on %s:%d for %d vehicle(s), system ids %d..%d; mission id %d",
-            "listening" if config.connect is None else f"connected to {config.connect} from",
+            "%s %s:%d; waiting up to %g s for %d vehicle(s), system ids %d..%d; mission id %d",
+            "listening on" if config.connect is None else f"dialling {config.connect} from",
             *link.local_address,
+            config.discovery_timeout_s,
             expect,
             plan.first_sysid,
             plan.first_sysid + scenario.uavs.count - 1,
