@@ -33,6 +33,7 @@ from protocol.codec import MavlinkMessage
 from protocol.geo import e7_to_deg
 from protocol.link import Address, LinkClosedError, MavlinkLink, Received
 from protocol.messages import PrivateMessage
+from protocol.statustext import StatustextAssembler
 
 _log = logging.getLogger("gcs.server")
 
@@ -107,6 +108,7 @@ class Station:
         """Set whenever a system is registered, lost or back; waiters clear it."""
         self.stats = StationStats()
         self._said: set[tuple[int, str]] = set()
+        self._texts = StatustextAssembler()
 
     # --- sending ----------------------------------------------------------------
 
@@ -199,12 +201,12 @@ class Station:
         elif kind == "COMMAND_ACK":
             self.commander.receive(msg)
         elif kind == "STATUSTEXT":
-            text = msg.text
-            if isinstance(text, bytes | bytearray):
-                text = bytes(text).rstrip(b"\0").decode("utf-8", "replace")
-            self._say(sysid, int(msg.severity), str(text))
+            text = self._texts.add(msg)  # None until the last chunk of a long text
+            if text is None:
+                return
+            self._say(sysid, int(msg.severity), text)
             if self.listener is not None:
-                self.listener.statustext(sysid, int(msg.severity), str(text))
+                self.listener.statustext(sysid, int(msg.severity), text)
         elif msg.get_msgId() in encoding.PRIVATE_MESSAGE_IDS:
             if kind == "HLAPF_PLANNER_STATUS":  # the planner's own (a payload's are not)
                 self.fleet[sysid].planner_component = msg.get_srcComponent()

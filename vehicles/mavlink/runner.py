@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from protocol.codec import MavlinkMessage
-from protocol.connection import ConnectionSpec
+from protocol.connection import ConnectionSpec, LinkMode
 from protocol.link import LinkClosedError, MavlinkLink, open_link
 from vehicles.mavlink.vehicle import AUTOPILOT_COMPONENT, Vehicle, VehicleConfig
 
@@ -27,6 +27,52 @@ IDLE_WAIT_S = 1.0
 """Longest wait for a message when the vehicle has nothing scheduled."""
 MIN_WAIT_S = 0.001
 """Shortest wait: a zero timeout would not even look at messages already queued."""
+SILENCE_WARNING_S = 5.0
+"""Nothing heard for this long: say so, then every SILENCE_REPEAT_S (a vehicle waits for
+its ground station forever, heartbeating, and would otherwise wait in silence)."""
+SILENCE_REPEAT_S = 60.0
+"""How often a lasting silence is said again."""
+
+
+@dataclass(kw_only=True, slots=True)
+class SilenceWatch:
+    """Says when a vehicle has heard nothing for a while, and when it hears again."""
+
+    sysid: int
+    connection: ConnectionSpec
+    heard_s: float
+    """When something last arrived (or the vehicle started)."""
+    warned_s: float | None = None
+    """When the last warning was given; None: not silent."""
+
+    def heard(self, now_s: float) -> None:
+        """Something arrived."""
+        if self.warned_s is not None:
+            _log.info("vehicle %d: hearing %s again", self.sysid, self.connection)
+        self.heard_s, self.warned_s = now_s, None
+
+    def check(self, now_s: float) -> None:
+        """Warn when silent for SILENCE_WARNING_S, again every SILENCE_REPEAT_S."""
+        silent_s = now_s - self.heard_s
+        if self.warned_s is None:
+            due, since = SILENCE_WARNING_S, self.heard_s
+        else:
+            due, since = SILENCE_REPEAT_S, self.warned_s
+        if now_s - since < due:
+            return
+        self.warned_s = now_s
+        hint = (
+            "waiting for a ground station to send to it"
+            if self.connection.mode is LinkMode.UDPIN
+            else "is a ground station (gcs serve) listening there?"
+        )
+        _log.warning(
+            "vehicle %d: nothing heard on %s for %d s: %s",
+            self.sysid,
+            self.connection,
+            int(silent_s),
+            hint,
+        )
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -57,9 +103,13 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
     host, port = link.local_address
     _log.info("vehicle %d on %s (local %s:%d)", config.sysid, launch.connection, host, port)
     vehicle = Vehicle(config, now_s=time.monotonic())
+    silence = SilenceWatch(
+        sysid=config.sysid, connection=launch.connection, heard_s=time.monotonic()
+    )
     errors = 0
     try:
         while True:
+            silence.check(time.monotonic())
             _send_all(link, vehicle.poll(time.monotonic()))
             deadline = vehicle.deadline_s
             if deadline is None:
@@ -70,6 +120,7 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
                 received = await asyncio.wait_for(link.recv(), timeout=wait_s)
             except TimeoutError:
                 continue
+            silence.heard(time.monotonic())
             try:
                 _send_all(link, vehicle.receive(received.message, time.monotonic()))
             except Exception:  # a vehicle survives any message, as an autopilot must
