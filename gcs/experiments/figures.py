@@ -21,7 +21,7 @@ from matplotlib.axes import Axes
 from gcs.experiments.grid import Setting
 from gcs.experiments.results import SettingResults
 from gcs.experiments.stats import mean_band
-from gcs.plot import draw_run
+from gcs.plot import add_legend, draw_run, legend_room, save_figure
 from gcs.sim import simulate
 
 DPI = 120
@@ -35,11 +35,7 @@ def planner_label(planner: str) -> str:
 
 
 def _save(fig: plt.Figure, path: str | Path) -> Path:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=DPI)
 
 
 def draw_curve(
@@ -138,22 +134,30 @@ def figure_final_bars(
     return _save(fig, path)
 
 
-def figure_trajectories(
-    settings: Sequence[Setting], seed: int, path: str | Path, *, title: str
-) -> Path:
-    """Fig. 4 / Fig. 6: one re-simulated run per setting, side by side."""
+def trajectories_figure(settings: Sequence[Setting], seed: int, *, title: str) -> plt.Figure:
+    """Fig. 4 / Fig. 6: one re-simulated run per setting, side by side, one legend below."""
     n = len(settings)
-    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 5.6), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 6.4), squeeze=False)
+    entries = []
     for ax, s in zip(axes[0], settings, strict=True):
         run = simulate(s.scenario, s.planner, seed)
         c = run.curves
-        draw_run(
+        drawn = draw_run(
             ax,
             run,
             title=f"{planner_label(s.planner)}, {s.uavs} UAVs, seed {seed}: "
             f"{c.targets_found[-1]}/{len(s.scenario.targets)} targets, "
             f"{100 * c.coverage[-1]:.1f} %",
         )
+        entries.append(drawn)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    return _save(fig, path)
+    legend = add_legend(fig, entries, ncol=min(6, 2 * n + 1))
+    fig.tight_layout(rect=(0, legend_room(fig, legend), 1, 1))
+    return fig
+
+
+def figure_trajectories(
+    settings: Sequence[Setting], seed: int, path: str | Path, *, title: str
+) -> Path:
+    """Fig. 4 / Fig. 6 (`trajectories_figure`) written to `path`."""
+    return _save(trajectories_figure(settings, seed, title=title), path)
