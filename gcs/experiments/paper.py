@@ -9,14 +9,17 @@ that the report compares them mechanically instead of by hand.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
-from gcs.experiments.grid import FailureSetting, GridSpec, OverrideSet
+from gcs.experiments.grid import FailureSetting, Grid, GridSpec, OverrideSet, expand_grid
 from scenarios import load_scenario
 
 PAPER_STEPS = 250
 """Iterations of every run in the paper (Sect. 3.2)."""
+PUBLISHED_RUNS = 100
+"""Monte Carlo runs per setting behind the paper's means (Sect. 3)."""
 PLANNERS_32 = ("hl-apf", "iapf", "hapf-aco")
 UAV_COUNTS_33 = (10, 15, 20)
 TABLE4_SETS = (
@@ -39,6 +42,9 @@ EXPERIMENTS = {
     "sect3.4": "3.4 CS mechanisms (Table 4)",
     "sect3.5": "3.5 Robustness to UAV failures (Fig. 9)",
 }
+EXPERIMENT_RUNS = {key: PUBLISHED_RUNS for key in EXPERIMENTS}
+"""Seeds per setting of each experiment unless `--runs` says otherwise: a full
+reproduction has at least these (`shortfall`)."""
 
 
 def fig9_failures(steps: int) -> tuple[FailureSetting, ...]:
@@ -48,15 +54,22 @@ def fig9_failures(steps: int) -> tuple[FailureSetting, ...]:
 
 
 def paper_grids(
-    *, runs: int, base_seed: int = 0, steps: int | None = None, scenario: str = "paper"
+    *,
+    runs: int | None = None,
+    base_seed: int = 0,
+    steps: int | None = None,
+    scenario: str = "paper",
 ) -> dict[str, GridSpec]:
     """The four experiments of Section 3 (`steps` other than 250 only for smoke runs).
 
+    `runs` None gives each experiment its EXPERIMENT_RUNS; with every default
+    these are the published settings (`shortfall` compares against them).
     Fig. 9's failure steps are scaled to the runs' length if it is not 250.
     """
     run_steps = steps if steps is not None else load_scenario(scenario).steps
 
     def spec(
+        key: str,
         planners: tuple[str, ...],
         uavs: tuple[int, ...],
         sets: tuple[OverrideSet, ...] = (OverrideSet(name="default"),),
@@ -69,16 +82,61 @@ def paper_grids(
             sets=sets,
             failures=failures,
             steps=steps,
-            runs=runs,
+            runs=EXPERIMENT_RUNS[key] if runs is None else runs,
             base_seed=base_seed,
         )
 
     return {
-        "sect3.2": spec(PLANNERS_32, (10,)),
-        "sect3.3": spec(PLANNERS_32, UAV_COUNTS_33),
-        "sect3.4": spec(("hl-apf",), (10,), sets=TABLE4_SETS),
-        "sect3.5": spec(("hl-apf",), (10,), failures=fig9_failures(run_steps)),
+        "sect3.2": spec("sect3.2", PLANNERS_32, (10,)),
+        "sect3.3": spec("sect3.3", PLANNERS_32, UAV_COUNTS_33),
+        "sect3.4": spec("sect3.4", ("hl-apf",), (10,), sets=TABLE4_SETS),
+        "sect3.5": spec("sect3.5", ("hl-apf",), (10,), failures=fig9_failures(run_steps)),
     }
+
+
+def paper_experiments(
+    *,
+    runs: int | None = None,
+    base_seed: int = 0,
+    steps: int | None = None,
+    scenario: str = "paper",
+) -> dict[str, Grid]:
+    """`paper_grids` expanded (every scenario loaded and checked)."""
+    specs = paper_grids(runs=runs, base_seed=base_seed, steps=steps, scenario=scenario)
+    return {key: expand_grid(spec) for key, spec in specs.items()}
+
+
+def shortfall(grids: Mapping[str, Grid]) -> list[str]:
+    """How `grids` fall short of Section 3 as published; empty for a full reproduction.
+
+    The published settings are `paper_experiments()` with its defaults: the
+    same settings (resolved scenarios, so `--steps 250` is no shortfall) and
+    at least as many runs per setting; the first seed is free.
+    """
+    published = paper_experiments()
+    runs: dict[str, tuple[int, int]] = {}
+    out: list[str] = []
+    for key, ref in published.items():
+        got = grids.get(key)
+        if got is None:
+            out.append(f"no {key}")
+            continue
+        if len(got.seeds) < len(ref.seeds):
+            runs[key] = (len(got.seeds), len(ref.seeds))
+        steps, ref_steps = got.settings[0].steps, ref.settings[0].steps
+        if steps != ref_steps:
+            out.append(f"steps per run {steps} (published: {ref_steps})")
+        elif [(s.key, s.scenario_hash) for s in got.settings] != [
+            (s.key, s.scenario_hash) for s in ref.settings
+        ]:
+            out.append(f"scenario {got.spec.scenario!r} (published: {ref.spec.scenario!r})")
+    if len(runs) == len(published) and len(set(runs.values())) == 1:
+        n, ref_n = next(iter(runs.values()))
+        out.insert(0, f"runs per setting {n} (published: {ref_n})")
+    else:
+        for key, (n, ref_n) in runs.items():
+            out.insert(0, f"runs per setting in {key} {n} (published: {ref_n})")
+    return list(dict.fromkeys(out))
 
 
 def fig9_keys(steps: int) -> list[tuple[str, str]]:

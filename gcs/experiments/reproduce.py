@@ -24,14 +24,13 @@ from gcs.experiments.figures import (
     figure_trajectories,
 )
 from gcs.experiments.files import atomic_write_text
-from gcs.experiments.grid import Grid, expand_grid
+from gcs.experiments.grid import Grid
 from gcs.experiments.outputs import write_outputs
 from gcs.experiments.paper import (
     PUBLISHED,
     UAV_COUNTS_33,
     fig9_keys,
     paper_claims,
-    paper_grids,
 )
 from gcs.experiments.provenance import provenance
 from gcs.experiments.report import ReportInputs, render, table4_markdown
@@ -106,13 +105,10 @@ def paper_figures(
 
 def reproduce_paper(
     *,
+    grids: Mapping[str, Grid],
     out_dir: str | Path,
     report_path: str | Path | None,
     executor: Executor,
-    runs: int = 100,
-    base_seed: int = 0,
-    steps: int | None = None,
-    scenario: str = "paper",
     command: str = "gcs reproduce paper",
     discussion_path: str | Path = "docs/experiments-discussion.md",
     max_new_runs: int | None = None,
@@ -120,19 +116,16 @@ def reproduce_paper(
     store_messages: list[str] | None = None,
     figures_dir: str | Path | None = None,
 ) -> Reproduction:
-    """Run Section 3 into `out_dir`; write `report_path` (None: no report) once complete.
+    """Run Section 3's `grids` (`paper_experiments`) into `out_dir`; write `report_path`
+    (None: no report) once complete.
 
     Figures go to `figures_dir` (default `out_dir`), e.g. a committed folder
-    while the bulky runs stay in an ignored one.
+    while the bulky runs stay in an ignored one. Where a reduced run may
+    write is the caller's choice (`gcs reproduce` asks `paper.shortfall`).
     """
     t0 = time.perf_counter()
     out = Path(out_dir)
-    grids = {
-        k: expand_grid(spec)
-        for k, spec in paper_grids(
-            runs=runs, base_seed=base_seed, steps=steps, scenario=scenario
-        ).items()
-    }
+    base_seed = grids["sect3.2"].spec.base_seed
     all_runs = [r for g in grids.values() for r in g.runs()]
     prov = provenance(command)
     with RunStore(out) as store:
@@ -146,7 +139,7 @@ def reproduce_paper(
             progress=progress,
             description="Section 3",
         )
-        rep = Reproduction(grids=grids, outcome=outcome)
+        rep = Reproduction(grids=dict(grids), outcome=outcome)
         for k, g in grids.items():
             rep.results[k] = collect(g, store)
             write_outputs(rep.results[k], out / k, g.spec, prov)
