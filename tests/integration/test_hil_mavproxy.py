@@ -19,7 +19,6 @@ simulated autopilots fly one cell per step period (speed-up 50: 0.2 s).
 from __future__ import annotations
 
 import json
-import shutil
 import signal
 import socket
 import subprocess
@@ -30,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from tools import find_tool, skip_without
 
 from protocol import codec
 from protocol.geo import scenario_geo
@@ -38,7 +38,7 @@ from scenarios import load_scenario
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 
-MAVPROXY = shutil.which("mavproxy.py")
+MAVPROXY = find_tool("mavproxy.py")
 UAVS, STEPS, SPEEDUP, SEED = 3, 30, 50.0, 0
 SCENARIO_ARGS = [
     "--scenario",
@@ -96,7 +96,9 @@ class Processes:
                 child.wait()
 
 
-@pytest.mark.skipif(MAVPROXY is None, reason="mavproxy.py (pip install MAVProxy) not installed")
+@pytest.mark.skipif(
+    skip_without(MAVPROXY, "mavproxy.py"), reason="mavproxy.py (pip install MAVProxy) not installed"
+)
 def test_companions_fly_the_mission_through_mavproxy_in_real_time(tmp_path: Path) -> None:
     assert MAVPROXY is not None
     procs = Processes(tmp_path)

@@ -23,7 +23,6 @@ from __future__ import annotations
 import asyncio
 import json
 import math
-import shutil
 import signal
 import socket
 import subprocess
@@ -34,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from tools import find_tool, skip_without
 
 from protocol import ardupilot, codec, encoding
 from protocol.command import CommandInt, CommandLong
@@ -44,7 +44,7 @@ from scenarios import load_scenario
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(90)]
 
-MAVPROXY = shutil.which("mavproxy.py")
+MAVPROXY = find_tool("mavproxy.py")
 GEO = scenario_geo(load_scenario("paper"))
 MAVPROXY_TARGET = (12, 30)
 """Where MAVProxy's own `guided` sends vehicle 1."""
@@ -125,7 +125,9 @@ async def approach(link: MavlinkLink, sysid: int, cell: tuple[int, int]) -> list
     return distances
 
 
-@pytest.mark.skipif(MAVPROXY is None, reason="mavproxy.py (pip install MAVProxy) not installed")
+@pytest.mark.skipif(
+    skip_without(MAVPROXY, "mavproxy.py"), reason="mavproxy.py (pip install MAVProxy) not installed"
+)
 def test_mavproxy_sees_the_vehicles_flies_them_and_logs_them(tmp_path: Path) -> None:
     assert MAVPROXY is not None
     vehicle_port = free_ports(2)
@@ -284,7 +286,9 @@ def mismatch(received: Received) -> bool:
     )
 
 
-@pytest.mark.skipif(MAVPROXY is None, reason="mavproxy.py (pip install MAVProxy) not installed")
+@pytest.mark.skipif(
+    skip_without(MAVPROXY, "mavproxy.py"), reason="mavproxy.py (pip install MAVProxy) not installed"
+)
 def test_one_mavproxy_udpin_master_reaches_every_vehicle(tmp_path: Path) -> None:
     assert MAVPROXY is not None
     master_port = free_ports(1)

@@ -1,0 +1,37 @@
+"""Third-party programs the integration tests run, found where scripts/setup puts them.
+
+`scripts/setup` installs MAVProxy into `.venv/bin`, which is not on PATH when
+the tests run as `.venv/bin/python -m pytest` (as `scripts/test` does), so a
+program is looked for beside the running interpreter first, then on PATH.
+
+A test whose program is missing skips, unless HLAPF_REQUIRE_TOOLS names it
+(comma-separated; `scripts/test` sets `mavproxy.py`): then it runs and fails,
+so that a broken set-up cannot pass as a green run with skips.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+from pathlib import Path
+
+REQUIRE_ENV = "HLAPF_REQUIRE_TOOLS"
+
+
+def find_tool(name: str) -> str | None:
+    """The path of program `name`: beside this Python (a virtualenv's bin), else on PATH."""
+    beside = Path(sys.executable).parent / name
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    return shutil.which(name)
+
+
+def required_tools() -> set[str]:
+    """The programs HLAPF_REQUIRE_TOOLS says must be there."""
+    return {t.strip() for t in os.environ.get(REQUIRE_ENV, "").split(",") if t.strip()}
+
+
+def skip_without(path: str | None, name: str) -> bool:
+    """True when a test needing `name` (found at `path`) should skip: missing and not required."""
+    return path is None and name not in required_tools()
