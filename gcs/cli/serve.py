@@ -269,8 +269,10 @@ def run(args: argparse.Namespace) -> int:
     _configure_logging(line)
     observers: list[StepObserver] = [line] if line is not None else []
     t0 = time.perf_counter()
+    flown = False
     try:
         outcome = asyncio.run(_serve(args, scenario, config, tlog, folder, observers, mqtt))
+        flown = True
     except LinkOpenError as exc:
         flag = "--connect" if config.connect is not None else "--listen"
         fail_usage(f"{flag} {exc.connection}: {exc.reason}")
@@ -286,7 +288,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if line is not None:
             line.clear()
-        if created is not None:
+        if created is not None and not flown:
             _drop_if_empty(created)
     records.write_records(folder, outcome)
     result = outcome.result

@@ -110,3 +110,25 @@ def test_vehicles_without_a_ground_station_say_so() -> None:
     ), seen + rest
     assert time.monotonic() - t0 < 20
     assert "Traceback" not in seen + rest
+
+
+def test_a_flown_mission_keeps_the_folder_it_made_with_the_tlog_elsewhere(tmp_path: Path) -> None:
+    port, out, tlog = free_udp_port(), tmp_path / "new" / "run", tmp_path / "mission.tlog"
+    serve = [*SERVE, "--steps", "3", "--listen", f"udpin:127.0.0.1:{port}", "--out", str(out)]
+    vehicles = subprocess.Popen(
+        [*VEHICLES, "--steps", "3", "--gcs", f"udpout:127.0.0.1:{port}"],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        r = subprocess.run(
+            [*serve, "--tlog", str(tlog)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+    finally:
+        stop(vehicles)
+    assert r.returncode == 0, r.stderr
+    assert (out / "summary.json").is_file() and tlog.stat().st_size > 0
