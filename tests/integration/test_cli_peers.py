@@ -45,16 +45,19 @@ def stop(proc: subprocess.Popen[str]) -> str:
     return err
 
 
-def test_a_refusal_reaches_the_operator_whole(tmp_path: Path) -> None:
-    port, out = free_udp_port(), tmp_path / "run"
+def serve_with_vehicles(
+    vehicle_args: list[str], serve_args: list[str]
+) -> subprocess.CompletedProcess[str]:
+    """`vehicles spawn` (1 UAV) sending to a `gcs serve` on a free port; serve's result."""
+    port = free_udp_port()
     vehicles = subprocess.Popen(
-        [*VEHICLES, "--steps", "5", "--gcs", f"udpout:127.0.0.1:{port}"],
+        [*VEHICLES, *vehicle_args, "--gcs", f"udpout:127.0.0.1:{port}"],
         stderr=subprocess.PIPE,
         text=True,
     )
     try:
-        r = subprocess.run(
-            [*SERVE, "--steps", "6", "--listen", f"udpin:127.0.0.1:{port}", "--out", str(out)],
+        return subprocess.run(
+            [*SERVE, *serve_args, "--listen", f"udpin:127.0.0.1:{port}"],
             capture_output=True,
             text=True,
             timeout=60,
@@ -62,6 +65,10 @@ def test_a_refusal_reaches_the_operator_whole(tmp_path: Path) -> None:
         )
     finally:
         stop(vehicles)
+
+
+def test_a_refusal_reaches_the_operator_whole(tmp_path: Path) -> None:
+    r = serve_with_vehicles(["--steps", "5"], ["--steps", "6", "--out", str(tmp_path / "run")])
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
     error = [line for line in r.stderr.splitlines() if line.startswith("gcs: error:")]
@@ -113,22 +120,9 @@ def test_vehicles_without_a_ground_station_say_so() -> None:
 
 
 def test_a_flown_mission_keeps_the_folder_it_made_with_the_tlog_elsewhere(tmp_path: Path) -> None:
-    port, out, tlog = free_udp_port(), tmp_path / "new" / "run", tmp_path / "mission.tlog"
-    serve = [*SERVE, "--steps", "3", "--listen", f"udpin:127.0.0.1:{port}", "--out", str(out)]
-    vehicles = subprocess.Popen(
-        [*VEHICLES, "--steps", "3", "--gcs", f"udpout:127.0.0.1:{port}"],
-        stderr=subprocess.PIPE,
-        text=True,
+    out, tlog = tmp_path / "new" / "run", tmp_path / "mission.tlog"
+    r = serve_with_vehicles(
+        ["--steps", "3"], ["--steps", "3", "--out", str(out), "--tlog", str(tlog)]
     )
-    try:
-        r = subprocess.run(
-            [*serve, "--tlog", str(tlog)],
-            capture_output=True,
-            text=True,
-            timeout=60,
-            check=False,
-        )
-    finally:
-        stop(vehicles)
     assert r.returncode == 0, r.stderr
     assert (out / "summary.json").is_file() and tlog.stat().st_size > 0
