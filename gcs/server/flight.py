@@ -46,6 +46,10 @@ _log = logging.getLogger("gcs.server")
 
 MISMATCH_PREFIX = "HLAPF: scenario mismatch"
 """How a vehicle refuses a mission whose scenario differs from its own (docs/lockstep.md)."""
+MISMATCH_HINT = (
+    "(start the vehicles with the ground station's --scenario, --set, --uavs, --steps and --fail)"
+)
+"""Said after a vehicle's scenario refusal: what makes the two agree."""
 
 ANSWER_PREFIX = "HLAPF:"
 """Any other STATUSTEXT starting so, after the announcement, is the vehicle's answer to it."""
@@ -197,7 +201,7 @@ class Flight:
             named = _MISSION_IN_TEXT.search(text)
             if named is not None and int(named.group(1)) != self.plan.mission_id:
                 return
-            self.faulty(sysid, text[:200], reason=DropReason.REFUSED)
+            self.faulty(sysid, f"{text[:400]} {MISMATCH_HINT}", reason=DropReason.REFUSED)
         elif text.startswith(ANSWER_PREFIX):
             self._answer(sysid)
 

@@ -40,6 +40,7 @@ from protocol.geo import e7_to_deg
 from protocol.link import Address, LinkClosedError, MavlinkLink, Received
 from protocol.messages import PrivateMessage
 from protocol.peerlog import PeerWarnings
+from protocol.statustext import StatustextAssembler
 
 _log = logging.getLogger("gcs.server")
 
@@ -124,6 +125,7 @@ class Station:
         """PARAM_VALUEs the vehicles sent (the take-off reads TKOFF_ALT)."""
         self._said: dict[int, set[str]] = {}
         self._peer_log = PeerWarnings(_log)
+        self._texts = StatustextAssembler()
 
     # --- sending ----------------------------------------------------------------
 
@@ -231,12 +233,12 @@ class Station:
         elif kind == "PARAM_VALUE":
             self.params.heard(sysid, _param_id(msg.param_id), float(msg.param_value))
         elif kind == "STATUSTEXT":
-            text = msg.text
-            if isinstance(text, bytes | bytearray):
-                text = bytes(text).rstrip(b"\0").decode("utf-8", "replace")
-            self._say(sysid, int(msg.severity), str(text))
+            text = self._texts.add(msg)  # None until the last chunk of a long text
+            if text is None:
+                return
+            self._say(sysid, int(msg.severity), text)
             if self.listener is not None:
-                self.listener.statustext(sysid, int(msg.severity), str(text))
+                self.listener.statustext(sysid, int(msg.severity), text)
         elif msg.get_msgId() in encoding.PRIVATE_MESSAGE_IDS:
             if kind == "HLAPF_PLANNER_STATUS":  # the planner's own (a payload's are not)
                 self.fleet[sysid].planner_component = msg.get_srcComponent()
