@@ -25,6 +25,9 @@ from protocol.peerlog import escape
 
 _log = logging.getLogger("gcs.server")
 
+DETAIL_CHARS = 600
+"""How much of a vehicle's reason the abort quotes (a refusal is up to 400 characters of the
+vehicle's text and a hint)."""
 CONTESTED_RECHECK_S = 0.5
 """Discovery looks again this often whether a contested system id is settled."""
 
@@ -125,7 +128,7 @@ def any_left(flight: Flight, phase: str) -> None:
     if not flight.active_sysids():
         why = "; ".join(
             f"system id {d.sysid}: {d.reason.value}"
-            + (f" ({escape(d.detail)})" if d.detail else "")
+            + (f" ({escape(d.detail, limit=DETAIL_CHARS)})" if d.detail else "")
             for d in flight.roster.dropouts
         )
         raise NoVehicleLeftError(f"no vehicle is left after {phase}: {why}")

@@ -54,8 +54,9 @@ def test_reproduce_paper_smoke(tmp_path: Path, capsys: pytest.CaptureFixture[str
     cap = capsys.readouterr()
     assert "| Table 4 set 1: HL-APF, 10 UAVs, CS_ACT + cool-down | 19.62 |" in cap.out
     # 15 distinct settings x 2 seeds (sharing: 3.2 within 3.3, set 1 and no failure = default
-    # HL-APF), Table 4's three sets x 2 more seeds, the sensitivity's 3 sets x 2 UAV counts x 2
-    assert "48 runs computed" in cap.err
+    # HL-APF; --runs gives every experiment 2, Table 4 too), the sensitivity's 3 sets x 2 UAV
+    # counts x 2
+    assert "42 runs computed" in cap.err
     for name in ("fig4", "fig5", "fig6", "fig7", "fig8", "fig9"):
         assert _is_png(tmp_path / "figures" / f"{name}.png"), name
     for exp in ("sect3.2", "sect3.3", "sect3.4", "sect3.5", "sensitivity"):
@@ -69,7 +70,7 @@ def test_reproduce_paper_smoke(tmp_path: Path, capsys: pytest.CaptureFixture[str
     assert text.index("BEGIN HUMAN DISCUSSION") < text.index("We tried") < text.index("END HUMAN")
     for link in re.findall(r"!\[[^]]*\]\(([^)]+)\)", text):
         assert (report.parent / link).is_file(), link
-    assert "seeds 0..1 (3.4 CS mechanisms: 4)" in text and "hlapf-gcs" in text
+    assert "runs per setting: 2, seeds 0..1, the same seeds" in text and "hlapf-gcs" in text
     # everything is reused the second time
     assert main(argv) == 0
-    assert "all 48 runs were already stored" in capsys.readouterr().err
+    assert "all 42 runs were already stored" in capsys.readouterr().err
