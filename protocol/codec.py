@@ -26,10 +26,13 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import importlib.abc
+import importlib.machinery
 import importlib.metadata
 import importlib.util
 import io
 import os
+import py_compile
 import re
 import shutil
 import sys
@@ -192,18 +195,45 @@ def _run_mavgen(build_dir: Path) -> Path:
     return generated
 
 
+def bytecode_path(source: Path) -> Path:
+    """The compiled codec beside its source, for this Python (`sys.implementation.cache_tag`)."""
+    return source.with_suffix(f".{sys.implementation.cache_tag}.pyc")
+
+
+def _compile(source: Path) -> None:
+    """Write `bytecode_path(source)` atomically (its name already says which codec it is)."""
+    fd, tmp = tempfile.mkstemp(prefix=".pyc-", dir=source.parent)
+    os.close(fd)
+    try:
+        py_compile.compile(
+            str(source),
+            cfile=tmp,
+            doraise=True,
+            invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH,
+        )
+        os.replace(tmp, bytecode_path(source))
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+
+
 def build_codec(cache_dir: Path | None = None, *, force: bool = False) -> Path:
-    """Generate the codec into the cache unless it is there already; return its path.
+    """Generate the codec (and its bytecode) into the cache unless it is there; return its path.
 
     Safe to call from several processes at once: the lock makes all but one
     wait, and the winner's atomic rename means nobody sees a partial file.
+    The bytecode is written whatever PYTHONDONTWRITEBYTECODE says: compiling
+    1.8 MB of generated source costs each process 0.3 s of CPU and 80 MB of
+    peak memory, loading the bytecode 0.03 s and 10 MB (issue 14).
     """
     target = codec_path(cache_dir)
-    if target.is_file() and not force:
+    if target.is_file() and bytecode_path(target).is_file() and not force:
         return target
     target.parent.mkdir(parents=True, exist_ok=True)
     with _file_lock(target.with_suffix(".lock")):
         if target.is_file() and not force:
+            if not bytecode_path(target).is_file():  # a cache of an older build
+                _compile(target)
             return target  # another process built it while we waited
         build_dir = Path(tempfile.mkdtemp(prefix=".build-", dir=target.parent))
         try:
@@ -211,6 +241,7 @@ def build_codec(cache_dir: Path | None = None, *, force: bool = False) -> Path:
                 shutil.copyfile(xml, build_dir / xml.name)
             generated = _run_mavgen(build_dir)
             os.replace(generated, target)
+            _compile(target)
         finally:
             shutil.rmtree(build_dir, ignore_errors=True)
     return target
@@ -233,12 +264,18 @@ def mavlink_module() -> ModuleType:
     Built on first call, then loaded once per process.
     """
     path = ensure_codec()
-    spec = importlib.util.spec_from_file_location(MODULE_NAME, path)
-    if spec is None or spec.loader is None:  # pragma: no cover - only on a broken cache
+    compiled = bytecode_path(path)
+    loader: importlib.abc.Loader
+    if compiled.is_file():
+        loader = importlib.machinery.SourcelessFileLoader(MODULE_NAME, str(compiled))
+    else:  # pragma: no cover - a cache that could not take the bytecode
+        loader = importlib.machinery.SourceFileLoader(MODULE_NAME, str(path))
+    spec = importlib.util.spec_from_loader(MODULE_NAME, loader, origin=str(path))
+    if spec is None:  # pragma: no cover - only on a broken cache
         raise CodecBuildError(f"cannot load generated codec {path}")
     module = importlib.util.module_from_spec(spec)
     sys.modules[MODULE_NAME] = module
-    spec.loader.exec_module(module)
+    loader.exec_module(module)
     if module.WIRE_PROTOCOL_VERSION != "2.0":  # pragma: no cover - guards the build options
         raise CodecBuildError(f"{path}: expected a MAVLink 2 codec")
     return module

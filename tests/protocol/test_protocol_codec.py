@@ -110,6 +110,29 @@ def test_build_is_cached(tmp_path: Path) -> None:
     assert codec.build_codec(tmp_path) == path
     assert path.stat().st_mtime_ns == mtime
     assert not list(tmp_path.glob(".build-*"))
+    assert codec.bytecode_path(path).is_file()
+
+
+def test_the_bytecode_is_written_whatever_pythondontwritebytecode_says(tmp_path: Path) -> None:
+    """A process loads the compiled codec (0.03 s) rather than compiling 1.8 MB (0.3 s)."""
+    path = codec.build_codec(tmp_path)
+    compiled = codec.bytecode_path(path)
+    compiled.unlink()  # a cache written before the bytecode was
+    script = (
+        "from protocol import codec; import sys; m = codec.mavlink_module(); "
+        "print(type(m.__loader__).__name__)"
+    )
+    env = {
+        "HLAPF_MAVLINK_CACHE_DIR": str(tmp_path),
+        "PYTHONPATH": str(REPO_ROOT),
+        "PYTHONDONTWRITEBYTECODE": "1",
+    }
+    done = subprocess.run(
+        [sys.executable, "-c", script], env=env, cwd=REPO_ROOT, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert compiled.is_file()
+    assert done.stdout.strip() == "SourcelessFileLoader"
 
 
 def test_concurrent_builds_agree(tmp_path: Path) -> None:
