@@ -30,8 +30,9 @@ MAX_DEPTH = 16
 """Deepest nesting of YAML collections (targets[0].start_km, the schema's deepest, is at 4)."""
 MAX_STEPS = 100_000
 """Iterations of a run: 400 times the paper's 250."""
-MAX_UAVS = 250
-"""UAVs of a swarm: system ids 1..250 stay below the ground station's 255."""
+MAX_UAVS = 5000
+"""UAVs of a swarm (the dialect counts them in a uint16; past 254 they fly in several MAVLink
+networks, docs/lockstep.md). More UAVs than cells along the start edge start in rows."""
 MAX_TARGETS = 1000
 """Targets of a scenario (the paper has 20)."""
 MAX_PRIOR_TARGETS = 255
@@ -335,6 +336,16 @@ def _uav_rules(s: Scenario, u: UavSpec) -> Iterator[Rule]:
         for i, (ix, iy) in enumerate(u.start_cells):
             inside = 0 <= ix < a.cells_x and 0 <= iy < a.cells_y
             yield (f"uavs.start_cells[{i}]", inside, f"cell ({ix}, {iy}) is outside the grid")
+    else:
+        across = u.start_edge in ("west", "east")
+        along, depth = (a.cells_y, a.cells_x) if across else (a.cells_x, a.cells_y)
+        rows = -(-u.count // along)
+        yield (
+            "uavs.count",
+            rows <= depth,
+            f"{u.count} UAVs need {rows} rows of {along} cells at the {u.start_edge} edge, "
+            f"the grid has {depth}",
+        )
     for i, (ix, iy) in enumerate(start_cells(s)):
         x = (ix + 0.5) * a.cell_km_x
         y = (iy + 0.5) * a.cell_km_y
@@ -363,14 +374,18 @@ def start_cells(s: Scenario) -> list[tuple[int, int]]:
         return list(u.start_cells)
     a = s.area
     along = a.cells_y if u.start_edge in ("west", "east") else a.cells_x
-    spots = [min(along - 1, int((i + 0.5) * along / u.count)) for i in range(u.count)]
-    place: dict[str, Callable[[int], tuple[int, int]]] = {
-        "south": lambda k: (k, 0),
-        "north": lambda k: (k, a.cells_y - 1),
-        "west": lambda k: (0, k),
-        "east": lambda k: (a.cells_x - 1, k),
+    place: dict[str, Callable[[int, int], tuple[int, int]]] = {
+        "south": lambda k, row: (k, row),
+        "north": lambda k, row: (k, a.cells_y - 1 - row),
+        "west": lambda k, row: (row, k),
+        "east": lambda k, row: (a.cells_x - 1 - row, k),
     }
-    return [place[u.start_edge](k) for k in spots]
+    out = []
+    for row, first in enumerate(range(0, u.count, along)):  # more UAVs than cells: rows inwards
+        n = min(along, u.count - first)
+        spots = [min(along - 1, int((i + 0.5) * along / n)) for i in range(n)]
+        out.extend(place[u.start_edge](k, row) for k in spots)
+    return out
 
 
 START_HEADING = {"south": 2, "north": 6, "west": 0, "east": 4}

@@ -76,4 +76,4 @@ def test_bad_yaml_file(tmp_path: Path) -> None:
     p = tmp_path / "bad.yaml"
     p.write_text("extends: paper\nuavs:\n  count: -3\n")
     r = gcs("simulate", "--scenario", str(p))
-    assert r.returncode == 2 and "uavs.count: must be in [1, 250], got -3" in r.stderr
+    assert r.returncode == 2 and "uavs.count: must be in [1, 5000], got -3" in r.stderr

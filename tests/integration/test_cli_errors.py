@@ -127,8 +127,10 @@ CASES = {
         2,
         f"gcs: error: --seed must be in 0..{2**64 - 1} (a uint64), got {2**70}",
     ),
-    "300 UAVs": Case(
-        ["gcs", "simulate", "--uavs", "300"], 2, "gcs: error: --uavs: must be in [1, 250], got 300"
+    "5001 UAVs": Case(
+        ["gcs", "simulate", "--uavs", "5001"],
+        2,
+        "gcs: error: --uavs: must be in [1, 5000], got 5001",
     ),
     "1001 targets": Case(
         [*SIM, "--scenario", "many.yaml"],

@@ -7,6 +7,7 @@ before anything is built or allocated.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -23,6 +24,8 @@ from scenarios.schema import (
     MAX_TARGETS,
     MAX_THREATS,
     MAX_TRACK_POSITIONS,
+    check_rules,
+    start_cells,
 )
 from scenarios.seeding import MAX_SEED, Stream, rng
 
@@ -39,8 +42,8 @@ def items(template: str, n: int, known: str = "") -> str:
     [
         ({"steps": MAX_STEPS + 1}, f"--steps: must be in [1, {MAX_STEPS}], got {MAX_STEPS + 1}"),
         ({"overrides": [f"steps={10**12}"]}, f"steps: must be in [1, {MAX_STEPS}], got 10000"),
-        ({"uavs": 251}, "--uavs: must be in [1, 250], got 251"),
-        ({"overrides": ["uavs.count=251"]}, "uavs.count: must be in [1, 250], got 251"),
+        ({"uavs": 5001}, "--uavs: must be in [1, 5000], got 5001"),
+        ({"overrides": ["uavs.count=5001"]}, "uavs.count: must be in [1, 5000], got 5001"),
         (
             {"steps": 50_000, "uavs": 250},
             f"--steps: 50000 steps x (250 UAVs + 20 targets) record 13,500,270 positions, "
@@ -157,3 +160,27 @@ def test_seeds_are_uint64() -> None:
     assert rng(MAX_SEED, Stream.TARGET).integers(10) >= 0
     with pytest.raises(ValueError, match=r"seed must be in 0\.\.18446744073709551615"):
         rng(MAX_SEED + 1, Stream.TARGET)
+
+
+def test_more_uavs_than_the_start_edge_holds_start_in_rows_as_far_as_the_grid_goes() -> None:
+    paper = load_scenario("paper")
+    s = load_scenario("paper", uavs=250)
+    cells = start_cells(s)
+    assert len(set(cells)) == 250 and {y for _, y in cells} == {0, 1, 2}
+    assert cells[:100] == [(x, 0) for x in range(100)] and cells[200:] == [
+        (int((i + 0.5) * 2), 2) for i in range(50)
+    ]
+    assert start_cells(paper) == start_cells(load_scenario("paper", uavs=10))
+    target = dataclasses.replace(paper.targets[0], start_km=(5.0, 5.0))
+    narrow = dataclasses.replace(
+        paper,
+        area=dataclasses.replace(paper.area, size_km_y=20.0, cells_y=20),
+        targets=(target,),
+        threats=(),
+        uavs=dataclasses.replace(paper.uavs, count=2001),
+    )
+    with pytest.raises(ScenarioError) as caught:
+        check_rules(narrow)
+    assert str(caught.value) == (
+        "uavs.count: 2001 UAVs need 21 rows of 100 cells at the south edge, the grid has 20"
+    )
