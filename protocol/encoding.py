@@ -15,10 +15,11 @@ from typing import Any
 from protocol import codec
 from protocol.geo import deg_to_e7, e7_to_deg
 from protocol.messages import (
+    SWARM_STATE_UAVS,
     MissionStart,
     PlannerStatus,
     PrivateMessage,
-    SwarmPosition,
+    SwarmState,
     TargetDetection,
     TargetPrior,
     ThreatDetection,
@@ -34,7 +35,12 @@ NO_SUBAREA = -1
 NO_MOVE = 255
 """Wire value of ``move_tier`` when the vehicle did not move (step 0, or not alive)."""
 
-PRIVATE_MESSAGE_IDS = range(60100, 60107)
+NO_GOAL = 65535
+"""Wire value of a HLAPF_SWARM_STATE goal coordinate for no goal."""
+ALIVE_BIT = 8
+"""HLAPF_SWARM_STATE ``state``: bit 3 alive, bits 0-2 the heading sector."""
+
+PRIVATE_MESSAGE_IDS = range(60100, 60108)
 """Message ids of the dialect's private messages."""
 
 
@@ -91,7 +97,7 @@ def to_mavlink(message: PrivateMessage) -> codec.MavlinkMessage:
             return m.MAVLink_hlapf_tick_message(
                 step=message.step,
                 mission_id=message.mission_id,
-                positions=message.position_count,
+                states=message.state_count,
                 detections=message.detection_count,
                 threats=message.threat_count,
             )
@@ -104,6 +110,8 @@ def to_mavlink(message: PrivateMessage) -> codec.MavlinkMessage:
                 scenario_hash=list(message.scenario_hash),
                 uav_count=message.uav_count,
                 first_sysid=message.first_sysid,
+                first_uav=message.first_uav,
+                network_uavs=message.network_uavs,
             )
         case TargetPrior():
             return m.MAVLink_hlapf_target_prior_message(
@@ -117,17 +125,22 @@ def to_mavlink(message: PrivateMessage) -> codec.MavlinkMessage:
                 heading=_nan_if_none(message.heading_rad),
                 value=message.value,
             )
-        case SwarmPosition():
-            return m.MAVLink_hlapf_swarm_position_message(
+        case SwarmState():
+            pad = [0] * (SWARM_STATE_UAVS - len(message.cells))
+            return m.MAVLink_hlapf_swarm_state_message(
                 mission_id=message.mission_id,
                 step=message.step,
-                vehicle_id=message.vehicle_id,
-                cell_x=message.cell_x,
-                cell_y=message.cell_y,
-                heading=int(message.heading_sector),
-                flags=FLAG_ALIVE if message.alive else 0,
-                goal_x=-1 if message.goal_cell is None else message.goal_cell[0],
-                goal_y=-1 if message.goal_cell is None else message.goal_cell[1],
+                first_uav=message.first_uav,
+                count=len(message.cells),
+                cell_x=[x for x, _ in message.cells] + pad,
+                cell_y=[y for _, y in message.cells] + pad,
+                goal_x=[NO_GOAL if g is None else g[0] for g in message.goals] + pad,
+                goal_y=[NO_GOAL if g is None else g[1] for g in message.goals] + pad,
+                state=[
+                    h | (ALIVE_BIT if a else 0)
+                    for h, a in zip(message.headings, message.alive, strict=True)
+                ]
+                + pad,
             )
     raise TypeError(f"not a private message: {message!r}")  # pragma: no cover
 
@@ -182,7 +195,7 @@ def _tick(msg: Any) -> Tick:
     return Tick(
         step=msg.step,
         mission_id=msg.mission_id,
-        position_count=msg.positions,
+        state_count=msg.states,
         detection_count=msg.detections,
         threat_count=msg.threats,
     )
@@ -197,6 +210,8 @@ def _mission_start(msg: Any) -> MissionStart:
         scenario_hash=bytes(msg.scenario_hash),
         uav_count=msg.uav_count,
         first_sysid=msg.first_sysid,
+        first_uav=msg.first_uav,
+        network_uavs=msg.network_uavs,
     )
 
 
@@ -214,16 +229,21 @@ def _target_prior(msg: Any) -> TargetPrior:
     )
 
 
-def _swarm_position(msg: Any) -> SwarmPosition:
-    return SwarmPosition(
+def _swarm_state(msg: Any) -> SwarmState:
+    n = msg.count
+    if not 1 <= n <= SWARM_STATE_UAVS:
+        raise ValueError(f"HLAPF_SWARM_STATE.count: 1..{SWARM_STATE_UAVS}, got {n}")
+    gx, gy = msg.goal_x[:n], msg.goal_y[:n]
+    return SwarmState(
         mission_id=msg.mission_id,
         step=msg.step,
-        vehicle_id=msg.vehicle_id,
-        cell_x=msg.cell_x,
-        cell_y=msg.cell_y,
-        heading_sector=msg.heading,
-        alive=bool(msg.flags & FLAG_ALIVE),
-        goal_cell=None if msg.goal_x < 0 or msg.goal_y < 0 else (msg.goal_x, msg.goal_y),
+        first_uav=msg.first_uav,
+        cells=tuple(zip(msg.cell_x[:n], msg.cell_y[:n], strict=True)),
+        headings=tuple(b & 7 for b in msg.state[:n]),
+        alive=tuple(bool(b & ALIVE_BIT) for b in msg.state[:n]),
+        goals=tuple(
+            None if x == NO_GOAL or y == NO_GOAL else (x, y) for x, y in zip(gx, gy, strict=True)
+        ),
     )
 
 
@@ -234,7 +254,7 @@ _DECODERS: dict[str, Callable[[Any], PrivateMessage]] = {
     "HLAPF_TICK": _tick,
     "HLAPF_MISSION_START": _mission_start,
     "HLAPF_TARGET_PRIOR": _target_prior,
-    "HLAPF_SWARM_POSITION": _swarm_position,
+    "HLAPF_SWARM_STATE": _swarm_state,
 }
 
 

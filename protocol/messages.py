@@ -21,6 +21,7 @@ an earlier run must not enter this one.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from protocol import checks
@@ -33,7 +34,7 @@ __all__ = [
     "Planner",
     "PlannerStatus",
     "PrivateMessage",
-    "SwarmPosition",
+    "SwarmState",
     "TargetDetection",
     "TargetPrior",
     "ThreatDetection",
@@ -206,18 +207,18 @@ class Tick:
     """Step the vehicles may run now."""
     mission_id: int
     """Mission this tick belongs to (uint32)."""
-    position_count: int
-    """HLAPF_SWARM_POSITION relays of step ``step - 1`` the ground station sent (uint16)."""
+    state_count: int
+    """HLAPF_SWARM_STATE relays of step ``step - 1`` the ground station sent (uint16)."""
     detection_count: int
-    """HLAPF_TARGET_DETECTION relays of step ``step - 1`` (uint16)."""
+    """HLAPF_TARGET_DETECTION relays of step ``step - 1``, one per target found (uint16)."""
     threat_count: int
-    """HLAPF_THREAT_DETECTION relays of step ``step - 1`` (uint16)."""
+    """HLAPF_THREAT_DETECTION relays of step ``step - 1``, one per threat sensed (uint16)."""
 
     def __post_init__(self) -> None:
         p = type(self).__name__
         _set(self, "step", checks.check_uint(f"{p}.step", self.step, 32))
         _check_mission_id(self, p, self.mission_id)
-        for name in ("position_count", "detection_count", "threat_count"):
+        for name in ("state_count", "detection_count", "threat_count"):
             _set(self, name, checks.check_uint(f"{p}.{name}", getattr(self, name), 16))
 
 
@@ -236,9 +237,13 @@ class MissionStart:
     scenario_hash: bytes
     """SHA-256 digest (32 bytes) of the canonical scenario."""
     uav_count: int
-    """Number of vehicles (1..255)."""
+    """Number of UAVs in the swarm, across every network (1..65535)."""
     first_sysid: int
-    """System id of the first vehicle; the others follow consecutively."""
+    """System id of this network's first vehicle; the others follow consecutively."""
+    first_uav: int = 0
+    """Swarm index of this network's first vehicle (uint16)."""
+    network_uavs: int | None = None
+    """Vehicles in this network (1..255); None: all `uav_count` (one network)."""
 
     def __post_init__(self) -> None:
         p = type(self).__name__
@@ -250,18 +255,33 @@ class MissionStart:
         if len(digest) != 32:
             raise ValueError(f"{p}.scenario_hash: must be 32 bytes (SHA-256), got {len(digest)}")
         _set(self, "scenario_hash", digest)
-        _set(self, "uav_count", checks.check_range(f"{p}.uav_count", self.uav_count, 1, 255))
+        count = checks.check_range(f"{p}.uav_count", self.uav_count, 1, 65535)
+        _set(self, "uav_count", count)
+        here = count if self.network_uavs is None else self.network_uavs
+        here = checks.check_range(f"{p}.network_uavs", here, 1, 255)
+        _set(self, "network_uavs", here)
         first = checks.check_range(f"{p}.first_sysid", self.first_sysid, 1, 255)
-        if first + self.uav_count - 1 > 255:
+        if first + here - 1 > 255:
             raise ValueError(
-                f"{p}.first_sysid: {first} + uav_count {self.uav_count} - 1 exceeds system id 255"
+                f"{p}.first_sysid: {first} + network_uavs {here} - 1 exceeds system id 255"
             )
         _set(self, "first_sysid", first)
+        first_uav = checks.check_uint(f"{p}.first_uav", self.first_uav, 16)
+        if first_uav + here > count:
+            raise ValueError(
+                f"{p}.first_uav: UAVs {first_uav}..{first_uav + here - 1} of a swarm of {count}"
+            )
+        _set(self, "first_uav", first_uav)
 
     @property
     def sysids(self) -> range:
-        """System ids of the swarm's vehicles."""
-        return range(self.first_sysid, self.first_sysid + self.uav_count)
+        """System ids of this network's vehicles."""
+        assert self.network_uavs is not None
+        return range(self.first_sysid, self.first_sysid + self.network_uavs)
+
+    def uav_of(self, sysid: int) -> int:
+        """The swarm index of this network's system id `sysid`."""
+        return self.first_uav + sysid - self.first_sysid
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -302,46 +322,101 @@ class TargetPrior:
         _set(self, "value", _check_double(f"{p}.value", self.value))
 
 
+SWARM_STATE_UAVS = 24
+"""UAVs per HLAPF_SWARM_STATE (its arrays' length)."""
+
+
 @dataclass(frozen=True, kw_only=True, slots=True)
-class SwarmPosition:
-    """HLAPF_SWARM_POSITION: a vehicle's grid position after a step, relayed to all."""
+class SwarmState:
+    """HLAPF_SWARM_STATE: the grid state of UAVs `first_uav` .. after a step, relayed to all.
+
+    Up to `SWARM_STATE_UAVS` consecutive UAVs per message; each field is a
+    tuple with one entry per UAV.
+    """
 
     mission_id: int
     """Mission this relay belongs to (uint32)."""
     step: int
-    """Step this position belongs to."""
-    vehicle_id: int
-    """System id of the vehicle at this position (1..255)."""
-    cell_x: int
-    """Grid cell index along x (east), uint16."""
-    cell_y: int
-    """Grid cell index along y (north), uint16."""
-    heading_sector: int
-    """Grid heading, 0..7 counter-clockwise from east."""
-    alive: bool
-    """The vehicle is alive and searching."""
-    goal_cell: tuple[int, int] | None = None
-    """The vehicle's cloud-server goal cell for the next step (int16 each), None for none."""
+    """Step this state belongs to."""
+    first_uav: int
+    """Swarm index of the UAV of entry 0 (uint16)."""
+    cells: tuple[tuple[int, int], ...]
+    """Grid cell (x, y) of each UAV, uint16 each."""
+    headings: tuple[int, ...]
+    """Grid heading of each UAV, 0..7 counter-clockwise from east."""
+    alive: tuple[bool, ...]
+    """Each UAV is alive and searching."""
+    goals: tuple[tuple[int, int] | None, ...]
+    """Each UAV's cloud-server goal cell for the next step (0..65534 each), None for none."""
 
     def __post_init__(self) -> None:
         p = type(self).__name__
         _check_mission_id(self, p, self.mission_id)
         _set(self, "step", checks.check_uint(f"{p}.step", self.step, 32))
-        _check_vehicle_id(self, p, self.vehicle_id)
-        _set(self, "cell_x", checks.check_uint(f"{p}.cell_x", self.cell_x, 16))
-        _set(self, "cell_y", checks.check_uint(f"{p}.cell_y", self.cell_y, 16))
-        _check_sector(self, p, self.heading_sector)
-        _set(self, "alive", bool(self.alive))
-        if self.goal_cell is not None:
-            gx, gy = self.goal_cell
-            _set(
-                self,
-                "goal_cell",
-                (
-                    checks.check_range(f"{p}.goal_cell[0]", gx, 0, 32767),
-                    checks.check_range(f"{p}.goal_cell[1]", gy, 0, 32767),
-                ),
+        n = len(self.cells)
+        if not 1 <= n <= SWARM_STATE_UAVS:
+            raise ValueError(f"{p}.cells: 1..{SWARM_STATE_UAVS} UAVs per message, got {n}")
+        for name in ("headings", "alive", "goals"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"{p}.{name}: {len(getattr(self, name))} entries for {n} cells")
+        first = checks.check_uint(f"{p}.first_uav", self.first_uav, 16)
+        if first + n > 65536:
+            raise ValueError(f"{p}.first_uav: UAVs {first}..{first + n - 1} exceed 65535")
+        _set(self, "first_uav", first)
+        cells = tuple(
+            (
+                checks.check_uint(f"{p}.cells[{i}][0]", int(x), 16),
+                checks.check_uint(f"{p}.cells[{i}][1]", int(y), 16),
             )
+            for i, (x, y) in enumerate(self.cells)
+        )
+        _set(self, "cells", cells)
+        headings = tuple(
+            checks.check_range(f"{p}.headings[{i}]", int(h), 0, 7)
+            for i, h in enumerate(self.headings)
+        )
+        _set(self, "headings", headings)
+        _set(self, "alive", tuple(bool(a) for a in self.alive))
+        goals: list[tuple[int, int] | None] = []
+        for i, goal in enumerate(self.goals):
+            if goal is None:
+                goals.append(None)
+                continue
+            gx = checks.check_range(f"{p}.goals[{i}][0]", int(goal[0]), 0, 65534)
+            gy = checks.check_range(f"{p}.goals[{i}][1]", int(goal[1]), 0, 65534)
+            goals.append((gx, gy))
+        _set(self, "goals", tuple(goals))
+
+    @property
+    def uavs(self) -> range:
+        """The swarm indices this message describes."""
+        return range(self.first_uav, self.first_uav + len(self.cells))
+
+
+def swarm_states(
+    *,
+    mission_id: int,
+    step: int,
+    cells: Sequence[tuple[int, int]],
+    headings: Sequence[int],
+    alive: Sequence[bool],
+    goals: Sequence[tuple[int, int] | None],
+) -> tuple[SwarmState, ...]:
+    """The whole swarm's state (one entry per UAV, UAV 0 first) as HLAPF_SWARM_STATE messages
+    of `SWARM_STATE_UAVS` consecutive UAVs each."""
+    k = SWARM_STATE_UAVS
+    return tuple(
+        SwarmState(
+            mission_id=mission_id,
+            step=step,
+            first_uav=first,
+            cells=tuple(cells[first : first + k]),
+            headings=tuple(headings[first : first + k]),
+            alive=tuple(alive[first : first + k]),
+            goals=tuple(goals[first : first + k]),
+        )
+        for first in range(0, len(cells), k)
+    )
 
 
 PrivateMessage = (
@@ -351,6 +426,6 @@ PrivateMessage = (
     | Tick
     | MissionStart
     | TargetPrior
-    | SwarmPosition
+    | SwarmState
 )
 """Any of the dialect's private messages."""

@@ -380,7 +380,7 @@ def start_cells(s: Scenario) -> list[tuple[int, int]]:
         "west": lambda k, row: (row, k),
         "east": lambda k, row: (a.cells_x - 1 - row, k),
     }
-    out = []
+    out: list[tuple[int, int]] = []
     for row, first in enumerate(range(0, u.count, along)):  # more UAVs than cells: rows inwards
         n = min(along, u.count - first)
         spots = [min(along - 1, int((i + 0.5) * along / n)) for i in range(n)]

@@ -90,7 +90,7 @@
   </enums>
   <messages>
     <message id="60100" name="HLAPF_TARGET_DETECTION">
-      <description>A vehicle's sensor saw a target in this step. One message per target seen; the ground station relays it to the swarm unchanged.</description>
+      <description>A vehicle's sensor saw a target in this step. One message per target seen; the ground station relays one detection per target found in the step (the first in UAV order) to the swarm unchanged.</description>
       <field type="uint32_t" name="mission_id">Mission this report belongs to (from HLAPF_MISSION_START).</field>
       <field type="uint32_t" name="step">Lockstep step (iteration) in which the target was seen.</field>
       <field type="uint8_t" name="vehicle_id">System id of the vehicle that saw the target.</field>
@@ -128,9 +128,9 @@
       <description>Lockstep clock from the ground station: vehicles may run step `step` of mission `mission_id`. Repeated until every vehicle has reported the step.</description>
       <field type="uint32_t" name="step">Step the vehicles may run now.</field>
       <field type="uint32_t" name="mission_id">Mission this tick belongs to (from HLAPF_MISSION_START); vehicles ignore ticks of other missions.</field>
-      <field type="uint16_t" name="positions">Number of HLAPF_SWARM_POSITION relays of the previous step the ground station sent (0 for step 0); a vehicle runs the step only when it holds exactly these.</field>
-      <field type="uint16_t" name="detections">Number of HLAPF_TARGET_DETECTION relays of the previous step.</field>
-      <field type="uint16_t" name="threats">Number of HLAPF_THREAT_DETECTION relays of the previous step.</field>
+      <field type="uint16_t" name="states">Number of HLAPF_SWARM_STATE relays of the previous step the ground station sent (0 for step 0); a vehicle runs the step only when it holds exactly these.</field>
+      <field type="uint16_t" name="detections">Number of HLAPF_TARGET_DETECTION relays of the previous step (one per target found then).</field>
+      <field type="uint16_t" name="threats">Number of HLAPF_THREAT_DETECTION relays of the previous step (one per threat sensed then).</field>
     </message>
     <message id="60104" name="HLAPF_MISSION_START">
       <description>Starts a search mission: everything a vehicle needs to run its planner in lockstep with the others and to check it has the same scenario as the ground station.</description>
@@ -139,8 +139,10 @@
       <field type="uint32_t" name="steps">Number of steps (iterations) of the mission.</field>
       <field type="uint8_t" name="planner" enum="HLAPF_PLANNER">Planner to run.</field>
       <field type="uint8_t[32]" name="scenario_hash">SHA-256 of the canonical scenario; a vehicle with another scenario must refuse to fly.</field>
-      <field type="uint8_t" name="uav_count">Number of vehicles in the swarm.</field>
-      <field type="uint8_t" name="first_sysid">System id of the first vehicle; vehicles have consecutive ids from it.</field>
+      <field type="uint16_t" name="uav_count">Number of UAVs in the swarm, across every network.</field>
+      <field type="uint8_t" name="first_sysid">System id of the first vehicle of this network; its vehicles have consecutive ids from it.</field>
+      <field type="uint16_t" name="first_uav">Index in the swarm (0-based) of this network's first vehicle: system id s is UAV first_uav + s - first_sysid.</field>
+      <field type="uint8_t" name="network_uavs">Number of vehicles in this network (the swarm's UAVs first_uav .. first_uav + network_uavs - 1).</field>
     </message>
     <message id="60105" name="HLAPF_TARGET_PRIOR">
       <description>Prior information about one target, sent by the ground station before the first tick. Unknown quantities are NaN.</description>
@@ -154,17 +156,17 @@
       <field type="double" name="heading" units="rad" invalid="NaN">Known heading, counter-clockwise from east (x east, y north), NaN when unknown.</field>
       <field type="double" name="value">Value of the target for the search (weight in the targets-found metric).</field>
     </message>
-    <message id="60106" name="HLAPF_SWARM_POSITION">
-      <description>A vehicle's grid position after a step, relayed by the ground station to every vehicle so that all decide from the same snapshot. Grid cells rather than GLOBAL_POSITION_INT because the planner works on cells, and a cell computed from a rounded lat/lon could differ between parties.</description>
+    <message id="60107" name="HLAPF_SWARM_STATE">
+      <description>The grid state of up to 24 consecutive UAVs of the swarm after a step (position, heading, alive, cloud-server goal), relayed by the ground station to every vehicle so that all decide from the same snapshot; the swarm's state is ceil(uav_count / 24) of them. Grid cells rather than GLOBAL_POSITION_INT because the planner works on cells, and a cell computed from a rounded lat/lon could differ between parties. One message per 24 UAVs, not one per UAV, so that a step's relays cost O(N) across the swarm.</description>
       <field type="uint32_t" name="mission_id">Mission this relay belongs to (from HLAPF_MISSION_START).</field>
-      <field type="uint32_t" name="step">Lockstep step this position belongs to.</field>
-      <field type="uint8_t" name="vehicle_id">System id of the vehicle at this position.</field>
-      <field type="uint16_t" name="cell_x">Grid cell index along x (east).</field>
-      <field type="uint16_t" name="cell_y">Grid cell index along y (north).</field>
-      <field type="uint8_t" name="heading" enum="HLAPF_HEADING_SECTOR">Grid heading sector, 0..7 counter-clockwise from east.</field>
-      <field type="uint8_t" name="flags" enum="HLAPF_VEHICLE_FLAGS" display="bitmask">Vehicle state bits.</field>
-      <field type="int16_t" name="goal_x" invalid="-1">Grid cell index along x of the vehicle's cloud-server goal for the next step (the centre cell of its assigned sub-area), -1 for none. Every vehicle needs every goal: a move is resolved against the moves of the vehicles near it (constraint C_c), which depend on their goals.</field>
-      <field type="int16_t" name="goal_y" invalid="-1">Grid cell index along y of that goal, -1 for none.</field>
+      <field type="uint32_t" name="step">Lockstep step this state belongs to.</field>
+      <field type="uint16_t" name="first_uav">Index in the swarm (0-based, across every network) of the UAV of entry 0.</field>
+      <field type="uint8_t" name="count">Entries used, 1..24; UAVs first_uav .. first_uav + count - 1.</field>
+      <field type="uint16_t[24]" name="cell_x">Grid cell index along x (east) of each UAV.</field>
+      <field type="uint16_t[24]" name="cell_y">Grid cell index along y (north) of each UAV.</field>
+      <field type="uint16_t[24]" name="goal_x" invalid="65535">Grid cell index along x of each UAV's cloud-server goal for the next step (the centre cell of its assigned sub-area), 65535 for none. Every vehicle needs every goal: a move is resolved against the moves of the vehicles near it (constraint C_c), which depend on their goals.</field>
+      <field type="uint16_t[24]" name="goal_y" invalid="65535">Grid cell index along y of that goal, 65535 for none.</field>
+      <field type="uint8_t[24]" name="state">Bits 0-2: the grid heading sector (HLAPF_HEADING_SECTOR); bit 3: alive (the UAV is alive and taking part in the search).</field>
     </message>
   </messages>
 </mavlink>

@@ -28,11 +28,12 @@ from protocol.messages import (
     Planner,
     PlannerStatus,
     PrivateMessage,
-    SwarmPosition,
+    SwarmState,
     TargetDetection,
     TargetPrior,
     ThreatDetection,
     Tick,
+    swarm_states,
 )
 from scenarios import Scenario, load_scenario, scenario_hash
 from scenarios.failures import failure_schedule
@@ -167,7 +168,7 @@ async def lockstep(link: MavlinkLink, scenario: Scenario) -> MissionLog:
     log = MissionLog(scenario, "hl-apf", SEED)
     fails = failure_schedule(scenario, SEED)
     failed: set[int] = set()
-    tick = Tick(step=0, mission_id=MISSION, position_count=0, detection_count=0, threat_count=0)
+    tick = Tick(step=0, mission_id=MISSION, state_count=0, detection_count=0, threat_count=0)
     resend: list[PrivateMessage] = [*bundle, tick]
     for k in range(scenario.steps + 1):
         for u in fails.get(k, []):
@@ -218,25 +219,30 @@ async def lockstep(link: MavlinkLink, scenario: Scenario) -> MissionLog:
         if k == scenario.steps:
             break
         goals = log.goal_cells()
-        relays: list[PrivateMessage] = [
-            SwarmPosition(
+        ordered = sorted(reports, key=lambda r: r.uav)
+        relays: list[PrivateMessage] = list(
+            swarm_states(
                 mission_id=MISSION,
                 step=k,
-                vehicle_id=r.uav + 1,
-                cell_x=r.cell[0],
-                cell_y=r.cell[1],
-                heading_sector=r.heading,
-                alive=r.alive,
-                goal_cell=None
-                if goals[r.uav, 0] < 0
-                else (int(goals[r.uav, 0]), int(goals[r.uav, 1])),
+                cells=[r.cell for r in ordered],
+                headings=[r.heading for r in ordered],
+                alive=[r.alive for r in ordered],
+                goals=[
+                    None if goals[r.uav, 0] < 0 else (int(goals[r.uav, 0]), int(goals[r.uav, 1]))
+                    for r in ordered
+                ],
             )
-            for r in reports
-        ]
+        )
+        found: dict[int, TargetDetection] = {}  # the contract: one per target, first in UAV order
+        sensed: dict[int, ThreatDetection] = {}
         for sysid in sysids:
             if got[sysid].status is not None and got[sysid].status.alive:  # type: ignore[union-attr]
-                relays.extend(got[sysid].targets.values())
-                relays.extend(got[sysid].threats.values())
+                for tid in sorted(got[sysid].targets):
+                    found.setdefault(tid, got[sysid].targets[tid])
+                for hid in sorted(got[sysid].threats):
+                    sensed.setdefault(hid, got[sysid].threats[hid])
+        relays.extend(found[t] for t in sorted(found))
+        relays.extend(sensed[h] for h in sorted(sensed))
         for msg in relays:
             link.broadcast(encoding.to_mavlink(msg))
         for a in assignments:
@@ -248,7 +254,7 @@ async def lockstep(link: MavlinkLink, scenario: Scenario) -> MissionLog:
         tick = Tick(
             step=k + 1,
             mission_id=MISSION,
-            position_count=sum(isinstance(r, SwarmPosition) for r in relays),
+            state_count=sum(isinstance(r, SwarmState) for r in relays),
             detection_count=sum(isinstance(r, TargetDetection) for r in relays),
             threat_count=sum(isinstance(r, ThreatDetection) for r in relays),
         )

@@ -24,7 +24,7 @@ def test_module_has_private_and_common_messages() -> None:
         "HLAPF_TICK": 60103,
         "HLAPF_MISSION_START": 60104,
         "HLAPF_TARGET_PRIOR": 60105,
-        "HLAPF_SWARM_POSITION": 60106,
+        "HLAPF_SWARM_STATE": 60107,
     }
     for name, msg_id in private.items():
         assert getattr(m, f"MAVLINK_MSG_ID_{name}") == msg_id
@@ -59,7 +59,7 @@ def test_pack_parse_round_trip_and_sequence() -> None:
     rx = codec.make_mavlink(1, 1)
     first = codec.pack(tx, m.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
     second = codec.pack(
-        tx, m.MAVLink_hlapf_tick_message(step=7, mission_id=9, positions=0, detections=0, threats=0)
+        tx, m.MAVLink_hlapf_tick_message(step=7, mission_id=9, states=0, detections=0, threats=0)
     )
     assert first[0] == 0xFD  # MAVLink 2 magic
     msgs = rx.parse_buffer(first + second)
@@ -157,7 +157,7 @@ def test_concurrent_builds_agree(tmp_path: Path) -> None:
     assert len(list(tmp_path.glob("hlapf_mavlink_*.py"))) == 1
     assert not list(tmp_path.glob(".build-*"))
     source = Path(paths.pop()).read_text(encoding="utf-8")
-    assert "MAVLINK_MSG_ID_HLAPF_SWARM_POSITION = 60106" in source
+    assert "MAVLINK_MSG_ID_HLAPF_SWARM_STATE = 60107" in source
 
 
 def test_python_enums_match_the_dialect() -> None:
@@ -185,10 +185,10 @@ def test_wire_format_is_pinned() -> None:
         60100: (13, 19),
         60101: (54, 35),
         60102: (242, 29),
-        60103: (39, 14),
-        60104: (150, 51),
+        60103: (241, 14),
+        60104: (159, 55),
         60105: (117, 48),
-        60106: (74, 19),
+        60107: (231, 227),
     }
     actual = {
         msg_id: (m.mavlink_map[msg_id].crc_extra, m.mavlink_map[msg_id].unpacker.size)

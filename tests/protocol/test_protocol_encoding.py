@@ -11,12 +11,13 @@ from hypothesis import strategies as st
 
 from protocol import codec, encoding
 from protocol.messages import (
+    SWARM_STATE_UAVS,
     AssignmentState,
     MissionStart,
     Planner,
     PlannerStatus,
     PrivateMessage,
-    SwarmPosition,
+    SwarmState,
     TargetDetection,
     TargetPrior,
     ThreatDetection,
@@ -77,20 +78,22 @@ ticks = st.builds(
     Tick,
     step=u32,
     mission_id=u32,
-    position_count=u16,
+    state_count=u16,
     detection_count=u16,
     threat_count=u16,
 )
-mission_starts = st.integers(1, 255).flatmap(
-    lambda count: st.builds(
+mission_starts = st.tuples(st.integers(1, 255), st.integers(0, 1000)).flatmap(
+    lambda here: st.builds(
         MissionStart,
         mission_id=u32,
         seed=st.integers(0, 2**64 - 1),
         steps=u32,
         planner=st.sampled_from(Planner),
         scenario_hash=st.binary(min_size=32, max_size=32),
-        uav_count=st.just(count),
-        first_sysid=st.integers(1, 256 - count),
+        uav_count=st.integers(here[0] + here[1], 65535),
+        first_sysid=st.integers(1, 256 - here[0]),
+        first_uav=st.just(here[1]),
+        network_uavs=st.just(here[0]),
     )
 )
 target_priors = st.integers(1, 255).flatmap(
@@ -107,15 +110,21 @@ target_priors = st.integers(1, 255).flatmap(
         value=f64,
     )
 )
-swarm_positions = st.builds(
-    SwarmPosition,
-    mission_id=u32,
-    step=u32,
-    vehicle_id=sysid,
-    cell_x=u16,
-    cell_y=u16,
-    heading_sector=sector,
-    alive=st.booleans(),
+swarm_states = st.integers(1, SWARM_STATE_UAVS).flatmap(
+    lambda n: st.builds(
+        SwarmState,
+        mission_id=u32,
+        step=u32,
+        first_uav=st.integers(0, 65536 - n),
+        cells=st.lists(st.tuples(u16, u16), min_size=n, max_size=n).map(tuple),
+        headings=st.lists(sector, min_size=n, max_size=n).map(tuple),
+        alive=st.lists(st.booleans(), min_size=n, max_size=n).map(tuple),
+        goals=st.lists(
+            st.none() | st.tuples(st.integers(0, 65534), st.integers(0, 65534)),
+            min_size=n,
+            max_size=n,
+        ).map(tuple),
+    )
 )
 private_messages = st.one_of(
     target_detections,
@@ -124,7 +133,7 @@ private_messages = st.one_of(
     ticks,
     mission_starts,
     target_priors,
-    swarm_positions,
+    swarm_states,
 )
 
 
@@ -241,9 +250,9 @@ def test_field_magnitude_is_a_double_on_the_wire() -> None:
 
 
 def test_tick_carries_the_relay_counts() -> None:
-    tick = Tick(step=4, mission_id=9, position_count=10, detection_count=2, threat_count=1)
+    tick = Tick(step=4, mission_id=9, state_count=10, detection_count=2, threat_count=1)
     _, raw = _round_trip(tick)
-    assert (raw.positions, raw.detections, raw.threats) == (10, 2, 1)
+    assert (raw.states, raw.detections, raw.threats) == (10, 2, 1)
 
 
 def test_standard_messages_are_not_ours() -> None:
@@ -254,7 +263,7 @@ def test_standard_messages_are_not_ours() -> None:
 def test_decode_skips_other_messages_and_garbage() -> None:
     m = codec.mavlink_module()
     tx = codec.make_mavlink(9, 1)
-    tick = Tick(step=3, mission_id=4, position_count=0, detection_count=0, threat_count=0)
+    tick = Tick(step=3, mission_id=4, state_count=0, detection_count=0, threat_count=0)
     data = (
         codec.pack(tx, m.MAVLink_heartbeat_message(2, 3, 0, 0, 4, 3))
         + b"\x01\x02garbage"

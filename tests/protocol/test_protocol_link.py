@@ -13,7 +13,7 @@ import pytest
 
 from protocol import codec, encoding
 from protocol.link import LinkClosedError, MavlinkLink, Received, open_link
-from protocol.messages import SwarmPosition, TargetDetection
+from protocol.messages import SwarmState, TargetDetection
 from protocol.tlog import read_tlog
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(20)]
@@ -120,12 +120,18 @@ def test_udpin_routes_targeted_messages_and_broadcasts_the_rest() -> None:
             assert gcs.send_to_system(9, heartbeat()) == 0
             assert gcs.stats.unroutable_sends == 1
 
-            position = SwarmPosition(
-                mission_id=1, step=1, vehicle_id=2, cell_x=4, cell_y=5, heading_sector=2, alive=True
+            position = SwarmState(
+                mission_id=1,
+                step=1,
+                first_uav=1,
+                cells=((4, 5),),
+                headings=(2,),
+                alive=(True,),
+                goals=(None,),
             )
             assert gcs.broadcast(encoding.to_mavlink(position)) == 3
             for vehicle in vehicles:
-                got = await vehicle.recv_match(of_type("HLAPF_SWARM_POSITION"), timeout_s=2)
+                got = await vehicle.recv_match(of_type("HLAPF_SWARM_STATE"), timeout_s=2)
                 assert encoding.from_mavlink(got.message) == position
         finally:
             gcs.close()

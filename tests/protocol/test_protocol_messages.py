@@ -15,7 +15,7 @@ from protocol.messages import (
     MissionStart,
     Planner,
     PlannerStatus,
-    SwarmPosition,
+    SwarmState,
     TargetDetection,
     TargetPrior,
     ThreatDetection,
@@ -84,7 +84,7 @@ def test_numpy_scalars_are_normalised() -> None:
 
 
 def test_messages_are_frozen_and_keyword_only() -> None:
-    tick = Tick(step=1, mission_id=2, position_count=0, detection_count=0, threat_count=0)
+    tick = Tick(step=1, mission_id=2, state_count=0, detection_count=0, threat_count=0)
     with pytest.raises(dataclasses.FrozenInstanceError):
         tick.step = 3  # type: ignore[misc]
     with pytest.raises(TypeError):
@@ -92,10 +92,10 @@ def test_messages_are_frozen_and_keyword_only() -> None:
 
 
 def test_tick_counts_fit_uint16() -> None:
-    with pytest.raises(ValueError, match=r"Tick\.position_count: must fit uint16"):
-        Tick(step=1, mission_id=2, position_count=70000, detection_count=0, threat_count=0)
+    with pytest.raises(ValueError, match=r"Tick\.state_count: must fit uint16"):
+        Tick(step=1, mission_id=2, state_count=70000, detection_count=0, threat_count=0)
     with pytest.raises(ValueError, match=r"Tick\.threat_count: must fit uint16"):
-        Tick(step=1, mission_id=2, position_count=0, detection_count=0, threat_count=-1)
+        Tick(step=1, mission_id=2, state_count=0, detection_count=0, threat_count=-1)
 
 
 @pytest.mark.parametrize(
@@ -194,8 +194,37 @@ def test_target_prior_checks() -> None:
         TargetPrior(**{**base, "count": 0, "index": 0})
 
 
-def test_swarm_position_sector_enum() -> None:
-    position = SwarmPosition(
-        mission_id=0, step=0, vehicle_id=1, cell_x=0, cell_y=0, heading_sector=7, alive=False
-    )
-    assert position.heading_sector is HeadingSector.SE
+def test_swarm_state_checks_each_entry_and_names_it() -> None:
+    base = {
+        "mission_id": 0,
+        "step": 0,
+        "first_uav": 30,
+        "cells": ((0, 0), (1, 2)),
+        "headings": (7, 0),
+        "alive": (False, True),
+        "goals": (None, (3, 4)),
+    }
+    state = SwarmState(**base)  # type: ignore[arg-type]
+    assert state.uavs == range(30, 32) and state.headings == (7, 0)
+    with pytest.raises(ValueError, match=r"SwarmState\.headings\[1\]: must be in 0\.\.7"):
+        SwarmState(**{**base, "headings": (0, 8)})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"SwarmState\.alive: 1 entries for 2 cells"):
+        SwarmState(**{**base, "alive": (True,)})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"SwarmState\.cells: 1\.\.24 UAVs per message, got 25"):
+        SwarmState(**{**base, "cells": ((0, 0),) * 25})  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"SwarmState\.goals\[1\]\[0\]: must be in 0\.\.65534"):
+        SwarmState(**{**base, "goals": (None, (65535, 0))})  # type: ignore[arg-type]
+
+
+def test_a_mission_start_names_its_network() -> None:
+    base = {"mission_id": 1, "seed": 2, "steps": 3, "planner": 1, "scenario_hash": bytes(32)}
+    start = MissionStart(**base, uav_count=500, first_sysid=1, first_uav=400, network_uavs=100)
+    assert start.sysids == range(1, 101) and start.uav_of(1) == 400 and start.uav_of(100) == 499
+    one = MissionStart(**base, uav_count=10, first_sysid=3)
+    assert one.network_uavs == 10 and one.uav_of(3) == 0
+    with pytest.raises(
+        ValueError, match=r"MissionStart\.first_uav: UAVs 450\.\.549 of a swarm of 500"
+    ):
+        MissionStart(**base, uav_count=500, first_sysid=1, first_uav=450, network_uavs=100)
+    with pytest.raises(ValueError, match=r"MissionStart\.network_uavs: must be in 1\.\.255"):
+        MissionStart(**base, uav_count=500, first_sysid=1)

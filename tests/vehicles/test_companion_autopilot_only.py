@@ -41,7 +41,7 @@ def test_the_full_vehicle_answers_the_announcement_the_autopilot_only_one_not_at
     announce = encoding.to_mavlink(START)
     assert "STATUSTEXT" in kinds(full.send(announce))
     assert bare.send(announce) == []
-    tick = Tick(step=0, mission_id=7, position_count=0, detection_count=0, threat_count=0)
+    tick = Tick(step=0, mission_id=7, state_count=0, detection_count=0, threat_count=0)
     assert bare.send(encoding.to_mavlink(tick)) == []
     assert bare.vehicle.lockstep.run is None
 

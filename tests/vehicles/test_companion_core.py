@@ -26,11 +26,12 @@ from protocol.messages import (
     Planner,
     PlannerStatus,
     PrivateMessage,
-    SwarmPosition,
+    SwarmState,
     TargetDetection,
     TargetPrior,
     ThreatDetection,
     Tick,
+    swarm_states,
 )
 from protocol.sansio import RetryPolicy
 from scenarios import Scenario, load_scenario, scenario_hash
@@ -289,7 +290,7 @@ def tick(step: int, relays: list[PrivateMessage]) -> Tick:
     return Tick(
         step=step,
         mission_id=MISSION_ID,
-        position_count=sum(isinstance(r, SwarmPosition) for r in relays),
+        state_count=sum(isinstance(r, SwarmState) for r in relays),
         detection_count=sum(isinstance(r, TargetDetection) for r in relays),
         threat_count=sum(isinstance(r, ThreatDetection) for r in relays),
     )
@@ -297,19 +298,19 @@ def tick(step: int, relays: list[PrivateMessage]) -> Tick:
 
 def relays_of(reports: list[PrivateMessage]) -> list[PrivateMessage]:
     """What a ground station relays of one step's reports: positions, then sightings."""
-    out: list[PrivateMessage] = []
-    for status in (r for r in reports if isinstance(r, PlannerStatus)):
-        out.append(
-            SwarmPosition(
-                mission_id=MISSION_ID,
-                step=status.step,
-                vehicle_id=status.vehicle_id,
-                cell_x=status.cell_x,
-                cell_y=status.cell_y,
-                heading_sector=status.heading_sector,
-                alive=status.alive,
-            )
+    statuses = sorted(
+        (r for r in reports if isinstance(r, PlannerStatus)), key=lambda r: r.vehicle_id
+    )
+    out: list[PrivateMessage] = list(
+        swarm_states(
+            mission_id=MISSION_ID,
+            step=statuses[0].step,
+            cells=[(s.cell_x, s.cell_y) for s in statuses],
+            headings=[s.heading_sector for s in statuses],
+            alive=[s.alive for s in statuses],
+            goals=[None] * len(statuses),
         )
+    )
     return out + [r for r in reports if isinstance(r, TargetDetection | ThreatDetection)]
 
 
@@ -560,14 +561,13 @@ def test_a_missed_tick_is_caught_up_in_real_time() -> None:
     relays1 = relays_of([status1])
     for relay in relays1:  # the relays of step 1 arrive, tick 2 is lost
         rig.from_gcs(encoding.to_mavlink(relay))
-    stale = SwarmPosition(  # the ground station records it where it last reported
+    (stale,) = swarm_states(  # the ground station records it where it last reported
         mission_id=MISSION_ID,
         step=2,
-        vehicle_id=1,
-        cell_x=status1.cell_x,
-        cell_y=status1.cell_y,
-        heading_sector=status1.heading_sector,
-        alive=True,
+        cells=[(status1.cell_x, status1.cell_y)],
+        headings=[status1.heading_sector],
+        alive=[True],
+        goals=[None],
     )
     status3 = status_of(run_step(rig, 3, [stale]))
     assert status3.step == 3

@@ -28,7 +28,7 @@ def ack(target: tuple[int, int]) -> Any:
 
 
 TICK = encoding.to_mavlink(
-    Tick(step=1, mission_id=1, position_count=0, detection_count=0, threat_count=0)
+    Tick(step=1, mission_id=1, state_count=0, detection_count=0, threat_count=0)
 )
 SEEN = encoding.to_mavlink(
     TargetDetection(mission_id=0, step=0, vehicle_id=3, target_id=1, lat_deg=0, lon_deg=0)

@@ -26,11 +26,12 @@ from protocol.messages import (
     Planner,
     PlannerStatus,
     PrivateMessage,
-    SwarmPosition,
+    SwarmState,
     TargetDetection,
     TargetPrior,
     ThreatDetection,
     Tick,
+    swarm_states,
 )
 from scenarios import Scenario, load_scenario, scenario_hash
 from scenarios.priors import scenario_priors
@@ -142,32 +143,36 @@ def sim_relays(scenario: Scenario, result: RunResult, k: int) -> list[PrivateMes
     geo = scenario_geo(scenario)
     headings = headings_of(scenario, result)
     goals = result.goal_cells()[k]
-    relays: list[PrivateMessage] = [
-        SwarmPosition(
+    n = scenario.uavs.count
+    relays: list[PrivateMessage] = list(
+        swarm_states(
             mission_id=MISSION_ID,
             step=k,
-            vehicle_id=u + 1,
-            cell_x=int(result.uav_cells[k, u, 0]),
-            cell_y=int(result.uav_cells[k, u, 1]),
-            heading_sector=int(headings[k, u]),
-            alive=bool(result.uav_alive[k, u]),
-            goal_cell=None if goals[u, 0] < 0 else (int(goals[u, 0]), int(goals[u, 1])),
+            cells=[
+                (int(result.uav_cells[k, u, 0]), int(result.uav_cells[k, u, 1])) for u in range(n)
+            ],
+            headings=[int(headings[k, u]) for u in range(n)],
+            alive=[bool(result.uav_alive[k, u]) for u in range(n)],
+            goals=[
+                None if goals[u, 0] < 0 else (int(goals[u, 0]), int(goals[u, 1])) for u in range(n)
+            ],
         )
-        for u in range(scenario.uavs.count)
-    ]
-    for d in result.detections:
-        if d.step == k:
-            lat, lon = geo.km_to_latlon(*d.position_km)
-            relays.append(
-                TargetDetection(
-                    mission_id=MISSION_ID,
-                    step=k,
-                    vehicle_id=d.uav + 1,
-                    target_id=d.target_id,
-                    lat_deg=lat,
-                    lon_deg=lon,
-                )
-            )
+    )
+    found: dict[int, TargetDetection] = {}  # one per target, the first in UAV order
+    for d in sorted((d for d in result.detections if d.step == k), key=lambda d: d.uav):
+        lat, lon = geo.km_to_latlon(*d.position_km)
+        found.setdefault(
+            d.target_id,
+            TargetDetection(
+                mission_id=MISSION_ID,
+                step=k,
+                vehicle_id=d.uav + 1,
+                target_id=d.target_id,
+                lat_deg=lat,
+                lon_deg=lon,
+            ),
+        )
+    relays.extend(found[t] for t in sorted(found))
     for t in scenario.threats:
         if result.threat_known_step.get(t.id) == k:
             lat, lon = geo.km_to_latlon(*t.centre_km)
@@ -189,7 +194,7 @@ def tick_after(k: int, relays: list[PrivateMessage]) -> Tick:
     return Tick(
         step=k + 1,
         mission_id=MISSION_ID,
-        position_count=sum(isinstance(r, SwarmPosition) for r in relays),
+        state_count=sum(isinstance(r, SwarmState) for r in relays),
         detection_count=sum(isinstance(r, TargetDetection) for r in relays),
         threat_count=sum(isinstance(r, ThreatDetection) for r in relays),
     )
@@ -206,7 +211,7 @@ def test_every_move_equals_the_simulator(planner: str) -> None:
     station = Station(scenario, vehicles)
     start_mission(station, PLANNERS[planner], seed)
     failures = {(u, k) for u, k in result.failures}
-    tick = Tick(step=0, mission_id=MISSION_ID, position_count=0, detection_count=0, threat_count=0)
+    tick = Tick(step=0, mission_id=MISSION_ID, state_count=0, detection_count=0, threat_count=0)
     for k in range(scenario.steps + 1):
         for u in range(n):
             if (u, k) in failures:

@@ -14,9 +14,10 @@ from protocol.messages import (
     Planner,
     PlannerStatus,
     PrivateMessage,
-    SwarmPosition,
+    SwarmState,
     TargetPrior,
     Tick,
+    swarm_states,
 )
 from scenarios import Scenario, load_scenario, scenario_hash
 from scenarios.priors import scenario_priors
@@ -66,11 +67,11 @@ def priors_of(scenario: Scenario) -> list[TargetPrior]:
     return out
 
 
-def tick(step: int, positions: int = 0, detections: int = 0, threats: int = 0) -> Tick:
+def tick(step: int, states: int = 0, detections: int = 0, threats: int = 0) -> Tick:
     return Tick(
         step=step,
         mission_id=MISSION,
-        position_count=positions,
+        state_count=states,
         detection_count=detections,
         threat_count=threats,
     )
@@ -99,20 +100,21 @@ def ready(scenario: Scenario) -> VehicleBench:
     return bench
 
 
-def positions_of(status: PlannerStatus, scenario: Scenario) -> list[SwarmPosition]:
+def positions_of(status: PlannerStatus, scenario: Scenario) -> list[SwarmState]:
     """Relays of a step where every UAV sits where this vehicle reported itself (enough here)."""
-    return [
-        SwarmPosition(
+    n = scenario.uavs.count
+    return list(
+        swarm_states(
             mission_id=MISSION,
             step=status.step,
-            vehicle_id=sysid,
-            cell_x=status.cell_x + (sysid - SYSID) * 5,
-            cell_y=status.cell_y,
-            heading_sector=status.heading_sector,
-            alive=True,
+            cells=[
+                (status.cell_x + (sysid - SYSID) * 5, status.cell_y) for sysid in range(1, n + 1)
+            ],
+            headings=[status.heading_sector] * n,
+            alive=[True] * n,
+            goals=[None] * n,
         )
-        for sysid in range(1, scenario.uavs.count + 1)
-    ]
+    )
 
 
 def test_scenario_mismatch_is_refused_loudly(scenario: Scenario) -> None:
@@ -162,15 +164,13 @@ def test_repeated_ticks_resend_and_never_rerun(scenario: Scenario) -> None:
     assert typed(send(bench, tick(0))) == first  # the same report again
     (status,) = first
     assert isinstance(status, PlannerStatus)
-    relays = positions_of(status, scenario)
-    for relay in relays[:-1]:
-        send(bench, relay)
-    assert send(bench, tick(1, positions=3)) == []  # one relay missing: ignored
-    send(bench, relays[-1])
-    send(bench, relays[0])  # a duplicate relay changes nothing
-    (one,) = typed(send(bench, tick(1, positions=3)))
+    (relay,) = positions_of(status, scenario)  # 3 UAVs: one state message
+    assert send(bench, tick(1, states=1)) == []  # the relay missing: ignored
+    send(bench, relay)
+    send(bench, relay)  # a duplicate relay changes nothing
+    (one,) = typed(send(bench, tick(1, states=1)))
     assert isinstance(one, PlannerStatus) and one.step == 1 and one.move_tier is not None
-    again = typed(send(bench, tick(1, positions=3)))
+    again = typed(send(bench, tick(1, states=1)))
     assert again == [one]
     run = bench.vehicle.lockstep.run
     assert run is not None and run.last_step == 1 and run.knowledge is not None
@@ -185,10 +185,12 @@ def test_other_missions_and_wrong_counts_are_ignored(scenario: Scenario) -> None
     assert isinstance(status, PlannerStatus)
     for relay in positions_of(status, scenario):
         send(bench, relay)
-        send(bench, replace(relay, mission_id=MISSION + 1, cell_x=0))  # a stale run's packet
-    assert send(bench, replace(tick(1, positions=3), mission_id=MISSION + 1)) == []
-    assert send(bench, tick(1, positions=3, detections=1)) == []  # counts must match exactly
-    assert typed(send(bench, tick(1, positions=3)))[-1].step == 1
+        stale = replace(relay, mission_id=MISSION + 1, cells=((0, 0),) * len(relay.cells))
+        send(bench, stale)  # a stale run's packet
+    assert send(bench, replace(tick(1, states=1), mission_id=MISSION + 1)) == []
+    assert send(bench, tick(1, states=1, detections=1)) == []  # counts must match exactly
+    assert send(bench, tick(1, states=2)) == []
+    assert typed(send(bench, tick(1, states=1)))[-1].step == 1
 
 
 def test_a_new_mission_puts_the_vehicle_back_at_its_start(scenario: Scenario) -> None:

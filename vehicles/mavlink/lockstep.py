@@ -35,7 +35,7 @@ from protocol.messages import (
     MissionStart,
     PlannerStatus,
     PrivateMessage,
-    SwarmPosition,
+    SwarmState,
     TargetDetection,
     TargetPrior,
     ThreatDetection,
@@ -102,16 +102,45 @@ class StepHooks(Protocol):
 class _Relays:
     """The relays of one step, deduplicated (the ground station resends them)."""
 
-    positions: dict[int, SwarmPosition] = field(default_factory=dict)
-    targets: dict[tuple[int, int], TargetDetection] = field(default_factory=dict)
-    threats: dict[tuple[int, int], ThreatDetection] = field(default_factory=dict)
+    states: dict[int, SwarmState] = field(default_factory=dict)
+    """By first UAV."""
+    targets: dict[int, TargetDetection] = field(default_factory=dict)
+    """By target id."""
+    threats: dict[int, ThreatDetection] = field(default_factory=dict)
+    """By threat id."""
 
     def holds_exactly(self, tick: Tick) -> bool:
-        return (len(self.positions), len(self.targets), len(self.threats)) == (
-            tick.position_count,
+        return (len(self.states), len(self.targets), len(self.threats)) == (
+            tick.state_count,
             tick.detection_count,
             tick.threat_count,
         )
+
+
+SwarmArrays = tuple[
+    npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.bool_], npt.NDArray[np.int64]
+]
+
+
+def swarm_arrays(states: dict[int, SwarmState], uav_count: int) -> SwarmArrays | None:
+    """(cells, headings, alive, goal cells) of UAVs 0..uav_count-1 from one step's state relays
+    (keyed by first UAV), or None unless they cover exactly those UAVs."""
+    cells = np.zeros((uav_count, 2), dtype=np.int64)
+    headings = np.zeros(uav_count, dtype=np.int64)
+    alive = np.zeros(uav_count, dtype=bool)
+    goals = np.full((uav_count, 2), NO_GOAL, dtype=np.int64)
+    covered = 0
+    for first in sorted(states):
+        state = states[first]
+        if first != covered or first + len(state.cells) > uav_count:
+            return None
+        span = slice(first, first + len(state.cells))
+        cells[span] = state.cells
+        headings[span] = state.headings
+        alive[span] = state.alive
+        goals[span] = [g if g is not None else (NO_GOAL, NO_GOAL) for g in state.goals]
+        covered = span.stop
+    return (cells, headings, alive, goals) if covered == uav_count else None
 
 
 class MissionRun:
@@ -134,7 +163,7 @@ class MissionRun:
         self.sysid = sysid
         self.source_sysid = source_sysid
         """The ground station that started it; only its messages count."""
-        self.u = sysid - start.first_sysid
+        self.u = start.uav_of(sysid)
         """This UAV's index in the mission."""
         self.hooks = hooks
         """Companion mode's position fix and sensor (None: the simulated vehicle's own)."""
@@ -207,17 +236,17 @@ class MissionRun:
         self.knowledge = SwarmKnowledge(self.scenario, self.start.uav_count, priors)
         self.planner = make_planner(self.start.planner, self.scenario, self.start.seed)
 
-    def on_relay(self, relay: SwarmPosition | TargetDetection | ThreatDetection) -> None:
+    def on_relay(self, relay: SwarmState | TargetDetection | ThreatDetection) -> None:
         if relay.step < self.last_step:
             return  # a late copy of relays already used
         held = self._relays.setdefault(relay.step, _Relays())
         match relay:
-            case SwarmPosition():
-                held.positions[relay.vehicle_id] = relay
+            case SwarmState():
+                held.states[relay.first_uav] = relay
             case TargetDetection():
-                held.targets[(relay.vehicle_id, relay.target_id)] = relay
+                held.targets[relay.target_id] = relay
             case ThreatDetection():
-                held.threats[(relay.vehicle_id, relay.threat_id)] = relay
+                held.threats[relay.threat_id] = relay
 
     def on_tick(self, tick: Tick) -> list[Outgoing]:
         k = tick.step
@@ -262,7 +291,7 @@ class MissionRun:
         )
         for step in range(knowledge.step + 1, k - 1):
             held = self._relays.pop(step, _Relays())
-            filled = _Relays(dict(latest.positions), held.targets, held.threats)
+            filled = _Relays(dict(latest.states), held.targets, held.threats)
             if not self._share(step, filled):
                 return False
         self.last_step = k - 1
@@ -283,31 +312,24 @@ class MissionRun:
         """The relays of ``step`` into the knowledge: the simulator's `Snapshot` of it."""
         knowledge = self.knowledge
         assert knowledge is not None and self.planner is not None
-        n, first = self.start.uav_count, self.start.first_sysid
-        if sorted(relays.positions) != list(range(first, first + n)):
-            _log.warning("vehicle %d: step %d relays name other vehicles", self.sysid, step)
+        swarm = swarm_arrays(relays.states, self.start.uav_count)
+        if swarm is None:
+            _log.warning("vehicle %d: step %d relays do not cover the swarm", self.sysid, step)
             return False
-        order = [relays.positions[first + u] for u in range(n)]
-        cells = np.array([(p.cell_x, p.cell_y) for p in order], dtype=np.int64)
-        headings = np.array([int(p.heading_sector) for p in order], dtype=np.int64)
-        goals = np.array(
-            [p.goal_cell if p.goal_cell is not None else (NO_GOAL, NO_GOAL) for p in order],
-            dtype=np.int64,
-        )
-        mine = order[self.u]
-        if (mine.cell_x, mine.cell_y) != self.cell:
+        cells, headings, alive, goals = swarm
+        if (int(cells[self.u, 0]), int(cells[self.u, 1])) != self.cell:
             if self.realtime:  # our report was late: the relay is where we were before
                 cells[self.u], headings[self.u] = self.cell, self.heading
             else:
                 _log.warning("vehicle %d: step %d relay puts it elsewhere", self.sysid, step)
-        threats = {t.threat_id: t for t in relays.threats.values()}
+        threats = relays.threats
         snapshot = Snapshot(
             step=step,
             cells=cells,
             headings=headings,
-            alive=np.array([p.alive for p in order], dtype=bool),
+            alive=alive,
             goal_cells=goals,
-            found=tuple(sorted({t.target_id for t in relays.targets.values()})),
+            found=tuple(sorted(relays.targets)),
             threats=tuple(
                 sensed_threat(
                     tid,
@@ -457,7 +479,7 @@ class LockstepPlanner:
                 return run.on_prior(message)
             case Tick():
                 return run.on_tick(message)
-            case SwarmPosition() | TargetDetection() | ThreatDetection():
+            case SwarmState() | TargetDetection() | ThreatDetection():
                 run.on_relay(message)
         return []
 

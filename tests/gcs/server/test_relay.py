@@ -59,20 +59,37 @@ def test_every_uav_position_and_every_live_sighting_is_relayed_and_counted() -> 
         collected=collected,
         goal_cells=np.array([[-1, -1], [4, 5], [-1, -1]]),
     )
-    assert [p.goal_cell for p in relays.positions] == [None, (4, 5), None]
-    assert [(p.vehicle_id, p.alive, (p.cell_x, p.cell_y)) for p in relays.positions] == [
-        (11, True, (0, 0)),
-        (12, False, (1, 2)),
-        (13, True, (2, 4)),
-    ]
-    # both sightings of target 7 go out: each vehicle's report is forwarded as it came
-    assert [(t.vehicle_id, t.target_id) for t in relays.targets] == [(11, 2), (11, 7), (13, 7)]
+    (state,) = relays.states
+    assert state.first_uav == 0 and state.goals == (None, (4, 5), None)
+    assert (state.cells, state.headings, state.alive) == (
+        ((0, 0), (1, 2), (2, 4)),
+        (0, 1, 2),
+        (True, False, True),
+    )
+    # one detection per target (the first in UAV order): the swarm needs the ids
+    assert [(t.vehicle_id, t.target_id) for t in relays.targets] == [(11, 2), (11, 7)]
     assert [(t.vehicle_id, t.threat_id) for t in relays.threats] == [(13, 1)]
     tick = relays.next_tick(MID)
-    assert (tick.step, tick.position_count, tick.detection_count, tick.threat_count) == (4, 3, 3, 1)
+    assert (tick.step, tick.state_count, tick.detection_count, tick.threat_count) == (4, 1, 2, 1)
     assert relays.messages[-1] == relays.threats[-1]
+
+
+def test_a_large_swarm_is_relayed_in_messages_of_24_uavs() -> None:
+    n = 250
+    relays = step_relays(
+        mission_id=MID,
+        step=0,
+        roster=Roster(n, 1),
+        reports=[report(u) for u in range(n)],
+        collected={},
+        goal_cells=np.full((n, 2), -1),
+    )
+    assert len(relays.states) == 11 == relays.next_tick(MID).state_count
+    assert [s.first_uav for s in relays.states] == list(range(0, n, 24))
+    assert [len(s.cells) for s in relays.states] == [24] * 10 + [10]
+    assert relays.states[-1].cells[-1] == (249, 498)
 
 
 def test_the_first_tick_counts_nothing() -> None:
     t = first_tick(MID)
-    assert (t.step, t.position_count, t.detection_count, t.threat_count) == (0, 0, 0, 0)
+    assert (t.step, t.state_count, t.detection_count, t.threat_count) == (0, 0, 0, 0)
