@@ -144,6 +144,8 @@ class MavlinkLink:
         self.stats = LinkStats()
         """Traffic and error counters."""
         self._mav = mav
+        self._sources: dict[tuple[int, int], Any] = {(mav.srcSystem, mav.srcComponent): mav}
+        """A codec per source (system, component) we send as: each has its own sequence."""
         self._remote = remote
         self._tlog = tlog
         self._clock_us = clock_us
@@ -195,15 +197,33 @@ class MavlinkLink:
 
     # --- sending ----------------------------------------------------------------
 
-    def pack(self, message: codec.MavlinkMessage) -> bytes:
-        """Serialise with our system/component ids and the next sequence number (signed
-        when the link signs)."""
+    def pack(self, message: codec.MavlinkMessage, source: tuple[int, int] | None = None) -> bytes:
+        """Serialise with our system/component ids (or `source`'s: the vehicles of one
+        process share a link) and that source's next sequence number (signed when the
+        link signs)."""
+        mav = self._mav if source is None else self._codec_of(source)
         if self.signing is not None:
-            return self.signing.pack(self._mav, message)
-        return codec.pack(self._mav, message)
+            return self.signing.pack(mav, message)
+        return codec.pack(mav, message)
 
-    def send(self, message: codec.MavlinkMessage | bytes, addr: Address | None = None) -> int:
-        """Send a message (packed here) or raw packet bytes; return the datagrams sent.
+    def _codec_of(self, source: tuple[int, int]) -> Any:
+        mav = self._sources.get(source)
+        if mav is None:
+            mav = codec.make_mavlink(*source)
+            if self.signing is not None:
+                self.signing.configure(mav)
+            self._sources[source] = mav
+        return mav
+
+    def send(
+        self,
+        message: codec.MavlinkMessage | bytes,
+        addr: Address | None = None,
+        *,
+        source: tuple[int, int] | None = None,
+    ) -> int:
+        """Send a message (packed here, from `source` if given) or raw packet bytes; return
+        the datagrams sent.
 
         Without ``addr``: udpout sends to its remote; udpin sends a message that
         has a known ``target_system`` to that peer, anything else to every known
@@ -215,7 +235,7 @@ class MavlinkLink:
             destinations = [self._remote]
         else:
             destinations = self._route(message)
-        return self._send(message, destinations)
+        return self._send(message, destinations, source)
 
     def send_to_system(self, system_id: int, message: codec.MavlinkMessage | bytes) -> int:
         """Send to the address last seen for ``system_id``; 0 (and counted) if unknown."""
@@ -232,7 +252,12 @@ class MavlinkLink:
             destinations.append(self._remote)
         return self._send(message, destinations)
 
-    def _send(self, message: codec.MavlinkMessage | bytes, destinations: list[Address]) -> int:
+    def _send(
+        self,
+        message: codec.MavlinkMessage | bytes,
+        destinations: list[Address],
+        source: tuple[int, int] | None = None,
+    ) -> int:
         # Pack once: a broadcast is one packet (one sequence number) to many peers.
         if self._transport is None or self._closed:
             raise LinkClosedError(f"{self.spec}: link is closed")
@@ -244,7 +269,7 @@ class MavlinkLink:
             if self.signing is not None:
                 data = self.signing.sign_packets(data)
         else:
-            data = self.pack(message)
+            data = self.pack(message, source)
         self.stats.messages_out += 1
         if self._tlog is not None:
             self._tlog.write_packets(data, timestamp_us=self._clock_us())

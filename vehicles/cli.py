@@ -20,13 +20,15 @@ from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
+from protocol import networks
 from protocol.connection import ConnectionSpec, ConnectionStringError, LinkMode, parse_connection
+from protocol.networks import SwarmLayout
 from protocol.signing import SigningKey, SigningKeyError, key_file_is_private, read_key
 from scenarios import Scenario, ScenarioError, load_scenario
 
 PROG = "vehicles"
 GCS_SYSID = 255
-MAX_VEHICLE_SYSID = 254
+MAX_VEHICLE_SYSID = networks.MAX_VEHICLE_SYSID
 
 
 class UsageError(Exception):
@@ -69,15 +71,16 @@ def _add_vehicle_options(p: argparse.ArgumentParser) -> None:
         "--gcs",
         required=True,
         metavar="CONNECTION",
-        help="ground-station link: udpout:HOST:PORT (send to it) or udpin:HOST:PORT "
-        "(listen; the i-th vehicle on PORT + i)",
+        help="ground-station link: udpout:HOST:PORT (send to it; with several networks the "
+        "j-th on PORT + j) or udpin:HOST:PORT (listen; with spawn the i-th process on PORT + i)",
     )
     v.add_argument(
         "--first-sysid",
         type=int,
         default=1,
         metavar="ID",
-        help="system id of the swarm's first vehicle (default 1); UAV index = id - this",
+        help="system id of the network's first vehicle (default 1); UAV index = id - this "
+        "(+ --first-uav)",
     )
     v.add_argument(
         "--speedup",
@@ -86,7 +89,13 @@ def _add_vehicle_options(p: argparse.ArgumentParser) -> None:
         metavar="X",
         help="simulated seconds per wall second outside a lockstep mission (default 1)",
     )
-    v.add_argument("--tlog-dir", type=Path, metavar="DIR", help="write vehicle-<sysid>.tlog here")
+    v.add_argument(
+        "--tlog-dir",
+        type=Path,
+        metavar="DIR",
+        help="write each process's traffic here (vehicle-<sysid>.tlog, or "
+        "vehicles-<first>-<last>.tlog for several in one process; -net<j> in network j > 0)",
+    )
     _add_signing_option(v)
     v.add_argument(
         "--autopilot-only",
@@ -119,13 +128,33 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=1,
         metavar="K",
-        help="vehicles per OS process (each keeps its own system id and socket; default 1)",
+        help="vehicles per OS process (each keeps its own system id; they share a socket, "
+        "one knowledge and one step; default 1)",
+    )
+    spawn.add_argument(
+        "--network-size",
+        type=int,
+        metavar="S",
+        help="UAVs per MAVLink network (default: as many as system ids allow, 254); network j "
+        "has system ids --first-sysid.. again and talks to the ground station's PORT + j",
     )
     _add_common(spawn)
     run = sub.add_parser("run", help="run vehicles in this process, in the foreground")
     run.add_argument("--sysid", type=int, required=True, metavar="ID", help="system id")
     run.add_argument(
-        "--count", type=int, default=1, metavar="K", help="run ids ID..ID+K-1 (default 1)"
+        "--count",
+        type=int,
+        default=1,
+        metavar="K",
+        help="run ids ID..ID+K-1 on one socket (default 1)",
+    )
+    run.add_argument(
+        "--first-uav",
+        type=int,
+        default=0,
+        metavar="U",
+        help="swarm index of system id --first-sysid (default 0; in network j of a swarm of "
+        "several, j x its size)",
     )
     _add_common(run)
     _add_attach(sub)
@@ -297,7 +326,9 @@ def connection_of(text: str, flag: str = "--gcs") -> ConnectionSpec:
         raise UsageError(f"{flag}: {exc}") from None
 
 
-def check_sysids(first: int, count: int, *, first_sysid: int, scenario: Scenario) -> range:
+def check_sysids(
+    first: int, count: int, *, first_sysid: int, scenario: Scenario, first_uav: int = 0
+) -> range:
     """System ids first..first+count-1, checked against 255 (the GCS) and the scenario."""
     if count < 1:
         raise UsageError(f"the number of vehicles must be >= 1, got {count}")
@@ -308,24 +339,37 @@ def check_sysids(first: int, count: int, *, first_sysid: int, scenario: Scenario
         clash = " (255 is the ground station's)" if last >= GCS_SYSID else ""
         raise UsageError(
             f"system ids {first}..{last} do not fit 1..{MAX_VEHICLE_SYSID}{clash}: "
-            f"use fewer vehicles or a lower --first-sysid"
+            f"use fewer vehicles, a lower --first-sysid or --network-size"
         )
     n_uavs = scenario.uavs.count
-    if first < first_sysid or last - first_sysid >= n_uavs:
+    if first_uav < 0 or first < first_sysid or first_uav + last - first_sysid >= n_uavs:
         raise UsageError(
-            f"system ids {first}..{last} are not all UAVs of the scenario, which has {n_uavs} "
-            f"(ids {first_sysid}..{first_sysid + n_uavs - 1}); pass --uavs or --first-sysid"
+            f"system ids {first}..{last} (UAVs {first_uav + first - first_sysid}.."
+            f"{first_uav + last - first_sysid}) are not all UAVs of the scenario, which has "
+            f"{n_uavs}; pass --uavs, --first-sysid or --first-uav"
         )
     return range(first, last + 1)
 
 
-def offset_connection(spec: ConnectionSpec, offset: int) -> ConnectionSpec:
-    """The i-th vehicle's link: udpin listens on PORT + i (PORT 0: any free port)."""
-    if spec.mode is not LinkMode.UDPIN or spec.port == 0 or offset == 0:
+def tlog_name(sysids: range, first_uav: int = 0) -> str:
+    """The .tlog of one vehicle process: vehicle-3.tlog, vehicles-1-10.tlog; in a network
+    whose first UAV is not UAV 0, -from-uav<first_uav> before the suffix."""
+    net = f"-from-uav{first_uav}" if first_uav else ""
+    if len(sysids) == 1:
+        return f"vehicle-{sysids[0]}{net}.tlog"
+    return f"vehicles-{sysids[0]}-{sysids[-1]}{net}.tlog"
+
+
+def offset_connection(
+    spec: ConnectionSpec, offset: int, *, mode: LinkMode = LinkMode.UDPIN, what: str = "process"
+) -> ConnectionSpec:
+    """The link PORT + `offset` when `spec` is of `mode` (the i-th process listening, the
+    j-th network dialling; PORT 0: any free port), else `spec`."""
+    if spec.mode is not mode or spec.port == 0 or offset == 0:
         return spec
     port = spec.port + offset
     if port > 0xFFFF:
-        raise UsageError(f"--gcs {spec}: port {port} of vehicle {offset + 1} exceeds 65535")
+        raise UsageError(f"--gcs {spec}: port {port} of {what} {offset + 1} exceeds 65535")
     return replace(spec, port=port)
 
 
@@ -341,39 +385,61 @@ def _run(args: argparse.Namespace) -> int:
     _check_speedup(args.speedup)
     spec = connection_of(args.gcs)
     scenario = load_args_scenario(args)
-    sysids = check_sysids(args.sysid, args.count, first_sysid=args.first_sysid, scenario=scenario)
+    sysids = check_sysids(
+        args.sysid,
+        args.count,
+        first_sysid=args.first_sysid,
+        scenario=scenario,
+        first_uav=args.first_uav,
+    )
     key = signing_key_of(args.signing_key)
     if args.tlog_dir is not None:
         args.tlog_dir.mkdir(parents=True, exist_ok=True)
-    launches = [
-        VehicleLaunch(
-            config=VehicleConfig(
-                sysid=sysid,
-                scenario=scenario,
-                first_sysid=args.first_sysid,
-                speedup=args.speedup,
-                autopilot_only=args.autopilot_only,
-                takeoff_command=args.takeoff_command,
-            ),
-            connection=offset_connection(spec, i),
-            tlog_path=None if args.tlog_dir is None else args.tlog_dir / f"vehicle-{sysid}.tlog",
-            signing_key=key,
+    configs = tuple(
+        VehicleConfig(
+            sysid=sysid,
+            scenario=scenario,
+            first_sysid=args.first_sysid,
+            first_uav=args.first_uav,
+            speedup=args.speedup,
+            autopilot_only=args.autopilot_only,
+            takeoff_command=args.takeoff_command,
         )
-        for i, sysid in enumerate(sysids)
-    ]
-    return asyncio.run(run_vehicles(launches))
+        for sysid in sysids
+    )
+    launch = VehicleLaunch(
+        configs=configs,
+        connection=spec,
+        tlog_path=None
+        if args.tlog_dir is None
+        else args.tlog_dir / tlog_name(sysids, args.first_uav),
+        signing_key=key,
+    )
+    return asyncio.run(run_vehicles([launch]))
 
 
 def _spawn(args: argparse.Namespace) -> int:
-    from vehicles.spawn import SpawnPlan, spawn
+    from vehicles.spawn import SpawnPlan, process_groups, spawn
 
     _check_speedup(args.speedup)
     spec = connection_of(args.gcs)
     scenario = load_args_scenario(args)
-    sysids = check_sysids(args.first_sysid, args.n, first_sysid=args.first_sysid, scenario=scenario)
+    if args.n < 1 or args.n > scenario.uavs.count:
+        raise UsageError(
+            f"-n must be in 1..{scenario.uavs.count} (the scenario's UAVs), got {args.n}"
+        )
+    try:
+        layout = SwarmLayout(
+            uav_count=args.n, first_sysid=args.first_sysid, network_size=args.network_size
+        )
+    except ValueError as exc:
+        flag = "--network-size" if "network size" in str(exc) else "--first-sysid"
+        raise UsageError(f"{flag}: {exc}") from None
     if args.per_process < 1:
         raise UsageError(f"--per-process must be >= 1, got {args.per_process}")
-    offset_connection(spec, args.n - 1)  # every vehicle's port must exist
+    plan_groups = process_groups(layout, args.per_process)
+    offset_connection(spec, len(plan_groups) - 1)  # every listening process's port must exist
+    offset_connection(spec, layout.networks - 1, mode=LinkMode.UDPOUT, what="network")
     signing_key_of(args.signing_key)  # a bad key file is refused here, not by every child
     scenario_args = ["--scenario", args.scenario]
     for text in args.overrides:
@@ -384,9 +450,8 @@ def _spawn(args: argparse.Namespace) -> int:
     for text in args.fail:
         scenario_args += ["--fail", text]
     plan = SpawnPlan(
-        sysids=sysids,
+        layout=layout,
         per_process=args.per_process,
-        first_sysid=args.first_sysid,
         connection=spec,
         scenario_args=tuple(scenario_args),
         speedup=args.speedup,

@@ -18,7 +18,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from protocol.connection import ConnectionSpec
+from protocol.connection import ConnectionSpec, LinkMode
+from protocol.networks import SwarmLayout
 
 _log = logging.getLogger("vehicles.spawn")
 
@@ -28,14 +29,51 @@ _PR_SET_PDEATHSIG = 1
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
-class SpawnPlan:
-    """What to start: which system ids, how many per process, with which options."""
+class ProcessGroup:
+    """The vehicles of one child process: consecutive system ids of one network."""
 
+    index: int
+    """The process's place among the children (a listening process's port offset)."""
+    network: int
+    """Its MAVLink network (the ground station's port offset when dialling)."""
     sysids: range
+    first_uav: int
+    """The swarm index of its network's first system id."""
+
+    @property
+    def name(self) -> str:
+        """System ids (and network) for the log."""
+        ids = _ids(self.sysids)
+        return ids if self.network == 0 else f"{ids} of network {self.network}"
+
+
+def process_groups(layout: SwarmLayout, per_process: int) -> list[ProcessGroup]:
+    """Each network's vehicles in processes of `per_process`."""
+    out: list[ProcessGroup] = []
+    for network in range(layout.networks):
+        uavs = layout.uavs(network)
+        sysids = range(layout.sysid_of(uavs[0]), layout.sysid_of(uavs[-1]) + 1)
+        for i in range(0, len(sysids), per_process):
+            out.append(
+                ProcessGroup(
+                    index=len(out),
+                    network=network,
+                    sysids=sysids[i : i + per_process],
+                    first_uav=uavs[0],
+                )
+            )
+    return out
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SpawnPlan:
+    """What to start: which UAVs in which networks, how many per process, with which options."""
+
+    layout: SwarmLayout
     per_process: int
-    first_sysid: int
     connection: ConnectionSpec
-    """The ground-station link of the first vehicle (udpin ports follow the index)."""
+    """The ground-station link of network 0 (network j dials PORT + j; a listening process
+    i listens on PORT + i)."""
     scenario_args: tuple[str, ...]
     """--scenario/--set/--uavs/--steps/--fail as given, for the children."""
     speedup: float
@@ -48,28 +86,29 @@ class SpawnPlan:
     signing_key_path: Path | None = None
     """The children's ``--signing-key`` file (the key is never on a command line)."""
 
-    def groups(self) -> list[range]:
-        """The system ids of each child process."""
-        ids = self.sysids
-        k = self.per_process
-        return [ids[i : i + k] for i in range(0, len(ids), k)]
+    def groups(self) -> list[ProcessGroup]:
+        """The vehicles of each child process."""
+        return process_groups(self.layout, self.per_process)
 
-    def command(self, group: range) -> list[str]:
+    def command(self, group: ProcessGroup) -> list[str]:
         """The child's command line."""
         from vehicles.cli import offset_connection
 
-        spec = offset_connection(self.connection, group[0] - self.sysids[0])
+        spec = offset_connection(self.connection, group.index)
+        spec = offset_connection(spec, group.network, mode=LinkMode.UDPOUT, what="network")
         cmd = [
             sys.executable,
             "-m",
             "vehicles",
             "run",
             "--sysid",
-            str(group[0]),
+            str(group.sysids[0]),
             "--count",
-            str(len(group)),
+            str(len(group.sysids)),
             "--first-sysid",
-            str(self.first_sysid),
+            str(self.layout.first_sysid),
+            "--first-uav",
+            str(group.first_uav),
             "--gcs",
             str(spec),
             "--speedup",
@@ -119,14 +158,18 @@ async def spawn(plan: SpawnPlan) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(signum, stop.set)
     groups = plan.groups()
-    children: dict[asyncio.Task[int], tuple[asyncio.subprocess.Process, range]] = {}
+    children: dict[asyncio.Task[int], tuple[asyncio.subprocess.Process, ProcessGroup]] = {}
     for group in groups:
         proc = await asyncio.create_subprocess_exec(
             *plan.command(group), preexec_fn=_die_with_parent
         )
         children[asyncio.create_task(proc.wait())] = (proc, group)
+    layout = plan.layout
+    nets = f" in {layout.networks} networks" if layout.networks > 1 else ""
+    first = layout.sysid_of(0)
+    last = layout.sysid_of(min(layout.size, layout.uav_count) - 1)
     print(
-        f"vehicles spawn: {len(plan.sysids)} vehicles (system ids {_ids(plan.sysids)}) "
+        f"vehicles spawn: {layout.uav_count} vehicles (system ids {first}..{last}{nets}) "
         f"in {len(groups)} processes, ground station {plan.connection}",
         file=sys.stderr,
         flush=True,
@@ -144,7 +187,7 @@ async def spawn(plan: SpawnPlan) -> int:
             proc, group = children.pop(task)
             died = True
             print(
-                f"vehicles spawn: vehicle process for system ids {_ids(group)} "
+                f"vehicles spawn: vehicle process for system ids {group.name} "
                 f"(pid {proc.pid}) {describe_exit(task.result())}",
                 file=sys.stderr,
                 flush=True,
@@ -157,7 +200,7 @@ async def spawn(plan: SpawnPlan) -> int:
 
 
 async def _stop_children(
-    children: dict[asyncio.Task[int], tuple[asyncio.subprocess.Process, range]],
+    children: dict[asyncio.Task[int], tuple[asyncio.subprocess.Process, ProcessGroup]],
 ) -> None:
     for proc, _ in children.values():
         if proc.returncode is None:
@@ -167,14 +210,14 @@ async def _stop_children(
     _, late = await asyncio.wait(children, timeout=STOP_GRACE_S)
     for task in late:
         proc, group = children[task]
-        _log.warning("vehicles %s (pid %d) ignored SIGTERM: killing", _ids(group), proc.pid)
+        _log.warning("vehicles %s (pid %d) ignored SIGTERM: killing", group.name, proc.pid)
         proc.kill()
     await asyncio.gather(*children, return_exceptions=True)
     for task, (proc, group) in children.items():
         code = task.result()
         if code not in (0, -signal.SIGTERM, -signal.SIGINT):
             print(
-                f"vehicles spawn: vehicle process for system ids {_ids(group)} "
+                f"vehicles spawn: vehicle process for system ids {group.name} "
                 f"(pid {proc.pid}) {describe_exit(code)} while stopping",
                 file=sys.stderr,
                 flush=True,

@@ -35,12 +35,12 @@ def test_bad_attach_command_lines_are_exit_2_with_one_line(
 
 def test_the_autopilot_only_flag_reaches_the_spawned_children() -> None:
     from protocol.connection import parse_connection
+    from protocol.networks import SwarmLayout
     from vehicles.spawn import SpawnPlan
 
     plan = SpawnPlan(
-        sysids=range(1, 3),
+        layout=SwarmLayout(uav_count=2),
         per_process=1,
-        first_sysid=1,
         connection=parse_connection("udpout:127.0.0.1:14550"),
         scenario_args=("--scenario", "paper"),
         speedup=1.0,

@@ -504,7 +504,7 @@ def test_the_assignment_is_a_do_reposition_to_the_companion_acknowledged_by_it()
     # the companion's, not forwarded to the autopilot (which only holds over its start cell)
     assert [cell for _, cell in rig.aircraft.repositions] == [start_cell(scenario)]
     run = rig.companion.planner.run if rig.companion.planner else None
-    assert run is not None and np.allclose(run.centre_km, geo.cell_to_km(40, 50))
+    assert run is not None and np.allclose(run.only.centre_km, geo.cell_to_km(40, 50))
     outside = CommandInt(
         target_system=1,
         target_component=191,

@@ -12,11 +12,16 @@ GCS = ["--gcs", "udpout:127.0.0.1:14550"]
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["spawn", "-n", "10", "--first-sysid", "250", *GCS], "system ids 250..259 do not fit"),
-        (["spawn", "-n", "1", "--first-sysid", "255", *GCS], "--first-sysid must be in 1..254"),
-        (["spawn", "-n", "6", "--first-sysid", "250", "--uavs", "6", *GCS], "255 is the ground"),
-        (["spawn", "-n", "11", *GCS], "not all UAVs of the scenario, which has 10"),
-        (["spawn", "-n", "0", *GCS], "must be >= 1"),
+        (
+            ["spawn", "-n", "10", "--first-sysid", "250", "--network-size", "10", *GCS],
+            "--network-size: network size 10: must be in 1..5 (system ids 250..254)",
+        ),
+        (["spawn", "-n", "2", "--network-size", "0", *GCS], "network size 0: must be in 1..254"),
+        (["spawn", "-n", "1", "--first-sysid", "255", *GCS], "--first-sysid: first system id 255"),
+        (["spawn", "-n", "11", *GCS], "-n must be in 1..10 (the scenario's UAVs), got 11"),
+        (["spawn", "-n", "0", *GCS], "-n must be in 1..10 (the scenario's UAVs), got 0"),
+        (["run", "--sysid", "250", "--count", "6", "--uavs", "300", *GCS], "255 is the ground"),
+        (["run", "--sysid", "1", "--first-uav", "9", "--count", "2", *GCS], "UAVs 9..10"),
         (["spawn", "-n", "2", "--gcs", "udp:127.0.0.1:14550"], "bad connection string"),
         (["spawn", "-n", "2", "--gcs", "udpout:127.0.0.1"], "--gcs"),
         (["spawn", "-n", "2", "--per-process", "0", *GCS], "--per-process must be >= 1"),
@@ -28,7 +33,7 @@ GCS = ["--gcs", "udpout:127.0.0.1:14550"]
         (["run", "--sysid", "3", "--first-sysid", "4", *GCS], "not all UAVs"),
         (
             ["spawn", "-n", "3", "--uavs", "3", "--gcs", "udpin:127.0.0.1:65534"],
-            "port 65536 of vehicle 3 exceeds 65535",
+            "port 65536 of process 3 exceeds 65535",
         ),
     ],
 )

@@ -3,9 +3,11 @@
 Each vehicle object is driven through a whole short mission (no network, but
 every message is packed and parsed by the real codec) by a stand-in ground
 station that feeds it the simulator's own record: the relays of every step
-(positions, first detections, new threats), the cloud server's assignments as
+(states, first detections, new threats), the cloud server's assignments as
 DO_REPOSITION and the failures as DO_FLIGHTTERMINATION. Every move, detection
-and threat the vehicle reports is compared with `gcs.sim.simulate`.
+and threat the vehicle reports is compared with `gcs.sim.simulate`, for
+vehicles each on its own and for vehicles sharing a process
+(`vehicles.mavlink.squadron`: one knowledge, one step for all of them).
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from protocol.messages import (
 from scenarios import Scenario, load_scenario, scenario_hash
 from scenarios.priors import scenario_priors
 from scenarios.schema import START_HEADING
+from vehicles.mavlink.squadron import Squadron
 from vehicles.mavlink.vehicle import Vehicle, VehicleConfig
 
 GCS = (255, 190)
@@ -62,25 +65,54 @@ def wire(msg: Any, sender: tuple[int, int]) -> Any:
     return parsed
 
 
+class Alone:
+    """A vehicle in a process of its own, as a squadron of one answers."""
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.vehicle = vehicle
+        self.sysids = [vehicle.sysid]
+
+    def receive(self, msg: Any, now_s: float) -> list[tuple[int, Any]]:
+        return [(self.vehicle.sysid, r) for r in self.vehicle.receive(msg, now_s)]
+
+
+def processes(scenario: Scenario, per_process: int) -> list[Alone | Squadron]:
+    """The swarm's vehicles, alone (1) or `per_process` to a squadron."""
+    configs = [VehicleConfig(sysid=u + 1, scenario=scenario) for u in range(scenario.uavs.count)]
+    if per_process == 1:
+        return [Alone(Vehicle(c, now_s=0.0)) for c in configs]
+    groups = [configs[i : i + per_process] for i in range(0, len(configs), per_process)]
+    return [Squadron(g, now_s=0.0) for g in groups]
+
+
 @dataclass
 class Station:
     """A stand-in ground station: talks to the vehicles over the codec, no sockets."""
 
     scenario: Scenario
-    vehicles: list[Vehicle]
+    processes: list[Alone | Squadron]
     now_s: float = 0.0
     inbox: dict[int, list[Any]] = field(default_factory=dict)
 
-    def send(self, sysid: int, msg: Any) -> list[Any]:
-        """Deliver one message to vehicle ``sysid``; its answers as parsed messages."""
+    def _deliver(self, process: Alone | Squadron, msg: Any) -> dict[int, list[Any]]:
         self.now_s += 0.001
-        vehicle = self.vehicles[sysid - 1]
-        replies = vehicle.receive(wire(msg, GCS), self.now_s)
-        return [wire(r, (sysid, 1)) for r in replies]
+        out: dict[int, list[Any]] = {sysid: [] for sysid in process.sysids}
+        for sysid, reply in process.receive(wire(msg, GCS), self.now_s):
+            out[sysid].append(wire(reply, (sysid, 1)))
+        return out
+
+    def send(self, sysid: int, msg: Any) -> list[Any]:
+        """Deliver one message to vehicle ``sysid``'s process; its answers, parsed."""
+        (process,) = [p for p in self.processes if sysid in p.sysids]
+        return self._deliver(process, msg)[sysid]
 
     def broadcast(self, typed: PrivateMessage) -> dict[int, list[Any]]:
+        """One copy to each process (as `Station.send_bundle` does); answers by system id."""
         msg = encoding.to_mavlink(typed)
-        return {v.sysid: self.send(v.sysid, msg) for v in self.vehicles}
+        out: dict[int, list[Any]] = {}
+        for process in self.processes:
+            out.update(self._deliver(process, msg))
+        return out
 
     def command(self, sysid: int, request: Any) -> int:
         replies = self.send(sysid, request.to_message())
@@ -200,15 +232,17 @@ def tick_after(k: int, relays: list[PrivateMessage]) -> Tick:
     )
 
 
-@pytest.mark.parametrize("planner", ["hl-apf", "iapf", "hapf-aco"])
-def test_every_move_equals_the_simulator(planner: str) -> None:
+@pytest.mark.parametrize(
+    ("planner", "per_process"),
+    [("hl-apf", 1), ("iapf", 1), ("hapf-aco", 1), ("hl-apf", 4), ("hl-apf", 3), ("hapf-aco", 2)],
+)
+def test_every_move_equals_the_simulator(planner: str, per_process: int) -> None:
     scenario = short_mission()
     seed = 3
     result = simulate(scenario, planner, seed)
     n = scenario.uavs.count
     geo = scenario_geo(scenario)
-    vehicles = [Vehicle(VehicleConfig(sysid=u + 1, scenario=scenario), now_s=0.0) for u in range(n)]
-    station = Station(scenario, vehicles)
+    station = Station(scenario, processes(scenario, per_process))
     start_mission(station, PLANNERS[planner], seed)
     failures = {(u, k) for u, k in result.failures}
     tick = Tick(step=0, mission_id=MISSION_ID, state_count=0, detection_count=0, threat_count=0)

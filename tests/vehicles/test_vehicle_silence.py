@@ -18,7 +18,7 @@ def test_silence_is_said_then_repeated_and_hearing_again_rearms(
     caplog: pytest.LogCaptureFixture,
 ) -> None:
     caplog.set_level(logging.INFO, logger="vehicles")
-    watch = SilenceWatch(sysid=3, connection=parse_connection("udpout:127.0.0.1:14550"), heard_s=0)
+    watch = SilenceWatch(name="3", connection=parse_connection("udpout:127.0.0.1:14550"), heard_s=0)
     watch.check(SILENCE_WARNING_S - 0.1)
     assert warnings(caplog) == []
     watch.check(SILENCE_WARNING_S)
@@ -39,7 +39,7 @@ def test_silence_is_said_then_repeated_and_hearing_again_rearms(
 
 
 def test_a_listening_vehicle_says_it_waits_to_be_sent_to(caplog: pytest.LogCaptureFixture) -> None:
-    watch = SilenceWatch(sysid=1, connection=parse_connection("udpin:0.0.0.0:14551"), heard_s=0)
+    watch = SilenceWatch(name="1", connection=parse_connection("udpin:0.0.0.0:14551"), heard_s=0)
     watch.check(SILENCE_WARNING_S)
     assert warnings(caplog) == [
         "vehicle 1: nothing heard on udpin:0.0.0.0:14551 for 5 s: "

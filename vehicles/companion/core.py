@@ -234,7 +234,7 @@ class Companion:
         self.planner = LockstepPlanner(
             scenario=self.scenario,
             geo=self.geo,
-            sysid=sysid,
+            sysids=[sysid],
             scenario_digest=bytes.fromhex(scenario_hash(self.scenario)),
             hooks=self.hooks,
             realtime=True,
@@ -311,9 +311,10 @@ class Companion:
             )
         self._last_mode = state
         run = self.planner.run if self.planner is not None else None
-        if beat.terminated and run is not None and run.alive and not run.terminate_pending:
+        seat = run.only if run is not None else None
+        if beat.terminated and seat is not None and seat.alive and not seat.terminate_pending:
             _log.warning("autopilot %d: flight termination; the UAV leaves the mission", self.sysid)
-            run.terminate()
+            seat.terminate()
             if self.steering is not None:
                 self.steering.stop()
             if self.speed is not None:
@@ -361,7 +362,7 @@ class Companion:
             return
         run_before = planner.run
         step_before = run_before.last_step if run_before is not None else None
-        for answer in planner.receive(typed, msg.get_srcSystem()):
+        for _, answer in planner.receive(typed, msg.get_srcSystem()):
             if isinstance(answer, StatusText):
                 self._text(out, answer.severity, answer.text)
             else:
@@ -384,17 +385,18 @@ class Companion:
         planner, steering = self.planner, self.steering
         assert planner is not None and planner.run is not None and steering is not None
         run = planner.run
-        if not run.alive:
+        seat = run.only
+        if not seat.alive:
             steering.stop()
             if self.speed is not None:
                 self.speed.stop()
             return
         if run.last_step == 0:  # no move yet: hold the aircraft over its start cell
-            self._to_autopilot(steering.steer(run.cell, self._now_s), out)
+            self._to_autopilot(steering.steer(seat.cell, self._now_s), out)
             self._steering_events(out)
             return
         target = guided_target(
-            self.scenario, run.knowledge, run.cell, run.heading, self.config.lookahead_cells
+            self.scenario, run.knowledge, seat.cell, seat.heading, self.config.lookahead_cells
         )
         self._to_autopilot(steering.steer(target, self._now_s), out)
         self._steering_events(out)
@@ -402,7 +404,7 @@ class Companion:
             self.speed.stop()
         elif self.speed is not None:
             fix = self.view.fix(self._now_s)
-            goal_km = self.geo.cell_to_km(*run.cell)
+            goal_km = self.geo.cell_to_km(*seat.cell)
             self.speed.step(goal_km, None if fix is None else fix.boot_s, self.scenario.dt_s)
             self._pace(out)
 
@@ -462,7 +464,7 @@ class Companion:
             self.stats.resent_assignments += 1
             return int(m.MAV_RESULT_ACCEPTED)
         self._assigned = (cell, step)
-        planner.assign(cell)
+        planner.assign(planner.run.only.sysid, cell)
         self.stats.assignments += 1
         _log.info("assignment from the ground station: cell (%d, %d)", *cell)
         return int(m.MAV_RESULT_ACCEPTED)

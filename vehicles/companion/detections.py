@@ -78,7 +78,7 @@ class PayloadDetections:
             del self.targets[target_id]  # the swarm holds it: reported
         for threat_id in [t for t in self.threats if t in knowledge.threats]:
             del self.threats[threat_id]
-        mission_id, sysid = run.start.mission_id, run.sysid
+        mission_id, sysid = run.start.mission_id, run.only.sysid
         targets: list[Outgoing] = [
             TargetDetection(
                 mission_id=mission_id,

@@ -58,21 +58,22 @@ class AircraftHooks:
         if fix is None:
             self.blind_steps += 1
             return None
-        if chebyshev(fix.cell, run.cell) <= self.tolerance_cells:
+        seat = run.only
+        if chebyshev(fix.cell, seat.cell) <= self.tolerance_cells:
             return None
         self.fixes += 1
-        heading = run.heading if fix.heading is None else fix.heading
+        heading = seat.heading if fix.heading is None else fix.heading
         _log.info(
             "vehicle %d step %d: the aircraft is in cell %s, the plan in %s: planning from the "
             "aircraft",
-            run.sysid,
+            seat.sysid,
             step,
             fix.cell,
-            run.cell,
+            seat.cell,
         )
         return fix.cell, heading
 
     def sense(
         self, run: MissionRun, step: int, knowledge: SwarmKnowledge
     ) -> tuple[list[Outgoing], list[Outgoing]]:
-        return self.sensor.sense(run, step, knowledge, run.cell)
+        return self.sensor.sense(run, step, knowledge, run.only.cell)

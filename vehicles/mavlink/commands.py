@@ -127,6 +127,7 @@ class CommandContext(Protocol):
     autopilot: Autopilot
     lockstep: LockstepPlanner
     schedule: StreamSchedule
+    sysid: int
 
     @property
     def sim_s(self) -> float: ...
@@ -235,7 +236,7 @@ def _reposition(ctx: CommandContext, r: CommandRequest) -> Outcome:
     change_mode = bool(flags & MAV_DO_REPOSITION_FLAGS_CHANGE_MODE)
     result = ctx.autopilot.reposition(cell, alt_m, change_mode=change_mode, sim_s=ctx.sim_s)
     if result == MAV_RESULT_ACCEPTED and inside:
-        ctx.lockstep.assign(cell)  # the CS assignment: eq. (14) towards this cell's centre
+        ctx.lockstep.assign(ctx.sysid, cell)  # the CS assignment: eq. (14) to its centre
     return Outcome(result)
 
 
@@ -299,7 +300,7 @@ def _get_message_interval(ctx: CommandContext, r: CommandRequest) -> Outcome:
 def _flight_termination(ctx: CommandContext, r: CommandRequest) -> Outcome:
     if r.params[0] > 0.5:
         ctx.autopilot.terminate(ctx.sim_s)
-        ctx.lockstep.terminate()
+        ctx.lockstep.terminate(ctx.sysid)
         return Outcome(MAV_RESULT_ACCEPTED)
     # "terminate off": fine unless it is too late
     return Outcome(MAV_RESULT_FAILED if ctx.autopilot.terminated else MAV_RESULT_ACCEPTED)

@@ -1,15 +1,17 @@
 """The onboard planner of a networked mission, in lockstep with the ground station.
 
 Charter (docs/lockstep.md is the contract; `vehicles.step` the one step):
-`LockstepPlanner` turns the ground station's private messages into this
-vehicle's reports. HLAPF_MISSION_START is checked against the vehicle's own
-scenario (hash, system id, steps) and refused loudly with a STATUSTEXT; the
-priors are held until complete; each HLAPF_TICK runs one step, with the same
-`vehicles.step.onboard_step` the simulator calls for the whole swarm, only
-when the vehicle holds exactly the relays the tick counts; a repeated tick
-gets the stored report again; no step runs twice. Before running step k the
-relays of step k-1 become the `Snapshot` the simulator shares
-(`vehicles.step.share`).
+`LockstepPlanner` turns the ground station's private messages into the
+reports of the process's vehicles (one, or the several of
+`vehicles.mavlink.squadron`, each a `Seat` of the run). HLAPF_MISSION_START
+is checked against the process's own scenario (hash, system ids, steps) and
+refused loudly with a STATUSTEXT; the priors are held until complete; each
+HLAPF_TICK runs one step, with the same `vehicles.step.onboard_step` the
+simulator calls for the whole swarm (here for the process's UAVs, in one
+call), only when the process holds exactly the relays the tick counts; a
+repeated tick gets the stored reports again; no step runs twice. Before
+running step k the relays of step k-1 become the `Snapshot` the simulator
+shares (`vehicles.step.share`).
 
 The truth (targets' tracks from the mission's seed, the threats) is read only
 to sense; the planner sees the priors, the relays and its own position.
@@ -24,6 +26,7 @@ that ticks on the wall clock (catching up missed steps).
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -74,6 +77,8 @@ class StatusText:
 
 
 Outgoing = PrivateMessage | StatusText
+Said = tuple[int, Outgoing]
+"""A message one of the process's vehicles sends: (its system id, the message)."""
 Cell = tuple[int, int]
 
 
@@ -143,8 +148,45 @@ def swarm_arrays(states: dict[int, SwarmState], uav_count: int) -> SwarmArrays |
     return (cells, headings, alive, goals) if covered == uav_count else None
 
 
+@dataclass(slots=True)
+class Seat:
+    """One UAV of a mission run: its place in the swarm and its state between steps."""
+
+    sysid: int
+    """Its system id (in its network)."""
+    uav: int
+    """Its index in the swarm (`MissionStart.uav_of`)."""
+    cell: Cell
+    """Where it is (the cell of its last step)."""
+    heading: int
+    """Its heading sector after its last step."""
+    alive: bool = True
+    terminate_pending: bool = False
+    """Flight termination commanded: not alive from the next step."""
+    state: AssignmentState = AssignmentState.NONE
+    """The assignment state its last step reported."""
+    field_magnitude: float = 0.0
+    move_tier: int | None = None
+    centre_km: FloatArray = field(default_factory=lambda: np.full(2, np.nan))
+    """The assigned sub-area centre (eq. 14's goal); NaN without an assignment."""
+
+    def assign(self, scenario: Scenario, cell: Cell) -> None:
+        """A CS assignment: eq. (14) towards the centre of ``cell`` from the next step."""
+        if self.alive:
+            self.centre_km = cell_centres_km(scenario.area, cell)
+
+    def terminate(self) -> None:
+        """Flight termination: from the next step this UAV is reported not alive."""
+        self.terminate_pending = True
+
+
 class MissionRun:
-    """One accepted mission on one vehicle: its knowledge, truth, steps and reports."""
+    """One accepted mission on one vehicle process: its knowledge, truth, steps and reports.
+
+    It flies the UAVs of `seats` (one for a simulated vehicle in a process of its
+    own or a companion; several for the vehicles of `vehicles run --count K`,
+    which share one knowledge and decide in one `onboard_step` call).
+    """
 
     def __init__(
         self,
@@ -152,7 +194,7 @@ class MissionRun:
         scenario: Scenario,
         geo: GridGeo,
         start: MissionStart,
-        sysid: int,
+        sysids: Sequence[int],
         source_sysid: int,
         hooks: StepHooks | None = None,
         realtime: bool = False,
@@ -160,11 +202,17 @@ class MissionRun:
         self.scenario = scenario
         self.geo = geo
         self.start = start
-        self.sysid = sysid
         self.source_sysid = source_sysid
         """The ground station that started it; only its messages count."""
-        self.u = start.uav_of(sysid)
-        """This UAV's index in the mission."""
+        heading = START_HEADING[scenario.uavs.start_edge]
+        cells = start_cells(scenario)
+        self.seats: dict[int, Seat] = {}
+        """This process's UAVs of the mission, by system id (ascending)."""
+        for sysid in sorted(sysids):
+            u = start.uav_of(sysid)
+            self.seats[sysid] = Seat(sysid=sysid, uav=u, cell=cells[u], heading=heading)
+        if hooks is not None and len(self.seats) != 1:
+            raise ValueError("step hooks (companion mode) fly one UAV per run")
         self.hooks = hooks
         """Companion mode's position fix and sensor (None: the simulated vehicle's own)."""
         self.realtime = realtime
@@ -182,18 +230,15 @@ class MissionRun:
             self._hold_priors(())
         self.last_step = -1
         """The last step run (-1: none yet)."""
-        self.reports: dict[int, tuple[Outgoing, ...]] = {}
+        self.reports: dict[int, tuple[Said, ...]] = {}
         self._relays: dict[int, _Relays] = {}
-        self.centre_km: FloatArray = np.full(2, np.nan)
-        """The assigned sub-area centre (eq. 14's goal); NaN without an assignment."""
-        cell = start_cells(scenario)[self.u]
-        self.cell: tuple[int, int] = (int(cell[0]), int(cell[1]))
-        self.heading = START_HEADING[scenario.uavs.start_edge]
-        self.alive = True
-        self.terminate_pending = False
-        self.state = AssignmentState.NONE
-        self.field_magnitude = 0.0
-        self.move_tier: int | None = None
+
+    @property
+    def only(self) -> Seat:
+        """The seat of a run of one UAV (a companion's, a vehicle of a process of its own)."""
+        if len(self.seats) != 1:
+            raise ValueError(f"a run of {len(self.seats)} UAVs has no single seat")
+        return next(iter(self.seats.values()))
 
     @property
     def finished(self) -> bool:
@@ -207,18 +252,20 @@ class MissionRun:
 
     # --- input --------------------------------------------------------------------
 
-    def on_prior(self, prior: TargetPrior) -> list[Outgoing]:
+    def on_prior(self, prior: TargetPrior) -> list[Said]:
         if self.knowledge is not None:
             return []
         self._priors[prior.index] = prior
         if len(self._priors) < prior.count or set(self._priors) != set(range(prior.count)):
             return []
         ordered = tuple(self._known_prior(self._priors[i]) for i in range(prior.count))
-        out: list[Outgoing] = []
+        out: list[Said] = []
         if ordered != scenario_priors(self.scenario):
             # The hash matched, so the wire or a conversion differs: say so, fly the wire's.
-            _log.warning("vehicle %d: received priors differ from the scenario's", self.sysid)
-            out.append(StatusText(MAV_SEVERITY_WARNING, "HLAPF: priors differ from scenario"))
+            first = next(iter(self.seats))
+            _log.warning("vehicle %d: received priors differ from the scenario's", first)
+            text = StatusText(MAV_SEVERITY_WARNING, "HLAPF: priors differ from scenario")
+            out.extend((sysid, text) for sysid in self.seats)
         self._hold_priors(ordered)
         return out
 
@@ -248,7 +295,7 @@ class MissionRun:
             case ThreatDetection():
                 held.threats[relay.threat_id] = relay
 
-    def on_tick(self, tick: Tick) -> list[Outgoing]:
+    def on_tick(self, tick: Tick) -> list[Said]:
         k = tick.step
         if k > self.start.steps:
             return []
@@ -287,7 +334,10 @@ class MissionRun:
         if latest is None or not latest.holds_exactly(tick):
             return False
         _log.warning(
-            "vehicle %d: steps %d..%d missed, rejoining", self.sysid, self.last_step + 1, k - 1
+            "vehicle %s: steps %d..%d missed, rejoining",
+            _ids(self.seats),
+            self.last_step + 1,
+            k - 1,
         )
         for step in range(knowledge.step + 1, k - 1):
             held = self._relays.pop(step, _Relays())
@@ -297,14 +347,17 @@ class MissionRun:
         self.last_step = k - 1
         return True
 
-    def assign(self, cell: tuple[int, int]) -> None:
-        """A CS assignment: eq. (14) towards the centre of ``cell`` from the next step."""
-        if self.alive:
-            self.centre_km = cell_centres_km(self.scenario.area, cell)
+    def assign(self, sysid: int, cell: Cell) -> None:
+        """A CS assignment of UAV `sysid`: eq. (14) towards the centre of ``cell``."""
+        seat = self.seats.get(sysid)
+        if seat is not None:
+            seat.assign(self.scenario, cell)
 
-    def terminate(self) -> None:
-        """Flight termination: from the next step this UAV is reported not alive."""
-        self.terminate_pending = True
+    def terminate(self, sysid: int) -> None:
+        """Flight termination of UAV `sysid`: from the next step it is reported not alive."""
+        seat = self.seats.get(sysid)
+        if seat is not None:
+            seat.terminate()
 
     # --- the step (gcs/sim.py) -------------------------------------------------------
 
@@ -314,14 +367,19 @@ class MissionRun:
         assert knowledge is not None and self.planner is not None
         swarm = swarm_arrays(relays.states, self.start.uav_count)
         if swarm is None:
-            _log.warning("vehicle %d: step %d relays do not cover the swarm", self.sysid, step)
+            _log.warning(
+                "vehicle %s: step %d relays do not cover the swarm", _ids(self.seats), step
+            )
             return False
         cells, headings, alive, goals = swarm
-        if (int(cells[self.u, 0]), int(cells[self.u, 1])) != self.cell:
+        for seat in self.seats.values():
+            u = seat.uav
+            if (int(cells[u, 0]), int(cells[u, 1])) == seat.cell:
+                continue
             if self.realtime:  # our report was late: the relay is where we were before
-                cells[self.u], headings[self.u] = self.cell, self.heading
+                cells[u], headings[u] = seat.cell, seat.heading
             else:
-                _log.warning("vehicle %d: step %d relay puts it elsewhere", self.sysid, step)
+                _log.warning("vehicle %d: step %d relay puts it elsewhere", seat.sysid, step)
         threats = relays.threats
         snapshot = Snapshot(
             step=step,
@@ -342,117 +400,169 @@ class MissionRun:
         share(knowledge, self.planner, snapshot)
         return True
 
-    def _run_step(self, k: int) -> tuple[Outgoing, ...]:
+    def _run_step(self, k: int) -> tuple[Said, ...]:
         knowledge = self.knowledge
         assert knowledge is not None and self.planner is not None
-        self.state = AssignmentState.NONE
-        if k > 0 and self.terminate_pending and self.alive:
-            self.alive = False
-            self.centre_km = np.full(2, np.nan)
+        seats = list(self.seats.values())
+        for seat in seats:
+            seat.state = AssignmentState.NONE
+            if k > 0 and seat.terminate_pending and seat.alive:
+                seat.alive = False
+                seat.centre_km = np.full(2, np.nan)
         fix = None
-        if self.alive and self.hooks is not None:
+        if self.hooks is not None and self.only.alive:
             fix = self.hooks.position_fix(self, k)
-        if k > 0 and self.alive:
+        movers = [seat for seat in seats if seat.alive] if k > 0 else []
+        if movers:
             decided = onboard_step(
-                knowledge, self.planner, np.array([self.u]), own_goals_km=self.centre_km[None, :]
+                knowledge,
+                self.planner,
+                np.array([seat.uav for seat in movers], dtype=np.int64),
+                own_goals_km=np.array([seat.centre_km for seat in movers]),
             )
-            self.state = AssignmentState(int(decided.assignment_state[0]))
-            if self.state >= AssignmentState.RELEASED_ARRIVED:
-                self.centre_km = np.full(2, np.nan)
-            if fix is None:
-                self.cell = (int(decided.cells[0, 0]), int(decided.cells[0, 1]))
-                self.heading = int(decided.headings[0])
-                self.field_magnitude = float(decided.field_magnitude[0])
-                self.move_tier = int(decided.tier[0])
+            for i, seat in enumerate(movers):
+                seat.state = AssignmentState(int(decided.assignment_state[i]))
+                if seat.state >= AssignmentState.RELEASED_ARRIVED:
+                    seat.centre_km = np.full(2, np.nan)
+                if fix is None:
+                    seat.cell = (int(decided.cells[i, 0]), int(decided.cells[i, 1]))
+                    seat.heading = int(decided.headings[i])
+                    seat.field_magnitude = float(decided.field_magnitude[i])
+                    seat.move_tier = int(decided.tier[i])
         if fix is not None:  # the aircraft is off the plan: report where it is, no move
-            self.cell, self.heading = fix
-            self.field_magnitude, self.move_tier = 0.0, None
-        targets: list[Outgoing] = []
-        threats: list[Outgoing] = []
-        if self.alive and self.hooks is not None:
-            targets, threats = self.hooks.sense(self, k, knowledge)
-        elif self.alive:
-            targets, threats = self.sense_truth(k, knowledge)
-        status = PlannerStatus(
-            mission_id=self.start.mission_id,
-            step=k,
-            vehicle_id=self.sysid,
-            cell_x=self.cell[0],
-            cell_y=self.cell[1],
-            heading_sector=self.heading,
-            field_magnitude=self.field_magnitude,
-            assignment_state=self.state,
-            assignment_subarea=None,  # the ground station keeps the partition's books
-            detection_count=len(targets),
-            threat_count=len(threats),
-            alive=self.alive,
-            move_tier=self.move_tier,
-        )
-        return (*targets, *threats, status)
+            only = self.only
+            only.cell, only.heading = fix
+            only.field_magnitude, only.move_tier = 0.0, None
+        seen: dict[int, tuple[list[Outgoing], list[Outgoing]]] = {}
+        if self.hooks is not None:
+            if self.only.alive:
+                seen[self.only.sysid] = self.hooks.sense(self, k, knowledge)
+        else:
+            seen = self._sense(k, knowledge, [seat for seat in seats if seat.alive])
+        out: list[Said] = []
+        for seat in seats:
+            targets, threats = seen.get(seat.sysid, ([], []))
+            status = PlannerStatus(
+                mission_id=self.start.mission_id,
+                step=k,
+                vehicle_id=seat.sysid,
+                cell_x=seat.cell[0],
+                cell_y=seat.cell[1],
+                heading_sector=seat.heading,
+                field_magnitude=seat.field_magnitude,
+                assignment_state=seat.state,
+                assignment_subarea=None,  # the ground station keeps the partition's books
+                detection_count=len(targets),
+                threat_count=len(threats),
+                alive=seat.alive,
+                move_tier=seat.move_tier,
+            )
+            out.extend((seat.sysid, m) for m in (*targets, *threats, status))
+        return tuple(out)
 
     def sense_truth(
         self, k: int, knowledge: SwarmKnowledge, cell: Cell | None = None
     ) -> tuple[list[Outgoing], list[Outgoing]]:
-        """The mock sensor at step k in ``cell`` (default: this UAV's): targets and threats
-        the knowledge does not hold yet."""
+        """The mock sensor at step k for the run's one UAV, in ``cell`` (default: its own):
+        targets and threats the knowledge does not hold yet."""
+        seat = self.only
+        return self._sense(k, knowledge, [seat], cells=[seat.cell if cell is None else cell])[
+            seat.sysid
+        ]
+
+    def _sense(
+        self,
+        k: int,
+        knowledge: SwarmKnowledge,
+        seats: list[Seat],
+        cells: list[Cell] | None = None,
+    ) -> dict[int, tuple[list[Outgoing], list[Outgoing]]]:
+        """The mock sensor at step k for each of `seats` at its cell (or `cells`): the
+        targets and threats each sees that the knowledge does not hold yet."""
+        out: dict[int, tuple[list[Outgoing], list[Outgoing]]] = {
+            seat.sysid: ([], []) for seat in seats
+        }
+        if not seats:
+            return out
         sensor = self.sensor
-        here = np.array([self.cell if cell is None else cell], dtype=np.int64)
+        here = np.array([s.cell for s in seats] if cells is None else cells, dtype=np.int64)
         target_known = np.array([int(t) in knowledge.found_step for t in sensor.target_ids])
         threat_known = np.array([int(t) in knowledge.threats for t in sensor.threat_ids])
-        sensed = sensor.sense(k, np.zeros(1, dtype=np.int64), here, target_known, threat_known)
-        targets: list[Outgoing] = []
-        for _, t in sensed.targets:
+        rows = np.arange(len(seats), dtype=np.int64)
+        sensed = sensor.sense(k, rows, here, target_known, threat_known)
+        mission_id = self.start.mission_id
+        for row, t in sensed.targets:
+            seat = seats[int(row)]
             lat, lon = self.geo.km_to_latlon(*sensor.tracks_km[k, t])
-            targets.append(
+            out[seat.sysid][0].append(
                 TargetDetection(
-                    mission_id=self.start.mission_id,
+                    mission_id=mission_id,
                     step=k,
-                    vehicle_id=self.sysid,
+                    vehicle_id=seat.sysid,
                     target_id=int(sensor.target_ids[t]),
                     lat_deg=lat,
                     lon_deg=lon,
                 )
             )
-        threats: list[Outgoing] = []
-        for _, m in sensed.threats:
+        for row, m in sensed.threats:
+            seat = seats[int(row)]
             threat = self.scenario.threats[m]
             lat, lon = self.geo.km_to_latlon(*threat.centre_km)
-            threats.append(
+            out[seat.sysid][1].append(
                 ThreatDetection(
-                    mission_id=self.start.mission_id,
+                    mission_id=mission_id,
                     step=k,
-                    vehicle_id=self.sysid,
+                    vehicle_id=seat.sysid,
                     threat_id=threat.id,
                     lat_deg=lat,
                     lon_deg=lon,
                     radius_m=threat.radius_km * 1000.0,
                 )
             )
-        return targets, threats
+        return out
+
+
+def _ids(seats: Mapping[int, Seat]) -> str:
+    ids = list(seats)
+    return str(ids[0]) if len(ids) == 1 else f"{ids[0]}..{ids[-1]}"
 
 
 class LockstepPlanner:
-    """The lockstep side of one vehicle: which mission it flies, and its refusals."""
+    """The lockstep side of one vehicle process: which mission its vehicles fly, and their
+    refusals.
+
+    One planner serves every vehicle of a process (`sysids`): a message of the
+    ground station is handled once for all of them, and what it makes them
+    send comes back as (system id, message) pairs (`Said`), each to be sent
+    from that vehicle's system id.
+    """
 
     def __init__(
         self,
         *,
         scenario: Scenario,
         geo: GridGeo,
-        sysid: int,
+        sysids: Sequence[int],
         scenario_digest: bytes,
+        uav_of: Mapping[int, int] | None = None,
         hooks: StepHooks | None = None,
         realtime: bool = False,
     ) -> None:
         self.scenario = scenario
         self.geo = geo
-        self.sysid = sysid
+        self.sysids = tuple(sorted(sysids))
+        """The system ids of this process's vehicles."""
+        if not self.sysids:
+            raise ValueError("a lockstep planner needs at least one vehicle")
+        self.uav_of = dict(uav_of) if uav_of is not None else None
+        """Each vehicle's swarm index as configured (its start cell); a mission that
+        places it elsewhere is refused. None: as the mission says (a companion)."""
         self.scenario_digest = scenario_digest
-        """SHA-256 of this vehicle's scenario (`scenarios.scenario_hash`), 32 bytes."""
+        """SHA-256 of this process's scenario (`scenarios.scenario_hash`), 32 bytes."""
         self.gcs_sysid = 255
         """Only this system may start a mission (SYSID_MYGCS)."""
         self.run: MissionRun | None = None
-        self._refused: dict[int, StatusText] = {}
+        self._refused: dict[int, list[Said]] = {}
         self.hooks = hooks
         """Given to every accepted mission (`MissionRun.hooks`)."""
         self.realtime = realtime
@@ -463,8 +573,16 @@ class LockstepPlanner:
         """A mission is accepted and not finished: it, not the autopilot, moves the aircraft."""
         return self.run is not None and not self.run.finished
 
-    def receive(self, message: PrivateMessage, source_sysid: int) -> list[Outgoing]:
-        """Everything a private message from ``source_sysid`` makes this vehicle send."""
+    def active_for(self, sysid: int) -> bool:
+        """Vehicle `sysid` flies an accepted mission that is not finished."""
+        return self.active and self.run is not None and sysid in self.run.seats
+
+    def seat(self, sysid: int) -> Seat | None:
+        """Vehicle `sysid`'s seat in the current mission, if it has one."""
+        return None if self.run is None else self.run.seats.get(sysid)
+
+    def receive(self, message: PrivateMessage, source_sysid: int) -> list[Said]:
+        """Everything a private message from ``source_sysid`` makes these vehicles send."""
         if isinstance(message, MissionStart):
             if source_sysid != self.gcs_sysid:
                 return []
@@ -483,58 +601,67 @@ class LockstepPlanner:
                 run.on_relay(message)
         return []
 
-    def _on_start(self, start: MissionStart, source_sysid: int) -> list[Outgoing]:
+    def _on_start(self, start: MissionStart, source_sysid: int) -> list[Said]:
         if self.run is not None and self.run.start.mission_id == start.mission_id:
-            return [self._accepted(start)]  # answer every repeat: an answer may be lost
-        refusal = self._refused.get(start.mission_id)
-        if refusal is not None:
-            return [refusal]
-        problem = self._problem(start)
-        if problem is not None:
+            # answer every repeat: an answer may be lost
+            return self._accepted(start, self.run.seats) + self._refused.get(start.mission_id, [])
+        refusals = self._refused.get(start.mission_id)
+        if refusals is not None:
+            return list(refusals)
+        problems = {sysid: self._problem(start, sysid) for sysid in self.sysids}
+        flying = [sysid for sysid, problem in problems.items() if problem is None]
+        refusals = []
+        for sysid, problem in problems.items():
+            if problem is None:
+                continue
             text = f"{MISMATCH} (mission {start.mission_id}): {problem}"
-            refusal = StatusText(MAV_SEVERITY_ERROR, text)
-            _log.error("vehicle %d refuses mission %d: %s", self.sysid, start.mission_id, problem)
-            self._refused[start.mission_id] = refusal
-            return [refusal]
+            _log.error("vehicle %d refuses mission %d: %s", sysid, start.mission_id, problem)
+            refusals.append((sysid, StatusText(MAV_SEVERITY_ERROR, text)))
+        self._refused[start.mission_id] = refusals
+        if not flying:
+            return list(refusals)
         self.run = MissionRun(
             scenario=self.scenario,
             geo=self.geo,
             start=start,
-            sysid=self.sysid,
+            sysids=flying,
             source_sysid=source_sysid,
             hooks=self.hooks,
             realtime=self.realtime,
         )
-        _log.info("vehicle %d accepts mission %d", self.sysid, start.mission_id)
-        return [self._accepted(start)]
+        _log.info("vehicle %s accepts mission %d", _ids(self.run.seats), start.mission_id)
+        return self._accepted(start, self.run.seats) + refusals
 
     @staticmethod
-    def _accepted(start: MissionStart) -> StatusText:
-        return StatusText(MAV_SEVERITY_INFO, f"HLAPF: mission {start.mission_id} accepted")
+    def _accepted(start: MissionStart, sysids: Iterable[int]) -> list[Said]:
+        text = StatusText(MAV_SEVERITY_INFO, f"HLAPF: mission {start.mission_id} accepted")
+        return [(sysid, text) for sysid in sysids]
 
-    def _problem(self, start: MissionStart) -> str | None:
-        """Why this vehicle cannot fly ``start``, or None."""
+    def _problem(self, start: MissionStart, sysid: int) -> str | None:
+        """Why vehicle `sysid` cannot fly ``start``, or None."""
         if start.scenario_hash != self.scenario_digest:
             return (
-                f"vehicle {self.sysid} has scenario {self.scenario_digest.hex()[:12]}, "
+                f"vehicle {sysid} has scenario {self.scenario_digest.hex()[:12]}, "
                 f"ground station {start.scenario_hash.hex()[:12]}"
             )
-        if self.sysid not in start.sysids:
-            last = start.sysids[-1]
-            return f"system id {self.sysid} is not in {start.first_sysid}..{last}"
+        if sysid not in start.sysids:
+            return f"system id {sysid} is not in {start.first_sysid}..{start.sysids[-1]}"
         if start.steps != self.scenario.steps or start.uav_count != self.scenario.uavs.count:
             return (
                 f"steps/uavs {start.steps}/{start.uav_count} in the mission, "
                 f"{self.scenario.steps}/{self.scenario.uavs.count} here"
             )
+        here = None if self.uav_of is None else self.uav_of.get(sysid)
+        if here is not None and here != start.uav_of(sysid):
+            return f"system id {sysid} is UAV {here} here, UAV {start.uav_of(sysid)} in the mission"
         return None
 
-    def assign(self, cell: tuple[int, int]) -> None:
-        """A CS assignment (DO_REPOSITION or a position target) during the mission."""
+    def assign(self, sysid: int, cell: Cell) -> None:
+        """A CS assignment of vehicle `sysid` (DO_REPOSITION or a position target)."""
         if self.active and self.run is not None:
-            self.run.assign(cell)
+            self.run.assign(sysid, cell)
 
-    def terminate(self) -> None:
-        """DO_FLIGHTTERMINATION: not alive from the mission's next step."""
+    def terminate(self, sysid: int) -> None:
+        """DO_FLIGHTTERMINATION of vehicle `sysid`: not alive from the mission's next step."""
         if self.run is not None:
-            self.run.terminate()
+            self.run.terminate(sysid)

@@ -1,10 +1,12 @@
-"""Drive `Vehicle` objects over real UDP links: one link (socket) per vehicle.
+"""Drive vehicles over real UDP links: one link (socket) per vehicle process.
 
-Each vehicle is one task reading its own `protocol.link.MavlinkLink`: it polls
-the vehicle up to its deadline, feeds it every message that arrives and sends
-what it answers. Several vehicles may share one process and event loop
-(``vehicles spawn --per-process K``); each still has its own system id,
-socket and optional .tlog.
+The vehicles of a process (one, or K with ``vehicles run --count K`` /
+``vehicles spawn --per-process K``) are one `vehicles.mavlink.squadron.Squadron`
+on one `protocol.link.MavlinkLink`: one task polls them up to their next
+deadline, feeds them every message that arrives and sends what each answers
+from its own system id. Each is still its own MAVLink system (system id,
+heartbeat, telemetry, parameters); the ground station relays a step once to
+the process and the vehicles decide it in one call.
 
 What arrives passes the vehicle's source check first (`vehicles.mavlink.sources`):
 only its ground station, from the address it joined, is obeyed; with a signing
@@ -22,13 +24,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from protocol.codec import MavlinkMessage
 from protocol.connection import ConnectionSpec, LinkMode
 from protocol.link import Address, LinkClosedError, MavlinkLink, open_link
 from protocol.peerlog import PeerWarnings
 from protocol.signing import SigningKey
 from vehicles.mavlink.sources import GcsGate
-from vehicles.mavlink.vehicle import AUTOPILOT_COMPONENT, Vehicle, VehicleConfig
+from vehicles.mavlink.squadron import Sent, Squadron
+from vehicles.mavlink.vehicle import AUTOPILOT_COMPONENT, VehicleConfig
 
 _log = logging.getLogger("vehicles")
 _warnings = PeerWarnings(_log)
@@ -48,7 +50,8 @@ SILENCE_REPEAT_S = 60.0
 class SilenceWatch:
     """Says when a vehicle has heard nothing for a while, and when it hears again."""
 
-    sysid: int
+    name: str
+    """The vehicles' system ids (``3`` or ``1..10``)."""
     connection: ConnectionSpec
     heard_s: float
     """When something last arrived (or the vehicle started)."""
@@ -58,7 +61,7 @@ class SilenceWatch:
     def heard(self, now_s: float) -> None:
         """Something arrived."""
         if self.warned_s is not None:
-            _log.info("vehicle %d: hearing %s again", self.sysid, self.connection)
+            _log.info("vehicle %s: hearing %s again", self.name, self.connection)
         self.heard_s, self.warned_s = now_s, None
 
     def check(self, now_s: float) -> None:
@@ -77,8 +80,8 @@ class SilenceWatch:
             else "is a ground station (gcs serve) listening there?"
         )
         _log.warning(
-            "vehicle %d: nothing heard on %s for %d s: %s",
-            self.sysid,
+            "vehicle %s: nothing heard on %s for %d s: %s",
+            self.name,
             self.connection,
             int(silent_s),
             hint,
@@ -87,45 +90,49 @@ class SilenceWatch:
 
 @dataclass(frozen=True, kw_only=True, slots=True)
 class VehicleLaunch:
-    """One vehicle to run: what it is, where its ground station is, where it logs."""
+    """Vehicles to run on one link: what they are, where their ground station is, the log."""
 
-    config: VehicleConfig
+    configs: tuple[VehicleConfig, ...]
+    """One vehicle, or the vehicles of one process (`vehicles.mavlink.squadron`)."""
     connection: ConnectionSpec
     """The ground-station link (``udpout:`` to it, or ``udpin:`` to wait for it)."""
     tlog_path: Path | None = None
-    """Where to write the .tlog of all its traffic, if anywhere."""
+    """Where to write the .tlog of all their traffic, if anywhere."""
     signing_key: SigningKey | None = None
     """MAVLink 2 signing: sign everything, accept only what is signed with this key."""
 
+    @property
+    def name(self) -> str:
+        """The vehicles' system ids for the log (``3`` or ``1..10``)."""
+        ids = [c.sysid for c in self.configs]
+        return str(ids[0]) if len(ids) == 1 else f"{ids[0]}..{ids[-1]}"
 
-def _send_all(link: MavlinkLink, messages: list[MavlinkMessage], to: Address | None) -> None:
+
+def _send_all(link: MavlinkLink, messages: list[Sent], to: Address | None) -> None:
     # a listening vehicle answers its ground station only, not whoever spoke last
-    for msg in messages:
-        if to is None and link.remote_address is None:
-            continue  # nobody to talk to yet
-        link.send(msg, to)
+    if to is None and link.remote_address is None:
+        return  # nobody to talk to yet
+    for sysid, msg in messages:
+        link.send(msg, to, source=(sysid, AUTOPILOT_COMPONENT))
 
 
 async def run_vehicle(launch: VehicleLaunch) -> None:
-    """Run one vehicle until cancelled."""
-    config = launch.config
+    """Run the vehicles of `launch` on one link until cancelled."""
+    first = launch.configs[0]
+    name = launch.name
     link = await open_link(
         launch.connection,
-        source_system=config.sysid,
+        source_system=first.sysid,
         source_component=AUTOPILOT_COMPONENT,
         tlog_path=launch.tlog_path,
         signing_key=launch.signing_key,
     )
     host, port = link.local_address
     signed = "" if launch.signing_key is None else f", signing key {launch.signing_key.fingerprint}"
-    _log.info(
-        "vehicle %d on %s (local %s:%d%s)", config.sysid, launch.connection, host, port, signed
-    )
-    vehicle = Vehicle(config, now_s=time.monotonic())
-    gate = GcsGate.dialling(config.sysid, link.remote_address)
-    silence = SilenceWatch(
-        sysid=config.sysid, connection=launch.connection, heard_s=time.monotonic()
-    )
+    _log.info("vehicle %s on %s (local %s:%d%s)", name, launch.connection, host, port, signed)
+    squadron = Squadron(launch.configs, now_s=time.monotonic())
+    gate = GcsGate.dialling(squadron.sysids, link.remote_address)
+    silence = SilenceWatch(name=name, connection=launch.connection, heard_s=time.monotonic())
     errors = 0
 
     def to() -> Address | None:
@@ -134,8 +141,8 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
     try:
         while True:
             silence.check(time.monotonic())
-            _send_all(link, vehicle.poll(time.monotonic()), to())
-            deadline = vehicle.deadline_s
+            _send_all(link, squadron.poll(time.monotonic()), to())
+            deadline = squadron.deadline_s
             if deadline is None:
                 wait_s = IDLE_WAIT_S
             else:
@@ -152,31 +159,31 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
                 received.message,
                 received.addr,
                 now,
-                gcs_sysid=int(vehicle.params["SYSID_MYGCS"]),
-                in_mission=vehicle.lockstep.active,
+                gcs_sysid=squadron.lockstep.gcs_sysid,  # SYSID_MYGCS
+                in_mission=squadron.in_mission,
             ):
                 continue
             silence.heard(now)
             try:
-                _send_all(link, vehicle.receive(received.message, now), to())
+                _send_all(link, squadron.receive(received.message, now), to())
             except Exception as exc:  # a vehicle survives any message, as an autopilot must
                 errors += 1
                 _warnings.warn(
-                    f"{config.sysid}:error",
-                    "vehicle %d: ignored a %s it could not handle: %s",
-                    config.sysid,
+                    f"{name}:error",
+                    "vehicle %s: ignored a %s it could not handle: %s",
+                    name,
                     received.message.get_type(),
                     f"{type(exc).__name__}: {exc}",
                 )
-                _log.debug("vehicle %d: the error", config.sysid, exc_info=True)
+                _log.debug("vehicle %s: the error", name, exc_info=True)
     except LinkClosedError:
-        _log.info("vehicle %d: link closed", config.sysid)
+        _log.info("vehicle %s: link closed", name)
     finally:
         link.close()
         _log.info(
-            "vehicle %d stopped: %d messages in, %d out, %d malformed datagrams, %d errors, "
+            "vehicle %s stopped: %d messages in, %d out, %d malformed datagrams, %d errors, "
             "%d refused (not its ground station), %d refused (signing)",
-            config.sysid,
+            name,
             link.stats.messages_in,
             link.stats.messages_out,
             link.stats.malformed_datagrams,
@@ -193,7 +200,7 @@ async def run_vehicles(launches: list[VehicleLaunch]) -> int:
     for signum in (signal.SIGINT, signal.SIGTERM):
         loop.add_signal_handler(signum, stop.set)
     tasks = {
-        asyncio.create_task(run_vehicle(launch), name=f"vehicle-{launch.config.sysid}"): launch
+        asyncio.create_task(run_vehicle(launch), name=f"vehicle-{launch.name}"): launch
         for launch in launches
     }
 
@@ -211,9 +218,7 @@ async def run_vehicles(launches: list[VehicleLaunch]) -> int:
             if exc is not None:
                 failed = True
                 launch = tasks[task]
-                _log.error(
-                    "vehicle %d on %s failed: %s", launch.config.sysid, launch.connection, exc
-                )
+                _log.error("vehicle %s on %s failed: %s", launch.name, launch.connection, exc)
     for task in pending:
         task.cancel()
     await asyncio.gather(*pending, return_exceptions=True)

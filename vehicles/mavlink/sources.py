@@ -19,6 +19,7 @@ signing (``--signing-key``) is what shuts it out.
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import Enum
 
@@ -76,10 +77,11 @@ class GateStats:
 
 @dataclass(slots=True)
 class GcsGate:
-    """The source check of one vehicle (sans I/O: the runner passes packets and times in)."""
+    """The source check of the vehicles of one link (sans I/O: the runner passes packets and
+    times in)."""
 
-    sysid: int
-    """The vehicle's own system id."""
+    sysids: frozenset[int]
+    """The vehicles' own system ids (one, or the vehicles of one process)."""
     address: Address | None = None
     """The ground station's address; given for udpout, learnt for udpin."""
     fixed: bool = False
@@ -91,9 +93,16 @@ class GcsGate:
     _warnings: PeerWarnings = field(default_factory=lambda: PeerWarnings(_log), repr=False)
 
     @classmethod
-    def dialling(cls, sysid: int, remote: Address | None) -> GcsGate:
-        """The gate of a vehicle on a udpout link (`remote`) or a udpin one (None)."""
-        return cls(sysid=sysid, address=remote, fixed=remote is not None)
+    def dialling(cls, sysids: int | Iterable[int], remote: Address | None) -> GcsGate:
+        """The gate of vehicles on a udpout link (`remote`) or a udpin one (None)."""
+        ids = frozenset([sysids] if isinstance(sysids, int) else sysids)
+        return cls(sysids=ids, address=remote, fixed=remote is not None)
+
+    @property
+    def name(self) -> str:
+        """The vehicles, for the log (``3`` or ``1..10``)."""
+        ids = sorted(self.sysids)
+        return str(ids[0]) if len(ids) == 1 else f"{ids[0]}..{ids[-1]}"
 
     def admit(
         self,
@@ -106,20 +115,20 @@ class GcsGate:
     ) -> bool:
         """Whether the vehicle may act on `msg` from `addr` (refusals are counted)."""
         source = msg.get_srcSystem()
-        if source not in (gcs_sysid, self.sysid):
+        if source != gcs_sysid and source not in self.sysids:
             self._refuse(Refusal.FOREIGN_SYSTEM, msg, addr, gcs_sysid)
             return False
         if addr != self.address and self._may_join(now_s, in_mission):
             if self.address is not None:
                 _log.warning(
-                    "vehicle %d: ground station %s:%d silent for %g s; now %s:%d",
-                    self.sysid,
+                    "vehicle %s: ground station %s:%d silent for %g s; now %s:%d",
+                    self.name,
                     *self.address,
                     self.silence_s,
                     *addr,
                 )
             else:
-                _log.info("vehicle %d: ground station at %s:%d", self.sysid, *addr)
+                _log.info("vehicle %s: ground station at %s:%d", self.name, *addr)
             self.address = addr
             self.stats.joins += 1
         if addr != self.address:
@@ -142,14 +151,14 @@ class GcsGate:
         if kind not in _ACTED_ON and not kind.startswith("HLAPF_"):
             return  # another vehicle's telemetry through a router: not worth a line
         target = getattr(msg, "target_system", 0)
-        if target not in (0, self.sysid):
+        if target != 0 and target not in self.sysids:
             return  # addressed to someone else anyway
         where = "none yet" if self.address is None else f"{self.address[0]}:{self.address[1]}"
         self._warnings.warn(
             name,
-            "vehicle %d: refused %s from system %d at %s:%d: only its ground station "
+            "vehicle %s: refused %s from system %d at %s:%d: only its ground station "
             "(SYSID_MYGCS %d at %s) commands it",
-            self.sysid,
+            self.name,
             kind,
             msg.get_srcSystem(),
             *addr,

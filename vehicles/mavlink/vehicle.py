@@ -32,9 +32,10 @@ from protocol.states import AssignmentState
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 from scenarios.schema import START_HEADING, start_cells
+from vehicles.knowledge import SwarmKnowledge
 from vehicles.mavlink import commands, services
 from vehicles.mavlink.autopilot import Autopilot, Reached, Text
-from vehicles.mavlink.lockstep import LockstepPlanner, StatusText
+from vehicles.mavlink.lockstep import LockstepPlanner, Outgoing, Seat, StatusText
 from vehicles.mavlink.params import ParamTable, vehicle_params
 from vehicles.mavlink.telemetry import (
     MISSION_CURRENT,
@@ -67,7 +68,10 @@ class VehicleConfig:
     scenario: Scenario
     """The scenario it flies and senses (the same as the ground station's)."""
     first_sysid: int = 1
-    """System id of the swarm's first vehicle: ``sysid - first_sysid`` picks the start cell."""
+    """System id of its network's first vehicle."""
+    first_uav: int = 0
+    """Swarm index of that first vehicle: UAV ``first_uav + sysid - first_sysid`` is this one
+    (its start cell); 0 in a swarm of one network."""
     speedup: float = 1.0
     """Simulated seconds per wall second outside lockstep (SIM_SPEEDUP)."""
     autopilot_only: bool = False
@@ -79,7 +83,7 @@ class VehicleConfig:
     def __post_init__(self) -> None:
         if not 1 <= self.sysid <= 254:
             raise ValueError(f"system id {self.sysid}: must be in 1..254 (255 is the GCS)")
-        index = self.sysid - self.first_sysid
+        index = self.uav
         if not 0 <= index < self.scenario.uavs.count:
             raise ValueError(
                 f"system id {self.sysid}: UAV index {index} is not in the scenario's "
@@ -88,18 +92,28 @@ class VehicleConfig:
         if not (math.isfinite(self.speedup) and self.speedup > 0):
             raise ValueError(f"speedup: must be > 0, got {self.speedup}")
 
+    @property
+    def uav(self) -> int:
+        """This vehicle's index in the swarm."""
+        return self.first_uav + self.sysid - self.first_sysid
+
 
 class Vehicle:
     """An ArduPlane-like MAVLink system on the scenario's grid, with the IAPF onboard."""
 
     def __init__(
-        self, config: VehicleConfig, *, now_s: float, unix_clock: Callable[[], float] = time.time
+        self,
+        config: VehicleConfig,
+        *,
+        now_s: float,
+        unix_clock: Callable[[], float] = time.time,
+        lockstep: LockstepPlanner | None = None,
     ) -> None:
         scenario = config.scenario
         self.config = config
         self.sysid = config.sysid
         self.geo = scenario_geo(scenario)
-        start = start_cells(scenario)[config.sysid - config.first_sysid]
+        start = start_cells(scenario)[config.uav]
         self.autopilot = Autopilot(
             scenario=scenario,
             geo=self.geo,
@@ -114,19 +128,23 @@ class Vehicle:
         self.telemetry = Telemetry(
             sysid=config.sysid, scenario=scenario, geo=self.geo, autopilot=self.autopilot
         )
-        self.telemetry.interpolate = lambda: self.autopilot.flying and not self.lockstep.active
+        self.telemetry.interpolate = lambda: self.autopilot.flying and not self.in_mission
         self.schedule = StreamSchedule(
             {name: self.params[name] for name in STREAM_GROUPS}, now_s=now_s
         )
         self.missions = MissionServer(source_system=config.sysid)
         lat, lon = self.geo.cell_to_e7(*self.autopilot.home_cell)
         self.missions.set_home(lat_e7=lat, lon_e7=lon, alt_m=scenario.origin.alt_m)
-        self.lockstep = LockstepPlanner(
-            scenario=scenario,
-            geo=self.geo,
-            sysid=config.sysid,
-            scenario_digest=bytes.fromhex(scenario_hash(scenario)),
-        )
+        if lockstep is None:  # a vehicle of a process of its own
+            lockstep = LockstepPlanner(
+                scenario=scenario,
+                geo=self.geo,
+                sysids=[config.sysid],
+                scenario_digest=bytes.fromhex(scenario_hash(scenario)),
+                uav_of={config.sysid: config.uav},
+            )
+        self.lockstep = lockstep
+        """The onboard planner's lockstep side, shared by the vehicles of one process."""
         self._unix_clock = unix_clock
         self._boot_s = now_s
         self._now_s = now_s
@@ -152,6 +170,11 @@ class Vehicle:
         return self._sim_s
 
     @property
+    def in_mission(self) -> bool:
+        """It flies a lockstep mission: the ground station's ticks, not the clock, move it."""
+        return self.lockstep.active_for(self.sysid)
+
+    @property
     def message_ids(self) -> frozenset[int]:
         """Messages this vehicle sends on request or at an interval."""
         return self.telemetry.message_ids
@@ -165,7 +188,8 @@ class Vehicle:
 
     # --- driving -----------------------------------------------------------------------
 
-    def _advance(self, now_s: float) -> None:
+    def advance(self, now_s: float) -> None:
+        """Let wall time pass to `now_s` (simulated time at SIM_SPEEDUP times it)."""
         self._sim_s += max(0.0, now_s - self._now_s) * self._speedup
         self._now_s = max(now_s, self._now_s)
 
@@ -180,10 +204,10 @@ class Vehicle:
 
     def poll(self, now_s: float) -> list[MavlinkMessage]:
         """Everything due by ``now_s``: retries, grid steps, telemetry, events."""
-        self._advance(now_s)
+        self.advance(now_s)
         out = self._sends(self.missions.poll(now_s))
         self._fly()
-        out.extend(self._events())
+        out.extend(self.events())
         for msg_id in self.schedule.due(now_s):
             msg = self.build_message(msg_id)
             if msg is not None:
@@ -193,7 +217,7 @@ class Vehicle:
     def _fly(self) -> None:
         """The standalone real-time flight: one grid step per dt_s of simulated time."""
         ap = self.autopilot
-        if self.lockstep.active or not ap.flying:
+        if self.in_mission or not ap.flying:
             self._next_step_sim_s = None
             ap.climb.update(self._sim_s)
             return
@@ -211,7 +235,7 @@ class Vehicle:
 
     def receive(self, msg: MavlinkMessage, now_s: float) -> list[MavlinkMessage]:
         """The answers to one message (and anything else due by now)."""
-        self._advance(now_s)
+        self.advance(now_s)
         if (msg.get_srcSystem(), msg.get_srcComponent()) == (self.sysid, AUTOPILOT_COMPONENT):
             return []  # our own packet coming back through a router
         # another component of our system (a companion computer) is heard like a GCS
@@ -244,7 +268,7 @@ class Vehicle:
             out = [current] if current is not None else []
         elif kind.startswith("MISSION_"):
             out = self._sends(self.missions.receive(msg, now_s))
-        out.extend(self._events())
+        out.extend(self.events())
         return out
 
     # --- handlers ----------------------------------------------------------------------
@@ -259,15 +283,30 @@ class Vehicle:
             return []
         if typed is None:
             return []
-        before = self.lockstep.run.last_step if self.lockstep.run is not None else None
-        run_before = self.lockstep.run
-        answers = self.lockstep.receive(typed, msg.get_srcSystem())
+        mark = self.lockstep_mark()
+        said = self.lockstep.receive(typed, msg.get_srcSystem())
+        return self.after_lockstep(mark, [m for sysid, m in said if sysid == self.sysid])
+
+    def lockstep_mark(self) -> tuple[object, int | None]:
+        """Where the lockstep mission stands, to tell afterwards what a message changed."""
         run = self.lockstep.run
-        if run is not None and run is not run_before:
-            # a new mission: back to the start cell (the simulator's iteration 0)
-            self.autopilot.reset(run.cell, run.heading, self._sim_s)
-        elif run is not None and run.last_step != before:
-            self._after_lockstep_step()
+        return run, None if run is None else run.last_step
+
+    def after_lockstep(
+        self, mark: tuple[object, int | None], answers: Sequence[Outgoing]
+    ) -> list[MavlinkMessage]:
+        """Follow what a private message did to the mission (`lockstep_mark` before it):
+        a new mission puts the aircraft back at its start, a step moves it; and
+        this vehicle's `answers` as MAVLink messages."""
+        run_before, step_before = mark
+        run = self.lockstep.run
+        seat = self.lockstep.seat(self.sysid)
+        if run is not None and seat is not None:
+            if run is not run_before:
+                # a new mission: back to the start cell (the simulator's iteration 0)
+                self.autopilot.reset(seat.cell, seat.heading, self._sim_s)
+            elif run.last_step != step_before:
+                self._after_lockstep_step(seat, run.knowledge)
         out: list[MavlinkMessage] = []
         for answer in answers:
             if isinstance(answer, StatusText):
@@ -276,17 +315,15 @@ class Vehicle:
                 out.append(encoding.to_mavlink(answer))
         return out
 
-    def _after_lockstep_step(self) -> None:
-        run = self.lockstep.run
-        assert run is not None
+    def _after_lockstep_step(self, seat: Seat, knowledge: SwarmKnowledge | None) -> None:
         ap = self.autopilot
-        ap.place(run.cell, run.heading, self._sim_s)
-        if not run.alive and not ap.terminated:
+        ap.place(seat.cell, seat.heading, self._sim_s)
+        if not seat.alive and not ap.terminated:
             ap.terminate(self._sim_s)
-        if run.state >= AssignmentState.RELEASED_ARRIVED and ap.guided_cell is not None:
+        if seat.state >= AssignmentState.RELEASED_ARRIVED and ap.guided_cell is not None:
             ap.guided_cell = ap.cell  # let go of the target: circle here
-        if run.knowledge is not None:
-            for threat in run.knowledge.threats.values():
+        if knowledge is not None:
+            for threat in knowledge.threats.values():
                 ap.threats.add(threat.id, threat.centre_km, threat.radius_km)
 
     def _service(self, msg: MavlinkMessage) -> list[MavlinkMessage]:
@@ -324,7 +361,7 @@ class Vehicle:
             return
         cell, alt_m = target
         if self.autopilot.set_guided(cell, alt_m, self._sim_s):
-            self.lockstep.assign(cell)
+            self.lockstep.assign(self.sysid, cell)
 
     def _guided_request(self, msg: MavlinkMessage) -> MavlinkMessage:
         """A guided request as a mission item (MAVProxy's ``guided``): MISSION_ACK."""
@@ -337,7 +374,7 @@ class Vehicle:
             lat_e7, lon_e7 = commands.item_latlon_e7(msg)
             target = commands.location(ap, lat_e7, lon_e7, float(msg.z), int(msg.frame))
             if target is not None and ap.set_guided(target[0], target[1], self._sim_s):
-                self.lockstep.assign(target[0])
+                self.lockstep.assign(self.sysid, target[0])
                 ok = True
         return m.MAVLink_mission_ack_message(
             target_system=msg.get_srcSystem(),
@@ -381,7 +418,8 @@ class Vehicle:
                 self.autopilot.load_mission(action.items)
         return out
 
-    def _events(self) -> list[MavlinkMessage]:
+    def events(self) -> list[MavlinkMessage]:
+        """The autopilot's events since last asked, as messages (MISSION_ITEM_REACHED, texts)."""
         m = codec.mavlink_module()
         out: list[MavlinkMessage] = []
         for event in self.autopilot.take_events():

@@ -76,7 +76,7 @@ class FakeVehicle:
         self.link: MavlinkLink | None = None
         digest = bytes(32) if self.faults.wrong_scenario else bytes.fromhex(scenario_hash(scenario))
         self.planner = LockstepPlanner(
-            scenario=scenario, geo=self.geo, sysid=self.sysid, scenario_digest=digest
+            scenario=scenario, geo=self.geo, sysids=[self.sysid], scenario_digest=digest
         )
         """The vehicles' own lockstep planner: the mission logic of this fake."""
         self.ran_step = -1
@@ -146,7 +146,7 @@ class FakeVehicle:
         if isinstance(typed, Tick):
             self._tick(typed, msg.get_srcSystem())
             return
-        self._emit(self.planner.receive(typed, msg.get_srcSystem()))
+        self._emit([m for _, m in self.planner.receive(typed, msg.get_srcSystem())])
 
     def _emit(self, out: list[PrivateMessage | StatusText]) -> None:
         m = codec.mavlink_module()
@@ -173,11 +173,11 @@ class FakeVehicle:
             elif msg.command == m.MAV_CMD_DO_FLIGHTTERMINATION:
                 self.commands.append("terminate")
                 self.terminated = True
-                self.planner.terminate()
+                self.planner.terminate(self.sysid)
             elif msg.command == m.MAV_CMD_DO_REPOSITION:
                 self.commands.append("reposition")
                 lookup = self.geo.e7_to_cell(msg.x, msg.y)
-                self.planner.assign((lookup.ix, lookup.iy))
+                self.planner.assign(self.sysid, (lookup.ix, lookup.iy))
         self._send(
             m.MAVLink_command_ack_message(
                 command=msg.command,
@@ -204,8 +204,8 @@ class FakeVehicle:
             return
         dead = self.faults.dead_from_step
         if first and dead is not None and tick.step >= dead and self.planner.run is not None:
-            self.planner.run.terminate_pending = True  # it fails on its own: reported not alive
-        out = self.planner.receive(tick, source)
+            self.planner.run.only.terminate()  # it fails on its own: reported not alive
+        out = [m for _, m in self.planner.receive(tick, source)]
         ran = any(isinstance(m, PlannerStatus) and m.step == tick.step for m in out)
         if not ran:
             return

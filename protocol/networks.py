@@ -1,0 +1,73 @@
+"""A swarm larger than one MAVLink network: which network and system id each UAV has.
+
+MAVLink has 254 system ids for vehicles (255 is the ground station's). A
+swarm of more UAVs flies in several MAVLink networks, each one ground-station
+link (its own UDP port) with its own system-id space: network j holds UAVs
+``j * size .. (j + 1) * size - 1`` with system ids ``first_sysid ..``, and
+its link is the base port + j on both sides (docs/lockstep.md, Networks).
+Each network is plain MAVLink, so MAVProxy or mavlink-router routes it as
+any other; the swarm index that joins them travels in the dialect
+(`HLAPF_MISSION_START.first_uav`, `HLAPF_SWARM_STATE.first_uav`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+MAX_VEHICLE_SYSID = 254
+"""The highest system id of a vehicle (255 is the ground station's)."""
+
+
+@dataclass(frozen=True, kw_only=True, slots=True)
+class SwarmLayout:
+    """The networks of a swarm of `uav_count` UAVs, `network_size` per network."""
+
+    uav_count: int
+    first_sysid: int = 1
+    """The first system id of every network."""
+    network_size: int | None = None
+    """UAVs per network (None: as many as the system ids from `first_sysid` allow)."""
+
+    def __post_init__(self) -> None:
+        if self.uav_count < 1:
+            raise ValueError(f"a swarm of {self.uav_count} UAVs")
+        if not 1 <= self.first_sysid <= MAX_VEHICLE_SYSID:
+            raise ValueError(f"first system id {self.first_sysid}: not in 1..{MAX_VEHICLE_SYSID}")
+        room = MAX_VEHICLE_SYSID - self.first_sysid + 1
+        size = self.network_size
+        if size is not None and not 1 <= size <= room:
+            raise ValueError(
+                f"network size {size}: must be in 1..{room} (system ids {self.first_sysid}.."
+                f"{MAX_VEHICLE_SYSID})"
+            )
+
+    @property
+    def size(self) -> int:
+        """UAVs per network (the last may hold fewer)."""
+        room = MAX_VEHICLE_SYSID - self.first_sysid + 1
+        return min(self.uav_count, room if self.network_size is None else self.network_size)
+
+    @property
+    def networks(self) -> int:
+        """How many networks the swarm needs."""
+        return -(-self.uav_count // self.size)
+
+    def uavs(self, network: int) -> range:
+        """The swarm indices of the UAVs of `network`."""
+        first = network * self.size
+        return range(first, min(first + self.size, self.uav_count))
+
+    def network_of(self, uav: int) -> int:
+        """The network of UAV `uav`."""
+        return uav // self.size
+
+    def sysid_of(self, uav: int) -> int:
+        """The system id of UAV `uav` in its network."""
+        return self.first_sysid + uav % self.size
+
+    def uav_of(self, network: int, sysid: int) -> int | None:
+        """The swarm index of system id `sysid` of `network`, None if no UAV of the swarm."""
+        uav = network * self.size + sysid - self.first_sysid
+        if not 0 <= sysid - self.first_sysid < self.size or not 0 <= uav < self.uav_count:
+            return None
+        return uav

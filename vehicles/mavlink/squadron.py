@@ -1,0 +1,131 @@
+"""The vehicles of one process as one MAVLink endpoint: one parse, one knowledge, one step.
+
+`vehicles run --count K` (and `vehicles spawn --per-process K`) flies K
+vehicles in one process. Each is still its own MAVLink system (its own
+system id, autopilot, parameters, telemetry, heartbeat), but they share the
+socket, so the ground station sends a step's relays once to the process
+(`gcs.server.station.Station.send_bundle` sends once per address), and they
+share one `LockstepPlanner`: each private message of the ground station is
+decoded once and handled once for all of them, their knowledge is one
+`SwarmKnowledge` and their moves one `vehicles.step.onboard_step` call
+(issue 14: per step the swarm's relay cost is O(N), and K vehicles cost one
+share and one compiled call, not K).
+
+Everything else is per vehicle: a message addressed to a system id goes to
+that vehicle, a broadcast to each. Sans I/O, like `Vehicle`: messages and
+times in, (system id, message) pairs out; the runner sends each from its
+vehicle's system id.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+from protocol import encoding
+from protocol.codec import MavlinkMessage
+from protocol.geo import scenario_geo
+from scenarios.load import scenario_hash
+from vehicles.mavlink.lockstep import LockstepPlanner, Outgoing
+from vehicles.mavlink.vehicle import AUTOPILOT_COMPONENT, Vehicle, VehicleConfig
+
+Sent = tuple[int, MavlinkMessage]
+"""A message to send and the system id of the vehicle it comes from."""
+
+
+class Squadron:
+    """Vehicles `configs` of one process (one scenario, consecutive or not system ids)."""
+
+    def __init__(
+        self,
+        configs: Sequence[VehicleConfig],
+        *,
+        now_s: float,
+        unix_clock: Callable[[], float] = time.time,
+    ) -> None:
+        if not configs:
+            raise ValueError("a squadron needs at least one vehicle")
+        scenario = configs[0].scenario
+        if any(c.scenario is not scenario and c.scenario != scenario for c in configs):
+            raise ValueError("the vehicles of one process fly one scenario")
+        sysids = [c.sysid for c in configs]
+        if len(set(sysids)) != len(sysids):
+            raise ValueError(f"system ids repeat: {sysids}")
+        self.lockstep = LockstepPlanner(
+            scenario=scenario,
+            geo=scenario_geo(scenario),
+            sysids=sysids,
+            scenario_digest=bytes.fromhex(scenario_hash(scenario)),
+            uav_of={c.sysid: c.uav for c in configs},
+        )
+        """The one lockstep planner of the process."""
+        self.vehicles: dict[int, Vehicle] = {
+            c.sysid: Vehicle(c, now_s=now_s, unix_clock=unix_clock, lockstep=self.lockstep)
+            for c in sorted(configs, key=lambda c: c.sysid)
+        }
+        """The vehicles by system id."""
+        self.bad_private_messages = 0
+        """Private messages whose values our types refuse (ignored)."""
+        self._planner = not configs[0].autopilot_only
+
+    @property
+    def sysids(self) -> list[int]:
+        """The vehicles' system ids, ascending."""
+        return list(self.vehicles)
+
+    @property
+    def in_mission(self) -> bool:
+        """Some vehicle flies a lockstep mission (its ground station may not change)."""
+        return self.lockstep.active
+
+    @property
+    def deadline_s(self) -> float | None:
+        """When `poll` next has work (wall time)."""
+        deadlines = [v.deadline_s for v in self.vehicles.values()]
+        return min((d for d in deadlines if d is not None), default=None)
+
+    def poll(self, now_s: float) -> list[Sent]:
+        """Everything due by ``now_s`` of every vehicle."""
+        out: list[Sent] = []
+        for sysid, vehicle in self.vehicles.items():
+            out.extend((sysid, m) for m in vehicle.poll(now_s))
+        return out
+
+    def receive(self, msg: MavlinkMessage, now_s: float) -> list[Sent]:
+        """The answers to one message: once for the swarm's messages, else per vehicle."""
+        if msg.get_msgId() in encoding.PRIVATE_MESSAGE_IDS:
+            return self._private(msg, now_s)
+        target = getattr(msg, "target_system", 0)
+        if target:
+            vehicle = self.vehicles.get(target)
+            return [] if vehicle is None else [(target, m) for m in vehicle.receive(msg, now_s)]
+        out: list[Sent] = []
+        for sysid, vehicle in self.vehicles.items():
+            out.extend((sysid, m) for m in vehicle.receive(msg, now_s))
+        return out
+
+    def _private(self, msg: MavlinkMessage, now_s: float) -> list[Sent]:
+        if not self._planner:
+            return []  # autopilots without our planner do not know these messages
+        if (msg.get_srcSystem(), msg.get_srcComponent()) in {
+            (s, AUTOPILOT_COMPONENT) for s in self.vehicles
+        }:
+            return []  # our own packet coming back through a router
+        try:
+            typed = encoding.from_mavlink(msg)
+        except ValueError:
+            self.bad_private_messages += 1  # a newer peer's values, say: counted, ignored
+            return []
+        if typed is None:
+            return []
+        marks = {sysid: v.lockstep_mark() for sysid, v in self.vehicles.items()}
+        said = self.lockstep.receive(typed, msg.get_srcSystem())
+        answers: dict[int, list[Outgoing]] = {sysid: [] for sysid in self.vehicles}
+        for sysid, answer in said:
+            answers[sysid].append(answer)
+        out: list[Sent] = []
+        for sysid, vehicle in self.vehicles.items():
+            vehicle.advance(now_s)
+            sent = vehicle.after_lockstep(marks[sysid], answers[sysid]) + vehicle.events()
+            out.extend((sysid, m) for m in sent)
+        return out
