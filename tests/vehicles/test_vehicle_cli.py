@@ -50,3 +50,35 @@ def test_bad_command_lines_are_exit_2_with_one_line(
 def test_no_sub_command_shows_help(capsys: pytest.CaptureFixture[str]) -> None:
     assert main([]) == 2
     assert "spawn" in capsys.readouterr().err
+
+
+def test_spawn_puts_each_network_on_its_port_and_each_process_on_its_uavs() -> None:
+    from protocol.connection import parse_connection
+    from protocol.networks import SwarmLayout
+    from vehicles.spawn import SpawnPlan
+
+    plan = SpawnPlan(
+        layout=SwarmLayout(uav_count=300, network_size=200),
+        per_process=150,
+        connection=parse_connection("udpout:127.0.0.1:14550"),
+        scenario_args=("--scenario", "paper", "--uavs", "300"),
+        speedup=1.0,
+        tlog_dir=None,
+        log_level="info",
+    )
+    commands = [plan.command(g) for g in plan.groups()]
+
+    def option(cmd: list[str], flag: str) -> str:
+        return cmd[cmd.index(flag) + 1]
+
+    assert [(option(c, "--sysid"), option(c, "--count")) for c in commands] == [
+        ("1", "150"),
+        ("151", "50"),
+        ("1", "100"),
+    ]
+    assert [option(c, "--first-uav") for c in commands] == ["0", "0", "200"]
+    assert [option(c, "--gcs") for c in commands] == [
+        "udpout:127.0.0.1:14550",
+        "udpout:127.0.0.1:14550",
+        "udpout:127.0.0.1:14551",
+    ]
