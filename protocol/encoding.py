@@ -110,8 +110,7 @@ def to_mavlink(message: PrivateMessage) -> codec.MavlinkMessage:
                 scenario_hash=list(message.scenario_hash),
                 uav_count=message.uav_count,
                 first_sysid=message.first_sysid,
-                first_uav=message.first_uav,
-                network_uavs=message.network_uavs,
+                network_size=message.network_size,
             )
         case TargetPrior():
             return m.MAVLink_hlapf_target_prior_message(
@@ -210,8 +209,7 @@ def _mission_start(msg: Any) -> MissionStart:
         scenario_hash=bytes(msg.scenario_hash),
         uav_count=msg.uav_count,
         first_sysid=msg.first_sysid,
-        first_uav=msg.first_uav,
-        network_uavs=msg.network_uavs,
+        network_size=msg.network_size,
     )
 
 

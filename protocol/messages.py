@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 from protocol import checks
 from protocol.heading import HeadingSector
+from protocol.networks import MAX_VEHICLE_SYSID, SwarmLayout
 from protocol.states import AssignmentState, Planner
 
 __all__ = [
@@ -239,11 +240,9 @@ class MissionStart:
     uav_count: int
     """Number of UAVs in the swarm, across every network (1..65535)."""
     first_sysid: int
-    """System id of this network's first vehicle; the others follow consecutively."""
-    first_uav: int = 0
-    """Swarm index of this network's first vehicle (uint16)."""
-    network_uavs: int | None = None
-    """Vehicles in this network (1..255); None: all `uav_count` (one network)."""
+    """System id of every network's first vehicle; the others follow consecutively."""
+    network_size: int | None = None
+    """UAVs per MAVLink network (1..254); None: `uav_count`, one network."""
 
     def __post_init__(self) -> None:
         p = type(self).__name__
@@ -257,31 +256,31 @@ class MissionStart:
         _set(self, "scenario_hash", digest)
         count = checks.check_range(f"{p}.uav_count", self.uav_count, 1, 65535)
         _set(self, "uav_count", count)
-        here = count if self.network_uavs is None else self.network_uavs
-        here = checks.check_range(f"{p}.network_uavs", here, 1, 255)
-        _set(self, "network_uavs", here)
+        size = count if self.network_size is None else self.network_size
+        size = checks.check_range(f"{p}.network_size", size, 1, 255)
+        _set(self, "network_size", size)
         first = checks.check_range(f"{p}.first_sysid", self.first_sysid, 1, 255)
-        if first + here - 1 > 255:
+        if first + min(size, count) - 1 > 255:
             raise ValueError(
-                f"{p}.first_sysid: {first} + network_uavs {here} - 1 exceeds system id 255"
+                f"{p}.first_sysid: {first} + network_size {size} - 1 exceeds system id 255"
             )
         _set(self, "first_sysid", first)
-        first_uav = checks.check_uint(f"{p}.first_uav", self.first_uav, 16)
-        if first_uav + here > count:
-            raise ValueError(
-                f"{p}.first_uav: UAVs {first_uav}..{first_uav + here - 1} of a swarm of {count}"
-            )
-        _set(self, "first_uav", first_uav)
+
+    @property
+    def layout(self) -> SwarmLayout:
+        """Which network and system id each UAV of the mission has."""
+        assert self.network_size is not None
+        return SwarmLayout(
+            uav_count=self.uav_count,
+            first_sysid=min(self.first_sysid, MAX_VEHICLE_SYSID),
+            network_size=min(self.network_size, MAX_VEHICLE_SYSID),
+        )
 
     @property
     def sysids(self) -> range:
-        """System ids of this network's vehicles."""
-        assert self.network_uavs is not None
-        return range(self.first_sysid, self.first_sysid + self.network_uavs)
-
-    def uav_of(self, sysid: int) -> int:
-        """The swarm index of this network's system id `sysid`."""
-        return self.first_uav + sysid - self.first_sysid
+        """System ids of the vehicles of network 0 (of the only network, mostly)."""
+        assert self.network_size is not None
+        return range(self.first_sysid, self.first_sysid + min(self.network_size, self.uav_count))
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)

@@ -140,9 +140,8 @@
       <field type="uint8_t" name="planner" enum="HLAPF_PLANNER">Planner to run.</field>
       <field type="uint8_t[32]" name="scenario_hash">SHA-256 of the canonical scenario; a vehicle with another scenario must refuse to fly.</field>
       <field type="uint16_t" name="uav_count">Number of UAVs in the swarm, across every network.</field>
-      <field type="uint8_t" name="first_sysid">System id of the first vehicle of this network; its vehicles have consecutive ids from it.</field>
-      <field type="uint16_t" name="first_uav">Index in the swarm (0-based) of this network's first vehicle: system id s is UAV first_uav + s - first_sysid.</field>
-      <field type="uint8_t" name="network_uavs">Number of vehicles in this network (the swarm's UAVs first_uav .. first_uav + network_uavs - 1).</field>
+      <field type="uint8_t" name="first_sysid">System id of the first vehicle of every network; a network's vehicles have consecutive ids from it.</field>
+      <field type="uint8_t" name="network_size">UAVs per MAVLink network: UAV u (0-based) of the swarm is system id first_sysid + u mod network_size in network u div network_size (each network a ground-station link of its own). A swarm in one network has network_size = uav_count (at most 254).</field>
     </message>
     <message id="60105" name="HLAPF_TARGET_PRIOR">
       <description>Prior information about one target, sent by the ground station before the first tick. Unknown quantities are NaN.</description>

@@ -82,18 +82,17 @@ ticks = st.builds(
     detection_count=u16,
     threat_count=u16,
 )
-mission_starts = st.tuples(st.integers(1, 255), st.integers(0, 1000)).flatmap(
-    lambda here: st.builds(
+mission_starts = st.integers(1, 255).flatmap(
+    lambda size: st.builds(
         MissionStart,
         mission_id=u32,
         seed=st.integers(0, 2**64 - 1),
         steps=u32,
         planner=st.sampled_from(Planner),
         scenario_hash=st.binary(min_size=32, max_size=32),
-        uav_count=st.integers(here[0] + here[1], 65535),
-        first_sysid=st.integers(1, 256 - here[0]),
-        first_uav=st.just(here[1]),
-        network_uavs=st.just(here[0]),
+        uav_count=st.integers(size, 65535),
+        first_sysid=st.integers(1, 256 - size),
+        network_size=st.just(size),
     )
 )
 target_priors = st.integers(1, 255).flatmap(

@@ -216,15 +216,15 @@ def test_swarm_state_checks_each_entry_and_names_it() -> None:
         SwarmState(**{**base, "goals": (None, (65535, 0))})  # type: ignore[arg-type]
 
 
-def test_a_mission_start_names_its_network() -> None:
+def test_a_mission_start_says_how_the_swarm_is_split_into_networks() -> None:
     base = {"mission_id": 1, "seed": 2, "steps": 3, "planner": 1, "scenario_hash": bytes(32)}
-    start = MissionStart(**base, uav_count=500, first_sysid=1, first_uav=400, network_uavs=100)
-    assert start.sysids == range(1, 101) and start.uav_of(1) == 400 and start.uav_of(100) == 499
+    start = MissionStart(**base, uav_count=500, first_sysid=1, network_size=200)
+    layout = start.layout
+    assert start.sysids == range(1, 201) and layout.networks == 3
+    assert (layout.network_of(450), layout.sysid_of(450)) == (2, 51)
     one = MissionStart(**base, uav_count=10, first_sysid=3)
-    assert one.network_uavs == 10 and one.uav_of(3) == 0
-    with pytest.raises(
-        ValueError, match=r"MissionStart\.first_uav: UAVs 450\.\.549 of a swarm of 500"
-    ):
-        MissionStart(**base, uav_count=500, first_sysid=1, first_uav=450, network_uavs=100)
-    with pytest.raises(ValueError, match=r"MissionStart\.network_uavs: must be in 1\.\.255"):
+    assert one.network_size == 10 and one.sysids == range(3, 13)
+    with pytest.raises(ValueError, match=r"MissionStart\.network_size: must be in 1\.\.255"):
         MissionStart(**base, uav_count=500, first_sysid=1)
+    with pytest.raises(ValueError, match=r"first_sysid: 100 \+ network_size 200 - 1 exceeds"):
+        MissionStart(**base, uav_count=500, first_sysid=100, network_size=200)

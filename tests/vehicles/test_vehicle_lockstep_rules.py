@@ -135,7 +135,7 @@ def test_a_system_id_outside_the_mission_is_refused(scenario: Scenario) -> None:
     bench = VehicleBench(scenario, sysid=SYSID)
     refusal = texts(send(bench, start_of(scenario, first_sysid=3)))
     assert refusal[0].startswith("HLAPF: scenario mismatch")
-    assert "system id 2 is not in 3..5" in "".join(refusal)
+    assert "system id 2 is UAV 1 here; the mission has UAV 1 at system id 4" in "".join(refusal)
 
 
 def test_only_the_ground_station_starts_a_mission(scenario: Scenario) -> None:

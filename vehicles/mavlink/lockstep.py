@@ -155,7 +155,7 @@ class Seat:
     sysid: int
     """Its system id (in its network)."""
     uav: int
-    """Its index in the swarm (`MissionStart.uav_of`)."""
+    """Its index in the swarm (`MissionStart.layout`)."""
     cell: Cell
     """Where it is (the cell of its last step)."""
     heading: int
@@ -194,7 +194,7 @@ class MissionRun:
         scenario: Scenario,
         geo: GridGeo,
         start: MissionStart,
-        sysids: Sequence[int],
+        uavs: Mapping[int, int],
         source_sysid: int,
         hooks: StepHooks | None = None,
         realtime: bool = False,
@@ -208,8 +208,8 @@ class MissionRun:
         cells = start_cells(scenario)
         self.seats: dict[int, Seat] = {}
         """This process's UAVs of the mission, by system id (ascending)."""
-        for sysid in sorted(sysids):
-            u = start.uav_of(sysid)
+        for sysid in sorted(uavs):
+            u = uavs[sysid]
             self.seats[sysid] = Seat(sysid=sysid, uav=u, cell=cells[u], heading=heading)
         if hooks is not None and len(self.seats) != 1:
             raise ValueError("step hooks (companion mode) fly one UAV per run")
@@ -556,7 +556,7 @@ class LockstepPlanner:
             raise ValueError("a lockstep planner needs at least one vehicle")
         self.uav_of = dict(uav_of) if uav_of is not None else None
         """Each vehicle's swarm index as configured (its start cell); a mission that
-        places it elsewhere is refused. None: as the mission says (a companion)."""
+        places it elsewhere is refused. None: network 0's (a companion)."""
         self.scenario_digest = scenario_digest
         """SHA-256 of this process's scenario (`scenarios.scenario_hash`), 32 bytes."""
         self.gcs_sysid = 255
@@ -624,7 +624,7 @@ class LockstepPlanner:
             scenario=self.scenario,
             geo=self.geo,
             start=start,
-            sysids=flying,
+            uavs={sysid: self._uav(start, sysid) for sysid in flying},
             source_sysid=source_sysid,
             hooks=self.hooks,
             realtime=self.realtime,
@@ -644,17 +644,31 @@ class LockstepPlanner:
                 f"vehicle {sysid} has scenario {self.scenario_digest.hex()[:12]}, "
                 f"ground station {start.scenario_hash.hex()[:12]}"
             )
-        if sysid not in start.sysids:
-            return f"system id {sysid} is not in {start.first_sysid}..{start.sysids[-1]}"
         if start.steps != self.scenario.steps or start.uav_count != self.scenario.uavs.count:
             return (
                 f"steps/uavs {start.steps}/{start.uav_count} in the mission, "
                 f"{self.scenario.steps}/{self.scenario.uavs.count} here"
             )
+        layout = start.layout
         here = None if self.uav_of is None else self.uav_of.get(sysid)
-        if here is not None and here != start.uav_of(sysid):
-            return f"system id {sysid} is UAV {here} here, UAV {start.uav_of(sysid)} in the mission"
+        if here is None:
+            if sysid not in start.sysids:
+                return f"system id {sysid} is not in {start.first_sysid}..{start.sysids[-1]}"
+            return None
+        if layout.sysid_of(here) != sysid:
+            where = f"system id {layout.sysid_of(here)}"
+            if layout.networks > 1:
+                where += f" of network {layout.network_of(here)}"
+            return f"system id {sysid} is UAV {here} here; the mission has UAV {here} at {where}"
         return None
+
+    def _uav(self, start: MissionStart, sysid: int) -> int:
+        """Vehicle `sysid`'s swarm index: as configured, else network 0's."""
+        if self.uav_of is not None and sysid in self.uav_of:
+            return self.uav_of[sysid]
+        uav = start.layout.uav_of(0, sysid)
+        assert uav is not None  # `_problem` refused the others
+        return uav
 
     def assign(self, sysid: int, cell: Cell) -> None:
         """A CS assignment of vehicle `sysid` (DO_REPOSITION or a position target)."""
