@@ -37,8 +37,9 @@ from gcs.server.records import SCENARIO_NAME, SERVE_NAME, SUMMARY_NAME, TLOG_NAM
 from protocol import codec, encoding
 from protocol.geo import scenario_geo
 from protocol.messages import MissionStart, PlannerStatus, TargetDetection, ThreatDetection
+from protocol.networks import key_sysid, vehicle_key
 from protocol.states import AssignmentState
-from protocol.tlog import read_tlog
+from protocol.tlog import network_tlog, read_tlog
 from scenarios.errors import ScenarioError
 from scenarios.model import Scenario
 from scenarios.schema import START_HEADING, start_cells, to_scenario
@@ -141,21 +142,29 @@ def load_run_scenario(run_dir: Path) -> Scenario:
 
 
 def _messages(tlog: Path) -> Iterator[tuple[int, Any]]:
-    """(source system id, decoded message) of every packet of the log that parses."""
-    mav = codec.make_mavlink(0, 0)
-    try:
-        records = list(read_tlog(tlog))
-    except FileNotFoundError:
-        raise CheckError(f"{tlog}: missing (the run was served with --no-tlog?)") from None
-    except (OSError, ValueError) as exc:
-        raise CheckError(f"{tlog}: not a readable .tlog ({exc})") from None
-    for record in records:
+    """(source vehicle key, decoded message) of every packet of the logs that parses: `tlog`,
+    and the logs of networks 1, 2, ... beside it (`gcs.server.serve.network_tlog`)."""
+    network = 0
+    while True:
+        path = network_tlog(tlog, network)
+        assert path is not None
+        if network and not path.exists():
+            return
+        mav = codec.make_mavlink(0, 0)
         try:
-            parsed = mav.parse_buffer(record.packet) or []
-        except Exception:
-            continue
-        for msg in parsed:
-            yield msg.get_srcSystem(), msg
+            records = list(read_tlog(path))
+        except FileNotFoundError:
+            raise CheckError(f"{path}: missing (the run was served with --no-tlog?)") from None
+        except (OSError, ValueError) as exc:
+            raise CheckError(f"{path}: not a readable .tlog ({exc})") from None
+        for record in records:
+            try:
+                parsed = mav.parse_buffer(record.packet) or []
+            except Exception:
+                continue
+            for msg in parsed:
+                yield vehicle_key(network, msg.get_srcSystem()), msg
+        network += 1
 
 
 def check_run(run_dir: str | Path) -> CheckReport:
@@ -182,10 +191,10 @@ def check_run(run_dir: str | Path) -> CheckReport:
     ]
     if not starts:
         raise CheckError(f"{folder / TLOG_NAME}: no HLAPF_MISSION_START of mission {mission_id}")
-    first = starts[0].first_sysid
+    layout = starts[0].layout
+    keys = [layout.key_of(u) for u in range(n)]
     collectors = [
-        StepCollector(mission_id=mission_id, step=k, sysids=list(range(first, first + n)))
-        for k in range(scenario.steps + 1)
+        StepCollector(mission_id=mission_id, step=k, sysids=keys) for k in range(scenario.steps + 1)
     ]
     reports = 0
     for sender, msg in messages:
@@ -194,7 +203,7 @@ def check_run(run_dir: str | Path) -> CheckReport:
             continue
         if typed.mission_id != mission_id or not 0 <= typed.step <= scenario.steps:
             continue
-        if sender == typed.vehicle_id:  # a vehicle's own report (relays come from us)
+        if key_sysid(sender) == typed.vehicle_id:  # a vehicle's own (relays come from us)
             reports += 1
             collectors[typed.step].add(sender, typed)
     log = MissionLog(scenario, planner, seed)
@@ -215,7 +224,7 @@ def check_run(run_dir: str | Path) -> CheckReport:
     for k, collector in enumerate(collectors):
         rows = []
         for u in range(n):
-            sysid = first + u
+            sysid = keys[u]
             out = dropouts.get(u)
             own = collector.reports[sysid].status if collector.complete(sysid) else None
             if out is not None and (out < k or (out == k and (own is None or own.alive))):

@@ -72,6 +72,12 @@ MAV_RESULT_IN_PROGRESS = 5
 """MAV_RESULT_IN_PROGRESS: the command runs; a final ack follows."""
 
 
+def _check_target(name: str, target_system: int) -> None:
+    # a key of a vehicle in network j >= 1 is 256 j + its system id; the ground
+    # station's link puts the system id on the wire (gcs.server.station.send_to)
+    checks.check_uint(name, target_system, 32)
+
+
 def _params(prefix: str, *values: float) -> None:
     for i, value in enumerate(values, start=1):
         # NaN is meaningful in commands ("leave unchanged"), infinities are not.
@@ -84,7 +90,7 @@ class CommandLong:
     """A COMMAND_LONG: seven float parameters; resends count up ``confirmation``."""
 
     target_system: int
-    """System id of the vehicle."""
+    """System id of the vehicle, or a ground station's vehicle key (`protocol.networks`)."""
     target_component: int
     """Component id (1: the autopilot, 0: all components)."""
     command: int
@@ -98,7 +104,7 @@ class CommandLong:
     param7: float = 0.0
 
     def __post_init__(self) -> None:
-        checks.check_uint("CommandLong.target_system", self.target_system, 8)
+        _check_target("CommandLong.target_system", self.target_system)
         checks.check_uint("CommandLong.target_component", self.target_component, 8)
         checks.check_uint("CommandLong.command", self.command, 16)
         _params(
@@ -134,7 +140,7 @@ class CommandInt:
     """A COMMAND_INT: positional commands with a frame and degE7 x/y."""
 
     target_system: int
-    """System id of the vehicle."""
+    """System id of the vehicle, or a ground station's vehicle key (`protocol.networks`)."""
     target_component: int
     """Component id (1: the autopilot, 0: all components)."""
     command: int
@@ -157,7 +163,7 @@ class CommandInt:
     """Unused by COMMAND_INT (MAVLink says 0)."""
 
     def __post_init__(self) -> None:
-        checks.check_uint("CommandInt.target_system", self.target_system, 8)
+        _check_target("CommandInt.target_system", self.target_system)
         checks.check_uint("CommandInt.target_component", self.target_component, 8)
         checks.check_uint("CommandInt.command", self.command, 16)
         checks.check_uint("CommandInt.frame", self.frame, 8)
@@ -260,22 +266,26 @@ class CommandTransaction:
         self.state = CommandState.AWAITING_ACK
         return [self._send(now_s)]
 
-    def matches(self, msg: MavlinkMessage) -> bool:
-        """Whether ``msg`` is a COMMAND_ACK answering this command."""
+    def matches(self, msg: MavlinkMessage, source: int | None = None) -> bool:
+        """Whether ``msg`` is a COMMAND_ACK answering this command (from system `source`, by
+        default the message's own source system)."""
         if msg.get_type() != "COMMAND_ACK" or msg.command != self.request.command:
             return False
-        if msg.get_srcSystem() != self.request.target_system:
+        sender = msg.get_srcSystem() if source is None else source
+        if sender != self.request.target_system:
             return False
         component = self.request.target_component
         if component != 0 and msg.get_srcComponent() != component:
             return False
         return addressed_to(msg, self.source_system, self.source_component)
 
-    def receive(self, msg: MavlinkMessage, now_s: float) -> list[CommandAction]:
+    def receive(
+        self, msg: MavlinkMessage, now_s: float, source: int | None = None
+    ) -> list[CommandAction]:
         """Feed a received message; returns [CommandDone] when it is the final ack."""
         if self.state not in (CommandState.AWAITING_ACK, CommandState.IN_PROGRESS):
             return []
-        if not self.matches(msg):
+        if not self.matches(msg, source):
             return []
         if msg.result == MAV_RESULT_IN_PROGRESS:
             self.state = CommandState.IN_PROGRESS
@@ -364,14 +374,21 @@ class CommandManager:
         actions.extend(transaction.start(now_s))
         return actions
 
-    def receive(self, msg: MavlinkMessage, now_s: float) -> list[CommandAction]:
-        """Feed a received message to the transactions it may answer."""
+    def receive(
+        self, msg: MavlinkMessage, now_s: float, source: int | None = None
+    ) -> list[CommandAction]:
+        """Feed a received message to the transactions it may answer.
+
+        `source` names the sender when its system id alone does not (a ground station
+        of several MAVLink networks names each vehicle by a key, `gcs.server.roster`).
+        """
         if msg.get_type() != "COMMAND_ACK":
             return []
+        sender = msg.get_srcSystem() if source is None else source
         actions: list[CommandAction] = []
         for key, transaction in list(self._pending.items()):
-            if key[0] == msg.get_srcSystem() and key[2] == msg.command:
-                actions.extend(transaction.receive(msg, now_s))
+            if key[0] == sender and key[2] == msg.command:
+                actions.extend(transaction.receive(msg, now_s, sender))
                 if transaction.done:
                     del self._pending[key]
         return actions

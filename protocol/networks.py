@@ -4,10 +4,12 @@ MAVLink has 254 system ids for vehicles (255 is the ground station's). A
 swarm of more UAVs flies in several MAVLink networks, each one ground-station
 link (its own UDP port) with its own system-id space: network j holds UAVs
 ``j * size .. (j + 1) * size - 1`` with system ids ``first_sysid ..``, and
-its link is the base port + j on both sides (docs/lockstep.md, Networks).
+its link is the base port + j on both sides (docs/lockstep.md, Networks). A
+ground station names each vehicle by one integer, its key (`vehicle_key`):
+the system id in network 0, 256 j + the system id in network j.
 Each network is plain MAVLink, so MAVProxy or mavlink-router routes it as
-any other; the swarm index that joins them travels in the dialect
-(`HLAPF_MISSION_START.first_uav`, `HLAPF_SWARM_STATE.first_uav`).
+any other; what joins them travels in the dialect
+(`HLAPF_MISSION_START.network_size`, `HLAPF_SWARM_STATE.first_uav`).
 """
 
 from __future__ import annotations
@@ -16,6 +18,49 @@ from dataclasses import dataclass
 
 MAX_VEHICLE_SYSID = 254
 """The highest system id of a vehicle (255 is the ground station's)."""
+
+NETWORK_KEY = 256
+"""Key of system id s in network j: NETWORK_KEY * j + s."""
+
+
+def vehicle_key(network: int, sysid: int) -> int:
+    """The key of system id `sysid` of `network`."""
+    return NETWORK_KEY * network + sysid
+
+
+def key_network(key: int) -> int:
+    """The network of vehicle `key`."""
+    return key // NETWORK_KEY
+
+
+def key_sysid(key: int) -> int:
+    """The system id on the wire of vehicle `key`."""
+    return key % NETWORK_KEY
+
+
+def key_name(key: int) -> str:
+    """'system id 3', or 'system id 3 of network 1'."""
+    network = key_network(key)
+    suffix = f" of network {network}" if network else ""
+    return f"system id {key_sysid(key)}{suffix}"
+
+
+def keys_text(keys: list[int]) -> str:
+    """Keys for a log line, runs joined: '1-20' or '1-20; network 1: 1-20, 23'."""
+    by_network: dict[int, list[int]] = {}
+    for key in sorted(keys):
+        by_network.setdefault(key_network(key), []).append(key_sysid(key))
+    parts = []
+    for network, sysids in by_network.items():
+        runs: list[list[int]] = []
+        for sysid in sysids:
+            if runs and runs[-1][-1] == sysid - 1:
+                runs[-1].append(sysid)
+            else:
+                runs.append([sysid])
+        text = ", ".join(str(r[0]) if len(r) == 1 else f"{r[0]}-{r[-1]}" for r in runs)
+        parts.append(f"network {network}: {text}" if network else text)
+    return "; ".join(parts)
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -71,3 +116,11 @@ class SwarmLayout:
         if not 0 <= sysid - self.first_sysid < self.size or not 0 <= uav < self.uav_count:
             return None
         return uav
+
+    def key_of(self, uav: int) -> int:
+        """The key of UAV `uav` (`vehicle_key`: its system id in network 0)."""
+        return vehicle_key(self.network_of(uav), self.sysid_of(uav))
+
+    def uav_of_key(self, key: int) -> int | None:
+        """The swarm index of vehicle `key`, None if no UAV of the swarm."""
+        return self.uav_of(key_network(key), key_sysid(key))

@@ -141,3 +141,12 @@ def read_tlog(path: str | Path) -> Iterator[TlogRecord]:
             raise ValueError(f"{path}: truncated packet at byte {offset}")
         yield TlogRecord(stamp, bytes(data[offset : offset + length]))
         offset += length
+
+
+def network_tlog(tlog_path: str | Path | None, network: int) -> Path | None:
+    """Network j's .tlog of a ground station of several MAVLink networks (`protocol.networks`):
+    `tlog_path` for network 0, else NAME-net<j>.tlog beside it."""
+    if tlog_path is None:
+        return None
+    path = Path(tlog_path)
+    return path if network == 0 else path.with_name(f"{path.stem}-net{network}{path.suffix}")

@@ -33,6 +33,7 @@ from gcs.server.serve import ServeOutcome, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
 from protocol.link import Address
+from protocol.networks import MAX_VEHICLE_SYSID, SwarmLayout, key_name
 from protocol.peerlog import escape
 from scenarios.model import Scenario
 
@@ -110,7 +111,14 @@ def add_parser(sub: Any) -> None:
         type=int,
         default=1,
         metavar="ID",
-        help="system id of UAV 0; UAV u is ID + u (default: 1)",
+        help="system id of UAV 0; UAV u is ID + u (default: 1; in each network from its first UAV)",
+    )
+    g.add_argument(
+        "--network-size",
+        type=int,
+        metavar="S",
+        help="UAVs per MAVLink network (default: as many as system ids allow, 254 from 1); a "
+        "larger swarm flies in several networks, network j on the port + j",
     )
     g.add_argument(
         "--link-timeout",
@@ -207,10 +215,16 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         fail_usage(f"--spawn must be in 1..{n} (the scenario's UAVs), got {args.spawn}")
     if args.per_process < 1:
         fail_usage(f"--per-process must be >= 1, got {args.per_process}")
-    if not 1 <= args.first_sysid <= 255 - n:
+    if not 1 <= args.first_sysid <= MAX_VEHICLE_SYSID:
         fail_usage(
-            f"--first-sysid must be in 1..{255 - n} so that {n} UAVs stay below the "
-            f"ground station's system id 255, got {args.first_sysid}"
+            f"--first-sysid must be in 1..{MAX_VEHICLE_SYSID} (255 is the ground station's), "
+            f"got {args.first_sysid}"
+        )
+    room = MAX_VEHICLE_SYSID - args.first_sysid + 1
+    if args.network_size is not None and not 1 <= args.network_size <= room:
+        fail_usage(
+            f"--network-size must be in 1..{room} (system ids {args.first_sysid}.."
+            f"{MAX_VEHICLE_SYSID}), got {args.network_size}"
         )
     for flag, value in (
         ("--link-timeout", args.link_timeout),
@@ -226,6 +240,7 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         listen=listen,
         expect=expect,
         first_sysid=args.first_sysid,
+        network_size=args.network_size,
         link_timeout_s=args.link_timeout,
         discovery_timeout_s=args.discovery_timeout,
         connect=args.connect,
@@ -371,6 +386,11 @@ async def _serve(
                 bound,
                 per_process=args.per_process,
                 first_sysid=args.first_sysid,
+                network_size=SwarmLayout(
+                    uav_count=scenario.uavs.count,
+                    first_sysid=args.first_sysid,
+                    network_size=args.network_size,
+                ).size,
                 signing_key_path=args.signing_key,
             ),
             log_path=folder / "vehicles.log",
@@ -389,6 +409,7 @@ async def _serve(
                     planner=args.planner,
                     seed=args.seed,
                     first_sysid=config.first_sysid,
+                    network_size=config.network_size,
                 )
                 bridge = await stack.enter_async_context(MqttBridge(mqtt, info))
                 bridge_observer = MqttObserver(bridge)
@@ -426,7 +447,7 @@ def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
     """The ground station's own facts on stderr, after the summary."""
     for d in outcome.dropouts:
         print(
-            f"UAV {d.uav} (system id {d.sysid}) out of the mission from step {d.step}: "
+            f"UAV {d.uav} ({key_name(d.sysid)}) out of the mission from step {d.step}: "
             f"{d.reason.value}{f' ({escape(d.detail)})' if d.detail else ''}",
             file=sys.stderr,
         )

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 from protocol.geo import GridGeo, LatLon
+from protocol.networks import SwarmLayout
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 
@@ -54,7 +55,10 @@ class MissionInfo:
     seed: int
     """Run seed."""
     first_sysid: int = 1
-    """MAVLink system id of UAV 0; UAV u is `first_sysid + u`."""
+    """MAVLink system id of UAV 0; UAV u is `first_sysid + u` (in each network)."""
+    network_size: int | None = None
+    """UAVs per MAVLink network (`protocol.networks`); a vehicle of network j > 0 is named
+    by its key, 256 j + its system id."""
     _cell_latlon: dict[tuple[int, int], LatLon] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
@@ -62,25 +66,30 @@ class MissionInfo:
     def __post_init__(self) -> None:
         if not 0 <= self.mission_id <= 0xFFFFFFFF:
             raise ValueError(f"MissionInfo.mission_id: must be a uint32, got {self.mission_id}")
-        last = self.first_sysid + self.scenario.uavs.count - 1
-        if self.first_sysid < 1 or last > 255:
-            raise ValueError(
-                f"MissionInfo.first_sysid: system ids {self.first_sysid}..{last} must be in 1..255"
-            )
+        try:
+            self.layout  # noqa: B018 - checked here, used by sysid/uav
+        except ValueError as exc:
+            raise ValueError(f"MissionInfo: {exc}") from None
 
     @property
     def uav_count(self) -> int:
         """Number of UAVs."""
         return self.scenario.uavs.count
 
+    @property
+    def layout(self) -> SwarmLayout:
+        """Which network and system id each UAV has."""
+        return SwarmLayout(
+            uav_count=self.uav_count, first_sysid=self.first_sysid, network_size=self.network_size
+        )
+
     def sysid(self, uav: int) -> int:
-        """System id of UAV index `uav`."""
-        return self.first_sysid + uav
+        """System id (key, past one network) of UAV index `uav`."""
+        return self.layout.key_of(uav)
 
     def uav(self, sysid: int) -> int | None:
-        """UAV index of a system id, or None when it is not in the fleet."""
-        u = sysid - self.first_sysid
-        return u if 0 <= u < self.uav_count else None
+        """UAV index of a system id (key), or None when it is not in the fleet."""
+        return self.layout.uav_of_key(sysid)
 
     @cached_property
     def geo(self) -> GridGeo:

@@ -9,9 +9,9 @@ Detections are keyed by target id and threats by threat id, so a resent report
 does not count twice.
 
 The collector accepts only messages of its mission and step whose `vehicle_id`
-is the sender's own system id; everything else is counted in `ignored` and
-dropped, so that a late packet of an earlier step or run cannot enter this
-one.
+is the sender's own system id (senders are vehicle keys, `gcs.server.roster`);
+everything else is counted in `ignored` and dropped, so that a late packet of
+an earlier step or run cannot enter this one.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 from gcs.mission import Sighting, StepReport, ThreatSighting
 from gcs.server.geo import latlon_km
+from gcs.server.roster import key_sysid
 from protocol.geo import GridGeo
 from protocol.messages import PlannerStatus, PrivateMessage, TargetDetection, ThreatDetection
 from protocol.states import AssignmentState
@@ -67,7 +68,7 @@ class StepCollector:
             report is None
             or message.mission_id != self.mission_id
             or message.step != self.step
-            or message.vehicle_id != sender
+            or message.vehicle_id != key_sysid(sender)
         ):
             self.ignored += 1
             return False

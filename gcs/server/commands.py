@@ -56,9 +56,9 @@ class Commander:
         self._changed.set()
         return await future
 
-    def receive(self, msg: MavlinkMessage) -> None:
-        """Feed a COMMAND_ACK (anything else is ignored)."""
-        self._execute(self._manager.receive(msg, self._clock()))
+    def receive(self, msg: MavlinkMessage, source: int | None = None) -> None:
+        """Feed a COMMAND_ACK (anything else is ignored) from vehicle key `source`."""
+        self._execute(self._manager.receive(msg, self._clock(), source))
 
     def abandon(self, sysid: int) -> None:
         """Stop waiting for every command to `sysid` (its link was lost)."""

@@ -11,8 +11,10 @@ import math
 from dataclasses import dataclass, field
 from enum import Enum
 
+from protocol.networks import MAX_VEHICLE_SYSID
 from protocol.sansio import RetryPolicy
 from protocol.signing import SigningKey
+from scenarios.schema import MAX_UAVS
 
 GCS_SYSTEM_ID = 255
 """Our MAVLink system id (docs/lockstep.md: the ground station is system 255)."""
@@ -48,7 +50,10 @@ class ServeConfig:
     expect: int | None = None
     """Vehicles to wait for before the mission starts; None: the scenario's uavs.count."""
     first_sysid: int = 1
-    """System id of UAV 0; UAV u is first_sysid + u."""
+    """System id of UAV 0; UAV u is first_sysid + u (in each network, from its first UAV)."""
+    network_size: int | None = None
+    """UAVs per MAVLink network (`protocol.networks`); None: as many as the system ids from
+    `first_sysid` allow (254 from 1). Network j is one more link, on the port + j."""
     link_timeout_s: float = 5.0
     """A vehicle silent this long is lost (ground stations use 3.5-5 s)."""
     discovery_timeout_s: float = 60.0
@@ -105,10 +110,19 @@ class ServeConfig:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"ServeConfig.{name}: must be > 0, got {value}")
-        if self.expect is not None and not 1 <= self.expect <= 255:
-            raise ValueError(f"ServeConfig.expect: must be in 1..255, got {self.expect}")
-        if not 1 <= self.first_sysid <= 254:
-            raise ValueError(f"ServeConfig.first_sysid: must be in 1..254, got {self.first_sysid}")
+        if self.expect is not None and not 1 <= self.expect <= MAX_UAVS:
+            raise ValueError(f"ServeConfig.expect: must be in 1..{MAX_UAVS}, got {self.expect}")
+        if not 1 <= self.first_sysid <= MAX_VEHICLE_SYSID:
+            raise ValueError(
+                f"ServeConfig.first_sysid: must be in 1..{MAX_VEHICLE_SYSID}, "
+                f"got {self.first_sysid}"
+            )
+        room = MAX_VEHICLE_SYSID - self.first_sysid + 1
+        if self.network_size is not None and not 1 <= self.network_size <= room:
+            raise ValueError(
+                f"ServeConfig.network_size: must be in 1..{room} (system ids "
+                f"{self.first_sysid}..{MAX_VEHICLE_SYSID}), got {self.network_size}"
+            )
         if self.mission_id is not None and not 0 <= self.mission_id < 2**32:
             raise ValueError(f"ServeConfig.mission_id: must be a uint32, got {self.mission_id}")
 

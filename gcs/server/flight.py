@@ -31,10 +31,11 @@ from dataclasses import dataclass, replace
 from gcs.mission import MissionLog, StepReport
 from gcs.server.collect import StepCollector
 from gcs.server.geo import prior_latlon
-from gcs.server.roster import DropReason, Roster
+from gcs.server.roster import DropReason, Roster, key_name
 from gcs.server.validate import ReportCheck
 from protocol.geo import GridGeo, scenario_geo
 from protocol.messages import MissionStart, PrivateMessage, TargetPrior
+from protocol.networks import SwarmLayout
 from protocol.peerlog import escape
 from protocol.states import PLANNER_NAMES, AssignmentState, Planner
 from scenarios.load import scenario_hash
@@ -75,7 +76,18 @@ class MissionPlan:
     mission_id: int
     """Echoed by every message of this run."""
     first_sysid: int
-    """System id of UAV 0."""
+    """System id of UAV 0 (and of every network's first UAV)."""
+    network_size: int | None = None
+    """UAVs per MAVLink network (None: as many as the system ids allow)."""
+
+    @property
+    def layout(self) -> SwarmLayout:
+        """Which network and system id each UAV has."""
+        return SwarmLayout(
+            uav_count=self.scenario.uavs.count,
+            first_sysid=self.first_sysid,
+            network_size=self.network_size,
+        )
 
     @classmethod
     def make(
@@ -85,6 +97,7 @@ class MissionPlan:
         seed: int,
         *,
         first_sysid: int = 1,
+        network_size: int | None = None,
         mission_id: int | None = None,
     ) -> MissionPlan:
         """A plan with a fresh random mission id unless one is given."""
@@ -96,6 +109,7 @@ class MissionPlan:
             seed=seed,
             mission_id=secrets.randbits(32) if mission_id is None else mission_id,
             first_sysid=first_sysid,
+            network_size=network_size,
         )
 
     def announcement(self) -> MissionStart:
@@ -108,6 +122,7 @@ class MissionPlan:
             scenario_hash=bytes.fromhex(scenario_hash(self.scenario)),
             uav_count=self.scenario.uavs.count,
             first_sysid=self.first_sysid,
+            network_size=self.layout.size,
         )
 
     def prior_messages(self, geo: GridGeo) -> tuple[TargetPrior, ...]:
@@ -139,7 +154,7 @@ class Flight:
         s = plan.scenario
         self.plan = plan
         self.geo = scenario_geo(s)
-        self.roster = Roster(s.uavs.count, plan.first_sysid)
+        self.roster = Roster(s.uavs.count, plan.first_sysid, plan.network_size)
         self.log = MissionLog(s, plan.planner, plan.seed)
         self.start = plan.announcement()
         self.priors = plan.prior_messages(self.geo)
@@ -244,10 +259,10 @@ class Flight:
             return
         self._told_back.add(sysid)
         _log.warning(
-            "system id %d %s, but left the mission at step %d (%s); it stays out: "
+            "%s %s, but left the mission at step %d (%s); it stays out: "
             "it missed relays every other vehicle holds, so admitting it would break "
             "the lockstep",
-            sysid,
+            key_name(sysid),
             what,
             out.step,
             out.reason.value,
@@ -261,9 +276,9 @@ class Flight:
         if out is None:
             return False
         _log.warning(
-            "UAV %d (system id %d) leaves the mission at step %d: %s%s",
+            "UAV %d (%s) leaves the mission at step %d: %s%s",
             uav,
-            out.sysid,
+            key_name(out.sysid),
             step,
             reason.value,
             f" ({escape(detail)})" if detail else "",

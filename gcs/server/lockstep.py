@@ -30,7 +30,7 @@ from gcs.server.flight import Flight
 from gcs.server.geo import cell_centre_e7
 from gcs.server.observe import StepObserver
 from gcs.server.relay import Relays, first_tick, start_bundle, step_relays
-from gcs.server.roster import DropReason
+from gcs.server.roster import DropReason, key_name
 from gcs.server.station import Station
 from gcs.server.waiting import wait_event
 from protocol import ardupilot, codec
@@ -186,8 +186,8 @@ class Lockstep:
         for done in await asyncio.gather(*(self.station.commander.run(r) for r in requests)):
             if done is not None and not done.outcome.accepted:
                 _log.warning(
-                    "system id %d answered MAV_CMD_DO_FLIGHTTERMINATION with %s",
-                    done.request.target_system,
+                    "%s answered MAV_CMD_DO_FLIGHTTERMINATION with %s",
+                    key_name(done.request.target_system),
                     done.outcome.name,
                 )
 
@@ -231,15 +231,14 @@ class Lockstep:
                 return
             if done.outcome is CommandOutcome.TIMED_OUT:
                 _log.warning(
-                    "system id %d: no acknowledgement of DO_REPOSITION after %d attempts; "
-                    "trying again",
-                    request.target_system,
+                    "%s: no acknowledgement of DO_REPOSITION after %d attempts; trying again",
+                    key_name(request.target_system),
                     done.attempts,
                 )
                 continue
             _log.error(
-                "system id %d refused DO_REPOSITION (%s): it cannot follow the cloud server",
-                request.target_system,
+                "%s refused DO_REPOSITION (%s): it cannot follow the cloud server",
+                key_name(request.target_system),
                 done.outcome.name,
             )
             f.drop(

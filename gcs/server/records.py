@@ -31,6 +31,7 @@ from pathlib import Path
 
 from gcs.result import RunResult
 from gcs.server.serve import ServeOutcome
+from protocol.networks import key_network, key_sysid
 from scenarios.load import scenario_to_dict
 
 TLOG_NAME = "mission.tlog"
@@ -151,14 +152,17 @@ def serve_record(outcome: ServeOutcome) -> dict[str, object]:
         "dropouts": [
             {
                 "uav": d.uav,
-                "sysid": d.sysid,
+                "sysid": key_sysid(d.sysid),
+                "network": key_network(d.sysid),
                 "step": d.step,
                 "reason": d.reason.value,
                 "detail": d.detail,
             }
             for d in outcome.dropouts
         ],
-        "vehicles": {str(s): f"{a[0]}:{a[1]}" for s, a in sorted(outcome.vehicles.items())},
+        "vehicles": {  # by vehicle key: 256 x network + system id
+            str(s): f"{a[0]}:{a[1]}" for s, a in sorted(outcome.vehicles.items())
+        },
         "link": dataclasses.asdict(outcome.link_stats),
         "station": dataclasses.asdict(outcome.station_stats),
         "signing": None

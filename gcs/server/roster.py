@@ -1,4 +1,10 @@
-"""Who flies the mission: UAV index <-> system id, and who has dropped out, when and why.
+"""Who flies the mission: UAV index <-> vehicle key, and who has dropped out, when and why.
+
+A vehicle's key is its system id in network 0 and `NETWORK_KEY` x j + its
+system id in network j (a swarm of more than 254 UAVs flies in several
+MAVLink networks, `protocol.networks`): the whole ground station names a
+vehicle by its key, and only the station's links turn it back into a network
+and a system id on the wire.
 
 The fleet registry (`gcs.server.fleet`) knows links; the roster knows the
 mission. A UAV leaves the mission once and for all: by a scenario failure
@@ -12,6 +18,26 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
+
+from protocol.networks import (
+    NETWORK_KEY,
+    SwarmLayout,
+    key_name,
+    key_network,
+    key_sysid,
+    vehicle_key,
+)
+
+__all__ = [
+    "NETWORK_KEY",
+    "DropReason",
+    "Dropout",
+    "Roster",
+    "key_name",
+    "key_network",
+    "key_sysid",
+    "vehicle_key",
+]
 
 
 class DropReason(Enum):
@@ -33,7 +59,7 @@ class Dropout:
     uav: int
     """UAV index."""
     sysid: int
-    """Its system id."""
+    """Its key (its system id in network 0: `key_name`)."""
     step: int
     """First step at which it is reported not alive."""
     reason: DropReason
@@ -43,32 +69,32 @@ class Dropout:
 
 
 class Roster:
-    """The mission's swarm: `uav_count` UAVs with consecutive system ids from `first_sysid`."""
+    """The mission's swarm: `uav_count` UAVs with consecutive system ids from `first_sysid`
+    in each of its networks (`network_size` UAVs each; one network when None and they fit)."""
 
-    def __init__(self, uav_count: int, first_sysid: int) -> None:
-        if uav_count < 1 or first_sysid < 1 or first_sysid + uav_count - 1 > 254:
-            raise ValueError(
-                f"{uav_count} UAVs from system id {first_sysid} do not fit system ids 1..254"
-            )
+    def __init__(self, uav_count: int, first_sysid: int, network_size: int | None = None) -> None:
+        self.layout = SwarmLayout(
+            uav_count=uav_count, first_sysid=first_sysid, network_size=network_size
+        )
+        """Which network and system id each UAV has."""
         self.uav_count = uav_count
         self.first_sysid = first_sysid
         self._out: dict[int, Dropout] = {}
 
     @property
-    def sysids(self) -> range:
-        """System ids of all UAVs of the mission."""
-        return range(self.first_sysid, self.first_sysid + self.uav_count)
+    def sysids(self) -> list[int]:
+        """Keys of all UAVs of the mission, in UAV order."""
+        return [self.sysid(u) for u in range(self.uav_count)]
 
     def sysid(self, uav: int) -> int:
-        """System id of UAV `uav`."""
+        """The key of UAV `uav` (its system id in network 0)."""
         if not 0 <= uav < self.uav_count:
             raise ValueError(f"UAV index {uav} outside 0..{self.uav_count - 1}")
-        return self.first_sysid + uav
+        return self.layout.key_of(uav)
 
     def uav(self, sysid: int) -> int | None:
-        """UAV index of `sysid`, or None when it is not part of the mission."""
-        u = sysid - self.first_sysid
-        return u if 0 <= u < self.uav_count else None
+        """UAV index of key `sysid`, or None when it is not part of the mission."""
+        return self.layout.uav_of_key(sysid)
 
     def active(self) -> list[int]:
         """UAV indices still flying the mission, in order."""

@@ -18,9 +18,10 @@ from collections.abc import Callable
 
 from gcs.server.errors import DiscoveryTimeoutError, NoVehicleLeftError
 from gcs.server.flight import Flight
-from gcs.server.roster import DropReason
+from gcs.server.roster import DropReason, key_name
 from gcs.server.station import Station
 from gcs.server.waiting import wait_event
+from protocol.networks import keys_text
 from protocol.peerlog import escape
 
 _log = logging.getLogger("gcs.server")
@@ -78,7 +79,7 @@ async def discover(station: Station, flight: Flight, *, expect: int, timeout_s: 
             uav = flight.roster.uav(sysid)
             assert uav is not None
             flight.drop(uav, 0, DropReason.LOST)
-    _log.info("%d vehicle(s) present: system ids %s", len(present), _ids(present))
+    _log.info("%d vehicle(s) present: system ids %s", len(present), keys_text(present))
 
 
 async def announce(station: Station, flight: Flight, *, period_s: float, timeout_s: float) -> None:
@@ -127,15 +128,11 @@ def any_left(flight: Flight, phase: str) -> None:
     """Raise NoVehicleLeftError when every vehicle has left the mission during `phase`."""
     if not flight.active_sysids():
         why = "; ".join(
-            f"system id {d.sysid}: {d.reason.value}"
+            f"{key_name(d.sysid)}: {d.reason.value}"
             + (f" ({escape(d.detail, limit=DETAIL_CHARS)})" if d.detail else "")
             for d in flight.roster.dropouts
         )
         raise NoVehicleLeftError(f"no vehicle is left after {phase}: {why}")
-
-
-def _ids(sysids: list[int]) -> str:
-    return ", ".join(str(s) for s in sysids)
 
 
 def _address(address: tuple[str, int]) -> str:

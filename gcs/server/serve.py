@@ -13,9 +13,9 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Awaitable, Callable, Coroutine, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from gcs.result import RunResult
 from gcs.server import sequence, takeoff
@@ -28,8 +28,10 @@ from gcs.server.realtime import Realtime
 from gcs.server.roster import Dropout
 from gcs.server.station import Station, StationStats
 from protocol import ardupilot
-from protocol.link import Address, LinkStats, open_link
+from protocol.connection import parse_connection
+from protocol.link import Address, LinkStats, MavlinkLink, open_link
 from protocol.signing import SigningStats
+from protocol.tlog import network_tlog
 from scenarios.model import Scenario
 from scenarios.truth import draw_motion, target_tracks
 
@@ -89,35 +91,37 @@ async def serve(
     them).
     """
     plan = MissionPlan.make(
-        scenario, planner, seed, first_sysid=config.first_sysid, mission_id=config.mission_id
+        scenario,
+        planner,
+        seed,
+        first_sysid=config.first_sysid,
+        network_size=config.network_size,
+        mission_id=config.mission_id,
     )
     expect = scenario.uavs.count if config.expect is None else config.expect
     if expect > scenario.uavs.count:
         raise ValueError(f"expect: {expect} vehicles, but the scenario has {scenario.uavs.count}")
-    try:
-        link = await open_link(
-            config.connection,
-            source_system=GCS_SYSTEM_ID,
-            source_component=ardupilot.GCS_COMPONENT,
-            tlog_path=tlog_path,
-            signing_key=config.signing_key,
-        )
-    except OSError as exc:  # the port is taken, the address not ours, the host unknown
-        raise LinkOpenError(config.connection, exc) from exc
+    layout = plan.layout
+    links = await _open_links(config, layout.networks, tlog_path)
+    link = links[0]
     try:
         key = config.signing_key
+        nets = "" if layout.networks == 1 else f" in {layout.networks} networks"
         _log.info(
-            "%s %s:%d; waiting up to %g s for %d vehicle(s), system ids %d..%d; mission id %d%s",
+            "%s %s:%d%s; waiting up to %g s for %d vehicle(s), system ids %d..%d%s; "
+            "mission id %d%s",
             "listening on" if config.connect is None else f"dialling {config.connect} from",
             *link.local_address,
+            "" if layout.networks == 1 else f" (and the {layout.networks - 1} ports after it)",
             config.discovery_timeout_s,
             expect,
             plan.first_sysid,
-            plan.first_sysid + scenario.uavs.count - 1,
+            layout.sysid_of(min(layout.size, layout.uav_count) - 1),
+            nets,
             plan.mission_id,
             "" if key is None else f"; signing, key {key.fingerprint}",
         )
-        station = Station(link, config)
+        station = Station(links, config)
         flight = Flight(plan)
         station.listener = flight
         if on_listening is not None:
@@ -149,14 +153,66 @@ async def serve(
             mission_id=plan.mission_id,
             dropouts=flight.roster.dropouts,
             vehicles={s: station.fleet[s].address for s in station.fleet.sysids},
-            link_stats=link.stats,
+            link_stats=_summed(LinkStats, [x.stats for x in links]),
             station_stats=station.stats,
             setup_s=times["ticking"] - opened,
             mission_s=mission_s,
             late_reports=dict(driver.late) if isinstance(driver, Realtime) else {},
             realtime=isinstance(driver, Realtime),
-            signing_stats=None if link.signing is None else link.signing.stats,
+            signing_stats=None
+            if link.signing is None
+            else _summed(SigningStats, [x.signing.stats for x in links if x.signing is not None]),
             refused_reports=dict(sorted(flight.check.counts.items())),
         )
     finally:
-        link.close()
+        for x in links:
+            x.close()
+
+
+async def _open_links(
+    config: ServeConfig, networks: int, tlog_path: str | Path | None
+) -> list[MavlinkLink]:
+    """One link per network: network 0 as configured, network j on its port + j (after the
+    port the OS gave network 0, if it was 0), each with its .tlog (`network_tlog`)."""
+    links: list[MavlinkLink] = []
+    try:
+        for network in range(networks):
+            connection = config.connection
+            if network:
+                spec = parse_connection(connection)
+                base = links[0].local_address[1] if config.connect is None else spec.port
+                if base + network > 0xFFFF:
+                    raise LinkOpenError(
+                        connection, OSError(f"port {base + network} of network {network}")
+                    )
+                connection = str(replace(spec, port=base + network))
+            try:
+                links.append(
+                    await open_link(
+                        connection,
+                        source_system=GCS_SYSTEM_ID,
+                        source_component=ardupilot.GCS_COMPONENT,
+                        tlog_path=network_tlog(tlog_path, network),
+                        signing_key=config.signing_key,
+                    )
+                )
+            except OSError as exc:  # the port is taken, the address not ours, the host unknown
+                raise LinkOpenError(connection, exc) from exc
+    except BaseException:
+        for x in links:
+            x.close()
+        raise
+    return links
+
+
+StatsT = TypeVar("StatsT")
+
+
+def _summed(kind: type[StatsT], parts: Sequence[StatsT]) -> StatsT:
+    """Counters of several links added up, field by field."""
+    if len(parts) == 1:
+        return parts[0]
+    total = kind()
+    for f in fields(total):  # type: ignore[arg-type]
+        setattr(total, f.name, sum(getattr(p, f.name) for p in parts))
+    return total

@@ -62,10 +62,12 @@ def spawn_command(
     *,
     per_process: int = 1,
     first_sysid: int = 1,
+    network_size: int | None = None,
     signing_key_path: Path | None = None,
 ) -> list[str]:
     """The full `vehicles spawn` command line (a key goes by its file, never on the line)."""
     key = [] if signing_key_path is None else ["--signing-key", str(signing_key_path.resolve())]
+    size = [] if network_size is None else ["--network-size", str(network_size)]
     return [
         *vehicles_executable(),
         "spawn",
@@ -75,6 +77,7 @@ def spawn_command(
         str(per_process),
         "--first-sysid",
         str(first_sysid),
+        *size,
         *scenario_args,
         "--gcs",
         gcs_address_for_vehicles(bound),

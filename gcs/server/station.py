@@ -1,4 +1,4 @@
-"""The ground station's I/O shell: one UDP link, one receive loop, heartbeats, link watch.
+"""The ground station's I/O shell: its UDP links, receive loops, heartbeats, link watch.
 
 Everything the server does over the network goes through here, and nothing
 here knows what a mission is. The receive loop dispatches each packet once:
@@ -8,6 +8,11 @@ STATUSTEXT, links lost and back), which is the mission. Background tasks
 heartbeat at 1 Hz, declare silent links lost and drive command retries; they
 run in one TaskGroup with the mission, so an error in any of them ends the
 mission and every task with it.
+
+A swarm of more than 254 vehicles flies in several MAVLink networks, one link
+(UDP port) each (`protocol.networks`); the station names every vehicle by its
+key (`gcs.server.roster`: the system id, plus 256 x its network), and only
+here does a key become a link, an address and a system id on the wire.
 
 Sends are addressed by the registry's address of a system id, never by
 `protocol.link`'s peer table: the link learns a peer from every packet, so a
@@ -34,6 +39,7 @@ from gcs.server.errors import MissionError
 from gcs.server.fleet import FleetRegistry, Heard, Heartbeat, Position
 from gcs.server.pace import TIMED_MESSAGES, AutopilotClocks
 from gcs.server.params import ParamValues
+from gcs.server.roster import NETWORK_KEY, key_name, key_network, key_sysid, vehicle_key
 from protocol import ardupilot, encoding
 from protocol.codec import MavlinkMessage
 from protocol.geo import e7_to_deg
@@ -94,16 +100,17 @@ class StationStats:
 
 
 class Station:
-    """One UDP link serving a fleet."""
+    """The UDP links of a fleet, one per MAVLink network."""
 
     def __init__(
         self,
-        link: MavlinkLink,
+        links: MavlinkLink | Sequence[MavlinkLink],
         config: ServeConfig,
         *,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        self.link = link
+        self.links = [links] if isinstance(links, MavlinkLink) else list(links)
+        """Network j's link is `links[j]`."""
         self.config = config
         self.clock = clock
         self.fleet = FleetRegistry(link_timeout_s=config.link_timeout_s)
@@ -127,15 +134,23 @@ class Station:
         self._peer_log = PeerWarnings(_log)
         self._texts = StatustextAssembler()
 
+    @property
+    def link(self) -> MavlinkLink:
+        """Network 0's link (the only one of a swarm of up to 254)."""
+        return self.links[0]
+
     # --- sending ----------------------------------------------------------------
 
     def send_to(self, sysid: int, message: MavlinkMessage) -> None:
-        """Send a message to the registered address of `sysid` (dropped if unknown)."""
+        """Send a message to the registered address of vehicle key `sysid` (dropped if unknown);
+        a `target_system` is the key's system id on the wire."""
         link = self.fleet.get(sysid)
         if link is None:
-            _log.debug("no address for system id %d; message %s dropped", sysid, message)
+            _log.debug("no address for %s; message %s dropped", key_name(sysid), message)
             return
-        self.link.send(message, link.address)
+        if getattr(message, "target_system", 0) == sysid and sysid >= NETWORK_KEY:
+            message.target_system = key_sysid(sysid)  # type: ignore[attr-defined]
+        self.links[key_network(sysid)].send(message, link.address)
 
     def planner_component(self, sysid: int) -> int:
         """Where `sysid`'s onboard planner listens: the component its reports come from."""
@@ -150,20 +165,29 @@ class Station:
         Vehicles behind one bridge share its address: they get one copy, as the
         packets carry no target and the bridge passes them to every vehicle.
         """
-        datagrams = self._datagrams(messages)
-        for address in self._addresses(sysids):
-            for data in datagrams:
-                self.link.send(data, address)
+        by_network: dict[int, list[int]] = {}
+        for sysid in sysids:
+            by_network.setdefault(key_network(sysid), []).append(sysid)
+        for network, keys in sorted(by_network.items()):
+            link = self.links[network]
+            addresses = self._addresses(keys)
+            if not addresses:
+                continue
+            datagrams = self._datagrams(link, messages)
+            for address in addresses:
+                for data in datagrams:
+                    link.send(data, address)
 
     def _addresses(self, sysids: Iterable[int]) -> list[Address]:
         found = (self.fleet.get(s) for s in sysids)
         return list(dict.fromkeys(link.address for link in found if link is not None))
 
-    def _datagrams(self, messages: Sequence[PrivateMessage]) -> list[bytes]:
+    @staticmethod
+    def _datagrams(link: MavlinkLink, messages: Sequence[PrivateMessage]) -> list[bytes]:
         out: list[bytes] = []
         current = b""
         for message in messages:
-            packet = self.link.pack(encoding.to_mavlink(message))
+            packet = link.pack(encoding.to_mavlink(message))
             if current and len(current) + len(packet) > MAX_DATAGRAM_BYTES:
                 out.append(current)
                 current = b""
@@ -174,10 +198,10 @@ class Station:
 
     # --- receiving --------------------------------------------------------------
 
-    def dispatch(self, received: Received) -> None:
-        """Handle one received message."""
+    def dispatch(self, received: Received, network: int = 0) -> None:
+        """Handle one received message (on `network`'s link)."""
         msg = received.message
-        sysid = msg.get_srcSystem()
+        sysid = vehicle_key(network, msg.get_srcSystem())
         now = self.clock()
         kind = msg.get_type()
         verdict = self.fleet.heard(
@@ -191,12 +215,12 @@ class Station:
             return
         if verdict is Heard.MOVED:
             _log.warning(
-                "system id %d: its first address fell silent before the mission; now at %s:%d",
-                sysid,
+                "%s: its first address fell silent before the mission; now at %s:%d",
+                key_name(sysid),
                 *received.addr,
             )
         if verdict in (Heard.NEW, Heard.MOVED):
-            _log.info("system id %d heard at %s:%d", sysid, *received.addr)
+            _log.info("%s heard at %s:%d", key_name(sysid), *received.addr)
             self.changed.set()
             if self.listener is not None:
                 self.listener.arrived(sysid)
@@ -229,7 +253,7 @@ class Station:
                 ),
             )
         elif kind == "COMMAND_ACK":
-            self.commander.receive(msg)
+            self.commander.receive(msg, source=sysid)
         elif kind == "PARAM_VALUE":
             self.params.heard(sysid, _param_id(msg.param_id), float(msg.param_value))
         elif kind == "STATUSTEXT":
@@ -247,7 +271,7 @@ class Station:
             except ValueError as exc:
                 self.stats.bad_private += 1
                 self._peer_log.warn(
-                    f"bad-private:{sysid}", "system id %d sent a bad %s: %s", sysid, kind, str(exc)
+                    f"bad-private:{sysid}", "%s sent a bad %s: %s", key_name(sysid), kind, str(exc)
                 )
                 return
             if typed is not None and self.listener is not None:
@@ -262,7 +286,7 @@ class Station:
         if len(said) < MAX_TEXTS_PER_SYSTEM:
             said.add(text)
         level = logging.WARNING if severity <= _SEVERITY_WARNING else logging.INFO
-        self._peer_log.warn(f"text:{sysid}", "system id %d says: %s", sysid, text, level=level)
+        self._peer_log.warn(f"text:{sysid}", "%s says: %s", key_name(sysid), text, level=level)
 
     def _refuse(self, sysid: int, received: Received) -> None:
         self.stats.refused_packets += 1
@@ -272,34 +296,36 @@ class Station:
             when = "the mission has started" if self.fleet.frozen else "it is alive"
             self._peer_log.warn(
                 "duplicate",
-                "refused system id %d from %s:%d: that id is registered at %s:%d and %s "
+                "refused %s from %s:%d: that id is registered at %s:%d and %s "
                 "(two systems with one system id: a misconfigured vehicle, or someone "
                 "else's; signing (--signing-key) keeps the latter out)",
-                sysid,
+                key_name(sysid),
                 *received.addr,
                 *owner,
                 when,
                 level=logging.ERROR,
             )
 
-    async def receive_loop(self) -> None:
-        """Background task: dispatch every received message until the link closes."""
+    async def receive_loop(self, network: int = 0) -> None:
+        """Background task: dispatch every message `network`'s link receives until it closes."""
         try:
-            async for received in self.link:
-                self.dispatch(received)
+            async for received in self.links[network]:
+                self.dispatch(received, network)
         except LinkClosedError:
             return
 
     async def heartbeat_loop(self) -> None:
         """Background task: our HEARTBEAT to every connected system, at 1 Hz."""
         while True:
-            beat = ardupilot.gcs_heartbeat()
-            addresses = self._addresses(self.fleet.connected())
-            remote = self.link.remote_address
-            if remote is not None and remote not in addresses:
-                addresses.append(remote)  # dialled out (--connect): the bridge learns of us
-            for address in addresses:
-                self.link.send(beat, address)
+            connected = self.fleet.connected()
+            for network, link in enumerate(self.links):
+                beat = ardupilot.gcs_heartbeat()
+                addresses = self._addresses(s for s in connected if key_network(s) == network)
+                remote = link.remote_address
+                if remote is not None and remote not in addresses:
+                    addresses.append(remote)  # dialled out (--connect): the bridge learns of us
+                for address in addresses:
+                    link.send(beat, address)
             await asyncio.sleep(self.config.heartbeat_period_s)
 
     async def link_watch(self) -> None:
@@ -308,8 +334,8 @@ class Station:
             now = self.clock()
             for sysid in self.fleet.check_links(now):
                 _log.warning(
-                    "system id %d: link lost (silent for more than %g s)",
-                    sysid,
+                    "%s: link lost (silent for more than %g s)",
+                    key_name(sysid),
                     self.config.link_timeout_s,
                 )
                 self.commander.abandon(sysid)
@@ -344,7 +370,10 @@ class Station:
         try:
             async with asyncio.TaskGroup() as group:
                 background = [
-                    group.create_task(self.receive_loop(), name="gcs-receive"),
+                    *(
+                        group.create_task(self.receive_loop(j), name=f"gcs-receive-{j}")
+                        for j in range(len(self.links))
+                    ),
                     group.create_task(self.heartbeat_loop(), name="gcs-heartbeat"),
                     group.create_task(self.link_watch(), name="gcs-link-watch"),
                     group.create_task(self.commander.timers(), name="gcs-command-timers"),

@@ -282,8 +282,10 @@ def test_manager_supersedes_same_command_to_same_target() -> None:
 
 
 def test_request_validation() -> None:
-    with pytest.raises(ValueError, match=r"CommandLong\.target_system: must fit uint8"):
-        CommandLong(target_system=256, target_component=1, command=400)
+    with pytest.raises(ValueError, match=r"CommandLong\.target_system: must fit uint32"):
+        CommandLong(target_system=-1, target_component=1, command=400)
+    # a ground station's key of system id 1 in network 1 (protocol.networks)
+    assert CommandLong(target_system=257, target_component=1, command=400).target_system == 257
     with pytest.raises(ValueError, match=r"CommandInt\.x: must fit int32"):
         CommandInt(target_system=1, target_component=1, command=192, frame=6, x=2**31)
     with pytest.raises(ValueError, match=r"CommandLong\.param3: must be finite or NaN"):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from protocol.networks import SwarmLayout
+from protocol.networks import SwarmLayout, keys_text
 
 
 def test_one_network_while_the_system_ids_last() -> None:
@@ -37,3 +37,8 @@ def test_a_thousand_uavs_in_networks_of_254_or_of_a_chosen_size() -> None:
 def test_a_layout_that_cannot_be_is_refused(kwargs: dict[str, int], message: str) -> None:
     with pytest.raises(ValueError, match=message):
         SwarmLayout(**kwargs)
+
+
+def test_keys_text_joins_runs_per_network() -> None:
+    assert keys_text([3, 1, 2, 5]) == "1-3, 5"
+    assert keys_text([1, 2, 257, 258, 259, 270]) == "1-2; network 1: 1-3, 14"

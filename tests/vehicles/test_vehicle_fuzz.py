@@ -114,7 +114,7 @@ async def _gcs_side(
         "udpin:127.0.0.1:0", source_system=255, source_component=190, signing_key=key
     )
     launch = VehicleLaunch(
-        config=VehicleConfig(sysid=1, scenario=SCENARIO, speedup=20.0),
+        configs=(VehicleConfig(sysid=1, scenario=SCENARIO, speedup=20.0),),
         connection=parse_connection(f"udpout:127.0.0.1:{gcs.local_address[1]}"),
         signing_key=key,
     )

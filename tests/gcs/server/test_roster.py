@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from gcs.server.roster import DropReason, Roster
+from gcs.server.roster import NETWORK_KEY, DropReason, Roster, key_name
 
 
 def test_indices_and_system_ids_map_both_ways() -> None:
@@ -33,6 +33,13 @@ def test_dropouts_are_ordered_by_step_then_uav() -> None:
     assert [(d.uav, d.step) for d in r.dropouts] == [(0, 10), (3, 10), (1, 20)]
 
 
-def test_the_swarm_must_fit_vehicle_system_ids() -> None:
-    with pytest.raises(ValueError, match="do not fit"):
-        Roster(10, 250)
+def test_a_swarm_past_the_system_ids_flies_in_networks_named_by_key() -> None:
+    r = Roster(600, 1, network_size=250)
+    assert r.sysids[:2] == [1, 2] and r.sysids[249:251] == [250, 257]
+    assert r.sysid(599) == 2 * NETWORK_KEY + 100 and key_name(r.sysid(599)) == (
+        "system id 100 of network 2"
+    )
+    assert r.uav(257) == 250 and r.uav(NETWORK_KEY + 251) is None and r.uav(3 * 256 + 1) is None
+    assert key_name(5) == "system id 5"
+    with pytest.raises(ValueError, match=r"network size 250: must be in 1\.\.5"):
+        Roster(10, 250, network_size=250)
