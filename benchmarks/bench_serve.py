@@ -1,120 +1,220 @@
-"""Benchmark of the networked ground station on the paper's mission.
+"""Benchmark of the networked ground station: the paper's mission, and swarms of hundreds.
 
-    python benchmarks/bench_serve.py [--seed 3] [--runs 3] [--per-process 1 5]
+    python benchmarks/bench_serve.py [--sizes 10 100 500 1000] [--steps 250] [--seed 3]
+                                     [--runs 1] [--per-process 50] [--startup]
 
-Flies the paper's mission (250 steps, 10 vehicles) with `gcs serve --spawn 10`
-over loopback UDP and with `gcs simulate` for the same seed, checks that both
-print the same JSON, and prints one JSON object of wall times (the median of
-`--runs`):
+For each swarm size N it flies `gcs serve --spawn N --uavs N` in lockstep over
+loopback UDP and `gcs simulate --uavs N` for the same seed, checks that both
+print the same `--json` line, and reports (the median of `--runs`):
 
-- `simulate_s`: `gcs simulate` as a command (start-up included); `simulate_loop_s`:
-  the simulator's own loop (its `wall_time`, imports and scenario loading excluded);
-- per `--per-process K` (vehicles per OS process; 1 means 10 vehicle processes):
-  `serve_s` the whole `gcs serve` command (start-up, spawning, discovery, set-up,
-  the steps, stopping the vehicles), `setup_s` and `steps_s` as it reports them;
-- the ratios `serve_s / simulate_s` and `steps_s / simulate_loop_s`.
+- `serve_s`, the whole `gcs serve` command (start-up, spawning, discovery,
+  set-up, the steps, stopping the vehicles), its `setup_s` and `steps_s`, and
+  `steps_per_s` = (steps + 1) / steps_s;
+- `simulate_s`, `gcs simulate` as a command, and `serve_over_simulate`;
+- `gcs_cpu_s`, the ground station's CPU, and per vehicle `vehicle_cpu_s` and
+  `vehicle_rss_mb` (the vehicle processes' CPU and peak resident memory, summed
+  and divided by N), sampled from /proc every 0.2 s (the last sample before a
+  process ends: a slight undercount);
+- N = 10 is flown twice, one vehicle per process and all ten in one.
 
-Target on the 2-core reference machine: the networked run at most 10 times
-slower than `gcs simulate` and under 30 s.
+`--startup` also starts one `vehicles run` and reports its CPU time and
+resident memory when its first HEARTBEAT arrives (issue 14's targets: under
+0.3 s and 60 MB). Targets on the 2-core reference machine (docs/lockstep.md,
+Scale): N = 10 serve/simulate <= 3x; N = 1000 >= 2 steps/s.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
+import socket
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 _WALL = re.compile(r"wall time ([\d.]+) s \(set-up ([\d.]+) s, steps ([\d.]+) s\)")
-_SIM_WALL = re.compile(r"wall time ([\d.]+) s")
+_TICK_S = os.sysconf("SC_CLK_TCK")
+_PAGE_MB = os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def _gcs() -> list[str]:
-    beside = Path(sys.executable).with_name("gcs")
-    return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
+def _tool(name: str) -> list[str]:
+    beside = Path(sys.executable).with_name(name)
+    return [str(beside)] if beside.exists() else [sys.executable, "-m", name]
 
 
-def _timed(cmd: list[str]) -> tuple[float, str, str]:
+@dataclass
+class _Usage:
+    """CPU seconds and peak RSS of each process seen, by pid."""
+
+    cpu_s: dict[int, float] = field(default_factory=dict)
+    rss_mb: dict[int, float] = field(default_factory=dict)
+    vehicle: set[int] = field(default_factory=set)
+
+    def sample(self, root: int) -> None:
+        for pid in _descendants(root):
+            try:
+                stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+            except OSError:
+                continue
+            self.cpu_s[pid] = (int(stat[11]) + int(stat[12])) / _TICK_S
+            rss = int(stat[21]) * _PAGE_MB
+            self.rss_mb[pid] = max(rss, self.rss_mb.get(pid, 0.0))
+            if b"vehicles" in cmdline and b"run" in cmdline:
+                self.vehicle.add(pid)
+
+
+def _descendants(root: int) -> list[int]:
+    children: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                ppid = int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            except (OSError, IndexError, ValueError):
+                continue
+            children.setdefault(ppid, []).append(int(entry.name))
+    out, todo = [], [root]
+    while todo:
+        pid = todo.pop()
+        out.append(pid)
+        todo.extend(children.get(pid, []))
+    return out
+
+
+def _watched(cmd: list[str], timeout_s: float = 3600.0) -> tuple[float, str, str, _Usage]:
+    """Run `cmd`, sampling its process tree; (wall s, stdout, stderr, usage)."""
+    usage = _Usage()
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, text=True)
+        while proc.poll() is None:
+            usage.sample(proc.pid)
+            if time.perf_counter() - t0 > timeout_s:
+                proc.kill()
+            time.sleep(0.2)
+        elapsed = time.perf_counter() - t0
+        out.seek(0)
+        err.seek(0)
+        stdout, stderr = out.read(), err.read()
+    if proc.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed ({proc.returncode}):\n{stderr[-3000:]}")
+    return elapsed, stdout, stderr, usage
+
+
+def simulate_once(n: int, steps: int, seed: int) -> tuple[float, str]:
+    """(command wall time, JSON) of `gcs simulate`."""
+    args = ["--uavs", str(n), "--steps", str(steps), "--seed", str(seed), "--json"]
     t0 = time.perf_counter()
-    out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-    elapsed = time.perf_counter() - t0
+    out = subprocess.run([*_tool("gcs"), "simulate", *args], capture_output=True, text=True)
     if out.returncode != 0:
-        raise SystemExit(f"{' '.join(cmd)} failed ({out.returncode}):\n{out.stderr}")
-    return elapsed, out.stdout, out.stderr
+        raise SystemExit(f"gcs simulate failed:\n{out.stderr}")
+    return time.perf_counter() - t0, out.stdout
 
 
-def simulate_once(seed: int) -> tuple[float, float, str]:
-    """(command wall time, loop wall time, JSON) of `gcs simulate`."""
-    elapsed, stdout, stderr = _timed([*_gcs(), "simulate", "--seed", str(seed), "--json"])
-    m = _SIM_WALL.search(stderr)
-    if m is None:
-        raise SystemExit(f"no wall time in gcs simulate's stderr:\n{stderr}")
-    return elapsed, float(m.group(1)), stdout
-
-
-def serve_once(seed: int, per_process: int) -> tuple[float, float, float, str]:
-    """(command wall time, set-up, steps, JSON) of `gcs serve --spawn 10`."""
+def serve_once(n: int, steps: int, seed: int, per_process: int) -> dict[str, object]:
+    """One `gcs serve --spawn N` run: times, CPU, memory and its JSON."""
     with tempfile.TemporaryDirectory(prefix="bench-serve-") as out_dir:
         cmd = [
-            *_gcs(),
+            *_tool("gcs"),
             "serve",
             "--spawn",
-            "10",
+            str(n),
+            "--uavs",
+            str(n),
             "--per-process",
             str(per_process),
+            "--steps",
+            str(steps),
             "--seed",
             str(seed),
             "--json",
             "--out",
             out_dir,
         ]
-        elapsed, stdout, stderr = _timed(cmd)
+        elapsed, stdout, stderr, usage = _watched(cmd)
     m = _WALL.search(stderr)
     if m is None:
-        raise SystemExit(f"no wall time in gcs serve's stderr:\n{stderr}")
-    return elapsed, float(m.group(2)), float(m.group(3)), stdout
+        raise SystemExit(f"no wall time in gcs serve's stderr:\n{stderr[-3000:]}")
+    steps_s = float(m.group(3))
+    vehicles = usage.vehicle
+    gcs_cpu = sum(c for p, c in usage.cpu_s.items() if p not in vehicles)
+    return {
+        "serve_s": elapsed,
+        "setup_s": float(m.group(2)),
+        "steps_s": steps_s,
+        "steps_per_s": (steps + 1) / steps_s,
+        "gcs_cpu_s": gcs_cpu,
+        "vehicle_cpu_s": sum(usage.cpu_s[p] for p in vehicles) / n,
+        "vehicle_rss_mb": sum(usage.rss_mb[p] for p in vehicles) / n,
+        "vehicle_processes": len(vehicles),
+        "json": stdout,
+    }
+
+
+def startup() -> dict[str, float]:
+    """CPU and RSS of one `vehicles run` when its first HEARTBEAT reaches us."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
+        gcs.bind(("127.0.0.1", 0))
+        gcs.settimeout(30)
+        port = gcs.getsockname()[1]
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(
+            [*_tool("vehicles"), "run", "--sysid", "1", "--gcs", f"udpout:127.0.0.1:{port}"],
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            gcs.recv(300)
+            wall = time.perf_counter() - t0
+            stat = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        finally:
+            proc.kill()
+            proc.wait()
+    return {
+        "first_heartbeat_s": round(wall, 3),
+        "cpu_s": round((int(stat[11]) + int(stat[12])) / _TICK_S, 3),
+        "rss_mb": round(int(stat[21]) * _PAGE_MB, 1),
+    }
+
+
+def _rounded(runs: list[dict[str, object]]) -> dict[str, object]:
+    keys = [k for k in runs[0] if k != "json"]
+    return {k: round(statistics.median(float(r[k]) for r in runs), 3) for k in keys}  # type: ignore[arg-type]
 
 
 def main() -> None:
     """Run the benchmark and print one JSON object."""
     ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 100, 500, 1000])
+    ap.add_argument("--steps", type=int, default=250)
     ap.add_argument("--seed", type=int, default=3)
-    ap.add_argument("--runs", type=int, default=3, help="repetitions; the median is reported")
-    ap.add_argument(
-        "--per-process", type=int, nargs="+", default=[1, 5], help="vehicles per process"
-    )
+    ap.add_argument("--runs", type=int, default=1, help="repetitions; the median is reported")
+    ap.add_argument("--per-process", type=int, default=50, help="vehicles per process, N > 10")
+    ap.add_argument("--startup", action="store_true", help="measure one vehicle's start-up")
     args = ap.parse_args()
-    simulate_once(args.seed)  # warm the codec cache, viability kernels, page cache
-    sims = [simulate_once(args.seed) for _ in range(args.runs)]
-    reference = sims[0][2]
-    sim_s = statistics.median(s[0] for s in sims)
-    loop_s = statistics.median(s[1] for s in sims)
-    out: dict[str, object] = {
-        "seed": args.seed,
-        "runs": args.runs,
-        "simulate_s": round(sim_s, 2),
-        "simulate_loop_s": round(loop_s, 3),
-    }
-    for k in args.per_process:
-        runs = [serve_once(args.seed, k) for _ in range(args.runs)]
-        if any(r[3] != reference for r in runs):
-            raise SystemExit(f"--per-process {k}: gcs serve's JSON differs from gcs simulate's")
-        serve_s = statistics.median(r[0] for r in runs)
-        steps_s = statistics.median(r[2] for r in runs)
-        out[f"per_process_{k}"] = {
-            "vehicle_processes": -(-10 // k),
-            "serve_s": round(serve_s, 2),
-            "setup_s": round(statistics.median(r[1] for r in runs), 2),
-            "steps_s": round(steps_s, 2),
-            "serve_over_simulate": round(serve_s / sim_s, 1),
-            "steps_over_simulate_loop": round(steps_s / loop_s, 1),
-            "equal_json": True,
-        }
+    out: dict[str, object] = {"seed": args.seed, "steps": args.steps, "runs": args.runs}
+    if args.startup:
+        out["vehicle_startup"] = startup()
+    simulate_once(10, 1, args.seed)  # warm the codec cache and the page cache
+    for n in args.sizes:
+        sims = [simulate_once(n, args.steps, args.seed) for _ in range(args.runs)]
+        sim_s = statistics.median(s[0] for s in sims)
+        per = [1, 10] if n == 10 else [min(n, args.per_process)]
+        for k in per:
+            runs = [serve_once(n, args.steps, args.seed, k) for _ in range(args.runs)]
+            if any(r["json"] != sims[0][1] for r in runs):
+                raise SystemExit(f"N = {n}, {k} per process: gcs serve's JSON differs")
+            row = _rounded(runs)
+            row["simulate_s"] = round(sim_s, 3)
+            row["serve_over_simulate"] = round(float(row["serve_s"]) / sim_s, 2)  # type: ignore[arg-type]
+            row["equal_json"] = True
+            out[f"n{n}_per_process_{k}"] = row
+            print(json.dumps({f"n{n}_per_process_{k}": row}), file=sys.stderr, flush=True)
     print(json.dumps(out, indent=2))
 
 

@@ -466,13 +466,17 @@ async def open_link(
     clock_us: Callable[[], int] = now_us,
     signing_key: SigningKey | None = None,
     link_id: int = 0,
+    bind_host: str | None = None,
 ) -> MavlinkLink:
     """Open a link from a connection string such as ``udpin:0.0.0.0:14550``.
 
     ``source_system``/``source_component`` go into every packet we send;
     ``tlog_path`` logs all traffic; ``clock_us`` stamps the log. With
     ``signing_key`` the link signs what it sends (with ``link_id`` in the
-    signature block) and accepts only correctly signed packets.
+    signature block) and accepts only correctly signed packets. A udpout link
+    sends from ``bind_host`` if given (the address of this host that the peer
+    should see), else from loopback to a loopback peer and from any address
+    otherwise.
     """
     spec = parse_connection(connection) if isinstance(connection, str) else connection
     if queue_size < 1:
@@ -488,7 +492,8 @@ async def open_link(
         else:
             wildcard = "::" if family == socket.AF_INET6 else "0.0.0.0"
             loopback = "::1" if family == socket.AF_INET6 else "127.0.0.1"
-            sock.bind((loopback if _is_loopback(target[0]) else wildcard, 0))
+            default = loopback if _is_loopback(target[0]) else wildcard
+            sock.bind((default if bind_host is None else bind_host, 0))
             remote = target
     except OSError:
         sock.close()

@@ -15,6 +15,7 @@ import argparse
 import asyncio
 import logging
 import re
+import socket
 import sys
 from collections.abc import Sequence
 from dataclasses import replace
@@ -73,6 +74,12 @@ def _add_vehicle_options(p: argparse.ArgumentParser) -> None:
         metavar="CONNECTION",
         help="ground-station link: udpout:HOST:PORT (send to it; with several networks the "
         "j-th on PORT + j) or udpin:HOST:PORT (listen; with spawn the i-th process on PORT + i)",
+    )
+    v.add_argument(
+        "--bind",
+        metavar="HOST",
+        help="udpout: send from this local address (the one of this host the ground station "
+        "should see; default: loopback to a loopback ground station, else any)",
     )
     v.add_argument(
         "--first-sysid",
@@ -326,6 +333,21 @@ def connection_of(text: str, flag: str = "--gcs") -> ConnectionSpec:
         raise UsageError(f"{flag}: {exc}") from None
 
 
+def bind_of(host: str | None, spec: ConnectionSpec) -> str | None:
+    """The --bind address, checked: a udpout link's, naming an address of this host."""
+    if host is None:
+        return None
+    if spec.mode is not LinkMode.UDPOUT:
+        raise UsageError(f"--bind {host}: only for --gcs udpout:... (a udpin link binds its own)")
+    try:
+        family = socket.AF_INET6 if ":" in host else socket.AF_INET
+        with socket.socket(family, socket.SOCK_DGRAM) as probe:
+            probe.bind((host, 0))
+    except OSError as exc:
+        raise UsageError(f"--bind {host}: not an address of this host ({exc.strerror})") from None
+    return host
+
+
 def check_sysids(
     first: int, count: int, *, first_sysid: int, scenario: Scenario, first_uav: int = 0
 ) -> range:
@@ -414,6 +436,7 @@ def _run(args: argparse.Namespace) -> int:
         if args.tlog_dir is None
         else args.tlog_dir / tlog_name(sysids, args.first_uav),
         signing_key=key,
+        bind_host=bind_of(args.bind, spec),
     )
     return asyncio.run(run_vehicles([launch]))
 
@@ -460,6 +483,7 @@ def _spawn(args: argparse.Namespace) -> int:
         autopilot_only=args.autopilot_only,
         takeoff_command=args.takeoff_command,
         signing_key_path=None if args.signing_key is None else args.signing_key.resolve(),
+        bind_host=bind_of(args.bind, spec),
     )
     return asyncio.run(spawn(plan))
 

@@ -85,6 +85,8 @@ class SpawnPlan:
     """Children accept MAV_CMD_NAV_TAKEOFF as a QuadPlane does (``--takeoff-command``)."""
     signing_key_path: Path | None = None
     """The children's ``--signing-key`` file (the key is never on a command line)."""
+    bind_host: str | None = None
+    """The children's ``--bind`` address (udpout: the address they send from)."""
 
     def groups(self) -> list[ProcessGroup]:
         """The vehicles of each child process."""
@@ -125,6 +127,8 @@ class SpawnPlan:
             cmd.append("--takeoff-command")
         if self.signing_key_path is not None:
             cmd += ["--signing-key", str(self.signing_key_path)]
+        if self.bind_host is not None:
+            cmd += ["--bind", self.bind_host]
         return cmd
 
 

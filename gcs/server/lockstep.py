@@ -30,6 +30,7 @@ from gcs.server.flight import Flight
 from gcs.server.geo import cell_centre_e7
 from gcs.server.observe import StepObserver
 from gcs.server.relay import Relays, first_tick, start_bundle, step_relays
+from gcs.server.resend import ResendPacer
 from gcs.server.roster import DropReason, key_name
 from gcs.server.station import Station
 from gcs.server.waiting import wait_event
@@ -39,9 +40,6 @@ from protocol.messages import PrivateMessage
 from scenarios.failures import failure_schedule
 
 _log = logging.getLogger("gcs.server")
-
-MAX_RESEND_S = 1.0
-"""Cap of the doubling resend interval of a late vehicle's relays and tick."""
 
 
 class Lockstep:
@@ -56,6 +54,8 @@ class Lockstep:
         plan = flight.plan
         self.failures = failure_schedule(plan.scenario, plan.seed)
         """Step -> UAVs that fail then (the simulator's draw from the seed)."""
+        self.pacer = ResendPacer(base_s=station.config.tick_resend_s)
+        """When a late vehicle gets the step again; counts the resends."""
 
     async def run(self) -> None:
         """Fly every step; returns when step `steps` is recorded."""
@@ -109,13 +109,16 @@ class Lockstep:
         station, f = self.station, self.flight
         clock = station.clock
         station.send_bundle(f.active_sysids(), first)
-        interval = station.config.tick_resend_s
+        pacer = self.pacer
+        interval = pacer.first_s()
         timeout_s = station.config.report_timeout_s
-        give_up = clock() + timeout_s
-        due = clock() + interval
+        ticked = clock()
+        give_up = ticked + timeout_s
+        due = ticked + interval
         while True:
             pending = collector.pending(f.active_sysids())
             if not pending:
+                pacer.step_took(clock() - ticked)
                 return
             if clock() >= give_up:
                 for sysid in pending:
@@ -131,7 +134,8 @@ class Lockstep:
                 f.changed.clear()
                 continue
             station.send_bundle(pending, resend)
-            interval = min(interval * 2.0, MAX_RESEND_S)
+            pacer.resent(len(pending))
+            interval = pacer.next_s(interval)
             due = clock() + interval
 
     def _reports(self, collector: StepCollector) -> list[StepReport]:

@@ -31,9 +31,10 @@ from gcs.mission import StepReport, StepReports
 from gcs.server.collect import StepCollector
 from gcs.server.flight import Flight
 from gcs.server.geo import cell_centre_e7
-from gcs.server.lockstep import MAX_RESEND_S, Lockstep
+from gcs.server.lockstep import Lockstep
 from gcs.server.observe import StepObserver
 from gcs.server.relay import first_tick, start_bundle, step_relays
+from gcs.server.resend import MAX_RESEND_S
 from gcs.server.station import Station
 from gcs.server.waiting import wait_event
 from protocol import ardupilot
@@ -146,6 +147,7 @@ class Realtime(Lockstep):
             now = clock()
             if pending and now >= due:
                 station.send_bundle(pending, bundle)
+                self.pacer.resent(len(pending))
                 interval = min(interval * 2.0, MAX_RESEND_S)
                 due = now + interval
             nap_s = min(left_s, MAX_NAP_S)

@@ -170,6 +170,7 @@ def serve_record(outcome: ServeOutcome) -> dict[str, object]:
         else dataclasses.asdict(outcome.signing_stats),
         "refused": refused_counts(outcome),
         "late_reports": {str(u): n for u, n in sorted(outcome.late_reports.items())},
+        "resends": outcome.resends,
         "setup_s": round(outcome.setup_s, 3),
         "mission_s": round(outcome.mission_s, 3),
     }

@@ -69,6 +69,8 @@ class ServeOutcome:
     """With signing: packets accepted, refused (unsigned, wrong key, replayed) and signed."""
     refused_reports: dict[str, int] = field(default_factory=dict)
     """Report messages refused by `gcs.server.validate`, by reason."""
+    resends: int = 0
+    """Lockstep: a step's relays and tick sent again to a late vehicle, this many times."""
 
 
 async def serve(
@@ -158,6 +160,7 @@ async def serve(
             setup_s=times["ticking"] - opened,
             mission_s=mission_s,
             late_reports=dict(driver.late) if isinstance(driver, Realtime) else {},
+            resends=driver.pacer.bundles,
             realtime=isinstance(driver, Realtime),
             signing_stats=None
             if link.signing is None
@@ -169,11 +172,30 @@ async def serve(
             x.close()
 
 
+PORT_TRIES = 20
+"""With port 0 and several networks: OS-chosen base ports tried until the ports after one
+are free as well."""
+
+
 async def _open_links(
     config: ServeConfig, networks: int, tlog_path: str | Path | None
 ) -> list[MavlinkLink]:
     """One link per network: network 0 as configured, network j on its port + j (after the
     port the OS gave network 0, if it was 0), each with its .tlog (`network_tlog`)."""
+    spec = parse_connection(config.connection)
+    tries = PORT_TRIES if spec.port == 0 and config.connect is None and networks > 1 else 1
+    for attempt in range(tries):
+        try:
+            return await _open_networks(config, networks, tlog_path)
+        except LinkOpenError:
+            if attempt == tries - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+async def _open_networks(
+    config: ServeConfig, networks: int, tlog_path: str | Path | None
+) -> list[MavlinkLink]:
     links: list[MavlinkLink] = []
     try:
         for network in range(networks):

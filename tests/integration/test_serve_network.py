@@ -67,7 +67,13 @@ class Processes:
         self.started: list[subprocess.Popen[bytes]] = []
 
     def vehicle(
-        self, sysid: int, port: int, scenario_args: Sequence[str], *, count: int = 1
+        self,
+        sysid: int,
+        port: int,
+        scenario_args: Sequence[str],
+        *,
+        count: int = 1,
+        bind: Sequence[str] = (),
     ) -> subprocess.Popen[bytes]:
         """`vehicles run --sysid ID` talking to the ground station on `port`."""
         log = (self.tmp / f"vehicle-{sysid}-{len(self.started)}.log").open("wb")
@@ -81,6 +87,7 @@ class Processes:
             *scenario_args,
             "--gcs",
             f"udpout:127.0.0.1:{port}",
+            *bind,
             "--log-level",
             "warning",
         ]
@@ -280,6 +287,61 @@ def test_served_runs_equal_the_simulator(args: list[str], tmp_path: Path) -> Non
     assert out == simulate_json(*args)
     if "cs.use_activation=false" in args:
         assert json.loads(out)["assignments"]
+
+
+@pytest.mark.timeout(240)
+def test_a_hundred_uavs_in_two_processes_equal_the_simulator(tmp_path: Path) -> None:
+    args = ["--seed", "4", "--steps", "10", "--uavs", "100"]
+    gcs = GcsProcess(["--spawn", "100", "--per-process", "50", *args, "--json"], tmp_path)
+    code, out = gcs.finish()
+    assert code == 0, gcs.stderr
+    assert out == simulate_json(*args)
+
+
+@pytest.mark.timeout(240)
+def test_a_swarm_in_three_networks_equals_the_simulator_and_checks(tmp_path: Path) -> None:
+    # 60 UAVs, 20 per MAVLink network: system ids 1..20 three times, on three ports
+    args = ["--seed", "2", "--steps", "20", "--uavs", "60"]
+    gcs = GcsProcess(
+        ["--spawn", "60", "--per-process", "10", "--network-size", "20", *args, "--json"],
+        tmp_path,
+    )
+    code, out = gcs.finish()
+    assert code == 0, gcs.stderr
+    assert out == simulate_json(*args)
+    run = tmp_path / "run"
+    assert {p.name for p in run.glob("*.tlog")} == {
+        "mission.tlog",
+        "mission-net1.tlog",
+        "mission-net2.tlog",
+    }
+    keys = json.loads((run / "serve.json").read_text())["vehicles"]
+    assert sorted(map(int, keys)) == [
+        256 * network + sysid for network in range(3) for sysid in range(1, 21)
+    ]
+    check = subprocess.run(
+        [*gcs_command(), "check", str(run)], capture_output=True, text=True, timeout=120
+    )
+    assert check.returncode == 0, check.stdout + check.stderr
+    assert "recomputed from the log equals the summary" in check.stdout
+
+
+@pytest.mark.timeout(180)
+def test_vehicles_of_two_hosts_fly_one_mission(tmp_path: Path, procs: Processes) -> None:
+    # two hosts on one machine: the second sends from 127.0.0.2 (vehicles run --bind)
+    args = ["--seed", "8", "--steps", "40"]
+    gcs = GcsProcess(["--listen", "udpin:127.0.0.1:0", *args, "--json"], tmp_path)
+    port = int(gcs.wait_for(r"listening on 127\.0\.0\.1:(\d+)").group(1))
+    steps = ["--steps", "40"]
+    procs.vehicle(1, port, steps, count=5)
+    procs.vehicle(6, port, steps, count=5, bind=["--bind", "127.0.0.2"])
+    code, out = gcs.finish()
+    assert code == 0, gcs.stderr
+    assert out == simulate_json(*args)
+    hosts = json.loads((tmp_path / "run" / "serve.json").read_text())["vehicles"]
+    assert {k: a.split(":")[0] for k, a in hosts.items()} == {
+        str(s): "127.0.0.1" if s <= 5 else "127.0.0.2" for s in range(1, 11)
+    }
 
 
 @pytest.mark.timeout(120)

@@ -35,6 +35,11 @@ GCS = ["--gcs", "udpout:127.0.0.1:14550"]
             ["spawn", "-n", "3", "--uavs", "3", "--gcs", "udpin:127.0.0.1:65534"],
             "port 65536 of process 3 exceeds 65535",
         ),
+        (["run", "--sysid", "1", *GCS, "--bind", "192.0.2.1"], "--bind 192.0.2.1: not an address"),
+        (
+            ["spawn", "-n", "2", "--gcs", "udpin:127.0.0.1:14550", "--bind", "127.0.0.2"],
+            "--bind 127.0.0.2: only for --gcs udpout",
+        ),
     ],
 )
 def test_bad_command_lines_are_exit_2_with_one_line(
@@ -65,8 +70,10 @@ def test_spawn_puts_each_network_on_its_port_and_each_process_on_its_uavs() -> N
         speedup=1.0,
         tlog_dir=None,
         log_level="info",
+        bind_host="127.0.0.2",
     )
     commands = [plan.command(g) for g in plan.groups()]
+    assert all(c[c.index("--bind") + 1] == "127.0.0.2" for c in commands)
 
     def option(cmd: list[str], flag: str) -> str:
         return cmd[cmd.index(flag) + 1]

@@ -100,6 +100,8 @@ class VehicleLaunch:
     """Where to write the .tlog of all their traffic, if anywhere."""
     signing_key: SigningKey | None = None
     """MAVLink 2 signing: sign everything, accept only what is signed with this key."""
+    bind_host: str | None = None
+    """udpout: the local address to send from (another host's, on a multi-homed machine)."""
 
     @property
     def name(self) -> str:
@@ -126,6 +128,7 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
         source_component=AUTOPILOT_COMPONENT,
         tlog_path=launch.tlog_path,
         signing_key=launch.signing_key,
+        bind_host=launch.bind_host,
     )
     host, port = link.local_address
     signed = "" if launch.signing_key is None else f", signing key {launch.signing_key.fingerprint}"

@@ -59,6 +59,9 @@ class Faults:
     """After its first heartbeat, fall silent this long (a link that flaps before the start)."""
     dead_from_step: int | None = None
     """Report itself not alive from this step on (a vehicle that failed on its own)."""
+    step_delay_s: float = 0.0
+    """Report each step this long after its first tick, deaf to the tick meanwhile (a
+    vehicle whose step is slow: the whole swarm waits for it)."""
 
 
 class FakeVehicle:
@@ -85,6 +88,8 @@ class FakeVehicle:
         self.commands: list[str] = []
         self._last_report: list[PrivateMessage | StatusText] = []
         self._tasks: list[asyncio.Task[None]] = []
+        self._busy = False
+        """`Faults.step_delay_s`: computing a step, not listening."""
 
     # --- lifecycle --------------------------------------------------------------------
 
@@ -192,7 +197,7 @@ class FakeVehicle:
     # --- lockstep ---------------------------------------------------------------------
 
     def _tick(self, tick: Tick, source: int) -> None:
-        if self.terminated:
+        if self.terminated or self._busy:
             return
         first = tick.step > self.ran_step
         if (
@@ -215,6 +220,14 @@ class FakeVehicle:
             if tick.step in self.faults.drop_first_report:
                 self.faults.drop_first_report.discard(tick.step)
                 return
+            if self.faults.step_delay_s > 0:
+                self._busy = True
+                asyncio.get_running_loop().call_later(self.faults.step_delay_s, self._done, out)
+                return
+        self._emit(out)
+
+    def _done(self, out: list[PrivateMessage | StatusText]) -> None:
+        self._busy = False
         self._emit(out)
 
     def _go_silent(self) -> None:

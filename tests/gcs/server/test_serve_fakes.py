@@ -124,6 +124,18 @@ def test_lost_reports_and_duplicates_change_nothing() -> None:
     }
     flown = run(fly(s, "hl-apf", 8, faults=faults, tick_resend_s=0.05))
     assert flown.summary == simulated(s, "hl-apf", 8)
+    assert flown.outcome.resends >= 5  # each lost report was asked for again
+
+
+def test_a_slow_step_is_waited_for_not_resent_to() -> None:
+    # UAV 2 takes 0.3 s a step: once a step has measured that, no resend goes out
+    # before twice the step time, so a slow swarm is not flooded with copies
+    s = load_scenario("paper", steps=12)
+    faults = {2: Faults(step_delay_s=0.3)}
+    flown = run(fly(s, "iapf", 4, faults=faults, tick_resend_s=0.05))
+    assert flown.summary == simulated(s, "iapf", 4)
+    # without pacing 0.05, 0.1, 0.2 would resend three times in each of the 13 steps
+    assert flown.outcome.resends <= 3
 
 
 def test_a_late_vehicle_is_waited_for() -> None:
