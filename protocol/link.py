@@ -30,7 +30,7 @@ import contextlib
 import ipaddress
 import logging
 import socket
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -83,6 +83,8 @@ class LinkStats:
     """Sends with no address and no known peer to send to."""
     socket_errors: int = 0
     """Errors reported by the socket (e.g. ICMP port unreachable)."""
+    skipped_messages: int = 0
+    """Packets of `MavlinkLink.skip_msgids` received: logged, not decoded."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -96,6 +98,30 @@ class Received:
 
 
 _CLOSED = object()
+
+MAX_DATAGRAM_BYTES = 1400
+"""Packets sent together are joined into datagrams of at most this many bytes (under
+Ethernet's 1500-byte MTU after the IP and UDP headers); MAVProxy, mavlink-router and
+ArduPilot read every packet of a datagram."""
+
+RECEIVE_BUFFER_BYTES = 4 * 2**20
+"""The socket receive buffer asked for (the kernel caps it at net.core.rmem_max): a
+swarm's bursts (acknowledgements, telemetry) must not overflow it while the loop is busy."""
+
+
+def join_packets(packets: Iterable[bytes], limit: int = MAX_DATAGRAM_BYTES) -> list[bytes]:
+    """Packets joined in order into as few datagrams of at most `limit` bytes as fit
+    (a packet longer than `limit` goes alone)."""
+    out: list[bytes] = []
+    current = b""
+    for packet in packets:
+        if current and len(current) + len(packet) > limit:
+            out.append(current)
+            current = b""
+        current += packet
+    if current:
+        out.append(current)
+    return out
 
 
 def _normalise(addr: Any) -> Address:
@@ -141,6 +167,10 @@ class MavlinkLink:
     ) -> None:
         self.spec = spec
         """The connection string this link was opened from."""
+        self.skip_msgids: frozenset[int] = frozenset()
+        """Message ids the owner has no use for (telemetry a ground station of thousands
+        does not read): their packets go to the .tlog and `stats.skipped_messages`, and are
+        never decoded, which is most of a swarm's receive cost."""
         self.stats = LinkStats()
         """Traffic and error counters."""
         self._mav = mav
@@ -237,6 +267,30 @@ class MavlinkLink:
             destinations = self._route(message)
         return self._send(message, destinations, source)
 
+    def send_many(
+        self,
+        messages: Sequence[tuple[codec.MavlinkMessage, tuple[int, int] | None]],
+        addr: Address | None = None,
+    ) -> int:
+        """Send (message, source) pairs to `addr` (udpout: the remote by default) in as few
+        datagrams as fit (`join_packets`); return the datagrams sent."""
+        if self._transport is None or self._closed:
+            raise LinkClosedError(f"{self.spec}: link is closed")
+        destination = addr if addr is not None else self._remote
+        if destination is None:
+            self.stats.unroutable_sends += len(messages)
+            return 0
+        packets = [self.pack(message, source) for message, source in messages]
+        stamp = self._clock_us()
+        self.stats.messages_out += len(packets)
+        datagrams = join_packets(packets)
+        for data in datagrams:
+            if self._tlog is not None:
+                self._tlog.write_packets(data, timestamp_us=stamp)
+            self._transport.sendto(data, destination)
+        self.stats.datagrams_out += len(datagrams)
+        return len(datagrams)
+
     def send_to_system(self, system_id: int, message: codec.MavlinkMessage | bytes) -> int:
         """Send to the address last seen for ``system_id``; 0 (and counted) if unknown."""
         addr = self._peers.get(system_id)
@@ -330,6 +384,10 @@ class MavlinkLink:
                 if not framed:
                     return
                 data, checked = framed, True
+        if self.skip_msgids:
+            data = self._without_skipped(data)
+            if not data:
+                return
         parser = codec.make_mavlink(0, 0, robust=True)
         try:
             messages = parser.parse_buffer(data) or []
@@ -362,6 +420,25 @@ class MavlinkLink:
         if bad or not messages:
             self.stats.malformed_datagrams += 1
             self.stats.bad_packets += max(bad, 1)
+
+    def _without_skipped(self, data: bytes) -> bytes:
+        """`data` less the well-framed packets of `skip_msgids` (logged and counted)."""
+        try:
+            packets = split_packets(data)
+        except ValueError:
+            return data  # garbage or truncation: the parser counts it
+        kept = []
+        stamp = self._clock_us() if self._tlog is not None else 0
+        for packet in packets:
+            v2 = packet[0] == 0xFD
+            msg_id = packet[7] | packet[8] << 8 | packet[9] << 16 if v2 else packet[5]
+            if msg_id in self.skip_msgids:
+                self.stats.skipped_messages += 1
+                if self._tlog is not None:
+                    self._tlog.write(packet, timestamp_us=stamp)
+            else:
+                kept.append(packet)
+        return b"".join(kept)
 
     def _signed_packets(self, data: bytes, addr: Address) -> bytes | None:
         """The correctly signed packets of a well-framed datagram (None: not well framed)."""
@@ -486,6 +563,7 @@ async def open_link(
     sock = socket.socket(family, socket.SOCK_DGRAM)
     try:
         sock.setblocking(False)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER_BYTES)
         if spec.mode is LinkMode.UDPIN:
             sock.bind(target)
             remote = None

@@ -24,6 +24,13 @@ SendFn = Callable[[int, MavlinkMessage], None]
 """Send a message to one system id."""
 
 
+MAX_IN_FLIGHT = 64
+"""Commands awaiting their acknowledgement at once; more wait their turn. A swarm's
+take-off is thousands of commands: sent all at once, their acknowledgements would
+arrive in one burst and overflow the socket's receive buffer, and the resends, all due
+together, would do it again."""
+
+
 class Commander:
     """Every command in flight from the ground station, by (system, component, command)."""
 
@@ -43,9 +50,15 @@ class Commander:
         )
         self._waiters: dict[tuple[int, int, int], asyncio.Future[CommandDone | None]] = {}
         self._changed = asyncio.Event()
+        self._window = asyncio.Semaphore(MAX_IN_FLIGHT)
 
     async def run(self, request: CommandRequest) -> CommandDone | None:
-        """Send `request` and await its outcome; None when its vehicle was abandoned."""
+        """Send `request` (once fewer than `MAX_IN_FLIGHT` are) and await its outcome; None
+        when its vehicle was abandoned."""
+        async with self._window:
+            return await self._run(request)
+
+    async def _run(self, request: CommandRequest) -> CommandDone | None:
         key = (request.target_system, request.target_component, request.command)
         future: asyncio.Future[CommandDone | None] = asyncio.get_running_loop().create_future()
         previous = self._waiters.pop(key, None)

@@ -12,8 +12,9 @@ network's timing.
 
 The report timeout (`ServeConfig.report_timeout_s`) bounds every wait on one
 vehicle: a vehicle that heartbeats but has not completed its report of a step,
-or acknowledged its assignment, that long after it was asked is out of the
-mission as lost (the paper's UAV failure), so no vehicle can hang the mission.
+or acknowledged its assignment, that long after it was asked (or ten times the
+recent step time, if longer: `gcs.server.resend`) is out of the mission as
+lost (the paper's UAV failure), so no vehicle can hang the mission.
 A complete report passes `gcs.server.validate` before it is recorded.
 """
 
@@ -111,7 +112,7 @@ class Lockstep:
         station.send_bundle(f.active_sysids(), first)
         pacer = self.pacer
         interval = pacer.first_s()
-        timeout_s = station.config.report_timeout_s
+        timeout_s = pacer.report_timeout_s(station.config.report_timeout_s)
         ticked = clock()
         give_up = ticked + timeout_s
         due = ticked + interval
@@ -219,7 +220,7 @@ class Lockstep:
         takes it out of the mission."""
         f = self.flight
         clock = self.station.clock
-        timeout_s = self.station.config.report_timeout_s
+        timeout_s = self.pacer.report_timeout_s(self.station.config.report_timeout_s)
         give_up = clock() + timeout_s
         while f.roster.is_active(uav):
             done = await self.station.commander.run(request)

@@ -7,7 +7,8 @@ waiting for. So the first resend of a step waits at least `STEP_FACTOR` times
 the longest step of the last `WINDOW` steps (tick to the last complete
 report), then the interval doubles up to the larger of `MAX_RESEND_S` and
 that bound. A lost datagram still costs at most about two step times; a
-slow swarm gets no resend at all. Sans I/O: durations in, intervals out.
+slow swarm gets no resend at all. The report timeout stretches the same way
+(`REPORT_FACTOR`). Sans I/O: durations in, intervals out.
 """
 
 from __future__ import annotations
@@ -23,6 +24,11 @@ STEP_FACTOR = 2.0
 
 WINDOW = 8
 """Steps whose durations set the pace (the longest of them counts)."""
+
+REPORT_FACTOR = 10.0
+"""A report is overdue after the configured report timeout or this many times the recent
+step time, whichever is longer: a swarm whose steps take 2 s on a loaded machine is slow,
+not lost."""
 
 
 @dataclass(slots=True)
@@ -46,6 +52,10 @@ class ResendPacer:
     def next_s(self, interval_s: float) -> float:
         """The interval after `interval_s`: doubled, up to the cap."""
         return min(interval_s * 2.0, max(MAX_RESEND_S, self._step_bound_s()))
+
+    def report_timeout_s(self, configured_s: float) -> float:
+        """How long after a tick a vehicle's report may take before it is lost."""
+        return max(configured_s, REPORT_FACTOR * max(self.recent_s, default=0.0))
 
     def resent(self, vehicles: int) -> None:
         """Count a resend to `vehicles` late vehicles."""

@@ -43,7 +43,7 @@ from gcs.server.roster import NETWORK_KEY, key_name, key_network, key_sysid, veh
 from protocol import ardupilot, encoding
 from protocol.codec import MavlinkMessage
 from protocol.geo import e7_to_deg
-from protocol.link import Address, LinkClosedError, MavlinkLink, Received
+from protocol.link import Address, LinkClosedError, MavlinkLink, Received, join_packets
 from protocol.messages import PrivateMessage
 from protocol.peerlog import PeerWarnings
 from protocol.statustext import StatustextAssembler
@@ -55,8 +55,10 @@ MAX_TEXTS_PER_SYSTEM = 64
 
 T = TypeVar("T")
 
-MAX_DATAGRAM_BYTES = 1400
-"""Bundles of packets are cut into datagrams of at most this size (below a typical MTU)."""
+UNREAD_MESSAGES = frozenset({1, 24, 30, 42, 74})
+"""SYS_STATUS, GPS_RAW_INT, ATTITUDE, MISSION_CURRENT, VFR_HUD: telemetry the station has
+no use for, logged but not decoded (`MavlinkLink.skip_msgids`); five of the eight messages
+a vehicle streams by default, so most of a large swarm's receive cost."""
 
 _ARMED_FLAG = 128
 """MAV_MODE_FLAG_SAFETY_ARMED."""
@@ -111,6 +113,8 @@ class Station:
     ) -> None:
         self.links = [links] if isinstance(links, MavlinkLink) else list(links)
         """Network j's link is `links[j]`."""
+        for link in self.links:
+            link.skip_msgids = UNREAD_MESSAGES
         self.config = config
         self.clock = clock
         self.fleet = FleetRegistry(link_timeout_s=config.link_timeout_s)
@@ -184,17 +188,7 @@ class Station:
 
     @staticmethod
     def _datagrams(link: MavlinkLink, messages: Sequence[PrivateMessage]) -> list[bytes]:
-        out: list[bytes] = []
-        current = b""
-        for message in messages:
-            packet = link.pack(encoding.to_mavlink(message))
-            if current and len(current) + len(packet) > MAX_DATAGRAM_BYTES:
-                out.append(current)
-                current = b""
-            current += packet
-        if current:
-            out.append(current)
-        return out
+        return join_packets(link.pack(encoding.to_mavlink(m)) for m in messages)
 
     # --- receiving --------------------------------------------------------------
 

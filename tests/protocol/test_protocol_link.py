@@ -12,7 +12,14 @@ from typing import Any
 import pytest
 
 from protocol import codec, encoding
-from protocol.link import LinkClosedError, MavlinkLink, Received, open_link
+from protocol.link import (
+    MAX_DATAGRAM_BYTES,
+    LinkClosedError,
+    MavlinkLink,
+    Received,
+    join_packets,
+    open_link,
+)
 from protocol.messages import SwarmState, TargetDetection
 from protocol.tlog import read_tlog
 
@@ -91,6 +98,52 @@ def test_heartbeat_and_private_messages_both_ways() -> None:
             assert reply.addr == gcs.local_address
             assert gcs.stats.malformed_datagrams == 0
             assert vehicle.stats.messages_out == 2 and gcs.stats.messages_in == 2
+
+    run(scenario)
+
+
+def test_join_packets_fills_datagrams_in_order_up_to_the_limit() -> None:
+    assert join_packets([b"a" * 600, b"b" * 600, b"c" * 600]) == [
+        b"a" * 600 + b"b" * 600,
+        b"c" * 600,
+    ]
+    assert join_packets([b"x" * 2000, b"y"]) == [b"x" * 2000, b"y"]  # too long: alone
+    assert join_packets([]) == []
+
+
+def test_send_many_joins_the_packets_of_many_sources_and_each_keeps_its_ids() -> None:
+    async def scenario() -> None:
+        gcs, (squadron,) = await gcs_and_vehicles(1)
+        async with gcs, squadron:
+            burst = [(heartbeat(), (sysid, 1)) for sysid in range(1, 81)]  # 80 x 21 bytes
+            datagrams = squadron.send_many(burst)
+            assert datagrams == -(-80 * 21 // MAX_DATAGRAM_BYTES) == 2
+            got = [await gcs.recv_match(of_type("HEARTBEAT"), timeout_s=2) for _ in burst]
+            assert [r.message.get_srcSystem() for r in got] == list(range(1, 81))
+            assert squadron.stats.messages_out == 80 and squadron.stats.datagrams_out == 2
+            assert gcs.stats.datagrams_in == 2 and gcs.stats.messages_in == 80
+
+    run(scenario)
+
+
+def test_skipped_message_ids_are_logged_and_counted_not_decoded(tmp_path: Path) -> None:
+    async def scenario() -> None:
+        gcs, (vehicle,) = await gcs_and_vehicles(1, tmp_path / "gcs.tlog")
+        m = codec.mavlink_module()
+        gcs.skip_msgids = frozenset({m.MAVLINK_MSG_ID_ATTITUDE})
+        async with gcs, vehicle:
+            attitude = m.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0, 0, 0)
+            vehicle.send_many([(attitude, None), (heartbeat(), None), (attitude, None)])
+            got = await gcs.recv_match(of_type("HEARTBEAT"), timeout_s=2)
+            assert got.message.get_srcSystem() == 1
+            assert await nothing_arrives(gcs)
+            assert gcs.stats.skipped_messages == 2 and gcs.stats.messages_in == 1
+            assert gcs.stats.malformed_datagrams == 0
+        parser = codec.make_mavlink(0, 0, robust=True)
+        logged = [
+            parser.parse_buffer(r.packet)[0].get_type() for r in read_tlog(tmp_path / "gcs.tlog")
+        ]
+        assert sorted(logged) == ["ATTITUDE", "ATTITUDE", "HEARTBEAT"]
 
     run(scenario)
 

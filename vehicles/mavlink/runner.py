@@ -114,8 +114,8 @@ def _send_all(link: MavlinkLink, messages: list[Sent], to: Address | None) -> No
     # a listening vehicle answers its ground station only, not whoever spoke last
     if to is None and link.remote_address is None:
         return  # nobody to talk to yet
-    for sysid, msg in messages:
-        link.send(msg, to, source=(sysid, AUTOPILOT_COMPONENT))
+    if messages:  # a squadron's burst (telemetry of K vehicles) in few datagrams
+        link.send_many([(msg, (sysid, AUTOPILOT_COMPONENT)) for sysid, msg in messages], to)
 
 
 async def run_vehicle(launch: VehicleLaunch) -> None:

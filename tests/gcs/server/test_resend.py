@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from gcs.server.resend import MAX_RESEND_S, STEP_FACTOR, WINDOW, ResendPacer
+from gcs.server.resend import MAX_RESEND_S, REPORT_FACTOR, STEP_FACTOR, WINDOW, ResendPacer
 
 
 def test_a_fast_swarm_is_resent_to_at_the_configured_interval_doubling_to_the_cap() -> None:
@@ -39,3 +39,12 @@ def test_resends_are_counted_per_vehicle() -> None:
     pacer.resent(3)
     pacer.resent(1)
     assert pacer.bundles == 4
+
+
+def test_the_report_timeout_stretches_with_a_slow_swarm_never_below_the_configured() -> None:
+    pacer = ResendPacer(base_s=0.2)
+    assert pacer.report_timeout_s(10.0) == 10.0
+    pacer.step_took(0.5)
+    assert pacer.report_timeout_s(10.0) == 10.0
+    pacer.step_took(2.5)  # a loaded machine: 25 s before a report is overdue
+    assert pacer.report_timeout_s(10.0) == pytest.approx(REPORT_FACTOR * 2.5)
