@@ -288,7 +288,7 @@ class Flight:
 
     def active_sysids(self) -> list[int]:
         """System ids of the UAVs still flying the mission."""
-        return [self.roster.sysid(u) for u in self.roster.active()]
+        return self.roster.active_keys()
 
     def out_report(self, uav: int) -> StepReport:
         """What is recorded for a UAV out of the mission: not alive, at its last cell."""

@@ -80,25 +80,32 @@ class Roster:
         self.uav_count = uav_count
         self.first_sysid = first_sysid
         self._out: dict[int, Dropout] = {}
+        self._keys = [self.layout.key_of(u) for u in range(uav_count)]
+        self._uavs = {key: u for u, key in enumerate(self._keys)}
 
     @property
     def sysids(self) -> list[int]:
         """Keys of all UAVs of the mission, in UAV order."""
-        return [self.sysid(u) for u in range(self.uav_count)]
+        return list(self._keys)
 
     def sysid(self, uav: int) -> int:
         """The key of UAV `uav` (its system id in network 0)."""
         if not 0 <= uav < self.uav_count:
             raise ValueError(f"UAV index {uav} outside 0..{self.uav_count - 1}")
-        return self.layout.key_of(uav)
+        return self._keys[uav]
 
     def uav(self, sysid: int) -> int | None:
         """UAV index of key `sysid`, or None when it is not part of the mission."""
-        return self.layout.uav_of_key(sysid)
+        return self._uavs.get(sysid)
 
     def active(self) -> list[int]:
         """UAV indices still flying the mission, in order."""
         return [u for u in range(self.uav_count) if u not in self._out]
+
+    def active_keys(self) -> list[int]:
+        """Keys of the UAVs still flying the mission, in order."""
+        out = self._out
+        return [key for u, key in enumerate(self._keys) if u not in out]
 
     def is_active(self, uav: int) -> bool:
         """Whether UAV `uav` still flies the mission."""

@@ -8,6 +8,7 @@ from hypothesis import strategies as st
 
 from gcs.mission import StepReports
 from gcs.server.collect import StepCollector
+from gcs.server.config import ServeConfig
 from gcs.server.flight import Flight, MissionPlan
 from gcs.server.lockstep import Lockstep
 from gcs.server.roster import DropReason
@@ -149,7 +150,9 @@ def reports(draw: st.DrawFn) -> list[object]:
 
 
 class _NoStation:
-    """Lockstep's `_reports` needs no station."""
+    """Lockstep's `_reports` needs no station, only its configuration."""
+
+    config = ServeConfig()
 
 
 @settings(max_examples=200, deadline=None)
