@@ -75,20 +75,59 @@ class RunOutcome:
         return self.stored == self.total
 
 
-@contextmanager
-def _sigint_deferred() -> Iterator[None]:
-    """Hold Ctrl-C until the block is done (POSIX main thread; elsewhere a no-op)."""
-    can_block = hasattr(signal, "pthread_sigmask") and (
-        threading.current_thread() is threading.main_thread()
-    )
-    if not can_block:
-        yield
-        return
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+class _CtrlC:
+    """Ctrl-C (SIGINT) as KeyboardInterrupt, except while a record is stored and counted.
+
+    Python runs a signal's handler in the main thread, between two bytecodes,
+    whichever thread the kernel delivered the signal to. So a handler that,
+    inside `held()`, only notes the signal and raises it at the end of the block
+    makes "stored and counted, or neither" exact. (Blocking SIGINT in the main
+    thread with `pthread_sigmask` is not: the kernel then delivers it to another
+    thread, a process pool's manager thread, and Python still runs the handler
+    in the main thread, between the store's write and the count.)
+
+    Installed for the duration of `installed()` in the main thread only. A
+    SIGINT the process was started ignoring (`nohup`, `cmd &` in a script) stays
+    ignored, as POSIX asks of programs that catch it.
+    """
+
+    def __init__(self) -> None:
+        self._held = False
+        self._pending = False
+
+    def _handler(self, signum: int, frame: object) -> None:
+        if self._held:
+            self._pending = True
+            return
+        raise KeyboardInterrupt
+
+    @contextmanager
+    def installed(self) -> Iterator[None]:
+        """Our handler in place of the default one for the block."""
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        previous = signal.getsignal(signal.SIGINT)
+        if previous is signal.SIG_IGN:
+            yield
+            return
+        signal.signal(signal.SIGINT, self._handler)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+    @contextmanager
+    def held(self) -> Iterator[None]:
+        """A Ctrl-C during the block takes effect (KeyboardInterrupt) when it ends."""
+        self._held = True
+        try:
+            yield
+        finally:
+            self._held = False
+        if self._pending:
+            self._pending = False
+            raise KeyboardInterrupt
 
 
 def progress_enabled(quiet: bool) -> bool:
@@ -130,35 +169,41 @@ def run_grid(
         dynamic_ncols=True,
         smoothing=0.1,
     )
-    results = executor.run(fn, [RunTask.of(r) for r in todo])
-    try:
-        for task, value in results:
-            if isinstance(value, BaseException):
-                spec = by_id[task.run_id]
-                outcome.failures.append(
-                    RunFailure(
-                        run_id=task.run_id,
-                        setting=spec.setting.key,
-                        seed=task.seed,
-                        error="".join(traceback.format_exception(value)).rstrip(),
+    ctrl_c = _CtrlC()
+    with ctrl_c.installed():
+        results = executor.run(fn, [RunTask.of(r) for r in todo])
+        try:
+            for task, value in results:
+                if isinstance(value, BaseException):
+                    spec = by_id[task.run_id]
+                    outcome.failures.append(
+                        RunFailure(
+                            run_id=task.run_id,
+                            setting=spec.setting.key,
+                            seed=task.seed,
+                            error="".join(traceback.format_exception(value)).rstrip(),
+                        )
                     )
-                )
-                continue
-            with _sigint_deferred():  # a record is stored and counted, or neither
-                store.append(value)
-                outcome.computed += 1
-                outcome.compute_s += value.wall_time_s
-            bar.update(1)
-            if on_record is not None:
-                on_record(outcome.computed)
-    except KeyboardInterrupt:
-        outcome.interrupted = True
-    except ExecutorBrokenError as exc:
-        outcome.broken = str(exc)
-    finally:
-        results.close()  # cancels what has not finished
-        bar.close()
-        outcome.elapsed_s = time.perf_counter() - t0
+                    continue
+                with ctrl_c.held():  # a record is stored and counted, or neither
+                    store.append(value)
+                    outcome.computed += 1
+                    outcome.compute_s += value.wall_time_s
+                bar.update(1)
+                if on_record is not None:
+                    on_record(outcome.computed)
+        except KeyboardInterrupt:
+            outcome.interrupted = True
+        except ExecutorBrokenError as exc:
+            outcome.broken = str(exc)
+        finally:
+            try:
+                with ctrl_c.held():  # a second Ctrl-C does not cut the clean-up short
+                    results.close()  # cancels what has not finished
+            except KeyboardInterrupt:
+                outcome.interrupted = True
+            bar.close()
+            outcome.elapsed_s = time.perf_counter() - t0
     return outcome
 
 

@@ -96,12 +96,24 @@ def test_experiment_writes_outputs_and_prints_the_table(
     assert rc == 0 and "all 8 runs were already stored" in err
 
 
+def _default_sigint() -> None:  # runs in the child, before exec
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.integration
 def test_ctrl_c_keeps_finished_runs_and_the_rerun_resumes(tmp_path: Path) -> None:
     out = tmp_path / "res"
     cmd = [sys.executable, "-m", "gcs", "experiment", "--planners", "iapf", "--runs", "16",
            "--workers", "2", "--out", str(out)]  # fmt: skip
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the child gets SIGINT's default disposition whatever ours is (a `&` job or nohup
+    # ignores it, and an ignored SIGINT is inherited): the signal is sent to it directly
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_default_sigint,
+    )
     runs = out / "runs.jsonl"
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and not (runs.exists() and runs.read_bytes().count(b"\n")):

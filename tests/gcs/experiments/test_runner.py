@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import signal
+import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -90,3 +92,35 @@ def test_a_run_that_raises_is_reported_and_retried_later(
         assert "planner bug" in outcome.failures[0].error
         again = run_grid(grid.runs(), store, SerialExecutor())
         assert again.computed == 2 and again.complete
+
+
+class _InterruptedStore(RunStore):
+    """A store that gets Ctrl-C while it writes its second record (after the write)."""
+
+    def append(self, record: RunRecord) -> None:
+        super().append(record)
+        if len(self) == 2:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # the handler runs here, in the main thread, mid-block
+
+
+def test_ctrl_c_while_a_record_is_stored_counts_it(tmp_path: Path, small_spec: GridSpec) -> None:
+    """Stored and counted, or neither: the interrupt message's count is the file's.
+
+    Another thread is running (as a process pool's manager thread is), so a
+    SIGINT the main thread blocks would be delivered to it and still handled
+    in the main thread: only a handler that holds the interrupt keeps the count.
+    """
+    idle = threading.Event()
+    other = threading.Thread(target=idle.wait, daemon=True)
+    other.start()
+    grid = expand_grid(small_spec)
+    try:
+        with _InterruptedStore(tmp_path) as store:
+            outcome = run_grid(grid.runs(), store, SerialExecutor())
+    finally:
+        idle.set()
+    assert outcome.interrupted
+    lines = (tmp_path / "runs.jsonl").read_bytes().count(b"\n")
+    assert outcome.stored == outcome.computed == lines == 2
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
