@@ -4,14 +4,15 @@ Why processes: a swarm of simulated vehicles should behave like a swarm of
 autopilots, each with its own clock and socket, so that one slow or crashed
 vehicle cannot stall the others. The supervisor starts ``python -m vehicles
 run`` children, reports any child that dies with its exit status, and on
-SIGINT or SIGTERM stops every child (SIGTERM, then SIGKILL after a grace
-period). Children die with it too (Linux's parent-death signal).
+SIGINT, SIGTERM or SIGHUP (`protocol.processes.STOP_SIGNALS`) stops every child
+(SIGTERM, then SIGKILL after a grace period), also while it is still starting
+them. Children die with it too (Linux's parent-death signal), so even a
+SIGKILL of the supervisor leaves no vehicle running.
 """
 
 from __future__ import annotations
 
 import asyncio
-import ctypes
 import logging
 import signal
 import sys
@@ -19,12 +20,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from protocol.connection import ConnectionSpec
+from protocol.processes import die_with_parent, signal_name, stop_on_signals
 
 _log = logging.getLogger("vehicles.spawn")
 
-STOP_GRACE_S = 5.0
-"""How long children get to stop after SIGTERM before SIGKILL."""
-_PR_SET_PDEATHSIG = 1
+STOP_GRACE_S = 1.5
+"""How long children get to stop after SIGTERM before SIGKILL (a mission stops within 2 s)."""
+STOP_DEADLINE_S = 1.8
+"""A stop signal ends the supervisor this soon at the latest (its children die with it)."""
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -89,15 +92,6 @@ class SpawnPlan:
         return cmd
 
 
-def _die_with_parent() -> None:  # pragma: no cover - runs in the child before exec
-    """Ask Linux to SIGTERM the child when the supervisor dies; elsewhere do nothing."""
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):
-        pass
-
-
 def _ids(group: range) -> str:
     return str(group[0]) if len(group) == 1 else f"{group[0]}..{group[-1]}"
 
@@ -105,32 +99,39 @@ def _ids(group: range) -> str:
 def describe_exit(returncode: int) -> str:
     """'exited with status 3' or 'killed by SIGKILL'."""
     if returncode < 0:
-        try:
-            return f"killed by {signal.Signals(-returncode).name}"
-        except ValueError:
-            return f"killed by signal {-returncode}"
+        return f"killed by {signal_name(-returncode)}"
     return f"exited with status {returncode}"
 
 
 async def spawn(plan: SpawnPlan) -> int:
     """Run the children until a signal; 0 after a clean stop, 1 if a child died on its own."""
-    loop = asyncio.get_running_loop()
     stop = asyncio.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(signum, stop.set)
+    restore = stop_on_signals(
+        asyncio.get_running_loop(), lambda _: stop.set(), deadline_s=STOP_DEADLINE_S
+    )
+    try:
+        return await _supervise(plan, stop)
+    finally:
+        restore()
+
+
+async def _supervise(plan: SpawnPlan, stop: asyncio.Event) -> int:
     groups = plan.groups()
     children: dict[asyncio.Task[int], tuple[asyncio.subprocess.Process, range]] = {}
     for group in groups:
+        if stop.is_set():  # a signal during the start: start no more
+            break
         proc = await asyncio.create_subprocess_exec(
-            *plan.command(group), preexec_fn=_die_with_parent
+            *plan.command(group), preexec_fn=die_with_parent()
         )
         children[asyncio.create_task(proc.wait())] = (proc, group)
-    print(
-        f"vehicles spawn: {len(plan.sysids)} vehicles (system ids {_ids(plan.sysids)}) "
-        f"in {len(groups)} processes, ground station {plan.connection}",
-        file=sys.stderr,
-        flush=True,
-    )
+    if not stop.is_set():
+        print(
+            f"vehicles spawn: {len(plan.sysids)} vehicles (system ids {_ids(plan.sysids)}) "
+            f"in {len(groups)} processes, ground station {plan.connection}",
+            file=sys.stderr,
+            flush=True,
+        )
 
     async def stopped() -> int:
         await stop.wait()
@@ -172,7 +173,7 @@ async def _stop_children(
     await asyncio.gather(*children, return_exceptions=True)
     for task, (proc, group) in children.items():
         code = task.result()
-        if code not in (0, -signal.SIGTERM, -signal.SIGINT):
+        if code not in (0, -signal.SIGTERM, -signal.SIGINT, -signal.SIGHUP):
             print(
                 f"vehicles spawn: vehicle process for system ids {_ids(group)} "
                 f"(pid {proc.pid}) {describe_exit(code)} while stopping",

@@ -8,7 +8,6 @@ import contextlib
 import logging
 import math
 import secrets
-import signal
 import sys
 import time
 from collections.abc import Callable, Coroutine
@@ -34,11 +33,15 @@ from gcs.server.spawn import VehicleProcesses, spawn_command
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
 from protocol.link import Address
 from protocol.peerlog import escape
+from protocol.processes import signal_name, stop_on_signals
 from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
 
 DEFAULT_LISTEN = "udpin:0.0.0.0:14550"
+STOP_DEADLINE_S = 2.0
+"""A stop signal ends `gcs serve` this soon at the latest; its vehicles are stopped by then
+(or die with it: the parent-death signal)."""
 SPAWN_LISTEN = "udpin:127.0.0.1:0"
 
 
@@ -321,9 +324,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"gcs: error: mission aborted: {exc}", file=sys.stderr)
         print(f"records in {folder}", file=sys.stderr)
         return 1
-    except asyncio.CancelledError:  # SIGTERM cancelled the mission; the vehicles are stopped
-        print("gcs: terminated", file=sys.stderr)
-        return 128 + signal.SIGTERM
+    except StopSignalError as stop:  # the vehicles are stopped, the records are kept
+        if line is not None:
+            line.clear()
+        print(f"gcs: stopped by {signal_name(stop.signum)}", file=sys.stderr)
+        print(f"records in {folder}", file=sys.stderr)
+        return 128 + stop.signum
     finally:
         if line is not None:
             line.clear()
@@ -350,12 +356,18 @@ async def _serve(
 ) -> ServeOutcome:
     """The mission, with the spawned vehicles and the MQTT bridge (if any) around it.
 
-    SIGTERM cancels it like Ctrl-C, so the vehicles are stopped either way.
+    SIGINT, SIGTERM and SIGHUP (a closed terminal) cancel it, and the vehicles
+    are stopped either way (StopSignalError names the signal).
     """
     task = asyncio.current_task()
-    loop = asyncio.get_running_loop()
-    if task is not None:
-        loop.add_signal_handler(signal.SIGTERM, task.cancel)
+    stopped_by: list[int] = []
+
+    def on_signal(signum: int) -> None:
+        if task is not None:
+            stopped_by.append(signum)
+            task.cancel()
+
+    restore = stop_on_signals(asyncio.get_running_loop(), on_signal, deadline_s=STOP_DEADLINE_S)
     children: VehicleProcesses | None = None
     # filled by on_listening, which serve() calls before it starts the watchers
     watchers: list[Callable[[], Coroutine[Any, Any, None]]] = []
@@ -406,10 +418,22 @@ async def _serve(
             if bridge_observer is not None:
                 bridge_observer.finish(outcome.result)
             return outcome  # leaving the stack flushes the bridge (at most a few seconds)
+    except asyncio.CancelledError:
+        if not stopped_by:
+            raise
+        raise StopSignalError(stopped_by[0]) from None
     finally:
         if children is not None:
             await children.stop()
-        loop.remove_signal_handler(signal.SIGTERM)
+        restore()
+
+
+class StopSignalError(Exception):
+    """A stop signal ended the mission (its vehicles are stopped)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal_name(signum))
+        self.signum = signum
 
 
 def _configure_logging(line: StatusLine | None) -> None:

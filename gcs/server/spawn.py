@@ -5,7 +5,9 @@ options (they load the same scenario, or the announcement's hash check refuses
 them) and `--gcs udpout:HOST:PORT` pointing at our bound port. It runs in a
 session of its own, so that stopping it (SIGTERM to its process group, SIGKILL
 after a grace period) reaches every vehicle process it started and nothing
-else. Its output goes to a log file in the run's folder, away from the status
+else; and with the parent-death signal (`protocol.processes.die_with_parent`),
+so that a ground station killed outright (SIGKILL) takes it and its vehicles
+along. Its output goes to a log file in the run's folder, away from the status
 line. If it exits with an error while the mission runs, the mission is
 aborted with that exit code instead of waiting for vehicles that will never
 come.
@@ -27,11 +29,13 @@ from typing import IO, Self
 
 from gcs.server.errors import MissionError
 from protocol.link import Address
+from protocol.processes import die_with_parent
 
 _log = logging.getLogger("gcs.server")
 
-STOP_GRACE_S = 5.0
-"""How long the vehicles get to exit after SIGTERM before SIGKILL."""
+STOP_GRACE_S = 1.5
+"""How long the vehicles get to exit after SIGTERM before SIGKILL: every process of the
+mission is gone within 2 s of a stop."""
 
 
 def vehicles_executable() -> list[str]:
@@ -103,7 +107,7 @@ class VehicleProcesses:
         self._stopping = False
 
     async def start(self) -> None:
-        """Start the spawner in a new session."""
+        """Start the spawner in a new session, dying with us."""
         out: int | IO[bytes] = asyncio.subprocess.DEVNULL
         log_file = None
         if self.log_path is not None:
@@ -117,6 +121,7 @@ class VehicleProcesses:
                 stdout=out,
                 stderr=out,
                 start_new_session=True,
+                preexec_fn=die_with_parent(),
             )
         finally:
             if log_file is not None:

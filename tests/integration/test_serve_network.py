@@ -533,6 +533,6 @@ def test_sigterm_stops_the_mission_and_every_spawned_vehicle(tmp_path: Path) -> 
     gcs.proc.send_signal(signal.SIGTERM)
     code, _ = gcs.finish(timeout_s=30)
     assert code == 128 + signal.SIGTERM, gcs.stderr
-    assert "gcs: terminated" in gcs.stderr
+    assert "gcs: stopped by SIGTERM" in gcs.stderr
     with pytest.raises(ProcessLookupError):
         os.killpg(spawner, 0)  # the spawner's whole process group is gone

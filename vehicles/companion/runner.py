@@ -18,7 +18,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from pathlib import Path
 from protocol.connection import ConnectionSpec
 from protocol.link import LinkClosedError, MavlinkLink, Received, open_link
 from protocol.peerlog import PeerWarnings
+from protocol.processes import stop_on_signals
 from protocol.signing import SigningKey
 from vehicles.companion.config import CompanionConfig
 from vehicles.companion.core import Companion, Outbox, Phase, Side
@@ -36,6 +36,8 @@ _warnings = PeerWarnings(_log)
 IDLE_WAIT_S = 1.0
 MIN_WAIT_S = 0.001
 EXIT_CHECKS_FAILED = 1
+STOP_DEADLINE_S = 1.0
+"""A stop signal ends the companion this soon at the latest, however busy it is."""
 
 
 @dataclass(frozen=True, kw_only=True, slots=True)
@@ -70,7 +72,7 @@ async def _pump(
 
 
 async def run_companion(launch: CompanionLaunch) -> int:
-    """Run until SIGINT/SIGTERM (0), or until the start checks fail (1)."""
+    """Run until SIGINT, SIGTERM or SIGHUP (0), or until the start checks fail (1)."""
     config = launch.config
     tlog = launch.tlog_path
     autopilot = await open_link(
@@ -97,10 +99,10 @@ async def run_companion(launch: CompanionLaunch) -> int:
         launch.autopilot,
         "" if launch.gcs is None else f", ground station on {launch.gcs}",
     )
-    loop = asyncio.get_running_loop()
     stop = asyncio.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(signum, stop.set)
+    restore = stop_on_signals(
+        asyncio.get_running_loop(), lambda _: stop.set(), deadline_s=STOP_DEADLINE_S
+    )
     queue: asyncio.Queue[tuple[Side, Received]] = asyncio.Queue()
     refused = [0]
     pumps = [asyncio.create_task(_pump(autopilot, Side.AUTOPILOT, queue, refused))]
@@ -146,6 +148,7 @@ async def run_companion(launch: CompanionLaunch) -> int:
                 _log.debug("companion: the error", exc_info=True)
         return 0
     finally:
+        restore()
         stopper.cancel()
         for task in pumps:
             task.cancel()

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import signal
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +25,7 @@ from protocol.codec import MavlinkMessage
 from protocol.connection import ConnectionSpec, LinkMode
 from protocol.link import Address, LinkClosedError, MavlinkLink, open_link
 from protocol.peerlog import PeerWarnings
+from protocol.processes import stop_on_signals
 from protocol.signing import SigningKey
 from vehicles.mavlink.sources import GcsGate
 from vehicles.mavlink.vehicle import AUTOPILOT_COMPONENT, Vehicle, VehicleConfig
@@ -42,6 +42,9 @@ SILENCE_WARNING_S = 5.0
 its ground station forever, heartbeating, and would otherwise wait in silence)."""
 SILENCE_REPEAT_S = 60.0
 """How often a lasting silence is said again."""
+STOP_DEADLINE_S = 1.0
+"""A stop signal ends the process this soon at the latest, even one busy starting up (a
+supervisor gives its children 1.5 s before SIGKILL)."""
 
 
 @dataclass(kw_only=True, slots=True)
@@ -187,11 +190,18 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
 
 
 async def run_vehicles(launches: list[VehicleLaunch]) -> int:
-    """Run vehicles until SIGINT or SIGTERM; 0 after a clean stop, 1 if a vehicle failed."""
-    loop = asyncio.get_running_loop()
+    """Run vehicles until SIGINT, SIGTERM or SIGHUP; 0 after a clean stop, 1 if one failed."""
     stop = asyncio.Event()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        loop.add_signal_handler(signum, stop.set)
+    restore = stop_on_signals(
+        asyncio.get_running_loop(), lambda _: stop.set(), deadline_s=STOP_DEADLINE_S
+    )
+    try:
+        return await _run_until(stop, launches)
+    finally:
+        restore()
+
+
+async def _run_until(stop: asyncio.Event, launches: list[VehicleLaunch]) -> int:
     tasks = {
         asyncio.create_task(run_vehicle(launch), name=f"vehicle-{launch.config.sysid}"): launch
         for launch in launches
