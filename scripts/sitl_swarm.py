@@ -154,6 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--defaults", help="ArduPlane parameter file (default: the tree's plane.parm)")
     p.add_argument("--no-serve", action="store_true", help="start the aircraft only")
     p.add_argument("--gcs-arg", action="append", default=[], help="one more gcs serve option")
+    p.add_argument(
+        "--attach-arg", action="append", default=[], help="one more vehicles attach option"
+    )
     return p
 
 
@@ -245,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
                     "--tlog",
                     str(out / f"companion-{i + 1}.tlog"),
                     *scenario,
+                    *args.attach_arg,
                 ],
                 out,
                 out / f"companion-{i + 1}.log",

@@ -138,3 +138,105 @@ def test_three_arduplane_sitl_aircraft_fly_forty_steps_as_the_lockstep_run(
     (out / "figures.json").write_text(json.dumps(figures, indent=1))
     print(json.dumps(figures, indent=1))
     assert worst <= MAX_OFF_PLAN_M, figures
+
+
+FS_SHORT_S, FS_LONG_S = 3.0, 12.0
+"""The companions' failsafe timeouts in the failsafe test (wall seconds)."""
+
+
+def _free_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _ticks(path: Path) -> int:
+    """The highest HLAPF_TICK step in a companion's ground-station .tlog so far (-1: none)."""
+    if not path.exists():
+        return -1
+    try:
+        return max((m.step for _, m in packets(path) if m.get_type() == "HLAPF_TICK"), default=-1)
+    except ValueError:  # a record being written
+        return -1
+
+
+def test_a_killed_ground_station_puts_arduplane_in_circle_then_rtl(tmp_path: Path) -> None:
+    """The companion's failsafe on a real ArduPlane: CIRCLE, then RTL, by DO_SET_MODE.
+
+    One SITL aircraft and its companion (`sitl_swarm.py --no-serve`), a real-time
+    `gcs serve` that is killed (SIGKILL) once the steps run; the autopilot's
+    HEARTBEATs and positions are read from the companion's .tlog of its link.
+    """
+    import signal
+    import time
+
+    assert SITL is not None
+    out = tmp_path / "sitl"
+    port = _free_udp_port()
+    env = {**os.environ, "ARDUPILOT_SITL": SITL, "PYTHONUNBUFFERED": "1"}
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    steps = 400
+    sets = ["dt_s=50", "uavs.speed_m_s=20"]
+    swarm_argv = [sys.executable, str(ROOT / "scripts" / "sitl_swarm.py"), "--no-serve"]
+    swarm_argv += ["--uavs", "1", "--steps", str(steps), "--speedup", str(SPEEDUP)]
+    swarm_argv += ["--port", str(port), "--out", str(out)]
+    swarm_argv += [f"--attach-arg=--fs-short-timeout={FS_SHORT_S:g}"]
+    swarm_argv += [f"--attach-arg=--fs-long-timeout={FS_LONG_S:g}"]
+    for text in sets:
+        swarm_argv += ["--set", text]
+    swarm = subprocess.Popen(swarm_argv, env=env, stdout=subprocess.PIPE, text=True)
+    gcs: subprocess.Popen[bytes] | None = None
+    try:
+        assert swarm.stdout is not None
+        swarm.stdout.readline()  # "1 SITL aircraft and companions in ..."
+        serve = swarm.stdout.readline().split()
+        assert "serve" in serve, serve
+        serve = [a for a in serve if a != "--json"]
+        with (tmp_path / "gcs.log").open("wb") as log:
+            gcs = subprocess.Popen(serve, env=env, stdout=log, stderr=log, cwd=out)
+        deadline = time.monotonic() + 600
+        while _ticks(out / "companion-1-gcs.tlog") < 3:
+            assert gcs.poll() is None, (tmp_path / "gcs.log").read_text()[-3000:]
+            assert time.monotonic() < deadline, "the mission did not start ticking"
+            time.sleep(1.0)
+        gcs.send_signal(signal.SIGKILL)
+        gcs.wait(timeout=10)
+        killed_s = time.time()
+        time.sleep(FS_LONG_S + 25.0)
+    finally:
+        if gcs is not None and gcs.poll() is None:
+            gcs.kill()
+        swarm.send_signal(signal.SIGINT)
+        swarm.wait(timeout=60)
+    s = load_scenario("paper", uavs=1, steps=steps, overrides=sets)
+    geo = scenario_geo(s)
+    from scenarios.schema import start_cells
+
+    home_km = geo.cell_to_km(*(int(v) for v in start_cells(s)[0]))
+    modes: list[tuple[float, int]] = []
+    track: list[tuple[float, float]] = []
+    for t, msg in packets(out / "companion-1.tlog"):
+        if t < killed_s or msg.get_srcSystem() != 1 or msg.get_srcComponent() != 1:
+            continue
+        if msg.get_type() == "HEARTBEAT":
+            modes.append((t - killed_s, int(msg.custom_mode)))
+        elif msg.get_type() == "GLOBAL_POSITION_INT":
+            here = geo.latlon_to_km(msg.lat / 1e7, msg.lon / 1e7)
+            track.append((t - killed_s, math.dist(here, home_km)))
+    changes = [m for i, (_, m) in enumerate(modes) if i == 0 or modes[i - 1][1] != m]
+    guided, circle, rtl = 15, 1, 11
+    assert changes == [guided, circle, rtl], modes
+    circle_t = next(t for t, m in modes if m == circle)
+    rtl_t = next(t for t, m in modes if m == rtl)
+    assert FS_SHORT_S - 1.0 < circle_t < FS_SHORT_S + 3.0, modes
+    assert FS_LONG_S - 1.0 < rtl_t < FS_LONG_S + 3.0, modes
+    at_rtl = min((abs(t - rtl_t), d) for t, d in track)[1]
+    end = track[-1][1]
+    log = (out / "companion-1.log").read_text(errors="replace")
+    figures = {"circle_after_s": round(circle_t, 1), "rtl_after_s": round(rtl_t, 1)}
+    figures |= {"km_from_home_at_rtl": round(at_rtl, 2), "km_from_home_at_end": round(end, 2)}
+    print(json.dumps(figures))
+    assert "GCS Short Failsafe: switched to CIRCLE" in log and "GCS Failsafe On: RTL" in log
+    assert end < at_rtl - 0.3 or end < 0.3, figures  # flying home

@@ -42,6 +42,7 @@ from vehicles.companion.config import CompanionConfig, DetectionSource
 from vehicles.companion.core import Companion, Phase, Side
 from vehicles.companion.speed import SpeedControl, SpeedLimits
 from vehicles.companion.steering import guided_target
+from vehicles.mavlink.failsafe import FailsafeParams
 from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge, sensed_threat
 
 GCS = (255, 190)
@@ -162,6 +163,8 @@ class Aircraft:
                 self.terminated = True
             elif msg.command == M.MAV_CMD_DO_CHANGE_SPEED:
                 self.speeds.append((msg.param1, msg.param2, msg.param3))
+            elif msg.command == M.MAV_CMD_DO_SET_MODE:
+                self.mode = int(msg.param2)
             if result is None:
                 continue
             ack = M.MAVLink_command_ack_message(
@@ -800,3 +803,56 @@ def test_a_diagonal_step_is_flown_faster_within_the_limits() -> None:
     control.step((1.5, 2.5), boot_s=150.0, dt_s=50.0)
     (slow,) = control.position((1.5, 2.4), boot_s=150.0, now_s=0.0)
     assert slow.message.param2 == 10.0  # 100 m left: as slow as allowed
+
+
+def silent_ground_station(rig: Rig, seconds: float) -> None:
+    """Time passes with the autopilot's telemetry (1 Hz) and nothing from the ground station."""
+    for _ in range(int(seconds * 2)):
+        rig.advance(0.5)
+        rig.telemetry()
+
+
+def test_a_silent_ground_station_puts_the_autopilot_in_circle_then_rtl() -> None:
+    s = one_uav()
+    rig = started(s, config={"failsafe": FailsafeParams(short_timeout_s=2.0, long_timeout_s=6.0)})
+    rig.from_gcs(ardupilot.gcs_heartbeat())
+    status0 = status_of(run_step(rig, 0, []))
+    held(rig, status0)
+    silent_ground_station(rig, 2.5)
+    assert rig.aircraft.mode == PlaneMode.CIRCLE
+    assert rig.texts() == ["GCS Short Failsafe: switched to CIRCLE"]
+    assert rig.companion.planner is not None and rig.companion.planner.active  # held
+    silent_ground_station(rig, 4.0)
+    assert rig.aircraft.mode == PlaneMode.RTL
+    assert rig.texts() == ["GCS Failsafe On: RTL"]
+    assert not rig.companion.planner.active  # given up: a returning ground station is told
+    rig.from_gcs(ardupilot.gcs_heartbeat())
+    assert rig.texts() == ["GCS Failsafe Off"] and rig.aircraft.mode == PlaneMode.RTL
+    assert M.MAV_CMD_DO_SET_MODE in rig.aircraft.commands
+
+
+def test_the_ground_station_back_in_time_gets_guided_back_and_the_steps_steer_again() -> None:
+    s = one_uav()
+    rig = started(s, config={"failsafe": FailsafeParams(short_timeout_s=2.0, long_timeout_s=6.0)})
+    rig.from_gcs(ardupilot.gcs_heartbeat())
+    status0 = status_of(run_step(rig, 0, []))
+    held(rig, status0)
+    silent_ground_station(rig, 3.0)
+    assert rig.aircraft.mode == PlaneMode.CIRCLE
+    rig.texts()
+    rig.from_gcs(ardupilot.gcs_heartbeat())
+    rig.telemetry()
+    assert rig.aircraft.mode == PlaneMode.GUIDED
+    assert rig.texts() == ["GCS Short Failsafe Cleared: GUIDED restored"]
+    rig.aircraft.repositions.clear()
+    status1 = status_of(run_step(rig, 1, relays_of([status0])))
+    assert status1.step == 1 and len(rig.aircraft.repositions) == 1  # steered again
+
+
+def test_no_gcs_failsafe_leaves_the_autopilot_alone() -> None:
+    s = one_uav()
+    rig = started(s, config={"failsafe": FailsafeParams(enabled=0)})
+    rig.from_gcs(ardupilot.gcs_heartbeat())
+    silent_ground_station(rig, 70.0)
+    assert rig.aircraft.mode == PlaneMode.GUIDED
+    assert M.MAV_CMD_DO_SET_MODE not in rig.aircraft.commands

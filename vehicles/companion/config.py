@@ -9,6 +9,7 @@ from enum import Enum
 from protocol.sansio import RetryPolicy
 from scenarios.model import Scenario
 from vehicles.companion.speed import SpeedLimits
+from vehicles.mavlink.failsafe import FailsafeParams
 
 ONBOARD_COMPUTER = 191
 """MAV_COMP_ID_ONBOARD_COMPUTER: the companion's component id on the autopilot's system."""
@@ -79,6 +80,9 @@ class CompanionConfig:
     """Back-off between attempts of a guided target the autopilot refused."""
     heartbeat_period_s: float = 1.0
     """Our HEARTBEAT period."""
+    failsafe: FailsafeParams = field(default_factory=FailsafeParams)
+    """Loss of the ground station: the autopilot is put in CIRCLE after the short timeout
+    and RTL after the long one (`vehicles.companion.failsafe`); `enabled=0` turns it off."""
 
     def speed_limits(self) -> SpeedLimits:
         """The airspeeds `SpeedControl` may ask for."""

@@ -37,10 +37,12 @@ from vehicles.companion.autopilot import AutopilotView
 from vehicles.companion.checks import Finding, Level, StartChecks
 from vehicles.companion.config import CompanionConfig, DetectionSource
 from vehicles.companion.detections import PayloadDetections, Sensor, TruthDetections
+from vehicles.companion.failsafe import CompanionFailsafe, ModeRefused
 from vehicles.companion.speed import SpeedControl
 from vehicles.companion.steering import Accepted, Refused, Steering, guided_target
 from vehicles.companion.tracking import AircraftHooks
 from vehicles.mavlink.commands import AMSL_FRAMES, RELATIVE_FRAMES, CommandRequest
+from vehicles.mavlink.failsafe import Entered, Stage
 from vehicles.mavlink.lockstep import LockstepPlanner, StatusText
 
 _log = logging.getLogger("vehicles.companion")
@@ -125,6 +127,8 @@ class Companion:
         self.planner: LockstepPlanner | None = None
         self.steering: Steering | None = None
         self.speed: SpeedControl | None = None
+        self.failsafe: CompanionFailsafe | None = None
+        """The ground-station failsafe, once the autopilot is known (None: turned off)."""
         self._assigned: tuple[tuple[int, int], int] | None = None
         """The latest assignment taken: its cell, and the step the planner had run then."""
         self.checks: StartChecks | None = None
@@ -158,6 +162,8 @@ class Companion:
             times.append(self.steering.deadline_s)
         if self.speed is not None:
             times.append(self.speed.deadline_s)
+        if self.failsafe is not None:
+            times.append(self.failsafe.deadline_s)
         return min((t for t in times if t is not None), default=None)
 
     # --- driving ------------------------------------------------------------------
@@ -193,6 +199,9 @@ class Companion:
         if self.speed is not None:
             self._to_autopilot(self.speed.poll(now_s), out)
             self._speed_events()
+        if self.failsafe is not None and self.phase is Phase.READY:
+            self._to_autopilot(self.failsafe.poll(now_s, self._autopilot_mode()), out)
+            self._failsafe_events(out)
         return out
 
     # --- the autopilot's side -----------------------------------------------------------
@@ -221,6 +230,9 @@ class Companion:
             if msg.get_type() == "GLOBAL_POSITION_INT":
                 self._pace(out)
             self._speed_events()
+        if self.failsafe is not None:
+            self._to_autopilot(self.failsafe.receive(msg, self._now_s), out)
+            self._failsafe_events(out)
         if msg.get_type() == "HEARTBEAT":
             self._watch_state(out)
 
@@ -255,6 +267,14 @@ class Companion:
                 autopilot_component=component,
                 source_component=cfg.component,
                 limits=cfg.speed_limits(),
+                ack_policy=cfg.ack_policy,
+            )
+        if cfg.failsafe.enabled:
+            self.failsafe = CompanionFailsafe(
+                params=cfg.failsafe,
+                sysid=sysid,
+                autopilot_component=component,
+                source_component=cfg.component,
                 ack_policy=cfg.ack_policy,
             )
         self.checks = StartChecks(
@@ -319,6 +339,36 @@ class Companion:
             if self.speed is not None:
                 self.speed.stop()
 
+    def _autopilot_mode(self) -> int | None:
+        beat = self.view.beat
+        return None if beat is None else beat.custom_mode
+
+    def _failsafe_events(self, out: Outbox) -> None:
+        """Stages of the ground-station failsafe: said, and steering paused or given up."""
+        assert self.failsafe is not None
+        for event in self.failsafe.take_events():
+            if isinstance(event, ModeRefused):
+                _log.error(
+                    "autopilot %d refused the failsafe's mode %s (%s)",
+                    self.sysid,
+                    event.mode.name,
+                    event.outcome,
+                )
+                continue
+            _log.warning("autopilot %d: %s", self.sysid, event.text)
+            self._text(out, MAV_SEVERITY["warning"], event.text)
+            if not isinstance(event, Entered):
+                continue  # heard again: the next step steers as before
+            if event.stage is Stage.LONG and self.planner is not None:
+                self.planner.abandon("ground-station failsafe")
+            if event.mode is None:
+                continue  # the autopilot goes on as it was
+            # it flies the failsafe's mode: no guided target may take it back
+            if self.steering is not None:
+                self.steering.stop()
+            if self.speed is not None:
+                self.speed.stop()
+
     def _payload(self, msg: MavlinkMessage) -> None:
         """A private message from another component of our system: a payload's detection."""
         if msg.get_msgId() not in encoding.PRIVATE_MESSAGE_IDS:
@@ -345,6 +395,13 @@ class Companion:
         if self.phase is not Phase.READY:
             return  # the ground station repeats its announcement; we answer once ready
         kind = msg.get_type()
+        if (
+            kind == "HEARTBEAT"
+            and self.failsafe is not None
+            and msg.get_srcSystem() == self.config.gcs_sysid
+        ):
+            self._to_autopilot(self.failsafe.heard(self._now_s, self._autopilot_mode()), out)
+            self._failsafe_events(out)
         if msg.get_msgId() in encoding.PRIVATE_MESSAGE_IDS:
             self._private(msg, out)
         elif kind in ("COMMAND_LONG", "COMMAND_INT") and (

@@ -63,6 +63,8 @@ MAV_SEVERITY_INFO = 6
 
 MISMATCH = "HLAPF: scenario mismatch"
 """How a refusal starts (the ground station looks for it)."""
+LEFT = "HLAPF: left mission"
+"""How a vehicle that gave its mission up says so (`LockstepPlanner.abandon`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -153,6 +155,8 @@ class MissionRun:
             self._hold_priors(())
         self.last_step = -1
         """The last step run (-1: none yet)."""
+        self.abandoned: str | None = None
+        """Why this vehicle gave the mission up (None: it flies it): no more steps."""
         self.reports: dict[int, tuple[Outgoing, ...]] = {}
         self._relays: dict[int, _Relays] = {}
         self.centre_km: FloatArray = np.full(2, np.nan)
@@ -438,8 +442,10 @@ class LockstepPlanner:
 
     @property
     def active(self) -> bool:
-        """A mission is accepted and not finished: it, not the autopilot, moves the aircraft."""
-        return self.run is not None and not self.run.finished
+        """A mission is accepted, not finished nor given up: it, not the autopilot, moves the
+        aircraft."""
+        run = self.run
+        return run is not None and not run.finished and run.abandoned is None
 
     def receive(self, message: PrivateMessage, source_sysid: int) -> list[Outgoing]:
         """Everything a private message from ``source_sysid`` makes this vehicle send."""
@@ -448,7 +454,7 @@ class LockstepPlanner:
                 return []
             return self._on_start(message, source_sysid)
         run = self.run
-        if run is None or source_sysid != run.source_sysid:
+        if run is None or source_sysid != run.source_sysid or run.abandoned is not None:
             return []
         if getattr(message, "mission_id", None) != run.start.mission_id:
             return []  # another mission's packet, perhaps a late one
@@ -462,7 +468,11 @@ class LockstepPlanner:
         return []
 
     def _on_start(self, start: MissionStart, source_sysid: int) -> list[Outgoing]:
-        if self.run is not None and self.run.start.mission_id == start.mission_id:
+        run = self.run
+        if run is not None and run.start.mission_id == start.mission_id:
+            if run.abandoned is not None:
+                text = f"{LEFT} {start.mission_id}: {run.abandoned}"
+                return [StatusText(MAV_SEVERITY_WARNING, text)]
             return [self._accepted(start)]  # answer every repeat: an answer may be lost
         refusal = self._refused.get(start.mission_id)
         if refusal is not None:
@@ -516,3 +526,12 @@ class LockstepPlanner:
         """DO_FLIGHTTERMINATION: not alive from the mission's next step."""
         if self.run is not None:
             self.run.terminate()
+
+    def abandon(self, why: str) -> None:
+        """Give the mission up (the ground station was away too long): no more steps, and
+        its announcement is answered with `LEFT`, so that a returning ground station
+        leaves this vehicle out."""
+        run = self.run
+        if self.active and run is not None:
+            run.abandoned = why
+            _log.warning("vehicle %d leaves mission %d: %s", self.sysid, run.start.mission_id, why)

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from protocol import codec
 from protocol.codec import MavlinkMessage
 from scenarios.model import Scenario
+from vehicles.mavlink.failsafe import FailsafeParams
 
 MAV_PARAM_TYPE_INT8 = 2
 MAV_PARAM_TYPE_INT16 = 4
@@ -146,6 +147,7 @@ def vehicle_params(*, sysid: int, scenario: Scenario, speedup: float) -> tuple[P
             max_value=10000.0,
             doc="simulated seconds per wall-clock second outside a lockstep mission",
         ),
+        *failsafe_params(),
         *(
             ParamSpec(
                 name=name,
@@ -162,6 +164,56 @@ def vehicle_params(*, sysid: int, scenario: Scenario, speedup: float) -> tuple[P
                 ("SR0_EXTRA2", 1, "VFR_HUD"),
                 ("SR0_EXTRA3", 1, "SYSTEM_TIME"),
             )
+        ),
+    )
+
+
+def failsafe_params() -> tuple[ParamSpec, ...]:
+    """ArduPlane's GCS failsafe parameters (`vehicles.mavlink.failsafe`), with our defaults."""
+    d = FailsafeParams()
+    return (
+        ParamSpec(
+            name="FS_GCS_ENABL",
+            default=d.enabled,
+            param_type=MAV_PARAM_TYPE_INT8,
+            min_value=0,
+            max_value=2,
+            doc="ground-station failsafe: 0 off, 1 (or 2) on the loss of SYSID_MYGCS's HEARTBEAT",
+        ),
+        ParamSpec(
+            name="FS_SHORT_ACTN",
+            default=d.short_action,
+            param_type=MAV_PARAM_TYPE_INT8,
+            min_value=0,
+            max_value=4,
+            doc="short failsafe: 0 none in AUTO/GUIDED/LOITER, 1 CIRCLE (loiter), 2 FBWA, "
+            "3 disabled, 4 FBWB",
+        ),
+        ParamSpec(
+            name="FS_SHORT_TIMEOUT",
+            default=d.short_timeout_s,
+            param_type=MAV_PARAM_TYPE_REAL32,
+            min_value=1.0,
+            max_value=100.0,
+            doc="seconds without the ground station's HEARTBEAT before the short failsafe",
+        ),
+        ParamSpec(
+            name="FS_LONG_ACTN",
+            default=d.long_action,
+            param_type=MAV_PARAM_TYPE_INT8,
+            min_value=0,
+            max_value=5,
+            doc="long failsafe: 0 continue in AUTO/GUIDED (else RTL), 1 RTL, 2 FBWA, "
+            "3 parachute (none: nothing), 4 AUTO, 5 AUTOLAND (none: RTL)",
+        ),
+        ParamSpec(
+            name="FS_LONG_TIMEOUT",
+            default=d.long_timeout_s,
+            param_type=MAV_PARAM_TYPE_REAL32,
+            min_value=1.0,
+            max_value=300.0,
+            doc="seconds without the ground station's HEARTBEAT before the long failsafe; "
+            "until then a lockstep mission is held for a ground station that comes back",
         ),
     )
 

@@ -34,6 +34,7 @@ from scenarios.model import Scenario
 from scenarios.schema import START_HEADING, start_cells
 from vehicles.mavlink import commands, services
 from vehicles.mavlink.autopilot import Autopilot, Reached, Text
+from vehicles.mavlink.failsafe import Cleared, Entered, FailsafeParams, GcsFailsafe, Stage
 from vehicles.mavlink.lockstep import LockstepPlanner, StatusText
 from vehicles.mavlink.params import ParamTable, vehicle_params
 from vehicles.mavlink.telemetry import (
@@ -45,6 +46,7 @@ from vehicles.mavlink.telemetry import (
 )
 
 AUTOPILOT_COMPONENT = 1
+MAV_SEVERITY_WARNING = 4
 STATUSTEXT_CHUNK = 50
 """Characters per STATUSTEXT; longer texts go in chunks with an id (MAVLink 2)."""
 MAX_CATCH_UP_STEPS = 10
@@ -127,6 +129,8 @@ class Vehicle:
             sysid=config.sysid,
             scenario_digest=bytes.fromhex(scenario_hash(scenario)),
         )
+        self.failsafe = GcsFailsafe(self._failsafe_params())
+        """Loss of the ground station's HEARTBEAT: loiter, then RTL (FS_GCS_ENABL)."""
         self._unix_clock = unix_clock
         self._boot_s = now_s
         self._now_s = now_s
@@ -172,7 +176,7 @@ class Vehicle:
     @property
     def deadline_s(self) -> float | None:
         """When `poll` next has work (wall time)."""
-        deadlines = [self.schedule.deadline_s, self.missions.deadline_s]
+        deadlines = [self.schedule.deadline_s, self.missions.deadline_s, self.failsafe.deadline_s]
         if self._next_step_sim_s is not None:
             gap_s = max(0.0, self._next_step_sim_s - self._sim_s) / self._speedup
             deadlines.append(self._now_s + gap_s)
@@ -182,6 +186,9 @@ class Vehicle:
         """Everything due by ``now_s``: retries, grid steps, telemetry, events."""
         self._advance(now_s)
         out = self._sends(self.missions.poll(now_s))
+        entered = self.failsafe.poll(now_s, self.autopilot.mode)
+        if entered is not None:
+            out.extend(self._fail_safe(entered))
         self._fly()
         out.extend(self._events())
         for msg_id in self.schedule.due(now_s):
@@ -217,7 +224,11 @@ class Vehicle:
         # another component of our system (a companion computer) is heard like a GCS
         kind = msg.get_type()
         out: list[MavlinkMessage] = []
-        if msg.get_msgId() in encoding.PRIVATE_MESSAGE_IDS:
+        if kind == "HEARTBEAT" and msg.get_srcSystem() == int(self.params["SYSID_MYGCS"]):
+            cleared = self.failsafe.heard(now_s, self.autopilot.mode)
+            if cleared is not None:
+                out = self._fail_safe(cleared)
+        elif msg.get_msgId() in encoding.PRIVATE_MESSAGE_IDS:
             out = self._private(msg)
         elif not addressed_to(msg, self.sysid, AUTOPILOT_COMPONENT):
             return []
@@ -275,6 +286,24 @@ class Vehicle:
             else:
                 out.append(encoding.to_mavlink(answer))
         return out
+
+    def _fail_safe(self, event: Entered | Cleared) -> list[MavlinkMessage]:
+        """A failsafe stage began or ended: the mode it asks for, the text, the mission."""
+        if event.mode is not None:
+            self.autopilot.set_mode(event.mode, self._sim_s)
+        if isinstance(event, Entered) and event.stage is Stage.LONG:
+            self.lockstep.abandon("ground-station failsafe")  # held long enough
+        return self.statustext(MAV_SEVERITY_WARNING, event.text)
+
+    def _failsafe_params(self) -> FailsafeParams:
+        p = self.params
+        return FailsafeParams(
+            enabled=int(p["FS_GCS_ENABL"]),
+            short_action=int(p["FS_SHORT_ACTN"]),
+            short_timeout_s=p["FS_SHORT_TIMEOUT"],
+            long_action=int(p["FS_LONG_ACTN"]),
+            long_timeout_s=p["FS_LONG_TIMEOUT"],
+        )
 
     def _after_lockstep_step(self) -> None:
         run = self.lockstep.run
@@ -371,6 +400,8 @@ class Vehicle:
             ap.airspeed_max_m_s = value
         elif name == "SYSID_MYGCS":
             self.lockstep.gcs_sysid = int(value)
+        elif name.startswith("FS_"):
+            self.failsafe.params = self._failsafe_params()
 
     def _sends(self, actions: Sequence[object]) -> list[MavlinkMessage]:
         out = []
