@@ -180,9 +180,8 @@ def test_vehicles_loiter_then_return_home_when_the_ground_station_dies(
         said = [text for _, text in texts]
         assert "GCS Short Failsafe: switched to CIRCLE" in said and "GCS Failsafe On: RTL" in said
 
-        def from_home(msg: object) -> int:
+        def from_home(msg: object, home: tuple[int, int] = homes[sysid]) -> int:
             found = geo.latlon_to_cell(e7_to_deg(msg.lat), e7_to_deg(msg.lon))  # type: ignore[attr-defined]
-            home = homes[sysid]
             return max(abs(found.ix - home[0]), abs(found.iy - home[1]))
 
         positions = [

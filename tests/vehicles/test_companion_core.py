@@ -42,8 +42,8 @@ from vehicles.companion.config import CompanionConfig, DetectionSource
 from vehicles.companion.core import Companion, Phase, Side
 from vehicles.companion.speed import SpeedControl, SpeedLimits
 from vehicles.companion.steering import guided_target
-from vehicles.mavlink.failsafe import FailsafeParams
 from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge, sensed_threat
+from vehicles.mavlink.failsafe import FailsafeParams
 
 GCS = (255, 190)
 MISSION_ID = 4242
