@@ -23,6 +23,10 @@ from pathlib import Path
 from protocol.connection import ConnectionSpec, ConnectionStringError, LinkMode, parse_connection
 from protocol.signing import SigningKey, SigningKeyError, key_file_is_private, read_key
 from scenarios import Scenario, ScenarioError, load_scenario
+from vehicles.mavlink.failsafe import FailsafeParams
+
+FAILSAFE_DEFAULTS = FailsafeParams()
+"""The ground-station failsafe's defaults (FS_* parameters of the simulated vehicles)."""
 
 PROG = "vehicles"
 GCS_SYSID = 255
@@ -223,6 +227,27 @@ def _add_attach(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         action="store_true",
         help="leave the airspeed alone (no DO_CHANGE_SPEED each step)",
     )
+    c.add_argument(
+        "--fs-short-timeout",
+        type=float,
+        default=FAILSAFE_DEFAULTS.short_timeout_s,
+        metavar="S",
+        help="ground station silent this long: the autopilot is put in CIRCLE (default "
+        f"{FAILSAFE_DEFAULTS.short_timeout_s:g})",
+    )
+    c.add_argument(
+        "--fs-long-timeout",
+        type=float,
+        default=FAILSAFE_DEFAULTS.long_timeout_s,
+        metavar="S",
+        help="silent this long: RTL, and the mission is given up (default "
+        f"{FAILSAFE_DEFAULTS.long_timeout_s:g})",
+    )
+    c.add_argument(
+        "--no-gcs-failsafe",
+        action="store_true",
+        help="leave the autopilot alone when the ground station falls silent",
+    )
     c.add_argument("--tlog", type=Path, metavar="PATH", help="write the traffic here")
     _add_signing_option(c)
     c.add_argument(
@@ -418,6 +443,12 @@ def _attach(args: argparse.Namespace) -> int:
         raise UsageError(f"--position-rate must be in (0, 50] Hz, got {args.position_rate}")
     if not args.ready_timeout > 0:
         raise UsageError(f"--ready-timeout must be > 0, got {args.ready_timeout}")
+    for flag, value, top in (
+        ("--fs-short-timeout", args.fs_short_timeout, 100.0),
+        ("--fs-long-timeout", args.fs_long_timeout, 300.0),
+    ):
+        if not 1.0 <= value <= top:  # FS_SHORT_TIMEOUT's and FS_LONG_TIMEOUT's ranges
+            raise UsageError(f"{flag} must be in 1..{top:g} s, got {value}")
     for flag, speed in (("--min-speed", args.min_speed), ("--max-speed", args.max_speed)):
         if speed is not None and not 0 < speed < 1000:
             raise UsageError(f"{flag} must be in (0, 1000) m/s, got {speed}")
@@ -435,6 +466,12 @@ def _attach(args: argparse.Namespace) -> int:
             speed_control=not args.no_speed_control,
             min_speed_m_s=args.min_speed,
             max_speed_m_s=args.max_speed,
+            failsafe=replace(
+                FAILSAFE_DEFAULTS,
+                enabled=0 if args.no_gcs_failsafe else 1,
+                short_timeout_s=args.fs_short_timeout,
+                long_timeout_s=args.fs_long_timeout,
+            ),
         )
     except ValueError as exc:  # e.g. --min-speed above --max-speed
         raise UsageError(str(exc)) from None

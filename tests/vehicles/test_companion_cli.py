@@ -22,6 +22,8 @@ AP = ["--autopilot", "udpin:127.0.0.1:14551"]
         ([*AP, "--position-rate", "0"], "--position-rate must be in (0, 50]"),
         ([*AP, "--scenario", "no-such-scenario"], "no-such-scenario"),
         ([*AP, "--fail", "x@3"], "--fail 'x@3'"),
+        ([*AP, "--fs-short-timeout", "0.5"], "--fs-short-timeout must be in 1..100 s"),
+        ([*AP, "--fs-long-timeout", "301"], "--fs-long-timeout must be in 1..300 s"),
     ],
 )
 def test_bad_attach_command_lines_are_exit_2_with_one_line(
