@@ -158,6 +158,8 @@ class MissionLog:
         self.detections: list[Detection] = []
         self.assignments: list[Assignment] = []
         self.failures: list[tuple[int, int]] = []
+        self.rejoins: list[tuple[int, int]] = []
+        """(UAV, step) of each UAV alive again after it was out (an outage, a rejoin)."""
         self.fallbacks = dict.fromkeys(FALLBACK_TIERS, 0)
         self.cells = np.zeros((scenario.steps + 1, n, 2), dtype=np.int64)
         self.alive = np.zeros((scenario.steps + 1, n), dtype=bool)
@@ -176,6 +178,8 @@ class MissionLog:
         if not self._all_alive or not alive.all():
             for u in np.flatnonzero(self._was_alive & ~alive):
                 self.failures.append((int(u), step))
+            for u in np.flatnonzero(~self._was_alive & alive):
+                self.rejoins.append((int(u), step))
             np.copyto(self._was_alive, alive)
             self._all_alive = bool(alive.all())
         new_ids: list[int] = []
@@ -252,6 +256,7 @@ class MissionLog:
             assignments=list(self.assignments),
             releases=list(s.releases) if s else [],
             failures=list(self.failures),
+            rejoins=list(self.rejoins),
             threat_violations=self.metrics.threat_violations,
             threat_violations_known=self.metrics.threat_violations_known,
             shared_cells=self.metrics.shared_cells,

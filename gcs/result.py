@@ -55,6 +55,8 @@ class RunResult:
     constraint_fallbacks: dict[str, int]
     cs_activated_step: int | None
     wall_time_s: float = field(default=0.0)
+    rejoins: list[tuple[int, int]] = field(default_factory=list)
+    """(UAV index, iteration) of each UAV back in the mission after it was out."""
 
     def goal_cells(self) -> IntArray:
         """(steps + 1, U, 2) the goal cell each UAV held after each step, -1 for none.
@@ -80,10 +82,15 @@ class RunResult:
         return goals
 
     def summary(self) -> dict[str, object]:
-        """Deterministic JSON-ready summary (no wall time)."""
+        """Deterministic JSON-ready summary (no wall time).
+
+        "rejoins" is there only when a UAV came back into the mission after it
+        was out (an outage, a vehicle re-admitted), so that every other run's
+        summary is the bytes it always was.
+        """
         s = self.scenario
         c = self.curves
-        return {
+        out: dict[str, object] = {
             "scenario": s.name,
             "scenario_hash": scenario_hash(s),
             "planner": self.planner,
@@ -133,6 +140,9 @@ class RunResult:
                 "alive": c.alive,
             },
         }
+        if self.rejoins:
+            out["rejoins"] = [{"uav": u, "step": k} for u, k in self.rejoins]
+        return out
 
 
 def human_summary(run: RunResult) -> str:
@@ -158,4 +168,6 @@ def human_summary(run: RunResult) -> str:
         )
     if run.failures:
         lines.append("failures          " + ", ".join(f"UAV {u} at {k}" for u, k in run.failures))
+    if run.rejoins:
+        lines.append("back in           " + ", ".join(f"UAV {u} at {k}" for u, k in run.rejoins))
     return "\n".join(lines)

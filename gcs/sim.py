@@ -2,7 +2,8 @@
 
 One iteration k = 1..steps, from the snapshot of iteration k-1:
 
-1. UAVs scheduled to fail at k are disabled (Sect. 3.5);
+1. UAVs scheduled to fail at k are disabled (Sect. 3.5); UAVs whose outage
+   ends at k fly again and those whose outage starts at k are out (`outages:`);
 2. onboard: `vehicles.step.onboard_step` for every live UAV at once (release
    check, eq. 14 or 15, C_c resolved among the moves), and they move;
 3. the targets advance to iteration k and every live UAV senses (targets and
@@ -10,7 +11,9 @@ One iteration k = 1..steps, from the snapshot of iteration k-1:
 4. the reports go to the ground station's `MissionLog` (detections, threats,
    metrics, the cloud server's assignments), and the snapshot of k (positions,
    goals, detections, threats) goes back into the swarm's knowledge
-   (`vehicles.step.share`), as the ground station relays it over MAVLink.
+   (`vehicles.step.share`), as the ground station relays it over MAVLink; a
+   UAV whose outage ends at k + 1 is alive in it, at its last cell (the swarm
+   decides k + 1 knowing it is back, docs/model.md "Outages and rejoins").
 
 Iteration 0 is steps 3-4 at the start positions. A networked run (`gcs serve`
 with `vehicles spawn`) calls the same `onboard_step` and `share` on each vehicle
@@ -28,7 +31,7 @@ import numpy.typing as npt
 from gcs.mission import MissionLog, Sighting, StepReports, ThreatSighting
 from gcs.result import RunResult
 from protocol.states import PLANNER_NAMES, AssignmentState
-from scenarios.failures import failure_schedule
+from scenarios.failures import OutageSchedule, failure_schedule
 from scenarios.model import Scenario
 from scenarios.priors import scenario_priors
 from scenarios.schema import START_HEADING, start_cells
@@ -57,12 +60,14 @@ def simulate(scenario: Scenario, planner: str, seed: int) -> RunResult:
     knowledge = SwarmKnowledge(scenario, n, scenario_priors(scenario))
     log = MissionLog(scenario, planner, seed)
     fails = failure_schedule(scenario, seed)
+    outages = OutageSchedule.of(scenario)
     target_index = {int(t): i for i, t in enumerate(sensor.target_ids)}
     threat_index = {int(t): i for i, t in enumerate(sensor.threat_ids)}
 
     cells = np.array(start_cells(scenario), dtype=np.int64).reshape(n, 2)
     headings = np.full(n, START_HEADING[scenario.uavs.start_edge], dtype=np.int64)
     alive = np.ones(n, dtype=bool)
+    failed = np.zeros(n, dtype=bool)
     field_mag = np.zeros(n)
     tiers = np.full(n, -1, dtype=np.int64)
     states = np.zeros(n, dtype=np.int64)
@@ -73,7 +78,12 @@ def simulate(scenario: Scenario, planner: str, seed: int) -> RunResult:
     for step in range(scenario.steps + 1):
         states[:] = AssignmentState.NONE
         if step > 0:
+            for u in outages.back.get(step, []):
+                alive[u] = not failed[u]  # a UAV that failed while out stays down
             for u in fails.get(step, []):
+                alive[u] = False
+                failed[u] = True
+            for u in outages.out.get(step, []):
                 alive[u] = False
             live_idx = all_idx[alive]
             if live_idx.size:
@@ -106,11 +116,16 @@ def simulate(scenario: Scenario, planner: str, seed: int) -> RunResult:
             ),
         )
         log.record_step(step, reports)
+        seen_alive = alive
+        returning = [u for u in outages.back.get(step + 1, []) if not failed[u]]
+        if returning:  # back at the next iteration: the swarm decides it knowing so
+            seen_alive = alive.copy()
+            seen_alive[returning] = True
         snapshot = Snapshot(
             step=step,
             cells=cells,
             headings=headings,
-            alive=alive,
+            alive=seen_alive,
             goal_cells=log.goal_cells(),
             found=tuple(s.target_id for s in reports.targets),
             threats=tuple(

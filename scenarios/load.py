@@ -227,11 +227,13 @@ def load_scenario(
     uavs: int | None = None,
     steps: int | None = None,
     failures: Iterable[tuple[int, int]] = (),
+    outages: Iterable[tuple[int, int, int]] = (),
 ) -> Scenario:
     """Load, merge, override and validate a scenario. Raises ScenarioError.
 
-    `failures` are extra (count, step) UAV failures (`--fail 4@100`). A rule
-    broken by `uavs` or `steps` names the option (`--steps: must be in ...`).
+    `failures` are extra (count, step) UAV failures (`--fail 4@100`), `outages`
+    extra (uav, step, back) outages (`--outage 2@40:55`). A rule broken by
+    `uavs` or `steps` names the option (`--steps: must be in ...`).
     """
     data = _read_yaml(name_or_path, ())
     for text in overrides:
@@ -250,6 +252,12 @@ def load_scenario(
         if not isinstance(listed, list):
             raise ScenarioError("failures", f"must be a list, got {shown(listed)}")
         data["failures"] = [*listed, *extra]
+    more = [{"uav": u, "step": k, "back": b} for u, k, b in outages]
+    if more:
+        listed = data.get("outages") or []
+        if not isinstance(listed, list):
+            raise ScenarioError("outages", f"must be a list, got {shown(listed)}")
+        data["outages"] = [*listed, *more]
     flags = {"steps": "--steps" if steps is not None else None}
     flags["uavs.count"] = "--uavs" if uavs is not None else None
     try:
@@ -273,7 +281,10 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
             return {k: plain(v) for k, v in value.items()}
         return value
 
-    return {k: plain(v) for k, v in dataclasses.asdict(scenario).items()}
+    data = {k: plain(v) for k, v in dataclasses.asdict(scenario).items()}
+    if not data["outages"]:
+        del data["outages"]  # added after release 0.2: scenarios without one keep their hash
+    return data
 
 
 def scenario_hash(scenario: Scenario) -> str:

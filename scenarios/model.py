@@ -272,6 +272,25 @@ class Failure:
 
 
 @dataclass(frozen=True, kw_only=True)
+class Outage:
+    """One UAV out of the mission for a while, then back (a lost link that returns).
+
+    From `step` to `back - 1` the UAV is out as a failed one is (reported not
+    alive at its last cell, its assignment released); from `back` on it flies
+    again from that cell and heading, holding the swarm's knowledge, without an
+    assignment. docs/model.md, "Outages and rejoins"; `gcs serve` re-admits a
+    vehicle that comes back after its link was lost in exactly this way.
+    """
+
+    uav: int
+    """UAV index (system id minus the first system id)."""
+    step: int
+    """First iteration it is out."""
+    back: int
+    """First iteration it is in again."""
+
+
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     """A whole mission: area, truth, swarm and every planner parameter."""
 
@@ -301,6 +320,9 @@ class Scenario:
     """HAPF-ACO baseline parameters."""
     failures: tuple[Failure, ...] = field(default=())
     """UAV failures to inject."""
+    outages: tuple[Outage, ...] = field(default=())
+    """UAVs out of the mission for a while, then back. Left out of the scenario's hash
+    when empty, so that every scenario without one keeps its hash."""
 
     @property
     def prior_targets(self) -> tuple[TargetSpec, ...]:

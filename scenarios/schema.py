@@ -40,6 +40,8 @@ MAX_THREATS = 1000
 """Threats of a scenario (the paper has 5)."""
 MAX_FAILURES = 1000
 """Entries of `failures`."""
+MAX_OUTAGES = 1000
+"""Entries of `outages`."""
 MAX_CELLS_PER_AXIS = 2000
 """Grid columns or rows (the paper: 100); a grid of the search map is 32 MB at 2000 x 2000."""
 MAX_AREA_KM = 1000.0
@@ -48,7 +50,12 @@ MAX_RADIUS_CELLS = 100
 """Sensor and ACO attraction radii in cells: each UAV stamps a disc of them every step."""
 MAX_TRACK_POSITIONS = 10_000_000
 """(steps + 1) x (UAVs + targets): the positions one run records (160 MB of them)."""
-_LISTS = {"targets": MAX_TARGETS, "threats": MAX_THREATS, "failures": MAX_FAILURES}
+_LISTS = {
+    "targets": MAX_TARGETS,
+    "threats": MAX_THREATS,
+    "failures": MAX_FAILURES,
+    "outages": MAX_OUTAGES,
+}
 
 
 def _join(path: str, key: str | int) -> str:
@@ -300,6 +307,30 @@ def _rules(s: Scenario) -> Iterator[Rule]:
         yield between(f"failures[{i}].step", f.step, 0, s.steps)
     total = sum(f.count for f in s.failures)
     yield ("failures", total <= s.uavs.count, f"disable {total} UAVs of {s.uavs.count}")
+    yield from _outage_rules(s)
+
+
+def _outage_rules(s: Scenario) -> Iterator[Rule]:
+    """Each outage inside the mission, after step 0; one UAV's outages do not overlap."""
+    n, k = s.uavs.count, s.steps
+    for i, o in enumerate(s.outages):
+        yield (f"outages[{i}].uav", 0 <= o.uav < n, f"must be in [0, {n - 1}], got {o.uav}")
+        yield (f"outages[{i}].step", 1 <= o.step <= k, f"must be in [1, {k}], got {o.step}")
+        yield (
+            f"outages[{i}].back",
+            o.step < o.back <= k,
+            f"must be in [{o.step + 1}, {k}] (after its step), got {o.back}",
+        )
+    back: dict[int, tuple[int, int]] = {}
+    for i, o in sorted(enumerate(s.outages), key=lambda e: (e[1].uav, e[1].step)):
+        before = back.get(o.uav)
+        if before is not None:
+            yield (
+                f"outages[{i}].step",
+                o.step >= before[1],
+                f"UAV {o.uav} is out until step {before[1]} (outages[{before[0]}]), got {o.step}",
+            )
+        back[o.uav] = (i, o.back)
 
 
 def _uav_rules(s: Scenario, u: UavSpec) -> Iterator[Rule]:

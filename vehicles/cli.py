@@ -23,6 +23,7 @@ from pathlib import Path
 from protocol.connection import ConnectionSpec, ConnectionStringError, LinkMode, parse_connection
 from protocol.signing import SigningKey, SigningKeyError, key_file_is_private, read_key
 from scenarios import Scenario, ScenarioError, load_scenario
+from scenarios.failures import parse_outage
 from vehicles.mavlink.failsafe import FailsafeParams
 
 FAILSAFE_DEFAULTS = FailsafeParams()
@@ -64,6 +65,13 @@ def _add_scenario_options(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="N@STEP",
         help="UAV failures, as given to the ground station (part of the scenario's hash)",
+    )
+    g.add_argument(
+        "--outage",
+        action="append",
+        default=[],
+        metavar="UAV@STEP:BACK",
+        help="UAV outages, as given to the ground station (part of the scenario's hash)",
     )
 
 
@@ -296,6 +304,16 @@ def _failures(texts: list[str]) -> list[tuple[int, int]]:
     return out
 
 
+def _outages(texts: list[str]) -> list[tuple[int, int, int]]:
+    out = []
+    for text in texts:
+        try:
+            out.append(parse_outage(text))
+        except ValueError as exc:
+            raise UsageError(f"--outage {exc}") from None
+    return out
+
+
 def load_args_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario the options describe (UsageError on a bad one)."""
     for name in ("uavs", "steps"):
@@ -309,6 +327,7 @@ def load_args_scenario(args: argparse.Namespace) -> Scenario:
             uavs=args.uavs,
             steps=args.steps,
             failures=_failures(args.fail),
+            outages=_outages(args.outage),
         )
     except (ScenarioError, OSError) as exc:
         raise UsageError(str(exc)) from None
@@ -408,6 +427,8 @@ def _spawn(args: argparse.Namespace) -> int:
             scenario_args += [f"--{name}", str(getattr(args, name))]
     for text in args.fail:
         scenario_args += ["--fail", text]
+    for text in args.outage:
+        scenario_args += ["--outage", text]
     plan = SpawnPlan(
         sysids=sysids,
         per_process=args.per_process,

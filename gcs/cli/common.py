@@ -10,6 +10,7 @@ import sys
 from typing import NoReturn
 
 from scenarios import Scenario, load_scenario
+from scenarios.failures import parse_outage
 from scenarios.seeding import MAX_SEED
 
 
@@ -47,6 +48,14 @@ def add_scenario_options(p: argparse.ArgumentParser, *, seed: bool = True) -> No
         metavar="N@STEP",
         help="disable N UAVs, drawn from the seed, at iteration STEP (repeatable)",
     )
+    g.add_argument(
+        "--outage",
+        action="append",
+        default=[],
+        metavar="UAV@STEP:BACK",
+        help="UAV (index) out of the mission from iteration STEP, back at BACK: a lost link "
+        "that returns, as gcs serve re-admits it (repeatable)",
+    )
     if seed:
         g.add_argument("--seed", type=int, default=0, help="run seed (default: 0)")
 
@@ -65,6 +74,17 @@ def parse_failures(texts: list[str]) -> list[tuple[int, int]]:
     return out
 
 
+def parse_outages(texts: list[str]) -> list[tuple[int, int, int]]:
+    """`2@40:55` -> (2, 40, 55)."""
+    out = []
+    for text in texts:
+        try:
+            out.append(parse_outage(text))
+        except ValueError as exc:
+            fail_usage(f"--outage {exc}")
+    return out
+
+
 def scenario_from_args(args: argparse.Namespace) -> Scenario:
     """Load the scenario the common options describe (raises ScenarioError)."""
     seed = getattr(args, "seed", None)
@@ -80,6 +100,7 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
         uavs=args.uavs,
         steps=args.steps,
         failures=parse_failures(args.fail),
+        outages=parse_outages(getattr(args, "outage", [])),
     )
 
 

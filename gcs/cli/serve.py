@@ -266,6 +266,8 @@ def scenario_args(args: argparse.Namespace) -> list[str]:
         out += ["--set", text]
     for text in args.fail:
         out += ["--fail", text]
+    for text in args.outage:
+        out += ["--outage", text]
     return out
 
 

@@ -63,6 +63,8 @@ def test_simulate_plot_and_summary(tmp_path: Path) -> None:
         (["--seed", "x"], "invalid int value: 'x'"),
         (["--fail", "4at100"], "--fail '4at100': expected N@STEP"),
         (["--fail", "40@100"], "failures[0].count: must be in [0, 10], got 40"),
+        (["--outage", "2@40"], "--outage '2@40': expected UAV@STEP:BACK"),
+        (["--outage", "2@40:30"], "outages[0].back: must be in [41, 250]"),
     ],
 )
 def test_bad_input_exits_2_with_a_clear_message(args: list[str], message: str) -> None:

@@ -94,6 +94,23 @@ def test_failures_disable_uavs_drawn_from_the_seed() -> None:
     assert (run.uav_cells[100:, dead] == run.uav_cells[99, dead]).all()  # they stop
 
 
+def test_an_outage_holds_a_uav_at_its_cell_and_it_flies_on_from_there() -> None:
+    s = load_scenario("paper", steps=80, outages=[(3, 20, 30)])
+    run = simulate(s, "hl-apf", 2)
+    assert run.failures == [(3, 20)] and run.rejoins == [(3, 30)]
+    assert run.curves.alive[19:31] == [10] + [9] * 10 + [10]
+    assert (run.uav_cells[20:30, 3] == run.uav_cells[19, 3]).all()  # held while out
+    assert (run.uav_cells[30, 3] != run.uav_cells[29, 3]).any()  # and it moves again
+    assert run.summary()["rejoins"] == [{"uav": 3, "step": 30}]
+    assert "rejoins" not in simulate(load_scenario("paper", steps=80), "hl-apf", 2).summary()
+
+
+def test_a_uav_that_fails_during_its_outage_stays_down() -> None:
+    s = load_scenario("paper", steps=60, failures=[(10, 30)], outages=[(3, 20, 40)])
+    run = simulate(s, "iapf", 0)
+    assert run.rejoins == [] and run.curves.alive[-1] == 0
+
+
 @pytest.mark.parametrize("planner", ["iapf", "hl-apf"])
 def test_the_paper_mission_completes(planner: str, paper: Scenario) -> None:
     run = simulate(paper, planner, 1)

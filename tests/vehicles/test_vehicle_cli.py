@@ -24,6 +24,7 @@ GCS = ["--gcs", "udpout:127.0.0.1:14550"]
         (["spawn", "-n", "2", "--set", "uavs.count=abc", *GCS], "uavs.count"),
         (["spawn", "-n", "2", "--scenario", "no-such-scenario", *GCS], "no-such-scenario"),
         (["spawn", "-n", "2", "--fail", "two@3", *GCS], "--fail 'two@3'"),
+        (["spawn", "-n", "2", "--outage", "1@3", *GCS], "--outage '1@3'"),
         (["run", "--sysid", "0", *GCS], "system ids 0..0 do not fit"),
         (["run", "--sysid", "3", "--first-sysid", "4", *GCS], "not all UAVs"),
         (
