@@ -18,6 +18,7 @@ from protocol.messages import (
     MissionStart,
     PlannerStatus,
     PrivateMessage,
+    Rejoin,
     SwarmPosition,
     TargetDetection,
     TargetPrior,
@@ -34,7 +35,7 @@ NO_SUBAREA = -1
 NO_MOVE = 255
 """Wire value of ``move_tier`` when the vehicle did not move (step 0, or not alive)."""
 
-PRIVATE_MESSAGE_IDS = range(60100, 60107)
+PRIVATE_MESSAGE_IDS = frozenset({*range(60100, 60107), 60110})
 """Message ids of the dialect's private messages."""
 
 
@@ -128,6 +129,16 @@ def to_mavlink(message: PrivateMessage) -> codec.MavlinkMessage:
                 flags=FLAG_ALIVE if message.alive else 0,
                 goal_x=-1 if message.goal_cell is None else message.goal_cell[0],
                 goal_y=-1 if message.goal_cell is None else message.goal_cell[1],
+            )
+        case Rejoin():
+            return m.MAVLink_hlapf_rejoin_message(
+                mission_id=message.mission_id,
+                step=message.step,
+                vehicle_id=message.vehicle_id,
+                out_step=message.out_step,
+                cell_x=message.cell_x,
+                cell_y=message.cell_y,
+                heading=int(message.heading_sector),
             )
     raise TypeError(f"not a private message: {message!r}")  # pragma: no cover
 
@@ -227,6 +238,18 @@ def _swarm_position(msg: Any) -> SwarmPosition:
     )
 
 
+def _rejoin(msg: Any) -> Rejoin:
+    return Rejoin(
+        mission_id=msg.mission_id,
+        step=msg.step,
+        vehicle_id=msg.vehicle_id,
+        out_step=msg.out_step,
+        cell_x=msg.cell_x,
+        cell_y=msg.cell_y,
+        heading_sector=msg.heading,
+    )
+
+
 _DECODERS: dict[str, Callable[[Any], PrivateMessage]] = {
     "HLAPF_TARGET_DETECTION": _target_detection,
     "HLAPF_THREAT_DETECTION": _threat_detection,
@@ -235,6 +258,7 @@ _DECODERS: dict[str, Callable[[Any], PrivateMessage]] = {
     "HLAPF_MISSION_START": _mission_start,
     "HLAPF_TARGET_PRIOR": _target_prior,
     "HLAPF_SWARM_POSITION": _swarm_position,
+    "HLAPF_REJOIN": _rejoin,
 }
 
 

@@ -1,4 +1,4 @@
-"""Typed forms of the HL-APF private messages (dialect ids 60100..60106).
+"""Typed forms of the HL-APF private messages (dialect ids 60100..60106 and 60110).
 
 Why dataclasses over pymavlink's message objects: pymavlink's fields are wire
 units without names for them (``lat`` in degE7, ``heading`` a sector,
@@ -33,6 +33,7 @@ __all__ = [
     "Planner",
     "PlannerStatus",
     "PrivateMessage",
+    "Rejoin",
     "SwarmPosition",
     "TargetDetection",
     "TargetPrior",
@@ -344,6 +345,37 @@ class SwarmPosition:
             )
 
 
+@dataclass(frozen=True, kw_only=True, slots=True)
+class Rejoin:
+    """HLAPF_REJOIN: a vehicle that was out of the mission is in again from `step`."""
+
+    mission_id: int
+    """Mission this belongs to (uint32)."""
+    step: int
+    """The step the vehicle runs again, with the others (uint32)."""
+    vehicle_id: int
+    """System id of the vehicle re-admitted (1..255)."""
+    out_step: int
+    """The first step it was out of (uint32); the resent relays start at `out_step - 1`."""
+    cell_x: int
+    """Grid cell along x where the ground station recorded it while it was out (uint16)."""
+    cell_y: int
+    """Grid cell along y of that cell (uint16)."""
+    heading_sector: int
+    """Grid heading recorded with that cell, 0..7."""
+
+    def __post_init__(self) -> None:
+        p = type(self).__name__
+        _check_mission_id(self, p, self.mission_id)
+        _set(self, "step", checks.check_uint(f"{p}.step", self.step, 32))
+        _check_vehicle_id(self, p, self.vehicle_id)
+        out = checks.check_range(f"{p}.out_step", self.out_step, 1, self.step - 1)
+        _set(self, "out_step", out)
+        _set(self, "cell_x", checks.check_uint(f"{p}.cell_x", self.cell_x, 16))
+        _set(self, "cell_y", checks.check_uint(f"{p}.cell_y", self.cell_y, 16))
+        _check_sector(self, p, self.heading_sector)
+
+
 PrivateMessage = (
     TargetDetection
     | ThreatDetection
@@ -352,5 +384,6 @@ PrivateMessage = (
     | MissionStart
     | TargetPrior
     | SwarmPosition
+    | Rejoin
 )
 """Any of the dialect's private messages."""

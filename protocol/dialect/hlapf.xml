@@ -9,7 +9,7 @@
   lockstep clock of the networked simulator.
 
   Rules for this file:
-  - ids 60100..60199 (private range);
+  - ids 60100..60199 (private range); 60107..60109 are left free for the relays;
   - MAVLink 2 only (ids above 255 cannot be sent in MAVLink 1);
   - broadcast style: no target_system/target_component fields, so MAVProxy and
     mavlink-router forward the messages to every link even though they cannot
@@ -165,6 +165,16 @@
       <field type="uint8_t" name="flags" enum="HLAPF_VEHICLE_FLAGS" display="bitmask">Vehicle state bits.</field>
       <field type="int16_t" name="goal_x" invalid="-1">Grid cell index along x of the vehicle's cloud-server goal for the next step (the centre cell of its assigned sub-area), -1 for none. Every vehicle needs every goal: a move is resolved against the moves of the vehicles near it (constraint C_c), which depend on their goals.</field>
       <field type="int16_t" name="goal_y" invalid="-1">Grid cell index along y of that goal, -1 for none.</field>
+    </message>
+    <message id="60110" name="HLAPF_REJOIN">
+      <description>The ground station re-admits a vehicle that was out of the mission (its link was lost) from step `step` on. Sent to that vehicle only, first in a bundle holding the relays of every step it missed, each followed by the HLAPF_TICK that counts them: the vehicle absorbs them without running those steps (it was out of them), takes the cell and heading below as its own (the ground station recorded it there since), drops its assignment, and runs step `step` with the others.</description>
+      <field type="uint32_t" name="mission_id">Mission this belongs to (from HLAPF_MISSION_START).</field>
+      <field type="uint32_t" name="step">The step the vehicle runs again, with the others.</field>
+      <field type="uint8_t" name="vehicle_id">System id of the vehicle re-admitted (several vehicles may share an address behind a bridge).</field>
+      <field type="uint32_t" name="out_step">The first step the vehicle was out of; the relays resent start at step out_step - 1.</field>
+      <field type="uint16_t" name="cell_x">Grid cell index along x (east) the ground station recorded the vehicle at while it was out (its cell of step out_step - 1).</field>
+      <field type="uint16_t" name="cell_y">Grid cell index along y (north) of that cell.</field>
+      <field type="uint8_t" name="heading" enum="HLAPF_HEADING_SECTOR">Grid heading sector recorded with that cell.</field>
     </message>
   </messages>
 </mavlink>

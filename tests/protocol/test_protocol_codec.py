@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from protocol import codec
+from protocol import codec, encoding
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -25,7 +25,9 @@ def test_module_has_private_and_common_messages() -> None:
         "HLAPF_MISSION_START": 60104,
         "HLAPF_TARGET_PRIOR": 60105,
         "HLAPF_SWARM_POSITION": 60106,
+        "HLAPF_REJOIN": 60110,
     }
+    assert set(private.values()) == encoding.PRIVATE_MESSAGE_IDS
     for name, msg_id in private.items():
         assert getattr(m, f"MAVLINK_MSG_ID_{name}") == msg_id
         cls = m.mavlink_map[msg_id]
@@ -166,6 +168,7 @@ def test_wire_format_is_pinned() -> None:
         60104: (150, 51),
         60105: (117, 48),
         60106: (74, 19),
+        60110: (231, 18),
     }
     actual = {
         msg_id: (m.mavlink_map[msg_id].crc_extra, m.mavlink_map[msg_id].unpacker.size)

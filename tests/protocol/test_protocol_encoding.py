@@ -16,6 +16,7 @@ from protocol.messages import (
     Planner,
     PlannerStatus,
     PrivateMessage,
+    Rejoin,
     SwarmPosition,
     TargetDetection,
     TargetPrior,
@@ -117,6 +118,18 @@ swarm_positions = st.builds(
     heading_sector=sector,
     alive=st.booleans(),
 )
+rejoins = st.integers(2, 0xFFFF_FFFF).flatmap(
+    lambda step: st.builds(
+        Rejoin,
+        mission_id=u32,
+        step=st.just(step),
+        vehicle_id=sysid,
+        out_step=st.integers(1, step - 1),
+        cell_x=u16,
+        cell_y=u16,
+        heading_sector=sector,
+    )
+)
 private_messages = st.one_of(
     target_detections,
     threat_detections,
@@ -125,6 +138,7 @@ private_messages = st.one_of(
     mission_starts,
     target_priors,
     swarm_positions,
+    rejoins,
 )
 
 
