@@ -451,8 +451,9 @@ def _configure_logging(line: StatusLine | None) -> None:
 def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
     """The ground station's own facts on stderr, after the summary."""
     for d in outcome.dropouts:
+        back = "" if d.back is None else f" to step {d.back - 1}, back from step {d.back}"
         print(
-            f"UAV {d.uav} (system id {d.sysid}) out of the mission from step {d.step}: "
+            f"UAV {d.uav} (system id {d.sysid}) out of the mission from step {d.step}{back}: "
             f"{d.reason.value}{f' ({escape(d.detail)})' if d.detail else ''}",
             file=sys.stderr,
         )

@@ -93,6 +93,10 @@ class MissionControl:
         """The driver took UAV `uav` out (lost link, scenario failure); it cannot be disabled."""
         self.down.setdefault(uav, why)
 
+    def vehicle_up(self, uav: int) -> None:
+        """UAV `uav` is in the mission again (re-admitted after it was lost)."""
+        self.down.pop(uav, None)
+
     def end(self) -> None:
         """No more steps: every later command is refused."""
         self.ended = True

@@ -63,7 +63,10 @@ class MqttObserver:
         self.bridge = bridge
         self.control: MissionControl | None = None
         """Created at step 0, when the mission log to check priors against exists."""
-        self._published_out: set[int] = set()
+        self._published_out: set[tuple[int, int]] = set()
+        """(UAV, step) of the exits published."""
+        self._published_back: set[tuple[int, int]] = set()
+        """(UAV, step) of the returns published."""
 
     async def step_done(self, step: int, flight: Flight) -> None:
         """Publish step `step`, then apply the waiting commands (pausing here if asked)."""
@@ -94,20 +97,23 @@ class MqttObserver:
             raise OperatorAbortError(f"aborted by an operator at step {step}: {reason}")
         for u in control.take_disabled():
             if flight.drop(u, step + 1, DropReason.FAILURE):
-                self._published_out.add(u)
+                self._published_out.add((u, step + 1))
                 b.publish_link(
                     info.sysid(u), LinkStatus.DISABLED, step=step + 1, reason="operator command"
                 )
 
     def _publish_dropouts(self, flight: Flight, control: MissionControl) -> None:
         for d in flight.roster.dropouts:
-            if d.uav in self._published_out:
-                continue
-            self._published_out.add(d.uav)
-            control.vehicle_down(d.uav, f"{d.reason.value} at step {d.step}")
-            self.bridge.publish_link(
-                d.sysid, LINK_OF_DROP[d.reason], step=d.step, reason=d.reason.value
-            )
+            if (d.uav, d.step) not in self._published_out:
+                self._published_out.add((d.uav, d.step))
+                control.vehicle_down(d.uav, f"{d.reason.value} at step {d.step}")
+                self.bridge.publish_link(
+                    d.sysid, LINK_OF_DROP[d.reason], step=d.step, reason=d.reason.value
+                )
+            if d.back is not None and (d.uav, d.back) not in self._published_back:
+                self._published_back.add((d.uav, d.back))
+                control.vehicle_up(d.uav)
+                self.bridge.publish_link(d.sysid, LinkStatus.UP, step=d.back, reason="re-admitted")
 
     def finish(self, result: RunResult) -> None:
         """After the last step: the retained summary, then status finished."""

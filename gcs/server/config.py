@@ -84,6 +84,9 @@ class ServeConfig:
     """Lockstep: a vehicle whose report of a step (or acknowledgement of an assignment)
     is not complete this long after the tick is out of the mission as lost, even if it
     heartbeats: a vehicle that talks but does not fly the mission must not hang it."""
+    rejoin: bool = True
+    """A vehicle that comes back after its link was lost is re-admitted at the next step,
+    the swarm's knowledge sent again (`gcs.server.rejoin`); False: it stays out."""
     signing_key: SigningKey | None = field(default=None, repr=False)
     """MAVLink 2 signing: sign every packet and accept only packets signed with this key
     (None: signing off)."""

@@ -17,8 +17,11 @@ Before the mission starts (`freeze`), the first claimant of a system id does
 not keep it for good: if it falls silent for the link timeout, the next
 address that heartbeats with that id takes it over; while both heartbeat, the
 id is `contested` and discovery does not count it (the operator is told who
-claims it). From `freeze` on, the registered address keeps its id whatever
-happens, because the mission's relays and commands are bound to it.
+claims it). From `freeze` on, the registered address keeps its id while its
+link is up, because the mission's relays and commands are bound to it; once
+the link is lost, a HEARTBEAT of that id from another address rebinds it there
+(`Heard.REBOUND`): a vehicle whose source port changed (a NAT rebinding, a
+restarted router) comes back. With signing only a holder of the key can.
 
 A silent system is lost after `link_timeout_s` (ground stations use 3.5-5 s);
 when it speaks again from its own address its link is up again, and the
@@ -56,6 +59,9 @@ class Heard(Enum):
     one: registered there now, as if new."""
     UNREGISTERED = "unregistered"
     """An unknown system id in a packet that is not a HEARTBEAT: ignore the packet."""
+    REBOUND = "rebound"
+    """After the mission started, a lost system heartbeats from another address: it lives
+    there now, and its link is up again (as BACK)."""
 
 
 @dataclass(slots=True)
@@ -186,6 +192,14 @@ class FleetRegistry:
                 self._links[sysid] = self._new_link(sysid, component, address, now_s)
                 self._rivals.pop(sysid, None)
                 return Heard.MOVED
+            if heartbeat and self.frozen and link.state is LinkState.LOST:
+                link.address = address
+                link.state = LinkState.CONNECTED
+                link.lost_s = None
+                link.last_heard_s = max(link.last_heard_s, now_s)
+                link.components.add(component)
+                link.packets += 1
+                return Heard.REBOUND
             key = (sysid, address)
             self.refused[key] = self.refused.get(key, 0) + 1
             if heartbeat:

@@ -10,8 +10,11 @@ Link faults are decided here, because only here is it known which step a
 vehicle still owes: a vehicle lost before its report of step k is complete is
 out from step k (reported alive=False at its last cell, as the simulator
 reports a failed UAV); one lost after it is out from step k+1. A lost vehicle
-that comes back stays out (`gcs.server.roster` says why) and its packets are
-ignored; the log says so once.
+that comes back (its link up again, from any address) is re-admitted at the
+next step with the swarm's knowledge sent again (`gcs.server.rejoin`), unless
+rejoins are off (`ServeConfig.rejoin`) or it cannot come back (lost before
+its first report, or failed while out): then it stays out, its packets are
+ignored, and the log says so once.
 
 One vehicle never aborts the mission on its own: a vehicle that refuses the
 scenario leaves it (as refused, with its words), and so does one whose report
@@ -31,6 +34,7 @@ from dataclasses import dataclass, replace
 from gcs.mission import MissionLog, StepReport
 from gcs.server.collect import StepCollector
 from gcs.server.geo import prior_latlon
+from gcs.server.rejoin import RelayHistory
 from gcs.server.roster import DropReason, Roster
 from gcs.server.validate import ReportCheck
 from protocol.geo import GridGeo, scenario_geo
@@ -135,9 +139,17 @@ class MissionPlan:
 class Flight:
     """The ground station's side of one mission, fed by the station."""
 
-    def __init__(self, plan: MissionPlan) -> None:
+    def __init__(self, plan: MissionPlan, *, rejoin: bool = True) -> None:
         s = plan.scenario
         self.plan = plan
+        self.rejoin = rejoin
+        """A lost vehicle that comes back is re-admitted (`gcs.server.rejoin`)."""
+        self.returning: set[int] = set()
+        """UAVs whose link came back since the last step: re-admitted at the next one."""
+        self.history = RelayHistory()
+        """The relays of past steps a returning vehicle needs."""
+        self.rejoin_bundles: dict[int, list[PrivateMessage]] = {}
+        """System id -> the HLAPF_REJOIN bundle of a vehicle re-admitted at this step."""
         self.geo = scenario_geo(s)
         self.roster = Roster(s.uavs.count, plan.first_sysid)
         self.log = MissionLog(s, plan.planner, plan.seed)
@@ -210,6 +222,7 @@ class Flight:
         uav = self.roster.uav(sysid)
         if uav is None or not self.started:  # before the announcement, discovery waits for it
             return
+        self.returning.discard(uav)
         self.drop(uav, self._first_owed(sysid), DropReason.LOST)
 
     def faulty(self, sysid: int, detail: str, *, reason: DropReason = DropReason.REFUSED) -> None:
@@ -232,7 +245,15 @@ class Flight:
         self._stays_out(sysid, "arrived after the mission started")
 
     def back(self, sysid: int) -> None:
-        """A vehicle that left the mission speaks again: it stays out (said once)."""
+        """A vehicle that left the mission as lost speaks again: re-admitted at the next step
+        (`gcs.server.rejoin`), or, when it cannot be, it stays out (said once)."""
+        uav = self.roster.uav(sysid)
+        if uav is not None and self.started and self.rejoin and self.roster.may_return(uav):
+            if uav not in self.returning:
+                self.returning.add(uav)
+                _log.warning("system id %d is back: re-admitted at the next step", sysid)
+                self.changed.set()
+            return
         self._stays_out(sysid, "is back")
 
     def _stays_out(self, sysid: int, what: str) -> None:
@@ -243,14 +264,19 @@ class Flight:
         if out is None:
             return
         self._told_back.add(sysid)
+        if not self.rejoin:
+            why = "rejoins are off (--no-rejoin)"
+        elif out.step == 0:
+            why = "it left before its first report"
+        else:
+            why = f"it left as {out.reason.value}, for good"
         _log.warning(
-            "system id %d %s, but left the mission at step %d (%s); it stays out: "
-            "it missed relays every other vehicle holds, so admitting it would break "
-            "the lockstep",
+            "system id %d %s, but left the mission at step %d (%s); it stays out: %s",
             sysid,
             what,
             out.step,
             out.reason.value,
+            why,
         )
 
     # --- state ----------------------------------------------------------------------

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 
 from gcs.cs import Assignment
 from gcs.mission import StepReport, StepReports
+from gcs.server import rejoin
 from gcs.server.collect import StepCollector, to_step_report
 from gcs.server.flight import Flight
 from gcs.server.geo import cell_centre_e7
@@ -36,7 +37,7 @@ from gcs.server.waiting import wait_event
 from protocol import ardupilot, codec
 from protocol.command import CommandLong, CommandOutcome, CommandRequest
 from protocol.messages import PrivateMessage
-from scenarios.failures import failure_schedule
+from scenarios.failures import OutageSchedule, failure_schedule
 
 _log = logging.getLogger("gcs.server")
 
@@ -56,6 +57,8 @@ class Lockstep:
         plan = flight.plan
         self.failures = failure_schedule(plan.scenario, plan.seed)
         """Step -> UAVs that fail then (the simulator's draw from the seed)."""
+        self.outages = OutageSchedule.of(plan.scenario)
+        """The scenario's outages: who is out, and back, from which step."""
 
     async def run(self) -> None:
         """Fly every step; returns when step `steps` is recorded."""
@@ -67,6 +70,7 @@ class Lockstep:
         for k in range(steps + 1):
             if k > 0:
                 await self._fail(k)
+                rejoin.start_outages(f, k, self.outages)
             collector = StepCollector(
                 mission_id=f.plan.mission_id, step=k, sysids=f.active_sysids()
             )
@@ -75,6 +79,7 @@ class Lockstep:
             reports = self._reports(collector)
             assignments = f.log.record_step(k, StepReports.of(reports))
             f.collector = None
+            f.rejoin_bundles.clear()
             f.next_step = k + 1
             for r in reports:
                 f.last[r.uav] = r
@@ -82,6 +87,7 @@ class Lockstep:
                 await observer.step_done(k, f)
             if k == steps:
                 break
+            admitted = rejoin.admit(self.station, f, k + 1, self.outages)
             relays = step_relays(
                 mission_id=f.plan.mission_id,
                 step=k,
@@ -90,6 +96,7 @@ class Lockstep:
                 goal_cells=f.log.goal_cells(),
                 collected=collector.reports,
             )
+            relays = rejoin.relay_step(self.station, f, relays, admitted)
             tick = relays.next_tick(f.plan.mission_id)
             resend = [*relays.messages, tick]
             if assignments:
@@ -130,7 +137,7 @@ class Lockstep:
                 await wait_event(f.changed, remaining)
                 f.changed.clear()
                 continue
-            station.send_bundle(pending, resend)
+            rejoin.resend(station, f, pending, resend)
             interval = min(interval * 2.0, MAX_RESEND_S)
             due = clock() + interval
 

@@ -28,6 +28,7 @@ from dataclasses import replace
 
 from gcs.cs import Assignment
 from gcs.mission import StepReport, StepReports
+from gcs.server import rejoin
 from gcs.server.collect import StepCollector
 from gcs.server.flight import Flight
 from gcs.server.geo import cell_centre_e7
@@ -71,6 +72,7 @@ class Realtime(Lockstep):
             for k in range(steps + 1):
                 if k > 0:
                     await self._fail(k)
+                    rejoin.start_outages(f, k, self.outages)
                 collector = StepCollector(
                     mission_id=f.plan.mission_id, step=k, sysids=f.active_sysids()
                 )
@@ -80,6 +82,7 @@ class Realtime(Lockstep):
                 reports = self._on_time(collector)
                 assignments = f.log.record_step(k, StepReports.of(reports))
                 f.collector = None
+                f.rejoin_bundles.clear()
                 f.next_step = k + 1
                 for r in reports:
                     f.last[r.uav] = r
@@ -87,6 +90,7 @@ class Realtime(Lockstep):
                     await observer.step_done(k, f)
                 if k == steps:
                     break
+                admitted = rejoin.admit(station, f, k + 1, self.outages)
                 relays = step_relays(
                     mission_id=f.plan.mission_id,
                     step=k,
@@ -95,6 +99,7 @@ class Realtime(Lockstep):
                     goal_cells=f.log.goal_cells(),
                     collected={s: r for s, r in collector.reports.items() if collector.complete(s)},
                 )
+                relays = rejoin.relay_step(station, f, relays, admitted)
                 bundle = [*relays.messages, relays.next_tick(f.plan.mission_id)]
                 if assignments:
                     station.send_bundle(f.active_sysids(), relays.messages)
@@ -145,7 +150,7 @@ class Realtime(Lockstep):
             pending = collector.pending(f.active_sysids())
             now = clock()
             if pending and now >= due:
-                station.send_bundle(pending, bundle)
+                rejoin.resend(station, f, pending, bundle)
                 interval = min(interval * 2.0, MAX_RESEND_S)
                 due = now + interval
             nap_s = min(left_s, MAX_NAP_S)

@@ -7,7 +7,8 @@
                        (sensed, and with the known threats), threat violations,
                        shared cells, UAVs alive
         serve.json     the ground station's record: mission id, lockstep or real time,
-                       who left the mission at which step and why, addresses, link
+                       who left the mission at which step and why (and when it came
+                       back), addresses, link
                        counters, what was refused, wall times
         scenario.json  the resolved scenario flown (`scenarios.scenario_to_dict`), so
                        that `gcs check` can recompute the run from mission.tlog
@@ -155,6 +156,7 @@ def serve_record(outcome: ServeOutcome) -> dict[str, object]:
                 "step": d.step,
                 "reason": d.reason.value,
                 "detail": d.detail,
+                "back": d.back,
             }
             for d in outcome.dropouts
         ],

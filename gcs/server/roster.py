@@ -1,16 +1,18 @@
 """Who flies the mission: UAV index <-> system id, and who has dropped out, when and why.
 
 The fleet registry (`gcs.server.fleet`) knows links; the roster knows the
-mission. A UAV leaves the mission once and for all: by a scenario failure
-(commanded at its step, as in the simulator), by a lost link, or by refusing
-a command. It does not come back within the mission even if its link does,
-because it missed relays that every other vehicle's knowledge holds
-(docs/lockstep.md, Faults); re-admitting it would corrupt the lockstep.
+mission. A UAV leaves the mission by a scenario failure (commanded at its
+step, as in the simulator), by a lost link, a scenario outage, or by refusing
+a command. Only one that left as lost may come back (`readmit`: its link is up
+again, or its outage is over), from a later step, with the swarm's knowledge
+sent again (`gcs.server.rejoin`); its exit then says when it came back
+(`Dropout.back`). A failure or a refusal is for good, and so is a lost UAV
+whose scenario failure came while it was out (`drop` seals it).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import Enum
 
 
@@ -40,6 +42,8 @@ class Dropout:
     """Why."""
     detail: str = ""
     """What happened, in words (empty when the reason says it all)."""
+    back: int | None = None
+    """First step at which it was in the mission again (None: it stayed out)."""
 
 
 class Roster:
@@ -53,6 +57,8 @@ class Roster:
         self.uav_count = uav_count
         self.first_sysid = first_sysid
         self._out: dict[int, Dropout] = {}
+        self._past: list[Dropout] = []
+        self._sealed: set[int] = set()
 
     @property
     def sysids(self) -> range:
@@ -79,18 +85,43 @@ class Roster:
         return uav not in self._out
 
     def drop(self, uav: int, step: int, reason: DropReason, detail: str = "") -> Dropout | None:
-        """Take UAV `uav` out from `step` on; None if it was out already."""
+        """Take UAV `uav` out from `step` on; None if it was out already (a failure of a UAV
+        that is out keeps it out for good)."""
         if uav in self._out:
+            if reason is DropReason.FAILURE:
+                self._sealed.add(uav)
             return None
         out = Dropout(uav=uav, sysid=self.sysid(uav), step=step, reason=reason, detail=detail)
         self._out[uav] = out
         return out
 
     def dropout(self, uav: int) -> Dropout | None:
-        """How UAV `uav` left the mission, or None if it has not."""
+        """How UAV `uav` is out of the mission now, or None if it is in."""
         return self._out.get(uav)
+
+    def may_return(self, uav: int) -> bool:
+        """Whether UAV `uav` is out as lost, after step 0, and may so come back."""
+        out = self._out.get(uav)
+        return (
+            out is not None
+            and out.reason is DropReason.LOST
+            and out.step >= 1
+            and uav not in self._sealed
+        )
+
+    def readmit(self, uav: int, step: int) -> Dropout | None:
+        """UAV `uav` is in again from `step`: its exit, now with `back`; None if it may not."""
+        if not self.may_return(uav) or step <= self._out[uav].step:
+            return None
+        out = replace(self._out.pop(uav), back=step)
+        self._past.append(out)
+        return out
+
+    def returnable(self) -> list[Dropout]:
+        """The exits of the UAVs that may still come back, in order."""
+        return [self._out[u] for u in sorted(self._out) if self.may_return(u)]
 
     @property
     def dropouts(self) -> list[Dropout]:
-        """Every exit, in the order of steps and UAVs."""
-        return sorted(self._out.values(), key=lambda d: (d.step, d.uav))
+        """Every exit, those that ended included, in the order of steps and UAVs."""
+        return sorted([*self._past, *self._out.values()], key=lambda d: (d.step, d.uav))

@@ -118,7 +118,7 @@ async def serve(
             "" if key is None else f"; signing, key {key.fingerprint}",
         )
         station = Station(link, config)
-        flight = Flight(plan)
+        flight = Flight(plan, rejoin=config.rejoin)
         station.listener = flight
         if on_listening is not None:
             await on_listening(link.local_address)

@@ -78,7 +78,7 @@ class Listener(Protocol):
         """A system was heard for the first time."""
 
     def back(self, sysid: int) -> None:
-        """A lost system spoke again from its own address."""
+        """A lost system spoke again (from its own address, or rebound to a new one)."""
 
 
 @dataclass(slots=True)
@@ -200,7 +200,13 @@ class Station:
             self.changed.set()
             if self.listener is not None:
                 self.listener.arrived(sysid)
-        elif verdict is Heard.BACK:
+        elif verdict in (Heard.BACK, Heard.REBOUND):
+            if verdict is Heard.REBOUND:
+                _log.warning(
+                    "system id %d: link lost at its first address, back from %s:%d",
+                    sysid,
+                    *received.addr,
+                )
             self.changed.set()
             if self.listener is not None:
                 self.listener.back(sysid)

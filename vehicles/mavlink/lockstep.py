@@ -35,6 +35,7 @@ from protocol.messages import (
     MissionStart,
     PlannerStatus,
     PrivateMessage,
+    Rejoin,
     SwarmPosition,
     TargetDetection,
     TargetPrior,
@@ -157,6 +158,10 @@ class MissionRun:
         """The last step run (-1: none yet)."""
         self.abandoned: str | None = None
         """Why this vehicle gave the mission up (None: it flies it): no more steps."""
+        self.rejoining: int | None = None
+        """Re-admitted: the step we run with the others again; until then ticks only bring
+        the relays of the steps we were out of (`on_rejoin`)."""
+        self._rejoined: tuple[int, int] | None = None
         self.reports: dict[int, tuple[Outgoing, ...]] = {}
         self._relays: dict[int, _Relays] = {}
         self.centre_km: FloatArray = np.full(2, np.nan)
@@ -229,21 +234,80 @@ class MissionRun:
             return []
         if k <= self.last_step:
             return list(self.reports.get(k, ()))  # our report was lost: send it again
+        rejoining = self.rejoining is not None and k <= self.rejoining
         if (k != self.last_step + 1 or self.knowledge is None) and not (
-            self.realtime and self._catch_up(tick)
+            self.realtime and not rejoining and self._catch_up(tick)
         ):
             return []
-        if k > 0:
-            relays = self._relays.get(k - 1, _Relays())
-            if not relays.holds_exactly(tick):
-                return []  # the ground station resends the relays and the tick
-            if not self._share(k - 1, relays):
-                return []
-            del self._relays[k - 1]
+        if not self._absorb_before(tick):
+            return []  # the ground station resends the relays and the tick
+        if rejoining and k < (self.rejoining or 0):
+            self.last_step = k  # a step we were out of: its relays are in, nothing to run
+            return []
+        self.rejoining = None
         report = self._run_step(k)
         self.reports[k] = report
         self.last_step = k
         return list(report)
+
+    def _absorb_before(self, tick: Tick) -> bool:
+        """The relays of the step before `tick` are in the knowledge (absorbed now if they
+        are all here, exactly as the tick counts them)."""
+        k, knowledge = tick.step, self.knowledge
+        assert knowledge is not None
+        if k == 0:
+            return True
+        if knowledge.step >= k - 1:  # absorbed before we were out of the mission
+            self._relays.pop(k - 1, None)
+            return True
+        relays = self._relays.get(k - 1, _Relays())
+        if knowledge.step != k - 2 or not relays.holds_exactly(tick):
+            return False
+        if not self._share(k - 1, relays):
+            return False
+        del self._relays[k - 1]
+        return True
+
+    def on_rejoin(self, rejoin: Rejoin) -> list[Outgoing]:
+        """The ground station re-admits us at step `rejoin.step` (docs/lockstep.md, Rejoin).
+
+        We were out of steps `out_step`..`step - 1`: whatever we ran of them
+        (a step run before the link was lost, its report never recorded) is
+        undone, and we stand where the ground station recorded us, without an
+        assignment (it released it). The relays of the steps we missed follow,
+        each with its tick: absorbed, not run (`on_tick`), so that our
+        knowledge is the swarm's when we run `step` with the others. A resent
+        REJOIN changes nothing.
+        """
+        if rejoin.vehicle_id != self.sysid or not self.alive or self.terminate_pending:
+            return []
+        key = (rejoin.out_step, rejoin.step)
+        if key == self._rejoined or rejoin.step <= self.last_step:
+            return []  # a resend, or a stale one
+        if self.knowledge is None or self.last_step < rejoin.out_step - 1:
+            _log.warning(
+                "vehicle %d: re-admitted from step %d, but it ran only %d steps of the mission",
+                self.sysid,
+                rejoin.step,
+                self.last_step + 1,
+            )
+            return []
+        _log.warning(
+            "vehicle %d: re-admitted at step %d (out from step %d)",
+            self.sysid,
+            rejoin.step,
+            rejoin.out_step,
+        )
+        self._rejoined = key
+        self.rejoining = rejoin.step
+        self.last_step = rejoin.out_step - 1
+        for k in [k for k in self.reports if k >= rejoin.out_step]:
+            del self.reports[k]
+        self.cell = (rejoin.cell_x, rejoin.cell_y)
+        self.heading = int(rejoin.heading_sector)
+        self.centre_km = np.full(2, np.nan)
+        self.state = AssignmentState.NONE
+        return []
 
     def _catch_up(self, tick: Tick) -> bool:
         """Real time: tick k came after missed steps; rejoin at k if its relays are here.
@@ -465,6 +529,8 @@ class LockstepPlanner:
                 return run.on_tick(message)
             case SwarmPosition() | TargetDetection() | ThreatDetection():
                 run.on_relay(message)
+            case Rejoin():
+                return run.on_rejoin(message)
         return []
 
     def _on_start(self, start: MissionStart, source_sysid: int) -> list[Outgoing]:

@@ -48,7 +48,9 @@ def test_records_are_written_next_to_each_other(tmp_path: Path) -> None:
     )
     assert [int(r["shared_cells"]) for r in rows] == o.result.curves.shared_cells
     serve = json.loads((tmp_path / "run" / "serve.json").read_text())
-    assert serve["dropouts"] == [{"uav": 3, "sysid": 4, "step": 12, "reason": "lost", "detail": ""}]
+    assert serve["dropouts"] == [
+        {"uav": 3, "sysid": 4, "step": 12, "reason": "lost", "detail": "", "back": None}
+    ]
     assert serve["link"]["malformed_datagrams"] == 2
     assert serve["station"]["refused_packets"] == 1
     assert serve["vehicles"] == {"1": "127.0.0.1:5001"}

@@ -141,7 +141,11 @@ def test_a_link_lost_before_the_announcement_is_not_a_dropout() -> None:
     assert flown.outcome.dropouts == []
 
 
-def test_a_vehicle_that_comes_back_stays_out(caplog: pytest.LogCaptureFixture) -> None:
+def test_a_vehicle_that_comes_back_is_readmitted_as_the_simulators_outage(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """Silent past the link timeout, then back: in again at the next step, and the run is
+    `gcs simulate` with that UAV's outage (but for the scenario hash)."""
     s = load_scenario("paper", steps=60)
     faults = {2: Faults(silent_from_step=20, resume_after_s=1.5)}
     # hold the mission at step 25 until the vehicle has spoken again
@@ -150,11 +154,71 @@ def test_a_vehicle_that_comes_back_stays_out(caplog: pytest.LogCaptureFixture) -
         flown = run(fly(s, "hl-apf", 4, faults=faults, link_timeout_s=1.0, observers=[pause]))
     summary = json.loads(flown.summary)
     assert summary["failures"] == [{"uav": 2, "step": 20}]
-    assert summary["curves"]["alive"][19:21] == [10, 9]
+    assert summary["rejoins"] == [{"uav": 2, "step": 26}]
+    assert summary["curves"]["alive"][19:27] == [10, 9, 9, 9, 9, 9, 9, 10]
+    (out,) = flown.outcome.dropouts
+    assert (out.uav, out.step, out.back, out.reason) == (2, 20, 26, DropReason.LOST)
+    assert "system id 3 is back: re-admitted at the next step" in caplog.text
+    want = json.loads(
+        simulated(load_scenario("paper", steps=60, outages=[(2, 20, 26)]), "hl-apf", 4)
+    )
+    summary.pop("scenario_hash"), want.pop("scenario_hash")
+    assert summary == want
+
+
+def test_with_rejoins_off_a_vehicle_that_comes_back_stays_out(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    s = load_scenario("paper", steps=60)
+    faults = {2: Faults(silent_from_step=20, resume_after_s=1.5)}
+    pause = AtStep(25, lambda flight: asyncio.sleep(2.2))
+    with caplog.at_level("WARNING", logger="gcs.server"):
+        flown = run(
+            fly(
+                s,
+                "hl-apf",
+                4,
+                faults=faults,
+                link_timeout_s=1.0,
+                observers=[pause],
+                rejoin=False,
+            )
+        )
+    summary = json.loads(flown.summary)
+    assert summary["failures"] == [{"uav": 2, "step": 20}] and "rejoins" not in summary
     assert summary["curves"]["alive"][-1] == 9  # it never came back in
     assert not flown.fleet[2].silent  # although it did speak again
-    assert "system id 3 is back" in caplog.text and "stays out" in caplog.text
-    assert flown.outcome.dropouts[0].reason is DropReason.LOST
+    assert "system id 3 is back" in caplog.text and "rejoins are off" in caplog.text
+
+
+def test_the_scenarios_outages_are_flown_as_the_simulator_flies_them() -> None:
+    """`outages:` in the scenario: out at its step, re-admitted at its back step, exactly
+    `gcs simulate` (the hash included); one UAV twice, one whose failure falls inside."""
+    s = load_scenario(
+        "paper",
+        steps=60,
+        overrides=["cs.use_activation=false"],
+        outages=[(2, 10, 18), (2, 30, 31), (5, 40, 55)],
+    )
+    flown = run(fly(s, "hl-apf", 3))
+    assert flown.summary == simulated(s, "hl-apf", 3)
+    summary = json.loads(flown.summary)
+    assert summary["rejoins"] == [
+        {"uav": 2, "step": 18},
+        {"uav": 2, "step": 31},
+        {"uav": 5, "step": 55},
+    ]
+
+
+def test_a_uav_that_fails_while_out_stays_out() -> None:
+    seed = 0
+    s = load_scenario("paper", steps=50, failures=[(3, 30)], outages=[(6, 20, 40), (1, 25, 35)])
+    assert failure_schedule(s, seed)[30] == [0, 2, 6]  # UAV 6 fails while it is out
+    flown = run(fly(s, "iapf", seed))
+    assert flown.summary == simulated(s, "iapf", seed)
+    summary = json.loads(flown.summary)
+    assert summary["rejoins"] == [{"uav": 1, "step": 35}]  # UAV 1 only
+    assert summary["curves"]["alive"][-1] == 7
 
 
 def test_a_vehicle_reporting_itself_dead_is_out_from_that_step() -> None:
