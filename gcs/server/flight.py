@@ -35,10 +35,11 @@ from gcs.mission import MissionLog, StepReport
 from gcs.server.collect import StepCollector
 from gcs.server.geo import prior_latlon
 from gcs.server.rejoin import RelayHistory
-from gcs.server.roster import DropReason, Roster
+from gcs.server.roster import DropReason, Roster, key_name
 from gcs.server.validate import ReportCheck
 from protocol.geo import GridGeo, scenario_geo
 from protocol.messages import MissionStart, PrivateMessage, TargetPrior
+from protocol.networks import SwarmLayout
 from protocol.peerlog import escape
 from protocol.states import PLANNER_NAMES, AssignmentState, Planner
 from scenarios.load import scenario_hash
@@ -79,7 +80,18 @@ class MissionPlan:
     mission_id: int
     """Echoed by every message of this run."""
     first_sysid: int
-    """System id of UAV 0."""
+    """System id of UAV 0 (and of every network's first UAV)."""
+    network_size: int | None = None
+    """UAVs per MAVLink network (None: as many as the system ids allow)."""
+
+    @property
+    def layout(self) -> SwarmLayout:
+        """Which network and system id each UAV has."""
+        return SwarmLayout(
+            uav_count=self.scenario.uavs.count,
+            first_sysid=self.first_sysid,
+            network_size=self.network_size,
+        )
 
     @classmethod
     def make(
@@ -89,6 +101,7 @@ class MissionPlan:
         seed: int,
         *,
         first_sysid: int = 1,
+        network_size: int | None = None,
         mission_id: int | None = None,
     ) -> MissionPlan:
         """A plan with a fresh random mission id unless one is given."""
@@ -100,6 +113,7 @@ class MissionPlan:
             seed=seed,
             mission_id=secrets.randbits(32) if mission_id is None else mission_id,
             first_sysid=first_sysid,
+            network_size=network_size,
         )
 
     def announcement(self) -> MissionStart:
@@ -112,6 +126,7 @@ class MissionPlan:
             scenario_hash=bytes.fromhex(scenario_hash(self.scenario)),
             uav_count=self.scenario.uavs.count,
             first_sysid=self.first_sysid,
+            network_size=self.layout.size,
         )
 
     def prior_messages(self, geo: GridGeo) -> tuple[TargetPrior, ...]:
@@ -149,9 +164,9 @@ class Flight:
         self.history = RelayHistory()
         """The relays of past steps a returning vehicle needs."""
         self.rejoin_bundles: dict[int, list[PrivateMessage]] = {}
-        """System id -> the HLAPF_REJOIN bundle of a vehicle re-admitted at this step."""
+        """Vehicle key -> the HLAPF_REJOIN bundle of a vehicle re-admitted at this step."""
         self.geo = scenario_geo(s)
-        self.roster = Roster(s.uavs.count, plan.first_sysid)
+        self.roster = Roster(s.uavs.count, plan.first_sysid, plan.network_size)
         self.log = MissionLog(s, plan.planner, plan.seed)
         self.start = plan.announcement()
         self.priors = plan.prior_messages(self.geo)
@@ -251,7 +266,7 @@ class Flight:
         if uav is not None and self.started and self.rejoin and self.roster.may_return(uav):
             if uav not in self.returning:
                 self.returning.add(uav)
-                _log.warning("system id %d is back: re-admitted at the next step", sysid)
+                _log.warning("%s is back: re-admitted at the next step", key_name(sysid))
                 self.changed.set()
             return
         self._stays_out(sysid, "is back")
@@ -271,8 +286,8 @@ class Flight:
         else:
             why = f"it left as {out.reason.value}, for good"
         _log.warning(
-            "system id %d %s, but left the mission at step %d (%s); it stays out: %s",
-            sysid,
+            "%s %s, but left the mission at step %d (%s); it stays out: %s",
+            key_name(sysid),
             what,
             out.step,
             out.reason.value,
@@ -287,9 +302,9 @@ class Flight:
         if out is None:
             return False
         _log.warning(
-            "UAV %d (system id %d) leaves the mission at step %d: %s%s",
+            "UAV %d (%s) leaves the mission at step %d: %s%s",
             uav,
-            out.sysid,
+            key_name(out.sysid),
             step,
             reason.value,
             f" ({escape(detail)})" if detail else "",

@@ -31,8 +31,8 @@ from typing import TYPE_CHECKING
 
 from gcs.mission import StepReport
 from gcs.server.relay import Relays
-from gcs.server.roster import DropReason
-from protocol.messages import PrivateMessage, Rejoin
+from gcs.server.roster import DropReason, key_name, key_sysid
+from protocol.messages import PrivateMessage, Rejoin, SwarmState
 from scenarios.failures import OutageSchedule
 
 if TYPE_CHECKING:  # the flight holds a RelayHistory: no import cycle at run time
@@ -69,9 +69,9 @@ class RelayHistory:
             del self._steps[s]
 
     def bundle(
-        self, *, mission_id: int, step: int, out_step: int, last: StepReport, sysid: int
+        self, *, mission_id: int, step: int, out_step: int, last: StepReport, key: int
     ) -> list[PrivateMessage] | None:
-        """What vehicle `sysid`, out since `out_step`, needs to fly `step`; None if a step's
+        """What vehicle `key`, out since `out_step`, needs to fly `step`; None if a step's
         relays are no longer held.
 
         `last` is its report as recorded while it was out (its cell and heading).
@@ -83,7 +83,7 @@ class RelayHistory:
             Rejoin(
                 mission_id=mission_id,
                 step=step,
-                vehicle_id=sysid,
+                vehicle_id=key_sysid(key),
                 out_step=out_step,
                 cell_x=last.cell[0],
                 cell_y=last.cell[1],
@@ -118,24 +118,24 @@ def admit(station: Station, flight: Flight, step: int, outages: OutageSchedule) 
     admitted = []
     for uav in wanted:
         out = f.roster.dropout(uav)
-        sysid = f.roster.sysid(uav)
-        link = station.fleet.get(sysid)
+        key = f.roster.sysid(uav)
+        link = station.fleet.get(key)
         if out is None or not f.roster.may_return(uav) or link is None or not link.connected:
             continue
         missing = [s for s in range(out.step - 1, step - 1) if s not in f.history]
         if missing:
             _log.warning(
-                "system id %d is back, but the relays of step %d are no longer held: it stays out",
-                sysid,
+                "%s is back, but the relays of step %d are no longer held: it stays out",
+                key_name(key),
                 missing[0],
             )
             continue
         f.roster.readmit(uav, step)
         admitted.append(uav)
         _log.warning(
-            "UAV %d (system id %d) is in the mission again from step %d (out since step %d)",
+            "UAV %d (%s) is in the mission again from step %d (out since step %d)",
             uav,
-            sysid,
+            key_name(key),
             step,
             out.step,
         )
@@ -145,36 +145,43 @@ def admit(station: Station, flight: Flight, step: int, outages: OutageSchedule) 
 def relay_step(station: Station, flight: Flight, relays: Relays, admitted: Sequence[int]) -> Relays:
     """The relays of a recorded step as they go out, and the bundles of those re-admitted.
 
-    The positions of the UAVs `admit` took back for the next step are alive;
+    The states of the UAVs `admit` took back for the next step are alive;
     the relays join the history, each re-admitted UAV is sent its HLAPF_REJOIN
     bundle (resent by `resend` until its report is in), and the history keeps
     what a UAV that may still come back needs.
     """
     f = flight
-    back = {f.roster.sysid(u) for u in admitted}
-    if back:
-        positions = tuple(
-            replace(p, alive=True) if p.vehicle_id in back else p for p in relays.positions
-        )
-        relays = replace(relays, positions=positions)
+    if admitted:
+        relays = replace(relays, states=tuple(_alive_again(s, admitted) for s in relays.states))
     f.history.add(relays)
     step = relays.step + 1
     for uav in admitted:
-        sysid = f.roster.sysid(uav)
+        key = f.roster.sysid(uav)
         came = next(d for d in reversed(f.roster.dropouts) if d.uav == uav and d.back == step)
         bundle = f.history.bundle(
             mission_id=f.plan.mission_id,
             step=step,
             out_step=came.step,
             last=f.last[uav],
-            sysid=sysid,
+            key=key,
         )
         assert bundle is not None, "admit checked that the relays were held"
-        f.rejoin_bundles[sysid] = bundle
-        station.send_bundle([sysid], bundle)
+        f.rejoin_bundles[key] = bundle
+        station.send_bundle([key], bundle)
     needed = [d.step - 1 for d in f.roster.returnable()]
     f.history.forget_before(min(needed, default=relays.step))
     return relays
+
+
+def _alive_again(state: SwarmState, uavs: Sequence[int]) -> SwarmState:
+    """`state` with `uavs` alive (those of them it describes)."""
+    mine = [u for u in uavs if u in state.uavs]
+    if not mine:
+        return state
+    alive = list(state.alive)
+    for u in mine:
+        alive[u - state.first_uav] = True
+    return replace(state, alive=tuple(alive))
 
 
 def resend(
@@ -183,7 +190,7 @@ def resend(
     """Resend a step's relays and tick to the late `pending`; a returning one gets its
     whole HLAPF_REJOIN bundle again instead (a part of it may have been lost)."""
     bundles = flight.rejoin_bundles
-    station.send_bundle([s for s in pending if s not in bundles], messages)
-    for sysid in pending:
-        if sysid in bundles:
-            station.send_bundle([sysid], bundles[sysid])
+    station.send_bundle([k for k in pending if k not in bundles], messages)
+    for key in pending:
+        if key in bundles:
+            station.send_bundle([key], bundles[key])

@@ -24,7 +24,7 @@ def test_module_has_private_and_common_messages() -> None:
         "HLAPF_TICK": 60103,
         "HLAPF_MISSION_START": 60104,
         "HLAPF_TARGET_PRIOR": 60105,
-        "HLAPF_SWARM_POSITION": 60106,
+        "HLAPF_SWARM_STATE": 60107,
         "HLAPF_REJOIN": 60110,
     }
     assert set(private.values()) == encoding.PRIVATE_MESSAGE_IDS
@@ -61,7 +61,7 @@ def test_pack_parse_round_trip_and_sequence() -> None:
     rx = codec.make_mavlink(1, 1)
     first = codec.pack(tx, m.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
     second = codec.pack(
-        tx, m.MAVLink_hlapf_tick_message(step=7, mission_id=9, positions=0, detections=0, threats=0)
+        tx, m.MAVLink_hlapf_tick_message(step=7, mission_id=9, states=0, detections=0, threats=0)
     )
     assert first[0] == 0xFD  # MAVLink 2 magic
     msgs = rx.parse_buffer(first + second)
@@ -112,6 +112,29 @@ def test_build_is_cached(tmp_path: Path) -> None:
     assert codec.build_codec(tmp_path) == path
     assert path.stat().st_mtime_ns == mtime
     assert not list(tmp_path.glob(".build-*"))
+    assert codec.bytecode_path(path).is_file()
+
+
+def test_the_bytecode_is_written_whatever_pythondontwritebytecode_says(tmp_path: Path) -> None:
+    """A process loads the compiled codec (0.03 s) rather than compiling 1.8 MB (0.3 s)."""
+    path = codec.build_codec(tmp_path)
+    compiled = codec.bytecode_path(path)
+    compiled.unlink()  # a cache written before the bytecode was
+    script = (
+        "from protocol import codec; import sys; m = codec.mavlink_module(); "
+        "print(type(m.__loader__).__name__)"
+    )
+    env = {
+        "HLAPF_MAVLINK_CACHE_DIR": str(tmp_path),
+        "PYTHONPATH": str(REPO_ROOT),
+        "PYTHONDONTWRITEBYTECODE": "1",
+    }
+    done = subprocess.run(
+        [sys.executable, "-c", script], env=env, cwd=REPO_ROOT, capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr
+    assert compiled.is_file()
+    assert done.stdout.strip() == "SourcelessFileLoader"
 
 
 def test_concurrent_builds_agree(tmp_path: Path) -> None:
@@ -136,7 +159,7 @@ def test_concurrent_builds_agree(tmp_path: Path) -> None:
     assert len(list(tmp_path.glob("hlapf_mavlink_*.py"))) == 1
     assert not list(tmp_path.glob(".build-*"))
     source = Path(paths.pop()).read_text(encoding="utf-8")
-    assert "MAVLINK_MSG_ID_HLAPF_SWARM_POSITION = 60106" in source
+    assert "MAVLINK_MSG_ID_HLAPF_SWARM_STATE = 60107" in source
 
 
 def test_python_enums_match_the_dialect() -> None:
@@ -164,10 +187,10 @@ def test_wire_format_is_pinned() -> None:
         60100: (13, 19),
         60101: (54, 35),
         60102: (242, 29),
-        60103: (39, 14),
-        60104: (150, 51),
+        60103: (241, 14),
+        60104: (49, 53),
         60105: (117, 48),
-        60106: (74, 19),
+        60107: (231, 227),
         60110: (231, 18),
     }
     actual = {
