@@ -1,0 +1,153 @@
+"""A vehicle SIGSTOPped past the link timeout is re-admitted, and the run is `gcs simulate`'s.
+
+Real `vehicles run` processes, one per vehicle, and a real `gcs serve`. One
+vehicle is stopped (SIGSTOP) mid-mission: it falls silent, the ground station
+declares it lost after the link timeout and flies on without it; it is
+continued (SIGCONT), heartbeats again and is re-admitted at the next step with
+the relays it missed. The steps at which it was lost and back are the ground
+station's (serve.json); `gcs simulate --outage UAV@STEP:BACK` with them must
+print the summary `gcs serve --json` printed (but for the scenario's hash,
+which holds the outage).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from gcs.server.spawn import vehicles_executable
+
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(180)]
+
+UAVS = 4
+STOPPED = 3
+"""System id of the vehicle stopped (UAV 2)."""
+SCENARIO = ["--scenario", "paper", "--uavs", str(UAVS), "--steps", "1500", "--seed", "7"]
+LINK_TIMEOUT_S = 1.0
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def gcs_command() -> list[str]:
+    beside = Path(sys.executable).with_name("gcs")
+    return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
+
+
+@pytest.fixture
+def vehicles(tmp_path: Path) -> Iterator[tuple[int, dict[int, subprocess.Popen[bytes]]]]:
+    port = free_udp_port()
+    procs: dict[int, subprocess.Popen[bytes]] = {}
+    for sysid in range(1, UAVS + 1):
+        log = (tmp_path / f"vehicle-{sysid}.log").open("wb")
+        procs[sysid] = subprocess.Popen(
+            [
+                *vehicles_executable(),
+                "run",
+                "--sysid",
+                str(sysid),
+                *SCENARIO[:6],
+                "--gcs",
+                f"udpout:127.0.0.1:{port}",
+                "--log-level",
+                "warning",
+            ],
+            stdout=log,
+            stderr=log,
+            start_new_session=True,
+        )
+        log.close()
+    try:
+        yield port, procs
+    finally:
+        for p in procs.values():
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(p.pid, signal.SIGCONT)
+                os.killpg(p.pid, signal.SIGKILL)
+            p.wait(timeout=10)
+
+
+def wait_for(path: Path, text: str, proc: subprocess.Popen[bytes], timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while text not in path.read_text():
+        assert proc.poll() is None, f"gcs serve exited before {text!r}:\n{path.read_text()}"
+        assert time.monotonic() < deadline, f"no {text!r}:\n{path.read_text()}"
+        time.sleep(0.01)
+
+
+def test_a_vehicle_stopped_past_the_link_timeout_is_readmitted_as_simulate_says(
+    vehicles: tuple[int, dict[int, subprocess.Popen[bytes]]], tmp_path: Path
+) -> None:
+    port, procs = vehicles
+    err_path = tmp_path / "gcs.err"
+    out_path = tmp_path / "gcs.out"
+    with err_path.open("wb") as err, out_path.open("wb") as out:
+        gcs = subprocess.Popen(
+            [
+                *gcs_command(),
+                "serve",
+                "--listen",
+                f"udpin:127.0.0.1:{port}",
+                *SCENARIO[2:],
+                "--expect",
+                str(UAVS),
+                "--link-timeout",
+                str(LINK_TIMEOUT_S),
+                "--no-takeoff",
+                "--out",
+                str(tmp_path / "run"),
+                "--json",
+            ],
+            stdout=out,
+            stderr=err,
+            start_new_session=True,
+        )
+    try:
+        wait_for(err_path, f"{UAVS} vehicle(s) present", gcs, 60)
+        time.sleep(1.0)  # the announcement, the priors, some steps
+        os.kill(procs[STOPPED].pid, signal.SIGSTOP)
+        wait_for(err_path, f"UAV {STOPPED - 1} (system id {STOPPED}) leaves the mission", gcs, 30)
+        time.sleep(0.3)  # the others fly on without it
+        os.kill(procs[STOPPED].pid, signal.SIGCONT)
+        assert gcs.wait(timeout=120) == 0, err_path.read_text()
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(gcs.pid, signal.SIGKILL)
+    log = err_path.read_text()
+    assert f"system id {STOPPED} is back: re-admitted at the next step" in log, log
+    record = json.loads((tmp_path / "run" / "serve.json").read_text())
+    (out,) = record["dropouts"]
+    assert (out["uav"], out["reason"]) == (STOPPED - 1, "lost"), out
+    assert out["back"] is not None and out["back"] > out["step"] >= 1, out
+    served = json.loads(out_path.read_text())
+    assert served["rejoins"] == [{"uav": STOPPED - 1, "step": out["back"]}]
+    assert served["failures"] == [{"uav": STOPPED - 1, "step": out["step"]}]
+    simulated = subprocess.run(
+        [
+            *gcs_command(),
+            "simulate",
+            *SCENARIO,
+            "--outage",
+            f"{STOPPED - 1}@{out['step']}:{out['back']}",
+            "--json",
+        ],
+        capture_output=True,
+        check=True,
+        timeout=120,
+    )
+    want = json.loads(simulated.stdout)
+    assert served.pop("scenario_hash") != want.pop("scenario_hash")  # the outage is in it
+    assert served == want
