@@ -73,7 +73,7 @@ class FailsafeParams:
     3 parachute (none fitted: nothing), 4 AUTO, 5 AUTOLAND (none: RTL)."""
     long_timeout_s: float = 60.0
     """FS_LONG_TIMEOUT, seconds: how long a vehicle holds its mission for a ground station
-    that may come back (`gcs serve --resume`)."""
+    that may come back."""
 
 
 @dataclass(frozen=True, slots=True)
