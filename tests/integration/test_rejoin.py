@@ -31,7 +31,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.timeout(180)]
 
 UAVS = 4
 STOPPED = 3
-"""System id of the vehicle stopped (UAV 2)."""
+"""System id of the vehicle process stopped (UAV 2, and UAV 3 when it holds two)."""
 SCENARIO = ["--scenario", "paper", "--uavs", str(UAVS), "--steps", "1500", "--seed", "7"]
 LINK_TIMEOUT_S = 1.0
 
@@ -47,11 +47,16 @@ def gcs_command() -> list[str]:
     return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
 
 
-@pytest.fixture
-def vehicles(tmp_path: Path) -> Iterator[tuple[int, dict[int, subprocess.Popen[bytes]]]]:
+@pytest.fixture(params=[1, 2], ids=["alone", "squadron"])
+def vehicles(
+    tmp_path: Path, request: pytest.FixtureRequest
+) -> Iterator[tuple[int, dict[int, subprocess.Popen[bytes]]]]:
+    """One process per vehicle, or the stopped one with its neighbour (`--count 2`: one
+    socket, one planner for both)."""
     port = free_udp_port()
     procs: dict[int, subprocess.Popen[bytes]] = {}
-    for sysid in range(1, UAVS + 1):
+    groups = [(1, 1), (2, 1), (3, 1), (4, 1)] if request.param == 1 else [(1, 1), (2, 1), (3, 2)]
+    for sysid, count in groups:
         log = (tmp_path / f"vehicle-{sysid}.log").open("wb")
         procs[sysid] = subprocess.Popen(
             [
@@ -59,6 +64,8 @@ def vehicles(tmp_path: Path) -> Iterator[tuple[int, dict[int, subprocess.Popen[b
                 "run",
                 "--sysid",
                 str(sysid),
+                "--count",
+                str(count),
                 *SCENARIO[:6],
                 "--gcs",
                 f"udpout:127.0.0.1:{port}",
@@ -128,20 +135,23 @@ def test_a_vehicle_stopped_past_the_link_timeout_is_readmitted_as_simulate_says(
             os.killpg(gcs.pid, signal.SIGKILL)
     log = err_path.read_text()
     assert f"system id {STOPPED} is back: re-admitted at the next step" in log, log
+    stopped = [STOPPED - 1] if STOPPED + 1 in procs else [STOPPED - 1, STOPPED]  # UAV indices
     record = json.loads((tmp_path / "run" / "serve.json").read_text())
-    (out,) = record["dropouts"]
-    assert (out["uav"], out["reason"]) == (STOPPED - 1, "lost"), out
-    assert out["back"] is not None and out["back"] > out["step"] >= 1, out
+    dropouts = record["dropouts"]
+    assert [(d["uav"], d["reason"]) for d in dropouts] == [(u, "lost") for u in stopped], log
+    for d in dropouts:
+        assert d["back"] is not None and d["back"] > d["step"] >= 1, d
     served = json.loads(out_path.read_text())
-    assert served["rejoins"] == [{"uav": STOPPED - 1, "step": out["back"]}]
-    assert served["failures"] == [{"uav": STOPPED - 1, "step": out["step"]}]
+    rejoins = sorted((d["back"], d["uav"]) for d in dropouts)
+    assert served["rejoins"] == [{"uav": u, "step": k} for k, u in rejoins]
+    assert served["failures"] == [{"uav": d["uav"], "step": d["step"]} for d in dropouts]
+    outages = [f"{d['uav']}@{d['step']}:{d['back']}" for d in dropouts]
     simulated = subprocess.run(
         [
             *gcs_command(),
             "simulate",
             *SCENARIO,
-            "--outage",
-            f"{STOPPED - 1}@{out['step']}:{out['back']}",
+            *(arg for o in outages for arg in ("--outage", o)),
             "--json",
         ],
         capture_output=True,

@@ -12,7 +12,7 @@ vehicles each on its own and for vehicles sharing a process
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -28,6 +28,7 @@ from protocol.messages import (
     Planner,
     PlannerStatus,
     PrivateMessage,
+    Rejoin,
     SwarmState,
     TargetDetection,
     TargetPrior,
@@ -36,6 +37,7 @@ from protocol.messages import (
     swarm_states,
 )
 from scenarios import Scenario, load_scenario, scenario_hash
+from scenarios.failures import failure_schedule
 from scenarios.priors import scenario_priors
 from scenarios.schema import START_HEADING
 from vehicles.mavlink.squadron import Squadron
@@ -290,3 +292,81 @@ def test_every_move_equals_the_simulator(planner: str, per_process: int) -> None
         tick = tick_after(k, relays)
     if planner == "hl-apf":
         assert result.assignments and result.releases and result.failures  # all exercised
+
+
+def test_a_squadron_rejoins_and_its_seat_failed_while_out_stays_down() -> None:
+    """UAVs 2 and 3 share a process that falls silent after step 9 (their outage, 10 to 20);
+    UAV 3 fails meanwhile (the seed's draw at 15). The ground station's HLAPF_REJOIN bundle
+    (the relays of steps 9..19, each with its tick) re-admits UAV 2 alone: every report
+    of step 20 on is the simulator's, UAV 3's not alive at the cell it was left in."""
+    out, back, fail_at = 10, 20, 15
+    scenario = load_scenario(
+        "paper",
+        uavs=4,
+        steps=40,
+        failures=[(1, fail_at)],
+        outages=[(2, out, back), (3, out, back)],
+    )
+    seed = next(s for s in range(200) if failure_schedule(scenario, s)[fail_at] == [3])
+    result = simulate(scenario, "hl-apf", seed)
+    assert result.rejoins == [(2, back)] and not result.uav_alive[back:, 3].any()
+    geo = scenario_geo(scenario)
+    headings = headings_of(scenario, result)
+    station = Station(scenario, processes(scenario, 2))
+    here, away = station.processes
+    start_mission(station, Planner.HL_APF, seed)
+
+    def relays_of(k: int) -> list[PrivateMessage]:
+        relays = sim_relays(scenario, result, k)
+        if k != back - 1:
+            return relays
+        # what the ground station relays before step `back`: UAV 2 alive again
+        return [
+            replace(r, alive=tuple(a or u == 2 for u, a in zip(r.uavs, r.alive, strict=True)))
+            if isinstance(r, SwarmState)
+            else r
+            for r in relays
+        ]
+
+    tick = Tick(step=0, mission_id=MISSION_ID, state_count=0, detection_count=0, threat_count=0)
+    for k in range(scenario.steps + 1):
+        live = [here] if out <= k < back else [here, away]
+        reports: dict[int, list[Any]] = {}
+        for process in live:
+            reports.update(station._deliver(process, encoding.to_mavlink(tick)))
+        assert len(reports) == 2 * len(live)
+        for sysid, replies in reports.items():
+            (status,) = [m for m in private(replies) if isinstance(m, PlannerStatus)]
+            assert status.step == k
+            assert (status.cell_x, status.cell_y) == tuple(result.uav_cells[k, sysid - 1]), k
+            assert status.alive == bool(result.uav_alive[k, sysid - 1]), (k, sysid)
+        if k == scenario.steps:
+            break
+        relays = relays_of(k)
+        for process in [here] if out - 1 <= k < back else [here, away]:
+            for relay in relays:
+                station._deliver(process, encoding.to_mavlink(relay))
+        if k == back - 1:
+            bundle: list[PrivateMessage] = [
+                Rejoin(
+                    mission_id=MISSION_ID,
+                    step=back,
+                    vehicle_id=3,
+                    out_step=out,
+                    cell_x=int(result.uav_cells[out - 1, 2, 0]),
+                    cell_y=int(result.uav_cells[out - 1, 2, 1]),
+                    heading_sector=int(headings[out - 1, 2]),
+                )
+            ]
+            for s in range(out - 1, back):
+                bundle += [*relays_of(s), tick_after(s, relays_of(s))]
+            for m in [*bundle, bundle[0]]:  # a resent REJOIN changes nothing
+                station._deliver(away, encoding.to_mavlink(m))
+        for a in result.assignments:
+            if a.step == k:
+                lat_e7, lon_e7 = geo.cell_to_e7(*a.centre_cell)
+                reposition = ardupilot.do_reposition(
+                    a.uav_id + 1, lat_e7=lat_e7, lon_e7=lon_e7, alt_m=scenario.uavs.altitude_m
+                )
+                assert station.command(a.uav_id + 1, reposition) == 0
+        tick = tick_after(k, relays)
