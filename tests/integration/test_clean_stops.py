@@ -13,13 +13,13 @@ import contextlib
 import os
 import signal
 import subprocess
-import sys
 import time
 import uuid
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import pytest
+from tools import gcs_command
 
 from gcs.server.spawn import vehicles_executable
 
@@ -27,11 +27,6 @@ pytestmark = [pytest.mark.integration, pytest.mark.timeout(90)]
 
 GONE_WITHIN_S = 3.0
 """The issue's bound: no process of the mission three seconds after the signal."""
-
-
-def gcs_command() -> list[str]:
-    beside = Path(sys.executable).with_name("gcs")
-    return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
 
 
 def marked(marker: str) -> list[int]:

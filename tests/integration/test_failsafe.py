@@ -13,14 +13,13 @@ import asyncio
 import contextlib
 import os
 import signal
-import socket
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from tools import free_udp_port, gcs_command
 
 from gcs.server.spawn import vehicles_executable
 from protocol import codec
@@ -36,17 +35,6 @@ UAVS = 3
 SHORT_S = 2.0
 LONG_S = 7.0
 SCENARIO = ["--scenario", "paper", "--uavs", str(UAVS), "--steps", "100000"]
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def gcs_command() -> list[str]:
-    beside = Path(sys.executable).with_name("gcs")
-    return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
 
 
 @pytest.fixture

@@ -16,14 +16,13 @@ import contextlib
 import json
 import os
 import signal
-import socket
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from tools import free_udp_port, gcs_command
 
 from gcs.server.spawn import vehicles_executable
 
@@ -34,17 +33,6 @@ STOPPED = 3
 """System id of the vehicle process stopped (UAV 2, and UAV 3 when it holds two)."""
 SCENARIO = ["--scenario", "paper", "--uavs", str(UAVS), "--steps", "1500", "--seed", "7"]
 LINK_TIMEOUT_S = 1.0
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def gcs_command() -> list[str]:
-    beside = Path(sys.executable).with_name("gcs")
-    return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
 
 
 @pytest.fixture(params=[1, 2], ids=["alone", "squadron"])

@@ -7,12 +7,15 @@ program is looked for beside the running interpreter first, then on PATH.
 A test whose program is missing skips, unless HLAPF_REQUIRE_TOOLS names it
 (comma-separated; `scripts/test` sets `mavproxy.py`): then it runs and fails,
 so that a broken set-up cannot pass as a green run with skips.
+
+Also the project's own programs (`gcs_command`) and a free port to give them.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+import socket
 import sys
 from pathlib import Path
 
@@ -35,3 +38,16 @@ def required_tools() -> set[str]:
 def skip_without(path: str | None, name: str) -> bool:
     """True when a test needing `name` (found at `path`) should skip: missing and not required."""
     return path is None and name not in required_tools()
+
+
+def gcs_command() -> list[str]:
+    """The installed `gcs` beside the interpreter (`python -m gcs` without one)."""
+    beside = Path(sys.executable).with_name("gcs")
+    return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
+
+
+def free_udp_port() -> int:
+    """A UDP port of 127.0.0.1 free a moment ago."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])

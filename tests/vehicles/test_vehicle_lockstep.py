@@ -224,6 +224,19 @@ def sim_relays(scenario: Scenario, result: RunResult, k: int) -> list[PrivateMes
     return relays
 
 
+def assign(station: Station, result: RunResult, k: int) -> None:
+    """The cloud server's assignments of step k, as DO_REPOSITION, each acknowledged."""
+    scenario = station.scenario
+    geo = scenario_geo(scenario)
+    for a in result.assignments:
+        if a.step == k:
+            lat_e7, lon_e7 = geo.cell_to_e7(*a.centre_cell)
+            reposition = ardupilot.do_reposition(
+                a.uav_id + 1, lat_e7=lat_e7, lon_e7=lon_e7, alt_m=scenario.uavs.altitude_m
+            )
+            assert station.command(a.uav_id + 1, reposition) == 0
+
+
 def tick_after(k: int, relays: list[PrivateMessage]) -> Tick:
     return Tick(
         step=k + 1,
@@ -243,7 +256,6 @@ def test_every_move_equals_the_simulator(planner: str, per_process: int) -> None
     seed = 3
     result = simulate(scenario, planner, seed)
     n = scenario.uavs.count
-    geo = scenario_geo(scenario)
     station = Station(scenario, processes(scenario, per_process))
     start_mission(station, PLANNERS[planner], seed)
     failures = {(u, k) for u, k in result.failures}
@@ -282,13 +294,7 @@ def test_every_move_equals_the_simulator(planner: str, per_process: int) -> None
         relays = sim_relays(scenario, result, k)
         for relay in relays:
             station.broadcast(relay)
-        for a in result.assignments:
-            if a.step == k:
-                lat_e7, lon_e7 = geo.cell_to_e7(*a.centre_cell)
-                reposition = ardupilot.do_reposition(
-                    a.uav_id + 1, lat_e7=lat_e7, lon_e7=lon_e7, alt_m=scenario.uavs.altitude_m
-                )
-                assert station.command(a.uav_id + 1, reposition) == 0
+        assign(station, result, k)
         tick = tick_after(k, relays)
     if planner == "hl-apf":
         assert result.assignments and result.releases and result.failures  # all exercised
@@ -310,7 +316,6 @@ def test_a_squadron_rejoins_and_its_seat_failed_while_out_stays_down() -> None:
     seed = next(s for s in range(200) if failure_schedule(scenario, s)[fail_at] == [3])
     result = simulate(scenario, "hl-apf", seed)
     assert result.rejoins == [(2, back)] and not result.uav_alive[back:, 3].any()
-    geo = scenario_geo(scenario)
     headings = headings_of(scenario, result)
     station = Station(scenario, processes(scenario, 2))
     here, away = station.processes
@@ -362,11 +367,5 @@ def test_a_squadron_rejoins_and_its_seat_failed_while_out_stays_down() -> None:
                 bundle += [*relays_of(s), tick_after(s, relays_of(s))]
             for m in [*bundle, bundle[0]]:  # a resent REJOIN changes nothing
                 station._deliver(away, encoding.to_mavlink(m))
-        for a in result.assignments:
-            if a.step == k:
-                lat_e7, lon_e7 = geo.cell_to_e7(*a.centre_cell)
-                reposition = ardupilot.do_reposition(
-                    a.uav_id + 1, lat_e7=lat_e7, lon_e7=lon_e7, alt_m=scenario.uavs.altitude_m
-                )
-                assert station.command(a.uav_id + 1, reposition) == 0
+        assign(station, result, k)
         tick = tick_after(k, relays)
