@@ -221,7 +221,7 @@ def test_vehicles_run_stops_on_every_stop_signal(
         tmp_path,
     )
     started.append(run)
-    run.wait_for("vehicle 2 on udpout")
+    run.wait_for("vehicle 1..2 on udpout")
     run.signal_and_wait_gone(signum)
     assert run.proc.wait(timeout=5) == 0
-    assert "vehicle 2 stopped" in run.err.read_text()
+    assert "vehicle 1..2 stopped" in run.err.read_text()

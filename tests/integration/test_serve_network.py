@@ -32,6 +32,7 @@ from gcs.server.flight import Flight
 from gcs.server.roster import DropReason
 from gcs.server.serve import ServeOutcome, serve
 from gcs.server.spawn import vehicles_executable
+from gcs.sim import simulate
 from protocol import codec
 from protocol.tlog import read_tlog
 from scenarios import load_scenario
@@ -354,9 +355,12 @@ def test_killing_four_of_ten_at_step_100_is_the_papers_robustness_run(
 
 
 @pytest.mark.timeout(120)
-def test_a_stopped_vehicle_is_lost_and_stays_out_when_it_comes_back(
-    procs: Processes, caplog: pytest.LogCaptureFixture
+@pytest.mark.parametrize("rejoin", [True, False], ids=["rejoin", "no-rejoin"])
+def test_a_stopped_vehicle_is_lost_and_readmitted_when_it_comes_back(
+    procs: Processes, caplog: pytest.LogCaptureFixture, rejoin: bool
 ) -> None:
+    """SIGSTOP after step 20, SIGCONT after step 30: lost from 21, in again from 31, and the
+    run is the simulator's with that outage; with rejoins off it stays out."""
     s, args = loaded("--uavs", "4", "--steps", "60")
     started: dict[int, subprocess.Popen[bytes]] = {}
 
@@ -376,13 +380,22 @@ def test_a_stopped_vehicle_is_lost_and_stays_out_when_it_comes_back(
             1,
             started=started,
             link_timeout_s=3.0,
+            rejoin=rejoin,
             observers=[AtStep(20, stop), AtStep(30, resume)],
         )
     result = json.loads(summary(out))
     assert result["failures"] == [{"uav": 2, "step": 21}]
-    assert result["curves"]["alive"][20:23] == [4, 3, 3] and result["curves"]["alive"][-1] == 3
-    assert "system id 3 is back" in caplog.text and "stays out" in caplog.text
-    assert started[2].poll() is None  # alive again, but out of the mission
+    assert started[2].poll() is None
+    if not rejoin:
+        assert result["curves"]["alive"][20:23] == [4, 3, 3] and result["curves"]["alive"][-1] == 3
+        assert "system id 3 is back" in caplog.text and "rejoins are off" in caplog.text
+        return
+    assert result["rejoins"] == [{"uav": 2, "step": 31}]
+    assert "system id 3 is back: re-admitted at the next step" in caplog.text
+    want = simulate(load_scenario("paper", uavs=4, steps=60, outages=[(2, 21, 31)]), "hl-apf", 1)
+    expected = want.summary()
+    assert result.pop("scenario_hash") != expected.pop("scenario_hash")
+    assert result == json.loads(json.dumps(expected))
 
 
 @pytest.mark.timeout(120)
