@@ -109,7 +109,7 @@ def admit(station: Station, flight: Flight, step: int, outages: OutageSchedule) 
     The UAVs whose outage ends at `step` and those whose link came back
     meanwhile (`Flight.returning`), if they may come back (`Roster.may_return`:
     not failed while out), their link is up, and the relays they missed are
-    still held. Each is re-admitted (`Roster.readmit`); `send_bundles` then
+    still held. Each is re-admitted (`Roster.readmit`); `relay_step` then
     sends it what it needs, once the relays of `step - 1` are in the history.
     """
     f = flight
