@@ -19,6 +19,7 @@ from protocol.messages import (
     MissionStart,
     PlannerStatus,
     PrivateMessage,
+    Rejoin,
     SwarmState,
     TargetDetection,
     TargetPrior,
@@ -40,7 +41,7 @@ NO_GOAL = 65535
 ALIVE_BIT = 8
 """HLAPF_SWARM_STATE ``state``: bit 3 alive, bits 0-2 the heading sector."""
 
-PRIVATE_MESSAGE_IDS = range(60100, 60108)
+PRIVATE_MESSAGE_IDS = frozenset({*range(60100, 60106), 60107, 60110})
 """Message ids of the dialect's private messages."""
 
 
@@ -140,6 +141,16 @@ def to_mavlink(message: PrivateMessage) -> codec.MavlinkMessage:
                     for h, a in zip(message.headings, message.alive, strict=True)
                 ]
                 + pad,
+            )
+        case Rejoin():
+            return m.MAVLink_hlapf_rejoin_message(
+                mission_id=message.mission_id,
+                step=message.step,
+                vehicle_id=message.vehicle_id,
+                out_step=message.out_step,
+                cell_x=message.cell_x,
+                cell_y=message.cell_y,
+                heading=int(message.heading_sector),
             )
     raise TypeError(f"not a private message: {message!r}")  # pragma: no cover
 
@@ -245,6 +256,18 @@ def _swarm_state(msg: Any) -> SwarmState:
     )
 
 
+def _rejoin(msg: Any) -> Rejoin:
+    return Rejoin(
+        mission_id=msg.mission_id,
+        step=msg.step,
+        vehicle_id=msg.vehicle_id,
+        out_step=msg.out_step,
+        cell_x=msg.cell_x,
+        cell_y=msg.cell_y,
+        heading_sector=msg.heading,
+    )
+
+
 _DECODERS: dict[str, Callable[[Any], PrivateMessage]] = {
     "HLAPF_TARGET_DETECTION": _target_detection,
     "HLAPF_THREAT_DETECTION": _threat_detection,
@@ -253,6 +276,7 @@ _DECODERS: dict[str, Callable[[Any], PrivateMessage]] = {
     "HLAPF_MISSION_START": _mission_start,
     "HLAPF_TARGET_PRIOR": _target_prior,
     "HLAPF_SWARM_STATE": _swarm_state,
+    "HLAPF_REJOIN": _rejoin,
 }
 
 

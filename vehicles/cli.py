@@ -26,6 +26,11 @@ from protocol.connection import ConnectionSpec, ConnectionStringError, LinkMode,
 from protocol.networks import SwarmLayout
 from protocol.signing import SigningKey, SigningKeyError, key_file_is_private, read_key
 from scenarios import Scenario, ScenarioError, load_scenario
+from scenarios.failures import parse_outage
+from vehicles.mavlink.failsafe import FailsafeParams
+
+FAILSAFE_DEFAULTS = FailsafeParams()
+"""The ground-station failsafe's defaults (FS_* parameters of the simulated vehicles)."""
 
 PROG = "vehicles"
 GCS_SYSID = 255
@@ -63,6 +68,13 @@ def _add_scenario_options(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="N@STEP",
         help="UAV failures, as given to the ground station (part of the scenario's hash)",
+    )
+    g.add_argument(
+        "--outage",
+        action="append",
+        default=[],
+        metavar="UAV@STEP:BACK",
+        help="UAV outages, as given to the ground station (part of the scenario's hash)",
     )
 
 
@@ -259,6 +271,27 @@ def _add_attach(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         action="store_true",
         help="leave the airspeed alone (no DO_CHANGE_SPEED each step)",
     )
+    c.add_argument(
+        "--fs-short-timeout",
+        type=float,
+        default=FAILSAFE_DEFAULTS.short_timeout_s,
+        metavar="S",
+        help="ground station silent this long: the autopilot is put in CIRCLE (default "
+        f"{FAILSAFE_DEFAULTS.short_timeout_s:g})",
+    )
+    c.add_argument(
+        "--fs-long-timeout",
+        type=float,
+        default=FAILSAFE_DEFAULTS.long_timeout_s,
+        metavar="S",
+        help="silent this long: RTL, and the mission is given up (default "
+        f"{FAILSAFE_DEFAULTS.long_timeout_s:g})",
+    )
+    c.add_argument(
+        "--no-gcs-failsafe",
+        action="store_true",
+        help="leave the autopilot alone when the ground station falls silent",
+    )
     c.add_argument("--tlog", type=Path, metavar="PATH", help="write the traffic here")
     _add_signing_option(c)
     c.add_argument(
@@ -307,6 +340,16 @@ def _failures(texts: list[str]) -> list[tuple[int, int]]:
     return out
 
 
+def _outages(texts: list[str]) -> list[tuple[int, int, int]]:
+    out = []
+    for text in texts:
+        try:
+            out.append(parse_outage(text))
+        except ValueError as exc:
+            raise UsageError(f"--outage {exc}") from None
+    return out
+
+
 def load_args_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario the options describe (UsageError on a bad one)."""
     for name in ("uavs", "steps"):
@@ -320,6 +363,7 @@ def load_args_scenario(args: argparse.Namespace) -> Scenario:
             uavs=args.uavs,
             steps=args.steps,
             failures=_failures(args.fail),
+            outages=_outages(args.outage),
         )
     except (ScenarioError, OSError) as exc:
         raise UsageError(str(exc)) from None
@@ -472,6 +516,8 @@ def _spawn(args: argparse.Namespace) -> int:
             scenario_args += [f"--{name}", str(getattr(args, name))]
     for text in args.fail:
         scenario_args += ["--fail", text]
+    for text in args.outage:
+        scenario_args += ["--outage", text]
     plan = SpawnPlan(
         layout=layout,
         per_process=args.per_process,
@@ -507,6 +553,12 @@ def _attach(args: argparse.Namespace) -> int:
         raise UsageError(f"--position-rate must be in (0, 50] Hz, got {args.position_rate}")
     if not args.ready_timeout > 0:
         raise UsageError(f"--ready-timeout must be > 0, got {args.ready_timeout}")
+    for flag, value, top in (
+        ("--fs-short-timeout", args.fs_short_timeout, 100.0),
+        ("--fs-long-timeout", args.fs_long_timeout, 300.0),
+    ):
+        if not 1.0 <= value <= top:  # FS_SHORT_TIMEOUT's and FS_LONG_TIMEOUT's ranges
+            raise UsageError(f"{flag} must be in 1..{top:g} s, got {value}")
     for flag, speed in (("--min-speed", args.min_speed), ("--max-speed", args.max_speed)):
         if speed is not None and not 0 < speed < 1000:
             raise UsageError(f"{flag} must be in (0, 1000) m/s, got {speed}")
@@ -524,6 +576,12 @@ def _attach(args: argparse.Namespace) -> int:
             speed_control=not args.no_speed_control,
             min_speed_m_s=args.min_speed,
             max_speed_m_s=args.max_speed,
+            failsafe=replace(
+                FAILSAFE_DEFAULTS,
+                enabled=0 if args.no_gcs_failsafe else 1,
+                short_timeout_s=args.fs_short_timeout,
+                long_timeout_s=args.fs_long_timeout,
+            ),
         )
     except ValueError as exc:  # e.g. --min-speed above --max-speed
         raise UsageError(str(exc)) from None

@@ -8,7 +8,6 @@ import contextlib
 import logging
 import math
 import secrets
-import signal
 import sys
 import time
 from collections.abc import Callable, Coroutine
@@ -35,11 +34,15 @@ from protocol.connection import ConnectionStringError, LinkMode, parse_connectio
 from protocol.link import Address
 from protocol.networks import MAX_VEHICLE_SYSID, SwarmLayout, key_name
 from protocol.peerlog import escape
+from protocol.processes import signal_name, stop_on_signals
 from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
 
 DEFAULT_LISTEN = "udpin:0.0.0.0:14550"
+STOP_DEADLINE_S = 2.0
+"""A stop signal ends `gcs serve` this soon at the latest; its vehicles are stopped by then
+(or die with it: the parent-death signal)."""
 SPAWN_LISTEN = "udpin:127.0.0.1:0"
 
 
@@ -126,6 +129,12 @@ def add_parser(sub: Any) -> None:
         default=5.0,
         metavar="S",
         help="a vehicle silent this long is lost (default: 5)",
+    )
+    g.add_argument(
+        "--no-rejoin",
+        action="store_true",
+        help="a lost vehicle that comes back stays out (default: re-admitted at the next "
+        "step, the swarm's knowledge sent again)",
     )
     g.add_argument(
         "--discovery-timeout",
@@ -249,6 +258,7 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         step_s=step_s,
         speedup=args.speedup,
         report_timeout_s=args.report_timeout,
+        rejoin=not args.no_rejoin,
         signing_key=signing_key_option(args.signing_key),
     )
 
@@ -278,6 +288,8 @@ def scenario_args(args: argparse.Namespace) -> list[str]:
         out += ["--set", text]
     for text in args.fail:
         out += ["--fail", text]
+    for text in args.outage:
+        out += ["--outage", text]
     return out
 
 
@@ -336,9 +348,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"gcs: error: mission aborted: {exc}", file=sys.stderr)
         print(f"records in {folder}", file=sys.stderr)
         return 1
-    except asyncio.CancelledError:  # SIGTERM cancelled the mission; the vehicles are stopped
-        print("gcs: terminated", file=sys.stderr)
-        return 128 + signal.SIGTERM
+    except StopSignalError as stop:  # the vehicles are stopped, the records are kept
+        if line is not None:
+            line.clear()
+        print(f"gcs: stopped by {signal_name(stop.signum)}", file=sys.stderr)
+        print(f"records in {folder}", file=sys.stderr)
+        return 128 + stop.signum
     finally:
         if line is not None:
             line.clear()
@@ -365,12 +380,18 @@ async def _serve(
 ) -> ServeOutcome:
     """The mission, with the spawned vehicles and the MQTT bridge (if any) around it.
 
-    SIGTERM cancels it like Ctrl-C, so the vehicles are stopped either way.
+    SIGINT, SIGTERM and SIGHUP (a closed terminal) cancel it, and the vehicles
+    are stopped either way (StopSignalError names the signal).
     """
     task = asyncio.current_task()
-    loop = asyncio.get_running_loop()
-    if task is not None:
-        loop.add_signal_handler(signal.SIGTERM, task.cancel)
+    stopped_by: list[int] = []
+
+    def on_signal(signum: int) -> None:
+        if task is not None:
+            stopped_by.append(signum)
+            task.cancel()
+
+    restore = stop_on_signals(asyncio.get_running_loop(), on_signal, deadline_s=STOP_DEADLINE_S)
     children: VehicleProcesses | None = None
     # filled by on_listening, which serve() calls before it starts the watchers
     watchers: list[Callable[[], Coroutine[Any, Any, None]]] = []
@@ -427,10 +448,22 @@ async def _serve(
             if bridge_observer is not None:
                 bridge_observer.finish(outcome.result)
             return outcome  # leaving the stack flushes the bridge (at most a few seconds)
+    except asyncio.CancelledError:
+        if not stopped_by:
+            raise
+        raise StopSignalError(stopped_by[0]) from None
     finally:
         if children is not None:
             await children.stop()
-        loop.remove_signal_handler(signal.SIGTERM)
+        restore()
+
+
+class StopSignalError(Exception):
+    """A stop signal ended the mission (its vehicles are stopped)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal_name(signum))
+        self.signum = signum
 
 
 def _configure_logging(line: StatusLine | None) -> None:
@@ -446,8 +479,9 @@ def _configure_logging(line: StatusLine | None) -> None:
 def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
     """The ground station's own facts on stderr, after the summary."""
     for d in outcome.dropouts:
+        back = "" if d.back is None else f" to step {d.back - 1}, back from step {d.back}"
         print(
-            f"UAV {d.uav} ({key_name(d.sysid)}) out of the mission from step {d.step}: "
+            f"UAV {d.uav} ({key_name(d.sysid)}) out of the mission from step {d.step}{back}: "
             f"{d.reason.value}{f' ({escape(d.detail)})' if d.detail else ''}",
             file=sys.stderr,
         )

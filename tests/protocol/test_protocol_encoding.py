@@ -17,6 +17,7 @@ from protocol.messages import (
     Planner,
     PlannerStatus,
     PrivateMessage,
+    Rejoin,
     SwarmState,
     TargetDetection,
     TargetPrior,
@@ -125,6 +126,18 @@ swarm_states = st.integers(1, SWARM_STATE_UAVS).flatmap(
         ).map(tuple),
     )
 )
+rejoins = st.integers(2, 0xFFFF_FFFF).flatmap(
+    lambda step: st.builds(
+        Rejoin,
+        mission_id=u32,
+        step=st.just(step),
+        vehicle_id=sysid,
+        out_step=st.integers(1, step - 1),
+        cell_x=u16,
+        cell_y=u16,
+        heading_sector=sector,
+    )
+)
 private_messages = st.one_of(
     target_detections,
     threat_detections,
@@ -133,6 +146,7 @@ private_messages = st.one_of(
     mission_starts,
     target_priors,
     swarm_states,
+    rejoins,
 )
 
 

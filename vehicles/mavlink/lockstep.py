@@ -38,6 +38,7 @@ from protocol.messages import (
     MissionStart,
     PlannerStatus,
     PrivateMessage,
+    Rejoin,
     SwarmState,
     TargetDetection,
     TargetPrior,
@@ -66,6 +67,8 @@ MAV_SEVERITY_INFO = 6
 
 MISMATCH = "HLAPF: scenario mismatch"
 """How a refusal starts (the ground station looks for it)."""
+LEFT = "HLAPF: left mission"
+"""How a vehicle that gave its mission up says so (`LockstepPlanner.abandon`)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -230,6 +233,13 @@ class MissionRun:
             self._hold_priors(())
         self.last_step = -1
         """The last step run (-1: none yet)."""
+        self.abandoned: str | None = None
+        """Why these vehicles gave the mission up (None: they fly it): no more steps."""
+        self.rejoining: int | None = None
+        """Re-admitted: the step we run with the others again; until then ticks only bring
+        the relays of the steps we were out of (`on_rejoin`)."""
+        self._rejoined: dict[int, tuple[int, int]] = {}
+        """System id -> (out step, step) of the last HLAPF_REJOIN taken (a resend is a no-op)."""
         self.reports: dict[int, tuple[Said, ...]] = {}
         self._relays: dict[int, _Relays] = {}
 
@@ -301,21 +311,98 @@ class MissionRun:
             return []
         if k <= self.last_step:
             return list(self.reports.get(k, ()))  # our report was lost: send it again
+        rejoining = self.rejoining is not None and k <= self.rejoining
         if (k != self.last_step + 1 or self.knowledge is None) and not (
-            self.realtime and self._catch_up(tick)
+            self.realtime and not rejoining and self._catch_up(tick)
         ):
             return []
-        if k > 0:
-            relays = self._relays.get(k - 1, _Relays())
-            if not relays.holds_exactly(tick):
-                return []  # the ground station resends the relays and the tick
-            if not self._share(k - 1, relays):
-                return []
-            del self._relays[k - 1]
+        if not self._absorb_before(tick):
+            return []  # the ground station resends the relays and the tick
+        if rejoining and k < (self.rejoining or 0):
+            self.last_step = k  # a step we were out of: its relays are in, nothing to run
+            return []
+        if rejoining:
+            self._back_in(k)
+        self.rejoining = None
         report = self._run_step(k)
         self.reports[k] = report
         self.last_step = k
         return list(report)
+
+    def _absorb_before(self, tick: Tick) -> bool:
+        """The relays of the step before `tick` are in the knowledge (absorbed now if they
+        are all here, exactly as the tick counts them)."""
+        k, knowledge = tick.step, self.knowledge
+        assert knowledge is not None
+        if k == 0:
+            return True
+        if knowledge.step >= k - 1:  # absorbed before we were out of the mission
+            self._relays.pop(k - 1, None)
+            return True
+        relays = self._relays.get(k - 1, _Relays())
+        if knowledge.step != k - 2 or not relays.holds_exactly(tick):
+            return False
+        if not self._share(k - 1, relays):
+            return False
+        del self._relays[k - 1]
+        return True
+
+    def on_rejoin(self, rejoin: Rejoin) -> list[Said]:
+        """The ground station re-admits our UAV `rejoin.vehicle_id` at step `rejoin.step`
+        (docs/lockstep.md, Rejoin).
+
+        It was out of steps `out_step`..`step - 1`: whatever this process ran of
+        them (a step run before the link was lost, its report never recorded)
+        is undone, and the UAV stands where the ground station recorded it,
+        without an assignment (it released it). The relays of the steps missed
+        follow, each with its tick: absorbed, not run (`on_tick`), so that the
+        knowledge is the swarm's when step `step` runs with the others. The
+        vehicles of one process were out together (one socket); one of them the
+        ground station does not re-admit (it failed meanwhile) is not alive from
+        then on, as the relays show it. A resent REJOIN changes nothing.
+        """
+        seat = self.seats.get(rejoin.vehicle_id)
+        if seat is None or not seat.alive or seat.terminate_pending:
+            return []
+        key = (rejoin.out_step, rejoin.step)
+        if self._rejoined.get(seat.sysid) == key or rejoin.step <= self.last_step:
+            return []  # a resend, or a stale one
+        if self.knowledge is None or self.knowledge.step < rejoin.out_step - 2:
+            _log.warning(
+                "vehicle %d: re-admitted from step %d, but it ran only %d steps of the mission",
+                seat.sysid,
+                rejoin.step,
+                self.last_step + 1,
+            )
+            return []
+        _log.warning(
+            "vehicle %d: re-admitted at step %d (out from step %d)",
+            seat.sysid,
+            rejoin.step,
+            rejoin.out_step,
+        )
+        self._rejoined[seat.sysid] = key
+        self.rejoining = max(self.rejoining or 0, rejoin.step)
+        self.last_step = min(self.last_step, rejoin.out_step - 1)
+        for k in [k for k in self.reports if k > self.last_step]:
+            del self.reports[k]
+        seat.cell = (rejoin.cell_x, rejoin.cell_y)
+        seat.heading = int(rejoin.heading_sector)
+        seat.centre_km = np.full(2, np.nan)
+        seat.state = AssignmentState.NONE
+        return []
+
+    def _back_in(self, k: int) -> None:
+        """Step `k`, the first after a rejoin: a UAV of ours the swarm holds not alive and
+        the ground station did not re-admit is out for good."""
+        knowledge = self.knowledge
+        assert knowledge is not None
+        for seat in self.seats.values():
+            back = self._rejoined.get(seat.sysid)
+            if seat.alive and not knowledge.alive[seat.uav] and (back is None or back[1] != k):
+                _log.warning("vehicle %d: not re-admitted at step %d, out", seat.sysid, k)
+                seat.alive = False
+                seat.centre_km = np.full(2, np.nan)
 
     def _catch_up(self, tick: Tick) -> bool:
         """Real time: tick k came after missed steps; rejoin at k if its relays are here.
@@ -570,8 +657,10 @@ class LockstepPlanner:
 
     @property
     def active(self) -> bool:
-        """A mission is accepted and not finished: it, not the autopilot, moves the aircraft."""
-        return self.run is not None and not self.run.finished
+        """A mission is accepted, not finished nor given up: it, not the autopilot, moves the
+        aircraft."""
+        run = self.run
+        return run is not None and not run.finished and run.abandoned is None
 
     def active_for(self, sysid: int) -> bool:
         """Vehicle `sysid` flies an accepted mission that is not finished."""
@@ -588,7 +677,7 @@ class LockstepPlanner:
                 return []
             return self._on_start(message, source_sysid)
         run = self.run
-        if run is None or source_sysid != run.source_sysid:
+        if run is None or source_sysid != run.source_sysid or run.abandoned is not None:
             return []
         if getattr(message, "mission_id", None) != run.start.mission_id:
             return []  # another mission's packet, perhaps a late one
@@ -599,12 +688,18 @@ class LockstepPlanner:
                 return run.on_tick(message)
             case SwarmState() | TargetDetection() | ThreatDetection():
                 run.on_relay(message)
+            case Rejoin():
+                return run.on_rejoin(message)
         return []
 
     def _on_start(self, start: MissionStart, source_sysid: int) -> list[Said]:
-        if self.run is not None and self.run.start.mission_id == start.mission_id:
+        run = self.run
+        if run is not None and run.start.mission_id == start.mission_id:
+            if run.abandoned is not None:
+                left = f"{LEFT} {start.mission_id}: {run.abandoned}"
+                return [(sysid, StatusText(MAV_SEVERITY_WARNING, left)) for sysid in run.seats]
             # answer every repeat: an answer may be lost
-            return self._accepted(start, self.run.seats) + self._refused.get(start.mission_id, [])
+            return self._accepted(start, run.seats) + self._refused.get(start.mission_id, [])
         refusals = self._refused.get(start.mission_id)
         if refusals is not None:
             return list(refusals)
@@ -679,3 +774,14 @@ class LockstepPlanner:
         """DO_FLIGHTTERMINATION of vehicle `sysid`: not alive from the mission's next step."""
         if self.run is not None:
             self.run.terminate(sysid)
+
+    def abandon(self, why: str) -> None:
+        """Give the mission up (the ground station was away too long): no more steps, and
+        its announcement is answered with `LEFT`, so that a returning ground station
+        leaves these vehicles out."""
+        run = self.run
+        if self.active and run is not None:
+            run.abandoned = why
+            _log.warning(
+                "vehicle %s leaves mission %d: %s", _ids(run.seats), run.start.mission_id, why
+            )
