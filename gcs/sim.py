@@ -36,66 +36,86 @@ from scenarios.truth import draw_motion, target_tracks
 from vehicles.knowledge import Snapshot, SwarmKnowledge, sensed_threat
 from vehicles.planner import make_planner
 from vehicles.sensor import MockSensor
-from vehicles.step import onboard_step, share
+from vehicles.step import StepResult, onboard_step, share
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 PLANNERS: tuple[str, ...] = tuple(PLANNER_NAMES)
-"""Planner names of `--planner`: iapf, hl-apf, hapf-aco."""
+"""Planner names of `--planner`: iapf, hl-apf, hapf-aco, horizon."""
 
 
-def simulate(scenario: Scenario, planner: str, seed: int) -> RunResult:
-    """Run one mission in process and return its full record."""
-    t0 = time.perf_counter()
-    n = scenario.uavs.count
-    if planner not in PLANNER_NAMES:
-        raise ValueError(f"unknown planner {planner!r} (choose from {', '.join(PLANNERS)})")
-    onboard = make_planner(PLANNER_NAMES[planner], scenario, seed)
-    motion = draw_motion(scenario, seed)
-    truth_km = target_tracks(scenario, motion)
-    sensor = MockSensor(scenario, truth_km)
-    knowledge = SwarmKnowledge(scenario, n, scenario_priors(scenario))
-    log = MissionLog(scenario, planner, seed)
-    fails = failure_schedule(scenario, seed)
-    target_index = {int(t): i for i, t in enumerate(sensor.target_ids)}
-    threat_index = {int(t): i for i, t in enumerate(sensor.threat_ids)}
+class World:
+    """The simulated world of one run: truth, sensor, the UAVs' state and the ground station's log.
 
-    cells = np.array(start_cells(scenario), dtype=np.int64).reshape(n, 2)
-    headings = np.full(n, START_HEADING[scenario.uavs.start_edge], dtype=np.int64)
-    alive = np.ones(n, dtype=bool)
-    field_mag = np.zeros(n)
-    tiers = np.full(n, -1, dtype=np.int64)
-    states = np.zeros(n, dtype=np.int64)
-    target_known = np.zeros(len(target_index), dtype=bool)
-    threat_known = np.zeros(len(threat_index), dtype=bool)
-    all_idx = np.arange(n, dtype=np.int64)
+    What the simulator's loop does around the onboard decisions, in the order of
+    the module docstring: `fail` (step 1), `move` (the end of step 2, given the
+    decisions), `report` (steps 3 and 4: sense, record, and the snapshot to share).
+    `simulate` drives it with `vehicles.step.onboard_step`; the PettingZoo
+    environment (`gcs.env`) with its agents' actions.
+    """
 
-    for step in range(scenario.steps + 1):
-        states[:] = AssignmentState.NONE
-        if step > 0:
-            for u in fails.get(step, []):
-                alive[u] = False
-            live_idx = all_idx[alive]
-            if live_idx.size:
-                decided = onboard_step(knowledge, onboard, live_idx)
-                cells[live_idx] = decided.cells
-                headings[live_idx] = decided.headings
-                field_mag[live_idx] = decided.field_magnitude
-                tiers[live_idx] = decided.tier
-                states[live_idx] = decided.assignment_state
-        live_idx = all_idx[alive]
-        sensed = sensor.sense(step, live_idx, cells, target_known, threat_known)
+    def __init__(self, scenario: Scenario, planner: str, seed: int) -> None:
+        n = scenario.uavs.count
+        self.scenario = scenario
+        self.truth_km = target_tracks(scenario, draw_motion(scenario, seed))
+        """(steps + 1, T, 2) the targets' true positions (the sensor's and the records')."""
+        self.sensor = MockSensor(scenario, self.truth_km)
+        self.log = MissionLog(scenario, planner, seed)
+        """The ground station's records and cloud server."""
+        self.failures = failure_schedule(scenario, seed)
+        """Step -> the UAVs that fail then."""
+        self.target_index = {int(t): i for i, t in enumerate(self.sensor.target_ids)}
+        self.threat_index = {int(t): i for i, t in enumerate(self.sensor.threat_ids)}
+        self.cells = np.array(start_cells(scenario), dtype=np.int64).reshape(n, 2)
+        """(N, 2) every UAV's cell."""
+        self.headings = np.full(n, START_HEADING[scenario.uavs.start_edge], dtype=np.int64)
+        """(N,) every UAV's heading index."""
+        self.alive = np.ones(n, dtype=bool)
+        """(N,) alive flags."""
+        self.field_magnitude = np.zeros(n)
+        self.tiers = np.full(n, -1, dtype=np.int64)
+        self.states = np.zeros(n, dtype=np.int64)
+        self.target_known = np.zeros(len(self.target_index), dtype=bool)
+        self.threat_known = np.zeros(len(self.threat_index), dtype=bool)
+        self.last_reports: StepReports | None = None
+        """The reports of the last step recorded."""
+
+    def live(self) -> IntArray:
+        """Indices of the live UAVs, ascending."""
+        return np.flatnonzero(self.alive).astype(np.int64)
+
+    def fail(self, step: int) -> None:
+        """Disable the UAVs scheduled to fail at `step`; every UAV's state starts at NONE."""
+        self.states[:] = AssignmentState.NONE
+        for u in self.failures.get(step, []):
+            self.alive[u] = False
+
+    def move(self, decided: StepResult) -> None:
+        """The decided UAVs move (`vehicles.step.onboard_step`'s result, or the same rows)."""
+        u = decided.uavs
+        self.cells[u] = decided.cells
+        self.headings[u] = decided.headings
+        self.field_magnitude[u] = decided.field_magnitude
+        self.tiers[u] = decided.tier
+        self.states[u] = decided.assignment_state
+
+    def report(self, step: int) -> Snapshot:
+        """The live UAVs sense, the ground station records the step; the snapshot to share."""
+        scenario = self.scenario
+        live_idx = self.live()
+        sensed = self.sensor.sense(step, live_idx, self.cells, self.target_known, self.threat_known)
+        truth_km = self.truth_km
         reports = StepReports(
-            cells=cells,
-            headings=headings,
-            alive=alive,
-            field_magnitude=field_mag,
-            assignment_state=states,
-            move_tier=tiers,
+            cells=self.cells,
+            headings=self.headings,
+            alive=self.alive,
+            field_magnitude=self.field_magnitude,
+            assignment_state=self.states,
+            move_tier=self.tiers,
             targets=tuple(
                 Sighting(
                     uav=int(live_idx[row]),
-                    target_id=int(sensor.target_ids[t]),
+                    target_id=int(self.sensor.target_ids[t]),
                     position_km=(float(truth_km[step, t, 0]), float(truth_km[step, t, 1])),
                 )
                 for row, t in sensed.targets
@@ -105,23 +125,44 @@ def simulate(scenario: Scenario, planner: str, seed: int) -> RunResult:
                 for row, m in sensed.threats
             ),
         )
-        log.record_step(step, reports)
+        self.log.record_step(step, reports)
+        self.last_reports = reports
         snapshot = Snapshot(
             step=step,
-            cells=cells,
-            headings=headings,
-            alive=alive,
-            goal_cells=log.goal_cells(),
+            cells=self.cells,
+            headings=self.headings,
+            alive=self.alive,
+            goal_cells=self.log.goal_cells(),
             found=tuple(s.target_id for s in reports.targets),
             threats=tuple(
                 sensed_threat(h.threat.id, h.threat.centre_km, h.threat.radius_km)
                 for h in reports.threats
             ),
         )
-        share(knowledge, onboard, snapshot)
         for t in snapshot.found:
-            target_known[target_index[t]] = True
+            self.target_known[self.target_index[t]] = True
         for h in snapshot.threats:
-            threat_known[threat_index[h.id]] = True
+            self.threat_known[self.threat_index[h.id]] = True
+        return snapshot
 
-    return log.result(truth_km, time.perf_counter() - t0)
+    def result(self, wall_time_s: float) -> RunResult:
+        """The run's record."""
+        return self.log.result(self.truth_km, wall_time_s)
+
+
+def simulate(scenario: Scenario, planner: str, seed: int) -> RunResult:
+    """Run one mission in process and return its full record."""
+    t0 = time.perf_counter()
+    if planner not in PLANNER_NAMES:
+        raise ValueError(f"unknown planner {planner!r} (choose from {', '.join(PLANNERS)})")
+    onboard = make_planner(PLANNER_NAMES[planner], scenario, seed)
+    knowledge = SwarmKnowledge(scenario, scenario.uavs.count, scenario_priors(scenario))
+    world = World(scenario, planner, seed)
+    for step in range(scenario.steps + 1):
+        if step > 0:
+            world.fail(step)
+            live_idx = world.live()
+            if live_idx.size:
+                world.move(onboard_step(knowledge, onboard, live_idx))
+        share(knowledge, onboard, world.report(step))
+    return world.result(time.perf_counter() - t0)
