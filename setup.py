@@ -8,7 +8,7 @@ vehicle process imports them in a millisecond instead of compiling anything.
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
-KERNELS = ["vehicles/_kernels.pyx", "scenarios/_grid.pyx", "gcs/cs/_priority.pyx"]
+KERNELS = ["vehicles/_kernels.pyx", "vehicles/_horizon.pyx", "scenarios/_grid.pyx", "gcs/cs/_priority.pyx"]
 
 setup(
     ext_modules=cythonize(

@@ -6,7 +6,7 @@ loop; over MAVLink, from the vehicles' private messages, one `StepReport` row
 per vehicle). `MissionLog.record_step` then does exactly what the cloud server
 does with them: the first report of a target is its detection (lowest UAV
 index first), new threats become known, the metrics are recorded, and the
-scheduler (HL-APF only) updates its search map and returns the new
+scheduler (HL-APF's or the horizon planner's) updates its search map and returns the new
 assignments. Both drivers go through this one class, which is why their
 results can be compared field by field.
 """
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from gcs.cs import Assignment, CloudScheduler, CsSnapshot
+from gcs.cs import Assignment, CsSnapshot, make_scheduler
 from gcs.metrics import MissionMetrics
 from gcs.result import Detection, RunResult
 from protocol.states import AssignmentState
@@ -150,7 +150,7 @@ class MissionLog:
         self.planner = planner
         self.seed = seed
         priors = scenario_priors(scenario)
-        self.scheduler = CloudScheduler(scenario, priors) if planner == "hl-apf" else None
+        self.scheduler = make_scheduler(planner, scenario, priors)
         self.metrics = MissionMetrics(scenario)
         self.found: dict[int, int] = {}
         self.threats: dict[int, ThreatSpec] = {}

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from gcs.cs import Assignment
+from gcs.cs import CLOUD_PLANNERS, Assignment
 from gcs.cs.scheduler import CsEvent
 from gcs.metrics import Curves
 from scenarios.load import scenario_hash
@@ -149,7 +149,7 @@ def human_summary(run: RunResult) -> str:
         f"({run.threat_violations_known} after the threat was known)",
         f"shared cells      {run.shared_cells} (two UAVs in one cell, summed over iterations)",
     ]
-    if run.planner == "hl-apf":
+    if run.planner in CLOUD_PLANNERS:
         act = run.cs_activated_step
         lines.append(
             f"cloud server      active from step {act}, {len(run.assignments)} assignments"

@@ -245,7 +245,11 @@ class MissionStart:
         _set(self, "mission_id", checks.check_uint(f"{p}.mission_id", self.mission_id, 32))
         _set(self, "seed", checks.check_uint(f"{p}.seed", self.seed, 64))
         _set(self, "steps", checks.check_uint(f"{p}.steps", self.steps, 32))
-        _set(self, "planner", Planner(checks.check_range(f"{p}.planner", self.planner, 0, 2)))
+        _set(
+            self,
+            "planner",
+            Planner(checks.check_range(f"{p}.planner", self.planner, 0, max(Planner))),
+        )
         digest = bytes(self.scenario_hash)
         if len(digest) != 32:
             raise ValueError(f"{p}.scenario_hash: must be 32 bytes (SHA-256), got {len(digest)}")

@@ -33,11 +33,14 @@ class Planner(IntEnum):
     """IAPF plus the cloud server's sub-area assignments."""
     HAPF_ACO = 2
     """Baseline: APF with ant-colony pheromone."""
+    HORIZON = 3
+    """Ours: receding-horizon search onboard plus the ground's matching of idle UAVs."""
 
 
 PLANNER_NAMES: dict[str, Planner] = {
     "iapf": Planner.IAPF,
     "hl-apf": Planner.HL_APF,
     "hapf-aco": Planner.HAPF_ACO,
+    "horizon": Planner.HORIZON,
 }
 """Command-line name of each planner, in the order the CLIs list them."""

@@ -262,6 +262,36 @@ class AcoParams:
 
 
 @dataclass(frozen=True, kw_only=True)
+class HorizonParams:
+    """Parameters of the horizon planner (docs/planners.md): onboard search, ground matching."""
+
+    depth: int
+    """Moves looked ahead by the onboard search (3^depth paths per UAV and step)."""
+    discount: float
+    """Weight of move t of a path is discount^t: near gains count more than far ones."""
+    cell_value: float
+    """Value of a cell never searched and outside the known threats (the coverage term)."""
+    target_value: float
+    """Value of one expected target, in cells: prior probability mass is worth this much."""
+    prior_spread_km: float
+    """Standard deviation of a prior's position at the time it was given, km."""
+    claim_steps: int
+    """Moves of another UAV's straight course whose discs count as its claim."""
+    claim_factor: float
+    """Share of its value a cell claimed by another UAV keeps (1: no coordination)."""
+    goal_value_per_km: float
+    """Value of each km a path's last cell gains on the UAV's ground-station goal."""
+    block_km: float
+    """Side of the square blocks the ground station matches UAVs to, km."""
+    idle_value: float
+    """A UAV without a goal whose best path is worth less than this is idle (matched)."""
+    min_block_cells: int
+    """A block with fewer unsearched cells than this is not worth a trip (nor keeping a goal)."""
+    distance_offset_km: float
+    """d_0 of the matching's gain: a block's unsearched cells / (distance + d_0)."""
+
+
+@dataclass(frozen=True, kw_only=True)
 class Failure:
     """UAVs disabled during the mission (Sect. 3.5)."""
 
@@ -299,6 +329,8 @@ class Scenario:
     """Cloud-server parameters."""
     aco: AcoParams
     """HAPF-ACO baseline parameters."""
+    horizon: HorizonParams
+    """Horizon planner parameters (docs/planners.md)."""
     failures: tuple[Failure, ...] = field(default=())
     """UAV failures to inject."""
 

@@ -48,6 +48,8 @@ MAX_RADIUS_CELLS = 100
 """Sensor and ACO attraction radii in cells: each UAV stamps a disc of them every step."""
 MAX_TRACK_POSITIONS = 10_000_000
 """(steps + 1) x (UAVs + targets): the positions one run records (160 MB of them)."""
+MAX_HORIZON_DEPTH = 12
+"""Moves the horizon planner may look ahead (3^12 = 531,441 paths per UAV and step)."""
 _LISTS = {"targets": MAX_TARGETS, "threats": MAX_THREATS, "failures": MAX_FAILURES}
 
 
@@ -294,6 +296,19 @@ def _rules(s: Scenario) -> Iterator[Rule]:
         yield at_least(f"aco.{name}", getattr(ac, name), 0)
     yield at_least("aco.epsilon", ac.epsilon, 0, strict=True)
     yield _radius_rule("aco.attraction_range_km", ac.attraction_range_km, a)
+
+    hz = s.horizon
+    yield between("horizon.depth", hz.depth, 1, MAX_HORIZON_DEPTH)
+    yield between("horizon.discount", hz.discount, 0, 1)
+    for name in ("cell_value", "target_value", "goal_value_per_km", "idle_value"):
+        yield at_least(f"horizon.{name}", getattr(hz, name), 0)
+    yield at_least("horizon.prior_spread_km", hz.prior_spread_km, 0, strict=True)
+    yield between("horizon.claim_steps", hz.claim_steps, 0, MAX_HORIZON_DEPTH)
+    yield between("horizon.claim_factor", hz.claim_factor, 0, 1)
+    yield _radius_rule("horizon.block_km", hz.block_km, a)
+    yield at_least("horizon.block_km", hz.block_km, min(a.cell_km_x, a.cell_km_y))
+    yield at_least("horizon.min_block_cells", hz.min_block_cells, 1)
+    yield at_least("horizon.distance_offset_km", hz.distance_offset_km, 0, strict=True)
 
     for i, f in enumerate(s.failures):
         yield between(f"failures[{i}].count", f.count, 0, s.uavs.count)

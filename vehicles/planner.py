@@ -41,4 +41,8 @@ def make_planner(planner: Planner, scenario: Scenario, seed: int) -> OnboardPlan
         from vehicles.aco import AcoPlanner  # the baseline is loaded only when flown
 
         return AcoPlanner(scenario, seed)
+    if planner is Planner.HORIZON:
+        from vehicles.horizon import HorizonPlanner
+
+        return HorizonPlanner(scenario)
     return IapfPlanner(scenario)

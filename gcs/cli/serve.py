@@ -57,8 +57,9 @@ def add_parser(sub: Any) -> None:
         "--planner",
         choices=list(PLANNERS),
         default="hl-apf",
-        help="hl-apf (IAPF onboard + cloud server), iapf (onboard only) or hapf-aco "
-        "(the baseline, onboard only) (default: hl-apf)",
+        help="hl-apf (IAPF onboard + cloud server), iapf (onboard only), hapf-aco "
+        "(the baseline, onboard only) or horizon (ours: receding-horizon search onboard + "
+        "matching cloud server) (default: hl-apf)",
     )
     g = p.add_argument_group("link")
     g.add_argument(

@@ -32,7 +32,8 @@ def add_parser(sub: Any) -> None:
         "--planner",
         choices=PLANNERS,
         default="hl-apf",
-        help="iapf (onboard only), hl-apf (IAPF + cloud server), hapf-aco (baseline)",
+        help="iapf (onboard only), hl-apf (IAPF + cloud server), hapf-aco (baseline), "
+        "horizon (ours: receding-horizon search + matching cloud server, docs/planners.md)",
     )
     p.add_argument("--plot", metavar="PATH", help="write a Fig. 4-style trajectory picture (PNG)")
     p.add_argument(

@@ -26,8 +26,13 @@ from gcs.plot import add_legend, draw_run, legend_room, save_figure
 from gcs.sim import simulate
 
 DPI = 120
-PLANNER_LABELS = {"hl-apf": "HL-APF", "iapf": "IAPF", "hapf-aco": "HAPF-ACO"}
-PLANNER_COLOURS = {"hl-apf": "tab:red", "iapf": "tab:blue", "hapf-aco": "tab:green"}
+PLANNER_LABELS = {"hl-apf": "HL-APF", "iapf": "IAPF", "hapf-aco": "HAPF-ACO", "horizon": "Horizon"}
+PLANNER_COLOURS = {
+    "hl-apf": "tab:red",
+    "iapf": "tab:blue",
+    "hapf-aco": "tab:green",
+    "horizon": "tab:purple",
+}
 COVERAGE_LABEL = "area coverage (%), known threats counted"
 """The coverage drawn: the reading compared with the paper's (`PAPER_COVERAGE`)."""
 

@@ -50,7 +50,7 @@ class MissionInfo:
     scenario: Scenario
     """The resolved scenario."""
     planner: str
-    """Planner name (iapf, hl-apf, hapf-aco)."""
+    """Planner name (iapf, hl-apf, hapf-aco, horizon)."""
     seed: int
     """Run seed."""
     first_sysid: int = 1

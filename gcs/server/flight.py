@@ -58,8 +58,9 @@ _MISSION_IN_TEXT = re.compile(r"\(mission (\d+)\)")
 """How a vehicle's refusal names the mission it refuses (docs/lockstep.md)."""
 
 PLANNERS: dict[str, Planner] = PLANNER_NAMES
-"""The planners `gcs serve` flies: the onboard IAPF alone or with the cloud server, and the
-HAPF-ACO baseline (onboard only; its pheromone and probability maps live on each vehicle)."""
+"""The planners `gcs serve` flies: the onboard IAPF alone or with the cloud server, the
+HAPF-ACO baseline (onboard only; its pheromone and probability maps live on each vehicle) and
+the horizon planner (its search map on each vehicle, its matching in the cloud server)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -69,7 +70,7 @@ class MissionPlan:
     scenario: Scenario
     """The mission (hashed into the announcement)."""
     planner: str
-    """'iapf' or 'hl-apf'."""
+    """A name of `PLANNERS`."""
     seed: int
     """The run's seed; the vehicles draw their truth from it."""
     mission_id: int

@@ -53,6 +53,9 @@
       <entry value="2" name="HLAPF_PLANNER_HAPF_ACO">
         <description>Baseline: APF with ant-colony pheromone.</description>
       </entry>
+      <entry value="3" name="HLAPF_PLANNER_HORIZON">
+        <description>Receding-horizon search onboard plus the cloud server's matching of idle vehicles to unsearched blocks (hlapf-gcs, docs/planners.md).</description>
+      </entry>
     </enum>
     <enum name="HLAPF_HEADING_SECTOR">
       <description>Grid heading: index of the 45-degree sector counter-clockwise from east (x east, y north).</description>

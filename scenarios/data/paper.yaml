@@ -146,4 +146,23 @@ aco:
   attraction_threshold: 0.1 # OPEN: only TPM cells above this attract (twice the background)
   attraction_range_km: 26.8 # OPEN: L_max of eq. (6) for 250 iterations and 12 priors
 
+# The horizon planner (docs/planners.md), ours, not the paper's: onboard, a receding-horizon
+# search over the swarm's shared map of unsearched cells and prior-target probability; on the
+# ground, a matching of the idle UAVs to blocks of unsearched cells. Chosen once on seeds 0-19
+# of this scenario (docs/planners.md, Measurements), then left alone for the unseen scenarios.
+horizon:
+  depth: 6                  # moves looked ahead: 3^6 = 729 paths per UAV and step
+  discount: 0.9             # move t of a path counts discount^t
+  cell_value: 1.0           # an unsearched cell outside the known threats
+  target_value: 870.0       # one expected target, in cells (30 per cell of a sensor disc's 29)
+  prior_spread_km: 0.5      # a prior's position error when given; it then spreads as the
+                            # target's motion model says (random walk: variance grows with time)
+  claim_steps: 3            # another UAV claims its discs of the next 3 moves on its course
+  claim_factor: 0.3         # a claimed cell keeps 30 % of its value
+  goal_value_per_km: 1.0    # each km a path gains on its ground-station goal
+  block_km: 5.0             # the ground station matches idle UAVs to 5 km blocks
+  idle_value: 3.0           # a UAV whose best path is worth < 3 cells is idle
+  min_block_cells: 3        # blocks with fewer unsearched cells are not worth a trip
+  distance_offset_km: 5.0   # matching gain: unsearched cells / (distance + 5 km)
+
 failures: []                # Sect. 3.5: e.g. [{count: 4, step: 100}]

@@ -268,8 +268,17 @@ def test_the_papers_mission_over_the_network_equals_the_simulator(tmp_path: Path
         ["--seed", "5", "--steps", "60", "--planner", "iapf"],
         ["--seed", "3", "--steps", "60", "--planner", "hapf-aco"],
         ["--seed", "2", "--steps", "40", "--uavs", "20", "--set", "cs.use_activation=false"],
+        # ours: the belief on every vehicle, the matching's goals as DO_REPOSITION
+        ["--seed", "7", "--steps", "120", "--planner", "horizon"],
     ],
-    ids=["hl-apf-seed0", "hl-apf-seed11", "iapf-seed5", "hapf-aco-seed3", "uavs20-seed2"],
+    ids=[
+        "hl-apf-seed0",
+        "hl-apf-seed11",
+        "iapf-seed5",
+        "hapf-aco-seed3",
+        "uavs20-seed2",
+        "horizon-seed7",
+    ],
 )
 def test_served_runs_equal_the_simulator(args: list[str], tmp_path: Path) -> None:
     n = args[args.index("--uavs") + 1] if "--uavs" in args else "10"
@@ -278,7 +287,7 @@ def test_served_runs_equal_the_simulator(args: list[str], tmp_path: Path) -> Non
     code, out = gcs.finish()
     assert code == 0, gcs.stderr
     assert out == simulate_json(*args)
-    if "cs.use_activation=false" in args:
+    if "cs.use_activation=false" in args or "horizon" in args:
         assert json.loads(out)["assignments"]
 
 

@@ -162,7 +162,7 @@ def test_mission_start_checks() -> None:
     with pytest.raises(ValueError, match=r"MissionStart\.first_sysid: .*exceeds system id 255"):
         MissionStart(**{**base, "first_sysid": 250})
     with pytest.raises(ValueError, match=r"MissionStart\.planner"):
-        MissionStart(**{**base, "planner": 3})
+        MissionStart(**{**base, "planner": max(Planner) + 1})
 
 
 def test_target_prior_checks() -> None:

@@ -63,6 +63,8 @@ class AtStep:
         ("hl-apf", 3, 10, 60, ["cs.use_activation=false"]),
         ("iapf", 4, 10, 40, []),
         ("hl-apf", 1, 6, 50, ["cs.use_activation=false"]),
+        # the horizon planner: its belief on every vehicle, its matching's goals over the wire
+        ("horizon", 2, 10, 120, []),
     ],
 )
 def test_a_lockstep_run_equals_the_simulator(
@@ -71,7 +73,7 @@ def test_a_lockstep_run_equals_the_simulator(
     s = load_scenario("paper", uavs=uavs, steps=steps, overrides=overrides)
     flown = run(fly(s, planner, seed))
     assert flown.summary == simulated(s, planner, seed)
-    if planner == "hl-apf":  # the cloud server's assignments went over the wire
+    if planner in ("hl-apf", "horizon"):  # the cloud server's assignments went over the wire
         result = flown.outcome.result
         assert result.assignments and result.releases
         sent = sum(v.commands.count("reposition") for v in flown.fleet)
