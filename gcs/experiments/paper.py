@@ -49,6 +49,11 @@ SENSITIVITY_SETS = (
 heading in a straight line; the same with spent priors; release 0.1's whole reading."""
 FIG9_FAILURE_STEPS = (50, 100, 150, 200)
 FIG9_FAILED_UAVS = 4
+PLANNERS_BEYOND = ("horizon", "hl-apf", "hapf-aco", "iapf")
+"""Beyond the paper: our horizon planner (docs/planners.md) first, then the paper's three."""
+UAV_COUNTS_BEYOND = (10, 20)
+UNSEEN_SCENARIOS = ("unseen-1", "unseen-2")
+"""Layouts drawn from a seed (scripts/draw_scenario.py) after every planner was tuned."""
 
 TARGETS_TOLERANCE = 0.3
 """How close to a published mean number of targets counts as reproduced (issue 5)."""
@@ -61,7 +66,12 @@ EXPERIMENTS = {
     "sect3.4": "3.4 CS mechanisms (Table 4)",
     "sect3.5": "3.5 Robustness to UAV failures (Fig. 9)",
     "sensitivity": "Sensitivity: straight-line targets and release 0.1's reading",
+    "beyond": "Beyond the paper: the horizon planner on the paper's mission",
+    "unseen-1": "Beyond the paper: layout unseen-1, which no planner was tuned on",
+    "unseen-2": "Beyond the paper: layout unseen-2, which no planner was tuned on",
 }
+OURS = ("beyond", *UNSEEN_SCENARIOS)
+"""The experiments that are ours, not the paper's (no published numbers or orderings)."""
 EXPERIMENT_RUNS = {key: PUBLISHED_RUNS for key in EXPERIMENTS} | {"sect3.4": 2 * PUBLISHED_RUNS}
 """Seeds per setting of each experiment unless `--runs` says otherwise (then that
 many for all): a full reproduction has at least these (`shortfall`). Table 4 runs
@@ -82,11 +92,13 @@ def paper_grids(
     steps: int | None = None,
     scenario: str = "paper",
 ) -> dict[str, GridSpec]:
-    """The four experiments of Section 3 (`steps` other than 250 only for smoke runs).
+    """The four experiments of Section 3 and ours (`steps` other than 250 only for smoke runs).
 
     `runs` None gives each experiment its EXPERIMENT_RUNS; with every default
     these are the published settings (`shortfall` compares against them).
-    Fig. 9's failure steps are scaled to the runs' length if it is not 250.
+    Fig. 9's failure steps are scaled to the runs' length if it is not 250, and so
+    is the failure of "beyond" (4 UAVs at 100). The unseen layouts are their own
+    scenarios whatever `scenario` says.
     """
     run_steps = steps if steps is not None else load_scenario(scenario).steps
 
@@ -96,9 +108,10 @@ def paper_grids(
         uavs: tuple[int, ...],
         sets: tuple[OverrideSet, ...] = (OverrideSet(name="default"),),
         failures: tuple[FailureSetting, ...] = ((),),
+        on: str = scenario,
     ) -> GridSpec:
         return GridSpec(
-            scenario=scenario,
+            scenario=on,
             planners=planners,
             uavs=uavs,
             sets=sets,
@@ -114,6 +127,13 @@ def paper_grids(
         "sect3.4": spec("sect3.4", ("hl-apf",), (10,), sets=TABLE4_SETS),
         "sect3.5": spec("sect3.5", ("hl-apf",), (10,), failures=fig9_failures(run_steps)),
         "sensitivity": spec("sensitivity", ("hl-apf",), (10, 20), sets=SENSITIVITY_SETS),
+        "beyond": spec(
+            "beyond",
+            PLANNERS_BEYOND,
+            UAV_COUNTS_BEYOND,
+            failures=((), fig9_failures(run_steps)[2]),
+        ),
+        **{name: spec(name, PLANNERS_BEYOND, (10,), on=name) for name in UNSEEN_SCENARIOS},
     }
 
 

@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.experiments.beyond import NEW_PLANNER, Comparison
 from gcs.experiments.checks import ClaimCheck, NumberCheck
 from gcs.experiments.figures import planner_label
 from gcs.experiments.grid import Grid, Setting
@@ -19,6 +20,8 @@ from gcs.experiments.outputs import fmt_ci
 from gcs.experiments.paper import (
     COVERAGE_TOLERANCE,
     EXPERIMENTS,
+    OURS,
+    PLANNERS_BEYOND,
     TABLE4_MECHANISMS,
     TARGETS_TOLERANCE,
     Published,
@@ -39,6 +42,10 @@ FIGURES = {
     ),
     "sect3.4": (),
     "sect3.5": (("fig9", "Fig. 9"),),
+    "beyond": (
+        ("horizon-runs", "HL-APF and the horizon planner, one run each, 10 UAVs"),
+        ("horizon-curves", "The four planners, 10 UAVs, the paper's mission"),
+    ),
 }
 
 
@@ -74,6 +81,8 @@ class ReportInputs:
     """The human discussion (None: the file does not exist yet)."""
     discussion_path: Path
     """Where the discussion is read from."""
+    comparisons: Sequence[Comparison] = ()
+    """Beyond the paper: the horizon planner against the others (`beyond.comparisons`)."""
 
 
 def setting_label(s: Setting) -> str:
@@ -110,6 +119,8 @@ def _published_for(setting: Setting, inputs: ReportInputs) -> tuple[Published, N
 
 def experiment_table(exp: str, inputs: ReportInputs) -> str:
     """Our final values per setting, the paper's where it publishes one."""
+    if exp in OURS:
+        return our_table(inputs.results[exp])
     lines = [
         "| setting | runs | targets found | coverage (%) | coverage, sensed (%) "
         "| paper: targets | paper: coverage (%) |",
@@ -128,6 +139,127 @@ def experiment_table(exp: str, inputs: ReportInputs) -> str:
             f"| {pt} | {pc} |"
         )
     return "\n".join(lines)
+
+
+def our_table(results: Sequence[SettingResults]) -> str:
+    """Final values per setting of an experiment of ours (no published numbers)."""
+    lines = [
+        "| setting | runs | targets found | coverage (%) | coverage, sensed (%) "
+        "| coverage at step 100 (%) | runs missing a target |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in results:
+        total = len(r.setting.scenario.targets)
+        missed = int((r.final("targets_found") < total).sum())
+        curve = r.curve(PAPER_COVERAGE)
+        early = f"{100.0 * curve[:, min(100, curve.shape[1] - 1)].mean():.1f}" if r.n else "-"
+        lines.append(
+            f"| {setting_label(r.setting)} | {r.n} | {fmt_ci(r.describe('targets_found'))} "
+            f"| {_pct(r.describe(PAPER_COVERAGE))} | {_pct(r.describe('coverage'))} "
+            f"| {early} | {missed} |"
+        )
+    return "\n".join(lines)
+
+
+def _difference(d: Describe, metric: str, verdict: str) -> str:
+    scale = 100.0 if metric == "coverage" else 1.0
+    if d.mean is None:
+        return "-"
+    text = f"{scale * d.mean:+.2f}"
+    if d.ci_low is not None and d.ci_high is not None:
+        text += f" [{scale * d.ci_low:+.2f}, {scale * d.ci_high:+.2f}]"
+    return f"**{text}**" if verdict == "wins" else f"*{text}*" if verdict == "loses" else text
+
+
+def _mission(c: Comparison) -> str:
+    s = c.left.setting
+    where = "paper" if c.experiment == "beyond" else c.experiment
+    fails = " + ".join(f"{n} fail at {k}" for n, k in s.failures) or "none"
+    return f"| {where} | {s.uavs} | {fails} "
+
+
+def comparison_table(comparisons: Sequence[Comparison]) -> str:
+    """Horizon minus each other planner, per setting and metric, mean [95 % interval]."""
+    others = PLANNERS_BEYOND[1:]
+    head = "| mission | UAVs | failures "
+    rule = "|---|---:|---"
+    for p in others:
+        head += f"| vs {planner_label(p)}: targets | vs {planner_label(p)}: coverage (points) "
+        rule += "|---:|---:"
+    rows: dict[str, dict[tuple[str, str], str]] = {}
+    for c in comparisons:
+        cells = rows.setdefault(_mission(c), {})
+        cells[(c.right.setting.planner, c.metric)] = _difference(c.difference, c.metric, c.verdict)
+    lines = [head + "|", rule + "|"]
+    for mission, cells in rows.items():
+        line = mission
+        for p in others:
+            line += "".join(f"| {cells.get((p, m), '-')} " for m in ("targets_found", "coverage"))
+        lines.append(line + "|")
+    return "\n".join(lines)
+
+
+def comparison_text(c: Comparison) -> str:
+    """One comparison in words, with its verdict."""
+    s = c.left.setting
+    where = "the paper's mission" if c.experiment == "beyond" else c.experiment
+    fails = "".join(f", {n} failing at step {k}" for n, k in s.failures)
+    metric, unit = (
+        ("targets found", " targets")
+        if c.metric == "targets_found"
+        else (
+            "coverage",
+            " points",
+        )
+    )
+    d = c.difference
+    scale = 100.0 if c.metric == "coverage" else 1.0
+    diff = "no paired runs" if d.mean is None else f"{scale * d.mean:+.2f}{unit}"
+    if d.ci_low is not None and d.ci_high is not None:
+        diff += f" [{scale * d.ci_low:+.2f}, {scale * d.ci_high:+.2f}] over {d.n} paired seeds"
+    verdict = {"wins": "wins", "loses": "**loses**", "tie": "not distinguishable from zero"}
+    return (
+        f"{where}, {s.uavs} UAVs{fails}: {planner_label(NEW_PLANNER)} vs "
+        f"{planner_label(c.right.setting.planner)} in {metric}: {diff}: {verdict[c.verdict]}"
+    )
+
+
+def beyond_section(inputs: ReportInputs, report_dir: Path) -> list[str]:
+    """The experiments of ours: paired differences, where we do not win, tables, figures."""
+    if not any(exp in inputs.results for exp in OURS):
+        return []
+    out = [
+        "## Beyond the paper: the horizon planner",
+        "",
+        "Not in the paper. Our planner (docs/planners.md: a receding-horizon search onboard, "
+        "a Hungarian matching of idle UAVs in the cloud server) against the paper's three, on "
+        "the paper's mission and on two layouts drawn from a seed after every planner was "
+        "tuned (`scripts/draw_scenario.py`; `scenarios/data/unseen-1.yaml`, `unseen-2.yaml`: "
+        "Table 1's mix of priors, Table 2's threat radii, new positions). Every planner flies "
+        "the same seeds; a difference is the horizon planner minus the other planner, run by "
+        "run, with the t-based 95 % interval of its mean: **bold** when the interval is above "
+        "zero (a win), *italic* when below (a loss).",
+        "",
+        comparison_table(inputs.comparisons),
+        "",
+    ]
+    short = [c for c in inputs.comparisons if c.verdict != "wins"]
+    out += ["Where the horizon planner does not win:", ""]
+    if short:
+        out += _bullets([comparison_text(c) for c in short])
+    else:
+        out.append("- nowhere: every interval above is above zero.")
+    out.append("")
+    for exp in OURS:
+        if exp not in inputs.results:
+            continue
+        title = EXPERIMENTS[exp].split(": ", 1)[1]
+        out += [f"### {title[0].upper()}{title[1:]}", "", our_table(inputs.results[exp]), ""]
+        figs = [(name, cap) for name, cap in FIGURES.get(exp, ()) if name in inputs.figures]
+        for name, cap in figs:
+            out += [f"![{cap}]({_rel(inputs.figures[name], report_dir)})", ""]
+        out += [f"Command for this experiment's grid: `{experiment_command(exp, inputs)}`", ""]
+    return out
 
 
 def _diff_text(c: ClaimCheck) -> str:
@@ -241,7 +373,7 @@ def render(inputs: ReportInputs, report_path: Path) -> str:
     hashes = sorted({s.scenario_hash[:12] for g in inputs.grids.values() for s in g.settings})
     compute = sum(r.compute_s for r in _distinct(inputs.results))
     out: list[str] = [
-        "# Experiments: Section 3 of the HL-APF paper, reproduced",
+        "# Experiments: Section 3 of the HL-APF paper, reproduced, and a planner beyond it",
         "",
         "Generated by `gcs reproduce paper` from the stored runs; do not edit by hand. "
         "The discussion at the end is included from "
@@ -277,7 +409,7 @@ def render(inputs: ReportInputs, report_path: Path) -> str:
         "",
     ]
     for exp, title in EXPERIMENTS.items():
-        if exp not in inputs.results:
+        if exp not in inputs.results or exp in OURS:
             continue
         by_key = {r.key: r for r in inputs.results[exp]}
         out += [f"## {title}", "", experiment_table(exp, inputs), ""]
@@ -293,6 +425,7 @@ def render(inputs: ReportInputs, report_path: Path) -> str:
             out.append("")
         out += [f"Command for this experiment's grid: `{experiment_command(exp, inputs)}`", ""]
     out += gaps(inputs)
+    out += beyond_section(inputs, rdir)
     out += discussion(inputs)
     return "\n".join(out) + "\n"
 

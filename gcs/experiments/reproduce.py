@@ -15,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from gcs.experiments.beyond import Comparison, comparisons
 from gcs.experiments.checks import ClaimCheck, NumberCheck, check_all
 from gcs.experiments.executors import Executor
 from gcs.experiments.figures import (
@@ -27,6 +28,7 @@ from gcs.experiments.files import atomic_write_text
 from gcs.experiments.grid import Grid
 from gcs.experiments.outputs import write_outputs
 from gcs.experiments.paper import (
+    PLANNERS_BEYOND,
     PUBLISHED,
     UAV_COUNTS_33,
     fig9_keys,
@@ -57,6 +59,8 @@ class Reproduction:
     """Published numbers against ours (when complete)."""
     claims: list[ClaimCheck] = field(default_factory=list)
     """Published orderings against ours (when complete)."""
+    comparisons: list[Comparison] = field(default_factory=list)
+    """Beyond the paper: the horizon planner against the others (when complete)."""
     report: Path | None = None
     """EXPERIMENTS.md, if written (only when complete)."""
 
@@ -100,6 +104,17 @@ def paper_figures(
         out_dir / "fig9.png",
         title="Fig. 9: HL-APF, 10 UAVs, 4 disabled",
     )
+    if "beyond" in grids:
+        ours = [by["beyond"][f"{p}-u10-default-none"] for p in PLANNERS_BEYOND]
+        figs["horizon-runs"] = figure_trajectories(
+            [r.setting for r in ours[:2][::-1]],
+            seed,
+            out_dir / "horizon-runs.png",
+            title="Beyond the paper: HL-APF and the horizon planner, 10 UAVs",
+        )
+        figs["horizon-curves"] = figure_planner_curves(
+            ours, out_dir / "horizon-curves.png", title="Beyond the paper: four planners, 10 UAVs"
+        )
     return figs
 
 
@@ -148,6 +163,7 @@ def reproduce_paper(
     run_steps = grids["sect3.2"].settings[0].steps
     numbers, claims = check_all(PUBLISHED, paper_claims(run_steps), rep.results)
     rep.numbers, rep.claims = numbers, claims
+    rep.comparisons = comparisons(rep.results)
     fig_dir = Path(figures_dir) if figures_dir is not None else out
     rep.figures = paper_figures(grids, rep.results, fig_dir, seed=base_seed)
     rep.tables["table4"] = atomic_write_text(out / "table4.md", table4_markdown(numbers))
@@ -169,6 +185,7 @@ def reproduce_paper(
             reused=outcome.already_stored,
             discussion=disc.read_text(encoding="utf-8") if disc.is_file() else None,
             discussion_path=disc,
+            comparisons=rep.comparisons,
         )
         rep.report = atomic_write_text(report, render(inputs, report))
     return rep
