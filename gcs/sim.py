@@ -77,8 +77,6 @@ class World:
         self.states = np.zeros(n, dtype=np.int64)
         self.target_known = np.zeros(len(self.target_index), dtype=bool)
         self.threat_known = np.zeros(len(self.threat_index), dtype=bool)
-        self.last_reports: StepReports | None = None
-        """The reports of the last step recorded."""
 
     def live(self) -> IntArray:
         """Indices of the live UAVs, ascending."""
@@ -126,7 +124,6 @@ class World:
             ),
         )
         self.log.record_step(step, reports)
-        self.last_reports = reports
         snapshot = Snapshot(
             step=step,
             cells=self.cells,

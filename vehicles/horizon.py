@@ -36,7 +36,7 @@ from scenarios.grid import cells_in_circles, disc_offsets, km_to_cell, stamp_dis
 from scenarios.model import Scenario
 from scenarios.priors import PriorTrack, TargetPrior
 from vehicles import _horizon
-from vehicles.airframe import as_flags, candidates
+from vehicles.airframe import as_flags
 from vehicles.iapf import Mode, Ranking
 from vehicles.knowledge import SwarmKnowledge
 
@@ -241,15 +241,7 @@ class HorizonPlanner:
         chain = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
         goals = np.ascontiguousarray(goals_km, dtype=np.float64).reshape(-1, 2)
         score = self.scores(knowledge, chain, goals)
-        blocked, kernel = knowledge.obstacles()
-        cand = candidates(
-            cells=knowledge.cells,
-            headings=knowledge.headings,
-            uavs=chain,
-            max_turn_steps=self.scenario.max_turn_steps,
-            blocked=blocked,
-            kernel=kernel,
-        )
+        cand = knowledge.moves(chain)
         scored = np.isfinite(score)
         top = np.where(scored, score, -np.inf).max(axis=1)
         low = np.where(scored, score, np.inf).min(axis=1)

@@ -26,7 +26,14 @@ from scenarios.grid import cell_centres_km, quantize_km
 from scenarios.model import Scenario, ThreatSpec
 from scenarios.priors import PriorTrack, TargetPrior
 from vehicles import _kernels
-from vehicles.airframe import Swarm, as_flags, blocked_cells, viability_kernel
+from vehicles.airframe import (
+    Candidates,
+    Swarm,
+    as_flags,
+    blocked_cells,
+    candidates,
+    viability_kernel,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -243,6 +250,18 @@ class SwarmKnowledge:
             self._obstacles = (blocked, kernel)
             self._obstacle_flags = (as_flags(blocked), as_flags(kernel))
         return self._obstacles
+
+    def moves(self, uavs: IntArray) -> Candidates:
+        """The 8 candidate moves of UAVs `uavs` from this snapshot, with their tier pairs."""
+        blocked, kernel = self.obstacles()
+        return candidates(
+            cells=self.cells,
+            headings=self.headings,
+            uavs=uavs,
+            max_turn_steps=self.scenario.max_turn_steps,
+            blocked=blocked,
+            kernel=kernel,
+        )
 
     def obstacle_flags(self) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]]:
         """`obstacles` as the uint8 views the kernels read."""

@@ -51,7 +51,7 @@ from scenarios.grid import disc_offsets
 from scenarios.model import Scenario
 from scenarios.priors import PriorTrack, scenario_priors
 from scenarios.seeding import MAX_SEED
-from vehicles.airframe import TURNS, Candidates, candidates, resolve
+from vehicles.airframe import TURNS, resolve
 from vehicles.knowledge import Snapshot, SwarmKnowledge, sensed_threat
 from vehicles.step import StepResult
 
@@ -148,7 +148,6 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
         self._priors = scenario_priors(self.scenario)
         self._track = PriorTrack(self.scenario, self._priors)
         self._disc = disc_offsets(self.scenario.area, self.scenario.sensor_radius_km)
-        self._candidates: Candidates | None = None
         self._observations = self._observation_space()
 
     # -- spaces ----------------------------------------------------------------
@@ -263,19 +262,6 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
         return dataclasses.replace(self.world.result(0.0), planner=planner)
 
     # -- internals ---------------------------------------------------------------
-    def _moves(self, uavs: IntArray) -> Candidates:
-        knowledge = self.knowledge
-        assert knowledge is not None
-        blocked, kernel = knowledge.obstacles()
-        return candidates(
-            cells=knowledge.cells,
-            headings=knowledge.headings,
-            uavs=uavs,
-            max_turn_steps=self.scenario.max_turn_steps,
-            blocked=blocked,
-            kernel=kernel,
-        )
-
     def _resolve(self, live: IntArray, actions: dict[str, Any]) -> StepResult:
         """The live UAVs' moves: the agents' preferences under the constraints of (3)."""
         knowledge = self.knowledge
@@ -289,14 +275,14 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
             preference = move_preferences(chosen)
         else:
             rows = [actions.get(agent_name(int(u))) for u in live]
-            preference = np.array(
-                [np.zeros(8) if r is None else np.asarray(r, dtype=np.float64) for r in rows],
-                dtype=np.float64,
-            ).reshape(n, 8)
+            given = [np.zeros(8) if r is None else np.asarray(r, dtype=np.float64) for r in rows]
+            if any(r.shape != (8,) for r in given):
+                raise ValueError("a ranking action holds 8 preferences, one per move")
+            preference = np.array(given, dtype=np.float64).reshape(n, 8)
             if not (np.isfinite(preference).all() and (preference >= 0).all()):
                 raise ValueError("a ranking action holds 8 finite preferences >= 0")
             preference = np.minimum(preference, MAX_PREFERENCE)
-        cand = self._moves(live)
+        cand = knowledge.moves(live)
         moves = resolve(
             cand,
             preference,
@@ -324,8 +310,6 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
         a = self.scenario.area
         n = self.scenario.uavs.count
         out = np.zeros(n, dtype=np.float64)
-        reports = world.last_reports
-        assert reports is not None
         for d in world.log.detections:
             if d.step == snap.step:
                 out[d.uav] += self.target_reward
@@ -370,7 +354,7 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
             "prior_live": live.astype(np.int8),
         }
         uavs = np.array([int(a[4:]) for a in names], dtype=np.int64)
-        cand = self._moves(uavs)
+        cand = knowledge.moves(uavs)
         out = {}
         for row, agent in enumerate(names):
             obs = dict(common)

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from replay import run_snapshot
 
 from scenarios import Scenario, load_scenario
 from scenarios.grid import _disc_offsets
@@ -326,23 +327,7 @@ def test_one_uav_alone_equals_the_batch(n: int, seed: int) -> None:
     goals = run.goal_cells()
     checked = 0
     for step in range(s.steps):
-        moved = run.uav_cells[step] - run.uav_cells[max(step - 1, 0)]
-        headings = heading_of(moved) if step else np.full(n, 2, dtype=np.int64)
-        share(
-            k,
-            planner,
-            Snapshot(
-                step=step,
-                cells=run.uav_cells[step],
-                headings=headings,
-                alive=run.uav_alive[step],
-                goal_cells=goals[step],
-                found=tuple(t for t, st in run.found_step.items() if st == step),
-                threats=tuple(
-                    s.threats[tid - 1] for tid, st in run.threat_known_step.items() if st == step
-                ),
-            ),
-        )
+        share(k, planner, run_snapshot(run, step, goals))
         live = np.flatnonzero(run.uav_alive[step])
         batch = onboard_step(k, planner, live)
         assert np.array_equal(batch.cells, run.uav_cells[step + 1][live])
@@ -354,12 +339,6 @@ def test_one_uav_alone_equals_the_batch(n: int, seed: int) -> None:
             assert alone.field_magnitude[0] == batch.field_magnitude[row]  # bit for bit
             checked += 1
     assert checked >= 6 * n
-
-
-def heading_of(moved: np.ndarray) -> np.ndarray:
-    """Heading index of each one-cell move (dx, dy)."""
-    table = {(int(dx), int(dy)): h for h, (dx, dy) in enumerate(DIRECTIONS)}
-    return np.array([table[(int(dx), int(dy))] for dx, dy in moved], dtype=np.int64)
 
 
 def test_same_seed_same_run_and_every_search_move_kept_the_constraints() -> None:

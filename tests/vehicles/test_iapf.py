@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from replay import run_snapshot
 
 from scenarios import Scenario, load_scenario
 from scenarios.model import ThreatSpec
@@ -107,21 +108,7 @@ def test_one_uav_alone_equals_the_batch(name: str, n: int) -> None:
     goals = run.goal_cells()
     checked = 0
     for step in range(run.scenario.steps):
-        share(
-            k,
-            planner,
-            Snapshot(
-                step=step,
-                cells=run.uav_cells[step],
-                headings=_headings(run.uav_cells, step),
-                alive=run.uav_alive[step],
-                goal_cells=goals[step],
-                found=tuple(t for t, st in run.found_step.items() if st == step),
-                threats=tuple(
-                    s.threats[tid - 1] for tid, st in run.threat_known_step.items() if st == step
-                ),
-            ),
-        )
+        share(k, planner, run_snapshot(run, step, goals))
         live = np.flatnonzero(run.uav_alive[step])
         batch = onboard_step(k, planner, live)
         assert np.array_equal(batch.cells, run.uav_cells[step + 1][live])  # it is the run
@@ -134,16 +121,3 @@ def test_one_uav_alone_equals_the_batch(name: str, n: int) -> None:
             assert alone.field_magnitude[0] == batch.field_magnitude[row]  # bit for bit
             checked += 1
     assert checked >= 9 * n
-
-
-def _headings(cells: np.ndarray, step: int) -> np.ndarray:
-    from vehicles.airframe import DIRECTIONS
-
-    if step == 0:
-        return np.full(cells.shape[1], 2)
-    delta = cells[step] - cells[step - 1]
-    out = np.full(cells.shape[1], 2)
-    for u, dv in enumerate(delta):
-        match = np.flatnonzero((dv == DIRECTIONS).all(axis=1))
-        out[u] = match[0] if match.size else 2
-    return out

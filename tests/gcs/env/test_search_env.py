@@ -69,6 +69,12 @@ def test_a_move_is_the_one_asked_for_when_it_is_free() -> None:
         assert abs(moved).max() == 1
     with pytest.raises(ValueError, match=r"index 0\.\.7"):
         env.step(dict.fromkeys(env.agents, 9))
+    ranked = SearchEnv(s, action_type="ranking")
+    ranked.reset(seed=0)
+    with pytest.raises(ValueError, match="8 preferences"):
+        ranked.step({a: [0.0, 1.0] for a in ranked.agents})
+    with pytest.raises(ValueError, match="finite preferences"):
+        ranked.step({a: [np.nan] * 8 for a in ranked.agents})
 
 
 def test_move_preferences_rank_the_other_moves_by_how_far_they_turn() -> None:
