@@ -270,6 +270,8 @@ def test_the_papers_mission_over_the_network_equals_the_simulator(tmp_path: Path
         ["--seed", "2", "--steps", "40", "--uavs", "20", "--set", "cs.use_activation=false"],
         # ours: the belief on every vehicle, the matching's goals as DO_REPOSITION
         ["--seed", "7", "--steps", "120", "--planner", "horizon"],
+        # squadrons of 7 sharing one planner, in networks of 6 (ports base..base+3)
+        ["--seed", "3", "--uavs", "20", "--fail", "4@100", "--planner", "horizon"],
     ],
     ids=[
         "hl-apf-seed0",
@@ -278,17 +280,30 @@ def test_the_papers_mission_over_the_network_equals_the_simulator(tmp_path: Path
         "hapf-aco-seed3",
         "uavs20-seed2",
         "horizon-seed7",
+        "horizon-squadrons-networks-fail-seed3",
     ],
 )
 def test_served_runs_equal_the_simulator(args: list[str], tmp_path: Path) -> None:
     n = args[args.index("--uavs") + 1] if "--uavs" in args else "10"
-    per_process = ["--per-process", "2"] if n == "20" else []  # 10 processes either way
-    gcs = GcsProcess(["--spawn", n, *per_process, *args, "--json"], tmp_path)
+    if "--fail" in args:
+        swarm = ["--per-process", "7", "--network-size", "6"]
+    else:
+        swarm = ["--per-process", "2"] if n == "20" else []  # 10 processes either way
+    gcs = GcsProcess(["--spawn", n, *swarm, *args, "--json"], tmp_path)
     code, out = gcs.finish()
     assert code == 0, gcs.stderr
     assert out == simulate_json(*args)
     if "cs.use_activation=false" in args or "horizon" in args:
         assert json.loads(out)["assignments"]
+    if "--network-size" in swarm:  # 20 UAVs in 4 networks, each with its tlog
+        assert json.loads(out)["failures"]
+        tlogs = sorted(f.name for f in (tmp_path / "run").glob("*.tlog"))
+        assert tlogs == [
+            "mission-net1.tlog",
+            "mission-net2.tlog",
+            "mission-net3.tlog",
+            "mission.tlog",
+        ]
 
 
 @pytest.mark.timeout(120)
