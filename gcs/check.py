@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -158,8 +158,52 @@ def _messages(tlog: Path) -> Iterator[tuple[int, Any]]:
             yield msg.get_srcSystem(), msg
 
 
-def check_run(run_dir: str | Path) -> CheckReport:
-    """Recompute the run in `run_dir` from its log and compare it with its summary."""
+StepHook = Callable[[int, MissionLog, StepReports], None]
+"""Called after each rebuilt step is recorded: the step, the log, the reports as recorded."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunRecords:
+    """A run folder's records besides the log: what was flown, and the ground station's facts."""
+
+    folder: Path
+    """The run folder."""
+    scenario: Scenario
+    """The scenario flown (scenario.json)."""
+    summary: dict[str, Any]
+    """summary.json as printed."""
+    serve: dict[str, Any]
+    """serve.json: the ground station's record."""
+    mission_id: int
+    """The mission's id."""
+    planner: str
+    """Planner flown."""
+    seed: int
+    """The run's seed."""
+    dropouts: dict[int, int]
+    """UAV -> first step it was out of the mission."""
+
+
+@dataclass(kw_only=True)
+class Rebuilt:
+    """A mission recomputed from its log: the fresh `MissionLog` and what was read."""
+
+    records: RunRecords
+    """The folder's other records."""
+    log: MissionLog
+    """Every step recorded again, as the ground station did."""
+    first_sysid: int
+    """System id of UAV 0, from the announcement."""
+    packets: int
+    """MAVLink packets read from the log."""
+    reports: int
+    """Vehicle report messages of the mission taken from it."""
+    shared_cells_from_positions: int
+    """Cells holding two or more live UAVs, summed over steps, counted from the positions."""
+
+
+def read_records(run_dir: str | Path) -> RunRecords:
+    """The run folder's scenario, summary and serve records (raises CheckError)."""
     folder = Path(run_dir)
     if not folder.is_dir():
         raise CheckError(f"{folder}: no such run folder")
@@ -167,11 +211,28 @@ def check_run(run_dir: str | Path) -> CheckReport:
     summary = _read_json(folder / SUMMARY_NAME)
     serve = _read_json(folder / SERVE_NAME)
     try:
-        mission_id = int(serve["mission_id"])
-        planner, seed = str(summary["planner"]), int(summary["seed"])
-        dropouts = {int(d["uav"]): int(d["step"]) for d in serve["dropouts"]}
+        return RunRecords(
+            folder=folder,
+            scenario=scenario,
+            summary=summary,
+            serve=serve,
+            mission_id=int(serve["mission_id"]),
+            planner=str(summary["planner"]),
+            seed=int(summary["seed"]),
+            dropouts={int(d["uav"]): int(d["step"]) for d in serve["dropouts"]},
+        )
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckError(f"{folder}: serve.json or summary.json lacks a field ({exc})") from None
+
+
+def rebuild_run(run: str | Path | RunRecords, on_step: StepHook | None = None) -> Rebuilt:
+    """Every step of a run (its folder, or its records read) recorded again from its log.
+
+    Raises CheckError. `on_step` sees each step right after it is recorded, as
+    a live observer would.
+    """
+    rec = run if isinstance(run, RunRecords) else read_records(run)
+    folder, scenario, mission_id, dropouts = rec.folder, rec.scenario, rec.mission_id, rec.dropouts
     n = scenario.uavs.count
     geo = scenario_geo(scenario)
     messages = list(_messages(folder / TLOG_NAME))
@@ -197,7 +258,7 @@ def check_run(run_dir: str | Path) -> CheckReport:
         if sender == typed.vehicle_id:  # a vehicle's own report (relays come from us)
             reports += 1
             collectors[typed.step].add(sender, typed)
-    log = MissionLog(scenario, planner, seed)
+    log = MissionLog(scenario, rec.planner, rec.seed)
     start_heading = START_HEADING[scenario.uavs.start_edge]
     last = {
         u: StepReport(
@@ -230,13 +291,30 @@ def check_run(run_dir: str | Path) -> CheckReport:
         counts = Counter((int(x), int(y)) for x, y in table.cells[table.alive])
         shared += sum(1 for c in counts.values() if c >= 2)
         log.record_step(k, table)
-    recomputed = log.result(np.zeros((scenario.steps + 1, len(scenario.targets), 2)), 0.0).summary()
-    report = CheckReport(
-        run_dir=folder,
-        realtime=bool(serve.get("realtime", False)),
+        if on_step is not None:
+            on_step(k, log, table)
+    return Rebuilt(
+        records=rec,
+        log=log,
+        first_sysid=first,
         packets=len(messages),
         reports=reports,
         shared_cells_from_positions=shared,
+    )
+
+
+def check_run(run_dir: str | Path) -> CheckReport:
+    """Recompute the run in `run_dir` from its log and compare it with its summary."""
+    rebuilt = rebuild_run(run_dir)
+    rec, scenario, summary = rebuilt.records, rebuilt.records.scenario, rebuilt.records.summary
+    no_truth = np.zeros((scenario.steps + 1, len(scenario.targets), 2))
+    recomputed = rebuilt.log.result(no_truth, 0.0).summary()
+    report = CheckReport(
+        run_dir=rec.folder,
+        realtime=bool(rec.serve.get("realtime", False)),
+        packets=rebuilt.packets,
+        reports=rebuilt.reports,
+        shared_cells_from_positions=rebuilt.shared_cells_from_positions,
     )
     curves_now = recomputed["curves"]
     assert isinstance(curves_now, dict)

@@ -21,6 +21,7 @@ a seed.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -43,9 +44,15 @@ IntArray = npt.NDArray[np.int64]
 PLANNERS: tuple[str, ...] = tuple(PLANNER_NAMES)
 """Planner names of `--planner`: iapf, hl-apf, hapf-aco."""
 
+StepHook = Callable[[int, MissionLog, StepReports], None]
+"""Called after each step is recorded (`gcs simulate --web`); the reports' arrays are reused
+by the next step, so a hook copies what it keeps."""
 
-def simulate(scenario: Scenario, planner: str, seed: int) -> RunResult:
-    """Run one mission in process and return its full record."""
+
+def simulate(
+    scenario: Scenario, planner: str, seed: int, *, on_step: StepHook | None = None
+) -> RunResult:
+    """Run one mission in process and return its full record; `on_step` sees every step."""
     t0 = time.perf_counter()
     n = scenario.uavs.count
     if planner not in PLANNER_NAMES:
@@ -106,6 +113,8 @@ def simulate(scenario: Scenario, planner: str, seed: int) -> RunResult:
             ),
         )
         log.record_step(step, reports)
+        if on_step is not None:
+            on_step(step, log, reports)
         snapshot = Snapshot(
             step=step,
             cells=cells,

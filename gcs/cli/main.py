@@ -6,7 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from gcs.cli import check, experiment, keygen, reproduce, serve, simulate
+from gcs.cli import check, experiment, keygen, replay, reproduce, serve, simulate
 from gcs.cli.common import UsageError, report_error, stdout_closed
 from scenarios import ScenarioError
 
@@ -27,6 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     experiment.add_parser(sub)
     reproduce.add_parser(sub)
     check.add_parser(sub)
+    replay.add_parser(sub)
     keygen.add_parser(sub)
     return parser
 

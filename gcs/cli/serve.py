@@ -18,6 +18,7 @@ from typing import Any
 
 from gcs.cli.common import add_scenario_options, fail_usage, scenario_from_args
 from gcs.cli.keygen import signing_key_option
+from gcs.cli.replay import bind_web_option
 from gcs.mqtt import MissionInfo, MqttBridge
 from gcs.mqtt.observer import MqttObserver
 from gcs.mqtt.options import add_mqtt_options, mqtt_settings_from_args
@@ -31,6 +32,8 @@ from gcs.server.observe import StepObserver
 from gcs.server.progress import StatusLine
 from gcs.server.serve import ServeOutcome, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command
+from gcs.web.live import LivePage, LiveWeb
+from gcs.web.options import add_web_options, web_settings_from_args
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
 from protocol.link import Address
 from protocol.peerlog import escape
@@ -178,6 +181,7 @@ def add_parser(sub: Any) -> None:
         help="telemetry log of every packet in and out (default: DIR/mission.tlog)",
     )
     add_mqtt_options(p)
+    add_web_options(p, live=True)
     p.set_defaults(func=run)
 
 
@@ -296,9 +300,11 @@ def run(args: argparse.Namespace) -> int:
     scenario = scenario_from_args(args)
     config = config_from_args(args, scenario)
     mqtt = mqtt_settings_from_args(args)
-    if mqtt is not None:
-        # the bridge's topics and last will name the mission before it is announced
+    web = web_settings_from_args(args)
+    if mqtt is not None or web is not None:
+        # the bridge's topics and last will, and the page, name the mission before it is announced
         config = replace(config, mission_id=secrets.randbits(32))
+    web_sock = bind_web_option(args)  # a taken port is told before anything is created
     folder = Path(args.out) if args.out else records.default_folder(args.seed)
     tlog = Path(args.tlog) if args.tlog else folder / records.TLOG_NAME
     if args.tlog and not tlog.parent.is_dir():
@@ -309,8 +315,23 @@ def run(args: argparse.Namespace) -> int:
     observers: list[StepObserver] = [line] if line is not None else []
     t0 = time.perf_counter()
     flown = False
+    reported: list[ServeOutcome] = []
+
+    def report(outcome: ServeOutcome) -> None:
+        """Records, summary and the station's facts (before a --web-linger)."""
+        if line is not None:
+            line.clear()
+        records.write_records(folder, outcome)
+        print(
+            records.summary_json(outcome.result) if args.json else human_summary(outcome.result),
+            flush=True,
+        )
+        _report(outcome, folder, time.perf_counter() - t0)
+        reported.append(outcome)
+
+    live = None if web is None or web_sock is None else LiveWeb(web, web_sock, report)
     try:
-        outcome = asyncio.run(_serve(args, scenario, config, tlog, folder, observers, mqtt))
+        outcome = asyncio.run(_serve(args, scenario, config, tlog, folder, observers, mqtt, live))
         flown = True
     except LinkOpenError as exc:
         flag = "--connect" if config.connect is not None else "--listen"
@@ -329,13 +350,8 @@ def run(args: argparse.Namespace) -> int:
             line.clear()
         if created is not None and not flown:
             _drop_if_empty(created)
-    records.write_records(folder, outcome)
-    result = outcome.result
-    if args.json:
-        print(records.summary_json(result), flush=True)
-    else:
-        print(human_summary(result), flush=True)
-    _report(outcome, folder, time.perf_counter() - t0)
+    if not reported:
+        report(outcome)
     return 0
 
 
@@ -347,6 +363,31 @@ async def _serve(
     folder: Path,
     observers: list[StepObserver],
     mqtt: MqttSettings | None,
+    live: LiveWeb | None = None,
+) -> ServeOutcome:
+    """The mission, with the page (if any) around it, from before discovery to after the
+    vehicles are stopped (then its summary, and a --web-linger)."""
+    if live is None:
+        return await _fly(args, scenario, config, tlog, folder, observers, mqtt)
+    async with live.page(scenario, args, config) as page:
+        try:
+            outcome = await _fly(args, scenario, config, tlog, folder, observers, mqtt, page)
+        except MissionError as exc:
+            page.aborted(str(exc))
+            raise
+        await page.finished(outcome)
+        return outcome  # leaving the context lets every page have the end (a few seconds)
+
+
+async def _fly(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    config: ServeConfig,
+    tlog: Path,
+    folder: Path,
+    observers: list[StepObserver],
+    mqtt: MqttSettings | None,
+    page: LivePage | None = None,
 ) -> ServeOutcome:
     """The mission, with the spawned vehicles and the MQTT bridge (if any) around it.
 
@@ -393,6 +434,8 @@ async def _serve(
                 bridge = await stack.enter_async_context(MqttBridge(mqtt, info))
                 bridge_observer = MqttObserver(bridge)
                 observers = [*observers, bridge_observer]
+            if page is not None:
+                observers = [*observers, page.observer]
             outcome = await serve(
                 scenario,
                 args.planner,
@@ -402,6 +445,7 @@ async def _serve(
                 observers=observers,
                 on_listening=on_listening,
                 watchers=watchers,
+                on_station=None if page is None else page.observer.attach,
             )
             if bridge_observer is not None:
                 bridge_observer.finish(outcome.result)

@@ -10,11 +10,13 @@ import sys
 from typing import Any
 
 from gcs.cli.common import add_scenario_options, fail_usage, scenario_from_args
+from gcs.cli.replay import bind_web_option, serve_history
 from gcs.mqtt.options import add_mqtt_options, mqtt_settings_from_args
 from gcs.mqtt.replay import replay_over_mqtt
 from gcs.mqtt.settings import MqttSettings
 from gcs.result import RunResult, human_summary
 from gcs.sim import PLANNERS, simulate
+from gcs.web.options import add_web_options
 
 REPLAY_STEP_S = 0.1
 """Default pace of the --mqtt replay: slow enough to watch, 25 s for the paper's 250 steps."""
@@ -48,6 +50,7 @@ def add_parser(sub: Any) -> None:
         help="with --mqtt: the finished run is replayed to the broker one step every SECONDS"
         f" (default: {REPLAY_STEP_S}), taking pause/resume/abort at step boundaries",
     )
+    add_web_options(p)
     p.set_defaults(func=run)
 
 
@@ -82,7 +85,15 @@ def run(args: argparse.Namespace) -> int:
         problem = plot_problem(args.plot)
         if problem is not None:  # said now, not after the run
             fail_usage(f"--plot {args.plot}: {problem}")
-    result = simulate(scenario, args.planner, args.seed)
+    sock = bind_web_option(args)
+    recorder = None
+    if sock is not None:
+        from gcs.web.replay import Recorder
+
+        recorder = Recorder()
+    result = simulate(
+        scenario, args.planner, args.seed, on_step=None if recorder is None else recorder.on_step
+    )
     if settings is not None:
         publish_run(result, settings, step_s)
     if args.json:
@@ -95,4 +106,9 @@ def run(args: argparse.Namespace) -> int:
 
         out = plot_run(result, args.plot)
         print(f"wrote {out}", file=sys.stderr)
+    if recorder is not None and sock is not None:
+        from gcs.web.replay import history_from_simulation
+
+        history = history_from_simulation(recorder, result)
+        return serve_history(history, args, sock, "gcs simulate")
     return 0

@@ -120,7 +120,7 @@ class _HasStep(Protocol):
 _E = TypeVar("_E", bound=_HasStep)
 
 
-def _at_step(events: Sequence[_E], step: int) -> tuple[_E, ...]:
+def events_at_step(events: Sequence[_E], step: int) -> tuple[_E, ...]:
     """The events of `step` from a list in step order, read from the end (the live case)."""
     i = len(events)
     while i > 0 and events[i - 1].step >= step:
@@ -143,8 +143,8 @@ def step_from_log(log: MissionLog, step: int, reports: Sequence[StepReport]) -> 
             threat_known_step=log.threat_step,
             cs_activated_step=s.activated_step if s else None,
         ),
-        detections=_at_step(log.detections, step),
-        assignments=_at_step(log.assignments, step),
+        detections=events_at_step(log.detections, step),
+        assignments=events_at_step(log.assignments, step),
     )
 
 
@@ -164,6 +164,6 @@ def step_from_result(result: RunResult, step: int) -> MissionStep:
             threat_known_step=result.threat_known_step,
             cs_activated_step=result.cs_activated_step,
         ),
-        detections=_at_step(result.detections, step),
-        assignments=_at_step(result.assignments, step),
+        detections=events_at_step(result.detections, step),
+        assignments=events_at_step(result.assignments, step),
     )

@@ -37,6 +37,9 @@ _log = logging.getLogger("gcs.server")
 
 OnListening = Callable[[Address], Awaitable[None]]
 """Called once the port is bound, with its real address (port 0 asks the OS for one)."""
+OnStation = Callable[[Station, Flight], None]
+"""Called once the station and the flight exist, before discovery (the live map reads the
+fleet and the roster from them)."""
 
 
 @dataclass(kw_only=True)
@@ -79,6 +82,7 @@ async def serve(
     observers: Sequence[StepObserver] = (),
     on_listening: OnListening | None = None,
     watchers: Sequence[Callable[[], Coroutine[Any, Any, None]]] = (),
+    on_station: OnStation | None = None,
 ) -> ServeOutcome:
     """Fly `scenario` with `planner` and `seed` over MAVLink; raises MissionError on abort.
 
@@ -120,6 +124,8 @@ async def serve(
         station = Station(link, config)
         flight = Flight(plan)
         station.listener = flight
+        if on_station is not None:
+            on_station(station, flight)
         if on_listening is not None:
             await on_listening(link.local_address)
         opened = time.perf_counter()

@@ -23,7 +23,7 @@ from typing import Any
 
 from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.observe import StepObserver
-from gcs.server.serve import ServeOutcome, serve
+from gcs.server.serve import OnStation, ServeOutcome, serve
 from gcs.sim import simulate
 from protocol import ardupilot, codec, encoding
 from protocol.geo import scenario_geo
@@ -251,6 +251,7 @@ async def fly(
     observers: Sequence[StepObserver] = (),
     tlog_path: Path | None = None,
     on_port: Callable[[int], None] | None = None,
+    on_station: OnStation | None = None,
     **config: Any,
 ) -> Flown:
     """Serve `scenario` to fake vehicles (UAVs `fleet_uavs`, default all) on a free port."""
@@ -280,6 +281,7 @@ async def fly(
             observers=observers,
             on_listening=on_listening,
             tlog_path=tlog_path,
+            on_station=on_station,
         )
     finally:
         for v in fleet:
