@@ -51,6 +51,7 @@ class MissionHistory:
         self.fleet: FleetSource | None = None
         """The live vehicle list, if there is one (`gcs serve`)."""
         self.version = 0
+        self._frozen = False
         """Counts the changes: a page whose last update was built at this version is current."""
         self._heavy: dict[int, str] = {}
         self._events: set[asyncio.Event] = set()
@@ -79,15 +80,17 @@ class MissionHistory:
     def finish(
         self, summary: Json | None, status: str = "finished", reason: str | None = None
     ) -> None:
-        """The mission is over: its summary (None when it was aborted), the last status.
-
-        The live vehicle list is read one last time and kept: the station is closed.
-        """
-        if self.fleet is not None:
-            rows = self.fleet()
-            self.fleet = lambda: rows
+        """The mission is over: its summary (None when it was aborted), the last status."""
+        self.freeze_fleet()
         self.summary = summary
         self.set_status(status, reason)
+
+    def freeze_fleet(self) -> None:
+        """Read the live vehicle list one last time and keep it (the station is closing)."""
+        if self.fleet is not None and not self._frozen:
+            rows = self.fleet()
+            self.fleet = lambda: rows
+            self._frozen = True
 
     def touch(self) -> None:
         """Something outside the steps changed (the live fleet): wake the pages."""

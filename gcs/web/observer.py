@@ -63,6 +63,8 @@ class WebObserver:
         if self.history.status == "waiting":
             self.history.status = "running"  # the append below wakes the pages
         self.history.append(view)
+        if step == flight.plan.scenario.steps:
+            self.history.freeze_fleet()  # as the last step saw it, before the vehicles stop
         if self.control is not None:
             await self._boundary(step, flight, self.control)
 

@@ -11,7 +11,7 @@ Routes:
 Each page has one sender task. It sends the mission, then waits for the
 history to change and sends one update holding every step recorded since its
 last one, the heavy part of the newest step only, the status and the live
-vehicle list; then it rests `min_interval_s` (at most 10 updates a second by
+vehicle list; then it rests `min_interval_s` (at most 5 updates a second by
 default). A page that reads slowly holds only its own task, blocked in the
 socket's flow control: the steps recorded meanwhile go in its next update, so
 its intermediate frames are dropped and no step is (a bounded outbox of one
@@ -54,6 +54,10 @@ STATIC_DIR = Path(str(resources.files("gcs.web") / "static"))
 MAX_COMMAND_BYTES = 16_384
 """Larger request bodies are refused (the MQTT bridge's limit)."""
 
+UPDATE_INTERVAL_S = 0.2
+"""A page gets at most one update this often (5 a second): a lockstep run records steps far
+faster than anyone watches, and each update costs the browser a redraw of the map."""
+
 CLOSE_WAIT_S = 1.0
 """At the end, how long a page may take to answer the close, and a request to finish."""
 
@@ -91,7 +95,7 @@ class WebServer:
         *,
         control: WebControl | None = None,
         token: str | None = None,
-        min_interval_s: float = 0.1,
+        min_interval_s: float = UPDATE_INTERVAL_S,
         sock: socket.socket | None = None,
     ) -> None:
         """`sock`: a socket `bind_web` bound already (so a taken port is told before a run)."""

@@ -16,6 +16,8 @@
     "#7b4173", "#3182bd", "#fd8d3c", "#74c476", "#ad494a", "#a55194",
   ];
   const HEAVY_KEEP = 400; // heavy parts kept in memory (the newest ones)
+  const LABELLED = 8; // sub-areas whose priority is written on the map
+  const CHART_PERIOD_MS = 500; // the curves are redrawn at most this often
   const MARGIN = { left: 44, right: 10, top: 10, bottom: 34 };
 
   const S = {
@@ -32,6 +34,11 @@
     follow: true,
     playing: false,
     updates: 0,
+    statuses: [],
+    renders: 0,
+    renderMs: 0,
+    connections: 0,
+    missionKey: "",
     threatKnown: new Map(),
     detections: [],
     drawn: { step: -1, uavs: 0, alive: 0, heavyStep: -1, tracks: 0 },
@@ -95,6 +102,7 @@
 
   function reset(mission) {
     S.mission = mission;
+    S.missionKey = `${mission.mission_id}:${++S.connections}`;
     S.partition = mission.partition;
     S.records = [];
     S.heavy.clear();
@@ -147,6 +155,7 @@
     if (u.heavy) keepHeavy(decodeHeavy(u.heavy));
     S.status = u.state.status;
     S.reason = u.state.reason;
+    if (S.statuses[S.statuses.length - 1] !== S.status) S.statuses.push(S.status);
     S.fleet = u.fleet;
     if (u.summary) S.summary = u.summary;
     S.updates++;
@@ -193,14 +202,20 @@
 
   // --- drawing --------------------------------------------------------------------
 
-  function heatColor(v) {
-    // 0 (never searched) dark blue -> 1 (just searched) yellow, viridis-like
+  // byte -> RGBA (little-endian Uint32): 0 (never searched) dark blue -> 255 (just searched)
+  // yellow, viridis-like
+  const HEAT = (() => {
     const stops = [[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]];
-    const t = (v / 255) * (stops.length - 1);
-    const i = Math.min(stops.length - 2, Math.floor(t));
-    const f = t - i;
-    return stops[i].map((c, n) => Math.round(c + f * (stops[i + 1][n] - c)));
-  }
+    const lut = new Uint32Array(256);
+    for (let v = 0; v < 256; v++) {
+      const t = (v / 255) * (stops.length - 1);
+      const i = Math.min(stops.length - 2, Math.floor(t));
+      const f = t - i;
+      const [r, g, b] = stops[i].map((c, n) => Math.round(c + f * (stops[i + 1][n] - c)));
+      lut[v] = (255 << 24) | (b << 16) | (g << 8) | r;
+    }
+    return lut;
+  })();
 
   function layerCanvas(h) {
     if (S.layerCache.step === h.step && S.layerCache.heavy === h) return S.layerCache.canvas;
@@ -210,13 +225,10 @@
     off.height = a.cells_y;
     const c = off.getContext("2d");
     const img = c.createImageData(a.cells_x, a.cells_y);
+    const px = new Uint32Array(img.data.buffer);
     for (let y = 0; y < a.cells_y; y++) {
       const row = (a.cells_y - 1 - y) * a.cells_x;
-      for (let x = 0; x < a.cells_x; x++) {
-        const [r, g, b] = heatColor(h.layer[y * a.cells_x + x]);
-        const o = (row + x) * 4;
-        img.data[o] = r; img.data[o + 1] = g; img.data[o + 2] = b; img.data[o + 3] = 255;
-      }
+      for (let x = 0; x < a.cells_x; x++) px[row + x] = HEAT[h.layer[y * a.cells_x + x]];
     }
     c.putImageData(img, 0, 0);
     S.layerCache = { step: h.step, heavy: h, canvas: off };
@@ -275,13 +287,12 @@
       (P.x_edges_km[1] - P.x_edges_km[0]) * box.scale,
       (P.y_edges_km[1] - P.y_edges_km[0]) * box.scale,
     );
-    let best = -1;
-    if (sub) {
-      for (let k = 0; k < sub.priority.length; k++) {
-        const v = sub.priority[k];
-        if (v !== null && (best < 0 || v < sub.priority[best])) best = k;
-      }
-    }
+    // the LABELLED lowest priority values (eq. 13: the next picks); every one on hover
+    const ranked = sub
+      ? sub.priority.map((v, k) => [v, k]).filter(([v]) => v !== null).sort((a, b) => a[0] - b[0])
+      : [];
+    const labelled = new Set(ranked.slice(0, LABELLED).map(([, k]) => k));
+    const best = ranked.length ? ranked[0][1] : -1;
     ctx.lineWidth = 0.5;
     ctx.strokeStyle = "rgba(255,255,255,0.35)";
     for (let c = 0; c <= n; c++) {
@@ -332,7 +343,7 @@
           ctx.setLineDash([]);
         }
         const v = sub.priority[k];
-        if (v !== null && cellPx >= 22 && rec.cs_active) {
+        if (v !== null && labelled.has(k) && cellPx >= 22 && rec.cs_active) {
           ctx.fillStyle = "rgba(255,255,255,0.85)";
           ctx.fillText(v.toFixed(v < 10 ? 2 : 1), (x0 + x1) / 2, (y0 + y1) / 2);
         }
@@ -557,57 +568,82 @@
     return td;
   }
 
+  function setText(el, text) {
+    if (el.textContent !== text) el.textContent = text;
+  }
+
+  // The rows are made once per mission and their cells updated in place, so an update
+  // changes a few text nodes rather than the table's layout.
+  function vehicleRow(body, u) {
+    let tr = body.querySelector(`tr[data-uav='${u}']`);
+    if (tr) return tr;
+    tr = document.createElement("tr");
+    tr.className = "uav-row";
+    tr.dataset.uav = String(u);
+    const sw = document.createElement("span");
+    sw.className = "swatch";
+    sw.style.background = colorOf(u);
+    cell(tr, ` ${S.mission.first_sysid + u}`).prepend(sw);
+    cell(tr, "", "state");
+    for (let i = 0; i < 7; i++) cell(tr, "");
+    const b = document.createElement("button");
+    b.type = "button";
+    b.textContent = "disable";
+    b.hidden = true;
+    b.addEventListener("click", () =>
+      command("disable_vehicle", { sysid: S.mission.first_sysid + u, reason: "from the page" }));
+    cell(tr, "", "ctl").appendChild(b);
+    body.appendChild(tr);
+    return tr;
+  }
+
   function drawVehicles(rec) {
     const body = $("vehicles").querySelector("tbody");
+    if (body.children.length !== rec.uavs.length || body.dataset.mission !== S.missionKey) {
+      body.replaceChildren();
+      body.dataset.mission = S.missionKey;
+    }
     const fleet = new Map((S.fleet || []).map((f) => [f.uav, f]));
     const live = S.mission.kind === "live";
     const canControl = live && S.mission.control && S.token && S.status !== "finished";
-    body.replaceChildren();
     for (const v of rec.uavs) {
       const f = fleet.get(v.uav);
-      const tr = document.createElement("tr");
-      tr.className = "uav-row";
-      tr.dataset.state = v.state;
-      tr.dataset.uav = String(v.uav);
-      const sw = document.createElement("span");
-      sw.className = "swatch";
-      sw.style.background = colorOf(v.uav);
-      const first = cell(tr, ` ${S.mission.first_sysid + v.uav}`);
-      first.prepend(sw);
-      cell(tr, v.state, "state");
-      cell(tr, f ? f.link : "–");
-      cell(tr, f && f.last_heard_s_ago !== null ? `${f.last_heard_s_ago.toFixed(1)} s` : "–");
-      cell(tr, f && f.mode ? f.mode : "–");
-      cell(tr, f && f.armed !== null ? (f.armed ? "yes" : "no") : "–");
-      cell(tr, `${v.cell[0]},${v.cell[1]}`);
-      cell(tr, `${Math.round(v.yaw_deg)}°`);
+      const tr = vehicleRow(body, v.uav);
+      if (tr.dataset.state !== v.state) tr.dataset.state = v.state;
+      const td = tr.children;
       let a = "–";
       if (v.subarea >= 0) a = `sub-area ${v.subarea}`;
       else if (v.cooldown_until !== null) a = `cool-down to ${v.cooldown_until}`;
       if (f && f.out && f.out.detail) a = f.out.detail;
-      cell(tr, a);
-      const ctl = cell(tr, "", "ctl");
-      if (canControl && v.alive && !(f && f.out)) {
-        const b = document.createElement("button");
-        b.type = "button";
-        b.textContent = "disable";
-        b.addEventListener("click", () =>
-          command("disable_vehicle", { sysid: S.mission.first_sysid + v.uav, reason: "from the page" }));
-        ctl.appendChild(b);
-      }
-      body.appendChild(tr);
+      const texts = [
+        v.state,
+        f ? f.link : "–",
+        f && f.last_heard_s_ago !== null ? `${f.last_heard_s_ago.toFixed(1)} s` : "–",
+        f && f.mode ? f.mode : "–",
+        f && f.armed !== null ? (f.armed ? "yes" : "no") : "–",
+        `${v.cell[0]},${v.cell[1]}`,
+        `${Math.round(v.yaw_deg)}°`,
+        a,
+      ];
+      texts.forEach((t, i) => setText(td[i + 1], t));
+      const button = td[9].firstChild;
+      const offered = Boolean(canControl && v.alive && !(f && f.out));
+      if (button.hidden === offered) button.hidden = !offered;
     }
     const count = $("uav-count");
-    count.textContent = `(${rec.uavs.length})`;
+    setText(count, `(${rec.uavs.length})`);
     count.dataset.value = String(rec.uavs.length);
   }
 
   function drawDetectionList() {
     const body = $("detections").querySelector("tbody");
-    body.replaceChildren();
     let n = 0;
-    for (const d of S.detections) {
-      if (d.step > S.shown) break;
+    while (n < S.detections.length && S.detections[n].step <= S.shown) n++;
+    const key = `${S.missionKey}:${n}`;
+    if (body.dataset.key === key) return;
+    body.dataset.key = key;
+    body.replaceChildren();
+    for (const d of S.detections.slice(0, n)) {
       const tr = document.createElement("tr");
       tr.className = "detection-row";
       cell(tr, `T${d.target_id}`);
@@ -616,7 +652,6 @@
       cell(tr, d.x_km.toFixed(2));
       cell(tr, d.y_km.toFixed(2));
       body.appendChild(tr);
-      n++;
     }
     const count = $("detections-count");
     count.textContent = `(${n})`;
@@ -717,6 +752,15 @@
       },
       draw() {
         if (!found) return;
+        const now = performance.now();
+        if (now - this.drawnAt < CHART_PERIOD_MS && S.status === "running") {
+          if (!this.pending) {
+            this.pending = true;
+            setTimeout(() => { this.pending = false; this.draw(); }, CHART_PERIOD_MS);
+          }
+          return;
+        }
+        this.drawnAt = now;
         if (this.stale) {
           found.setData([d.x, d.found, d.assign]);
           coverage.setData([d.x, d.cov, d.covT]);
@@ -732,6 +776,8 @@
         }
       },
       stale: false,
+      pending: false,
+      drawnAt: -Infinity,
     };
   })();
 
@@ -744,6 +790,16 @@
   }
 
   function render() {
+    const t0 = performance.now();
+    try {
+      draw();
+    } finally {
+      S.renderMs += performance.now() - t0;
+      S.renders++;
+    }
+  }
+
+  function draw() {
     S.dirty = false;
     if (!S.mission || S.records.length === 0) {
       if (S.mission) {
@@ -875,10 +931,14 @@
         kind: S.mission ? S.mission.kind : null,
         steps_received: S.records.length,
         updates: S.updates,
+        statuses: [...S.statuses],
+        renders: S.renders,
+        render_ms: Math.round(S.renderMs),
         drawn: { ...S.drawn },
         targets_found: rec ? rec.targets_found : null,
         coverage: rec ? rec.coverage : null,
         uav_cells: rec ? rec.uavs.map((v) => v.cell) : [],
+        uav_states: rec ? rec.uavs.map((v) => v.state) : [],
         summary: S.summary,
       };
     },
