@@ -3,7 +3,8 @@
 For `tests/integration/test_spoof.py` and `benchmarks/fuzz_wire.py`: both play
 a rogue that learns the ground station's port, the vehicles' ports and the
 mission id from the ground station's log, as a sniffer would from the wire.
-Test code; the package never imports it.
+The live map's test and benchmark read the page's address the same way
+(`GcsProcess` runs any `gcs` command so). Test code; the package never imports it.
 """
 
 from __future__ import annotations
@@ -25,13 +26,12 @@ def gcs_command() -> list[str]:
     return [str(beside)] if beside.exists() else [sys.executable, "-m", "gcs"]
 
 
-class ServedProcess:
-    """`gcs serve --out FOLDER ARGS...` in a session of its own."""
+class GcsProcess:
+    """`gcs ARGV...` in a session of its own, its stderr read line by line as it comes."""
 
-    def __init__(self, args: Sequence[str], out: Path) -> None:
-        self.out = out
+    def __init__(self, argv: Sequence[str]) -> None:
         self.proc = subprocess.Popen(
-            [*gcs_command(), "serve", "--out", str(out), *args],
+            [*gcs_command(), *argv],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -102,3 +102,11 @@ class ServedProcess:
         for reader in self._readers:
             reader.join(timeout=10)
         return self.proc.returncode, "".join(self._stdout)
+
+
+class ServedProcess(GcsProcess):
+    """`gcs serve --out FOLDER ARGS...` in a session of its own."""
+
+    def __init__(self, args: Sequence[str], out: Path) -> None:
+        self.out = out
+        super().__init__(["serve", "--out", str(out), *args])

@@ -91,7 +91,7 @@ def test_one_line_per_stage_and_a_wait_while_apt_is_busy(tmp_path: Path) -> None
     r = run_setup(repo, env, FAKE_APT_LOCKED="2")
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stdout.splitlines()[:-1] == [
-        "setup: Debian packages: mosquitto mosquitto-clients (apt-get)",
+        "setup: Debian packages: mosquitto mosquitto-clients chromium (apt-get)",
         "setup: virtualenv .venv",
         "setup: the project and its test tools into .venv (pip; a minute or two)",
         "setup: MAVProxy into .venv (for the interoperability tests)",
@@ -110,14 +110,14 @@ def test_apt_busy_for_good_gives_up_after_the_bound(tmp_path: Path) -> None:
     repo, env = fake_machine(tmp_path)
     r = run_setup(repo, env, FAKE_APT_LOCKED="99", SETUP_APT_ATTEMPTS="3")
     assert r.returncode == 1
-    assert r.stdout == "setup: Debian packages: mosquitto mosquitto-clients (apt-get)\n"
+    assert r.stdout == "setup: Debian packages: mosquitto mosquitto-clients chromium (apt-get)\n"
     err = r.stderr.splitlines()
     assert err[:3] == [
         "setup: apt is busy (another apt or dpkg holds its lock); retrying in 0 s (1/3)",
         "setup: apt is busy (another apt or dpkg holds its lock); retrying in 0 s (2/3)",
         "setup: gave up: the apt lock was still held after 3 attempts",
     ]
-    assert err[3].startswith("setup: failed: Debian packages: mosquitto mosquitto-clients")
+    assert err[3].startswith("setup: failed: Debian packages: mosquitto mosquitto-clients chromium")
     assert "It is held by process 4242" in r.stderr  # the end of the log says why
     assert len(calls(env, "apt")) == 3 and not calls(env, "pip")
 
@@ -150,5 +150,5 @@ def test_without_root_it_asks_for_the_packages(tmp_path: Path) -> None:
     (Path(env["FAKE"]) / "bin" / "id").write_text("#!/bin/bash\necho 1000\n")
     r = run_setup(repo, env)
     assert r.returncode == 0
-    assert "please install mosquitto mosquitto-clients" in r.stderr
+    assert "please install mosquitto mosquitto-clients chromium" in r.stderr
     assert not calls(env, "apt")
