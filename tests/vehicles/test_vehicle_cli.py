@@ -12,11 +12,16 @@ GCS = ["--gcs", "udpout:127.0.0.1:14550"]
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["spawn", "-n", "10", "--first-sysid", "250", *GCS], "system ids 250..259 do not fit"),
-        (["spawn", "-n", "1", "--first-sysid", "255", *GCS], "--first-sysid must be in 1..254"),
-        (["spawn", "-n", "6", "--first-sysid", "250", "--uavs", "6", *GCS], "255 is the ground"),
-        (["spawn", "-n", "11", *GCS], "not all UAVs of the scenario, which has 10"),
-        (["spawn", "-n", "0", *GCS], "must be >= 1"),
+        (
+            ["spawn", "-n", "10", "--first-sysid", "250", "--network-size", "10", *GCS],
+            "--network-size: network size 10: must be in 1..5 (system ids 250..254)",
+        ),
+        (["spawn", "-n", "2", "--network-size", "0", *GCS], "network size 0: must be in 1..254"),
+        (["spawn", "-n", "1", "--first-sysid", "255", *GCS], "--first-sysid: first system id 255"),
+        (["spawn", "-n", "11", *GCS], "-n must be in 1..10 (the scenario's UAVs), got 11"),
+        (["spawn", "-n", "0", *GCS], "-n must be in 1..10 (the scenario's UAVs), got 0"),
+        (["run", "--sysid", "250", "--count", "6", "--uavs", "300", *GCS], "255 is the ground"),
+        (["run", "--sysid", "1", "--first-uav", "9", "--count", "2", *GCS], "UAVs 9..10"),
         (["spawn", "-n", "2", "--gcs", "udp:127.0.0.1:14550"], "bad connection string"),
         (["spawn", "-n", "2", "--gcs", "udpout:127.0.0.1"], "--gcs"),
         (["spawn", "-n", "2", "--per-process", "0", *GCS], "--per-process must be >= 1"),
@@ -28,7 +33,7 @@ GCS = ["--gcs", "udpout:127.0.0.1:14550"]
         (["run", "--sysid", "3", "--first-sysid", "4", *GCS], "not all UAVs"),
         (
             ["spawn", "-n", "3", "--uavs", "3", "--gcs", "udpin:127.0.0.1:65534"],
-            "port 65536 of vehicle 3 exceeds 65535",
+            "port 65536 of process 3 exceeds 65535",
         ),
     ],
 )
@@ -45,3 +50,35 @@ def test_bad_command_lines_are_exit_2_with_one_line(
 def test_no_sub_command_shows_help(capsys: pytest.CaptureFixture[str]) -> None:
     assert main([]) == 2
     assert "spawn" in capsys.readouterr().err
+
+
+def test_spawn_puts_each_network_on_its_port_and_each_process_on_its_uavs() -> None:
+    from protocol.connection import parse_connection
+    from protocol.networks import SwarmLayout
+    from vehicles.spawn import SpawnPlan
+
+    plan = SpawnPlan(
+        layout=SwarmLayout(uav_count=300, network_size=200),
+        per_process=150,
+        connection=parse_connection("udpout:127.0.0.1:14550"),
+        scenario_args=("--scenario", "paper", "--uavs", "300"),
+        speedup=1.0,
+        tlog_dir=None,
+        log_level="info",
+    )
+    commands = [plan.command(g) for g in plan.groups()]
+
+    def option(cmd: list[str], flag: str) -> str:
+        return cmd[cmd.index(flag) + 1]
+
+    assert [(option(c, "--sysid"), option(c, "--count")) for c in commands] == [
+        ("1", "150"),
+        ("151", "50"),
+        ("1", "100"),
+    ]
+    assert [option(c, "--first-uav") for c in commands] == ["0", "0", "200"]
+    assert [option(c, "--gcs") for c in commands] == [
+        "udpout:127.0.0.1:14550",
+        "udpout:127.0.0.1:14550",
+        "udpout:127.0.0.1:14551",
+    ]
