@@ -201,8 +201,8 @@ class Rebuilt:
     """The folder's other records."""
     log: MissionLog
     """Every step recorded again, as the ground station did."""
-    first_sysid: int
-    """System id of UAV 0, from the announcement."""
+    keys: list[int]
+    """Each UAV's vehicle key (`protocol.networks`), from the announcement's layout."""
     packets: int
     """MAVLink packets read from the log."""
     reports: int
@@ -305,7 +305,7 @@ def rebuild_run(run: str | Path | RunRecords, on_step: StepHook | None = None) -
     return Rebuilt(
         records=rec,
         log=log,
-        first_sysid=first,
+        keys=keys,
         packets=len(messages),
         reports=reports,
         shared_cells_from_positions=shared,

@@ -24,7 +24,7 @@ it was given.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +36,7 @@ from gcs.mission import MissionLog, StepReports
 from gcs.mqtt.records import events_at_step
 from protocol.geo import scenario_geo
 from protocol.heading import sector_to_yaw_deg
+from protocol.networks import SwarmLayout, key_name
 from protocol.states import AssignmentState
 from scenarios.grid import cell_centres_km
 from scenarios.model import Scenario
@@ -127,17 +128,25 @@ def mission_record(
     seed: int,
     *,
     kind: str,
-    first_sysid: int = 1,
+    keys: Sequence[int] | None = None,
     mission_id: int | None = None,
     control: bool = False,
 ) -> Json:
     """What does not change during a mission: the area, the partition, threats, priors.
 
     `kind`: "live" (`gcs serve`), "replay" (`gcs replay`) or "simulate".
+    `keys`: each UAV's vehicle key (`protocol.networks`; default: system ids
+    1.. of one network), the number the page names it by.
     The threats are the scenario's (the truth, drawn faint until the swarm
     knows one); the priors are what the vehicles were told (Sect. 3.1).
     """
     a = scenario.area
+    n = scenario.uavs.count
+    if keys is None:
+        layout = SwarmLayout(uav_count=n)
+        keys = [layout.key_of(u) for u in range(n)]
+    if len(keys) != n:
+        raise ValueError(f"mission_record: {len(keys)} vehicle keys for {n} UAVs")
     out: Json = {
         "schema": SCHEMA_VERSION,
         "kind": kind,
@@ -147,8 +156,9 @@ def mission_record(
         "mission_id": mission_id,
         "steps": scenario.steps,
         "dt_s": scenario.dt_s,
-        "uav_count": scenario.uavs.count,
-        "first_sysid": first_sysid,
+        "uav_count": n,
+        "keys": list(keys),
+        "vehicle_names": [key_name(k) for k in keys],
         "targets_total": len(scenario.targets),
         "sensor_radius_km": scenario.sensor_radius_km,
         "area": {

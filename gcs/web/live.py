@@ -27,6 +27,7 @@ from gcs.web.frames import mission_record, partition_record
 from gcs.web.history import MissionHistory
 from gcs.web.observer import WebObserver
 from gcs.web.options import WebSettings
+from protocol.networks import SwarmLayout
 from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
@@ -82,6 +83,10 @@ class LiveWeb:
         from gcs.web.server import WebServer  # aiohttp: imported only when serving
 
         assert config.mission_id is not None
+        n = scenario.uavs.count
+        layout = SwarmLayout(
+            uav_count=n, first_sysid=config.first_sysid, network_size=config.network_size
+        )
         control = None
         token = None
         if self.settings.control:
@@ -91,6 +96,7 @@ class LiveWeb:
                 planner=args.planner,
                 seed=args.seed,
                 first_sysid=config.first_sysid,
+                network_size=config.network_size,
             )
             control = WebControl(info)
             token = secrets.token_urlsafe(24)
@@ -100,7 +106,7 @@ class LiveWeb:
                 args.planner,
                 args.seed,
                 kind="live",
-                first_sysid=config.first_sysid,
+                keys=[layout.key_of(u) for u in range(n)],
                 mission_id=config.mission_id,
                 control=control is not None,
             ),

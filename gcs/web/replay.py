@@ -10,7 +10,7 @@ its time slider.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 from gcs.check import read_records, rebuild_run
@@ -45,7 +45,7 @@ class Recorder:
         *,
         kind: str,
         summary: Json,
-        first_sysid: int = 1,
+        keys: Sequence[int] | None = None,
         mission_id: int | None = None,
     ) -> MissionHistory:
         """The recorded mission, finished, for the page."""
@@ -58,7 +58,7 @@ class Recorder:
                 log.planner,
                 log.seed,
                 kind=kind,
-                first_sysid=first_sysid,
+                keys=keys,
                 mission_id=mission_id,
             ),
             partition=partition_record(log.scenario, log.planner),
@@ -93,7 +93,7 @@ def history_from_run(run_dir: str | Path) -> MissionHistory:
     return recorder.history(
         kind="replay",
         summary=records.summary,
-        first_sysid=rebuilt.first_sysid,
+        keys=rebuilt.keys,
         mission_id=records.mission_id,
     )
 

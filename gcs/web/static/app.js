@@ -237,6 +237,9 @@
 
   function colorOf(u) { return PALETTE[u % PALETTE.length]; }
 
+  // a UAV is named by its vehicle key: its system id, plus 256 x its MAVLink network
+  function keyOf(u) { return S.mission.keys[u]; }
+
   function drawAxes(box) {
     const a = S.mission.area;
     ctx.strokeStyle = "#8a92a3";
@@ -486,7 +489,7 @@
       ctx.font = "bold 11px sans-serif";
       ctx.textAlign = "left";
       ctx.textBaseline = "bottom";
-      ctx.fillText(String(S.mission.first_sysid + v.uav), px + 8, py - 4);
+      ctx.fillText(String(keyOf(v.uav)), px + 8, py - 4);
     }
     return { uavs: n, alive, tracks };
   }
@@ -583,7 +586,9 @@
     const sw = document.createElement("span");
     sw.className = "swatch";
     sw.style.background = colorOf(u);
-    cell(tr, ` ${S.mission.first_sysid + u}`).prepend(sw);
+    const name = cell(tr, ` ${keyOf(u)}`);
+    name.prepend(sw);
+    name.title = S.mission.vehicle_names[u];
     cell(tr, "", "state");
     for (let i = 0; i < 7; i++) cell(tr, "");
     const b = document.createElement("button");
@@ -591,7 +596,7 @@
     b.textContent = "disable";
     b.hidden = true;
     b.addEventListener("click", () =>
-      command("disable_vehicle", { sysid: S.mission.first_sysid + u, reason: "from the page" }));
+      command("disable_vehicle", { sysid: keyOf(u), reason: "from the page" }));
     cell(tr, "", "ctl").appendChild(b);
     body.appendChild(tr);
     return tr;
@@ -648,7 +653,7 @@
       tr.className = "detection-row";
       cell(tr, `T${d.target_id}`);
       cell(tr, String(d.step));
-      cell(tr, `UAV ${S.mission.first_sysid + d.uav}`);
+      cell(tr, `UAV ${keyOf(d.uav)}`);
       cell(tr, d.x_km.toFixed(2));
       cell(tr, d.y_km.toFixed(2));
       body.appendChild(tr);
@@ -893,9 +898,9 @@
         const s = h.subareas;
         const pr = s.priority[k] === null ? "–" : s.priority[k].toFixed(3);
         lines.push(`sub-area ${k}: part_value ${s.part_value[k]}  priority ${pr}`);
-        if (s.held_by[k] >= 0) lines.push(`held by UAV ${S.mission.first_sysid + s.held_by[k]}`);
+        if (s.held_by[k] >= 0) lines.push(`held by UAV ${keyOf(s.held_by[k])}`);
         if (s.cooling_by[k] >= 0) {
-          lines.push(`cooling down: UAV ${S.mission.first_sysid + s.cooling_by[k]}`);
+          lines.push(`cooling down: UAV ${keyOf(s.cooling_by[k])}`);
         }
       }
     }

@@ -123,8 +123,13 @@ def test_without_the_cloud_server_the_layer_is_the_searched_grid() -> None:
 
 def test_mission_record_geo_and_partition() -> None:
     scenario = load_scenario("paper", uavs=4, steps=10)
-    m = mission_record(scenario, "hl-apf", 7, kind="live", first_sysid=11, mission_id=5)
-    assert m["uav_count"] == 4 and m["first_sysid"] == 11 and m["kind"] == "live"
+    keys = [11, 12, 267, 268]  # two networks of two, from system id 11
+    m = mission_record(scenario, "hl-apf", 7, kind="live", keys=keys, mission_id=5)
+    assert m["uav_count"] == 4 and m["keys"] == keys and m["kind"] == "live"
+    assert m["vehicle_names"][1:3] == ["system id 12", "system id 11 of network 1"]
+    assert mission_record(scenario, "iapf", 7, kind="simulate")["keys"] == [1, 2, 3, 4]
+    with pytest.raises(ValueError, match="3 vehicle keys for 4 UAVs"):
+        mission_record(scenario, "iapf", 7, kind="simulate", keys=[1, 2, 3])
     assert len(m["threats"]) == len(scenario.threats)
     geo = scenario_geo(scenario)
     lattice = geo_lattice(scenario)
