@@ -2,7 +2,8 @@
 
     gcs replay runs/serve-3-20261216-101500 --web 127.0.0.1:8080
 
-Every step is rebuilt from the run's mission.tlog the way `gcs check` does it
+Every step is rebuilt from the run's tlogs (mission.tlog, and mission-net<j>.tlog
+of a swarm in several networks) the way `gcs check` does it
 (`gcs.web.replay.history_from_run`), then the page is served, with its time
 slider and play/pause, until Ctrl-C. Exit code 0 after Ctrl-C or SIGTERM, 2
 when the folder cannot be read (what is missing is named) or the port cannot
@@ -31,7 +32,7 @@ def add_parser(sub: Any) -> None:
     p = sub.add_parser(
         "replay",
         help="show a served mission on the live map, from its records",
-        description="Rebuild every step of a `gcs serve` run folder from its mission.tlog (as "
+        description="Rebuild every step of a `gcs serve` run folder from its tlogs (as "
         "gcs check does) and serve the live map of it, with a time slider, until Ctrl-C.",
     )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a folder `gcs serve` wrote (runs/serve-*)")

@@ -1,8 +1,8 @@
 """A finished mission for the page: rebuilt from a run folder, or recorded by the simulator.
 
-`gcs replay RUN_DIR --web` rebuilds every step from the run's .tlog through
-`gcs.check.rebuild_run` (the code `gcs check` audits a run with), so the page
-shows the steps as the ground station recorded them, not as its summary says.
+`gcs replay RUN_DIR --web` rebuilds every step from the run's tlogs (every
+network's) through `gcs.check.rebuild_run` (the code `gcs check` audits a run
+with), so the page shows the steps as the ground station recorded them, not as its summary says.
 `gcs simulate --web` records the in-process run through the simulator's step
 hook. Either way the page gets the whole mission at once and plays it with
 its time slider.
@@ -86,7 +86,7 @@ def run_dropouts(serve: Json) -> dict[int, tuple[int, str]]:
 
 
 def history_from_run(run_dir: str | Path) -> MissionHistory:
-    """Every step of a served run, rebuilt from its .tlog (raises gcs.check.CheckError)."""
+    """Every step of a served run, rebuilt from its tlogs (raises gcs.check.CheckError)."""
     records = read_records(run_dir)
     recorder = Recorder(run_dropouts(records.serve))
     rebuilt = rebuild_run(records, recorder.on_step)
