@@ -384,7 +384,7 @@ async def _serve(
     vehicles are stopped (then its summary, and a --web-linger)."""
     if live is None:
         return await _fly(args, scenario, config, tlog, folder, observers, mqtt)
-    async with live.page(scenario, args, config) as page:
+    async with live.page(_mission_info(args, scenario, config)) as page:
         try:
             outcome = await _fly(args, scenario, config, tlog, folder, observers, mqtt, page)
         except MissionError as exc:
@@ -392,6 +392,19 @@ async def _serve(
             raise
         await page.finished(outcome)
         return outcome  # leaving the context lets every page have the end (a few seconds)
+
+
+def _mission_info(args: argparse.Namespace, scenario: Scenario, config: ServeConfig) -> MissionInfo:
+    """What the MQTT bridge and the page say about the mission (`config` names its id)."""
+    assert config.mission_id is not None
+    return MissionInfo(
+        mission_id=config.mission_id,
+        scenario=scenario,
+        planner=args.planner,
+        seed=args.seed,
+        first_sysid=config.first_sysid,
+        network_size=config.network_size,
+    )
 
 
 async def _fly(
@@ -443,15 +456,7 @@ async def _fly(
         async with contextlib.AsyncExitStack() as stack:
             bridge_observer: MqttObserver | None = None
             if mqtt is not None:
-                assert config.mission_id is not None
-                info = MissionInfo(
-                    mission_id=config.mission_id,
-                    scenario=scenario,
-                    planner=args.planner,
-                    seed=args.seed,
-                    first_sysid=config.first_sysid,
-                    network_size=config.network_size,
-                )
+                info = _mission_info(args, scenario, config)
                 bridge = await stack.enter_async_context(MqttBridge(mqtt, info))
                 bridge_observer = MqttObserver(bridge)
                 observers = [*observers, bridge_observer]

@@ -10,7 +10,6 @@ are written and the summary is printed.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import logging
 import secrets
@@ -19,7 +18,6 @@ from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 
 from gcs.mqtt.info import MissionInfo
-from gcs.server.config import ServeConfig
 from gcs.server.records import summary_record
 from gcs.server.serve import ServeOutcome
 from gcs.web.control import WebControl
@@ -27,8 +25,6 @@ from gcs.web.frames import mission_record, partition_record
 from gcs.web.history import MissionHistory
 from gcs.web.observer import WebObserver
 from gcs.web.options import WebSettings
-from protocol.networks import SwarmLayout
-from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
 
@@ -76,41 +72,26 @@ class LiveWeb:
         self.report = report
 
     @contextlib.asynccontextmanager
-    async def page(
-        self, scenario: Scenario, args: argparse.Namespace, config: ServeConfig
-    ) -> AsyncIterator[LivePage]:
-        """Serve the page for the mission `config` describes (it must name its mission id)."""
+    async def page(self, info: MissionInfo) -> AsyncIterator[LivePage]:
+        """Serve the page for the mission `info` describes."""
         from gcs.web.server import WebServer  # aiohttp: imported only when serving
 
-        assert config.mission_id is not None
-        n = scenario.uavs.count
-        layout = SwarmLayout(
-            uav_count=n, first_sysid=config.first_sysid, network_size=config.network_size
-        )
         control = None
         token = None
         if self.settings.control:
-            info = MissionInfo(
-                mission_id=config.mission_id,
-                scenario=scenario,
-                planner=args.planner,
-                seed=args.seed,
-                first_sysid=config.first_sysid,
-                network_size=config.network_size,
-            )
             control = WebControl(info)
             token = secrets.token_urlsafe(24)
         history = MissionHistory(
             mission_record(
-                scenario,
-                args.planner,
-                args.seed,
+                info.scenario,
+                info.planner,
+                info.seed,
                 kind="live",
-                keys=[layout.key_of(u) for u in range(n)],
-                mission_id=config.mission_id,
+                keys=[info.sysid(u) for u in range(info.uav_count)],
+                mission_id=info.mission_id,
                 control=control is not None,
             ),
-            partition=partition_record(scenario, args.planner),
+            partition=partition_record(info.scenario, info.planner),
         )
         observer = WebObserver(history, control)
         server = WebServer(
