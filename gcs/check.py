@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import json
 from collections import Counter
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from gcs.mission import MissionLog, StepReport, StepReports
+from gcs.mission import MissionLog, StepHook, StepReport, StepReports
 from gcs.server.collect import StepCollector, to_step_report
 from gcs.server.records import SCENARIO_NAME, SERVE_NAME, SUMMARY_NAME, TLOG_NAME
 from protocol import codec, encoding
@@ -165,10 +165,6 @@ def _messages(tlog: Path) -> Iterator[tuple[int, Any]]:
             for msg in parsed:
                 yield vehicle_key(network, msg.get_srcSystem()), msg
         network += 1
-
-
-StepHook = Callable[[int, MissionLog, StepReports], None]
-"""Called after each rebuilt step is recorded: the step, the log, the reports as recorded."""
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -13,6 +13,7 @@ results can be compared field by field.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -259,3 +260,9 @@ class MissionLog:
             cs_activated_step=s.activated_step if s else None,
             wall_time_s=wall_time_s,
         )
+
+
+StepHook = Callable[[int, MissionLog, StepReports], None]
+"""Called right after step k is recorded (`MissionLog.record_step`): the step, the log, the
+reports (`gcs simulate --web`, `gcs replay`); the simulator reuses the reports' arrays in the
+next step, so a hook copies what it keeps."""

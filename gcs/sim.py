@@ -21,12 +21,11 @@ a seed.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
 
-from gcs.mission import MissionLog, Sighting, StepReports, ThreatSighting
+from gcs.mission import MissionLog, Sighting, StepHook, StepReports, ThreatSighting
 from gcs.result import RunResult
 from protocol.states import PLANNER_NAMES, AssignmentState
 from scenarios.failures import failure_schedule
@@ -43,10 +42,6 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 PLANNERS: tuple[str, ...] = tuple(PLANNER_NAMES)
 """Planner names of `--planner`: iapf, hl-apf, hapf-aco."""
-
-StepHook = Callable[[int, MissionLog, StepReports], None]
-"""Called after each step is recorded (`gcs simulate --web`); the reports' arrays are reused
-by the next step, so a hook copies what it keeps."""
 
 
 def simulate(
