@@ -15,7 +15,9 @@ loopback UDP, one run of each configuration after the other, `--runs` times:
 
 The vehicles are started only once every page is open and has the mission, so
 the set-up is not measured: the figure is the wall time of the steps as
-`gcs serve` reports it, the median over the runs. Printed: one JSON object
+`gcs serve` reports it, the median over the runs; `gcs_cpu_s` is the ground
+station process's own CPU time (user + system, the whole command), which
+tells its work for the pages from the machine's contention. Printed: one JSON object
 with the medians, `slowdown_percent` of each configuration against `no_web`,
 `equal_json` (every run printed the JSON `gcs simulate --json` prints), and
 per page of the last run with pages the steps it received (all of them:
@@ -37,6 +39,7 @@ import argparse
 import asyncio
 import json
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -97,7 +100,9 @@ async def fly(
             stdout=asyncio.subprocess.DEVNULL,
             stderr=asyncio.subprocess.DEVNULL,
         )  # fmt: skip
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         stdout, stderr = await gcs.communicate()
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)  # gcs reaped, the vehicles not yet
         vehicles.terminate()  # as gcs serve --spawn stops its own at the end
         await vehicles.wait()
         shown = [await p.evaluate("window.hlapf.shown()") for p in pages]
@@ -109,6 +114,7 @@ async def fly(
         raise SystemExit(f"gcs serve failed ({gcs.returncode}):\n{err}")
     return {
         "steps_s": float(m.group(3)),
+        "gcs_cpu_s": after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime,
         "json": stdout.decode(),
         "pages": [{"steps": s["steps_received"], "updates": s["updates"]} for s in shown],
     }
@@ -143,6 +149,7 @@ async def main_async(args: argparse.Namespace) -> dict[str, Any]:
         if args.same_priority:
             configs["pages"] = {"web": True, "browsers_n": args.browsers, "chromium": CHROMIUM}
         times: dict[str, list[float]] = {name: [] for name in configs}
+        cpu: dict[str, list[float]] = {name: [] for name in configs}
         last: dict[str, Any] = {}
         equal = True
         t0 = time.perf_counter()
@@ -151,6 +158,7 @@ async def main_async(args: argparse.Namespace) -> dict[str, Any]:
                 for name, config in configs.items():
                     run = await fly(args.seed, args.steps, pw=pw, **config)  # type: ignore[arg-type]
                     times[name].append(run["steps_s"])
+                    cpu[name].append(run["gcs_cpu_s"])
                     equal = equal and run["json"] == reference
                     if run["pages"]:
                         last = run
@@ -161,6 +169,7 @@ async def main_async(args: argparse.Namespace) -> dict[str, Any]:
         "browsers": args.browsers,
         "steps_s": {name: round(m, 3) for name, m in medians.items()},
         "steps_s_each": times,
+        "gcs_cpu_s": {name: round(statistics.median(c), 2) for name, c in cpu.items()},
         "slowdown_percent": {
             name: round(100.0 * (m / medians["no_web"] - 1.0), 1) for name, m in medians.items()
         },
