@@ -28,7 +28,7 @@ import time
 import numpy as np
 import numpy.typing as npt
 
-from gcs.mission import MissionLog, Sighting, StepReports, ThreatSighting
+from gcs.mission import MissionLog, Sighting, StepHook, StepReports, ThreatSighting
 from gcs.result import RunResult
 from protocol.states import PLANNER_NAMES, AssignmentState
 from scenarios.failures import OutageSchedule, failure_schedule
@@ -57,9 +57,13 @@ class World:
     environment (`gcs.env`) with its agents' actions.
     """
 
-    def __init__(self, scenario: Scenario, planner: str, seed: int) -> None:
+    def __init__(
+        self, scenario: Scenario, planner: str, seed: int, *, on_step: StepHook | None = None
+    ) -> None:
         n = scenario.uavs.count
         self.scenario = scenario
+        self.on_step = on_step
+        """Called right after each step is recorded (`gcs simulate --web`)."""
         self.truth_km = target_tracks(scenario, draw_motion(scenario, seed))
         """(steps + 1, T, 2) the targets' true positions (the sensor's and the records')."""
         self.sensor = MockSensor(scenario, self.truth_km)
@@ -137,6 +141,8 @@ class World:
             ),
         )
         self.log.record_step(step, reports)
+        if self.on_step is not None:
+            self.on_step(step, self.log, reports)
         seen_alive = self.alive
         returning = [u for u in self.outages.back.get(step + 1, []) if not self.failed[u]]
         if returning:  # back at the next iteration: the swarm decides it knowing so
@@ -165,14 +171,16 @@ class World:
         return self.log.result(self.truth_km, wall_time_s)
 
 
-def simulate(scenario: Scenario, planner: str, seed: int) -> RunResult:
-    """Run one mission in process and return its full record."""
+def simulate(
+    scenario: Scenario, planner: str, seed: int, *, on_step: StepHook | None = None
+) -> RunResult:
+    """Run one mission in process and return its full record; `on_step` sees every step."""
     t0 = time.perf_counter()
     if planner not in PLANNER_NAMES:
         raise ValueError(f"unknown planner {planner!r} (choose from {', '.join(PLANNERS)})")
     onboard = make_planner(PLANNER_NAMES[planner], scenario, seed)
     knowledge = SwarmKnowledge(scenario, scenario.uavs.count, scenario_priors(scenario))
-    world = World(scenario, planner, seed)
+    world = World(scenario, planner, seed, on_step=on_step)
     for step in range(scenario.steps + 1):
         if step > 0:
             world.fail(step)

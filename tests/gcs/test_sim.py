@@ -58,6 +58,20 @@ def test_constraints_hold_over_whole_runs(seed: int, planner: str, uavs: int) ->
     assert run.threat_violations_known == 0
 
 
+@pytest.mark.parametrize("uavs", [10, 20])
+def test_no_two_live_uavs_share_a_cell_over_a_hundred_seeds(uavs: int) -> None:
+    # issue 22's done-when: the paper's mission, 100 seeds, every step, from the tracks
+    # themselves and from the summary's counter (gcs serve equals these runs byte for
+    # byte: tests/integration/test_serve_network.py)
+    s = load_scenario("paper", uavs=uavs)
+    for seed in range(100):
+        run = simulate(s, "hl-apf", seed)
+        for k in range(run.uav_cells.shape[0]):
+            live = run.uav_cells[k][run.uav_alive[k]]
+            assert len({tuple(c) for c in live}) == live.shape[0], (seed, k)
+        assert run.shared_cells == 0 and run.constraint_fallbacks["separation"] == 0, seed
+
+
 def test_no_threat_is_ever_entered_over_seeds() -> None:
     s = load_scenario("paper", steps=250)
     for seed in range(4):
