@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import asyncio
-import os
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -74,8 +74,22 @@ def test_stopping_reaches_the_grandchildren(tmp_path: Path) -> None:
         return grandchild
 
     grandchild = asyncio.run(scenario())
-    with pytest.raises(ProcessLookupError):
-        os.kill(grandchild, 0)
+    assert _ended(grandchild, within_s=5.0)
+
+
+def _ended(pid: int, *, within_s: float) -> bool:
+    """Whether `pid` is gone or a zombie (ended, not yet reaped: the orphan's reaper is
+    init, which may take its time) within `within_s`."""
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except (FileNotFoundError, ProcessLookupError):
+            return True
+        if state in ("Z", "X"):
+            return True
+        time.sleep(0.05)
+    return False
 
 
 @pytest.mark.integration
