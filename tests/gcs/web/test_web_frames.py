@@ -109,23 +109,15 @@ def test_sub_areas_hold_eq_12_and_13_and_the_holders(flown: tuple[Recorder, RunR
         json.dumps(sub.to_json(), allow_nan=False)
 
 
-def test_without_the_cloud_server_the_layer_is_the_searched_grid() -> None:
-    scenario = load_scenario("paper", uavs=3, steps=20)
+@pytest.mark.parametrize("planner", ["iapf", "horizon"])
+def test_without_hl_apfs_sub_areas_the_layer_is_the_searched_grid(planner: str) -> None:
+    # IAPF has no cloud server; the horizon planner's matching has no sub-areas to draw
+    scenario = load_scenario("paper", uavs=3, steps=16)
     recorder = Recorder()
-    result = simulate(scenario, "iapf", 1, on_step=recorder.on_step)
+    result = simulate(scenario, planner, 1, on_step=recorder.on_step)
     history = history_from_simulation(recorder, result)
-    assert history.partition is None and history.mission["cloud_server"] is False
-    view = recorder.views[-1]
-    assert view.subareas is None
-    searched = np.frombuffer(view.layer, dtype=np.uint8) > 0
-    assert searched.mean() == pytest.approx(result.curves.coverage[-1])
-
-
-def test_the_horizon_planners_matching_has_no_sub_areas_to_draw() -> None:
-    scenario = load_scenario("paper", uavs=3, steps=12)
-    recorder = Recorder()
-    result = simulate(scenario, "horizon", 2, on_step=recorder.on_step)
-    history_from_simulation(recorder, result)
+    if planner == "iapf":
+        assert history.partition is None and history.mission["cloud_server"] is False
     view = recorder.views[-1]
     assert view.subareas is None
     searched = np.frombuffer(view.layer, dtype=np.uint8) > 0
