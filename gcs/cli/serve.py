@@ -28,7 +28,7 @@ from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.errors import LinkOpenError, MissionError
 from gcs.server.flight import PLANNERS
 from gcs.server.observe import StepObserver
-from gcs.server.progress import StatusLine
+from gcs.server.progress import LoggedProgress, StatusLine
 from gcs.server.serve import ServeOutcome, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command
 from gcs.web.live import LivePage, LiveWeb
@@ -340,7 +340,7 @@ def run(args: argparse.Namespace) -> int:
     created = _make_folder(folder)
     line = StatusLine(sys.stderr) if sys.stderr.isatty() else None
     _configure_logging(line)
-    observers: list[StepObserver] = [line] if line is not None else []
+    observers: list[StepObserver] = [LoggedProgress() if line is None else line]
     t0 = time.perf_counter()
     flown = False
     reported: list[ServeOutcome] = []

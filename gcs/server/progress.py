@@ -5,6 +5,10 @@ One line, rewritten in place (carriage return and erase-line), at most
 printing. Log records go through `StatusLine.handler`, which erases the line,
 prints the record and lets the next update redraw it, so warnings such as a
 lost link stay readable above the status line.
+
+When stderr is not a terminal (a log file, a service, a test) there is no
+line to rewrite: `LoggedProgress` logs the same text as a record every
+`period_s` instead, so a long mission is never silent.
 """
 
 from __future__ import annotations
@@ -16,6 +20,10 @@ from typing import TextIO
 from gcs.server.flight import Flight
 
 _ERASE = "\r\x1b[K"
+_log = logging.getLogger("gcs.server")
+
+PROGRESS_PERIOD_S = 10.0
+"""How often `LoggedProgress` logs the mission's progress."""
 
 
 class StatusLine:
@@ -77,3 +85,21 @@ class StatusLine:
         h = _Handler()
         h.setFormatter(formatter)
         return h
+
+
+class LoggedProgress:
+    """A `StepObserver` that logs the status line's text every `period_s` (and at the end)."""
+
+    def __init__(self, *, period_s: float = PROGRESS_PERIOD_S) -> None:
+        self.period_s = period_s
+        self._last_s: float | None = None
+
+    async def step_done(self, step: int, flight: Flight) -> None:
+        """Log the progress if `period_s` has passed since the first step or the last line."""
+        now = time.monotonic()
+        if self._last_s is None:
+            self._last_s = now
+        if now - self._last_s < self.period_s and step != flight.plan.scenario.steps:
+            return
+        self._last_s = now
+        _log.info("%s", StatusLine.text(step, flight))

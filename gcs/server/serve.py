@@ -150,6 +150,12 @@ async def serve(
             )
             await takeoff.take_off(station, flight, timeout_s=config.setup_timeout_s)
             times["ticking"] = time.perf_counter()
+            _log.info(
+                "flying %d step(s) %s with %d vehicle(s)",
+                scenario.steps,
+                "on the wall clock" if config.realtime else "in lockstep",
+                len(flight.active_sysids()),
+            )
             await driver.run()
             times["done"] = time.perf_counter()
 

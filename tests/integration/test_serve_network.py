@@ -495,19 +495,20 @@ def test_a_stopped_vehicle_is_lost_and_readmitted_when_it_comes_back(
 @pytest.mark.timeout(120)
 def test_a_vehicle_killed_mid_mission_is_lost_and_the_rest_finish(tmp_path: Path) -> None:
     gcs = GcsProcess(
-        ["--spawn", "4", "--uavs", "4", "--steps", "300", "--link-timeout", "3", "--json"],
+        ["--spawn", "4", "--uavs", "4", "--steps", "1000", "--link-timeout", "3", "--json"],
         tmp_path,
     )
     spawner = int(gcs.wait_for(r"started .* \(pid (\d+)\)").group(1))
     gcs.wait_for(r"4 vehicle\(s\) present")
-    time.sleep(1.0)
     victim = _child_with_sysid(spawner, 2)
+    gcs.wait_for(r"flying 1000 step\(s\) in lockstep with 4 vehicle\(s\)")
+    time.sleep(0.3)  # past step 0 (its first report); 1000 steps take over 3 s
     os.kill(victim, signal.SIGKILL)
     code, out = gcs.finish(timeout_s=200)
     assert code == 0, gcs.stderr
     result = json.loads(out)
     (failure,) = result["failures"]
-    assert failure["uav"] == 1 and 0 < failure["step"] < 300
+    assert failure["uav"] == 1 and 0 < failure["step"] < 1000
     assert result["curves"]["alive"][-1] == 3
     assert f"UAV 1 (system id 2) out of the mission from step {failure['step']}: lost" in gcs.stderr
 

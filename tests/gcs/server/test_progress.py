@@ -6,9 +6,11 @@ import asyncio
 import io
 import logging
 
+import pytest
+
 from gcs.mission import StepReport, StepReports
 from gcs.server.flight import Flight, MissionPlan
-from gcs.server.progress import StatusLine
+from gcs.server.progress import LoggedProgress, StatusLine
 from protocol.states import AssignmentState
 from scenarios import load_scenario
 
@@ -66,3 +68,21 @@ def test_log_records_are_printed_above_the_line() -> None:
     assert stream.getvalue().endswith("\r\x1b[Kgcs serve: system id 3: link lost\n")
     line.clear()
     assert stream.getvalue().endswith("link lost\n")  # nothing left to erase
+
+
+def test_without_a_terminal_progress_is_logged_every_period_and_at_the_end(
+    caplog: pytest.LogCaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    now = [100.0]
+    monkeypatch.setattr("gcs.server.progress.time.monotonic", lambda: now[0])
+    progress = LoggedProgress(period_s=10.0)
+    f = flight_after_step_0()
+
+    async def steps() -> None:
+        for k, at_s in ((0, 100.0), (1, 105.0), (2, 110.5), (3, 115.0), (5, 116.0)):
+            now[0] = at_s
+            await progress.step_done(k, f)
+
+    with caplog.at_level(logging.INFO, logger="gcs.server"):
+        asyncio.run(steps())
+    assert [r.getMessage().split()[1] for r in caplog.records] == ["2/5", "5/5"]
