@@ -176,13 +176,42 @@ class MissionLog:
             raise ValueError(f"step {step}: expected reports of {n} UAVs")
         cells = reports.cells
         alive = reports.alive
-        if not self._all_alive or not alive.all():
-            for u in np.flatnonzero(self._was_alive & ~alive):
-                self.failures.append((int(u), step))
-            for u in np.flatnonzero(~self._was_alive & alive):
-                self.rejoins.append((int(u), step))
-            np.copyto(self._was_alive, alive)
-            self._all_alive = bool(alive.all())
+        self._absorb_alive(step, alive)
+        new_ids = self._absorb_sightings(step, reports)
+        if step > 0:
+            self._count_fallbacks(reports.move_tier[alive])
+        self.metrics.record(step, cells, alive, sorted(new_ids), self.threats)
+        self.cells[step] = cells
+        self.alive[step] = alive
+        if self.scheduler is None:
+            return []
+        snap = CsSnapshot(
+            step=step,
+            cells=cells,
+            field_magnitude=reports.field_magnitude,
+            assignment_state=reports.assignment_state,
+            alive=alive,
+            detected_target_ids=self._found_ids,
+            threats=self._known_threats,
+        )
+        out = self.scheduler.step(snap)
+        self.assignments.extend(out)
+        return out
+
+    def _absorb_alive(self, step: int, alive: BoolArray) -> None:
+        """Failures and rejoins: UAVs whose alive flag changed at `step`."""
+        if self._all_alive and alive.all():
+            return
+        for u in np.flatnonzero(self._was_alive & ~alive):
+            self.failures.append((int(u), step))
+        for u in np.flatnonzero(~self._was_alive & alive):
+            self.rejoins.append((int(u), step))
+        np.copyto(self._was_alive, alive)
+        self._all_alive = bool(alive.all())
+
+    def _absorb_sightings(self, step: int, reports: StepReports) -> list[int]:
+        """First detections of targets and threats by a live UAV; the new target ids."""
+        alive = reports.alive
         new_ids: list[int] = []
         for t in reports.targets:
             if not alive[t.uav] or t.target_id in self.found:
@@ -206,29 +235,14 @@ class MissionLog:
                 self._known_threats = tuple(self.threats[k] for k in sorted(self.threats))
         if new_ids:
             self._found_ids = frozenset(self.found)
-        if step > 0:
-            tiers = reports.move_tier[alive]
-            counts = np.bincount(_TIER_CATEGORY[np.where(tiers < 0, 100, tiers)], minlength=5)
-            if counts[:4].any():
-                for i, name in enumerate(_FALLBACK_NAMES):
-                    self.fallbacks[name] += int(counts[i])
-        self.metrics.record(step, cells, alive, sorted(new_ids), self.threats)
-        self.cells[step] = cells
-        self.alive[step] = alive
-        if self.scheduler is None:
-            return []
-        snap = CsSnapshot(
-            step=step,
-            cells=cells,
-            field_magnitude=reports.field_magnitude,
-            assignment_state=reports.assignment_state,
-            alive=alive,
-            detected_target_ids=self._found_ids,
-            threats=self._known_threats,
-        )
-        out = self.scheduler.step(snap)
-        self.assignments.extend(out)
-        return out
+        return new_ids
+
+    def _count_fallbacks(self, tiers: IntArray) -> None:
+        """Add the live UAVs' constraint tiers of one step to `fallbacks`."""
+        counts = np.bincount(_TIER_CATEGORY[np.where(tiers < 0, 100, tiers)], minlength=5)
+        if counts[:4].any():
+            for i, name in enumerate(_FALLBACK_NAMES):
+                self.fallbacks[name] += int(counts[i])
 
     def goal_cells(self) -> IntArray:
         """(N, 2) the goal cell each UAV holds after the last step's assignments; -1 for none.

@@ -88,63 +88,92 @@ def _coerce(value: Any, tp: Any, path: str) -> Any:
     """Turn YAML data into a value of type `tp`, or raise naming `path`."""
     origin = get_origin(tp)
     if origin in (typing.Union, types.UnionType):
-        args = get_args(tp)
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for arg in args:
-            if arg is type(None):
-                continue
-            try:
-                return _coerce(value, arg, path)
-            except ScenarioError as exc:
-                errors.append(exc)
-        if len(errors) == 1:
-            raise errors[0]
-        raise ScenarioError(path, f"must be {_type_name(tp)}, got {shown(value)}")
+        return _coerce_union(value, tp, path)
     if origin is Literal:
         if value not in get_args(tp):
             raise ScenarioError(path, f"must be {_type_name(tp)}, got {shown(value)}")
         return value
     if origin is tuple:
-        if not isinstance(value, list | tuple):
-            raise ScenarioError(path, f"must be a list, got {shown(value)}")
-        args = get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_coerce(v, args[0], _join(path, i)) for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise ScenarioError(path, f"must be a list of {len(args)} values, got {shown(value)}")
-        return tuple(
-            _coerce(v, a, _join(path, i)) for i, (v, a) in enumerate(zip(value, args, strict=True))
-        )
+        return _coerce_tuple(value, get_args(tp), path)
     if origin is frozenset:
-        if not isinstance(value, list | tuple):
-            raise ScenarioError(path, f"must be a list, got {shown(value)}")
-        items = [_coerce(v, get_args(tp)[0], _join(path, i)) for i, v in enumerate(value)]
-        if len(set(items)) != len(items):
-            raise ScenarioError(path, f"must not repeat a value, got {shown(value)}")
-        return frozenset(items)
+        return _coerce_set(value, get_args(tp)[0], path)
     if dataclasses.is_dataclass(tp):
         return build(typing.cast(type, tp), value, path)
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ScenarioError(path, f"must be true or false, got {shown(value)}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(path, f"must be an integer, got {shown(value)}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(path, f"must be a number, got {shown(value)}")
-        if not math.isfinite(value):
-            raise ScenarioError(path, f"must be a finite number, got {shown(value)}")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ScenarioError(path, f"must be a string, got {shown(value)}")
-        return value
-    raise TypeError(f"unsupported field type {tp!r} at {path}")  # a bug in the model
+    check = _SCALARS.get(tp)
+    if check is None:
+        raise TypeError(f"unsupported field type {tp!r} at {path}")  # a bug in the model
+    return check(value, path)
+
+
+def _coerce_union(value: Any, tp: Any, path: str) -> Any:
+    """The first member of union `tp` that `value` is; None for an optional's null."""
+    args = get_args(tp)
+    if value is None and type(None) in args:
+        return None
+    errors = []
+    for arg in args:
+        if arg is type(None):
+            continue
+        try:
+            return _coerce(value, arg, path)
+        except ScenarioError as exc:
+            errors.append(exc)
+    if len(errors) == 1:
+        raise errors[0]
+    raise ScenarioError(path, f"must be {_type_name(tp)}, got {shown(value)}")
+
+
+def _coerce_tuple(value: Any, args: tuple[Any, ...], path: str) -> tuple[Any, ...]:
+    """A `tuple[X, ...]` or a fixed-length `tuple[X, Y]` from a YAML list."""
+    if not isinstance(value, list | tuple):
+        raise ScenarioError(path, f"must be a list, got {shown(value)}")
+    if len(args) == 2 and args[1] is Ellipsis:
+        return tuple(_coerce(v, args[0], _join(path, i)) for i, v in enumerate(value))
+    if len(value) != len(args):
+        raise ScenarioError(path, f"must be a list of {len(args)} values, got {shown(value)}")
+    return tuple(
+        _coerce(v, a, _join(path, i)) for i, (v, a) in enumerate(zip(value, args, strict=True))
+    )
+
+
+def _coerce_set(value: Any, item: Any, path: str) -> frozenset[Any]:
+    """A `frozenset[item]` from a YAML list without repeats."""
+    if not isinstance(value, list | tuple):
+        raise ScenarioError(path, f"must be a list, got {shown(value)}")
+    items = [_coerce(v, item, _join(path, i)) for i, v in enumerate(value)]
+    if len(set(items)) != len(items):
+        raise ScenarioError(path, f"must not repeat a value, got {shown(value)}")
+    return frozenset(items)
+
+
+def _bool(value: Any, path: str) -> bool:
+    if not isinstance(value, bool):
+        raise ScenarioError(path, f"must be true or false, got {shown(value)}")
+    return value
+
+
+def _int(value: Any, path: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ScenarioError(path, f"must be an integer, got {shown(value)}")
+    return value
+
+
+def _float(value: Any, path: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ScenarioError(path, f"must be a number, got {shown(value)}")
+    if not math.isfinite(value):
+        raise ScenarioError(path, f"must be a finite number, got {shown(value)}")
+    return float(value)
+
+
+def _str(value: Any, path: str) -> str:
+    if not isinstance(value, str):
+        raise ScenarioError(path, f"must be a string, got {shown(value)}")
+    return value
+
+
+_SCALARS: dict[Any, Callable[[Any, str], Any]] = {bool: _bool, int: _int, float: _float, str: _str}
+"""The checker of each scalar field type (YAML's bool is not an int here)."""
 
 
 def build(cls: type, data: Any, path: str = "") -> Any:
@@ -184,23 +213,28 @@ def _num(value: float) -> str:
     return str(value) if isinstance(value, int) else f"{value:g}"
 
 
+def at_least(path: str, value: float, low: float, strict: bool = False) -> Rule:
+    """`value` >= `low` (> with `strict`)."""
+    ok = value > low if strict else value >= low
+    return (path, ok, f"must be {'>' if strict else '>='} {_num(low)}, got {_num(value)}")
+
+
+def between(path: str, value: float, low: float, high: float) -> Rule:
+    """`low` <= `value` <= `high`."""
+    return (
+        path,
+        low <= value <= high,
+        f"must be in [{_num(low)}, {_num(high)}], got {_num(value)}",
+    )
+
+
+def at_most(path: str, value: float, high: float) -> Rule:
+    """`value` <= `high`."""
+    return (path, value <= high, f"must be <= {_num(high)}, got {_num(value)}")
+
+
 def _rules(s: Scenario) -> Iterator[Rule]:
     """Yield (path, ok, message) for every rule; the first failing one is reported."""
-
-    def at_least(path: str, value: float, low: float, strict: bool = False) -> Rule:
-        ok = value > low if strict else value >= low
-        return (path, ok, f"must be {'>' if strict else '>='} {_num(low)}, got {_num(value)}")
-
-    def between(path: str, value: float, low: float, high: float) -> Rule:
-        return (
-            path,
-            low <= value <= high,
-            f"must be in [{_num(low)}, {_num(high)}], got {_num(value)}",
-        )
-
-    def at_most(path: str, value: float, high: float) -> Rule:
-        return (path, value <= high, f"must be <= {_num(high)}, got {_num(value)}")
-
     a = s.area
     yield at_least("area.size_km_x", a.size_km_x, 0, strict=True)
     yield at_least("area.size_km_y", a.size_km_y, 0, strict=True)
@@ -213,46 +247,8 @@ def _rules(s: Scenario) -> Iterator[Rule]:
     yield between("origin.lat_deg", s.origin.lat_deg, -90, 90)
     yield between("origin.lon_deg", s.origin.lon_deg, -180, 180)
 
-    yield ("targets", len(s.targets) > 0, "must list at least one target")
-    n_prior = len(s.prior_targets)
-    yield (
-        "targets",
-        n_prior <= MAX_PRIOR_TARGETS,
-        f"{n_prior} targets with a prior, more than the {MAX_PRIOR_TARGETS} allowed",
-    )
-    seen: set[int] = set()
-    for i, t in enumerate(s.targets):
-        p = f"targets[{i}]"
-        yield (f"{p}.id", t.id not in seen, f"repeats target id {t.id}")
-        seen.add(t.id)
-        yield between(f"{p}.id", t.id, 0, 65535)
-        yield between(f"{p}.start_km[0]", t.start_km[0], 0, a.size_km_x)
-        yield between(f"{p}.start_km[1]", t.start_km[1], 0, a.size_km_y)
-        if t.speed_m_s is not None:
-            yield at_least(f"{p}.speed_m_s", t.speed_m_s, 0)
-        yield at_least(f"{p}.value", t.value, 0, strict=True)
-        for attr in ("speed", "heading"):
-            if attr in t.known:
-                yield (f"{p}.known", t.has_prior, f"lists {attr} but not position")
-                is_random = getattr(t, f"{attr}_m_s" if attr == "speed" else "heading_rad") is None
-                yield (f"{p}.known", not is_random, f"lists {attr}, which is random, so unknown")
-    m = s.target_motion
-    yield at_least("target_motion.random_speed_min_m_s", m.random_speed_min_m_s, 0)
-    yield at_least(
-        "target_motion.random_speed_max_m_s", m.random_speed_max_m_s, m.random_speed_min_m_s
-    )
-    yield between("target_motion.heading_redraw_probability", m.heading_redraw_probability, 0, 1)
-
-    seen = set()
-    for i, h in enumerate(s.threats):
-        p = f"threats[{i}]"
-        yield (f"{p}.id", h.id not in seen, f"repeats threat id {h.id}")
-        seen.add(h.id)
-        yield between(f"{p}.id", h.id, 0, 65535)
-        yield at_least(f"{p}.radius_km", h.radius_km, 0, strict=True)
-        yield between(f"{p}.centre_km[0]", h.centre_km[0], 0, a.size_km_x)
-        yield between(f"{p}.centre_km[1]", h.centre_km[1], 0, a.size_km_y)
-
+    yield from _target_rules(s)
+    yield from _threat_rules(s)
     yield from _uav_rules(s, s.uavs)
     positions = (s.steps + 1) * (s.uavs.count + len(s.targets))
     yield (
@@ -262,23 +258,7 @@ def _rules(s: Scenario) -> Iterator[Rule]:
         f"{positions:,} positions, more than the {MAX_TRACK_POSITIONS:,} a run may keep",
     )
 
-    ip = s.iapf
-    for name in ("k_att", "k_srp", "beta", "k_trp", "d0_km", "urp_b"):
-        yield at_least(f"iapf.{name}", getattr(ip, name), 0)
-    for name in ("l_srp1_km", "d_max_km", "threat_distance_floor_km", "urp_c_km"):
-        yield at_least(f"iapf.{name}", getattr(ip, name), 0, strict=True)
-    yield at_least("iapf.l_srp2_km", ip.l_srp2_km, ip.l_srp1_km)
-    yield at_least("iapf.urp_distance_margin_km", ip.urp_distance_margin_km, 0, strict=True)
-    yield at_least("iapf.urp_range_km", ip.urp_range_km, 0)
-    yield ("iapf.d0_km", ip.d0_km < ip.d_max_km, f"must be < d_max_km, got {ip.d0_km:g}")
-    if ip.l_uc_km is not None:
-        yield at_least("iapf.l_uc_km", ip.l_uc_km, 0, strict=True)
-    if ip.l_max_km is not None:
-        yield at_least("iapf.l_max_km", ip.l_max_km, s.l_uc_km)
-    if ip.n_srp is not None:
-        yield at_least("iapf.n_srp", ip.n_srp, 1)
-    if ip.decision_std_limit_deg is not None:
-        yield between("iapf.decision_std_limit_deg", ip.decision_std_limit_deg, 0, 360)
+    yield from _iapf_rules(s)
 
     cs = s.cs
     yield between("cs.partitions", cs.partitions, 1, min(a.cells_x, a.cells_y))
@@ -324,6 +304,72 @@ def _rules(s: Scenario) -> Iterator[Rule]:
     total = sum(f.count for f in s.failures)
     yield ("failures", total <= s.uavs.count, f"disable {total} UAVs of {s.uavs.count}")
     yield from _outage_rules(s)
+
+
+def _iapf_rules(s: Scenario) -> Iterator[Rule]:
+    ip = s.iapf
+    for name in ("k_att", "k_srp", "beta", "k_trp", "d0_km", "urp_b"):
+        yield at_least(f"iapf.{name}", getattr(ip, name), 0)
+    for name in ("l_srp1_km", "d_max_km", "threat_distance_floor_km", "urp_c_km"):
+        yield at_least(f"iapf.{name}", getattr(ip, name), 0, strict=True)
+    yield at_least("iapf.l_srp2_km", ip.l_srp2_km, ip.l_srp1_km)
+    yield at_least("iapf.urp_distance_margin_km", ip.urp_distance_margin_km, 0, strict=True)
+    yield at_least("iapf.urp_range_km", ip.urp_range_km, 0)
+    yield ("iapf.d0_km", ip.d0_km < ip.d_max_km, f"must be < d_max_km, got {ip.d0_km:g}")
+    if ip.l_uc_km is not None:
+        yield at_least("iapf.l_uc_km", ip.l_uc_km, 0, strict=True)
+    if ip.l_max_km is not None:
+        yield at_least("iapf.l_max_km", ip.l_max_km, s.l_uc_km)
+    if ip.n_srp is not None:
+        yield at_least("iapf.n_srp", ip.n_srp, 1)
+    if ip.decision_std_limit_deg is not None:
+        yield between("iapf.decision_std_limit_deg", ip.decision_std_limit_deg, 0, 360)
+
+
+def _target_rules(s: Scenario) -> Iterator[Rule]:
+    a = s.area
+    yield ("targets", len(s.targets) > 0, "must list at least one target")
+    n_prior = len(s.prior_targets)
+    yield (
+        "targets",
+        n_prior <= MAX_PRIOR_TARGETS,
+        f"{n_prior} targets with a prior, more than the {MAX_PRIOR_TARGETS} allowed",
+    )
+    seen: set[int] = set()
+    for i, t in enumerate(s.targets):
+        p = f"targets[{i}]"
+        yield (f"{p}.id", t.id not in seen, f"repeats target id {t.id}")
+        seen.add(t.id)
+        yield between(f"{p}.id", t.id, 0, 65535)
+        yield between(f"{p}.start_km[0]", t.start_km[0], 0, a.size_km_x)
+        yield between(f"{p}.start_km[1]", t.start_km[1], 0, a.size_km_y)
+        if t.speed_m_s is not None:
+            yield at_least(f"{p}.speed_m_s", t.speed_m_s, 0)
+        yield at_least(f"{p}.value", t.value, 0, strict=True)
+        for attr in ("speed", "heading"):
+            if attr in t.known:
+                yield (f"{p}.known", t.has_prior, f"lists {attr} but not position")
+                is_random = getattr(t, f"{attr}_m_s" if attr == "speed" else "heading_rad") is None
+                yield (f"{p}.known", not is_random, f"lists {attr}, which is random, so unknown")
+    m = s.target_motion
+    yield at_least("target_motion.random_speed_min_m_s", m.random_speed_min_m_s, 0)
+    yield at_least(
+        "target_motion.random_speed_max_m_s", m.random_speed_max_m_s, m.random_speed_min_m_s
+    )
+    yield between("target_motion.heading_redraw_probability", m.heading_redraw_probability, 0, 1)
+
+
+def _threat_rules(s: Scenario) -> Iterator[Rule]:
+    a = s.area
+    seen: set[int] = set()
+    for i, h in enumerate(s.threats):
+        p = f"threats[{i}]"
+        yield (f"{p}.id", h.id not in seen, f"repeats threat id {h.id}")
+        seen.add(h.id)
+        yield between(f"{p}.id", h.id, 0, 65535)
+        yield at_least(f"{p}.radius_km", h.radius_km, 0, strict=True)
+        yield between(f"{p}.centre_km[0]", h.centre_km[0], 0, a.size_km_x)
+        yield between(f"{p}.centre_km[1]", h.centre_km[1], 0, a.size_km_y)
 
 
 def _outage_rules(s: Scenario) -> Iterator[Rule]:

@@ -21,6 +21,7 @@ import hashlib
 import importlib.util
 import json
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from importlib.metadata import PackageNotFoundError, version
@@ -220,41 +221,58 @@ def unique_runs(runs: list[RunSpec]) -> list[RunSpec]:
 
 
 def _check_spec(spec: GridSpec) -> None:
-    if not spec.planners:
-        raise GridError("planners", "at least one planner is needed")
-    for p in spec.planners:
-        if p not in PLANNERS:
-            raise GridError(
-                "planners", f"unknown planner {p!r} (choose from {', '.join(PLANNERS)})"
-            )
-    if "hapf-aco" in spec.planners and importlib.util.find_spec("vehicles.aco") is None:
-        raise GridError("planners", "hapf-aco: the baseline (vehicles/aco.py) is not installed")
-    if len(set(spec.planners)) != len(spec.planners):
-        raise GridError("planners", f"a planner is listed twice: {', '.join(spec.planners)}")
-    if not spec.uavs:
-        raise GridError("uavs", "at least one UAV count is needed")
+    """Raise GridError naming the first bad axis of `spec`."""
+    _check_planners(spec.planners)
+    _check_axis("uavs", spec.uavs, "UAV count")
     for n in spec.uavs:
         if n is not None and n < 1:
             raise GridError("uavs", f"must be >= 1, got {n}")
-    if len(set(spec.uavs)) != len(spec.uavs):
-        raise GridError("uavs", "a UAV count is listed twice")
-    if not spec.sets:
-        raise GridError("sets", "at least one set is needed")
     names = [s.name for s in spec.sets]
+    _check_axis("sets", names, "set name", shown_as=names, twice="used twice")
     for name in names:
         if not _SET_NAME.match(name):
             raise GridError("sets", f"bad set name {name!r} (letters, digits, '_', '.', '-')")
-    if len(set(names)) != len(names):
-        raise GridError("sets", f"a set name is used twice: {', '.join(names)}")
-    if not spec.failures:
-        raise GridError("failures", "at least one failure setting is needed (() for none)")
+    labels = [failure_label(f) for f in spec.failures]
+    _check_axis("failures", labels, "failure setting", shown_as=labels, none=" (() for none)")
     for fs in spec.failures:
         for c, k in fs:
             if c < 0 or k < 0:
                 raise GridError("failures", f"count and step must be >= 0, got {c}@{k}")
-    labels = [failure_label(f) for f in spec.failures]
-    if len(set(labels)) != len(labels):
-        raise GridError("failures", f"a failure setting is listed twice: {', '.join(labels)}")
+    _check_runs_and_seeds(spec)
+
+
+def _check_axis(
+    name: str,
+    values: Sequence[object],
+    what: str,
+    *,
+    shown_as: Sequence[str] = (),
+    none: str = "",
+    twice: str = "listed twice",
+) -> None:
+    """Axis `name` lists at least one value, and none twice (the message lists `shown_as`)."""
+    if not values:
+        raise GridError(name, f"at least one {what} is needed{none}")
+    if len(set(values)) != len(values):
+        listed = f": {', '.join(shown_as)}" if shown_as else ""
+        raise GridError(name, f"a {what} is {twice}{listed}")
+
+
+def _check_planners(planners: Sequence[str]) -> None:
+    if not planners:
+        raise GridError("planners", "at least one planner is needed")
+    for p in planners:
+        if p not in PLANNERS:
+            raise GridError(
+                "planners", f"unknown planner {p!r} (choose from {', '.join(PLANNERS)})"
+            )
+    if "hapf-aco" in planners and importlib.util.find_spec("vehicles.aco") is None:
+        raise GridError("planners", "hapf-aco: the baseline (vehicles/aco.py) is not installed")
+    if len(set(planners)) != len(planners):
+        raise GridError("planners", f"a planner is listed twice: {', '.join(planners)}")
+
+
+def _check_runs_and_seeds(spec: GridSpec) -> None:
     if spec.runs < 1:
         raise GridError("runs", f"must be >= 1, got {spec.runs}")
     if spec.runs > MAX_RUNS:

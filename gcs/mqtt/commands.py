@@ -318,6 +318,21 @@ def _route(
     )
 
 
+def _json_object(payload: bytes) -> tuple[Fields, str | None]:
+    """The payload's JSON object, or {} and why it is not one."""
+    if len(payload) > MAX_COMMAND_BYTES:
+        return {}, f"payload: larger than {MAX_COMMAND_BYTES} bytes"
+    if json_depth(payload) > MAX_JSON_DEPTH:
+        return {}, f"payload: JSON nested deeper than {MAX_JSON_DEPTH} levels"
+    try:
+        decoded = json.loads(payload.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        return {}, f"payload: not JSON ({type(exc).__name__}: {str(exc)[:80]})"
+    if not isinstance(decoded, dict):
+        return {}, f"payload: must be a JSON object, got {type(decoded).__name__}"
+    return decoded, None
+
+
 def parse_command(
     info: MissionInfo,
     topics: Topics,
@@ -333,22 +348,7 @@ def parse_command(
         return Ignored(why="retained (publish commands without the retain flag)")
     if not payload.strip():
         return Ignored(why="empty payload (send {} for a command without fields)")
-    fields: Fields = {}
-    reason = None
-    if len(payload) > MAX_COMMAND_BYTES:
-        reason = f"payload: larger than {MAX_COMMAND_BYTES} bytes"
-    elif json_depth(payload) > MAX_JSON_DEPTH:
-        reason = f"payload: JSON nested deeper than {MAX_JSON_DEPTH} levels"
-    else:
-        try:
-            decoded = json.loads(payload.decode("utf-8"))
-        except (UnicodeDecodeError, ValueError, RecursionError) as exc:
-            reason = f"payload: not JSON ({type(exc).__name__}: {str(exc)[:80]})"
-        else:
-            if isinstance(decoded, dict):
-                fields = decoded
-            else:
-                reason = f"payload: must be a JSON object, got {type(decoded).__name__}"
+    fields, reason = _json_object(payload)
     route, complaint = _route(topics, name, fields, response_topic, correlation_data)
     reason = reason or complaint
     if reason is None and "schema" in fields and fields["schema"] != 1:

@@ -80,14 +80,27 @@ class MqttSettings:
             raise MqttSettingsError("--mqtt: the URL has no host")
         if not 1 <= self.port <= 65535:
             raise MqttSettingsError(f"--mqtt: port must be in 1..65535, got {self.port}")
+        self._check_credentials()
+        if self.prefix is not None:
+            try:
+                object.__setattr__(self, "prefix", check_prefix(self.prefix))
+            except ValueError as exc:
+                raise MqttSettingsError(f"--mqtt-prefix: {exc}") from None
+        self._check_limits()
+
+    def _tls_files(self) -> tuple[tuple[str, Path | None], ...]:
+        return (
+            ("--mqtt-ca", self.ca_path),
+            ("--mqtt-cert", self.cert_path),
+            ("--mqtt-key", self.key_path),
+        )
+
+    def _check_credentials(self) -> None:
+        """User name, password, TLS files and what --mqtt-control needs."""
         if self.password is not None and self.username is None:
             raise MqttSettingsError("--mqtt-password: needs a user name")
         if not self.tls:
-            for flag, value in (
-                ("--mqtt-ca", self.ca_path),
-                ("--mqtt-cert", self.cert_path),
-                ("--mqtt-key", self.key_path),
-            ):
+            for flag, value in self._tls_files():
                 if value is not None:
                     raise MqttSettingsError(f"{flag}: needs an mqtts:// URL (TLS)")
         if self.key_path is not None and self.cert_path is None:
@@ -98,18 +111,12 @@ class MqttSettings:
                 "--mqtt-username, or --mqtt-cert): commands from an anonymous broker would "
                 "let anyone on it steer the mission (docs/mqtt.md, Security)"
             )
-        for flag, path in (
-            ("--mqtt-ca", self.ca_path),
-            ("--mqtt-cert", self.cert_path),
-            ("--mqtt-key", self.key_path),
-        ):
+        for flag, path in self._tls_files():
             if path is not None and not path.is_file():
                 raise MqttSettingsError(f"{flag}: {path}: no such file")
-        if self.prefix is not None:
-            try:
-                object.__setattr__(self, "prefix", check_prefix(self.prefix))
-            except ValueError as exc:
-                raise MqttSettingsError(f"--mqtt-prefix: {exc}") from None
+
+    def _check_limits(self) -> None:
+        """Queue sizes, timeouts and reconnect delays."""
         for name in ("queue_limit", "command_limit", "keepalive_s"):
             if getattr(self, name) < 1:
                 raise MqttSettingsError(f"MqttSettings.{name}: must be >= 1")
