@@ -131,6 +131,26 @@ class SearchBelief:
         if step <= self.step:
             raise ValueError(f"SearchBelief.update at snapshot {step} after {self.step}")
         sc = self.scenario
+        self._carry_mass(step)
+        now = self._now
+        now[:] = False
+        cells = knowledge.cells[np.asarray(sensed_uavs, dtype=np.int64)]
+        stamp_discs(now, sc.area, cells, sc.sensor_radius_km, True)
+        self.searched |= now
+        self._clear_seen(knowledge, now)
+        centres, radii = knowledge.threat_arrays()
+        if radii.shape[0] != self._n_threats:
+            self._n_threats = radii.shape[0]
+            self.threat_cells = cells_in_circles(sc.area, centres, radii, strict=False)
+        hz = sc.horizon
+        open_cells = ~(self.searched | self.threat_cells)
+        np.multiply(open_cells, hz.cell_value, out=self.value)
+        if self._live.any():
+            self.value += hz.target_value * self.prior_mass[self._live].sum(axis=0)
+        self.step = step
+
+    def _carry_mass(self, step: int) -> None:
+        """Each live prior's blob at snapshot `step`: spread by diffusion, or dead-reckoned."""
         mass = self.prior_mass
         if self.step < 0:
             for i, p in enumerate(self.priors):
@@ -144,11 +164,10 @@ class SearchBelief:
             predicted = self._track.predicted_km(step)
             for i in np.flatnonzero(self._live & self._reckoned).tolist():
                 mass[i] = self._survival[i] * self._blob(predicted[i])
-        now = self._now
-        now[:] = False
-        cells = knowledge.cells[np.asarray(sensed_uavs, dtype=np.int64)]
-        stamp_discs(now, sc.area, cells, sc.sensor_radius_km, True)
-        self.searched |= now
+
+    def _clear_seen(self, knowledge: SwarmKnowledge, now: BoolArray) -> None:
+        """Found targets leave the belief; the cells seen `now` hold none of the rest."""
+        mass = self.prior_mass
         for i in np.flatnonzero(self._live).tolist():
             if self.priors[i].target_id in knowledge.found_step:
                 self._live[i] = False
@@ -157,16 +176,6 @@ class SearchBelief:
             if self._reckoned[i]:  # what the discs saw of the blob is no longer possible
                 self._survival[i] = max(0.0, self._survival[i] - float(mass[i][now].sum()))
             mass[i][now] = 0.0
-        centres, radii = knowledge.threat_arrays()
-        if radii.shape[0] != self._n_threats:
-            self._n_threats = radii.shape[0]
-            self.threat_cells = cells_in_circles(sc.area, centres, radii, strict=False)
-        hz = sc.horizon
-        open_cells = ~(self.searched | self.threat_cells)
-        np.multiply(open_cells, hz.cell_value, out=self.value)
-        if self._live.any():
-            self.value += hz.target_value * mass[self._live].sum(axis=0)
-        self.step = step
 
 
 class HorizonPlanner:

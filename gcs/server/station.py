@@ -196,17 +196,25 @@ class Station:
         """Handle one received message (on `network`'s link)."""
         msg = received.message
         sysid = vehicle_key(network, msg.get_srcSystem())
-        now = self.clock()
         kind = msg.get_type()
         verdict = self.fleet.heard(
-            sysid, msg.get_srcComponent(), received.addr, now, heartbeat=kind == "HEARTBEAT"
+            sysid,
+            msg.get_srcComponent(),
+            received.addr,
+            self.clock(),
+            heartbeat=kind == "HEARTBEAT",
         )
+        if self._admitted(sysid, verdict, received):
+            self._absorb(sysid, kind, msg)
+
+    def _admitted(self, sysid: int, verdict: Heard, received: Received) -> bool:
+        """Whether the fleet's `verdict` on a packet lets it in; arrivals and returns told."""
         if verdict is Heard.UNREGISTERED:
             self.stats.unregistered_packets += 1
-            return
+            return False
         if verdict is Heard.DUPLICATE:
             self._refuse(sysid, received)
-            return
+            return False
         if verdict is Heard.MOVED:
             _log.warning(
                 "%s: its first address fell silent before the mission; now at %s:%d",
@@ -228,6 +236,10 @@ class Station:
             self.changed.set()
             if self.listener is not None:
                 self.listener.back(sysid)
+        return True
+
+    def _absorb(self, sysid: int, kind: str, msg: Any) -> None:
+        """What one admitted message of `sysid` tells the fleet, the commander or the listener."""
         if kind in TIMED_MESSAGES:
             self.clocks.heard(sysid, int(msg.time_boot_ms))
         if kind == "HEARTBEAT" and msg.autopilot != _AUTOPILOT_INVALID:
@@ -258,24 +270,27 @@ class Station:
             self.params.heard(sysid, _param_id(msg.param_id), float(msg.param_value))
         elif kind == "STATUSTEXT":
             text = self._texts.add(msg)  # None until the last chunk of a long text
-            if text is None:
-                return
-            self._say(sysid, int(msg.severity), text)
-            if self.listener is not None:
-                self.listener.statustext(sysid, int(msg.severity), text)
+            if text is not None:
+                self._say(sysid, int(msg.severity), text)
+                if self.listener is not None:
+                    self.listener.statustext(sysid, int(msg.severity), text)
         elif msg.get_msgId() in encoding.PRIVATE_MESSAGE_IDS:
-            if kind == "HLAPF_PLANNER_STATUS":  # the planner's own (a payload's are not)
-                self.fleet[sysid].planner_component = msg.get_srcComponent()
-            try:
-                typed = encoding.from_mavlink(msg)
-            except ValueError as exc:
-                self.stats.bad_private += 1
-                self._peer_log.warn(
-                    f"bad-private:{sysid}", "%s sent a bad %s: %s", key_name(sysid), kind, str(exc)
-                )
-                return
-            if typed is not None and self.listener is not None:
-                self.listener.private(sysid, typed)
+            self._private(sysid, kind, msg)
+
+    def _private(self, sysid: int, kind: str, msg: Any) -> None:
+        """One of our HLAPF_* messages, decoded and checked, to the listener."""
+        if kind == "HLAPF_PLANNER_STATUS":  # the planner's own (a payload's are not)
+            self.fleet[sysid].planner_component = msg.get_srcComponent()
+        try:
+            typed = encoding.from_mavlink(msg)
+        except ValueError as exc:
+            self.stats.bad_private += 1
+            self._peer_log.warn(
+                f"bad-private:{sysid}", "%s sent a bad %s: %s", key_name(sysid), kind, str(exc)
+            )
+            return
+        if typed is not None and self.listener is not None:
+            self.listener.private(sysid, typed)
 
     def _say(self, sysid: int, severity: int, text: str) -> None:
         # A vehicle repeats itself (e.g. answering each repeated announcement):

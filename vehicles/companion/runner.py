@@ -71,29 +71,35 @@ async def _pump(
             queue.put_nowait((side, received))
 
 
-async def run_companion(launch: CompanionLaunch) -> int:
-    """Run until SIGINT, SIGTERM or SIGHUP (0), or until the start checks fail (1)."""
-    config = launch.config
+async def _open_links(launch: CompanionLaunch) -> tuple[MavlinkLink, MavlinkLink | None]:
+    """The link to the autopilot and, with `launch.gcs`, the one to the ground station."""
     tlog = launch.tlog_path
     autopilot = await open_link(
         launch.autopilot,
         source_system=0,
-        source_component=config.component,
+        source_component=launch.config.component,
         tlog_path=tlog,
         signing_key=launch.signing_key,
         link_id=0,
     )
-    gcs: MavlinkLink | None = None
-    if launch.gcs is not None:
-        gcs_tlog = None if tlog is None else tlog.with_name(f"{tlog.stem}-gcs{tlog.suffix}")
-        gcs = await open_link(
-            launch.gcs,
-            source_system=0,
-            source_component=config.component,
-            tlog_path=gcs_tlog,
-            signing_key=launch.signing_key,
-            link_id=1,
-        )
+    if launch.gcs is None:
+        return autopilot, None
+    gcs_tlog = None if tlog is None else tlog.with_name(f"{tlog.stem}-gcs{tlog.suffix}")
+    gcs = await open_link(
+        launch.gcs,
+        source_system=0,
+        source_component=launch.config.component,
+        tlog_path=gcs_tlog,
+        signing_key=launch.signing_key,
+        link_id=1,
+    )
+    return autopilot, gcs
+
+
+async def run_companion(launch: CompanionLaunch) -> int:
+    """Run until SIGINT, SIGTERM or SIGHUP (0), or until the start checks fail (1)."""
+    config = launch.config
+    autopilot, gcs = await _open_links(launch)
     _log.info(
         "companion: autopilot on %s%s",
         launch.autopilot,
