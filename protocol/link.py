@@ -377,17 +377,10 @@ class MavlinkLink:
 
     def _on_datagram(self, data: bytes, addr: Address) -> None:
         self.stats.datagrams_in += 1
-        checked = False
-        if self.signing is not None:
-            framed = self._signed_packets(data, addr)
-            if framed is not None:  # signatures checked before the (costlier) decoding
-                if not framed:
-                    return
-                data, checked = framed, True
-        if self.skip_msgids:
-            data = self._without_skipped(data)
-            if not data:
-                return
+        kept = self._prefiltered(data, addr)
+        if kept is None:
+            return
+        data, checked = kept
         parser = codec.make_mavlink(0, 0, robust=True)
         try:
             messages = parser.parse_buffer(data) or []
@@ -395,6 +388,31 @@ class MavlinkLink:
             self.stats.malformed_datagrams += 1
             self.stats.bad_packets += 1
             return
+        bad = self._deliver(messages, addr, checked=checked)
+        if parser.buf_len() > 0:  # a packet cut short at the end of the datagram
+            bad += 1
+        if bad or not messages:
+            self.stats.malformed_datagrams += 1
+            self.stats.bad_packets += max(bad, 1)
+
+    def _prefiltered(self, data: bytes, addr: Address) -> tuple[bytes, bool] | None:
+        """`data` less the badly signed and the skipped packets, and whether its signatures
+        were checked; None when nothing is left."""
+        checked = False
+        if self.signing is not None:
+            framed = self._signed_packets(data, addr)
+            if framed is not None:  # signatures checked before the (costlier) decoding
+                if not framed:
+                    return None
+                data, checked = framed, True
+        if self.skip_msgids:
+            data = self._without_skipped(data)
+            if not data:
+                return None
+        return data, checked
+
+    def _deliver(self, messages: list[Any], addr: Address, *, checked: bool) -> int:
+        """Log and queue the parsed `messages` of one datagram; the number of bad ones."""
         bad = 0
         stamp = self._clock_us() if self._tlog is not None else 0
         for msg in messages:
@@ -404,22 +422,16 @@ class MavlinkLink:
                 continue
             if self.signing is not None and not checked and not self._signed(msg, addr):
                 continue
-            if kind.startswith("UNKNOWN_"):
-                self.stats.unknown_messages += 1
-                if self._tlog is not None:
-                    self._tlog.write(msg.get_msgbuf(), timestamp_us=stamp)
-                continue
             if self._tlog is not None:
                 self._tlog.write(msg.get_msgbuf(), timestamp_us=stamp)
+            if kind.startswith("UNKNOWN_"):
+                self.stats.unknown_messages += 1
+                continue
             system_id = msg.get_srcSystem()
             if system_id:
                 self._peers[system_id] = addr
             self._enqueue(Received(msg, addr))
-        if parser.buf_len() > 0:  # a packet cut short at the end of the datagram
-            bad += 1
-        if bad or not messages:
-            self.stats.malformed_datagrams += 1
-            self.stats.bad_packets += max(bad, 1)
+        return bad
 
     def _without_skipped(self, data: bytes) -> bytes:
         """`data` less the well-framed packets of `skip_msgids` (logged and counted)."""
