@@ -24,6 +24,7 @@ by a near-constant geoid offset, which is harmless for the grid).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -181,8 +182,14 @@ class GridGeo:
 
         Solves for the ENU ``up`` at which the point's altitude equals
         ``origin_alt_m``; the altitude changes with ``up`` at a rate of about
-        1, so this converges in two or three steps.
+        1, so this converges in two or three steps. Remembered for the last
+        `LATLON_CACHE_SIZE` points: an aircraft in lockstep waits at a cell
+        centre and reports it several times a second (each solve is about
+        0.6 ms of pymap3d).
         """
+        return _en_to_latlon(self, east_m, north_m)
+
+    def _solve_latlon(self, east_m: float, north_m: float) -> LatLon:
         up = 0.0
         point = self.enu_to_geodetic(east_m, north_m, up)
         for _ in range(_SURFACE_MAX_ITERATIONS):
@@ -258,3 +265,12 @@ def scenario_geo(scenario: Scenario) -> GridGeo:
         n_cells_x=area.cells_x,
         n_cells_y=area.cells_y,
     )
+
+
+LATLON_CACHE_SIZE = 4096
+"""Surface points whose lat/lon `GridGeo.en_to_latlon` remembers (all grids together)."""
+
+
+@functools.lru_cache(maxsize=LATLON_CACHE_SIZE)
+def _en_to_latlon(geo: GridGeo, east_m: float, north_m: float) -> LatLon:
+    return geo._solve_latlon(east_m, north_m)

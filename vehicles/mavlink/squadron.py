@@ -107,9 +107,7 @@ class Squadron:
     def _private(self, msg: MavlinkMessage, now_s: float) -> list[Sent]:
         if not self._planner:
             return []  # autopilots without our planner do not know these messages
-        if (msg.get_srcSystem(), msg.get_srcComponent()) in {
-            (s, AUTOPILOT_COMPONENT) for s in self.vehicles
-        }:
+        if msg.get_srcComponent() == AUTOPILOT_COMPONENT and msg.get_srcSystem() in self.vehicles:
             return []  # our own packet coming back through a router
         try:
             typed = encoding.from_mavlink(msg)
@@ -118,14 +116,22 @@ class Squadron:
             return []
         if typed is None:
             return []
-        marks = {sysid: v.lockstep_mark() for sysid, v in self.vehicles.items()}
+        run = self.lockstep.run
+        mark = (run, None if run is None else run.last_step)  # one lockstep: every vehicle's
         said = self.lockstep.receive(typed, msg.get_srcSystem())
-        answers: dict[int, list[Outgoing]] = {sysid: [] for sysid in self.vehicles}
+        answers: dict[int, list[Outgoing]] = {}
         for sysid, answer in said:
-            answers[sysid].append(answer)
+            answers.setdefault(sysid, []).append(answer)
+        run = self.lockstep.run
+        moved = mark != (run, None if run is None else run.last_step)
+        # A relay that neither starts a mission nor ends a step changes no aircraft: only
+        # the vehicles it answers for are followed up (the rest at their next poll), so a
+        # step's N relays cost O(N), not O(N x vehicles here).
         out: list[Sent] = []
         for sysid, vehicle in self.vehicles.items():
+            if not moved and sysid not in answers:
+                continue
             vehicle.advance(now_s)
-            sent = vehicle.after_lockstep(marks[sysid], answers[sysid]) + vehicle.events()
+            sent = vehicle.after_lockstep(mark, answers.get(sysid, ())) + vehicle.events()
             out.extend((sysid, m) for m in sent)
         return out
