@@ -10,7 +10,8 @@ loopback UDP, one run of each configuration after the other, `--runs` times:
 - `no_page`: with `--web` and no page open (the observer's cost: a `StepView`
   per step);
 - `pages_nice`: with `--browsers` headless Chromium browsers (Debian's, one
-  process each, driven by playwright) showing the live map, at nice 19;
+  process each, driven by playwright) showing the live map, at nice 19 (and the
+  autogroup of their sessions too);
 - `pages`: the same browsers at the ground station's own priority.
 
 The vehicles are started only once every page is open and has the mission, so
@@ -139,7 +140,14 @@ async def main_async(args: argparse.Namespace) -> dict[str, Any]:
     reference = simulated(args.seed, args.steps)
     with tempfile.TemporaryDirectory(prefix="bench-web-nice-") as tmp:
         niced = Path(tmp) / "chromium"
-        niced.write_text(f'#!/bin/sh\nexec nice -n 19 {CHROMIUM} "$@"\n')
+        # Playwright starts each browser in a session of its own, and with the kernel's
+        # autogroup scheduling (sched_autogroup_enabled) a session's processes share one
+        # group's CPU whatever their nice value: the group's own nice is what ranks it.
+        niced.write_text(
+            "#!/bin/sh\n"
+            "echo 19 > /proc/self/autogroup 2>/dev/null\n"
+            f'exec nice -n 19 {CHROMIUM} "$@"\n'
+        )
         niced.chmod(0o755)
         configs = {
             "no_web": {"web": False, "browsers_n": 0, "chromium": CHROMIUM},
