@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from protocol.geo import CellLookup, GridGeo, deg_to_e7, e7_to_deg
+from protocol.geo import CellLookup, GridGeo, _en_to_latlon, deg_to_e7, e7_to_deg
 
 PAPER = GridGeo(
     origin_lat_deg=32.0,
@@ -135,3 +137,13 @@ def test_bad_grid_names_the_field(field: str, value: float) -> None:
     }
     with pytest.raises(ValueError, match=f"GridGeo.{field}"):
         GridGeo(**kwargs)  # type: ignore[arg-type]
+
+
+def test_a_remembered_lat_lon_is_the_solved_one_and_is_not_solved_again() -> None:
+    south = replace(PAPER, origin_lat_deg=-32.0)
+    first = PAPER.en_to_latlon(12_345.5, 67_890.25)
+    before = _en_to_latlon.cache_info()
+    again = PAPER.en_to_latlon(12_345.5, 67_890.25)
+    assert again == first == PAPER._solve_latlon(12_345.5, 67_890.25)
+    assert _en_to_latlon.cache_info().hits == before.hits + 1
+    assert south.en_to_latlon(12_345.5, 67_890.25).lat_deg < 0  # keyed by the grid too

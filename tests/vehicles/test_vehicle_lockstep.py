@@ -369,3 +369,37 @@ def test_a_squadron_rejoins_and_its_seat_failed_while_out_stays_down() -> None:
                 station._deliver(away, encoding.to_mavlink(m))
         assign(station, result, k)
         tick = tick_after(k, relays)
+
+
+def test_a_squadron_follows_up_its_vehicles_only_when_a_relay_moves_the_mission(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A step's relays (one HLAPF_SWARM_STATE per 24 UAVs, the detections) change no aircraft
+    of a squadron until the tick: its vehicles are not followed up for each of them, so the
+    relays of a swarm of N cost a process of K vehicles O(N), not O(N x K)."""
+    scenario = short_mission()
+    seed = 3
+    result = simulate(scenario, "hl-apf", seed)
+    station = Station(scenario, processes(scenario, scenario.uavs.count))
+    (squadron,) = station.processes
+    assert isinstance(squadron, Squadron)
+    start_mission(station, Planner.HL_APF, seed)
+    followed: list[int] = []
+    real = Vehicle.after_lockstep
+
+    def counted(self: Vehicle, *args: Any) -> list[Any]:
+        followed.append(self.sysid)
+        return real(self, *args)
+
+    monkeypatch.setattr(Vehicle, "after_lockstep", counted)
+    tick = Tick(step=0, mission_id=MISSION_ID, state_count=0, detection_count=0, threat_count=0)
+    station.broadcast(tick)
+    assert followed == squadron.sysids  # the tick ran step 0: every vehicle reports
+    relays = sim_relays(scenario, result, 0)
+    assert relays
+    followed.clear()
+    for relay in relays:
+        assert station.broadcast(relay) == {s: [] for s in squadron.sysids}
+    assert followed == []
+    station.broadcast(tick_after(0, relays))
+    assert followed == squadron.sysids
