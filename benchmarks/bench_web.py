@@ -79,6 +79,7 @@ async def fly(
         gcs = await asyncio.create_subprocess_exec(
             *_bin("gcs"), "serve", *scenario, "--seed", str(seed), "--json", "--out", out,
             "--listen", "udpin:127.0.0.1:0", "--expect", "10", "--takeoff", "command",
+            "--discovery-timeout", "600",  # the vehicles start once the pages are open
             *(["--web", "127.0.0.1:0"] if web else []),
             stdout=asyncio.subprocess.PIPE,
             stderr=asyncio.subprocess.PIPE,
