@@ -21,8 +21,9 @@ station process's own CPU time (user + system, the whole command), which
 tells its work for the pages from the machine's contention. Printed: one JSON object
 with the medians, `slowdown_percent` of each configuration against `no_web`,
 `equal_json` (every run printed the JSON `gcs simulate --json` prints), and
-per page of the last run with pages the steps it received (all of them:
-frames are dropped, steps never) and the updates that carried them.
+for each configuration with pages, per page of its last run, the steps it had
+received when the mission closed and the updates that carried them (frames are
+dropped, steps never; a niced page still behind at the close has fewer).
 
 Target (issue 17): with 10 browsers the mission unchanged and its steps at
 most 10 % slower. On the 2-core reference machine the browsers share the two
@@ -170,7 +171,7 @@ async def main_async(args: argparse.Namespace) -> dict[str, Any]:
                     cpu[name].append(run["gcs_cpu_s"])
                     equal = equal and run["json"] == reference
                     if run["pages"]:
-                        last = run
+                        last[name] = run["pages"]
     medians = {name: statistics.median(t) for name, t in times.items()}
     return {
         "seed": args.seed,
@@ -183,7 +184,7 @@ async def main_async(args: argparse.Namespace) -> dict[str, Any]:
             name: round(100.0 * (m / medians["no_web"] - 1.0), 1) for name, m in medians.items()
         },
         "equal_json": equal,
-        "pages_last_run": last.get("pages", []),
+        "pages_last_run": last,
         "bench_s": round(time.perf_counter() - t0, 1),
     }
 
