@@ -166,7 +166,7 @@ async def main_async(args: argparse.Namespace) -> dict[str, Any]:
         async with async_playwright() as pw:
             for _ in range(args.runs):  # in turn, so that the machine's drift hits all alike
                 for name, config in configs.items():
-                    run = await fly(args.seed, args.steps, pw=pw, **config)  # type: ignore[arg-type]
+                    run = await fly(args.seed, args.steps, pw=pw, **config)
                     times[name].append(run["steps_s"])
                     cpu[name].append(run["gcs_cpu_s"])
                     equal = equal and run["json"] == reference
