@@ -423,7 +423,7 @@ class MavlinkLink:
             if self.signing is not None and not checked and not self._signed(msg, addr):
                 continue
             if self._tlog is not None:
-                self._tlog.write(msg.get_msgbuf(), timestamp_us=stamp)
+                self._tlog.write(msg.get_msgbuf(), timestamp_us=stamp, flush=False)
             if kind.startswith("UNKNOWN_"):
                 self.stats.unknown_messages += 1
                 continue
@@ -431,6 +431,8 @@ class MavlinkLink:
             if system_id:
                 self._peers[system_id] = addr
             self._enqueue(Received(msg, addr))
+        if self._tlog is not None:
+            self._tlog.flush()  # the datagram's records, at once
         return bad
 
     def _without_skipped(self, data: bytes) -> bytes:
@@ -447,9 +449,11 @@ class MavlinkLink:
             if msg_id in self.skip_msgids:
                 self.stats.skipped_messages += 1
                 if self._tlog is not None:
-                    self._tlog.write(packet, timestamp_us=stamp)
+                    self._tlog.write(packet, timestamp_us=stamp, flush=False)
             else:
                 kept.append(packet)
+        if self._tlog is not None and len(kept) < len(packets):
+            self._tlog.flush()
         return b"".join(kept)
 
     def _signed_packets(self, data: bytes, addr: Address) -> bytes | None:

@@ -71,7 +71,8 @@ def split_packets(data: bytes | bytearray) -> list[bytes]:
 
 
 class TlogWriter:
-    """Appends records to a .tlog, flushing each so a crashed run keeps its log."""
+    """Appends records to a .tlog, flushed as they come so a crashed run keeps its log
+    (one flush per record, or per datagram: `write_packets`, `write(flush=False)` + `flush`)."""
 
     def __init__(self, path: str | Path, *, append: bool = False) -> None:
         self.path = Path(path)
@@ -81,14 +82,23 @@ class TlogWriter:
         self.records_written = 0
         """Number of records written so far."""
 
-    def write(self, packet: bytes | bytearray, *, timestamp_us: int | None = None) -> None:
-        """Write one packet as one record (``timestamp_us`` defaults to now)."""
+    def write(
+        self, packet: bytes | bytearray, *, timestamp_us: int | None = None, flush: bool = True
+    ) -> None:
+        """Write one packet as one record (``timestamp_us`` defaults to now); `flush=False`
+        leaves it buffered until the next `flush` (the rest of its datagram first)."""
         if self._file is None:
             raise ValueError(f"{self.path}: tlog writer is closed")
         stamp = now_us() if timestamp_us is None else timestamp_us
         self._file.write(_TIMESTAMP.pack(stamp) + bytes(packet))
-        self._file.flush()
+        if flush:
+            self._file.flush()
         self.records_written += 1
+
+    def flush(self) -> None:
+        """Hand the records written so far to the operating system."""
+        if self._file is not None:
+            self._file.flush()
 
     def write_packets(self, data: bytes | bytearray, *, timestamp_us: int | None = None) -> None:
         """Write a buffer of one or more packets, one record each, with one timestamp.
@@ -102,7 +112,8 @@ class TlogWriter:
         except ValueError:
             packets = [bytes(data)]
         for packet in packets:
-            self.write(packet, timestamp_us=stamp)
+            self.write(packet, timestamp_us=stamp, flush=False)
+        self.flush()
 
     def close(self) -> None:
         """Close the file; further writes raise."""

@@ -16,6 +16,7 @@ an earlier step or run cannot enter this one.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from gcs.mission import Sighting, StepReport, ThreatSighting
@@ -56,6 +57,8 @@ class StepCollector:
         self.mission_id = mission_id
         self.step = step
         self.reports: dict[int, VehicleReport] = {s: VehicleReport() for s in sysids}
+        self._waiting: set[int] = set(sysids)
+        """The system ids whose report is not complete (kept by `add`)."""
         self.ignored = 0
         """Messages dropped: another mission or step, a foreign vehicle id, an unexpected sender."""
 
@@ -80,7 +83,11 @@ class StepCollector:
                 report.targets[message.target_id] = message
             case ThreatDetection():
                 report.threats[message.threat_id] = message
-        return report.complete and not was_complete
+        if report.complete:
+            self._waiting.discard(sender)
+            return not was_complete
+        self._waiting.add(sender)
+        return False
 
     def complete(self, sysid: int) -> bool:
         """Whether `sysid`'s report is complete."""
@@ -90,6 +97,12 @@ class StepCollector:
     def pending(self, sysids: list[int]) -> list[int]:
         """Those of `sysids` whose report is not complete yet."""
         return [s for s in sysids if not self.complete(s)]
+
+    def waiting(self, active: Callable[[int], bool]) -> list[int]:
+        """The collected system ids still in the mission (`active`) whose report is not complete,
+        ascending: O(incomplete reports), where `pending` of every active vehicle is O(N), so
+        that waiting for a swarm's reports does not cost O(N) per report that comes."""
+        return sorted(s for s in self._waiting if active(s))
 
 
 def to_step_report(

@@ -317,6 +317,11 @@ class Flight:
         """System ids of the UAVs still flying the mission."""
         return self.roster.active_keys()
 
+    def is_active_key(self, sysid: int) -> bool:
+        """Whether system id (key) `sysid` is a UAV still flying the mission."""
+        uav = self.roster.uav(sysid)
+        return uav is not None and self.roster.is_active(uav)
+
     def out_report(self, uav: int) -> StepReport:
         """What is recorded for a UAV out of the mission: not alive, at its last cell."""
         return replace(

@@ -124,7 +124,7 @@ class Lockstep:
         give_up = ticked + timeout_s
         due = ticked + interval
         while True:
-            pending = collector.pending(f.active_sysids())
+            pending = collector.waiting(f.is_active_key)
             if not pending:
                 pacer.step_took(clock() - ticked)
                 return

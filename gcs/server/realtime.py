@@ -148,7 +148,7 @@ class Realtime(Lockstep):
         interval = min(station.config.tick_resend_s, station.config.period_s / 4)
         due = clock() + interval
         while (left_s := self._wall_left_s(deadline_s)) > 0:
-            pending = collector.pending(f.active_sysids())
+            pending = collector.waiting(f.is_active_key)
             now = clock()
             if pending and now >= due:
                 rejoin.resend(station, f, pending, bundle)

@@ -70,6 +70,19 @@ def test_a_report_is_complete_with_its_status_and_everything_it_counts() -> None
     assert c.pending([1, 2]) == []
 
 
+def test_waiting_lists_the_incomplete_reports_of_vehicles_still_in_the_mission() -> None:
+    c = StepCollector(mission_id=MID, step=5, sysids=[3, 1, 2])
+    assert c.waiting(lambda s: True) == [1, 2, 3]
+    assert c.waiting(lambda s: s != 2) == [1, 3]  # UAV of system id 2 left the mission
+    assert not c.add(1, status(targets=1))
+    assert c.waiting(lambda s: True) == [1, 2, 3]  # its detection is still to come
+    assert c.add(1, target(4))
+    assert c.add(3, status(sysid=3))
+    assert c.waiting(lambda s: True) == [2] == c.pending([1, 2, 3])
+    assert not c.add(1, status(targets=2))  # a status counting one more undoes it
+    assert c.waiting(lambda s: True) == [1, 2] == c.pending([1, 2, 3])
+
+
 @pytest.mark.parametrize(
     "sender,message",
     [
