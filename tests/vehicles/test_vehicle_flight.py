@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -15,6 +16,7 @@ from protocol.mission_items import home_item, waypoint, with_home
 from protocol.sansio import Send
 from scenarios import Scenario, load_scenario
 from scenarios.grid import cell_centres_km
+from scenarios.model import ThreatSpec
 from vehicles.mavlink.autopilot import Autopilot
 from vehicles.mavlink.bench import VehicleBench, over_the_wire
 from vehicles.mavlink.guided import grid_step
@@ -40,6 +42,15 @@ def gap_cells(a: tuple[int, int], b: tuple[int, int]) -> int:
 
 cells = st.tuples(st.integers(0, 99), st.integers(0, 99))
 
+LOITER_CELLS = 8
+"""How far (Chebyshev, in cells) an aircraft that reached its goal strays while it circles."""
+
+
+def _gap_km(cell: tuple[int, int], threat: ThreatSpec) -> float:
+    """Distance from the centre of 1 km `cell` to the edge of `threat`'s disc."""
+    x, y = cell[0] + 0.5, cell[1] + 0.5
+    return math.hypot(x - threat.centre_km[0], y - threat.centre_km[1]) - threat.radius_km
+
 
 @settings(max_examples=40, deadline=None)
 @given(start=cells, heading=st.integers(0, 7), goal=cells)
@@ -50,6 +61,9 @@ def test_guided_flight_keeps_the_constraints_and_circles_the_goal(
     blocked, kernel = ap.threats.obstacles()
     assume(kernel[heading, start[0], start[1]])  # a state from which the aircraft can fly on
     assume(not blocked[goal[0], goal[1]])
+    # Around a goal at a threat's edge the aircraft must circle the threat too: the loiter
+    # bound below is for a goal in free air (at least LOITER_CELLS from every threat disc).
+    assume(all(_gap_km(goal, t) > LOITER_CELLS for t in SCENARIO.threats))
     ap.set_guided(goal, None, 0.0)
     closest = gap_cells(start, goal)
     budget = closest + 40
@@ -63,7 +77,7 @@ def test_guided_flight_keeps_the_constraints_and_circles_the_goal(
         if step < budget:
             closest = min(closest, gap_cells(ap.cell, goal))
         else:
-            assert gap_cells(ap.cell, goal) <= 8  # arrived: it stays around the goal
+            assert gap_cells(ap.cell, goal) <= LOITER_CELLS  # arrived: it stays around the goal
     assert closest <= 1
 
 

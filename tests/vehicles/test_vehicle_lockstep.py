@@ -403,3 +403,46 @@ def test_a_squadron_follows_up_its_vehicles_only_when_a_relay_moves_the_mission(
     assert followed == []
     station.broadcast(tick_after(0, relays))
     assert followed == squadron.sysids
+
+
+def test_a_squadron_polls_its_due_vehicles_only_and_sends_what_each_alone_would(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Between two deadlines a poll of the squadron polls no vehicle; over a run of polls
+    and messages each vehicle sends what it sends in a process of its own."""
+    scenario = short_mission()
+    configs = [VehicleConfig(sysid=u + 1, scenario=scenario) for u in range(3)]
+    squadron = Squadron(configs, now_s=0.0, unix_clock=lambda: 1e9)
+    alone = [Vehicle(c, now_s=0.0, unix_clock=lambda: 1e9) for c in configs]
+    heartbeat = wire(codec.mavlink_module().MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3), GCS)
+    polls: list[int] = []
+    real = Vehicle.poll
+
+    def counted(self: Vehicle, now_s: float) -> list[Any]:
+        if self in squadron.vehicles.values():
+            polls.append(self.sysid)
+        return real(self, now_s)
+
+    monkeypatch.setattr(Vehicle, "poll", counted)
+    idle = 0
+    for i in range(200):
+        now_s = 0.037 * i
+        if i % 27 == 0:  # the ground station's heartbeat, to every vehicle
+            got = squadron.receive(heartbeat, now_s)
+            want = [(v.sysid, m) for v in alone for m in v.receive(heartbeat, now_s)]
+            assert _shown(got) == _shown(want)
+        before = squadron.deadline_s
+        polls.clear()
+        got = squadron.poll(now_s)
+        want = [(v.sysid, m) for v in alone for m in v.poll(now_s)]
+        assert _shown(got) == _shown(want), now_s
+        if before is not None and before > now_s:
+            assert polls == [] and got == []
+            idle += 1
+        else:
+            assert polls and set(polls) == {s for s, _ in got}
+    assert idle > 50  # most wakes find no vehicle due
+
+
+def _shown(sent: list[tuple[int, Any]]) -> list[tuple[int, str, dict[str, Any]]]:
+    return sorted(((s, m.get_type(), m.to_dict()) for s, m in sent), key=lambda x: (x[0], x[1]))

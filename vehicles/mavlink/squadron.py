@@ -15,12 +15,19 @@ Everything else is per vehicle: a message addressed to a system id goes to
 that vehicle, a broadcast to each. Sans I/O, like `Vehicle`: messages and
 times in, (system id, message) pairs out; the runner sends each from its
 vehicle's system id.
+
+`poll` polls only the vehicles that are due: each vehicle's `deadline_s` is
+kept in a heap, updated whenever the vehicle is polled or handles a message,
+so a process of K vehicles woken by each of a step's messages does O(due)
+work, not O(K) (at N = 1,000 in squadrons of 50 the poll of every vehicle on
+every wake was most of the swarm's CPU).
 """
 
 from __future__ import annotations
 
+import heapq
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 
 from protocol import encoding
 from protocol.codec import MavlinkMessage
@@ -67,6 +74,11 @@ class Squadron:
         self.bad_private_messages = 0
         """Private messages whose values our types refuse (ignored)."""
         self._planner = not configs[0].autopilot_only
+        self._deadline: dict[int, float | None] = {}
+        """Each vehicle's `deadline_s` when it was last touched."""
+        self._due: list[tuple[float, int]] = []
+        """(deadline, system id) heap; an entry that is not `_deadline`'s is stale."""
+        self._reschedule(self.vehicles)
 
     @property
     def sysids(self) -> list[int]:
@@ -81,15 +93,36 @@ class Squadron:
     @property
     def deadline_s(self) -> float | None:
         """When `poll` next has work (wall time)."""
-        deadlines = [v.deadline_s for v in self.vehicles.values()]
-        return min((d for d in deadlines if d is not None), default=None)
+        due = self._due
+        while due and self._deadline.get(due[0][1]) != due[0][0]:
+            heapq.heappop(due)
+        return due[0][0] if due else None
 
     def poll(self, now_s: float) -> list[Sent]:
-        """Everything due by ``now_s`` of every vehicle."""
+        """Everything due by ``now_s`` of the vehicles that are due, in system-id order."""
+        due = self._due
+        ready: set[int] = set()
+        while due and due[0][0] <= now_s:
+            deadline, sysid = heapq.heappop(due)
+            if self._deadline.get(sysid) == deadline:
+                del self._deadline[sysid]  # its entry is gone: `_reschedule` pushes the next
+                ready.add(sysid)
         out: list[Sent] = []
-        for sysid, vehicle in self.vehicles.items():
-            out.extend((sysid, m) for m in vehicle.poll(now_s))
+        for sysid in sorted(ready):
+            out.extend((sysid, m) for m in self.vehicles[sysid].poll(now_s))
+        self._reschedule(ready)
         return out
+
+    def _reschedule(self, sysids: Iterable[int]) -> None:
+        """Vehicles `sysids` were touched: their deadlines again (an unchanged one keeps its
+        heap entry)."""
+        for sysid in sysids:
+            deadline = self.vehicles[sysid].deadline_s
+            if sysid in self._deadline and self._deadline[sysid] == deadline:
+                continue
+            self._deadline[sysid] = deadline
+            if deadline is not None:
+                heapq.heappush(self._due, (deadline, sysid))
 
     def receive(self, msg: MavlinkMessage, now_s: float) -> list[Sent]:
         """The answers to one message: once for the swarm's messages, else per vehicle."""
@@ -98,10 +131,15 @@ class Squadron:
         target = getattr(msg, "target_system", 0)
         if target:
             vehicle = self.vehicles.get(target)
-            return [] if vehicle is None else [(target, m) for m in vehicle.receive(msg, now_s)]
+            if vehicle is None:
+                return []
+            answers = [(target, m) for m in vehicle.receive(msg, now_s)]
+            self._reschedule((target,))
+            return answers
         out: list[Sent] = []
         for sysid, vehicle in self.vehicles.items():
             out.extend((sysid, m) for m in vehicle.receive(msg, now_s))
+        self._reschedule(self.vehicles)
         return out
 
     def _private(self, msg: MavlinkMessage, now_s: float) -> list[Sent]:
@@ -128,10 +166,11 @@ class Squadron:
         # the vehicles it answers for are followed up (the rest at their next poll), so a
         # step's N relays cost O(N), not O(N x vehicles here).
         out: list[Sent] = []
-        for sysid, vehicle in self.vehicles.items():
-            if not moved and sysid not in answers:
-                continue
+        touched = self.vehicles if moved else [s for s in self.vehicles if s in answers]
+        for sysid in touched:
+            vehicle = self.vehicles[sysid]
             vehicle.advance(now_s)
             sent = vehicle.after_lockstep(mark, answers.get(sysid, ())) + vehicle.events()
             out.extend((sysid, m) for m in sent)
+        self._reschedule(touched)
         return out
