@@ -7,6 +7,11 @@ optional values are ``None`` rather than a sentinel, and ``__post_init__``
 validates against the wire type so a bad value fails where it was made, with the
 field's name. ``protocol.encoding`` converts to and from the wire.
 
+Each message is one field table (``protocol.table``): a field is declared once,
+with its wire type, unit, range and wire name (``wire(KIND, "wire_name")``),
+and its checks, encoding and decoding all follow from that row. A class's
+``_check`` holds only what relates two fields.
+
 Precision follows what the value is for. Positions that enter the planners'
 knowledge (threat centres and radii, priors) travel as doubles, so a receiver
 converts them to kilometres and rounds them (``scenarios.grid.quantize_km``) to
@@ -22,12 +27,25 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 from protocol import checks
 from protocol.heading import HeadingSector
 from protocol.networks import MAX_VEHICLE_SYSID, SwarmLayout
 from protocol.states import AssignmentState, Planner
+from protocol.table import (
+    Degrees,
+    Digest,
+    Double,
+    Flag,
+    IntRange,
+    OrNone,
+    Pair,
+    UInt,
+    enum_kind,
+    message_fields,
+    private_message,
+    wire,
+)
 
 __all__ = [
     "AssignmentState",
@@ -41,235 +59,150 @@ __all__ = [
     "TargetPrior",
     "ThreatDetection",
     "Tick",
+    "VehicleReport",
 ]
 
+FLAG_ALIVE = 1
+"""``HLAPF_VEHICLE_FLAGS_ALIVE``."""
+NO_SUBAREA = -1
+"""Wire value of ``assignment_subarea`` for no assignment."""
+NO_MOVE = 255
+"""Wire value of ``move_tier`` when the vehicle did not move (step 0, or not alive)."""
+NO_GOAL = 65535
+"""Wire value of a HLAPF_SWARM_STATE goal coordinate for no goal."""
+SECTOR_BITS = 0b0111
+"""HLAPF_SWARM_STATE ``state``: bits 0-2 the heading sector."""
+ALIVE_BIT = 0b1000
+"""HLAPF_SWARM_STATE ``state``: bit 3 alive."""
+SWARM_STATE_UAVS = 24
+"""UAVs per HLAPF_SWARM_STATE (its arrays' length)."""
 
-def _set(obj: object, name: str, value: object) -> None:
-    """Store a normalised value on a frozen dataclass (only from ``__post_init__``)."""
-    object.__setattr__(obj, name, value)
-
-
-def _check_vehicle_id(obj: object, prefix: str, value: int) -> None:
-    # 0 is MAVLink's broadcast id, never a vehicle's own.
-    _set(obj, "vehicle_id", checks.check_range(f"{prefix}.vehicle_id", value, 1, 255))
-
-
-def _check_sector(obj: object, prefix: str, value: int) -> None:
-    sector = checks.check_range(f"{prefix}.heading_sector", value, 0, 7)
-    _set(obj, "heading_sector", HeadingSector(sector))
-
-
-def _check_mission_id(obj: object, prefix: str, value: int) -> None:
-    _set(obj, "mission_id", checks.check_uint(f"{prefix}.mission_id", value, 32))
-
-
-def _check_double(name: str, value: float, *, min_value: float | None = None) -> float:
-    """A finite double wire field (no float32 range to respect)."""
-    result = checks.check_finite(name, value)
-    if min_value is not None and result < min_value:
-        raise ValueError(f"{name}: must be >= {min_value}, got {result}")
-    return result
-
-
-def _check_optional_double(
-    name: str, value: float | None, *, min_value: float | None = None
-) -> float | None:
-    """Like ``_check_double`` but unknown is allowed: ``None``, or NaN (made ``None``)."""
-    if value is None:
-        return None
-    try:
-        if math.isnan(float(value)):
-            return None
-    except (TypeError, ValueError):
-        pass  # check_finite reports it
-    return _check_double(name, value, min_value=min_value)
+# The kinds the tables share.
+U8, U16, U32, U64 = UInt(8), UInt(16), UInt(32), UInt(64)
+VEHICLE_ID = IntRange(1, 255)
+"""A vehicle's system id (0 is MAVLink's broadcast, never a vehicle's own)."""
+SECTOR = IntRange(0, 7, enum=HeadingSector)
+"""A grid heading, 0..7 counter-clockwise from east (``HLAPF_HEADING_SECTOR``)."""
+LAT_E7, LON_E7 = Degrees("lat", e7=True), Degrees("lon", e7=True)
+LAT_DEG, LON_DEG = Degrees("lat", e7=False), Degrees("lon", e7=False)
+UNKNOWN = math.nan
+"""The wire's "unknown" of a double."""
 
 
-@dataclass(frozen=True, kw_only=True, slots=True)
-class TargetDetection:
+@message_fields
+class VehicleReport:
+    """The rows a vehicle's report of a step begins with (detections and its status)."""
+
+    mission_id: int = wire(U32)
+    """Mission this report belongs to (uint32)."""
+    step: int = wire(U32)
+    """Step the report is of: the target was seen, the threat sensed, the status reached."""
+    vehicle_id: int = wire(VEHICLE_ID)
+    """System id of the reporting vehicle (1..255)."""
+
+
+@private_message(60100, "HLAPF_TARGET_DETECTION")
+class TargetDetection(VehicleReport):
     """HLAPF_TARGET_DETECTION: a vehicle saw a target in a step."""
 
-    mission_id: int
-    """Mission this report belongs to (uint32)."""
-    step: int
-    """Step in which the target was seen."""
-    vehicle_id: int
-    """System id of the vehicle that saw it (1..255)."""
-    target_id: int
+    target_id: int = wire(U16)
     """Target index in the scenario (uint16)."""
-    lat_deg: float
-    """WGS84 latitude of the target where it was seen."""
-    lon_deg: float
-    """WGS84 longitude of the target where it was seen."""
-
-    def __post_init__(self) -> None:
-        p = type(self).__name__
-        _check_mission_id(self, p, self.mission_id)
-        _set(self, "step", checks.check_uint(f"{p}.step", self.step, 32))
-        _check_vehicle_id(self, p, self.vehicle_id)
-        _set(self, "target_id", checks.check_uint(f"{p}.target_id", self.target_id, 16))
-        _set(self, "lat_deg", checks.check_lat_deg(f"{p}.lat_deg", self.lat_deg))
-        _set(self, "lon_deg", checks.check_lon_deg(f"{p}.lon_deg", self.lon_deg))
+    lat_deg: float = wire(LAT_E7, "lat")
+    """WGS84 latitude of the target where it was seen (degE7 on the wire)."""
+    lon_deg: float = wire(LON_E7, "lon")
+    """WGS84 longitude of the target where it was seen (degE7 on the wire)."""
 
 
-@dataclass(frozen=True, kw_only=True, slots=True)
-class ThreatDetection:
+@private_message(60101, "HLAPF_THREAT_DETECTION")
+class ThreatDetection(VehicleReport):
     """HLAPF_THREAT_DETECTION: a vehicle's sensor touched a threat disc in a step."""
 
-    mission_id: int
-    """Mission this report belongs to (uint32)."""
-    step: int
-    """Step in which the threat was sensed."""
-    vehicle_id: int
-    """System id of the vehicle that sensed it (1..255)."""
-    threat_id: int
+    threat_id: int = wire(U16)
     """Threat index in the scenario (uint16)."""
-    lat_deg: float
+    lat_deg: float = wire(LAT_DEG, "lat")
     """WGS84 latitude of the threat's centre (double on the wire)."""
-    lon_deg: float
+    lon_deg: float = wire(LON_DEG, "lon")
     """WGS84 longitude of the threat's centre (double on the wire)."""
-    radius_m: float
+    radius_m: float = wire(Double(min_value=0.0, units="m"), "radius")
     """Radius of the threat disc (>= 0, double on the wire)."""
 
-    def __post_init__(self) -> None:
-        p = type(self).__name__
-        _check_mission_id(self, p, self.mission_id)
-        _set(self, "step", checks.check_uint(f"{p}.step", self.step, 32))
-        _check_vehicle_id(self, p, self.vehicle_id)
-        _set(self, "threat_id", checks.check_uint(f"{p}.threat_id", self.threat_id, 16))
-        _set(self, "lat_deg", checks.check_lat_deg(f"{p}.lat_deg", self.lat_deg))
-        _set(self, "lon_deg", checks.check_lon_deg(f"{p}.lon_deg", self.lon_deg))
-        _set(self, "radius_m", _check_double(f"{p}.radius_m", self.radius_m, min_value=0.0))
 
-
-@dataclass(frozen=True, kw_only=True, slots=True)
-class PlannerStatus:
+@private_message(60102, "HLAPF_PLANNER_STATUS")
+class PlannerStatus(VehicleReport):
     """HLAPF_PLANNER_STATUS: the onboard planner's state after a step."""
 
-    mission_id: int
-    """Mission this status belongs to (uint32)."""
-    step: int
-    """Step this status belongs to."""
-    vehicle_id: int
-    """System id of the reporting vehicle (1..255)."""
-    cell_x: int
+    cell_x: int = wire(U16)
     """Grid cell index along x (east), uint16."""
-    cell_y: int
+    cell_y: int = wire(U16)
     """Grid cell index along y (north), uint16."""
-    heading_sector: int
+    heading_sector: int = wire(SECTOR, "heading")
     """Grid heading, 0..7 counter-clockwise from east (see ``protocol.heading``)."""
-    field_magnitude: float
+    field_magnitude: float = wire(Double(min_value=0.0))
     """Magnitude of the potential-field force (dimensionless, >= 0), for the CS priority."""
-    assignment_state: AssignmentState
+    assignment_state: AssignmentState = wire(enum_kind(AssignmentState))
     """Assignment state."""
-    assignment_subarea: int | None
+    assignment_subarea: int | None = wire(
+        OrNone(IntRange(0, 0x7FFF, mavlink_type="int16_t"), NO_SUBAREA)
+    )
     """Assigned sub-area index (0..32767), or None (-1 on the wire)."""
-    detection_count: int
+    detection_count: int = wire(U8, "detections")
     """How many HLAPF_TARGET_DETECTION messages this step produced (uint8)."""
-    threat_count: int
+    threat_count: int = wire(U8, "threats")
     """How many HLAPF_THREAT_DETECTION messages this step produced (uint8)."""
-    alive: bool
+    alive: bool = wire(Flag(), "flags", bits=FLAG_ALIVE)
     """The vehicle is alive and searching (HLAPF_VEHICLE_FLAGS_ALIVE)."""
-    move_tier: int | None
+    move_tier: int | None = wire(OrNone(IntRange(0, 254), NO_MOVE))
     """Constraint tier of this step's move (0..254, 0 = best), or None: no move (255 on wire)."""
 
-    def __post_init__(self) -> None:
-        p = type(self).__name__
-        _check_mission_id(self, p, self.mission_id)
-        _set(self, "step", checks.check_uint(f"{p}.step", self.step, 32))
-        _check_vehicle_id(self, p, self.vehicle_id)
-        _set(self, "cell_x", checks.check_uint(f"{p}.cell_x", self.cell_x, 16))
-        _set(self, "cell_y", checks.check_uint(f"{p}.cell_y", self.cell_y, 16))
-        _check_sector(self, p, self.heading_sector)
-        magnitude = _check_double(f"{p}.field_magnitude", self.field_magnitude, min_value=0.0)
-        _set(self, "field_magnitude", magnitude)
-        state = checks.check_range(f"{p}.assignment_state", self.assignment_state, 0, 3)
-        _set(self, "assignment_state", AssignmentState(state))
-        if self.assignment_subarea is not None:
-            subarea = checks.check_range(
-                f"{p}.assignment_subarea", self.assignment_subarea, 0, 0x7FFF
-            )
-            _set(self, "assignment_subarea", subarea)
-        _set(
-            self,
-            "detection_count",
-            checks.check_uint(f"{p}.detection_count", self.detection_count, 8),
-        )
-        _set(self, "threat_count", checks.check_uint(f"{p}.threat_count", self.threat_count, 8))
-        _set(self, "alive", bool(self.alive))
-        if self.move_tier is not None:
-            _set(self, "move_tier", checks.check_range(f"{p}.move_tier", self.move_tier, 0, 254))
 
-
-@dataclass(frozen=True, kw_only=True, slots=True)
+@private_message(60103, "HLAPF_TICK")
 class Tick:
     """HLAPF_TICK: the ground station's lockstep clock."""
 
-    step: int
+    step: int = wire(U32)
     """Step the vehicles may run now."""
-    mission_id: int
+    mission_id: int = wire(U32)
     """Mission this tick belongs to (uint32)."""
-    state_count: int
+    state_count: int = wire(U16, "states")
     """HLAPF_SWARM_STATE relays of step ``step - 1`` the ground station sent (uint16)."""
-    detection_count: int
+    detection_count: int = wire(U16, "detections")
     """HLAPF_TARGET_DETECTION relays of step ``step - 1``, one per target found (uint16)."""
-    threat_count: int
+    threat_count: int = wire(U16, "threats")
     """HLAPF_THREAT_DETECTION relays of step ``step - 1``, one per threat sensed (uint16)."""
 
-    def __post_init__(self) -> None:
-        p = type(self).__name__
-        _set(self, "step", checks.check_uint(f"{p}.step", self.step, 32))
-        _check_mission_id(self, p, self.mission_id)
-        for name in ("state_count", "detection_count", "threat_count"):
-            _set(self, name, checks.check_uint(f"{p}.{name}", getattr(self, name), 16))
 
-
-@dataclass(frozen=True, kw_only=True, slots=True)
+@private_message(60104, "HLAPF_MISSION_START")
 class MissionStart:
     """HLAPF_MISSION_START: starts a search mission run."""
 
-    mission_id: int
+    mission_id: int = wire(U32)
     """Identifier of this run (uint32), echoed by ticks and priors."""
-    seed: int
+    seed: int = wire(U64)
     """Root seed of the run (uint64)."""
-    steps: int
+    steps: int = wire(U32)
     """Number of steps of the mission (uint32)."""
-    planner: Planner
+    planner: Planner = wire(enum_kind(Planner))
     """Planner to run."""
-    scenario_hash: bytes
+    scenario_hash: bytes = wire(Digest(32))
     """SHA-256 digest (32 bytes) of the canonical scenario."""
-    uav_count: int
+    uav_count: int = wire(IntRange(1, 65535, mavlink_type="uint16_t"))
     """Number of UAVs in the swarm, across every network (1..65535)."""
-    first_sysid: int
+    first_sysid: int = wire(IntRange(1, 255))
     """System id of every network's first vehicle; the others follow consecutively."""
-    network_size: int | None = None
+    network_size: int | None = wire(IntRange(1, 255), default=None)
     """UAVs per MAVLink network (1..254); None: `uav_count`, one network."""
 
-    def __post_init__(self) -> None:
+    def _check(self) -> None:
         p = type(self).__name__
-        _set(self, "mission_id", checks.check_uint(f"{p}.mission_id", self.mission_id, 32))
-        _set(self, "seed", checks.check_uint(f"{p}.seed", self.seed, 64))
-        _set(self, "steps", checks.check_uint(f"{p}.steps", self.steps, 32))
-        _set(
-            self,
-            "planner",
-            Planner(checks.check_range(f"{p}.planner", self.planner, 0, max(Planner))),
-        )
-        digest = bytes(self.scenario_hash)
-        if len(digest) != 32:
-            raise ValueError(f"{p}.scenario_hash: must be 32 bytes (SHA-256), got {len(digest)}")
-        _set(self, "scenario_hash", digest)
-        count = checks.check_range(f"{p}.uav_count", self.uav_count, 1, 65535)
-        _set(self, "uav_count", count)
-        size = count if self.network_size is None else self.network_size
-        size = checks.check_range(f"{p}.network_size", size, 1, 255)
-        _set(self, "network_size", size)
-        first = checks.check_range(f"{p}.first_sysid", self.first_sysid, 1, 255)
-        if first + min(size, count) - 1 > 255:
+        size = self.network_size
+        if size is None:
+            size = checks.check_range(f"{p}.network_size", self.uav_count, 1, 255)
+            object.__setattr__(self, "network_size", size)
+        if self.first_sysid + min(size, self.uav_count) - 1 > 255:
             raise ValueError(
-                f"{p}.first_sysid: {first} + network_size {size} - 1 exceeds system id 255"
+                f"{p}.first_sysid: {self.first_sysid} + network_size {size} - 1 "
+                "exceeds system id 255"
             )
-        _set(self, "first_sysid", first)
 
     @property
     def layout(self) -> SwarmLayout:
@@ -288,49 +221,34 @@ class MissionStart:
         return range(self.first_sysid, self.first_sysid + min(self.network_size, self.uav_count))
 
 
-@dataclass(frozen=True, kw_only=True, slots=True)
+@private_message(60105, "HLAPF_TARGET_PRIOR")
 class TargetPrior:
     """HLAPF_TARGET_PRIOR: what the swarm is told about one target before the search."""
 
-    mission_id: int
+    mission_id: int = wire(U32)
     """Mission this prior belongs to."""
-    target_id: int
+    target_id: int = wire(U16)
     """Target index in the scenario (uint16)."""
-    index: int
+    index: int = wire(U8)
     """Index of this prior in the set, 0..count-1."""
-    count: int
+    count: int = wire(IntRange(1, 255))
     """Number of priors in the set (1..255)."""
-    lat_deg: float
+    lat_deg: float = wire(LAT_DEG, "lat")
     """WGS84 latitude of the target's known start position (double on the wire)."""
-    lon_deg: float
+    lon_deg: float = wire(LON_DEG, "lon")
     """WGS84 longitude of the target's known start position (double on the wire)."""
-    speed_m_s: float | None
+    speed_m_s: float | None = wire(OrNone(Double(min_value=0.0, units="m/s"), UNKNOWN), "speed")
     """Known ground speed (>= 0), or None when unknown (NaN on the wire); double."""
-    heading_rad: float | None
+    heading_rad: float | None = wire(OrNone(Double(units="rad"), UNKNOWN), "heading")
     """Known heading, counter-clockwise from east, or None when unknown (NaN); double."""
-    value: float
+    value: float = wire(Double())
     """Value of the target (weight in the targets-found metric); double."""
 
-    def __post_init__(self) -> None:
-        p = type(self).__name__
-        _set(self, "mission_id", checks.check_uint(f"{p}.mission_id", self.mission_id, 32))
-        _set(self, "target_id", checks.check_uint(f"{p}.target_id", self.target_id, 16))
-        count = checks.check_range(f"{p}.count", self.count, 1, 255)
-        _set(self, "count", count)
-        _set(self, "index", checks.check_range(f"{p}.index", self.index, 0, count - 1))
-        _set(self, "lat_deg", checks.check_lat_deg(f"{p}.lat_deg", self.lat_deg))
-        _set(self, "lon_deg", checks.check_lon_deg(f"{p}.lon_deg", self.lon_deg))
-        speed = _check_optional_double(f"{p}.speed_m_s", self.speed_m_s, min_value=0.0)
-        _set(self, "speed_m_s", speed)
-        _set(self, "heading_rad", _check_optional_double(f"{p}.heading_rad", self.heading_rad))
-        _set(self, "value", _check_double(f"{p}.value", self.value))
+    def _check(self) -> None:
+        checks.check_range(f"{type(self).__name__}.index", self.index, 0, self.count - 1)
 
 
-SWARM_STATE_UAVS = 24
-"""UAVs per HLAPF_SWARM_STATE (its arrays' length)."""
-
-
-@dataclass(frozen=True, kw_only=True, slots=True)
+@private_message(60107, "HLAPF_SWARM_STATE", count="count", length=SWARM_STATE_UAVS)
 class SwarmState:
     """HLAPF_SWARM_STATE: the grid state of UAVs `first_uav` .. after a step, relayed to all.
 
@@ -338,58 +256,37 @@ class SwarmState:
     tuple with one entry per UAV.
     """
 
-    mission_id: int
+    mission_id: int = wire(U32)
     """Mission this relay belongs to (uint32)."""
-    step: int
+    step: int = wire(U32)
     """Step this state belongs to."""
-    first_uav: int
+    first_uav: int = wire(U16)
     """Swarm index of the UAV of entry 0 (uint16)."""
-    cells: tuple[tuple[int, int], ...]
+    cells: tuple[tuple[int, int], ...] = wire(Pair(U16), ("cell_x", "cell_y"), per_uav=True)
     """Grid cell (x, y) of each UAV, uint16 each."""
-    headings: tuple[int, ...]
+    headings: tuple[int, ...] = wire(IntRange(0, 7), "state", bits=SECTOR_BITS, per_uav=True)
     """Grid heading of each UAV, 0..7 counter-clockwise from east."""
-    alive: tuple[bool, ...]
+    alive: tuple[bool, ...] = wire(Flag(), "state", bits=ALIVE_BIT, per_uav=True)
     """Each UAV is alive and searching."""
-    goals: tuple[tuple[int, int] | None, ...]
+    goals: tuple[tuple[int, int] | None, ...] = wire(
+        OrNone(Pair(IntRange(0, 65534, mavlink_type="uint16_t")), (NO_GOAL, NO_GOAL)),
+        ("goal_x", "goal_y"),
+        per_uav=True,
+    )
     """Each UAV's cloud-server goal cell for the next step (0..65534 each), None for none."""
 
-    def __post_init__(self) -> None:
+    def _check(self) -> None:
         p = type(self).__name__
-        _check_mission_id(self, p, self.mission_id)
-        _set(self, "step", checks.check_uint(f"{p}.step", self.step, 32))
         n = len(self.cells)
         if not 1 <= n <= SWARM_STATE_UAVS:
             raise ValueError(f"{p}.cells: 1..{SWARM_STATE_UAVS} UAVs per message, got {n}")
         for name in ("headings", "alive", "goals"):
             if len(getattr(self, name)) != n:
                 raise ValueError(f"{p}.{name}: {len(getattr(self, name))} entries for {n} cells")
-        first = checks.check_uint(f"{p}.first_uav", self.first_uav, 16)
-        if first + n > 65536:
-            raise ValueError(f"{p}.first_uav: UAVs {first}..{first + n - 1} exceed 65535")
-        _set(self, "first_uav", first)
-        cells = tuple(
-            (
-                checks.check_uint(f"{p}.cells[{i}][0]", int(x), 16),
-                checks.check_uint(f"{p}.cells[{i}][1]", int(y), 16),
+        if self.first_uav + n > 65536:
+            raise ValueError(
+                f"{p}.first_uav: UAVs {self.first_uav}..{self.first_uav + n - 1} exceed 65535"
             )
-            for i, (x, y) in enumerate(self.cells)
-        )
-        _set(self, "cells", cells)
-        headings = tuple(
-            checks.check_range(f"{p}.headings[{i}]", int(h), 0, 7)
-            for i, h in enumerate(self.headings)
-        )
-        _set(self, "headings", headings)
-        _set(self, "alive", tuple(bool(a) for a in self.alive))
-        goals: list[tuple[int, int] | None] = []
-        for i, goal in enumerate(self.goals):
-            if goal is None:
-                goals.append(None)
-                continue
-            gx = checks.check_range(f"{p}.goals[{i}][0]", int(goal[0]), 0, 65534)
-            gy = checks.check_range(f"{p}.goals[{i}][1]", int(goal[1]), 0, 65534)
-            goals.append((gx, gy))
-        _set(self, "goals", tuple(goals))
 
     @property
     def uavs(self) -> range:
@@ -423,35 +320,27 @@ def swarm_states(
     )
 
 
-@dataclass(frozen=True, kw_only=True, slots=True)
+@private_message(60110, "HLAPF_REJOIN")
 class Rejoin:
     """HLAPF_REJOIN: a vehicle that was out of the mission is in again from `step`."""
 
-    mission_id: int
+    mission_id: int = wire(U32)
     """Mission this belongs to (uint32)."""
-    step: int
+    step: int = wire(U32)
     """The step the vehicle runs again, with the others (uint32)."""
-    vehicle_id: int
+    vehicle_id: int = wire(VEHICLE_ID)
     """System id of the vehicle re-admitted (1..255)."""
-    out_step: int
-    """The first step it was out of (uint32); the resent relays start at `out_step - 1`."""
-    cell_x: int
+    out_step: int = wire(U32)
+    """The first step it was out of (1..step-1); the resent relays start at `out_step - 1`."""
+    cell_x: int = wire(U16)
     """Grid cell along x where the ground station recorded it while it was out (uint16)."""
-    cell_y: int
+    cell_y: int = wire(U16)
     """Grid cell along y of that cell (uint16)."""
-    heading_sector: int
+    heading_sector: int = wire(SECTOR, "heading")
     """Grid heading recorded with that cell, 0..7."""
 
-    def __post_init__(self) -> None:
-        p = type(self).__name__
-        _check_mission_id(self, p, self.mission_id)
-        _set(self, "step", checks.check_uint(f"{p}.step", self.step, 32))
-        _check_vehicle_id(self, p, self.vehicle_id)
-        out = checks.check_range(f"{p}.out_step", self.out_step, 1, self.step - 1)
-        _set(self, "out_step", out)
-        _set(self, "cell_x", checks.check_uint(f"{p}.cell_x", self.cell_x, 16))
-        _set(self, "cell_y", checks.check_uint(f"{p}.cell_y", self.cell_y, 16))
-        _check_sector(self, p, self.heading_sector)
+    def _check(self) -> None:
+        checks.check_range(f"{type(self).__name__}.out_step", self.out_step, 1, self.step - 1)
 
 
 PrivateMessage = (

@@ -1,0 +1,83 @@
+"""The field tables of the private messages agree with the dialect XML, and derive the rest."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import pytest
+
+from protocol import codec, encoding
+from protocol.messages import SwarmState, Tick
+from protocol.table import TABLES, IntRange, OrNone, Pair, from_wire, table_of, to_wire
+
+
+def _xml_fields(name: str) -> dict[str, tuple[str, str | None]]:
+    cls = getattr(codec.mavlink_module(), f"MAVLink_{name.lower()}_message")
+    lengths = dict(zip(cls.ordered_fieldnames, cls.array_lengths, strict=True))
+    return {
+        field: (
+            f"{wire_type}[{lengths[field]}]" if lengths[field] else wire_type,
+            cls.fieldunits_by_name.get(field),
+        )
+        for field, wire_type in zip(cls.fieldnames, cls.fieldtypes, strict=True)
+    }
+
+
+@pytest.mark.parametrize("name", sorted(TABLES))
+def test_each_table_names_every_wire_field_with_its_type_and_unit(name: str) -> None:
+    """A field renamed, retyped or added in hlapf.xml fails here, not on the wire."""
+    assert TABLES[name].wire_fields == _xml_fields(name)
+
+
+def test_the_tables_are_the_dialect_s_private_messages() -> None:
+    module = codec.mavlink_module()
+    ids = {getattr(module, f"MAVLINK_MSG_ID_{name}") for name in TABLES}
+    assert ids == {table.msg_id for table in TABLES.values()} == encoding.PRIVATE_MESSAGE_IDS
+    assert ids == {*range(60100, 60106), 60107, 60110}
+
+
+def test_shared_bits_are_ored_into_one_wire_field_and_split_again() -> None:
+    state = SwarmState(
+        mission_id=1,
+        step=2,
+        first_uav=0,
+        cells=((1, 2), (3, 4)),
+        headings=(7, 2),
+        alive=(True, False),
+        goals=(None, (5, 6)),
+    )
+    wire = to_wire(state)
+    assert wire["count"] == 2
+    assert wire["state"] == [7 | encoding.ALIVE_BIT, 2] + [0] * 22
+    assert wire["goal_x"][:3] == [encoding.NO_GOAL, 5, 0]
+    assert wire["cell_y"][:2] == [2, 4] and len(wire["cell_y"]) == 24
+
+    class Parsed:
+        def __getattr__(self, name: str) -> Any:
+            return wire[name]
+
+    assert from_wire(table_of(state), Parsed()) == state
+
+
+def test_a_pair_of_sentinels_means_none_when_either_is_one() -> None:
+    goal = OrNone(Pair(IntRange(0, 65534)), (65535, 65535))
+    assert goal.decode((65535, 3)) is None and goal.decode((3, 4)) == (3, 4)
+    assert goal.encode(None) == (65535, 65535)
+    with pytest.raises(ValueError, match=r"goal\[1\]: must be in 0\.\.65534"):
+        goal.check("goal", (0, 65535))
+    unknown = OrNone(IntRange(0, 9), math.nan)
+    assert unknown.check("x", math.nan) is None and unknown.decode(math.nan) is None
+
+
+def test_a_row_names_its_class_and_field_in_errors() -> None:
+    with pytest.raises(ValueError, match=r"^Tick\.detection_count: must fit uint16"):
+        Tick(step=1, mission_id=2, state_count=0, detection_count=1 << 16, threat_count=0)
+
+
+def test_a_wire_count_out_of_range_is_refused_by_name() -> None:
+    raw = codec.mavlink_module().MAVLink_hlapf_swarm_state_message(
+        1, 2, 0, 25, [0] * 24, [0] * 24, [0] * 24, [0] * 24, [0] * 24
+    )
+    with pytest.raises(ValueError, match=r"HLAPF_SWARM_STATE\.count: 1\.\.24, got 25"):
+        encoding.from_mavlink(raw)
