@@ -15,7 +15,7 @@ refused on purpose: tools disagree on whether it listens or sends.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from enum import StrEnum
 
 _EXPECTED = "expected udpin:HOST:PORT or udpout:HOST:PORT"
@@ -109,3 +109,19 @@ def parse_connection(text: str) -> ConnectionSpec:
     if not low <= port <= 65535:
         raise ConnectionStringError(text, f"port must be in {low}..65535, got {port}")
     return ConnectionSpec(mode=mode, host=host, port=port)
+
+
+def offset_connection(
+    spec: ConnectionSpec, offset: int, *, mode: LinkMode = LinkMode.UDPIN, what: str = "process"
+) -> ConnectionSpec:
+    """The link PORT + `offset` when `spec` is of `mode` (the i-th process listening, the
+    j-th network dialling; PORT 0: any free port), else `spec`.
+
+    ValueError when the port would exceed 65535 ("port 65540 of process 6 exceeds 65535").
+    """
+    if spec.mode is not mode or spec.port == 0 or offset == 0:
+        return spec
+    port = spec.port + offset
+    if port > 0xFFFF:
+        raise ValueError(f"port {port} of {what} {offset + 1} exceeds 65535")
+    return replace(spec, port=port)

@@ -22,7 +22,13 @@ from dataclasses import replace
 from pathlib import Path
 
 from protocol import networks
-from protocol.connection import ConnectionSpec, ConnectionStringError, LinkMode, parse_connection
+from protocol.connection import (
+    ConnectionSpec,
+    ConnectionStringError,
+    LinkMode,
+    offset_connection,
+    parse_connection,
+)
 from protocol.networks import SwarmLayout
 from protocol.signing import SigningKey, SigningKeyError, key_file_is_private, read_key
 from scenarios import Scenario, ScenarioError, load_scenario
@@ -426,17 +432,13 @@ def tlog_name(sysids: range, first_uav: int = 0) -> str:
     return f"vehicles-{sysids[0]}-{sysids[-1]}{net}.tlog"
 
 
-def offset_connection(
-    spec: ConnectionSpec, offset: int, *, mode: LinkMode = LinkMode.UDPIN, what: str = "process"
-) -> ConnectionSpec:
-    """The link PORT + `offset` when `spec` is of `mode` (the i-th process listening, the
-    j-th network dialling; PORT 0: any free port), else `spec`."""
-    if spec.mode is not mode or spec.port == 0 or offset == 0:
-        return spec
-    port = spec.port + offset
-    if port > 0xFFFF:
-        raise UsageError(f"--gcs {spec}: port {port} of {what} {offset + 1} exceeds 65535")
-    return replace(spec, port=port)
+def check_ports(spec: ConnectionSpec, processes: int, networks: int) -> None:
+    """Every listening process's and every network's port (PORT + i) exists."""
+    try:
+        offset_connection(spec, processes - 1)
+        offset_connection(spec, networks - 1, mode=LinkMode.UDPOUT, what="network")
+    except ValueError as exc:
+        raise UsageError(f"--gcs {spec}: {exc}") from None
 
 
 def _check_speedup(value: float) -> None:
@@ -505,8 +507,7 @@ def _spawn(args: argparse.Namespace) -> int:
     if args.per_process < 1:
         raise UsageError(f"--per-process must be >= 1, got {args.per_process}")
     plan_groups = process_groups(layout, args.per_process)
-    offset_connection(spec, len(plan_groups) - 1)  # every listening process's port must exist
-    offset_connection(spec, layout.networks - 1, mode=LinkMode.UDPOUT, what="network")
+    check_ports(spec, len(plan_groups), layout.networks)
     signing_key_of(args.signing_key)  # a bad key file is refused here, not by every child
     scenario_args = ["--scenario", args.scenario]
     for text in args.overrides:

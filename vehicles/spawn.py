@@ -5,28 +5,25 @@ autopilots, each with its own clock and socket, so that one slow or crashed
 vehicle cannot stall the others. The supervisor starts ``python -m vehicles
 run`` children, reports any child that dies with its exit status, and on
 SIGINT, SIGTERM or SIGHUP (`protocol.processes.STOP_SIGNALS`) stops every child
-(SIGTERM, then SIGKILL after a grace period), also while it is still starting
-them. Children die with it too (Linux's parent-death signal), so even a
-SIGKILL of the supervisor leaves no vehicle running.
+(SIGTERM, then SIGKILL after `protocol.supervisor.STOP_GRACE_S`), also while it
+is still starting them. Children die with it too (Linux's parent-death
+signal), so even a SIGKILL of the supervisor leaves no vehicle running. Both
+are `protocol.supervisor.Supervisor`'s, which `gcs serve --spawn` uses too.
 """
 
 from __future__ import annotations
 
 import asyncio
-import logging
 import signal
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from protocol.connection import ConnectionSpec, LinkMode
+from protocol.connection import ConnectionSpec, LinkMode, offset_connection
 from protocol.networks import SwarmLayout
-from protocol.processes import die_with_parent, signal_name, stop_on_signals
+from protocol.processes import stop_on_signals
+from protocol.supervisor import Child, Supervisor, describe_exit
 
-_log = logging.getLogger("vehicles.spawn")
-
-STOP_GRACE_S = 1.5
-"""How long children get to stop after SIGTERM before SIGKILL (a mission stops within 2 s)."""
 STOP_DEADLINE_S = 1.8
 """A stop signal ends the supervisor this soon at the latest (its children die with it)."""
 
@@ -97,8 +94,6 @@ class SpawnPlan:
 
     def command(self, group: ProcessGroup) -> list[str]:
         """The child's command line."""
-        from vehicles.cli import offset_connection
-
         spec = offset_connection(self.connection, group.index)
         spec = offset_connection(spec, group.network, mode=LinkMode.UDPOUT, what="network")
         cmd = [
@@ -139,13 +134,6 @@ def _ids(group: range) -> str:
     return str(group[0]) if len(group) == 1 else f"{group[0]}..{group[-1]}"
 
 
-def describe_exit(returncode: int) -> str:
-    """'exited with status 3' or 'killed by SIGKILL'."""
-    if returncode < 0:
-        return f"killed by {signal_name(-returncode)}"
-    return f"exited with status {returncode}"
-
-
 async def spawn(plan: SpawnPlan) -> int:
     """Run the children until a signal; 0 after a clean stop, 1 if a child died on its own."""
     stop = asyncio.Event()
@@ -158,72 +146,43 @@ async def spawn(plan: SpawnPlan) -> int:
         restore()
 
 
+def _say(text: str) -> None:
+    print(f"vehicles spawn: {text}", file=sys.stderr, flush=True)
+
+
 async def _supervise(plan: SpawnPlan, stop: asyncio.Event) -> int:
     groups = plan.groups()
-    children: dict[asyncio.Task[int], tuple[asyncio.subprocess.Process, ProcessGroup]] = {}
+    supervisor = Supervisor()
     for group in groups:
         if stop.is_set():  # a signal during the start: start no more
             break
-        proc = await asyncio.create_subprocess_exec(
-            *plan.command(group), preexec_fn=die_with_parent()
+        await supervisor.start(
+            plan.command(group),
+            name=f"vehicle process for system ids {group.name}",
+            inherit_output=True,
         )
-        children[asyncio.create_task(proc.wait())] = (proc, group)
     if not stop.is_set():
         layout = plan.layout
         nets = f" in {layout.networks} networks" if layout.networks > 1 else ""
         first = layout.sysid_of(0)
         last = layout.sysid_of(min(layout.size, layout.uav_count) - 1)
-        print(
-            f"vehicles spawn: {layout.uav_count} vehicles (system ids {first}..{last}{nets}) "
-            f"in {len(groups)} processes, ground station {plan.connection}",
-            file=sys.stderr,
-            flush=True,
+        _say(
+            f"{layout.uav_count} vehicles (system ids {first}..{last}{nets}) "
+            f"in {len(groups)} processes, ground station {plan.connection}"
         )
-
-    async def stopped() -> int:
-        await stop.wait()
-        return 0
-
-    stopper = asyncio.create_task(stopped())
     died = False
-    while children and not stop.is_set():
-        done, _ = await asyncio.wait({*children, stopper}, return_when=asyncio.FIRST_COMPLETED)
-        for task in done - {stopper}:
-            proc, group = children.pop(task)
-            died = True
-            print(
-                f"vehicles spawn: vehicle process for system ids {group.name} "
-                f"(pid {proc.pid}) {describe_exit(task.result())}",
-                file=sys.stderr,
-                flush=True,
-            )
-    stopper.cancel()
-    await _stop_children(children)
+    while (child := await supervisor.exited(stop)) is not None:
+        died = True
+        _say(f"{_process_of(child)} {describe_exit(child.exit.result())}")
+    for child in await supervisor.stop():
+        code = child.returncode
+        if code is not None and code not in (0, -signal.SIGTERM, -signal.SIGINT, -signal.SIGHUP):
+            _say(f"{_process_of(child)} {describe_exit(code)} while stopping")
     if not died:
-        print("vehicles spawn: all vehicles stopped", file=sys.stderr, flush=True)
+        _say("all vehicles stopped")
     return 1 if died else 0
 
 
-async def _stop_children(
-    children: dict[asyncio.Task[int], tuple[asyncio.subprocess.Process, ProcessGroup]],
-) -> None:
-    for proc, _ in children.values():
-        if proc.returncode is None:
-            proc.send_signal(signal.SIGTERM)
-    if not children:
-        return
-    _, late = await asyncio.wait(children, timeout=STOP_GRACE_S)
-    for task in late:
-        proc, group = children[task]
-        _log.warning("vehicles %s (pid %d) ignored SIGTERM: killing", group.name, proc.pid)
-        proc.kill()
-    await asyncio.gather(*children, return_exceptions=True)
-    for task, (proc, group) in children.items():
-        code = task.result()
-        if code not in (0, -signal.SIGTERM, -signal.SIGINT, -signal.SIGHUP):
-            print(
-                f"vehicles spawn: vehicle process for system ids {group.name} "
-                f"(pid {proc.pid}) {describe_exit(code)} while stopping",
-                file=sys.stderr,
-                flush=True,
-            )
+def _process_of(child: Child) -> str:
+    """'vehicle process for system ids 3..4 (pid 123)'."""
+    return f"{child.name} (pid {child.pid})"

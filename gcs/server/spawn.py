@@ -4,38 +4,31 @@ The vehicles are `vehicles spawn -n N` with the ground station's scenario
 options (they load the same scenario, or the announcement's hash check refuses
 them) and `--gcs udpout:HOST:PORT` pointing at our bound port. It runs in a
 session of its own, so that stopping it (SIGTERM to its process group, SIGKILL
-after a grace period) reaches every vehicle process it started and nothing
-else; and with the parent-death signal (`protocol.processes.die_with_parent`),
-so that a ground station killed outright (SIGKILL) takes it and its vehicles
-along. Its output goes to a log file in the run's folder, away from the status
-line. If it exits with an error while the mission runs, the mission is
-aborted with that exit code instead of waiting for vehicles that will never
-come.
+after `protocol.supervisor.STOP_GRACE_S`) reaches every vehicle process it
+started and nothing else; and with the parent-death signal, so that a ground
+station killed outright (SIGKILL) takes it and its vehicles along (both by
+`protocol.supervisor.Supervisor`, which `vehicles spawn` uses for its own).
+Its output goes to a log file in the run's folder, away from the status line.
+If it exits with an error while the mission runs, the mission is aborted with
+that exit code instead of waiting for vehicles that will never come.
 """
 
 from __future__ import annotations
 
-import asyncio
-import contextlib
 import logging
 import os
 import shutil
-import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import IO, Self
+from typing import Self
 
 from gcs.server.errors import MissionError
 from protocol.link import Address
-from protocol.processes import die_with_parent
+from protocol.supervisor import Child, Supervisor
 
 _log = logging.getLogger("gcs.server")
-
-STOP_GRACE_S = 1.5
-"""How long the vehicles get to exit after SIGTERM before SIGKILL: every process of the
-mission is gone within 2 s of a stop."""
 
 
 def vehicles_executable() -> list[str]:
@@ -90,51 +83,27 @@ def spawn_command(
     ]
 
 
-def _group_alive(pgid: int) -> bool:
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # pragma: no cover - a reused id of someone else's group
-        return False
-    return True
-
-
 class VehicleProcesses:
     """The `vehicles spawn` child and everything it starts, as an async context manager."""
 
     def __init__(self, command: Sequence[str], *, log_path: Path | None = None) -> None:
         self.command = list(command)
         self.log_path = log_path
-        self.process: asyncio.subprocess.Process | None = None
+        self._supervisor = Supervisor()
+        self._child: Child | None = None
         self._stopping = False
 
     async def start(self) -> None:
         """Start the spawner in a new session, dying with us."""
-        out: int | IO[bytes] = asyncio.subprocess.DEVNULL
-        log_file = None
-        if self.log_path is not None:
-            self.log_path.parent.mkdir(parents=True, exist_ok=True)
-            log_file = self.log_path.open("ab")
-            out = log_file
-        try:
-            self.process = await asyncio.create_subprocess_exec(
-                *self.command,
-                stdin=asyncio.subprocess.DEVNULL,
-                stdout=out,
-                stderr=out,
-                start_new_session=True,
-                preexec_fn=die_with_parent(),
-            )
-        finally:
-            if log_file is not None:
-                log_file.close()  # the child holds its own descriptor
-        _log.info("started %s (pid %d)", " ".join(self.command), self.process.pid)
+        self._child = await self._supervisor.start(
+            self.command, name="vehicles spawn", session=True, log_path=self.log_path
+        )
+        _log.info("started %s (pid %d)", " ".join(self.command), self._child.pid)
 
     async def watch(self) -> None:
         """Run beside the mission: raise MissionError if the spawner fails."""
-        assert self.process is not None
-        code = await self.process.wait()
+        assert self._child is not None
+        code = await self._child.wait()
         if self._stopping:
             return
         where = f" (see {self.log_path})" if self.log_path is not None else ""
@@ -145,28 +114,7 @@ class VehicleProcesses:
     async def stop(self) -> None:
         """SIGTERM the spawner's process group, SIGKILL it after the grace period."""
         self._stopping = True
-        p = self.process
-        if p is None:
-            return
-        pgid = p.pid  # the session leader: its pid is the group id
-        self._signal(pgid, signal.SIGTERM)
-        loop = asyncio.get_running_loop()
-        deadline = loop.time() + STOP_GRACE_S
-        with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(p.wait(), timeout=STOP_GRACE_S)
-        # children of the spawner may outlive it: wait for the whole group
-        while _group_alive(pgid) and loop.time() < deadline:
-            await asyncio.sleep(0.05)
-        if _group_alive(pgid):
-            _log.warning("vehicles did not stop within %g s of SIGTERM; killing them", STOP_GRACE_S)
-            self._signal(pgid, signal.SIGKILL)
-        with contextlib.suppress(TimeoutError):
-            await asyncio.wait_for(p.wait(), timeout=STOP_GRACE_S)
-
-    @staticmethod
-    def _signal(pgid: int, sig: signal.Signals) -> None:
-        with contextlib.suppress(ProcessLookupError, PermissionError):
-            os.killpg(pgid, sig)
+        await self._supervisor.stop()
 
     async def __aenter__(self) -> Self:
         return self
