@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
-import re
 import socket
 import sys
 from collections.abc import Sequence
@@ -31,8 +30,8 @@ from protocol.connection import (
 )
 from protocol.networks import SwarmLayout
 from protocol.signing import SigningKey, SigningKeyError, key_file_is_private, read_key
-from scenarios import Scenario, ScenarioError, load_scenario
-from scenarios.failures import parse_outage
+from scenarios import Scenario, ScenarioError
+from scenarios.options import UsageError, add_scenario_options, scenario_args, scenario_from_args
 from vehicles.mavlink.failsafe import FailsafeParams
 
 FAILSAFE_DEFAULTS = FailsafeParams()
@@ -43,45 +42,13 @@ GCS_SYSID = 255
 MAX_VEHICLE_SYSID = networks.MAX_VEHICLE_SYSID
 
 
-class UsageError(Exception):
-    """A bad command line: `vehicles: error: ...`, exit code 2."""
-
-
-_FAIL = re.compile(r"^\s*(\d+)\s*@\s*(\d+)\s*$")
+SCENARIO_OPTIONS = "scenario (exactly as given to the ground station: part of its hash)"
+"""The title of the scenario options' group (`scenarios.options`, the ground station's)."""
 
 
 def _add_common(p: argparse.ArgumentParser) -> None:
-    _add_scenario_options(p)
+    add_scenario_options(p, title=SCENARIO_OPTIONS, seed=False)
     _add_vehicle_options(p)
-
-
-def _add_scenario_options(p: argparse.ArgumentParser) -> None:
-    g = p.add_argument_group("scenario (the same options as the ground station's)")
-    g.add_argument("--scenario", default="paper", help="scenario name or YAML path (paper)")
-    g.add_argument("--uavs", type=int, metavar="N", help="override uavs.count")
-    g.add_argument("--steps", type=int, metavar="N", help="override the number of iterations")
-    g.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="PATH=VALUE",
-        dest="overrides",
-        help="override a scenario value by dotted path (repeatable)",
-    )
-    g.add_argument(
-        "--fail",
-        action="append",
-        default=[],
-        metavar="N@STEP",
-        help="UAV failures, as given to the ground station (part of the scenario's hash)",
-    )
-    g.add_argument(
-        "--outage",
-        action="append",
-        default=[],
-        metavar="UAV@STEP:BACK",
-        help="UAV outages, as given to the ground station (part of the scenario's hash)",
-    )
 
 
 def _add_vehicle_options(p: argparse.ArgumentParser) -> None:
@@ -306,7 +273,7 @@ def _add_attach(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
         choices=["debug", "info", "warning", "error"],
         help="log level on stderr (default info)",
     )
-    _add_scenario_options(attach)
+    add_scenario_options(attach, title=SCENARIO_OPTIONS, seed=False)
 
 
 def _add_signing_option(g: argparse._ArgumentGroup) -> None:
@@ -336,42 +303,11 @@ def signing_key_of(path: Path | None) -> SigningKey | None:
     return key
 
 
-def _failures(texts: list[str]) -> list[tuple[int, int]]:
-    out = []
-    for text in texts:
-        m = _FAIL.match(text)
-        if not m:
-            raise UsageError(f"--fail {text!r}: expected N@STEP, e.g. 4@100")
-        out.append((int(m.group(1)), int(m.group(2))))
-    return out
-
-
-def _outages(texts: list[str]) -> list[tuple[int, int, int]]:
-    out = []
-    for text in texts:
-        try:
-            out.append(parse_outage(text))
-        except ValueError as exc:
-            raise UsageError(f"--outage {exc}") from None
-    return out
-
-
 def load_args_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario the options describe (UsageError on a bad one)."""
-    for name in ("uavs", "steps"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            raise UsageError(f"--{name} must be >= 1, got {value}")
     try:
-        return load_scenario(
-            args.scenario,
-            overrides=args.overrides,
-            uavs=args.uavs,
-            steps=args.steps,
-            failures=_failures(args.fail),
-            outages=_outages(args.outage),
-        )
-    except (ScenarioError, OSError) as exc:
+        return scenario_from_args(args)
+    except ScenarioError as exc:
         raise UsageError(str(exc)) from None
 
 
@@ -509,21 +445,11 @@ def _spawn(args: argparse.Namespace) -> int:
     plan_groups = process_groups(layout, args.per_process)
     check_ports(spec, len(plan_groups), layout.networks)
     signing_key_of(args.signing_key)  # a bad key file is refused here, not by every child
-    scenario_args = ["--scenario", args.scenario]
-    for text in args.overrides:
-        scenario_args += ["--set", text]
-    for name in ("uavs", "steps"):
-        if getattr(args, name) is not None:
-            scenario_args += [f"--{name}", str(getattr(args, name))]
-    for text in args.fail:
-        scenario_args += ["--fail", text]
-    for text in args.outage:
-        scenario_args += ["--outage", text]
     plan = SpawnPlan(
         layout=layout,
         per_process=args.per_process,
         connection=spec,
-        scenario_args=tuple(scenario_args),
+        scenario_args=tuple(scenario_args(args)),
         speedup=args.speedup,
         tlog_dir=args.tlog_dir,
         log_level=args.log_level,

@@ -1,107 +1,35 @@
-"""Options and error handling shared by the sub-commands."""
+"""Options and error handling shared by the sub-commands.
+
+The scenario options, their parsing and `UsageError` are `scenarios.options`'s
+(one definition for gcs and vehicles); they are named here too, for the
+sub-commands.
+"""
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import os
-import re
 import sys
-from typing import NoReturn
 
-from scenarios import Scenario, load_scenario
-from scenarios.failures import parse_outage
-from scenarios.seeding import MAX_SEED
+from scenarios.options import (
+    UsageError,
+    add_scenario_options,
+    fail_usage,
+    parse_failures,
+    scenario_args,
+    scenario_from_args,
+)
 
-
-class UsageError(Exception):
-    """A bad command line: shown as `gcs: error: ...`, exit code 2."""
-
-
-def fail_usage(message: str) -> NoReturn:
-    """Raise a UsageError with `message`."""
-    raise UsageError(message)
-
-
-def add_scenario_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
-    """--scenario, --uavs, --steps, --set, --fail (and --seed)."""
-    g = p.add_argument_group("scenario")
-    g.add_argument(
-        "--scenario",
-        default="paper",
-        help="scenario name (paper, paper-15, paper-20) or a YAML path (default: paper)",
-    )
-    g.add_argument("--uavs", type=int, metavar="N", help="override uavs.count")
-    g.add_argument("--steps", type=int, metavar="N", help="override the number of iterations")
-    g.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="PATH=VALUE",
-        dest="overrides",
-        help="override a scenario value by dotted path, e.g. iapf.k_att=8 (repeatable)",
-    )
-    g.add_argument(
-        "--fail",
-        action="append",
-        default=[],
-        metavar="N@STEP",
-        help="disable N UAVs, drawn from the seed, at iteration STEP (repeatable)",
-    )
-    g.add_argument(
-        "--outage",
-        action="append",
-        default=[],
-        metavar="UAV@STEP:BACK",
-        help="UAV (index) out of the mission from iteration STEP, back at BACK: a lost link "
-        "that returns, as gcs serve re-admits it (repeatable)",
-    )
-    if seed:
-        g.add_argument("--seed", type=int, default=0, help="run seed (default: 0)")
-
-
-_FAIL = re.compile(r"^\s*(\d+)\s*@\s*(\d+)\s*$")
-
-
-def parse_failures(texts: list[str]) -> list[tuple[int, int]]:
-    """`4@100` -> (4, 100)."""
-    out = []
-    for text in texts:
-        m = _FAIL.match(text)
-        if not m:
-            fail_usage(f"--fail {text!r}: expected N@STEP, e.g. 4@100")
-        out.append((int(m.group(1)), int(m.group(2))))
-    return out
-
-
-def parse_outages(texts: list[str]) -> list[tuple[int, int, int]]:
-    """`2@40:55` -> (2, 40, 55)."""
-    out = []
-    for text in texts:
-        try:
-            out.append(parse_outage(text))
-        except ValueError as exc:
-            fail_usage(f"--outage {exc}")
-    return out
-
-
-def scenario_from_args(args: argparse.Namespace) -> Scenario:
-    """Load the scenario the common options describe (raises ScenarioError)."""
-    seed = getattr(args, "seed", None)
-    if seed is not None and not 0 <= seed <= MAX_SEED:
-        fail_usage(f"--seed must be in 0..{MAX_SEED} (a uint64), got {seed}")
-    if args.uavs is not None and args.uavs < 1:
-        fail_usage(f"--uavs must be >= 1, got {args.uavs}")
-    if args.steps is not None and args.steps < 1:
-        fail_usage(f"--steps must be >= 1, got {args.steps}")
-    return load_scenario(
-        args.scenario,
-        overrides=args.overrides,
-        uavs=args.uavs,
-        steps=args.steps,
-        failures=parse_failures(args.fail),
-        outages=parse_outages(getattr(args, "outage", [])),
-    )
+__all__ = [
+    "UsageError",
+    "add_scenario_options",
+    "fail_usage",
+    "parse_failures",
+    "report_error",
+    "scenario_args",
+    "scenario_from_args",
+    "stdout_closed",
+]
 
 
 def report_error(prog: str, exc: Exception) -> int:

@@ -26,6 +26,7 @@ from gcs.experiments.results import collect
 from gcs.experiments.runner import RunOutcome, outcome_lines, progress_enabled, run_grid
 from gcs.experiments.store import RunStore, StoreBusyError
 from gcs.sim import PLANNERS
+from scenarios.options import add_failures, add_overrides, add_scenario_name, add_steps
 
 EXIT_INTERRUPTED = 130
 _ADDRESS = re.compile(r"^([a-z]+://)?[^\s/:]+(:\d+)?$|^[a-z]+://\S+$")
@@ -99,9 +100,7 @@ def add_parser(sub: Any) -> None:
         "curves.npz, summary.json and summary.md. Re-running resumes.",
     )
     g = p.add_argument_group("grid")
-    g.add_argument(
-        "--scenario", default="paper", help="scenario name or YAML path (default: paper)"
-    )
+    add_scenario_name(g)
     g.add_argument(
         "--planners",
         default=",".join(PLANNERS),
@@ -115,15 +114,8 @@ def add_parser(sub: Any) -> None:
     g.add_argument(
         "--seed", type=int, default=0, metavar="BASE", help="first seed; seeds are BASE..BASE+N-1"
     )
-    g.add_argument("--steps", type=int, metavar="N", help="override the number of iterations")
-    g.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="PATH=VALUE",
-        dest="overrides",
-        help="override for every setting, e.g. iapf.k_att=8 (repeatable)",
-    )
+    add_steps(g)
+    add_overrides(g, note="in every setting")
     g.add_argument(
         "--sets",
         action="append",
@@ -133,13 +125,7 @@ def add_parser(sub: Any) -> None:
         help="named override sets, one setting each, e.g. 'set2:cs.use_activation=false' "
         "(quote the ';'; 'NAME:' alone is no override)",
     )
-    g.add_argument(
-        "--fail",
-        action="append",
-        default=[],
-        metavar="N@STEP",
-        help="disable N UAVs (drawn from the seed) at iteration STEP in every setting (repeatable)",
-    )
+    add_failures(g, note="in every setting")
     g.add_argument(
         "--failure-sets",
         metavar="LIST",

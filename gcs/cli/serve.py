@@ -15,7 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from gcs.cli.common import add_scenario_options, fail_usage, scenario_from_args
+from gcs.cli.common import add_scenario_options, fail_usage, scenario_args, scenario_from_args
 from gcs.cli.keygen import signing_key_option
 from gcs.cli.replay import bind_web_option
 from gcs.mqtt import MissionInfo, MqttBridge
@@ -279,25 +279,6 @@ def takeoff_of(args: argparse.Namespace) -> Takeoff:
     return Takeoff.COMMAND if args.spawn else Takeoff.MODE
 
 
-def scenario_args(args: argparse.Namespace) -> list[str]:
-    """The scenario options again, for `vehicles spawn` (it must load the same scenario)."""
-    out = [
-        "--scenario",
-        str(Path(args.scenario).resolve()) if _is_path(args.scenario) else args.scenario,
-    ]
-    if args.uavs is not None:
-        out += ["--uavs", str(args.uavs)]
-    if args.steps is not None:
-        out += ["--steps", str(args.steps)]
-    for text in args.overrides:
-        out += ["--set", text]
-    for text in args.fail:
-        out += ["--fail", text]
-    for text in args.outage:
-        out += ["--outage", text]
-    return out
-
-
 def _make_folder(folder: Path) -> Path | None:
     """Create the records folder (--out); return the topmost folder created (None: it existed)."""
     missing = [p for p in (folder, *folder.parents) if not p.exists()]
@@ -317,10 +298,6 @@ def _drop_if_empty(top: Path) -> None:
     for p in sorted(top.rglob("*"), key=lambda q: len(q.parts), reverse=True):
         p.rmdir()
     top.rmdir()
-
-
-def _is_path(name: str) -> bool:
-    return name.endswith((".yaml", ".yml")) or Path(name).exists()
 
 
 def run(args: argparse.Namespace) -> int:
