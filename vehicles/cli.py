@@ -307,7 +307,7 @@ def load_args_scenario(args: argparse.Namespace) -> Scenario:
     """The scenario the options describe (UsageError on a bad one)."""
     try:
         return scenario_from_args(args)
-    except ScenarioError as exc:
+    except (ScenarioError, OSError) as exc:
         raise UsageError(str(exc)) from None
 
 
@@ -368,11 +368,11 @@ def tlog_name(sysids: range, first_uav: int = 0) -> str:
     return f"vehicles-{sysids[0]}-{sysids[-1]}{net}.tlog"
 
 
-def check_ports(spec: ConnectionSpec, processes: int, networks: int) -> None:
+def check_ports(spec: ConnectionSpec, process_count: int, network_count: int) -> None:
     """Every listening process's and every network's port (PORT + i) exists."""
     try:
-        offset_connection(spec, processes - 1)
-        offset_connection(spec, networks - 1, mode=LinkMode.UDPOUT, what="network")
+        offset_connection(spec, process_count - 1)
+        offset_connection(spec, network_count - 1, mode=LinkMode.UDPOUT, what="network")
     except ValueError as exc:
         raise UsageError(f"--gcs {spec}: {exc}") from None
 
