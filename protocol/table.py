@@ -337,32 +337,31 @@ def private_message(
     def build(cls: type[T]) -> type[T]:
         setattr(cls, "__post_init__", _post_init)  # noqa: B010 - before dataclass() looks
         made = dataclasses.dataclass(frozen=True, kw_only=True, slots=True)(cls)
-        rows = []
-        for f in dataclasses.fields(made):  # type: ignore[arg-type]
-            spec = f.metadata[_KEY]
-            wire_name = spec["wire"]
-            rows.append(
-                Row(
-                    name=f.name,
-                    kind=spec["kind"],
-                    wire=(f.name,)
-                    if wire_name is None
-                    else (wire_name,)
-                    if isinstance(wire_name, str)
-                    else tuple(wire_name),
-                    bits=spec["bits"],
-                    per_uav=spec["per_uav"],
-                    none_is_default=f.default is None,
-                )
-            )
-        table = Table(
-            msg_id=msg_id, name=name, cls=made, rows=tuple(rows), count=count, length=length
-        )
+        rows = tuple(_row(f) for f in dataclasses.fields(made))  # type: ignore[arg-type]
+        table = Table(msg_id=msg_id, name=name, cls=made, rows=rows, count=count, length=length)
         TABLES[name] = table
         _BY_CLASS[made] = table
         return made
 
     return build
+
+
+def _row(f: dataclasses.Field[Any]) -> Row:
+    """The row a `wire` declaration stored in a dataclass field."""
+    spec = f.metadata[_KEY]
+    wire_name = spec["wire"]
+    if wire_name is None:
+        names: tuple[str, ...] = (f.name,)
+    else:
+        names = (wire_name,) if isinstance(wire_name, str) else tuple(wire_name)
+    return Row(
+        name=f.name,
+        kind=spec["kind"],
+        wire=names,
+        bits=spec["bits"],
+        per_uav=spec["per_uav"],
+        none_is_default=f.default is None,
+    )
 
 
 @dataclass_transform(kw_only_default=True, frozen_default=True, field_specifiers=(wire,))
