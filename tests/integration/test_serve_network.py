@@ -642,5 +642,17 @@ def test_sigterm_stops_the_mission_and_every_spawned_vehicle(tmp_path: Path) -> 
     code, _ = gcs.finish(timeout_s=30)
     assert code == 128 + signal.SIGTERM, gcs.stderr
     assert "gcs: stopped by SIGTERM" in gcs.stderr
-    with pytest.raises(ProcessLookupError):
-        os.killpg(spawner, 0)  # the spawner's whole process group is gone
+    # the spawner's whole process group is gone within the stop's 2 s (under load the
+    # parent-death signals may still be on their way when gcs serve has exited)
+    deadline = time.monotonic() + 3.0
+    while _group_alive(spawner):
+        assert time.monotonic() < deadline, f"process group {spawner} still there"
+        time.sleep(0.02)
+
+
+def _group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
