@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from enum import IntEnum
 from typing import Any, Literal, TypeVar, dataclass_transform
 
@@ -66,6 +66,30 @@ class Kind:
         """The value (still to be checked) of a wire value."""
         return raw
 
+    def check_many(self, name: str, values: Sequence[Any]) -> tuple[Any, ...]:
+        """`check` of each of a per-UAV row's entries, named ``name[i]`` (at once when the
+        kind `takes_as_is` them)."""
+        if self.takes_as_is(values):
+            return tuple(values)
+        return tuple(self.check(f"{name}[{i}]", v) for i, v in enumerate(values))
+
+    def takes_as_is(self, values: Sequence[Any]) -> bool:
+        """Whether `check` would return each of `values` unchanged, told at once (False: ask
+        `check` entry by entry)."""
+        return False
+
+    def decode_many(self, raws: Sequence[Any]) -> tuple[Any, ...]:
+        """`decode` of each of a per-UAV row's entries."""
+        return tuple(self.decode(raw) for raw in raws)
+
+
+def _ints_within(values: Sequence[Any], low: int, high: int) -> bool:
+    """Every value a plain int (not a bool, not numpy's) in ``low..high``: the common case,
+    checked at C speed; anything else takes the per-entry checks and their messages."""
+    return all(type(v) is int for v in values) and (
+        not values or (low <= min(values) and max(values) <= high)
+    )
+
 
 class UInt(Kind):
     """An unsigned integer filling its wire type."""
@@ -77,6 +101,10 @@ class UInt(Kind):
     def check(self, name: str, value: Any) -> int:
         """An int that fits ``uint<bits>``."""
         return checks.check_uint(name, value, self.bits)
+
+    def takes_as_is(self, values: Sequence[Any]) -> bool:
+        """Plain ints that fit."""
+        return _ints_within(values, 0, (1 << self.bits) - 1)
 
 
 class IntRange(Kind):
@@ -98,6 +126,10 @@ class IntRange(Kind):
         """An int (or the enum's member) in the range."""
         result = checks.check_range(name, value, self.low, self.high)
         return result if self.enum is None else self.enum(result)
+
+    def takes_as_is(self, values: Sequence[Any]) -> bool:
+        """Plain ints in the range (with no enum to make of them)."""
+        return self.enum is None and _ints_within(values, self.low, self.high)
 
     def encode(self, value: Any) -> int:
         """A plain int (an enum member is one already, but pymavlink packs what it gets)."""
@@ -167,6 +199,14 @@ class Flag(Kind):
         """The bit as a bool."""
         return bool(raw)
 
+    def check_many(self, name: str, values: Sequence[Any]) -> tuple[Any, ...]:
+        """Each ``bool(value)``."""
+        return tuple(map(bool, values))
+
+    def decode_many(self, raws: Sequence[Any]) -> tuple[Any, ...]:
+        """Each bit as a bool."""
+        return tuple(map(bool, raws))
+
 
 class Digest(Kind):
     """A fixed-size digest: ``bytes`` here, a ``uint8_t[size]`` array on the wire."""
@@ -225,6 +265,23 @@ class OrNone(Kind):
         """None for the sentinel."""
         return None if _means_none(raw, self.wire_none) else self.inner.decode(raw)
 
+    def check_many(self, name: str, values: Sequence[Any]) -> tuple[Any, ...]:
+        """Each entry None or the inner kind's value (at once when it takes them as they are)."""
+        if not _is_nan(self.wire_none) and self.inner.takes_as_is(
+            [v for v in values if v is not None]
+        ):
+            return tuple(values)
+        return tuple(self.check(f"{name}[{i}]", v) for i, v in enumerate(values))
+
+    def decode_many(self, raws: Sequence[Any]) -> tuple[Any, ...]:
+        """Each entry None for the sentinel, else the inner kind's."""
+        none = self.wire_none
+        if not (isinstance(none, tuple) and len(none) == 2) or _is_nan(none[0]) or _is_nan(none[1]):
+            return super().decode_many(raws)
+        nx, ny = none
+        decode = self.inner.decode
+        return tuple(None if r[0] == nx or r[1] == ny else decode(r) for r in raws)
+
 
 def _means_none(raw: Any, none: Any) -> bool:
     if isinstance(none, tuple):
@@ -255,6 +312,21 @@ class Pair(Kind):
         """Both coordinates."""
         return (self.inner.decode(raw[0]), self.inner.decode(raw[1]))
 
+    def takes_as_is(self, values: Sequence[Any]) -> bool:
+        """2-tuples whose coordinates the inner kind takes as they are."""
+        if not all(type(v) is tuple and len(v) == 2 for v in values):
+            return False
+        inner = self.inner
+        return inner.takes_as_is([v[0] for v in values]) and inner.takes_as_is(
+            [v[1] for v in values]
+        )
+
+    def decode_many(self, raws: Sequence[Any]) -> tuple[Any, ...]:
+        """Each (x, y); as they come when the inner kind decodes as identity."""
+        if type(self.inner).decode is Kind.decode:
+            return tuple(tuple(r) for r in raws)
+        return super().decode_many(raws)
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True, slots=True)
 class Row:
@@ -276,7 +348,7 @@ class Row:
         """The checked value of attribute ``prefix.name``."""
         name = f"{prefix}.{self.name}"
         if self.per_uav:
-            return tuple(self.kind.check(f"{name}[{i}]", v) for i, v in enumerate(value))
+            return self.kind.check_many(name, tuple(value))
         return self.kind.check(name, value)
 
 
@@ -449,7 +521,7 @@ def from_wire(table: Table, msg: Any) -> Any:
             ]
         if row.per_uav:
             items = list(zip(*raws, strict=True)) if len(raws) == 2 else raws[0]
-            values[row.name] = tuple(row.kind.decode(item) for item in items)
+            values[row.name] = row.kind.decode_many(items)
         else:
             values[row.name] = row.kind.decode(tuple(raws) if len(raws) == 2 else raws[0])
     return table.cls(**values)

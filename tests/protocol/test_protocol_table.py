@@ -5,11 +5,24 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from protocol import codec, encoding
 from protocol.messages import SwarmState, Tick
-from protocol.table import TABLES, IntRange, OrNone, Pair, from_wire, table_of, to_wire
+from protocol.table import (
+    TABLES,
+    Flag,
+    IntRange,
+    OrNone,
+    Pair,
+    UInt,
+    from_wire,
+    table_of,
+    to_wire,
+)
 
 
 def _xml_fields(name: str) -> dict[str, tuple[str, str | None]]:
@@ -81,3 +94,52 @@ def test_a_wire_count_out_of_range_is_refused_by_name() -> None:
     )
     with pytest.raises(ValueError, match=r"HLAPF_SWARM_STATE\.count: 1\.\.24, got 25"):
         encoding.from_mavlink(raw)
+
+
+_ENTRY = st.one_of(
+    st.integers(-2, 70_000),
+    st.sampled_from([0, 7, 8, 65534, 65535, True, False, 1.0, math.nan, None, "3"]),
+    st.builds(np.int64, st.integers(0, 10)),
+)
+_PER_UAV_KINDS = {
+    "uint16": UInt(16),
+    "heading": IntRange(0, 7),
+    "flag": Flag(),
+    "cell": Pair(UInt(16)),
+    "goal": OrNone(Pair(IntRange(0, 65534, mavlink_type="uint16_t")), (65535, 65535)),
+}
+
+
+def _entries(kind: str) -> st.SearchStrategy[list[Any]]:
+    if kind in ("cell", "goal"):
+        pair = st.one_of(st.tuples(_ENTRY, _ENTRY), _ENTRY)
+        return st.lists(pair, max_size=24)
+    return st.lists(_ENTRY, max_size=24)
+
+
+def _one_by_one(kind: Any, name: str, values: list[Any]) -> tuple[Any, ...] | str:
+    try:
+        return tuple(kind.check(f"{name}[{i}]", v) for i, v in enumerate(values))
+    except (ValueError, TypeError) as exc:
+        return f"{type(exc).__name__}: {exc}"
+
+
+@pytest.mark.parametrize("kind_name", sorted(_PER_UAV_KINDS))
+@settings(max_examples=300, deadline=None)
+@given(data=st.data())
+def test_a_per_uav_row_is_checked_at_once_as_entry_by_entry(
+    kind_name: str, data: st.DataObject
+) -> None:
+    """The fast path of `check_many` (plain ints in range, at C speed) returns what the
+    per-entry checks return, and anything else gets the per-entry checks' error."""
+    kind = _PER_UAV_KINDS[kind_name]
+    values = data.draw(_entries(kind_name))
+    want = _one_by_one(kind, "SwarmState.x", values)
+    try:
+        got: tuple[Any, ...] | str = kind.check_many("SwarmState.x", values)
+    except (ValueError, TypeError) as exc:
+        got = f"{type(exc).__name__}: {exc}"
+    assert got == want
+    if isinstance(want, tuple):
+        raws = [kind.encode(v) for v in want]
+        assert kind.decode_many(raws) == tuple(kind.decode(r) for r in raws)

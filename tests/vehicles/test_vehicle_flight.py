@@ -219,3 +219,20 @@ def test_loiter_modes_circle_where_entered(mode: ardupilot.PlaneMode) -> None:
     for step in range(60):
         ap.step(10.0 * (step + 1))
         assert gap_cells(ap.cell, (40, 60)) <= 3
+
+
+@settings(max_examples=30, deadline=None)
+@given(start=cells, heading=st.integers(0, 7), frac=st.floats(-0.5, 1.5))
+def test_a_position_between_cells_is_within_centimetres_of_the_solved_one(
+    start: tuple[int, int], heading: int, frac: float
+) -> None:
+    ap = flying_autopilot(start, heading)
+    assume(ap.threats.obstacles()[1][heading, start[0], start[1]])
+    ap.step(10.0)
+    assume(ap.previous_cell != ap.cell)
+    sim_s = ap.moved_sim_s + frac * SCENARIO.dt_s
+    lat, lon = ap.position_latlon(sim_s, interpolate=True)
+    want = GEO.km_to_latlon(*ap.position_km(sim_s, interpolate=True))
+    assert abs(lat - want.lat_deg) < 4e-7 and abs(lon - want.lon_deg) < 4e-7  # ~4 cm
+    if frac >= 1.0:
+        assert (lat, lon) == GEO.km_to_latlon(*ap.position_km(sim_s, interpolate=False))

@@ -187,6 +187,24 @@ class Autopilot:
             here = before + (here - before) * frac
         return float(here[0]), float(here[1])
 
+    def position_latlon(self, sim_s: float, *, interpolate: bool) -> tuple[float, float]:
+        """`position_km` in WGS84 degrees. On the way between two cells the lat/lon is
+        interpolated between their centres' (each solved once and remembered by
+        `GridGeo.en_to_latlon`): over one cell of 1 km that differs from solving the point
+        itself by at most about 3 cm (3e-7 degrees, the sagitta of the chord), far inside a
+        GPS fix's own error, for a fraction of the cost."""
+        lat, lon = self.geo.km_to_latlon(*self.position_km(sim_s, interpolate=False))
+        if not interpolate or self.previous_cell == self.cell:
+            return lat, lon
+        frac = (sim_s - self.moved_sim_s) / self.scenario.dt_s
+        if frac >= 1.0:
+            return lat, lon
+        x0, y0 = cell_centres_km(self.scenario.area, self.previous_cell)
+        lat0, lon0 = self.geo.km_to_latlon(float(x0), float(y0))
+        if frac <= 0.0:
+            return lat0, lon0
+        return lat0 + (lat - lat0) * frac, lon0 + (lon - lon0) * frac
+
     def cell_of_e7(self, lat_e7: int, lon_e7: int) -> tuple[Cell, bool]:
         """The grid cell of a MAVLink point, and whether it lies in the area."""
         found = self.geo.e7_to_cell(lat_e7, lon_e7)

@@ -168,8 +168,7 @@ class Telemetry:
     # --- where and how the aircraft is --------------------------------------------
 
     def _latlon_e7(self, clock: Clock) -> tuple[int, int]:
-        x_km, y_km = self.autopilot.position_km(clock.sim_s, interpolate=self.interpolate())
-        lat, lon = self.geo.km_to_latlon(x_km, y_km)
+        lat, lon = self.autopilot.position_latlon(clock.sim_s, interpolate=self.interpolate())
         return deg_to_e7(lat), deg_to_e7(lon)
 
     def _ground_speed_m_s(self) -> float:
