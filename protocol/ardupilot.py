@@ -183,6 +183,24 @@ def position_target(
     )
 
 
+MAX_STREAM_RATE_HZ = 50
+"""The fastest stream rate ArduPilot takes from REQUEST_DATA_STREAM (its SRx_* bound)."""
+
+
+def request_data_stream(
+    target_system: int, rate_hz: int, *, target_component: int = AUTOPILOT_COMPONENT
+) -> MavlinkMessage:
+    """REQUEST_DATA_STREAM for every stream group (MAV_DATA_STREAM_ALL) at `rate_hz`; 0 stops
+    them (the HEARTBEAT goes on). What MAVProxy's `set streamrate` sends; ArduPilot sets
+    the SRx_* rates of the link it came on, and answers nothing."""
+    if not 0 <= rate_hz <= MAX_STREAM_RATE_HZ:
+        raise ValueError(f"rate_hz: must be in 0..{MAX_STREAM_RATE_HZ}, got {rate_hz}")
+    m = codec.mavlink_module()
+    return m.MAVLink_request_data_stream_message(
+        target_system, target_component, m.MAV_DATA_STREAM_ALL, rate_hz, 1 if rate_hz else 0
+    )
+
+
 def gcs_heartbeat() -> MavlinkMessage:
     """The HEARTBEAT a ground station sends at 1 Hz."""
     m = codec.mavlink_module()

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 from enum import Enum
 
+from protocol.ardupilot import MAX_STREAM_RATE_HZ
 from protocol.networks import MAX_VEHICLE_SYSID
 from protocol.sansio import RetryPolicy
 from protocol.signing import SigningKey
@@ -92,6 +93,11 @@ class ServeConfig:
     rejoin: bool = True
     """A vehicle that comes back after its link was lost is re-admitted at the next step,
     the swarm's knowledge sent again (`gcs.server.rejoin`); False: it stays out."""
+    stream_rate_hz: int | None = None
+    """After the take-off, ask every vehicle to stream its telemetry at this rate
+    (REQUEST_DATA_STREAM, all groups; 0: heartbeats only), as MAVProxy's `set streamrate`
+    does; None: the vehicles' own rates. The lockstep mission needs none of it; a swarm of
+    hundreds spends most of its CPU on it otherwise (docs/lockstep.md, Scale)."""
     signing_key: SigningKey | None = field(default=None, repr=False)
     """MAVLink 2 signing: sign every packet and accept only packets signed with this key
     (None: signing off)."""
@@ -125,6 +131,16 @@ class ServeConfig:
             raise ValueError(
                 f"ServeConfig.network_size: must be in 1..{room} (system ids "
                 f"{self.first_sysid}..{MAX_VEHICLE_SYSID}), got {self.network_size}"
+            )
+        if self.stream_rate_hz is not None and not 0 <= self.stream_rate_hz <= MAX_STREAM_RATE_HZ:
+            raise ValueError(
+                f"ServeConfig.stream_rate_hz: must be in 0..{MAX_STREAM_RATE_HZ}, "
+                f"got {self.stream_rate_hz}"
+            )
+        if self.realtime and self.stream_rate_hz == 0:
+            raise ValueError(
+                "ServeConfig.stream_rate_hz: 0 stops the telemetry real time paces the steps by "
+                "(the autopilots' time_boot_ms)"
             )
         if self.mission_id is not None and not 0 <= self.mission_id < 2**32:
             raise ValueError(f"ServeConfig.mission_id: must be a uint32, got {self.mission_id}")
