@@ -544,6 +544,7 @@ async def open_link(
     signing_key: SigningKey | None = None,
     link_id: int = 0,
     bind_host: str | None = None,
+    tlog_append: bool = False,
 ) -> MavlinkLink:
     """Open a link from a connection string such as ``udpin:0.0.0.0:14550``.
 
@@ -553,7 +554,7 @@ async def open_link(
     signature block) and accepts only correctly signed packets. A udpout link
     sends from ``bind_host`` if given (the address of this host that the peer
     should see), else from loopback to a loopback peer and from any address
-    otherwise.
+    otherwise. With ``tlog_append`` the log is continued, not started afresh.
     """
     spec = parse_connection(connection) if isinstance(connection, str) else connection
     if queue_size < 1:
@@ -576,7 +577,7 @@ async def open_link(
     except OSError:
         sock.close()
         raise
-    tlog = TlogWriter(tlog_path) if tlog_path is not None else None
+    tlog = TlogWriter(tlog_path, append=tlog_append) if tlog_path is not None else None
     signing = None if signing_key is None else LinkSigning(signing_key, link_id=link_id)
     link = MavlinkLink(
         spec=spec,

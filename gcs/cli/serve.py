@@ -23,7 +23,8 @@ from gcs.mqtt.observer import MqttObserver
 from gcs.mqtt.options import add_mqtt_options, mqtt_settings_from_args
 from gcs.mqtt.settings import MqttSettings
 from gcs.result import human_summary
-from gcs.server import records
+from gcs.server import checkpoint, records
+from gcs.server.checkpoint import Checkpoint, CheckpointError
 from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.errors import LinkOpenError, MissionError
 from gcs.server.flight import PLANNERS
@@ -38,11 +39,13 @@ from protocol.link import Address
 from protocol.networks import MAX_VEHICLE_SYSID, SwarmLayout, key_name
 from protocol.peerlog import escape
 from protocol.processes import signal_name, stop_on_signals
+from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
 
 DEFAULT_LISTEN = "udpin:0.0.0.0:14550"
+DEFAULT_PLANNER = "hl-apf"
 STOP_DEADLINE_S = 2.0
 """A stop signal ends `gcs serve` this soon at the latest; its vehicles are stopped by then
 (or die with it: the parent-death signal)."""
@@ -66,7 +69,7 @@ def add_parser(sub: Any) -> None:
         default="hl-apf",
         help="hl-apf (IAPF onboard + cloud server), iapf (onboard only), hapf-aco "
         "(the baseline, onboard only) or horizon (ours: receding-horizon search onboard + "
-        "matching cloud server) (default: hl-apf)",
+        f"matching cloud server) (default: {DEFAULT_PLANNER})",
     )
     g = p.add_argument_group("link")
     g.add_argument(
@@ -198,9 +201,17 @@ def add_parser(sub: Any) -> None:
         metavar="PATH",
         help="telemetry log of every packet in and out (default: DIR/mission.tlog)",
     )
+    o.add_argument(
+        "--resume",
+        metavar="RUN_DIR",
+        help="continue the lockstep mission of RUN_DIR from its checkpoint after its ground "
+        "station died (the vehicles hold it for FS_LONG_TIMEOUT, 60 s): the same port, "
+        "mission, scenario, planner and seed (options given must agree); records to RUN_DIR",
+    )
     add_mqtt_options(p)
     add_web_options(p, live=True)
-    p.set_defaults(func=run)
+    # None: not given (a resume takes the checkpoint's); `_defaults` fills them otherwise
+    p.set_defaults(func=run, scenario=None, seed=None, planner=None, first_sysid=None)
 
 
 def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfig:
@@ -323,21 +334,144 @@ def _is_path(name: str) -> bool:
     return name.endswith((".yaml", ".yml")) or Path(name).exists()
 
 
+def _defaults(args: argparse.Namespace) -> None:
+    """The defaults of the options a resume takes from its checkpoint when not given."""
+    for name, value in (
+        ("scenario", "paper"),
+        ("seed", 0),
+        ("planner", DEFAULT_PLANNER),
+        ("first_sysid", 1),
+    ):
+        if getattr(args, name) is None:
+            setattr(args, name, value)
+
+
+_SCENARIO_OPTIONS = ("scenario", "uavs", "steps", "overrides", "fail", "outage")
+
+
+def resume_from_args(args: argparse.Namespace) -> Checkpoint:
+    """The checkpoint `--resume` names, the options made its own (raises UsageError: one line,
+    nothing in the folder touched)."""
+    folder = Path(args.resume)
+    conflicts = {
+        "--out": args.out is not None,
+        "--tlog": args.tlog is not None,
+        "--spawn": args.spawn is not None,
+        "--expect": args.expect is not None,
+        "--takeoff": args.takeoff is not None,
+        "--no-takeoff": args.no_takeoff,
+        "--mqtt": args.mqtt is not None,
+        "--web": args.web is not None,
+    }
+    for flag, given in conflicts.items():
+        if given:
+            fail_usage(f"--resume: not with {flag} ({_RESUME_WHY.get(flag, 'set by the mission')})")
+    if args.realtime:
+        fail_usage(
+            "--resume: not with --realtime (checkpoints and resumes are lockstep only: a real-time "
+            "mission is not reproducible step by step)"
+        )
+    try:
+        cp = checkpoint.load(folder)
+    except CheckpointError as exc:
+        fail_usage(f"--resume: {exc}")
+    h = cp.header
+    if cp.done:
+        fail_usage(
+            f"--resume {folder}: the mission is complete ({records.SUMMARY_NAME}): nothing "
+            "to resume"
+        )
+    if h.spawned:
+        fail_usage(
+            f"--resume {folder}: its vehicles were started by its ground station (--spawn) and "
+            "stopped with it; a mission can be resumed when its vehicles run on their own "
+            "(vehicles spawn, vehicles run, aircraft)"
+        )
+    if any(getattr(args, name) for name in _SCENARIO_OPTIONS):
+        given = scenario_from_args(_with_defaults(args))
+        if scenario_hash(given) != scenario_hash(h.scenario):
+            fail_usage(
+                f"--resume {folder}: the scenario of the options ({given.name}, hash "
+                f"{scenario_hash(given)[:12]}) is not the checkpoint's ({h.scenario.name}, hash "
+                f"{scenario_hash(h.scenario)[:12]}); give none to fly the checkpoint's"
+            )
+    for flag, mine, theirs in (
+        ("--seed", args.seed, h.seed),
+        ("--planner", args.planner, h.planner),
+        ("--first-sysid", args.first_sysid, h.first_sysid),
+        ("--network-size", args.network_size, h.network_size),
+    ):
+        if mine is not None and mine != theirs:
+            fail_usage(f"--resume {folder}: {flag} {mine}, but the mission was flown with {theirs}")
+    if args.no_rejoin and h.rejoin:
+        fail_usage(f"--resume {folder}: --no-rejoin, but the mission was flown with rejoins on")
+    key = signing_key_option(args.signing_key)
+    mine_key = None if key is None else key.fingerprint
+    if mine_key != h.signing:
+        fail_usage(
+            f"--resume {folder}: "
+            + (
+                f"the mission was signed (key {h.signing}): give its --signing-key"
+                if mine_key is None
+                else f"--signing-key {args.signing_key} (key {mine_key}) is not the mission's "
+                f"({h.signing or 'unsigned'})"
+            )
+        )
+    args.scenario, args.seed, args.planner = h.scenario.name, h.seed, h.planner
+    args.first_sysid, args.network_size, args.no_rejoin = (
+        h.first_sysid,
+        h.network_size,
+        not h.rejoin,
+    )
+    if args.listen is None and args.connect is None:
+        if h.connect is not None:
+            args.connect = h.connect
+        else:
+            args.listen = h.listen
+    return cp
+
+
+_RESUME_WHY = {
+    "--out": "the records go to RUN_DIR",
+    "--tlog": "RUN_DIR's mission.tlog is continued",
+    "--spawn": "vehicles spawned now would not hold the mission; the mission's vehicles are "
+    "found on the link",
+    "--expect": "the mission's vehicles are those the checkpoint has in it",
+    "--takeoff": "the aircraft are flying",
+    "--no-takeoff": "the aircraft are flying",
+    "--mqtt": "a resumed mission is not bridged yet",
+    "--web": "a resumed mission has no live map yet",
+}
+
+
+def _with_defaults(args: argparse.Namespace) -> argparse.Namespace:
+    copy = argparse.Namespace(**vars(args))
+    _defaults(copy)
+    return copy
+
+
 def run(args: argparse.Namespace) -> int:
     """Execute `gcs serve`."""
-    scenario = scenario_from_args(args)
+    resumed = resume_from_args(args) if args.resume is not None else None
+    _defaults(args)
+    scenario = scenario_from_args(args) if resumed is None else resumed.header.scenario
     config = config_from_args(args, scenario)
     mqtt = mqtt_settings_from_args(args)
     web = web_settings_from_args(args)
     if mqtt is not None or web is not None:
         # the bridge's topics and last will, and the page, name the mission before it is announced
         config = replace(config, mission_id=secrets.randbits(32))
+    if resumed is not None:
+        config = replace(config, mission_id=resumed.header.mission_id)
     web_sock = bind_web_option(args)  # a taken port is told before anything is created
-    folder = Path(args.out) if args.out else records.default_folder(args.seed)
+    if resumed is not None:
+        folder = Path(args.resume)
+    else:
+        folder = Path(args.out) if args.out else records.default_folder(args.seed)
     tlog = Path(args.tlog) if args.tlog else folder / records.TLOG_NAME
     if args.tlog and not tlog.parent.is_dir():
         fail_usage(f"--tlog {args.tlog}: no such directory {str(tlog.parent)!r}")
-    created = _make_folder(folder)
+    created = _make_folder(folder) if resumed is None else None
     line = StatusLine(sys.stderr) if sys.stderr.isatty() else None
     _configure_logging(line)
     observers: list[StepObserver] = [LoggedProgress() if line is None else line]
@@ -350,6 +484,8 @@ def run(args: argparse.Namespace) -> int:
         if line is not None:
             line.clear()
         records.write_records(folder, outcome)
+        if not outcome.realtime:
+            checkpoint.mark_done(folder / checkpoint.CHECKPOINT_NAME)
         print(
             records.summary_json(outcome.result) if args.json else human_summary(outcome.result),
             flush=True,
@@ -358,8 +494,16 @@ def run(args: argparse.Namespace) -> int:
         reported.append(outcome)
 
     live = None if web is None or web_sock is None else LiveWeb(web, web_sock, report)
+    if resumed is not None and resumed.torn:
+        _log.warning(
+            "%s: its last line was cut short by the crash (its tick never left): resuming "
+            "from the line before",
+            resumed.path,
+        )
     try:
-        outcome = asyncio.run(_serve(args, scenario, config, tlog, folder, observers, mqtt, live))
+        outcome = asyncio.run(
+            _serve(args, scenario, config, tlog, folder, observers, mqtt, live, resumed)
+        )
         flown = True
     except LinkOpenError as exc:
         flag = "--connect" if config.connect is not None else "--listen"
@@ -395,11 +539,12 @@ async def _serve(
     observers: list[StepObserver],
     mqtt: MqttSettings | None,
     live: LiveWeb | None = None,
+    resumed: Checkpoint | None = None,
 ) -> ServeOutcome:
     """The mission, with the page (if any) around it, from before discovery to after the
     vehicles are stopped (then its summary, and a --web-linger)."""
     if live is None:
-        return await _fly(args, scenario, config, tlog, folder, observers, mqtt)
+        return await _fly(args, scenario, config, tlog, folder, observers, mqtt, resumed=resumed)
     async with live.page(_mission_info(args, scenario, config)) as page:
         try:
             outcome = await _fly(args, scenario, config, tlog, folder, observers, mqtt, page)
@@ -432,6 +577,8 @@ async def _fly(
     observers: list[StepObserver],
     mqtt: MqttSettings | None,
     page: LivePage | None = None,
+    *,
+    resumed: Checkpoint | None = None,
 ) -> ServeOutcome:
     """The mission, with the spawned vehicles and the MQTT bridge (if any) around it.
 
@@ -494,6 +641,10 @@ async def _fly(
                 on_listening=on_listening,
                 watchers=watchers,
                 on_station=None if page is None else page.observer.attach,
+                checkpoint_path=folder / checkpoint.CHECKPOINT_NAME,
+                resume=resumed,
+                on_records=lambda so_far: records.write_records(folder, so_far),
+                spawned=args.spawn is not None,
             )
             if bridge_observer is not None:
                 bridge_observer.finish(outcome.result)

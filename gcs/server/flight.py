@@ -56,6 +56,10 @@ MISMATCH_HINT = (
 )
 """Said after a vehicle's scenario refusal: what makes the two agree."""
 
+LEFT_PREFIX = "HLAPF: left mission"
+"""How a vehicle that gave the mission up (its ground-station failsafe ran out) answers its
+announcement (docs/vehicles.md): it flies no more steps of it."""
+
 ANSWER_PREFIX = "HLAPF:"
 """Any other STATUSTEXT starting so, after the announcement, is the vehicle's answer to it."""
 
@@ -230,6 +234,8 @@ class Flight:
             if named is not None and int(named.group(1)) != self.plan.mission_id:
                 return
             self.faulty(sysid, f"{text[:400]} {MISMATCH_HINT}", reason=DropReason.REFUSED)
+        elif text.startswith(LEFT_PREFIX):
+            self.faulty(sysid, text[:400], reason=DropReason.REFUSED)
         elif text.startswith(ANSWER_PREFIX):
             self._answer(sysid)
 
@@ -257,7 +263,13 @@ class Flight:
         return step
 
     def arrived(self, sysid: int) -> None:
-        """A vehicle of the mission heard only after it started stays out (said once)."""
+        """A vehicle of the mission heard only after it started stays out (said once), but
+        for one that left it as lost and may come back (heard first by a resumed ground
+        station): it is back (`back`)."""
+        uav = self.roster.uav(sysid)
+        if uav is not None and self.started and self.roster.may_return(uav):
+            self.back(sysid)
+            return
         self._stays_out(sysid, "arrived after the mission started")
 
     def back(self, sysid: int) -> None:

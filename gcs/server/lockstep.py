@@ -22,11 +22,12 @@ from __future__ import annotations
 
 import asyncio
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from gcs.cs import Assignment
 from gcs.mission import StepReport, StepReports
 from gcs.server import rejoin
+from gcs.server.checkpoint import Journal, Restored, StepLine
 from gcs.server.collect import StepCollector, to_step_report
 from gcs.server.flight import Flight
 from gcs.server.geo import cell_centre_e7
@@ -48,16 +49,34 @@ class Lockstep:
     """Runs the steps of a set-up `Flight` over a `Station`."""
 
     def __init__(
-        self, station: Station, flight: Flight, observers: Sequence[StepObserver] = ()
+        self,
+        station: Station,
+        flight: Flight,
+        observers: Sequence[StepObserver] = (),
+        *,
+        journal: Journal | None = None,
+        resume: Restored | None = None,
     ) -> None:
         self.station = station
         self.flight = flight
         self.observers = list(observers)
+        self.journal = journal
+        """Where each step's checkpoint goes before its tick (None: no checkpoints)."""
+        self.resume = resume
+        """Continue a checkpointed mission at its tick (None: fly from step 0)."""
+        self.facts: Callable[[], tuple[dict[str, int], float]] = lambda: ({}, 0.0)
+        """The ground station's refusals so far and the wall time of the steps, for the
+        checkpoint (`gcs.server.serve` sets it)."""
+        self.on_checkpoint: Callable[[int], None] | None = None
+        """Called after each checkpoint with its tick (the partial records)."""
         plan = flight.plan
         self.failures = failure_schedule(plan.scenario, plan.seed)
         """Step -> UAVs that fail then (the simulator's draw from the seed)."""
         self.pacer = ResendPacer(base_s=station.config.tick_resend_s)
         """When a late vehicle gets the step again; counts the resends."""
+        if resume is not None:
+            self.pacer.bundles = resume.line.resends
+            self.pacer.recent_s.extend(resume.line.recent_s)
         self.outages = OutageSchedule.of(plan.scenario)
         """The scenario's outages: who is out, and back, from which step."""
 
@@ -68,10 +87,23 @@ class Lockstep:
         tick = first_tick(f.plan.mission_id)
         first: list[PrivateMessage] = [*f.priors, tick]
         resend = start_bundle(f.start, f.priors, tick)
-        for k in range(steps + 1):
-            if k > 0:
-                await self._fail(k)
-                rejoin.start_outages(f, k, self.outages)
+        start = 0
+        reports: list[StepReport] = []
+        assignments: list[Assignment] = []
+        relays: Relays | None = None
+        if self.resume is not None:  # the bundle of the tick resumed, relays and all
+            start, relays = self.resume.step, self.resume.relays
+            if relays is not None:
+                resend = [*relays.messages, relays.next_tick(f.plan.mission_id)]
+            first = resend
+            for key, bundle in f.rejoin_bundles.items():
+                self.station.send_bundle([key], bundle)
+        for k in range(start, steps + 1):
+            if k > start or self.resume is None:
+                if k > 0:
+                    await self._fail(k)
+                    rejoin.start_outages(f, k, self.outages)
+                self._checkpoint(k, reports, assignments, relays)
             collector = StepCollector(
                 mission_id=f.plan.mission_id, step=k, sysids=f.active_sysids()
             )
@@ -106,6 +138,39 @@ class Lockstep:
                 first = [tick]
             else:
                 first = resend
+
+    def _checkpoint(
+        self,
+        k: int,
+        reports: list[StepReport],
+        assignments: list[Assignment],
+        relays: Relays | None,
+    ) -> None:
+        """Tick `k` is about to go out: its checkpoint first (`gcs.server.checkpoint`)."""
+        if self.journal is None:
+            return
+        f = self.flight
+        out, past, sealed = f.roster.exits()
+        refused, mission_s = self.facts()
+        self.journal.ticking(
+            StepLine(
+                tick=k,
+                reports=tuple(reports),
+                assignments=tuple(assignments),
+                relays=() if relays is None else tuple(relays.messages),
+                out=tuple(out),
+                past=tuple(past),
+                sealed=tuple(sealed),
+                rejoining=tuple(f.rejoin_bundles),
+                refused_reports=dict(f.check.counts),
+                refused=refused,
+                resends=self.pacer.bundles,
+                recent_s=tuple(self.pacer.recent_s),
+                mission_s=mission_s,
+            )
+        )
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(k)
 
     async def _collect(
         self,

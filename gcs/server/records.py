@@ -12,6 +12,14 @@
                        counters, what was refused, wall times
         scenario.json  the resolved scenario flown (`scenarios.scenario_to_dict`), so
                        that `gcs check` can recompute the run from mission.tlog
+        checkpoint.jsonl  lockstep: the state before each tick, for `gcs serve --resume`
+                       (`gcs.server.checkpoint`)
+
+While a checkpointed mission flies, the records are written every few seconds
+as they stand: summary.json and serve.json then say `"incomplete"` (the steps
+recorded and how to resume), so that a ground station that dies leaves
+something readable. Every record is written whole or not at all (a temporary
+file, then `os.replace`).
 
 The summary is what `gcs simulate --json` prints for the same scenario,
 planner and seed; the ground station's own facts go to serve.json so that the
@@ -26,12 +34,14 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import io
 import json
+import os
 import time
 from pathlib import Path
 
 from gcs.result import RunResult
-from gcs.server.serve import ServeOutcome
+from gcs.server.serve import ServeOutcome, refused_counts
 from protocol.networks import key_network, key_sysid
 from scenarios.load import scenario_to_dict
 
@@ -58,34 +68,32 @@ def summary_json(result: RunResult) -> str:
     return json.dumps(result.summary(), sort_keys=True)
 
 
-def refused_counts(outcome: ServeOutcome) -> dict[str, int]:
-    """What the ground station refused from the network, by kind; zero counts included.
-
-    Packets of system ids not registered yet (`station.unregistered_packets`) and
-    late packets of earlier steps are part of every run and are not in here.
-    """
-    signing = outcome.signing_stats
-    counts = {
-        "malformed_datagrams": outcome.link_stats.malformed_datagrams,
-        "duplicate_sysid_packets": outcome.station_stats.refused_packets,
-        "bad_private_messages": outcome.station_stats.bad_private,
-        "unsigned_packets": 0 if signing is None else signing.unsigned_in,
-        "bad_signature_packets": 0 if signing is None else signing.bad_signature_in,
-        "replayed_packets": 0 if signing is None else signing.replayed_in,
-        "stale_stream_packets": 0 if signing is None else signing.stale_stream_in,
-    }
-    for reason, n in sorted(outcome.refused_reports.items()):
-        counts[f"report_{reason}"] = n
-    return counts
-
-
 def summary_record(outcome: ServeOutcome) -> dict[str, object]:
-    """summary.json: `RunResult.summary()`, plus "refused" when anything was refused."""
+    """summary.json: `RunResult.summary()`, plus "refused" when anything was refused, and
+    "incomplete" while the mission is in flight (`incomplete`)."""
     record = outcome.result.summary()
     refused = {k: n for k, n in refused_counts(outcome).items() if n}
     if refused:
         record["refused"] = refused
+    if not outcome.complete:
+        record["incomplete"] = incomplete(outcome)
     return record
+
+
+def incomplete(outcome: ServeOutcome) -> dict[str, object]:
+    """What the records of a mission in flight say of it: how far it got, how to go on."""
+    return {
+        "recorded_steps": outcome.recorded_steps,
+        "steps": outcome.result.scenario.steps + 1,
+        "resume": "gcs serve --resume RUN_DIR (lockstep, within the vehicles' FS_LONG_TIMEOUT)",
+    }
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """`text` into `path`, whole or not at all."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
 
 
 def write_records(folder: str | Path, outcome: ServeOutcome) -> list[Path]:
@@ -93,15 +101,15 @@ def write_records(folder: str | Path, outcome: ServeOutcome) -> list[Path]:
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     scenario = out / SCENARIO_NAME
-    scenario.write_text(
+    _write_atomic(
+        scenario,
         json.dumps(scenario_to_dict(outcome.result.scenario), indent=1, sort_keys=True) + "\n",
-        encoding="utf-8",
     )
     summary = out / SUMMARY_NAME
-    summary.write_text(json.dumps(summary_record(outcome), sort_keys=True) + "\n", encoding="utf-8")
+    _write_atomic(summary, json.dumps(summary_record(outcome), sort_keys=True) + "\n")
     curves = out / CURVES_NAME
     c = outcome.result.curves
-    with curves.open("w", newline="", encoding="utf-8") as f:
+    with io.StringIO(newline="") as f:
         w = csv.writer(f)
         w.writerow(
             [
@@ -140,8 +148,9 @@ def write_records(folder: str | Path, outcome: ServeOutcome) -> list[Path]:
                     alive,
                 ]
             )
+        _write_atomic(curves, f.getvalue())
     serve = out / SERVE_NAME
-    serve.write_text(json.dumps(serve_record(outcome), indent=2, sort_keys=True) + "\n")
+    _write_atomic(serve, json.dumps(serve_record(outcome), indent=2, sort_keys=True) + "\n")
     return [summary, curves, serve, scenario]
 
 
@@ -175,4 +184,6 @@ def serve_record(outcome: ServeOutcome) -> dict[str, object]:
         "resends": outcome.resends,
         "setup_s": round(outcome.setup_s, 3),
         "mission_s": round(outcome.mission_s, 3),
+        **({"resumed_at": list(outcome.resumed_at)} if outcome.resumed_at else {}),
+        **({} if outcome.complete else {"incomplete": incomplete(outcome)}),
     }

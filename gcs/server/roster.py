@@ -154,6 +154,17 @@ class Roster:
         """The exits of the UAVs that may still come back, in order."""
         return [self._out[u] for u in sorted(self._out) if self.may_return(u)]
 
+    def exits(self) -> tuple[list[Dropout], list[Dropout], list[int]]:
+        """The roster's whole state, for a checkpoint (`gcs.server.checkpoint`): the exits
+        that stand, those that ended (the UAV came back), and the UAVs out for good."""
+        return [self._out[u] for u in sorted(self._out)], list(self._past), sorted(self._sealed)
+
+    def restore(self, out: list[Dropout], past: list[Dropout], sealed: list[int]) -> None:
+        """Take the state `exits` gave (a resumed mission)."""
+        self._out = {d.uav: d for d in out}
+        self._past = list(past)
+        self._sealed = set(sealed)
+
     @property
     def dropouts(self) -> list[Dropout]:
         """Every exit, those that ended included, in the order of steps and UAVs."""

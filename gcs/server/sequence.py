@@ -82,13 +82,49 @@ async def discover(station: Station, flight: Flight, *, expect: int, timeout_s: 
     _log.info("%d vehicle(s) present: system ids %s", len(present), keys_text(present))
 
 
-async def announce(station: Station, flight: Flight, *, period_s: float, timeout_s: float) -> None:
+async def rediscover(station: Station, flight: Flight, *, step: int, timeout_s: float) -> None:
+    """A resumed mission (`gcs.server.checkpoint`): wait for the vehicles still in it.
+
+    Those not heard within `timeout_s` are out as lost from `step`, the step
+    resumed at; with none left, NoVehicleLeftError. A vehicle that left as
+    lost and is heard now comes back as any returning one does
+    (`Flight.arrived`).
+    """
+    clock = station.clock
+    fleet = station.fleet
+    deadline = clock() + timeout_s
+    wanted = flight.active_sysids()
+    while True:
+        present = [s for s in wanted if s in fleet and fleet[s].connected]
+        if len(present) == len(wanted) or clock() >= deadline:
+            break
+        await _wait(station.changed, deadline, clock)
+    for sysid in wanted:
+        if sysid not in present:
+            drop_vehicle(
+                flight,
+                sysid,
+                DropReason.LOST,
+                f"not heard within {timeout_s:g} s of the resume",
+                step=step,
+            )
+    any_left(flight, "the resume")
+    _log.info(
+        "%d vehicle(s) of the mission present: system ids %s", len(present), keys_text(present)
+    )
+
+
+async def announce(
+    station: Station, flight: Flight, *, period_s: float, timeout_s: float, step: int = 0
+) -> None:
     """Send HLAPF_MISSION_START (then the priors) until every vehicle answered.
 
     From here on no system id moves to another address (`FleetRegistry.freeze`).
     A vehicle that refuses the scenario leaves the mission (`Flight.statustext`),
-    and so does one that has not answered within `timeout_s`; with none left,
-    NoVehicleLeftError.
+    and so does one that has not answered within `timeout_s` (from `step`, the
+    first step: 0, or the step a resumed mission starts at); with none left,
+    NoVehicleLeftError. A vehicle of a resumed mission answers the same id
+    without starting it again (docs/lockstep.md).
     """
     clock = station.clock
     flight.started = True
@@ -107,6 +143,7 @@ async def announce(station: Station, flight: Flight, *, period_s: float, timeout
                     sysid,
                     DropReason.LOST,
                     f"no answer to HLAPF_MISSION_START within {timeout_s:g} s",
+                    step=step,
                 )
             break
         if now >= repeat_s:
@@ -117,11 +154,13 @@ async def announce(station: Station, flight: Flight, *, period_s: float, timeout
     station.send_bundle(flight.active_sysids(), flight.priors)
 
 
-def drop_vehicle(flight: Flight, sysid: int, reason: DropReason, detail: str) -> None:
-    """Take system id `sysid` out of the mission during set-up, with why."""
+def drop_vehicle(
+    flight: Flight, sysid: int, reason: DropReason, detail: str, *, step: int = 0
+) -> None:
+    """Take system id `sysid` out of the mission during set-up (from `step`), with why."""
     uav = flight.roster.uav(sysid)
     if uav is not None:
-        flight.drop(uav, 0, reason, detail)
+        flight.drop(uav, step, reason, detail)
 
 
 def any_left(flight: Flight, phase: str) -> None:

@@ -19,6 +19,7 @@ from typing import Any, TypeVar
 
 from gcs.result import RunResult
 from gcs.server import sequence, takeoff
+from gcs.server.checkpoint import Checkpoint, Header, Journal, restore_flight
 from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
 from gcs.server.errors import LinkOpenError
 from gcs.server.flight import Flight, MissionPlan
@@ -42,6 +43,12 @@ OnListening = Callable[[Address], Awaitable[None]]
 OnStation = Callable[[Station, Flight], None]
 """Called once the station and the flight exist, before discovery (the live map reads the
 fleet and the roster from them)."""
+OnRecords = Callable[["ServeOutcome"], object]
+"""Called with the mission so far (`ServeOutcome.complete` False) every `RECORDS_PERIOD_S`
+of a checkpointed flight: the partial records."""
+
+RECORDS_PERIOD_S = 2.0
+"""A checkpointed lockstep flight writes its partial records this often (wall time) at most."""
 
 
 @dataclass(kw_only=True)
@@ -74,6 +81,14 @@ class ServeOutcome:
     """Report messages refused by `gcs.server.validate`, by reason."""
     resends: int = 0
     """Lockstep: a step's relays and tick sent again to a late vehicle, this many times."""
+    recorded_steps: int = 0
+    """Steps recorded (steps + 1 when complete)."""
+    complete: bool = True
+    """Every step is recorded (False: the records of a mission in flight)."""
+    resumed_at: list[int] = field(default_factory=list)
+    """The steps at which a ground station resumed this mission from its checkpoint."""
+    prior_refused: dict[str, int] = field(default_factory=dict)
+    """What the ground stations before the resume refused from the network (summed in)."""
 
 
 async def serve(
@@ -87,6 +102,10 @@ async def serve(
     on_listening: OnListening | None = None,
     watchers: Sequence[Callable[[], Coroutine[Any, Any, None]]] = (),
     on_station: OnStation | None = None,
+    checkpoint_path: Path | None = None,
+    resume: Checkpoint | None = None,
+    on_records: OnRecords | None = None,
+    spawned: bool = False,
 ) -> ServeOutcome:
     """Fly `scenario` with `planner` and `seed` over MAVLink; raises MissionError on abort.
 
@@ -94,7 +113,12 @@ async def serve(
 
     `observers` see every recorded step; `watchers` run beside the mission and
     abort it by raising (they are read after `on_listening`, which may add to
-    them).
+    them). In lockstep with `checkpoint_path`, every step's checkpoint is
+    written there before its tick (`gcs.server.checkpoint`), and `on_records`
+    gets the mission so far every `RECORDS_PERIOD_S`. With `resume` (that
+    journal, read back) the mission continues from its last checkpoint: no
+    set-up but discovery and the announcement, the steps from its tick on, the
+    .tlog appended to; `scenario`, `planner` and `seed` must be its own.
     """
     plan = MissionPlan.make(
         scenario,
@@ -102,14 +126,17 @@ async def serve(
         seed,
         first_sysid=config.first_sysid,
         network_size=config.network_size,
-        mission_id=config.mission_id,
+        mission_id=config.mission_id if resume is None else resume.header.mission_id,
     )
     expect = scenario.uavs.count if config.expect is None else config.expect
     if expect > scenario.uavs.count:
         raise ValueError(f"expect: {expect} vehicles, but the scenario has {scenario.uavs.count}")
+    if resume is not None and config.realtime:
+        raise ValueError("resume: lockstep only")
     layout = plan.layout
-    links = await _open_links(config, layout.networks, tlog_path)
+    links = await _open_links(config, layout.networks, tlog_path, append=resume is not None)
     link = links[0]
+    journal: Journal | None = None
     try:
         key = config.signing_key
         nets = "" if layout.networks == 1 else f" in {layout.networks} networks"
@@ -129,59 +156,156 @@ async def serve(
         )
         station = Station(links, config)
         flight = Flight(plan, rejoin=config.rejoin)
+        restored = None if resume is None else restore_flight(resume, flight)
         station.listener = flight
         if on_station is not None:
             on_station(station, flight)
         if on_listening is not None:
             await on_listening(link.local_address)
         opened = time.perf_counter()
-        driver = (Realtime if config.realtime else Lockstep)(station, flight, observers)
         times: dict[str, float] = {}
+        before_s = 0.0 if restored is None else restored.line.mission_s
+        prior = {} if restored is None else dict(restored.line.refused)
+        resumed_at = [] if resume is None else [*resume.resumes, resume.last.tick]
+        if checkpoint_path is not None and not config.realtime:
+            if resume is None:
+                host, port = link.local_address
+                header = Header(
+                    mission_id=plan.mission_id,
+                    seed=seed,
+                    planner=planner,
+                    scenario=scenario,
+                    first_sysid=plan.first_sysid,
+                    network_size=plan.network_size,
+                    listen=f"udpin:{host}:{port}",
+                    connect=config.connect,
+                    spawned=spawned,
+                    signing=None if key is None else key.fingerprint,
+                    rejoin=config.rejoin,
+                )
+                journal = Journal(checkpoint_path, header)
+            else:
+                journal = Journal(checkpoint_path, None, keep_bytes=resume.good_bytes)
+                journal.resumed(resume.last.tick)
+        driver: Lockstep | Realtime = (
+            Realtime(station, flight, observers)
+            if config.realtime
+            else Lockstep(station, flight, observers, journal=journal, resume=restored)
+        )
+
+        def so_far() -> ServeOutcome:
+            done = times.get("done")
+            ticking = times.get("ticking", time.perf_counter())
+            mission_s = before_s + (time.perf_counter() if done is None else done) - ticking
+            truth_km = target_tracks(scenario, draw_motion(scenario, seed))
+            return ServeOutcome(
+                result=flight.log.result(truth_km, mission_s),
+                mission_id=plan.mission_id,
+                dropouts=flight.roster.dropouts,
+                vehicles={s: station.fleet[s].address for s in station.fleet.sysids},
+                link_stats=_summed(LinkStats, [x.stats for x in links]),
+                station_stats=station.stats,
+                setup_s=ticking - opened,
+                mission_s=mission_s,
+                late_reports=dict(driver.late) if isinstance(driver, Realtime) else {},
+                resends=driver.pacer.bundles,
+                realtime=isinstance(driver, Realtime),
+                signing_stats=None
+                if link.signing is None
+                else _summed(
+                    SigningStats, [x.signing.stats for x in links if x.signing is not None]
+                ),
+                refused_reports=dict(sorted(flight.check.counts.items())),
+                recorded_steps=flight.next_step,
+                complete=flight.next_step > scenario.steps,
+                resumed_at=resumed_at,
+                prior_refused=prior,
+            )
+
+        if isinstance(driver, Lockstep):
+            flushed = [-RECORDS_PERIOD_S]  # the first recorded step is written at once
+
+            def facts() -> tuple[dict[str, int], float]:
+                outcome = so_far()
+                return refused_counts(outcome), outcome.mission_s
+
+            def checkpointed(step: int) -> None:
+                now = time.perf_counter()
+                if on_records is not None and step > 0 and now - flushed[0] >= RECORDS_PERIOD_S:
+                    flushed[0] = now
+                    on_records(so_far())
+
+            driver.facts = facts
+            driver.on_checkpoint = checkpointed
 
         async def fly() -> None:
-            await sequence.discover(
-                station, flight, expect=expect, timeout_s=config.discovery_timeout_s
-            )
+            if restored is not None:
+                await sequence.rediscover(
+                    station, flight, step=restored.step, timeout_s=config.discovery_timeout_s
+                )
+            else:
+                await sequence.discover(
+                    station, flight, expect=expect, timeout_s=config.discovery_timeout_s
+                )
             await sequence.announce(
                 station,
                 flight,
                 period_s=config.announce_period_s,
                 timeout_s=config.setup_timeout_s,
+                step=0 if restored is None else restored.step,
             )
-            await takeoff.take_off(station, flight, timeout_s=config.setup_timeout_s)
+            if restored is None:
+                await takeoff.take_off(station, flight, timeout_s=config.setup_timeout_s)
             times["ticking"] = time.perf_counter()
-            _log.info(
-                "flying %d step(s) %s with %d vehicle(s)",
-                scenario.steps,
-                "on the wall clock" if config.realtime else "in lockstep",
-                len(flight.active_sysids()),
-            )
+            if restored is not None:
+                _log.info(
+                    "resuming at step %d of %d in lockstep with %d vehicle(s)",
+                    restored.step,
+                    scenario.steps,
+                    len(flight.active_sysids()),
+                )
+            else:
+                _log.info(
+                    "flying %d step(s) %s with %d vehicle(s)",
+                    scenario.steps,
+                    "on the wall clock" if config.realtime else "in lockstep",
+                    len(flight.active_sysids()),
+                )
             await driver.run()
             times["done"] = time.perf_counter()
 
         await station.run(fly, watchers)
-        mission_s = times["done"] - times["ticking"]
-        truth_km = target_tracks(scenario, draw_motion(scenario, seed))
-        return ServeOutcome(
-            result=flight.log.result(truth_km, mission_s),
-            mission_id=plan.mission_id,
-            dropouts=flight.roster.dropouts,
-            vehicles={s: station.fleet[s].address for s in station.fleet.sysids},
-            link_stats=_summed(LinkStats, [x.stats for x in links]),
-            station_stats=station.stats,
-            setup_s=times["ticking"] - opened,
-            mission_s=mission_s,
-            late_reports=dict(driver.late) if isinstance(driver, Realtime) else {},
-            resends=driver.pacer.bundles,
-            realtime=isinstance(driver, Realtime),
-            signing_stats=None
-            if link.signing is None
-            else _summed(SigningStats, [x.signing.stats for x in links if x.signing is not None]),
-            refused_reports=dict(sorted(flight.check.counts.items())),
-        )
+        return so_far()
     finally:
+        if journal is not None:
+            journal.close()
         for x in links:
             x.close()
+
+
+def refused_counts(outcome: ServeOutcome) -> dict[str, int]:
+    """What the ground station refused from the network, by kind; zero counts included (and
+    what the ground stations before a resume refused, added).
+
+    Packets of system ids not registered yet (`station.unregistered_packets`) and
+    late packets of earlier steps are part of every run and are not in here.
+    """
+    signing = outcome.signing_stats
+    counts = {
+        "malformed_datagrams": outcome.link_stats.malformed_datagrams,
+        "duplicate_sysid_packets": outcome.station_stats.refused_packets,
+        "bad_private_messages": outcome.station_stats.bad_private,
+        "unsigned_packets": 0 if signing is None else signing.unsigned_in,
+        "bad_signature_packets": 0 if signing is None else signing.bad_signature_in,
+        "replayed_packets": 0 if signing is None else signing.replayed_in,
+        "stale_stream_packets": 0 if signing is None else signing.stale_stream_in,
+    }
+    for kind, n in outcome.prior_refused.items():
+        if not kind.startswith("report_"):  # the report counts are the flight's, restored
+            counts[kind] = counts.get(kind, 0) + n
+    for reason, n in sorted(outcome.refused_reports.items()):
+        counts[f"report_{reason}"] = n
+    return counts
 
 
 PORT_TRIES = 20
@@ -190,7 +314,7 @@ are free as well."""
 
 
 async def _open_links(
-    config: ServeConfig, networks: int, tlog_path: str | Path | None
+    config: ServeConfig, networks: int, tlog_path: str | Path | None, *, append: bool = False
 ) -> list[MavlinkLink]:
     """One link per network: network 0 as configured, network j on its port + j (after the
     port the OS gave network 0, if it was 0), each with its .tlog (`network_tlog`)."""
@@ -198,7 +322,7 @@ async def _open_links(
     tries = PORT_TRIES if spec.port == 0 and config.connect is None and networks > 1 else 1
     for attempt in range(tries):
         try:
-            return await _open_networks(config, networks, tlog_path)
+            return await _open_networks(config, networks, tlog_path, append=append)
         except LinkOpenError:
             if attempt == tries - 1:
                 raise
@@ -206,7 +330,7 @@ async def _open_links(
 
 
 async def _open_networks(
-    config: ServeConfig, networks: int, tlog_path: str | Path | None
+    config: ServeConfig, networks: int, tlog_path: str | Path | None, *, append: bool = False
 ) -> list[MavlinkLink]:
     links: list[MavlinkLink] = []
     try:
@@ -228,6 +352,7 @@ async def _open_networks(
                         source_component=ardupilot.GCS_COMPONENT,
                         tlog_path=network_tlog(tlog_path, network),
                         signing_key=config.signing_key,
+                        tlog_append=append,
                     )
                 )
             except OSError as exc:  # the port is taken, the address not ours, the host unknown
