@@ -215,6 +215,13 @@ def read_records(run_dir: str | Path) -> RunRecords:
     scenario = load_run_scenario(folder)
     summary = _read_json(folder / SUMMARY_NAME)
     serve = _read_json(folder / SERVE_NAME)
+    partial = summary.get("incomplete") if isinstance(summary, dict) else None
+    if partial is not None:
+        raise CheckError(
+            f"{folder}: the mission is incomplete (its ground station stopped with "
+            f"{partial.get('recorded_steps')} of {partial.get('steps')} steps recorded): "
+            "resume it (gcs serve --resume RUN_DIR), then check it"
+        )
     try:
         return RunRecords(
             folder=folder,

@@ -216,6 +216,7 @@ def add_parser(sub: Any) -> None:
 
 def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfig:
     """The ServeConfig the options describe (raises UsageError)."""
+    _defaults(args)
     listen = args.listen or (SPAWN_LISTEN if args.spawn else DEFAULT_LISTEN)
     try:
         spec = parse_connection(listen)
@@ -292,6 +293,7 @@ def takeoff_of(args: argparse.Namespace) -> Takeoff:
 
 def scenario_args(args: argparse.Namespace) -> list[str]:
     """The scenario options again, for `vehicles spawn` (it must load the same scenario)."""
+    _defaults(args)
     out = [
         "--scenario",
         str(Path(args.scenario).resolve()) if _is_path(args.scenario) else args.scenario,

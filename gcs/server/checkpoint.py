@@ -146,9 +146,7 @@ class Header:
         except ScenarioError as exc:
             raise CheckpointError(f"{where}: its scenario: {exc}") from None
         except (KeyError, TypeError, ValueError) as exc:
-            raise CheckpointError(
-                f"{where}: the header lacks a field or has a bad one ({exc})"
-            ) from None
+            raise CheckpointError(f"{where}: a bad header ({type(exc).__name__}: {exc})") from None
         if scenario_hash(scenario) != data.get("scenario_hash"):
             raise CheckpointError(f"{where}: the scenario does not match its hash (edited?)")
         return header

@@ -1,0 +1,153 @@
+"""A ground station killed (SIGKILL) mid-mission is resumed and the mission is the one it was.
+
+Real processes on real UDP: `vehicles spawn` (four `vehicles run` processes)
+and `gcs serve --listen` on a loopback port. The ground station is killed once
+its checkpoint holds a fifth of the mission (a count of journal lines, not a
+timer); the vehicles hold their state (their GCS failsafe loiters them, the
+long stage is a minute away); `gcs serve --resume RUN_DIR` on the same port
+finds them, continues at the last checkpoint, and prints the `--json` of
+`gcs simulate` for the same scenario and seed. The folder is then a whole run
+that `gcs check` recomputes from the one, continued, mission.tlog.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from tools import free_udp_port, gcs_command
+
+from gcs.server.checkpoint import CHECKPOINT_NAME
+from gcs.server.spawn import vehicles_executable
+
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(180)]
+
+UAVS = 4
+STEPS = 150
+SEED = 7
+# without CS_ACT the cloud server assigns from step 0: DO_REPOSITIONs in flight at the kill
+SCENARIO = [
+    "--scenario",
+    "paper",
+    "--uavs",
+    str(UAVS),
+    "--steps",
+    str(STEPS),
+    "--set",
+    "cs.use_activation=false",
+]
+KILL_AT_TICK = STEPS // 5
+
+
+def lines_of(path: Path) -> int:
+    try:
+        return path.read_bytes().count(b"\n")
+    except FileNotFoundError:
+        return 0
+
+
+def test_a_killed_ground_station_resumes_the_same_mission(tmp_path: Path) -> None:
+    port = free_udp_port()
+    run = tmp_path / "run"
+    simulated = subprocess.run(
+        [*gcs_command(), "simulate", *SCENARIO, "--seed", str(SEED), "--json"],
+        capture_output=True,
+        check=True,
+        timeout=60,
+    ).stdout
+    with (tmp_path / "vehicles.log").open("wb") as log:
+        vehicles = subprocess.Popen(
+            [
+                *vehicles_executable(),
+                "spawn",
+                "-n",
+                str(UAVS),
+                *SCENARIO,
+                "--gcs",
+                f"udpout:127.0.0.1:{port}",
+                "--log-level",
+                "warning",
+            ],
+            stdout=log,
+            stderr=log,
+            start_new_session=True,
+        )
+    try:
+        err_path = tmp_path / "gcs.err"
+        with err_path.open("wb") as err:
+            gcs = subprocess.Popen(
+                [
+                    *gcs_command(),
+                    "serve",
+                    "--listen",
+                    f"udpin:127.0.0.1:{port}",
+                    *SCENARIO,
+                    "--seed",
+                    str(SEED),
+                    "--expect",
+                    str(UAVS),
+                    "--no-takeoff",
+                    "--out",
+                    str(run),
+                    "--json",
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=err,
+            )
+        journal = run / CHECKPOINT_NAME
+        deadline = time.monotonic() + 120
+        while lines_of(journal) < 1 + KILL_AT_TICK:  # the header, then ticks 0..
+            assert gcs.poll() is None, f"gcs serve ended early:\n{err_path.read_text()}"
+            assert time.monotonic() < deadline, f"no tick {KILL_AT_TICK}:\n{err_path.read_text()}"
+            time.sleep(0.005)
+        gcs.send_signal(signal.SIGKILL)
+        gcs.wait(timeout=10)
+        assert "flying 150 step(s) in lockstep" in err_path.read_text()
+
+        # what the crash left is readable, and says it is incomplete
+        partial = json.loads((run / "summary.json").read_text())
+        assert 1 <= partial["incomplete"]["recorded_steps"] < STEPS + 1
+        check = subprocess.run(
+            [*gcs_command(), "check", str(run)], capture_output=True, text=True, timeout=60
+        )
+        assert check.returncode == 2 and "the mission is incomplete" in check.stderr
+
+        resumed = subprocess.run(
+            [*gcs_command(), "serve", "--resume", str(run), "--json"],
+            capture_output=True,
+            timeout=120,
+        )
+        assert resumed.returncode == 0, resumed.stderr.decode()
+        assert resumed.stdout == simulated
+        said = resumed.stderr.decode()
+        (tick,) = [
+            json.loads(x)["resumed"] for x in journal.read_text().splitlines() if "resumed" in x
+        ]
+        assert tick >= KILL_AT_TICK - 1
+        assert f"resuming at step {tick} of {STEPS} in lockstep with {UAVS} vehicle(s)" in said
+        assert "leaves the mission" not in said
+
+        serve = json.loads((run / "serve.json").read_text())
+        assert serve["resumed_at"] == [tick] and serve["dropouts"] == []
+        assert "incomplete" not in json.loads((run / "summary.json").read_text())
+        check = subprocess.run(
+            [*gcs_command(), "check", str(run)], capture_output=True, text=True, timeout=60
+        )
+        assert check.returncode == 0, check.stdout + check.stderr
+        again = subprocess.run(
+            [*gcs_command(), "serve", "--resume", str(run)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert again.returncode == 2 and "the mission is complete" in again.stderr
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(vehicles.pid, signal.SIGTERM)
+        vehicles.wait(timeout=10)
