@@ -185,8 +185,15 @@ class RunRecords:
     """Planner flown."""
     seed: int
     """The run's seed."""
-    dropouts: dict[int, int]
-    """UAV -> first step it was out of the mission."""
+    dropouts: dict[int, list[tuple[int, int | None]]]
+    """UAV -> each exit from the mission: (first step out, first step back or None)."""
+
+    def out_from(self, uav: int, step: int) -> int | None:
+        """The first step of the exit of `uav` that `step` is in (None: it was in)."""
+        for out, back in self.dropouts.get(uav, []):
+            if out <= step and (back is None or step < back):
+                return out
+        return None
 
 
 @dataclass(kw_only=True)
@@ -231,10 +238,21 @@ def read_records(run_dir: str | Path) -> RunRecords:
             mission_id=int(serve["mission_id"]),
             planner=str(summary["planner"]),
             seed=int(summary["seed"]),
-            dropouts={int(d["uav"]): int(d["step"]) for d in serve["dropouts"]},
+            dropouts=_exits(serve["dropouts"]),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckError(f"{folder}: serve.json or summary.json lacks a field ({exc})") from None
+
+
+def _exits(rows: list[dict[str, Any]]) -> dict[int, list[tuple[int, int | None]]]:
+    """serve.json's dropouts by UAV, a rejoined one's exit ending at its `back`."""
+    out: dict[int, list[tuple[int, int | None]]] = {}
+    for d in rows:
+        back = d.get("back")
+        out.setdefault(int(d["uav"]), []).append(
+            (int(d["step"]), None if back is None else int(back))
+        )
+    return out
 
 
 def rebuild_run(run: str | Path | RunRecords, on_step: StepHook | None = None) -> Rebuilt:
@@ -244,7 +262,7 @@ def rebuild_run(run: str | Path | RunRecords, on_step: StepHook | None = None) -
     a live observer would.
     """
     rec = run if isinstance(run, RunRecords) else read_records(run)
-    folder, scenario, mission_id, dropouts = rec.folder, rec.scenario, rec.mission_id, rec.dropouts
+    folder, scenario, mission_id = rec.folder, rec.scenario, rec.mission_id
     n = scenario.uavs.count
     geo = scenario_geo(scenario)
     messages = list(_messages(folder / TLOG_NAME))
@@ -289,7 +307,7 @@ def rebuild_run(run: str | Path | RunRecords, on_step: StepHook | None = None) -
         rows = []
         for u in range(n):
             sysid = keys[u]
-            out = dropouts.get(u)
+            out = rec.out_from(u, k)
             own = collector.reports[sysid].status if collector.complete(sysid) else None
             if out is not None and (out < k or (out == k and (own is None or own.alive))):
                 row = _out_of_mission(last[u])  # left before this step's report counted

@@ -510,6 +510,8 @@ def run(args: argparse.Namespace) -> int:
     except LinkOpenError as exc:
         flag = "--connect" if config.connect is not None else "--listen"
         fail_usage(f"{flag} {exc.connection}: {exc.reason}")
+    except CheckpointError as exc:  # it does not replay (before any port was opened)
+        fail_usage(f"--resume: {exc}")
     except MissionError as exc:
         if line is not None:
             line.clear()

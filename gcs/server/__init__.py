@@ -11,6 +11,7 @@ Never imports `vehicles`: it must work with aircraft it did not write.
 - `sequence`: discovery, announcement, priors, mode, arm, take-off;
 - `collect`, `relay`: a step's reports in, its relays and tick out;
 - `lockstep`, `realtime`: the two clocks;
+- `checkpoint`: lockstep's journal before every tick, and the state a resume replays;
 - `serve`: all of it for one mission; `records`, `progress`, `spawn`, `summary`:
   what the command line adds.
 """

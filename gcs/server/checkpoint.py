@@ -502,7 +502,12 @@ def replay(
     journal of another code, or edited)."""
     for line in checkpoint.lines[1:]:
         step = line.tick - 1
-        got = record_step(step, StepReports.of(list(line.reports)))
+        try:
+            got = record_step(step, StepReports.of(list(line.reports)))
+        except (IndexError, ValueError) as exc:  # a cell outside the area, say
+            raise CheckpointError(
+                f"{checkpoint.path}: corrupt (step {step} does not record: {exc})"
+            ) from None
         if tuple(got) != line.assignments:
             raise CheckpointError(
                 f"{checkpoint.path}: step {step} recorded again gives other assignments than "
@@ -523,7 +528,9 @@ def restore_flight(checkpoint: Checkpoint, flight: Flight) -> Restored:
     f.check.counts.update(last.refused_reports)
     f.next_step = last.tick
     f.started = True
+    # what a UAV that may still come back needs, and one re-admitted at this tick
     needed = [d.step - 1 for d in f.roster.returnable()]
+    needed += [d.step - 1 for d in last.past if d.back == last.tick]
     first = min(needed, default=last.tick - 1)
     for line in checkpoint.lines[1:]:
         relays = line.relays_of_step()

@@ -42,6 +42,7 @@ from protocol.messages import MissionStart, PrivateMessage, TargetPrior
 from protocol.networks import SwarmLayout
 from protocol.peerlog import escape
 from protocol.states import PLANNER_NAMES, AssignmentState, Planner
+from scenarios.failures import OutageSchedule
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 from scenarios.priors import scenario_priors
@@ -170,6 +171,8 @@ class Flight:
         """The relays of past steps a returning vehicle needs."""
         self.rejoin_bundles: dict[int, list[PrivateMessage]] = {}
         """Vehicle key -> the HLAPF_REJOIN bundle of a vehicle re-admitted at this step."""
+        self.outages = OutageSchedule.of(s)
+        """The scenario's outages: who is out, and back, from which step."""
         self.geo = scenario_geo(s)
         self.roster = Roster(s.uavs.count, plan.first_sysid, plan.network_size)
         self.log = MissionLog(s, plan.planner, plan.seed)
@@ -268,9 +271,19 @@ class Flight:
         station): it is back (`back`)."""
         uav = self.roster.uav(sysid)
         if uav is not None and self.started and self.roster.may_return(uav):
-            self.back(sysid)
+            if not self._in_outage(uav):  # a scenario outage ends at its step, not when heard
+                self.back(sysid)
             return
         self._stays_out(sysid, "arrived after the mission started")
+
+    def outage_sysids(self) -> list[int]:
+        """Keys of the UAVs out by the scenario's outage now (they come back at its end)."""
+        return [self.roster.sysid(u) for u in range(self.roster.uav_count) if self._in_outage(u)]
+
+    def _in_outage(self, uav: int) -> bool:
+        """UAV `uav` is out by the scenario's outage (`outages:`), not by its link."""
+        out = self.roster.dropout(uav)
+        return out is not None and uav in self.outages.out.get(out.step, [])
 
     def back(self, sysid: int) -> None:
         """A vehicle that left the mission as lost speaks again: re-admitted at the next step

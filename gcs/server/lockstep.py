@@ -40,7 +40,7 @@ from gcs.server.waiting import wait_event
 from protocol import ardupilot, codec
 from protocol.command import CommandLong, CommandOutcome, CommandRequest
 from protocol.messages import PrivateMessage
-from scenarios.failures import OutageSchedule, failure_schedule
+from scenarios.failures import failure_schedule
 
 _log = logging.getLogger("gcs.server")
 
@@ -77,7 +77,7 @@ class Lockstep:
         if resume is not None:
             self.pacer.bundles = resume.line.resends
             self.pacer.recent_s.extend(resume.line.recent_s)
-        self.outages = OutageSchedule.of(plan.scenario)
+        self.outages = flight.outages
         """The scenario's outages: who is out, and back, from which step."""
 
     async def run(self) -> None:

@@ -83,23 +83,25 @@ async def discover(station: Station, flight: Flight, *, expect: int, timeout_s: 
 
 
 async def rediscover(station: Station, flight: Flight, *, step: int, timeout_s: float) -> None:
-    """A resumed mission (`gcs.server.checkpoint`): wait for the vehicles still in it.
+    """A resumed mission (`gcs.server.checkpoint`): wait for the vehicles still in it, and
+    for those out by the scenario's outage (alive, they come back at its end).
 
-    Those not heard within `timeout_s` are out as lost from `step`, the step
-    resumed at; with none left, NoVehicleLeftError. A vehicle that left as
-    lost and is heard now comes back as any returning one does
-    (`Flight.arrived`).
+    Those in it not heard within `timeout_s` are out as lost from `step`, the
+    step resumed at; with none left, NoVehicleLeftError. A vehicle that left
+    as lost and is heard now comes back as any returning one does
+    (`Flight.arrived`); it is not waited for.
     """
     clock = station.clock
     fleet = station.fleet
     deadline = clock() + timeout_s
-    wanted = flight.active_sysids()
+    active = flight.active_sysids()
+    wanted = [*active, *flight.outage_sysids()]
     while True:
         present = [s for s in wanted if s in fleet and fleet[s].connected]
         if len(present) == len(wanted) or clock() >= deadline:
             break
         await _wait(station.changed, deadline, clock)
-    for sysid in wanted:
+    for sysid in active:
         if sysid not in present:
             drop_vehicle(
                 flight,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Awaitable, Callable, Coroutine, Sequence
+from collections.abc import Awaitable, Callable, Coroutine, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, TypeVar
@@ -134,6 +134,11 @@ async def serve(
     if resume is not None and config.realtime:
         raise ValueError("resume: lockstep only")
     layout = plan.layout
+    flight = Flight(plan, rejoin=config.rejoin)
+    # a checkpoint that does not replay is refused before anything is opened
+    restored = None if resume is None else restore_flight(resume, flight)
+    if restored is not None:
+        expect = len(flight.active_sysids())
     links = await _open_links(config, layout.networks, tlog_path, append=resume is not None)
     link = links[0]
     journal: Journal | None = None
@@ -155,8 +160,6 @@ async def serve(
             "" if key is None else f"; signing, key {key.fingerprint}",
         )
         station = Station(links, config)
-        flight = Flight(plan, rejoin=config.rejoin)
-        restored = None if resume is None else restore_flight(resume, flight)
         station.listener = flight
         if on_station is not None:
             on_station(station, flight)
@@ -193,28 +196,35 @@ async def serve(
             else Lockstep(station, flight, observers, journal=journal, resume=restored)
         )
 
-        def so_far() -> ServeOutcome:
+        truth: list[Any] = []
+
+        def mission_s() -> float:
             done = times.get("done")
             ticking = times.get("ticking", time.perf_counter())
-            mission_s = before_s + (time.perf_counter() if done is None else done) - ticking
-            truth_km = target_tracks(scenario, draw_motion(scenario, seed))
+            return before_s + (time.perf_counter() if done is None else done) - ticking
+
+        def signing_stats() -> SigningStats | None:
+            if link.signing is None:
+                return None
+            return _summed(SigningStats, [x.signing.stats for x in links if x.signing is not None])
+
+        def so_far() -> ServeOutcome:
+            if not truth:  # the true tracks, for the plots only: drawn once
+                truth.append(target_tracks(scenario, draw_motion(scenario, seed)))
+            ticking = times.get("ticking", time.perf_counter())
             return ServeOutcome(
-                result=flight.log.result(truth_km, mission_s),
+                result=flight.log.result(truth[0], mission_s()),
                 mission_id=plan.mission_id,
                 dropouts=flight.roster.dropouts,
                 vehicles={s: station.fleet[s].address for s in station.fleet.sysids},
                 link_stats=_summed(LinkStats, [x.stats for x in links]),
                 station_stats=station.stats,
                 setup_s=ticking - opened,
-                mission_s=mission_s,
+                mission_s=mission_s(),
                 late_reports=dict(driver.late) if isinstance(driver, Realtime) else {},
                 resends=driver.pacer.bundles,
                 realtime=isinstance(driver, Realtime),
-                signing_stats=None
-                if link.signing is None
-                else _summed(
-                    SigningStats, [x.signing.stats for x in links if x.signing is not None]
-                ),
+                signing_stats=signing_stats(),
                 refused_reports=dict(sorted(flight.check.counts.items())),
                 recorded_steps=flight.next_step,
                 complete=flight.next_step > scenario.steps,
@@ -226,8 +236,14 @@ async def serve(
             flushed = [-RECORDS_PERIOD_S]  # the first recorded step is written at once
 
             def facts() -> tuple[dict[str, int], float]:
-                outcome = so_far()
-                return refused_counts(outcome), outcome.mission_s
+                refused = refusals(
+                    _summed(LinkStats, [x.stats for x in links]),
+                    station.stats,
+                    signing_stats(),
+                    flight.check.counts,
+                    prior,
+                )
+                return refused, mission_s()
 
             def checkpointed(step: int) -> None:
                 now = time.perf_counter()
@@ -290,20 +306,36 @@ def refused_counts(outcome: ServeOutcome) -> dict[str, int]:
     Packets of system ids not registered yet (`station.unregistered_packets`) and
     late packets of earlier steps are part of every run and are not in here.
     """
-    signing = outcome.signing_stats
+    return refusals(
+        outcome.link_stats,
+        outcome.station_stats,
+        outcome.signing_stats,
+        outcome.refused_reports,
+        outcome.prior_refused,
+    )
+
+
+def refusals(
+    link: LinkStats,
+    station: StationStats,
+    signing: SigningStats | None,
+    reports: Mapping[str, int],
+    prior: Mapping[str, int],
+) -> dict[str, int]:
+    """`refused_counts` from the counters themselves."""
     counts = {
-        "malformed_datagrams": outcome.link_stats.malformed_datagrams,
-        "duplicate_sysid_packets": outcome.station_stats.refused_packets,
-        "bad_private_messages": outcome.station_stats.bad_private,
+        "malformed_datagrams": link.malformed_datagrams,
+        "duplicate_sysid_packets": station.refused_packets,
+        "bad_private_messages": station.bad_private,
         "unsigned_packets": 0 if signing is None else signing.unsigned_in,
         "bad_signature_packets": 0 if signing is None else signing.bad_signature_in,
         "replayed_packets": 0 if signing is None else signing.replayed_in,
         "stale_stream_packets": 0 if signing is None else signing.stale_stream_in,
     }
-    for kind, n in outcome.prior_refused.items():
+    for kind, n in prior.items():
         if not kind.startswith("report_"):  # the report counts are the flight's, restored
             counts[kind] = counts.get(kind, 0) + n
-    for reason, n in sorted(outcome.refused_reports.items()):
+    for reason, n in sorted(reports.items()):
         counts[f"report_{reason}"] = n
     return counts
 

@@ -2,12 +2,13 @@
 
 Real processes on real UDP: `vehicles spawn` (four `vehicles run` processes)
 and `gcs serve --listen` on a loopback port. The ground station is killed once
-its checkpoint holds a fifth of the mission (a count of journal lines, not a
-timer); the vehicles hold their state (their GCS failsafe loiters them, the
-long stage is a minute away); `gcs serve --resume RUN_DIR` on the same port
-finds them, continues at the last checkpoint, and prints the `--json` of
-`gcs simulate` for the same scenario and seed. The folder is then a whole run
-that `gcs check` recomputes from the one, continued, mission.tlog.
+its journal reaches tick 30 of 150 (a count of its lines, not a timer), once
+with a scenario outage under way at the kill; the vehicles hold their state
+(their GCS failsafe loiters them, the long stage is a minute away);
+`gcs serve --resume RUN_DIR` on the same port finds them, continues at the
+last checkpoint, and prints the `--json` of `gcs simulate` for the same
+scenario and seed. The folder is then a whole run that `gcs check`
+recomputes from the one, continued, mission.tlog.
 """
 
 from __future__ import annotations
@@ -42,7 +43,11 @@ SCENARIO = [
     "--set",
     "cs.use_activation=false",
 ]
-KILL_AT_TICK = STEPS // 5
+KILL_AT_TICK = 30
+OUTAGE = ["--outage", "2@20:35"]
+"""UAV 2 out of the mission from step 20 to 34 (a lost link, as the ground station flies it):
+killed at tick 30, the resumed ground station holds its exit, the relays it will need, and
+re-admits it at 35, not when it hears it."""
 
 
 def lines_of(path: Path) -> int:
@@ -52,11 +57,16 @@ def lines_of(path: Path) -> int:
         return 0
 
 
-def test_a_killed_ground_station_resumes_the_same_mission(tmp_path: Path) -> None:
+@pytest.mark.parametrize("outage", [[], OUTAGE], ids=["plain", "outage"])
+def test_a_killed_ground_station_resumes_the_same_mission(
+    tmp_path: Path, outage: list[str]
+) -> None:
+    """The brief's test: kill on the journal's progress, resume, compare with simulate."""
+    scenario = [*SCENARIO, *outage]
     port = free_udp_port()
     run = tmp_path / "run"
     simulated = subprocess.run(
-        [*gcs_command(), "simulate", *SCENARIO, "--seed", str(SEED), "--json"],
+        [*gcs_command(), "simulate", *scenario, "--seed", str(SEED), "--json"],
         capture_output=True,
         check=True,
         timeout=60,
@@ -68,7 +78,7 @@ def test_a_killed_ground_station_resumes_the_same_mission(tmp_path: Path) -> Non
                 "spawn",
                 "-n",
                 str(UAVS),
-                *SCENARIO,
+                *scenario,
                 "--gcs",
                 f"udpout:127.0.0.1:{port}",
                 "--log-level",
@@ -87,7 +97,7 @@ def test_a_killed_ground_station_resumes_the_same_mission(tmp_path: Path) -> Non
                     "serve",
                     "--listen",
                     f"udpin:127.0.0.1:{port}",
-                    *SCENARIO,
+                    *scenario,
                     "--seed",
                     str(SEED),
                     "--expect",
@@ -130,11 +140,14 @@ def test_a_killed_ground_station_resumes_the_same_mission(tmp_path: Path) -> Non
             json.loads(x)["resumed"] for x in journal.read_text().splitlines() if "resumed" in x
         ]
         assert tick >= KILL_AT_TICK - 1
-        assert f"resuming at step {tick} of {STEPS} in lockstep with {UAVS} vehicle(s)" in said
-        assert "leaves the mission" not in said
+        flying = UAVS - 1 if outage and 20 <= tick < 35 else UAVS
+        assert f"resuming at step {tick} of {STEPS} in lockstep with {flying} vehicle(s)" in said
 
         serve = json.loads((run / "serve.json").read_text())
-        assert serve["resumed_at"] == [tick] and serve["dropouts"] == []
+        assert serve["resumed_at"] == [tick]
+        assert [(d["uav"], d["step"], d["back"]) for d in serve["dropouts"]] == (
+            [(2, 20, 35)] if outage else []
+        )
         assert "incomplete" not in json.loads((run / "summary.json").read_text())
         check = subprocess.run(
             [*gcs_command(), "check", str(run)], capture_output=True, text=True, timeout=60

@@ -21,7 +21,7 @@ from gcs.server.checkpoint import (
     restore_flight,
 )
 from gcs.server.flight import Flight, MissionPlan
-from gcs.server.roster import DropReason, Dropout
+from gcs.server.roster import Dropout, DropReason
 from gcs.sim import simulate
 from protocol.messages import SwarmState, TargetDetection, ThreatDetection, swarm_states
 from scenarios import load_scenario
@@ -186,6 +186,30 @@ def test_the_roster_and_the_held_relays_come_back(tmp_path: Path, scenario: Scen
     assert flight.roster.may_return(1) and not flight.roster.may_return(2)
     # UAV 1, out from step 9, needs the relays of steps 8.. to come back
     assert flight.history.steps == [8, 9, 10, 11]
+
+
+def test_a_vehicle_readmitted_at_the_resumed_tick_gets_its_rejoin_bundle(
+    tmp_path: Path, scenario: Scenario
+) -> None:
+    """UAV 1, out from step 5, re-admitted at tick 9 as the ground station died: the resumed
+    one sends it the same HLAPF_REJOIN bundle, relays of steps 4..8 and all."""
+    lines, _ = simulated_lines(scenario, 9)
+    came = Dropout(uav=1, sysid=2, step=5, reason=DropReason.LOST, back=9)
+    last = StepLine(
+        tick=9,
+        reports=lines[9].reports,
+        assignments=lines[9].assignments,
+        relays=lines[9].relays,
+        past=(came,),
+        rejoining=(2,),
+    )
+    written(tmp_path, header(scenario), [*lines[:9], last])
+    flight = Flight(MissionPlan.make(scenario, "hl-apf", SEED, mission_id=1234))
+    restore_flight(load(tmp_path), flight)
+    bundle = flight.rejoin_bundles[2]
+    want = flight.history.bundle(mission_id=1234, step=9, out_step=5, last=flight.last[1], key=2)
+    assert bundle == want and len(bundle) > 5
+    assert [m.step for m in bundle if isinstance(m, SwarmState)] == [4, 5, 6, 7, 8]
 
 
 def test_a_replay_that_assigns_otherwise_is_refused(tmp_path: Path, scenario: Scenario) -> None:
