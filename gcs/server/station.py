@@ -215,6 +215,9 @@ class Station:
             )
         if verdict in (Heard.NEW, Heard.MOVED):
             _log.info("%s heard at %s:%d", key_name(sysid), *received.addr)
+            # our HEARTBEAT at once, not up to a period later: its GCS failsafe is armed from
+            # now on (it tracks us from our first HEARTBEAT, as ArduPilot does)
+            self.links[network].send(ardupilot.gcs_heartbeat(), received.addr)
             self.changed.set()
             if self.listener is not None:
                 self.listener.arrived(sysid)

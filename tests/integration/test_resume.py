@@ -4,7 +4,8 @@ Real processes on real UDP: `vehicles spawn` (four `vehicles run` processes)
 and `gcs serve --listen` on a loopback port. The ground station is killed once
 its journal reaches tick 30 of 150 (a count of its lines, not a timer), once
 with a scenario outage under way at the kill; the vehicles hold their state
-(their GCS failsafe loiters them, the long stage is a minute away);
+(the plain case resumes after their GCS failsafe loitered them, 5 s; the long
+stage, which gives the mission up, is a minute away);
 `gcs serve --resume RUN_DIR` on the same port finds them, continues at the
 last checkpoint, and prints the `--json` of `gcs simulate` for the same
 scenario and seed. The folder is then a whole run that `gcs check`
@@ -26,6 +27,8 @@ from tools import free_udp_port, gcs_command
 
 from gcs.server.checkpoint import CHECKPOINT_NAME
 from gcs.server.spawn import vehicles_executable
+from protocol import codec
+from protocol.tlog import read_tlog
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(180)]
 
@@ -44,10 +47,23 @@ SCENARIO = [
     "cs.use_activation=false",
 ]
 KILL_AT_TICK = 30
+SHORT_FAILSAFE_S = 5.0
+"""FS_SHORT_TIMEOUT of the vehicles (docs/vehicles.md): silent this long, they loiter."""
 OUTAGE = ["--outage", "2@20:35"]
 """UAV 2 out of the mission from step 20 to 34 (a lost link, as the ground station flies it):
 killed at tick 30, the resumed ground station holds its exit, the relays it will need, and
 re-admits it at 35, not when it hears it."""
+
+
+def cleared(tlog: Path) -> set[int]:
+    """System ids whose GCS short failsafe cleared, from the STATUSTEXTs in the log."""
+    mav = codec.make_mavlink(0, 0)
+    out = set()
+    for record in read_tlog(tlog):
+        for msg in mav.parse_buffer(record.packet) or []:
+            if msg.get_type() == "STATUSTEXT" and msg.text.startswith("GCS Short Failsafe Cleared"):
+                out.add(msg.get_srcSystem())
+    return out
 
 
 def lines_of(path: Path) -> int:
@@ -117,6 +133,7 @@ def test_a_killed_ground_station_resumes_the_same_mission(
             assert time.monotonic() < deadline, f"no tick {KILL_AT_TICK}:\n{err_path.read_text()}"
             time.sleep(0.005)
         gcs.send_signal(signal.SIGKILL)
+        killed = time.monotonic()
         gcs.wait(timeout=10)
         assert "flying 150 step(s) in lockstep" in err_path.read_text()
 
@@ -127,6 +144,8 @@ def test_a_killed_ground_station_resumes_the_same_mission(
             [*gcs_command(), "check", str(run)], capture_output=True, text=True, timeout=60
         )
         assert check.returncode == 2 and "the mission is incomplete" in check.stderr
+        if not outage:  # away past FS_SHORT_TIMEOUT (5 s): the vehicles loiter, and hold on
+            time.sleep(max(0.0, killed + SHORT_FAILSAFE_S + 1.0 - time.monotonic()))
 
         resumed = subprocess.run(
             [*gcs_command(), "serve", "--resume", str(run), "--json"],
@@ -140,6 +159,9 @@ def test_a_killed_ground_station_resumes_the_same_mission(
             json.loads(x)["resumed"] for x in journal.read_text().splitlines() if "resumed" in x
         ]
         assert tick >= KILL_AT_TICK - 1
+        if not outage:  # each loitered and got its mode back (in the log: a text may come
+            # before its HEARTBEAT registers it, and the station drops it then)
+            assert cleared(run / "mission.tlog") == set(range(1, UAVS + 1))
         flying = UAVS - 1 if outage and 20 <= tick < 35 else UAVS
         assert f"resuming at step {tick} of {STEPS} in lockstep with {flying} vehicle(s)" in said
 
