@@ -49,6 +49,7 @@ from typing import Any
 from gcs.cs import Assignment
 from gcs.mission import Sighting, StepReport, StepReports, ThreatSighting
 from gcs.server.flight import Flight
+from gcs.server.rejoin import rejoins_first
 from gcs.server.relay import Relays
 from gcs.server.roster import Dropout, DropReason
 from protocol import ardupilot, codec, encoding
@@ -551,4 +552,5 @@ def restore_flight(checkpoint: Checkpoint, flight: Flight) -> Restored:
         if bundle is None:
             raise CheckpointError(f"{checkpoint.path}: corrupt (relays of a rejoin missing)")
         f.rejoin_bundles[key] = bundle
+    f.rejoin_bundles.update(rejoins_first(f.rejoin_bundles))
     return Restored(step=last.tick, relays=last.relays_of_step(), line=last)

@@ -155,6 +155,7 @@ def relay_step(station: Station, flight: Flight, relays: Relays, admitted: Seque
         relays = replace(relays, states=tuple(_alive_again(s, admitted) for s in relays.states))
     f.history.add(relays)
     step = relays.step + 1
+    bundles = {}
     for uav in admitted:
         key = f.roster.sysid(uav)
         came = next(d for d in reversed(f.roster.dropouts) if d.uav == uav and d.back == step)
@@ -166,11 +167,28 @@ def relay_step(station: Station, flight: Flight, relays: Relays, admitted: Seque
             key=key,
         )
         assert bundle is not None, "admit checked that the relays were held"
+        bundles[key] = bundle
+    for key, bundle in rejoins_first(bundles).items():
         f.rejoin_bundles[key] = bundle
         station.send_bundle([key], bundle)
     needed = [d.step - 1 for d in f.roster.returnable()]
     f.history.forget_before(min(needed, default=relays.step))
     return relays
+
+
+def rejoins_first(bundles: dict[int, list[PrivateMessage]]) -> dict[int, list[PrivateMessage]]:
+    """The HLAPF_REJOIN bundles of one step, each led by the REJOIN of every vehicle
+    re-admitted at that step.
+
+    The vehicles of one process (a squadron) take one socket's datagrams in
+    order: the last tick of the first bundle would run the step before the
+    second bundle's REJOIN came, its UAV still where the process had left it
+    and with its old assignment. With every REJOIN first, whichever bundle is
+    taken first re-admits them all (a process ignores the REJOIN of a vehicle
+    it does not fly, and takes a repeated one as a no-op).
+    """
+    heads = [bundle[0] for _, bundle in sorted(bundles.items())]
+    return {key: [*heads, *bundle[1:]] for key, bundle in bundles.items()}
 
 
 def _alive_again(state: SwarmState, uavs: Sequence[int]) -> SwarmState:

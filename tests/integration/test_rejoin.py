@@ -35,16 +35,7 @@ SCENARIO = ["--scenario", "paper", "--uavs", str(UAVS), "--steps", "1500", "--se
 LINK_TIMEOUT_S = 1.0
 
 
-SQUADRON_FLAKE = (
-    "issue 16: a squadron's rejoin diverged from gcs simulate --outage in 1 of 2 CI clone runs "
-    "(found_at_step and releases differ); skipped until the race is found"
-)
-
-
-@pytest.fixture(
-    params=[1, pytest.param(2, marks=pytest.mark.skip(reason=SQUADRON_FLAKE))],
-    ids=["alone", "squadron"],
-)
+@pytest.fixture(params=[1, 2], ids=["alone", "squadron"])
 def vehicles(
     tmp_path: Path, request: pytest.FixtureRequest
 ) -> Iterator[tuple[int, dict[int, subprocess.Popen[bytes]]]]:

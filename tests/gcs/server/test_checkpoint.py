@@ -208,7 +208,7 @@ def test_a_vehicle_readmitted_at_the_resumed_tick_gets_its_rejoin_bundle(
     restore_flight(load(tmp_path), flight)
     bundle = flight.rejoin_bundles[2]
     want = flight.history.bundle(mission_id=1234, step=9, out_step=5, last=flight.last[1], key=2)
-    assert bundle == want and len(bundle) > 5
+    assert want is not None and bundle == want and len(bundle) > 5
     assert [m.step for m in bundle if isinstance(m, SwarmState)] == [4, 5, 6, 7, 8]
 
 
