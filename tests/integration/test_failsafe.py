@@ -21,6 +21,7 @@ from pathlib import Path
 import pytest
 from tools import free_udp_port, gcs_command
 
+from gcs.server.checkpoint import CHECKPOINT_NAME
 from gcs.server.spawn import vehicles_executable
 from protocol import codec
 from protocol.ardupilot import PlaneMode
@@ -35,6 +36,8 @@ UAVS = 3
 SHORT_S = 2.0
 LONG_S = 7.0
 SCENARIO = ["--scenario", "paper", "--uavs", str(UAVS), "--steps", "100000"]
+TICKS_BEFORE_KILL = 10
+"""Steps flown before the ground station is killed (the aircraft have left home)."""
 
 
 @pytest.fixture
@@ -141,11 +144,14 @@ def test_vehicles_loiter_then_return_home_when_the_ground_station_dies(
         start_new_session=True,
     )
     try:
+        # set-up, then steps until the aircraft have left their start cells: ten ticks in
+        # the checkpoint journal (a count of steps, not a timer: at a load of 24 on two
+        # cores, 3 s after discovery the aircraft were still at home)
+        journal = tmp_path / "run" / CHECKPOINT_NAME
         deadline = time.monotonic() + 60
-        while f"{UAVS} vehicle(s) present" not in (tmp_path / "gcs.err").read_text():
+        while not journal.exists() or journal.read_bytes().count(b"\n") < 1 + TICKS_BEFORE_KILL:
             assert time.monotonic() < deadline and gcs.poll() is None
-            time.sleep(0.05)
-        time.sleep(3.0)  # set-up, then steps: the aircraft leave their start cells
+            time.sleep(0.01)
     finally:
         os.killpg(gcs.pid, signal.SIGKILL)
         gcs.wait(timeout=10)
