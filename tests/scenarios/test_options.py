@@ -23,7 +23,7 @@ ARGV = ["--uavs", "4", "--steps", "9", "--set", "iapf.k_att=8", "--fail", "1@3"]
 
 
 def test_gcs_and_vehicles_load_the_same_scenario_from_the_same_options() -> None:
-    served = gcs_parser().parse_args(["serve", *ARGV, "--outage", "0@2:5"])
+    served = gcs_parser().parse_args(["simulate", *ARGV, "--outage", "0@2:5"])
     flown = vehicles_cli.build_parser().parse_args(
         ["run", "--sysid", "1", "--gcs", "udpout:127.0.0.1:9", *ARGV, "--outage", "0@2:5"]
     )
