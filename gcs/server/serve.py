@@ -17,6 +17,8 @@ from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
+
 from gcs.result import RunResult
 from gcs.server import sequence, takeoff
 from gcs.server.checkpoint import Checkpoint, Header, Journal, restore_flight
@@ -196,8 +198,6 @@ async def serve(
             else Lockstep(station, flight, observers, journal=journal, resume=restored)
         )
 
-        truth: list[Any] = []
-
         def mission_s() -> float:
             done = times.get("done")
             ticking = times.get("ticking", time.perf_counter())
@@ -208,12 +208,15 @@ async def serve(
                 return None
             return _summed(SigningStats, [x.signing.stats for x in links if x.signing is not None])
 
-        def so_far() -> ServeOutcome:
-            if not truth:  # the true tracks, for the plots only: drawn once
-                truth.append(target_tracks(scenario, draw_motion(scenario, seed)))
+        def so_far(*, final: bool = False) -> ServeOutcome:
+            if final:  # the true tracks, for the plots only: drawn at the end
+                truth_km = target_tracks(scenario, draw_motion(scenario, seed))
+            else:  # not for the partial records, which have no plot (a long mission's tracks
+                # take seconds to draw, and would hold the event loop, stop signals too)
+                truth_km = np.zeros((0, len(scenario.targets), 2))
             ticking = times.get("ticking", time.perf_counter())
             return ServeOutcome(
-                result=flight.log.result(truth[0], mission_s()),
+                result=flight.log.result(truth_km, mission_s()),
                 mission_id=plan.mission_id,
                 dropouts=flight.roster.dropouts,
                 vehicles={s: station.fleet[s].address for s in station.fleet.sysids},
@@ -291,7 +294,7 @@ async def serve(
             times["done"] = time.perf_counter()
 
         await station.run(fly, watchers)
-        return so_far()
+        return so_far(final=True)
     finally:
         if journal is not None:
             journal.close()
