@@ -34,6 +34,7 @@ from gcs.server.serve import ServeOutcome, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command
 from gcs.web.live import LivePage, LiveWeb
 from gcs.web.options import add_web_options, web_settings_from_args
+from protocol import ardupilot
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
 from protocol.link import Address
 from protocol.networks import MAX_VEHICLE_SYSID, SwarmLayout, key_name
@@ -159,6 +160,14 @@ def add_parser(sub: Any) -> None:
         "assignment) this long after the tick is lost, even if it heartbeats (default: 10)",
     )
     g.add_argument(
+        "--stream-rate",
+        type=int,
+        metavar="HZ",
+        help="after the take-off, ask every vehicle for its telemetry at HZ (REQUEST_DATA_STREAM, "
+        "as MAVProxy's set streamrate; 0: heartbeats only, lockstep only): the mission needs "
+        "none, a swarm of hundreds spends its CPU on it (default: the vehicles' own rates)",
+    )
+    g.add_argument(
         "--signing-key",
         type=Path,
         metavar="FILE",
@@ -261,6 +270,14 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
     ):
         if not (value > 0 and math.isfinite(value)):
             fail_usage(f"{flag} must be > 0 and finite, got {value}")
+    rate = args.stream_rate
+    if rate is not None and not 0 <= rate <= ardupilot.MAX_STREAM_RATE_HZ:
+        fail_usage(f"--stream-rate must be in 0..{ardupilot.MAX_STREAM_RATE_HZ} Hz, got {rate}")
+    if rate == 0 and args.realtime:
+        fail_usage(
+            "--stream-rate 0: not with --realtime (real time paces the steps by the autopilots' "
+            "clocks, which their telemetry carries)"
+        )
     expect = args.expect if args.expect is not None else args.spawn
     return ServeConfig(
         listen=listen,
@@ -275,6 +292,7 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         step_s=step_s,
         speedup=args.speedup,
         report_timeout_s=args.report_timeout,
+        stream_rate_hz=rate,
         rejoin=not args.no_rejoin,
         signing_key=signing_key_option(args.signing_key),
     )

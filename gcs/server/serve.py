@@ -275,6 +275,8 @@ async def serve(
             )
             if restored is None:
                 await takeoff.take_off(station, flight, timeout_s=config.setup_timeout_s)
+            if config.stream_rate_hz is not None:  # after the take-off, which reads the climb
+                _request_streams(station, flight.active_sysids(), config.stream_rate_hz)
             times["ticking"] = time.perf_counter()
             if restored is not None:
                 _log.info(
@@ -341,6 +343,17 @@ def refusals(
     for reason, n in sorted(reports.items()):
         counts[f"report_{reason}"] = n
     return counts
+
+
+def _request_streams(station: Station, sysids: list[int], rate_hz: int) -> None:
+    """Every vehicle's telemetry at `rate_hz` (REQUEST_DATA_STREAM; no answer comes)."""
+    for sysid in sysids:
+        station.send_to(sysid, ardupilot.request_data_stream(sysid, rate_hz))
+    _log.info(
+        "asked %d vehicle(s) for %s",
+        len(sysids),
+        "heartbeats only" if rate_hz == 0 else f"telemetry at {rate_hz} Hz",
+    )
 
 
 PORT_TRIES = 20

@@ -656,3 +656,28 @@ def _group_alive(pgid: int) -> bool:
     except ProcessLookupError:
         return False
     return True
+
+
+@pytest.mark.timeout(120)
+def test_stream_rate_0_leaves_the_vehicles_heartbeating_only(tmp_path: Path) -> None:
+    """--stream-rate 0: after the take-off every vehicle is sent REQUEST_DATA_STREAM (all
+    groups, stop); from then on only its HEARTBEATs and the mission's messages come, and the
+    mission's result is the one it is without the option."""
+    tlog = tmp_path / "mission.tlog"
+    args = ["--spawn", "3", "--uavs", "3", "--steps", "600", "--seed", "2", "--json"]
+    gcs = GcsProcess([*args, "--tlog", str(tlog), "--stream-rate", "0"], tmp_path)
+    code, out = gcs.finish()
+    assert code == 0, gcs.stderr
+    assert "asked 3 vehicle(s) for heartbeats only" in gcs.stderr
+    assert out == simulate_json(*args[2:-1])
+    parser = codec.make_mavlink(0, 0, robust=True)
+    records = [(r.timestamp_us, parser.parse_buffer(r.packet)[0]) for r in read_tlog(tlog)]
+    asked = [t for t, m in records if m.get_type() == "REQUEST_DATA_STREAM"]
+    assert len(asked) == 3
+    settled_us = max(asked) + 300_000  # requests delivered, telemetry in flight arrived
+    after = {m.get_type() for t, m in records if t > settled_us and m.get_srcSystem() != 255}
+    before = {m.get_type() for t, m in records if t < min(asked) and m.get_srcSystem() != 255}
+    assert {"SYS_STATUS", "GLOBAL_POSITION_INT"} <= before  # they streamed until asked
+    assert "HEARTBEAT" in after and "HLAPF_PLANNER_STATUS" in after
+    streamed = {"SYS_STATUS", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD"}
+    assert not after & streamed, after & streamed

@@ -31,6 +31,8 @@ from scenarios import load_scenario
         (["--connect", "udpin:127.0.0.1:14550"], "it dials out, use udpout"),
         (["--connect", "udpout:127.0.0.1:1", "--spawn", "2"], "not with --listen or --spawn"),
         (["--connect", "bad"], "--connect: bad connection string"),
+        (["--stream-rate", "51"], "--stream-rate must be in 0..50 Hz, got 51"),
+        (["--stream-rate", "0", "--realtime"], "--stream-rate 0: not with --realtime"),
     ],
 )
 def test_bad_options_exit_2_naming_the_flag(
