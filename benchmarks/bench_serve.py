@@ -2,6 +2,7 @@
 
     python benchmarks/bench_serve.py [--sizes 10 100 500 1000] [--steps 250] [--seed 3]
                                      [--runs 1] [--per-process 50] [--startup]
+                                     [--stream-rate HZ]
 
 For each swarm size N it flies `gcs serve --spawn N --uavs N` in lockstep over
 loopback UDP and `gcs simulate --uavs N` for the same seed, checks that both
@@ -117,8 +118,10 @@ def simulate_once(n: int, steps: int, seed: int) -> tuple[float, str]:
     return time.perf_counter() - t0, out.stdout
 
 
-def serve_once(n: int, steps: int, seed: int, per_process: int) -> dict[str, object]:
-    """One `gcs serve --spawn N` run: times, CPU, memory and its JSON."""
+def serve_once(
+    n: int, steps: int, seed: int, per_process: int, stream_rate_hz: int | None = None
+) -> dict[str, object]:
+    """One `gcs serve --spawn N` run (with `--stream-rate`): times, CPU, memory and its JSON."""
     with tempfile.TemporaryDirectory(prefix="bench-serve-") as out_dir:
         cmd = [
             *_tool("gcs"),
@@ -136,6 +139,7 @@ def serve_once(n: int, steps: int, seed: int, per_process: int) -> dict[str, obj
             "--json",
             "--out",
             out_dir,
+            *([] if stream_rate_hz is None else ["--stream-rate", str(stream_rate_hz)]),
         ]
         elapsed, stdout, stderr, usage = _watched(cmd)
     m = _WALL.search(stderr)
@@ -196,6 +200,11 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=1, help="repetitions; the median is reported")
     ap.add_argument("--per-process", type=int, default=50, help="vehicles per process, N > 10")
     ap.add_argument("--startup", action="store_true", help="measure one vehicle's start-up")
+    ap.add_argument(
+        "--stream-rate",
+        type=int,
+        help="gcs serve --stream-rate HZ for N > 10 (default: the vehicles' own telemetry rates)",
+    )
     args = ap.parse_args()
     out: dict[str, object] = {"seed": args.seed, "steps": args.steps, "runs": args.runs}
     if args.startup:
@@ -206,13 +215,15 @@ def main() -> None:
         sim_s = statistics.median(s[0] for s in sims)
         per = [1, 10] if n == 10 else [min(n, args.per_process)]
         for k in per:
-            runs = [serve_once(n, args.steps, args.seed, k) for _ in range(args.runs)]
+            rate = None if n <= 10 else args.stream_rate
+            runs = [serve_once(n, args.steps, args.seed, k, rate) for _ in range(args.runs)]
             if any(r["json"] != sims[0][1] for r in runs):
                 raise SystemExit(f"N = {n}, {k} per process: gcs serve's JSON differs")
             row = _rounded(runs)
             row["simulate_s"] = round(sim_s, 3)
             row["serve_over_simulate"] = round(float(row["serve_s"]) / sim_s, 2)  # type: ignore[arg-type]
             row["equal_json"] = True
+            row["stream_rate_hz"] = rate
             out[f"n{n}_per_process_{k}"] = row
             print(json.dumps({f"n{n}_per_process_{k}": row}), file=sys.stderr, flush=True)
     print(json.dumps(out, indent=2))
