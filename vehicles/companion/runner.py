@@ -74,26 +74,22 @@ async def _pump(
 async def _open_links(launch: CompanionLaunch) -> tuple[MavlinkLink, MavlinkLink | None]:
     """The link to the autopilot and, with `launch.gcs`, the one to the ground station."""
     tlog = launch.tlog_path
-    autopilot = await open_link(
-        launch.autopilot,
-        source_system=0,
-        source_component=launch.config.component,
-        tlog_path=tlog,
-        signing_key=launch.signing_key,
-        link_id=0,
-    )
+
+    async def one(connection: ConnectionSpec, tlog_path: Path | None, link_id: int) -> MavlinkLink:
+        return await open_link(
+            connection,
+            source_system=0,
+            source_component=launch.config.component,
+            tlog_path=tlog_path,
+            signing_key=launch.signing_key,
+            link_id=link_id,
+        )
+
+    autopilot = await one(launch.autopilot, tlog, 0)
     if launch.gcs is None:
         return autopilot, None
     gcs_tlog = None if tlog is None else tlog.with_name(f"{tlog.stem}-gcs{tlog.suffix}")
-    gcs = await open_link(
-        launch.gcs,
-        source_system=0,
-        source_component=launch.config.component,
-        tlog_path=gcs_tlog,
-        signing_key=launch.signing_key,
-        link_id=1,
-    )
-    return autopilot, gcs
+    return autopilot, await one(launch.gcs, gcs_tlog, 1)
 
 
 async def run_companion(launch: CompanionLaunch) -> int:
