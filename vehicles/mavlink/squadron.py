@@ -154,14 +154,14 @@ class Squadron:
             return []
         if typed is None:
             return []
-        run = self.lockstep.run
-        mark = (run, None if run is None else run.last_step)  # one lockstep: every vehicle's
+        before = self.lockstep.run
+        mark = (before, None if before is None else before.last_step)  # every vehicle's
         said = self.lockstep.receive(typed, msg.get_srcSystem())
         answers: dict[int, list[Outgoing]] = {}
         for sysid, answer in said:
             answers.setdefault(sysid, []).append(answer)
         run = self.lockstep.run
-        moved = mark != (run, None if run is None else run.last_step)
+        moved = run is not before or (run is not None and run.last_step != mark[1])
         # A relay that neither starts a mission nor ends a step changes no aircraft: only
         # the vehicles it answers for are followed up (the rest at their next poll), so a
         # step's N relays cost O(N), not O(N x vehicles here).
