@@ -1,7 +1,7 @@
 """Benchmark of the networked ground station: the paper's mission, and swarms of hundreds.
 
     python benchmarks/bench_serve.py [--sizes 10 100 500 1000] [--steps 250] [--seed 3]
-                                     [--runs 1] [--per-process 50] [--startup]
+                                     [--runs 1] [--per-process auto] [--startup]
                                      [--stream-rate HZ]
 
 For each swarm size N it flies `gcs serve --spawn N --uavs N` in lockstep over
@@ -16,7 +16,9 @@ print the same `--json` line, and reports (the median of `--runs`):
   `vehicle_rss_mb` (the vehicle processes' CPU and peak resident memory, summed
   and divided by N), sampled from /proc every 0.2 s (the last sample before a
   process ends: a slight undercount);
-- N = 10 is flown twice, one vehicle per process and all ten in one.
+- N = 10 is flown twice, one vehicle per process and all ten in one; larger
+  swarms with `--per-process` (default `auto`, as `gcs serve --spawn` does:
+  as few processes as cores), and `vehicle_processes` says how many there were.
 
 `--startup` also starts one `vehicles run` and reports its CPU time and
 resident memory when its first HEARTBEAT arrives (issue 14's targets: under
@@ -119,7 +121,7 @@ def simulate_once(n: int, steps: int, seed: int) -> tuple[float, str]:
 
 
 def serve_once(
-    n: int, steps: int, seed: int, per_process: int, stream_rate_hz: int | None = None
+    n: int, steps: int, seed: int, per_process: int | str, stream_rate_hz: int | None = None
 ) -> dict[str, object]:
     """One `gcs serve --spawn N` run (with `--stream-rate`): times, CPU, memory and its JSON."""
     with tempfile.TemporaryDirectory(prefix="bench-serve-") as out_dir:
@@ -198,7 +200,9 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=250)
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--runs", type=int, default=1, help="repetitions; the median is reported")
-    ap.add_argument("--per-process", type=int, default=50, help="vehicles per process, N > 10")
+    ap.add_argument(
+        "--per-process", default="auto", help="vehicles per process for N > 10 (default auto)"
+    )
     ap.add_argument("--startup", action="store_true", help="measure one vehicle's start-up")
     ap.add_argument(
         "--stream-rate",
@@ -213,7 +217,7 @@ def main() -> None:
     for n in args.sizes:
         sims = [simulate_once(n, args.steps, args.seed) for _ in range(args.runs)]
         sim_s = statistics.median(s[0] for s in sims)
-        per = [1, 10] if n == 10 else [min(n, args.per_process)]
+        per: list[int | str] = [1, 10] if n == 10 else [args.per_process]
         for k in per:
             rate = None if n <= 10 else args.stream_rate
             runs = [serve_once(n, args.steps, args.seed, k, rate) for _ in range(args.runs)]

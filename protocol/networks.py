@@ -22,6 +22,12 @@ MAX_VEHICLE_SYSID = 254
 NETWORK_KEY = 256
 """Key of system id s in network j: NETWORK_KEY * j + s."""
 
+PER_PROCESS_AUTO = "auto"
+"""`--per-process auto`: the spawner chooses (`auto_per_process`)."""
+
+SOLO_MAX_VEHICLES = 32
+"""Under `--per-process auto`, a swarm of at most this many flies one vehicle per process."""
+
 
 def vehicle_key(network: int, sysid: int) -> int:
     """The key of system id `sysid` of `network`."""
@@ -124,3 +130,32 @@ class SwarmLayout:
     def uav_of_key(self, key: int) -> int | None:
         """The swarm index of vehicle `key`, None if no UAV of the swarm."""
         return self.uav_of(key_network(key), key_sysid(key))
+
+
+def parse_per_process(text: str) -> int | None:
+    """A `--per-process` value: a count >= 1, or None for 'auto' (ValueError names the flag)."""
+    if text == PER_PROCESS_AUTO:
+        return None
+    try:
+        count = int(text)
+    except ValueError:
+        count = 0
+    if count < 1:
+        raise ValueError(f"--per-process must be 'auto' or a count >= 1, got {text!r}")
+    return count
+
+
+def auto_per_process(layout: SwarmLayout, cpus: int) -> int:
+    """Vehicles per process under `--per-process auto` on a machine of `cpus` cores.
+
+    Up to `SOLO_MAX_VEHICLES` vehicles, one per process, as autopilots are. A
+    larger swarm goes in as few processes as there are cores (at most a network
+    each): every process ranks the whole conflict components of its UAVs
+    (`vehicles.step.onboard_step`), and at high density those components span
+    much of the swarm, so each extra process repeats that work (docs/lockstep.md,
+    Scale: at N = 1,000 on 2 cores, 4 processes of 254 fly 3.9 steps/s, 23 of
+    50 fly 1.2).
+    """
+    if layout.uav_count <= SOLO_MAX_VEHICLES:
+        return 1
+    return min(layout.size, -(-layout.uav_count // max(1, cpus)))

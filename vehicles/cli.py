@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
+import os
 import socket
 import sys
 from collections.abc import Sequence
@@ -113,15 +114,15 @@ def build_parser() -> argparse.ArgumentParser:
     """The `vehicles` argument parser."""
     parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    spawn = sub.add_parser("spawn", help="start N vehicles, each in its own process")
+    spawn = sub.add_parser("spawn", help="start N vehicles in their own processes")
     spawn.add_argument("-n", type=int, required=True, metavar="N", help="number of vehicles")
     spawn.add_argument(
         "--per-process",
-        type=int,
-        default=1,
+        default=networks.PER_PROCESS_AUTO,
         metavar="K",
         help="vehicles per OS process (each keeps its own system id; they share a socket, "
-        "one knowledge and one step; default 1)",
+        f"one knowledge and one step). Default 'auto': one each up to "
+        f"{networks.SOLO_MAX_VEHICLES} vehicles, else as few processes as cores",
     )
     spawn.add_argument(
         "--network-size",
@@ -440,14 +441,18 @@ def _spawn(args: argparse.Namespace) -> int:
     except ValueError as exc:
         flag = "--network-size" if "network size" in str(exc) else "--first-sysid"
         raise UsageError(f"{flag}: {exc}") from None
-    if args.per_process < 1:
-        raise UsageError(f"--per-process must be >= 1, got {args.per_process}")
-    plan_groups = process_groups(layout, args.per_process)
+    try:
+        per_process = networks.parse_per_process(args.per_process)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    if per_process is None:
+        per_process = networks.auto_per_process(layout, os.cpu_count() or 1)
+    plan_groups = process_groups(layout, per_process)
     check_ports(spec, len(plan_groups), layout.networks)
     signing_key_of(args.signing_key)  # a bad key file is refused here, not by every child
     plan = SpawnPlan(
         layout=layout,
-        per_process=args.per_process,
+        per_process=per_process,
         connection=spec,
         scenario_args=tuple(scenario_args(args)),
         speedup=args.speedup,

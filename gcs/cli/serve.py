@@ -37,7 +37,14 @@ from gcs.web.options import add_web_options, web_settings_from_args
 from protocol import ardupilot
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
 from protocol.link import Address
-from protocol.networks import MAX_VEHICLE_SYSID, SwarmLayout, key_name
+from protocol.networks import (
+    MAX_VEHICLE_SYSID,
+    PER_PROCESS_AUTO,
+    SOLO_MAX_VEHICLES,
+    SwarmLayout,
+    key_name,
+    parse_per_process,
+)
 from protocol.peerlog import escape
 from protocol.processes import signal_name, stop_on_signals
 from scenarios.load import scenario_hash
@@ -112,10 +119,10 @@ def add_parser(sub: Any) -> None:
     )
     g.add_argument(
         "--per-process",
-        type=int,
-        default=1,
+        default=PER_PROCESS_AUTO,
         metavar="K",
-        help="with --spawn: vehicles per OS process (default: 1, one process each)",
+        help="with --spawn: vehicles per OS process (default 'auto': one each up to "
+        f"{SOLO_MAX_VEHICLES} vehicles, else as few processes as cores)",
     )
     g.add_argument(
         "--first-sysid",
@@ -248,8 +255,10 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         fail_usage(f"--expect must be in 1..{n} (the scenario's UAVs), got {args.expect}")
     if args.spawn is not None and not 1 <= args.spawn <= n:
         fail_usage(f"--spawn must be in 1..{n} (the scenario's UAVs), got {args.spawn}")
-    if args.per_process < 1:
-        fail_usage(f"--per-process must be >= 1, got {args.per_process}")
+    try:
+        parse_per_process(args.per_process)
+    except ValueError as exc:
+        fail_usage(str(exc))
     if not 1 <= args.first_sysid <= MAX_VEHICLE_SYSID:
         fail_usage(
             f"--first-sysid must be in 1..{MAX_VEHICLE_SYSID} (255 is the ground station's), "

@@ -57,7 +57,7 @@ def spawn_command(
     scenario_args: Sequence[str],
     bound: Address,
     *,
-    per_process: int = 1,
+    per_process: int | str = 1,
     first_sysid: int = 1,
     network_size: int | None = None,
     signing_key_path: Path | None = None,

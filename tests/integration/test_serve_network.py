@@ -323,12 +323,17 @@ def test_served_runs_equal_the_simulator(args: list[str], tmp_path: Path) -> Non
 
 
 @pytest.mark.timeout(240)
-def test_a_hundred_uavs_in_two_processes_equal_the_simulator(tmp_path: Path) -> None:
+def test_a_hundred_uavs_in_a_process_per_core_equal_the_simulator(tmp_path: Path) -> None:
+    # --per-process auto (the default) past 32 vehicles: as few processes as cores
     args = ["--seed", "4", "--steps", "10", "--uavs", "100"]
-    gcs = GcsProcess(["--spawn", "100", "--per-process", "50", *args, "--json"], tmp_path)
+    gcs = GcsProcess(["--spawn", "100", *args, "--json"], tmp_path)
     code, out = gcs.finish()
     assert code == 0, gcs.stderr
     assert out == simulate_json(*args)
+    cores = os.cpu_count() or 1
+    processes = min(100, -(-100 // -(-100 // cores)))
+    log = (tmp_path / "run" / "vehicles.log").read_text()
+    assert f"100 vehicles (system ids 1..100) in {processes} processes" in log, log
 
 
 @pytest.mark.timeout(240)

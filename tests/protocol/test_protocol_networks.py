@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import pytest
 
-from protocol.networks import SwarmLayout, keys_text
+from protocol.networks import (
+    SOLO_MAX_VEHICLES,
+    SwarmLayout,
+    auto_per_process,
+    keys_text,
+    parse_per_process,
+)
 
 
 def test_one_network_while_the_system_ids_last() -> None:
@@ -42,3 +48,26 @@ def test_a_layout_that_cannot_be_is_refused(kwargs: dict[str, int], message: str
 def test_keys_text_joins_runs_per_network() -> None:
     assert keys_text([3, 1, 2, 5]) == "1-3, 5"
     assert keys_text([1, 2, 257, 258, 259, 270]) == "1-2; network 1: 1-3, 14"
+
+
+@pytest.mark.parametrize("text", ["0", "-3", "2.5", "many", ""])
+def test_a_per_process_that_is_not_auto_or_a_count_is_refused_by_name(text: str) -> None:
+    with pytest.raises(
+        ValueError, match=f"--per-process must be 'auto' or a count >= 1, got {text!r}"
+    ):
+        parse_per_process(text)
+
+
+def test_per_process_auto_and_counts() -> None:
+    assert parse_per_process("auto") is None
+    assert parse_per_process("7") == 7
+
+
+def test_auto_flies_small_swarms_one_each_and_large_ones_one_process_per_core() -> None:
+    assert auto_per_process(SwarmLayout(uav_count=10), cpus=2) == 1
+    assert auto_per_process(SwarmLayout(uav_count=SOLO_MAX_VEHICLES), cpus=2) == 1
+    assert auto_per_process(SwarmLayout(uav_count=100), cpus=2) == 50
+    assert auto_per_process(SwarmLayout(uav_count=100), cpus=64) == 2
+    # never more than a network: 1,000 UAVs on 2 cores are 4 networks, a process each
+    assert auto_per_process(SwarmLayout(uav_count=1000), cpus=2) == 254
+    assert auto_per_process(SwarmLayout(uav_count=500, network_size=100), cpus=1) == 100
