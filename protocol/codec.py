@@ -26,9 +26,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
-import importlib.abc
 import importlib.machinery
-import importlib.metadata
 import importlib.util
 import io
 import os
@@ -40,7 +38,10 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
+
+if TYPE_CHECKING:
+    from importlib.abc import Loader
 
 try:
     import fcntl
@@ -92,12 +93,17 @@ def _pymavlink_dialect_dir() -> Path:
 
 
 def _pymavlink_version() -> str:
-    try:
+    import pymavlink
+
+    version = getattr(pymavlink, "__version__", None)
+    if isinstance(version, str):  # what its package metadata says, without importlib.metadata
+        return version
+    import importlib.metadata  # pragma: no cover - a pymavlink without __version__
+
+    try:  # pragma: no cover
         return importlib.metadata.version("pymavlink")
     except importlib.metadata.PackageNotFoundError:  # pragma: no cover - source checkout
-        import pymavlink
-
-        return str(getattr(pymavlink, "__version__", "unknown"))
+        return "unknown"
 
 
 def dialect_xml_files() -> tuple[Path, ...]:
@@ -265,7 +271,7 @@ def mavlink_module() -> ModuleType:
     """
     path = ensure_codec()
     compiled = bytecode_path(path)
-    loader: importlib.abc.Loader
+    loader: Loader
     if compiled.is_file():
         loader = importlib.machinery.SourcelessFileLoader(MODULE_NAME, str(compiled))
     else:  # pragma: no cover - a cache that could not take the bytecode

@@ -14,7 +14,6 @@ import hashlib
 import json
 import re
 from collections.abc import Iterable, Mapping
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -24,13 +23,15 @@ from scenarios.errors import ScenarioError, shown
 from scenarios.model import Scenario
 from scenarios.schema import MAX_DEPTH, MAX_FILE_BYTES, to_scenario
 
+DATA_DIR = Path(__file__).resolve().parent / "data"
+"""The shipped scenarios (package data, installed as files)."""
+
 _PATH_PART = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
 
 
 def available_scenarios() -> list[str]:
     """Names of the scenarios shipped with the package."""
-    data = resources.files("scenarios") / "data"
-    return sorted(p.name[: -len(".yaml")] for p in data.iterdir() if p.name.endswith(".yaml"))
+    return sorted(p.name[: -len(".yaml")] for p in DATA_DIR.iterdir() if p.name.endswith(".yaml"))
 
 
 class _DepthLimitedLoader(yaml.SafeLoader):
@@ -140,7 +141,7 @@ def _read_yaml(name_or_path: str, chain: tuple[str, ...], via: str | None = None
         source = str(path)
         base_dir: Path | None = path.parent
     else:
-        shipped = resources.files("scenarios") / "data" / f"{name_or_path}.yaml"
+        shipped = DATA_DIR / f"{name_or_path}.yaml"
         if not shipped.is_file():
             names = ", ".join(available_scenarios())
             raise ScenarioError(

@@ -2,6 +2,6 @@
 
 import sys
 
-from vehicles.cli import main
+from vehicles.entry import main
 
 sys.exit(main())

@@ -530,7 +530,7 @@ def _attach(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the `vehicles` console script."""
+    """The `vehicles` command (its console script enters through `vehicles.entry`)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -339,6 +339,11 @@ def test_per_process_groups_and_sigterm_stops_every_child(tmp_path: Path) -> Non
         assert sorted(asyncio.run(main())) == [1, 2, 3, 4]
         kids = children_of(proc.pid)
         assert len(kids) == 2
+        # no OpenBLAS thread pool in a vehicle (vehicles.entry), unless the user chose one
+        blas = os.environ.get("OPENBLAS_NUM_THREADS", "1").encode()
+        for kid in kids:
+            environ = Path(f"/proc/{kid}/environ").read_bytes().split(b"\0")
+            assert b"OPENBLAS_NUM_THREADS=" + blas in environ
     finally:
         code = stop(proc, signal.SIGTERM)
     assert code == 0
