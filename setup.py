@@ -8,7 +8,13 @@ vehicle process imports them in a millisecond instead of compiling anything.
 from Cython.Build import cythonize
 from setuptools import Extension, setup
 
-KERNELS = ["vehicles/_kernels.pyx", "vehicles/_horizon.pyx", "scenarios/_grid.pyx", "gcs/cs/_priority.pyx"]
+KERNELS = [
+    "vehicles/_kernels.pyx",
+    "vehicles/_horizon.pyx",
+    "vehicles/_aco.pyx",
+    "scenarios/_grid.pyx",
+    "gcs/cs/_priority.pyx",
+]
 
 setup(
     ext_modules=cythonize(
@@ -16,7 +22,8 @@ setup(
             Extension(
                 path[: -len(".pyx")].replace("/", "."),
                 [path],
-                extra_compile_args=["-O3"],
+                # no fused multiply-add: the kernels compute the same bits as numpy
+                extra_compile_args=["-O3", "-ffp-contract=off"],
             )
             for path in KERNELS
         ],

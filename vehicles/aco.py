@@ -31,7 +31,7 @@ import numpy.typing as npt
 from scenarios.grid import disc_offsets, km_to_cell
 from scenarios.model import Area, Scenario
 from scenarios.seeding import Stream, rng
-from vehicles import _kernels, iapf
+from vehicles import _aco, _kernels, iapf
 from vehicles.aco_maps import (
     disc_looks,
     initial_tpm,
@@ -134,22 +134,6 @@ def select(probabilities: FloatArray, draws: FloatArray, q0: float) -> IntArray:
 
 
 # -- the force --------------------------------------------------------------
-def _gather(grid: FloatArray, cells: IntArray, offsets: IntArray) -> FloatArray:
-    """grid[cells + offsets] (..., K), 0 outside the grid; `cells` (..., 2).
-
-    One fancy index into a copy of the grid padded with zeros as wide as the
-    largest offset plus one cell (candidates may lie just outside the area),
-    instead of clipping and masking every index.
-    """
-    margin = int(np.abs(offsets).max(initial=0)) + 1
-    nx, ny = grid.shape
-    padded = np.zeros((nx + 2 * margin, ny + 2 * margin))
-    padded[margin : margin + nx, margin : margin + ny] = grid
-    stride = ny + 2 * margin
-    base = (cells[..., 0] + margin) * stride + (cells[..., 1] + margin)
-    return padded.ravel()[base[..., None] + (offsets[:, 0] * stride + offsets[:, 1])]
-
-
 def tpm_attraction(
     area: Area,
     tpm: FloatArray,
@@ -166,24 +150,40 @@ def tpm_attraction(
     other than x itself (no direction) and not inside a known threat (a UAV
     cannot search there, so that mass must not pull it in). Only the cells
     above the threshold are visited, usually a few hundred. The sums run
-    along each UAV's own row over the same list of cells, so a UAV alone gets
-    the same force as in the batch.
+    along each UAV's own row over the same list of cells, in numpy's pairwise
+    order (compiled: `vehicles._aco.tpm_attraction`), so a UAV alone gets the
+    same force as in the batch.
     """
-    src = np.flatnonzero((tpm > threshold) & ~blocked)
-    if src.size == 0:
-        return np.zeros((cells.shape[0], 2))
-    sx, sy = np.unravel_index(src, tpm.shape)
-    dx_km = (sx[None, :] - cells[:, 0:1]) * area.cell_km_x
-    dy_km = (sy[None, :] - cells[:, 1:2]) * area.cell_km_y
-    d_km = np.hypot(dx_km, dy_km)
-    act = (d_km > 0.0) & (d_km <= range_km + 1e-9)
-    w = np.where(act, k_att * tpm.ravel()[src][None, :] / np.where(act, d_km, 1.0), 0.0)
-    return np.stack([(w * dx_km).sum(axis=1), (w * dy_km).sum(axis=1)], axis=-1)  # (R5)
+    out = np.empty((cells.shape[0], 2))
+    _aco.tpm_attraction(  # (R5)
+        np.ascontiguousarray(tpm, dtype=np.float64),
+        np.ascontiguousarray(blocked, dtype=np.bool_).view(np.uint8),
+        np.ascontiguousarray(cells, dtype=np.int64).reshape(-1, 2),
+        k_att,
+        threshold,
+        range_km,
+        area.cell_km_x,
+        area.cell_km_y,
+        out,
+    )
+    return out
 
 
 def disc_mass(tpm: FloatArray, cells: IntArray, disc: IntArray) -> FloatArray:
-    """TPM mass (...) in the sensor disc (offsets `disc`) around each of `cells` (..., 2)."""
-    return _gather(tpm, cells, disc).sum(axis=-1)
+    """TPM mass (...) in the sensor disc (offsets `disc`) around each of `cells` (..., 2).
+
+    Cells outside the grid count 0; the sum runs over the disc's offsets in
+    order, in numpy's pairwise order (compiled: `vehicles._aco.disc_mass`).
+    """
+    c = np.ascontiguousarray(cells, dtype=np.int64)
+    out = np.empty(c.shape[:-1])
+    _aco.disc_mass(
+        np.ascontiguousarray(tpm, dtype=np.float64),
+        c.reshape(-1, 2),
+        np.ascontiguousarray(disc, dtype=np.int64),
+        out.reshape(-1),
+    )
+    return out
 
 
 # -- the planner ------------------------------------------------------------
@@ -236,9 +236,8 @@ class AcoPlanner:
             prior_km = np.array([p.position_km for p in knowledge.priors], dtype=np.float64)
             prior_cells = km_to_cell(area, prior_km.reshape(-1, 2))
             self.tpm = initial_tpm(area, prior_cells, radius, ac.prior_mass, ac.background)  # (R1)
-        tpm = self.tpm
-        for _ in range(step - max(self.step, 0)):  # the map of iteration 0 is the prior
-            tpm = tpm_predict(tpm, ac.diffusion)  # (R2)
+        # the map of iteration 0 is the prior
+        tpm = tpm_predict(self.tpm, ac.diffusion, times=step - max(self.step, 0))  # (R2)
         sensed = np.asarray(sensed_uavs, dtype=np.int64).reshape(-1)
         cells = knowledge.cells[sensed]
         detected = np.zeros(sensed.shape[0], dtype=bool)
@@ -250,10 +249,14 @@ class AcoPlanner:
         empty = disc_looks(area, cells[~detected], radius)
         self.tpm = tpm_update(tpm, det, empty, ac.p_detect, ac.p_false)  # (R3)
         # iterations without a snapshot only relax: tau_0 + (1 - rho)^n (tau - tau_0)
-        skipped = step - self.step - 1
-        tau = ac.tau0 + (1.0 - ac.rho) ** skipped * (self.pheromone - ac.tau0)
         self.pheromone = pheromone_update(  # (R4)
-            tau, (det + empty) > 0, ac.tau0, ac.rho, ac.xi, ac.tau_min
+            self.pheromone,
+            (det + empty) > 0,
+            ac.tau0,
+            ac.rho,
+            ac.xi,
+            ac.tau_min,
+            skipped=step - self.step - 1,
         )
         self.step = step
 

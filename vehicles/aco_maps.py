@@ -6,7 +6,9 @@ reconstructed in standard forms (docs/hapf-aco.md, which labels the rules
 arrays of shape (cells_x, cells_y) indexed by cell `(ix, iy)`, like every grid
 of the project. Every function here is pure: it returns a new array and reads
 nothing but its arguments, so the planner (`vehicles.aco`) and the tests share
-one implementation.
+one implementation. The loops are compiled (`vehicles._aco`, one pass over the
+grid each instead of a dozen whole-grid numpy operations); the arithmetic and
+its order are the ones written here.
 
 A TPM cell holds the probability that some target occupies it. The map is not
 normalised (the prior disc of one target holds about 29 x 0.5 = 14.5); it is a
@@ -21,13 +23,12 @@ belief surface. Its total mass behaves as follows:
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 import numpy.typing as npt
 
 from scenarios.grid import disc_offsets, stamp_discs
 from scenarios.model import Area
+from vehicles import _aco
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -51,43 +52,22 @@ def initial_tpm(
     return tpm
 
 
-def _box3(grid: FloatArray) -> FloatArray:
-    """Sum over each cell's 3 x 3 block (missing cells outside the grid count 0).
-
-    Separable: two shifted adds along x, then two along y. Minus the cell
-    itself this is the sum over its 8 neighbours.
-    """
-    rows = grid.copy()
-    rows[1:, :] += grid[:-1, :]
-    rows[:-1, :] += grid[1:, :]
-    out = rows.copy()
-    out[:, 1:] += rows[:, :-1]
-    out[:, :-1] += rows[:, 1:]
-    return out
-
-
-@lru_cache(maxsize=8)
-def _outside_neighbours(nx: int, ny: int) -> FloatArray:
-    """(nx, ny) how many of each cell's 8 neighbours lie outside the grid (0, 3 or 5)."""
-    ones = np.ones((nx, ny))
-    out = 9.0 - _box3(ones)
-    out.setflags(write=False)
-    return out
-
-
-def tpm_predict(tpm: FloatArray, diffusion: float) -> FloatArray:
-    """(R2) TPM predict step: a Markov (diffusion) kernel for the targets' motion.
+def tpm_predict(tpm: FloatArray, diffusion: float, *, times: int = 1) -> FloatArray:
+    """(R2) TPM predict step (`times` of them): a Markov (diffusion) kernel for the targets'
+    motion.
 
     Each cell keeps 1 - diffusion of its probability and sends diffusion / 8
     to each of its 8 neighbours; a share that would leave the area stays in
     the cell (the targets reflect at the borders), so the kernel is doubly
     stochastic: the total is conserved and every new value is a convex
-    combination of old ones, hence stays in [0, 1]. A separable 3 x 3 box
-    sum of four array shifts, no loop over cells.
+    combination of old ones, hence stays in [0, 1]. Per cell, with B the sum
+    over its 3 x 3 block (the cell, the one before, the one after, along x
+    then y) and o the block's cells outside the grid:
+    ((1 - diffusion) + (diffusion / 8) o) p + (diffusion / 8) (B - p).
     """
-    share = diffusion / 8.0
-    kept = 1.0 - diffusion + share * _outside_neighbours(tpm.shape[0], tpm.shape[1])
-    return kept * tpm + share * (_box3(tpm) - tpm)  # (R2)
+    out = np.array(tpm, dtype=np.float64, order="C", copy=True)
+    _aco.tpm_predict(out, times, diffusion)  # (R2)
+    return out
 
 
 def disc_looks(area: Area, cells: IntArray, radius_km: float) -> IntArray:
@@ -97,20 +77,10 @@ def disc_looks(area: Area, cells: IntArray, radius_km: float) -> IntArray:
     centre (`scenarios.grid.disc_offsets`), the same discs the metrics and
     the sensor use; parts outside the area are dropped.
     """
-    looks = np.zeros(area.cells_x * area.cells_y, dtype=np.int64)
-    c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
-    if c.size == 0:
-        return looks.reshape(area.cells_x, area.cells_y)
-    pts = (c[:, None, :] + disc_offsets(area, radius_km)[None, :, :]).reshape(-1, 2)
-    ok = (
-        (pts[:, 0] >= 0)
-        & (pts[:, 0] < area.cells_x)
-        & (pts[:, 1] >= 0)
-        & (pts[:, 1] < area.cells_y)
-    )
-    flat = pts[ok, 0] * area.cells_y + pts[ok, 1]
-    looks += np.bincount(flat, minlength=looks.size)
-    return looks.reshape(area.cells_x, area.cells_y)
+    looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
+    c = np.ascontiguousarray(cells, dtype=np.int64).reshape(-1, 2)
+    _aco.count_looks(c, disc_offsets(area, radius_km), looks)
+    return looks
 
 
 def tpm_update(
@@ -137,24 +107,28 @@ def tpm_update(
     contradicted by a perfect sensor) keeps the old value. The result is
     clipped to [0, 1] against rounding.
     """
-    looked = (detection_looks > 0) | (empty_looks > 0)
-    n_d = detection_looks[looked]
-    n_e = empty_looks[looked]
-    p = tpm[looked]
-    top = int(max(n_d.max(initial=0), n_e.max(initial=0))) + 1
+    out = np.array(tpm, dtype=np.float64, order="C", copy=True)
+    det = np.ascontiguousarray(detection_looks, dtype=np.int64)
+    empty = np.ascontiguousarray(empty_looks, dtype=np.int64)
+    # small integer powers by table lookup: much cheaper than a float power per cell
+    top = int(max(det.max(initial=0), empty.max(initial=0))) + 1
     powers = np.arange(top)
-    # small integer powers by table lookup: much cheaper than float ** int arrays
-    l_occupied = (p_detect**powers)[n_d] * ((1.0 - p_detect) ** powers)[n_e]
-    l_empty = (p_false**powers)[n_d] * ((1.0 - p_false) ** powers)[n_e]
-    num = l_occupied * p  # (R3)
-    den = num + l_empty * (1.0 - p)
-    out = tpm.copy()
-    out[looked] = np.clip(np.where(den > 0.0, num / np.where(den > 0.0, den, 1.0), p), 0.0, 1.0)
+    bases = (p_detect, 1.0 - p_detect, p_false, 1.0 - p_false)
+    detect, miss, false, reject = (np.asarray(b**powers, dtype=np.float64) for b in bases)
+    # (R3): L1 = P_D^n_d (1 - P_D)^n_e, L0 = P_F^n_d (1 - P_F)^n_e
+    _aco.tpm_update(out, det, empty, detect, miss, false, reject)
     return out
 
 
 def pheromone_update(
-    tau: FloatArray, searched: BoolArray, tau0: float, rho: float, xi: float, tau_min: float
+    tau: FloatArray,
+    searched: BoolArray,
+    tau0: float,
+    rho: float,
+    xi: float,
+    tau_min: float,
+    *,
+    skipped: int | None = None,
 ) -> FloatArray:
     """(R4) One iteration of the pheromone map over the whole area.
 
@@ -163,6 +137,11 @@ def pheromone_update(
     moving targets); then each cell inside a live UAV's sensor disc
     (`searched`) is reduced once, tau <- max((1 - xi) tau, tau_min), so that
     UAVs prefer unsearched cells (the HL-APF paper, Sect. 2.2.2, of ref. [24]).
+    With `skipped`, the iterations before it without a snapshot relax first:
+    tau <- tau_0 + (1 - rho)^skipped (tau - tau_0).
     """
-    relaxed = (1.0 - rho) * tau + rho * tau0  # (R4) over the whole area
-    return np.where(searched, np.maximum((1.0 - xi) * relaxed, tau_min), relaxed)
+    out = np.array(tau, dtype=np.float64, order="C", copy=True)
+    mask = np.ascontiguousarray(searched, dtype=np.bool_).view(np.uint8)
+    factor = 1.0 if skipped is None else (1.0 - rho) ** skipped
+    _aco.pheromone_update(out, mask, factor, skipped is not None, tau0, rho, xi, tau_min)  # (R4)
+    return out

@@ -1,0 +1,42 @@
+"""Type stubs of the HAPF-ACO baseline's compiled map updates (`_aco.pyx` documents each)."""
+
+import numpy as np
+import numpy.typing as npt
+
+_I = npt.NDArray[np.int64]
+_F = npt.NDArray[np.float64]
+
+def tpm_predict(tpm: _F, times: int, diffusion: float) -> None: ...
+def count_looks(cells: _I, disc: _I, looks: _I) -> None: ...
+def tpm_update(
+    tpm: _F,
+    detection_looks: _I,
+    empty_looks: _I,
+    detect_pow: _F,
+    miss_pow: _F,
+    false_pow: _F,
+    reject_pow: _F,
+) -> None: ...
+def pheromone_update(
+    tau: _F,
+    searched: npt.NDArray[np.uint8],
+    skipped_factor: float,
+    relax_skipped: bool,
+    tau0: float,
+    rho: float,
+    xi: float,
+    tau_min: float,
+) -> None: ...
+def pairwise_sum(a: _F) -> float: ...
+def tpm_attraction(
+    tpm: _F,
+    blocked: npt.NDArray[np.uint8],
+    cells: _I,
+    k_att: float,
+    threshold: float,
+    range_km: float,
+    cell_km_x: float,
+    cell_km_y: float,
+    out: _F,
+) -> None: ...
+def disc_mass(tpm: _F, cells: _I, disc: _I, out: _F) -> None: ...
