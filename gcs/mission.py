@@ -38,11 +38,8 @@ FALLBACK_TIERS = {
     "stuck": (99,),
 }
 """Which move tiers (`vehicles.airframe`) count as which constraint fallback."""
-_FALLBACK_NAMES = tuple(FALLBACK_TIERS)
-_TIER_CATEGORY = np.full(101, len(FALLBACK_TIERS), dtype=np.int64)
-"""Move tier (0..99, 100 for -1: no move) -> index in `FALLBACK_TIERS`, or one past it."""
-for _i, _tiers in enumerate(FALLBACK_TIERS.values()):
-    _TIER_CATEGORY[list(_tiers)] = _i
+_FALLBACK_INDEX = {name: np.array(tiers, dtype=np.int64) for name, tiers in FALLBACK_TIERS.items()}
+"""The tiers of each fallback, to index a histogram of tiers (a tier may count in two)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -239,10 +236,12 @@ class MissionLog:
 
     def _count_fallbacks(self, tiers: IntArray) -> None:
         """Add the live UAVs' constraint tiers of one step to `fallbacks`."""
-        counts = np.bincount(_TIER_CATEGORY[np.where(tiers < 0, 100, tiers)], minlength=5)
-        if counts[:4].any():
-            for i, name in enumerate(_FALLBACK_NAMES):
-                self.fallbacks[name] += int(counts[i])
+        # histogram of tiers 0..99 (100: no move); tier 3, say, is both a separation and a
+        # not-viable fallback
+        counts = np.bincount(np.where(tiers < 0, 100, tiers), minlength=101)
+        if counts[1:100].any():
+            for name, index in _FALLBACK_INDEX.items():
+                self.fallbacks[name] += int(counts[index].sum())
 
     def goal_cells(self) -> IntArray:
         """(N, 2) the goal cell each UAV holds after the last step's assignments; -1 for none.
