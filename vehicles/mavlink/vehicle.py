@@ -256,33 +256,45 @@ class Vehicle:
             out = self._private(msg)
         elif not addressed_to(msg, self.sysid, AUTOPILOT_COMPONENT):
             return []
-        elif kind in ("COMMAND_LONG", "COMMAND_INT"):
-            out = commands.handle(self, commands.CommandRequest.from_message(msg))
-        elif kind == "SET_MODE":
-            out = [self._set_mode_message(msg)]
-        elif kind in ("TIMESYNC", "FILE_TRANSFER_PROTOCOL"):
-            out = self._service(msg)
-        elif kind == "SET_POSITION_TARGET_GLOBAL_INT":
-            self._position_target(msg)
-        elif kind.startswith("PARAM_"):
-            out = self.params.receive(msg)
-        elif kind == "REQUEST_DATA_STREAM":
-            self._request_data_stream(msg)
-        elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM") and msg.current in (
-            _GUIDED_REQUEST,
-            _ALTITUDE_REQUEST,
-        ):
-            out = [self._guided_request(msg)]
-        elif kind == "MISSION_SET_CURRENT":
-            self.autopilot.set_mission_current(msg.seq)
-            current = self.build_message(MISSION_CURRENT)
-            out = [current] if current is not None else []
-        elif kind.startswith("MISSION_"):
-            out = self._sends(self.missions.receive(msg, now_s))
+        else:
+            out = self._addressed(kind, msg, now_s)
         out.extend(self.events())
         return out
 
     # --- handlers ----------------------------------------------------------------------
+
+    def _addressed(self, kind: str, msg: MavlinkMessage, now_s: float) -> list[MavlinkMessage]:
+        """The answers to a message addressed to this autopilot (or to every system)."""
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            return commands.handle(self, commands.CommandRequest.from_message(msg))
+        if kind == "SET_MODE":
+            return [self._set_mode_message(msg)]
+        if kind in ("TIMESYNC", "FILE_TRANSFER_PROTOCOL"):
+            return self._service(msg)
+        if kind == "SET_POSITION_TARGET_GLOBAL_INT":
+            self._position_target(msg)
+            return []
+        if kind.startswith("PARAM_"):
+            return self.params.receive(msg)
+        if kind == "REQUEST_DATA_STREAM":
+            self._request_data_stream(msg)
+            return []
+        if kind.startswith("MISSION_"):
+            return self._mission(kind, msg, now_s)
+        return []
+
+    def _mission(self, kind: str, msg: MavlinkMessage, now_s: float) -> list[MavlinkMessage]:
+        """The mission protocol, and ArduPilot's guided and altitude requests through it."""
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM") and msg.current in (
+            _GUIDED_REQUEST,
+            _ALTITUDE_REQUEST,
+        ):
+            return [self._guided_request(msg)]
+        if kind == "MISSION_SET_CURRENT":
+            self.autopilot.set_mission_current(msg.seq)
+            current = self.build_message(MISSION_CURRENT)
+            return [current] if current is not None else []
+        return self._sends(self.missions.receive(msg, now_s))
 
     def _private(self, msg: MavlinkMessage) -> list[MavlinkMessage]:
         if self.config.autopilot_only:
