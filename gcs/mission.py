@@ -23,7 +23,7 @@ from gcs.cs import Assignment, CsSnapshot, make_scheduler
 from gcs.metrics import MissionMetrics
 from gcs.result import Detection, RunResult
 from protocol.states import AssignmentState
-from scenarios.grid import quantize_km
+from scenarios.grid import sensed_threat
 from scenarios.model import Scenario, ThreatSpec
 from scenarios.priors import scenario_priors
 
@@ -220,13 +220,8 @@ class MissionLog:
             )
         for h in reports.threats:
             if alive[h.uav] and h.threat.id not in self.threats:
-                self.threats[h.threat.id] = ThreatSpec(
-                    id=h.threat.id,
-                    centre_km=(
-                        quantize_km(h.threat.centre_km[0]),
-                        quantize_km(h.threat.centre_km[1]),
-                    ),
-                    radius_km=quantize_km(h.threat.radius_km),
+                self.threats[h.threat.id] = sensed_threat(
+                    h.threat.id, h.threat.centre_km, h.threat.radius_km
                 )
                 self.threat_step[h.threat.id] = step
                 self._known_threats = tuple(self.threats[k] for k in sorted(self.threats))

@@ -32,11 +32,12 @@ from gcs.mission import MissionLog, Sighting, StepHook, StepReports, ThreatSight
 from gcs.result import RunResult
 from protocol.states import PLANNER_NAMES, AssignmentState
 from scenarios.failures import OutageSchedule, failure_schedule
+from scenarios.grid import sensed_threat
 from scenarios.model import Scenario
 from scenarios.priors import scenario_priors
 from scenarios.schema import START_HEADING, start_cells
 from scenarios.truth import draw_motion, target_tracks
-from vehicles.knowledge import Snapshot, SwarmKnowledge, sensed_threat
+from vehicles.knowledge import Snapshot, SwarmKnowledge
 from vehicles.planner import make_planner
 from vehicles.sensor import MockSensor
 from vehicles.step import StepResult, onboard_step, share

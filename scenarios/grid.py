@@ -11,7 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 from scenarios import _grid
-from scenarios.model import Area
+from scenarios.model import Area, ThreatSpec
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -53,6 +53,19 @@ def quantize_km(value_km: float) -> float:
     in the simulator and on a vehicle.
     """
     return round(float(value_km), KM_RESOLUTION_DIGITS)
+
+
+def sensed_threat(threat_id: int, centre_km: tuple[float, float], radius_km: float) -> ThreatSpec:
+    """A threat as its detection describes it, to the 1 mm the wire carries (`quantize_km`).
+
+    The one rounding of a threat: the simulator's snapshot, a vehicle's
+    knowledge and the ground station's log all hold this circle.
+    """
+    return ThreatSpec(
+        id=threat_id,
+        centre_km=(quantize_km(centre_km[0]), quantize_km(centre_km[1])),
+        radius_km=quantize_km(radius_km),
+    )
 
 
 def km_to_cell(area: Area, pos_km: npt.ArrayLike) -> IntArray:

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from scenarios.grid import cell_centres_km, quantize_km
+from scenarios.grid import cell_centres_km
 from scenarios.model import Scenario, ThreatSpec
 from scenarios.priors import PriorTrack, TargetPrior
 from vehicles import _kernels
@@ -43,15 +43,6 @@ NO_GOAL = -1
 """A goal cell coordinate meaning "no assignment" (CS_flag = 0)."""
 
 
-def sensed_threat(threat_id: int, centre_km: tuple[float, float], radius_km: float) -> ThreatSpec:
-    """A threat as its detection describes it, to the 1 mm the wire carries (`quantize_km`)."""
-    return ThreatSpec(
-        id=threat_id,
-        centre_km=(quantize_km(centre_km[0]), quantize_km(centre_km[1])),
-        radius_km=quantize_km(radius_km),
-    )
-
-
 @dataclass(slots=True, kw_only=True)
 class Snapshot:
     """What the swarm shares after iteration `step`: the ground station's relays of it."""
@@ -69,7 +60,8 @@ class Snapshot:
     found: tuple[int, ...] = ()
     """Target ids some live UAV reported at this iteration."""
     threats: tuple[ThreatSpec, ...] = field(default=())
-    """Threats some live UAV reported at this iteration (as `sensed_threat` rounds them)."""
+    """Threats some live UAV reported at this iteration (rounded by
+    `scenarios.grid.sensed_threat`)."""
 
 
 class SwarmKnowledge:

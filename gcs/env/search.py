@@ -47,12 +47,12 @@ from pettingzoo import ParallelEnv
 from gcs.result import RunResult
 from gcs.sim import World
 from scenarios import load_scenario
-from scenarios.grid import disc_offsets
+from scenarios.grid import disc_offsets, sensed_threat
 from scenarios.model import Scenario
 from scenarios.priors import PriorTrack, scenario_priors
 from scenarios.seeding import MAX_SEED
 from vehicles.airframe import TURNS, resolve
-from vehicles.knowledge import Snapshot, SwarmKnowledge, sensed_threat
+from vehicles.knowledge import Snapshot, SwarmKnowledge
 from vehicles.step import StepResult
 
 IntArray = npt.NDArray[np.int64]

@@ -35,6 +35,7 @@ from protocol.messages import (
 )
 from protocol.sansio import RetryPolicy
 from scenarios import Scenario, load_scenario, scenario_hash
+from scenarios.grid import sensed_threat
 from scenarios.priors import scenario_priors
 from scenarios.schema import start_cells
 from scenarios.truth import draw_motion, target_tracks
@@ -43,7 +44,7 @@ from vehicles.companion.config import CompanionConfig, DetectionSource
 from vehicles.companion.core import Companion, Phase, Side
 from vehicles.companion.speed import SpeedControl, SpeedLimits
 from vehicles.companion.steering import guided_target
-from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge, sensed_threat
+from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge
 from vehicles.mavlink.failsafe import FailsafeParams
 
 GCS = (255, 190)

@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 
 from scenarios import Scenario, load_scenario
+from scenarios.grid import sensed_threat
 from scenarios.model import ThreatSpec
 from scenarios.priors import scenario_priors
 from vehicles.iapf import IapfPlanner
-from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge, sensed_threat
+from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge
 
 
 def snap(

@@ -32,7 +32,7 @@ def flying_autopilot(cell: tuple[int, int], heading: int) -> Autopilot:
     ap.arm(force=False)  # armed in TAKEOFF: it takes off (ArduPlane's way)
     ap.set_mode(ardupilot.PlaneMode.GUIDED, 0.0)
     for t in SCENARIO.threats:  # every threat known: the constraints must hold them off
-        ap.threats.add(t.id, t.centre_km, t.radius_km)
+        ap.threats.add(t)
     return ap
 
 

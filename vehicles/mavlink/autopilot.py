@@ -454,5 +454,5 @@ class Autopilot:
         )
         for _, m in sensed.threats:
             t = threats[m]
-            if self.threats.add(t.id, t.centre_km, t.radius_km):
+            if self.threats.add(t):
                 self.events.append(Text(MAV_SEVERITY_WARNING, f"Threat {t.id} sensed"))

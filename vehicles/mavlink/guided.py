@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from scenarios.grid import cell_centres_km
-from scenarios.model import Scenario
+from scenarios.model import Scenario, ThreatSpec
 from vehicles.airframe import (
     TURNS,
     UNIT_DIRECTIONS,
@@ -48,7 +48,7 @@ class KnownThreats:
 
     def __init__(self, scenario: Scenario) -> None:
         self._scenario = scenario
-        self._circles: dict[int, tuple[tuple[float, float], float]] = {}
+        self._circles: dict[int, ThreatSpec] = {}
         self._cache: tuple[int, BoolArray, BoolArray] | None = None
         area = scenario.area
         self.scratch = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
@@ -60,19 +60,20 @@ class KnownThreats:
     def __len__(self) -> int:
         return len(self._circles)
 
-    def add(self, threat_id: int, centre_km: tuple[float, float], radius_km: float) -> bool:
+    def add(self, threat: ThreatSpec) -> bool:
         """Learn a threat; True when it was new."""
-        if threat_id in self._circles:
+        if threat.id in self._circles:
             return False
-        self._circles[threat_id] = (centre_km, radius_km)
+        self._circles[threat.id] = threat
         return True
 
     def obstacles(self) -> tuple[BoolArray, BoolArray]:
         """Blocked cells and the viability kernel for the known threats."""
         if self._cache is None or self._cache[0] != len(self._circles):
             ids = sorted(self._circles)
-            centres = np.array([self._circles[i][0] for i in ids], dtype=np.float64).reshape(-1, 2)
-            radii = np.array([self._circles[i][1] for i in ids], dtype=np.float64)
+            known = [self._circles[i] for i in ids]
+            centres = np.array([t.centre_km for t in known], dtype=np.float64).reshape(-1, 2)
+            radii = np.array([t.radius_km for t in known], dtype=np.float64)
             area = self._scenario.area
             blocked = blocked_cells(area, centres, radii)
             kernel = viability_kernel(area, self._scenario.max_turn_steps, blocked)

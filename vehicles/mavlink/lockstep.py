@@ -46,13 +46,13 @@ from protocol.messages import (
     Tick,
 )
 from protocol.states import AssignmentState
-from scenarios.grid import cell_centres_km, quantize_km
+from scenarios.grid import cell_centres_km, quantize_km, sensed_threat
 from scenarios.model import Scenario
 from scenarios.priors import TargetPrior as KnownPrior
 from scenarios.priors import scenario_priors
 from scenarios.schema import START_HEADING, start_cells
 from scenarios.truth import draw_motion, target_tracks
-from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge, sensed_threat
+from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge
 from vehicles.planner import OnboardPlanner, make_planner
 from vehicles.sensor import MockSensor
 from vehicles.step import onboard_step, share

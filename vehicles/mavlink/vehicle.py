@@ -365,7 +365,7 @@ class Vehicle:
             ap.guided_cell = ap.cell  # let go of the target: circle here
         if knowledge is not None:
             for threat in knowledge.threats.values():
-                ap.threats.add(threat.id, threat.centre_km, threat.radius_km)
+                ap.threats.add(threat)
 
     def _service(self, msg: MavlinkMessage) -> list[MavlinkMessage]:
         """TIMESYNC and MAVFTP, answered as ArduPilot does (`services`)."""
