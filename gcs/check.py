@@ -313,7 +313,7 @@ def rebuild_run(run: str | Path | RunRecords, on_step: StepHook | None = None) -
                 row = _out_of_mission(last[u])  # left before this step's report counted
             elif own is not None:  # a vehicle reporting its own failure counts as reported
                 row = to_step_report(geo, u, collector.reports[sysid])
-            else:  # real time: late, recorded where it last reported (`Realtime._on_time`)
+            else:  # real time: late, recorded where it last reported (`UntilDeadline.late`)
                 row = _late(last[u])
             rows.append(row)
             last[u] = row
@@ -373,7 +373,7 @@ def _out_of_mission(last: StepReport) -> StepReport:
 
 
 def _late(last: StepReport) -> StepReport:
-    """What real time records for a late report (`gcs.server.realtime.Realtime._on_time`)."""
+    """What real time records for a late report (`gcs.server.loop.UntilDeadline.late`)."""
     held = last.assignment_state is AssignmentState.ACTIVE
     return replace(
         last,

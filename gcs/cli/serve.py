@@ -28,7 +28,7 @@ from gcs.server.checkpoint import Checkpoint, CheckpointError
 from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.errors import LinkOpenError, MissionError
 from gcs.server.flight import PLANNERS
-from gcs.server.observe import StepObserver
+from gcs.server.loop import StepObserver
 from gcs.server.progress import LoggedProgress, StatusLine
 from gcs.server.serve import ServeOutcome, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command

@@ -57,7 +57,7 @@ class OperatorAbortError(MissionError):
 
 
 class MqttObserver:
-    """A `gcs.server.observe.StepObserver` that publishes each step and applies commands."""
+    """A `gcs.server.loop.StepObserver` that publishes each step and applies commands."""
 
     def __init__(self, bridge: MqttBridge) -> None:
         self.bridge = bridge

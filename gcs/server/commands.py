@@ -7,6 +7,9 @@ station feeds every COMMAND_ACK to `receive`, and `timers` is the background
 task that lets time pass. A command to a vehicle whose link is lost is
 abandoned (`abandon`): its awaiter gets None at once instead of waiting out
 every retry, which matters in lockstep where the next tick waits on it.
+
+Every timed wait of the server goes through `wait_event` here (the
+commands', the parameters', the set-up's, the step loop's).
 """
 
 from __future__ import annotations
@@ -15,7 +18,6 @@ import asyncio
 import time
 from collections.abc import Callable, Sequence
 
-from gcs.server.waiting import wait_event
 from protocol.codec import MavlinkMessage
 from protocol.command import CommandDone, CommandManager, CommandOutcome, CommandRequest
 from protocol.sansio import RetryPolicy, Send
@@ -29,6 +31,27 @@ MAX_IN_FLIGHT = 64
 take-off is thousands of commands: sent all at once, their acknowledgements would
 arrive in one burst and overflow the socket's receive buffer, and the resends, all due
 together, would do it again."""
+
+
+async def wait_event(event: asyncio.Event, timeout_s: float) -> bool:
+    """Wait until `event` is set or `timeout_s` passed; True if it was set.
+
+    Without losing a cancellation: Python 3.11's `asyncio.wait_for` returns the
+    inner result when the awaited future completes in the same loop iteration
+    as a cancellation, and the cancellation is gone: a mission told to abort
+    (by an operator, or by the spawned vehicles' exit) would carry on until its
+    next deadline. `asyncio.timeout` has no such race.
+    """
+    if event.is_set():
+        return True
+    if timeout_s <= 0:
+        return False
+    try:
+        async with asyncio.timeout(timeout_s):
+            await event.wait()
+    except TimeoutError:
+        return False
+    return True
 
 
 class Commander:

@@ -3,8 +3,8 @@
 `Flight` is the station's `Listener`. It holds the mission's identity (the
 announcement, the priors), the roster, the `MissionLog` and, while a step is
 being collected, its `StepCollector`. The phases (`gcs.server.sequence`,
-`gcs.server.lockstep`, `gcs.server.realtime`) drive it; it turns what arrives
-into their state and wakes them through `changed`.
+`gcs.server.loop`) drive it; it turns what arrives into their state and
+wakes them through `changed`.
 
 Link faults are decided here, because only here is it known which step a
 vehicle still owes: a vehicle lost before its report of step k is complete is
@@ -33,7 +33,6 @@ from dataclasses import dataclass, replace
 
 from gcs.mission import MissionLog, StepReport
 from gcs.server.collect import StepCollector
-from gcs.server.geo import prior_latlon
 from gcs.server.rejoin import RelayHistory
 from gcs.server.roster import DropReason, Roster, key_name
 from gcs.server.validate import ReportCheck
@@ -140,7 +139,7 @@ class MissionPlan:
         priors = scenario_priors(self.scenario)
         out = []
         for i, p in enumerate(priors):
-            lat, lon = prior_latlon(geo, p)
+            lat, lon = geo.km_to_latlon(*p.position_km)  # its known start, double degrees
             out.append(
                 TargetPrior(
                     mission_id=self.mission_id,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import asyncio
 
-from gcs.server.waiting import wait_event
+from gcs.server.commands import wait_event
 
 
 class ParamValues:

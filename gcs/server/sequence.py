@@ -16,11 +16,11 @@ import asyncio
 import logging
 from collections.abc import Callable
 
+from gcs.server.commands import wait_event
 from gcs.server.errors import DiscoveryTimeoutError, NoVehicleLeftError
 from gcs.server.flight import Flight
 from gcs.server.roster import DropReason, key_name
 from gcs.server.station import Station
-from gcs.server.waiting import wait_event
 from protocol.networks import keys_text
 from protocol.peerlog import escape
 

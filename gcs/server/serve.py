@@ -25,9 +25,7 @@ from gcs.server.checkpoint import Checkpoint, Header, Journal, restore_flight
 from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
 from gcs.server.errors import LinkOpenError
 from gcs.server.flight import Flight, MissionPlan
-from gcs.server.lockstep import Lockstep
-from gcs.server.observe import StepObserver
-from gcs.server.realtime import Realtime
+from gcs.server.loop import EveryReport, StepLoop, StepObserver, UntilDeadline
 from gcs.server.roster import Dropout
 from gcs.server.station import Station, StationStats
 from protocol import ardupilot
@@ -192,10 +190,13 @@ async def serve(
             else:
                 journal = Journal(checkpoint_path, None, keep_bytes=resume.good_bytes)
                 journal.resumed(resume.last.tick)
-        driver: Lockstep | Realtime = (
-            Realtime(station, flight, observers)
-            if config.realtime
-            else Lockstep(station, flight, observers, journal=journal, resume=restored)
+        driver = StepLoop(
+            station,
+            flight,
+            UntilDeadline() if config.realtime else EveryReport(),
+            observers,
+            journal=journal,
+            resume=restored,
         )
 
         def mission_s() -> float:
@@ -224,9 +225,9 @@ async def serve(
                 station_stats=station.stats,
                 setup_s=ticking - opened,
                 mission_s=mission_s(),
-                late_reports=dict(driver.late) if isinstance(driver, Realtime) else {},
+                late_reports=dict(driver.late),
                 resends=driver.pacer.bundles,
-                realtime=isinstance(driver, Realtime),
+                realtime=config.realtime,
                 signing_stats=signing_stats(),
                 refused_reports=dict(sorted(flight.check.counts.items())),
                 recorded_steps=flight.next_step,
@@ -235,7 +236,7 @@ async def serve(
                 prior_refused=prior,
             )
 
-        if isinstance(driver, Lockstep):
+        if journal is not None:
             flushed = [-RECORDS_PERIOD_S]  # the first recorded step is written at once
 
             def facts() -> tuple[dict[str, int], float]:

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
 
 
 class WebObserver:
-    """A `gcs.server.observe.StepObserver` that records each step for the pages."""
+    """A `gcs.server.loop.StepObserver` that records each step for the pages."""
 
     def __init__(self, history: MissionHistory, control: WebControl | None = None) -> None:
         self.history = history

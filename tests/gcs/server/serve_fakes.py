@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.server.config import ServeConfig, Takeoff
-from gcs.server.observe import StepObserver
+from gcs.server.loop import StepObserver
 from gcs.server.serve import OnStation, ServeOutcome, serve
 from gcs.sim import simulate
 from protocol import ardupilot, codec, encoding

@@ -8,7 +8,7 @@ import sys
 
 def test_importing_the_server_loads_no_vehicle_code() -> None:
     code = (
-        "import sys, gcs.server, gcs.server.lockstep, gcs.server.realtime, gcs.server.records, "
+        "import sys, gcs.server, gcs.server.loop, gcs.server.records, "
         "gcs.server.progress, gcs.server.spawn, gcs.result; "
         "print(sorted(m for m in sys.modules if m.split('.')[0] == 'vehicles'))"
     )

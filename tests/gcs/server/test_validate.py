@@ -10,7 +10,7 @@ from gcs.mission import StepReports
 from gcs.server.collect import StepCollector
 from gcs.server.config import ServeConfig
 from gcs.server.flight import Flight, MissionPlan
-from gcs.server.lockstep import Lockstep
+from gcs.server.loop import EveryReport, StepLoop
 from gcs.server.roster import DropReason
 from gcs.server.validate import ReportCheck
 from protocol.geo import scenario_geo
@@ -150,7 +150,7 @@ def reports(draw: st.DrawFn) -> list[object]:
 
 
 class _NoStation:
-    """Lockstep's `_reports` needs no station, only its configuration."""
+    """The step loop's `_reports` needs no station, only its configuration."""
 
     config = ServeConfig()
 
@@ -170,7 +170,7 @@ def test_no_report_crashes_the_record_or_the_cloud_server(
         u = sysid - 1
         cell = flight.last[u].cell
         flight.private(sysid, status(vehicle_id=sysid, cell_x=cell[0], cell_y=cell[1]))
-    driver = Lockstep(_NoStation(), flight)  # type: ignore[arg-type]
+    driver = StepLoop(_NoStation(), flight, EveryReport())  # type: ignore[arg-type]
     if not collector.complete(1) and flight.roster.is_active(0):
         flight.faulty(1, "incomplete", reason=DropReason.LOST)  # as the report timeout does
     reports_ = driver._reports(collector)
