@@ -12,6 +12,12 @@ The collector accepts only messages of its mission and step whose `vehicle_id`
 is the sender's own system id (senders are vehicle keys, `gcs.server.roster`);
 everything else is counted in `ignored` and dropped, so that a late packet of
 an earlier step or run cannot enter this one.
+
+Positions come in as double degrees and leave here in planner kilometres (x
+east, y north: `protocol.geo.GridGeo` does the geodesy for the scenario's
+grid); threat centres are rounded to the simulator's millimetre by
+`MissionLog` (`scenarios.grid.quantize_km`), so a vehicle and the ground
+station hold the same float.
 """
 
 from __future__ import annotations
@@ -20,7 +26,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from gcs.mission import Sighting, StepReport, ThreatSighting
-from gcs.server.geo import latlon_km
 from gcs.server.roster import key_sysid
 from protocol.geo import GridGeo
 from protocol.messages import PlannerStatus, PrivateMessage, TargetDetection, ThreatDetection
@@ -114,7 +119,7 @@ def to_step_report(
         raise ValueError(f"UAV {uav}: no planner status to build a step report from")
     alive = alive and s.alive
     targets = tuple(
-        Sighting(uav=uav, target_id=t.target_id, position_km=latlon_km(geo, t.lat_deg, t.lon_deg))
+        Sighting(uav=uav, target_id=t.target_id, position_km=geo.latlon_to_km(t.lat_deg, t.lon_deg))
         for t in sorted(report.targets.values(), key=lambda t: t.target_id)
     )
     threats = tuple(
@@ -122,7 +127,7 @@ def to_step_report(
             uav=uav,
             threat=ThreatSpec(
                 id=h.threat_id,
-                centre_km=latlon_km(geo, h.lat_deg, h.lon_deg),
+                centre_km=geo.latlon_to_km(h.lat_deg, h.lon_deg),
                 radius_km=h.radius_m / 1000.0,
             ),
         )

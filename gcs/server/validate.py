@@ -35,7 +35,6 @@ import math
 from collections import Counter
 from collections.abc import Iterable
 
-from gcs.server.geo import latlon_km
 from protocol.geo import GridGeo
 from protocol.messages import PlannerStatus, PrivateMessage, TargetDetection, ThreatDetection
 from scenarios.grid import cell_centres_km
@@ -89,7 +88,7 @@ class ReportCheck:
         """Why a complete report (its status and detections) is refused, or None; counted."""
         here = cell_centres_km(self.scenario.area, [status.cell_x, status.cell_y])
         for t in targets:
-            x_km, y_km = latlon_km(self.geo, t.lat_deg, t.lon_deg)
+            x_km, y_km = self.geo.latlon_to_km(t.lat_deg, t.lon_deg)
             far_km = math.hypot(x_km - float(here[0]), y_km - float(here[1]))
             if far_km > self.max_detection_km:
                 return self._count(
@@ -157,7 +156,7 @@ class ReportCheck:
 
     def _inside(self, lat_deg: float, lon_deg: float, *, margin_km: float) -> bool:
         a = self.scenario.area
-        x_km, y_km = latlon_km(self.geo, lat_deg, lon_deg)
+        x_km, y_km = self.geo.latlon_to_km(lat_deg, lon_deg)
         return (
             math.isfinite(x_km)
             and math.isfinite(y_km)
