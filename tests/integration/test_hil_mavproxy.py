@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import json
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -29,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from tools import find_tool, skip_without
+from tools import find_tool, free_udp_port, skip_without, start_vehicles
 
 from protocol import codec
 from protocol.geo import scenario_geo
@@ -53,12 +52,6 @@ SCENARIO_ARGS = [
 M = codec.mavlink_module()
 
 
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def packets(path: Path) -> Iterator[Any]:
     parser = codec.make_mavlink(0, 0, robust=True)
     for record in read_tlog(path):
@@ -66,7 +59,8 @@ def packets(path: Path) -> Iterator[Any]:
 
 
 class Processes:
-    """Children started here, stopped here by pid (SIGINT, then SIGKILL)."""
+    """Children started here (or by `start_vehicles`), stopped here by pid (SIGINT, then
+    SIGKILL)."""
 
     def __init__(self, folder: Path) -> None:
         self.folder = folder
@@ -107,42 +101,35 @@ def test_companions_fly_the_mission_through_mavproxy_in_real_time(tmp_path: Path
     try:
         for u in range(UAVS):
             sysid, port = u + 1, free_udp_port()
-            procs.start(
+            procs.children[f"autopilot-{sysid}"] = start_vehicles(
+                tmp_path,
                 f"autopilot-{sysid}",
                 [
-                    sys.executable,
-                    "-m",
-                    "vehicles",
                     "run",
                     "--autopilot-only",
                     "--sysid",
                     str(sysid),
-                    "--gcs",
-                    f"udpout:127.0.0.1:{port}",
                     "--speedup",
                     str(SPEEDUP),
                     "--tlog-dir",
                     str(tmp_path),
-                    "--log-level",
-                    "warning",
                     *SCENARIO_ARGS,
                 ],
+                gcs=f"udpout:127.0.0.1:{port}",
             )
-            procs.start(
+            procs.children[f"companion-{sysid}"] = start_vehicles(
+                tmp_path,
                 f"companion-{sysid}",
                 [
-                    sys.executable,
-                    "-m",
-                    "vehicles",
                     "attach",
                     "--autopilot",
                     f"udpin:127.0.0.1:{port}",
-                    "--gcs",
-                    f"udpout:127.0.0.1:{master}",
                     "--tlog",
                     str(tmp_path / f"companion-{sysid}.tlog"),
                     *SCENARIO_ARGS,
                 ],
+                gcs=f"udpout:127.0.0.1:{master}",
+                log_level=None,
             )
         procs.start(
             "mavproxy",

@@ -22,9 +22,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from tools import free_udp_port, gcs_command
-
-from gcs.server.spawn import vehicles_executable
+from tools import free_udp_port, gcs_command, start_vehicles, stop_vehicles
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(180)]
 
@@ -45,34 +43,16 @@ def vehicles(
     procs: dict[int, subprocess.Popen[bytes]] = {}
     groups = [(1, 1), (2, 1), (3, 1), (4, 1)] if request.param == 1 else [(1, 1), (2, 1), (3, 2)]
     for sysid, count in groups:
-        log = (tmp_path / f"vehicle-{sysid}.log").open("wb")
-        procs[sysid] = subprocess.Popen(
-            [
-                *vehicles_executable(),
-                "run",
-                "--sysid",
-                str(sysid),
-                "--count",
-                str(count),
-                *SCENARIO[:6],
-                "--gcs",
-                f"udpout:127.0.0.1:{port}",
-                "--log-level",
-                "warning",
-            ],
-            stdout=log,
-            stderr=log,
-            start_new_session=True,
+        procs[sysid] = start_vehicles(
+            tmp_path,
+            f"vehicle-{sysid}",
+            ["run", "--sysid", str(sysid), "--count", str(count), *SCENARIO[:6]],
+            gcs=f"udpout:127.0.0.1:{port}",
         )
-        log.close()
     try:
         yield port, procs
     finally:
-        for p in procs.values():
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(p.pid, signal.SIGCONT)
-                os.killpg(p.pid, signal.SIGKILL)
-            p.wait(timeout=10)
+        stop_vehicles(procs.values())
 
 
 def wait_for(path: Path, text: str, proc: subprocess.Popen[bytes], timeout_s: float) -> None:

@@ -14,19 +14,16 @@ recomputes from the one, continued, mission.tlog.
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
 import signal
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
-from tools import free_udp_port, gcs_command
+from tools import free_udp_port, gcs_command, start_vehicles, stop_vehicles
 
 from gcs.server.checkpoint import CHECKPOINT_NAME
-from gcs.server.spawn import vehicles_executable
 from protocol import codec
 from protocol.tlog import read_tlog
 
@@ -87,23 +84,9 @@ def test_a_killed_ground_station_resumes_the_same_mission(
         check=True,
         timeout=60,
     ).stdout
-    with (tmp_path / "vehicles.log").open("wb") as log:
-        vehicles = subprocess.Popen(
-            [
-                *vehicles_executable(),
-                "spawn",
-                "-n",
-                str(UAVS),
-                *scenario,
-                "--gcs",
-                f"udpout:127.0.0.1:{port}",
-                "--log-level",
-                "warning",
-            ],
-            stdout=log,
-            stderr=log,
-            start_new_session=True,
-        )
+    vehicles = start_vehicles(
+        tmp_path, "vehicles", ["spawn", "-n", str(UAVS), *scenario], gcs=f"udpout:127.0.0.1:{port}"
+    )
     try:
         err_path = tmp_path / "gcs.err"
         with err_path.open("wb") as err:
@@ -183,6 +166,4 @@ def test_a_killed_ground_station_resumes_the_same_mission(
         )
         assert again.returncode == 2 and "the mission is complete" in again.stderr
     finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(vehicles.pid, signal.SIGTERM)
-        vehicles.wait(timeout=10)
+        stop_vehicles([vehicles], signal.SIGTERM)  # `vehicles spawn` stops its children

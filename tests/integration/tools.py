@@ -8,16 +8,23 @@ A test whose program is missing skips, unless HLAPF_REQUIRE_TOOLS names it
 (comma-separated; `scripts/test` sets `mavproxy.py`): then it runs and fails,
 so that a broken set-up cannot pass as a green run with skips.
 
-Also the project's own programs (`gcs_command`) and a free port to give them.
+Also the project's own programs (`gcs_command`, `start_vehicles`) and a free port
+to give them.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import signal
 import socket
+import subprocess
 import sys
+from collections.abc import Iterable, Sequence
 from pathlib import Path
+
+from gcs.server.spawn import vehicles_executable
 
 REQUIRE_ENV = "HLAPF_REQUIRE_TOOLS"
 
@@ -51,3 +58,38 @@ def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def start_vehicles(
+    folder: Path,
+    name: str,
+    args: Sequence[str],
+    *,
+    gcs: str,
+    log_level: str | None = "warning",
+) -> subprocess.Popen[bytes]:
+    """`vehicles ARGS --gcs GCS [--log-level LEVEL]` (`vehicles run`, `spawn` or `attach`),
+    the installed program, in its own session (its group is stopped whole:
+    `stop_vehicles`), run in `folder`, its output in folder/NAME.log."""
+    level = [] if log_level is None else ["--log-level", log_level]
+    with (folder / f"{name}.log").open("wb") as log:
+        return subprocess.Popen(
+            [*vehicles_executable(), *args, "--gcs", gcs, *level],
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            cwd=folder,
+            start_new_session=True,
+        )
+
+
+def stop_vehicles(
+    procs: Iterable[subprocess.Popen[bytes]], sig: signal.Signals = signal.SIGKILL
+) -> None:
+    """`sig` to the process group of each of `procs` (after SIGCONT: a stopped one too), and
+    each reaped."""
+    for p in procs:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(p.pid, signal.SIGCONT)
+            os.killpg(p.pid, sig)
+        p.wait(timeout=10)
