@@ -10,7 +10,7 @@ Never imports `vehicles`: it must work with aircraft it did not write.
 - `flight`: the mission in progress, its identity, the station's listener;
 - `sequence`: discovery, announcement, priors, mode, arm, take-off;
 - `collect`, `relay`: a step's reports in, its relays and tick out;
-- `lockstep`, `realtime`: the two clocks;
+- `loop`: the steps, one loop for both clocks (lockstep, real time);
 - `checkpoint`: lockstep's journal before every tick, and the state a resume replays;
 - `serve`: all of it for one mission; `records`, `progress`, `spawn`, `summary`:
   what the command line adds.

@@ -40,7 +40,7 @@ def flown_report(s: Scenario, u: int, k: int) -> StepReport:
 async def fly(
     flight: Flight, observer: MqttObserver, done: list[int], lose: tuple[int, int]
 ) -> None:
-    """What gcs.server.lockstep does around its observers, without the network."""
+    """What gcs.server.loop does around its observers, without the network."""
     s = flight.plan.scenario
     for k in range(s.steps + 1):
         if k == lose[1]:
