@@ -8,8 +8,8 @@ task that lets time pass. A command to a vehicle whose link is lost is
 abandoned (`abandon`): its awaiter gets None at once instead of waiting out
 every retry, which matters in lockstep where the next tick waits on it.
 
-Every timed wait of the server goes through `wait_event` here (the
-commands', the parameters', the set-up's, the step loop's).
+The server's timed waits on an event (the commands', the parameters', the
+set-up's, the step loop's) go through `wait_event` here.
 """
 
 from __future__ import annotations
