@@ -163,7 +163,8 @@ def position_target(
     target fresh.
     """
     m = codec.mavlink_module()
-    return m.MAVLink_set_position_target_global_int_message(
+    return codec.message(
+        "set_position_target_global_int",
         time_boot_ms,
         target_system,
         target_component,
@@ -196,16 +197,21 @@ def request_data_stream(
     if not 0 <= rate_hz <= MAX_STREAM_RATE_HZ:
         raise ValueError(f"rate_hz: must be in 0..{MAX_STREAM_RATE_HZ}, got {rate_hz}")
     m = codec.mavlink_module()
-    return m.MAVLink_request_data_stream_message(
-        target_system, target_component, m.MAV_DATA_STREAM_ALL, rate_hz, 1 if rate_hz else 0
+    return codec.message(
+        "request_data_stream",
+        target_system,
+        target_component,
+        m.MAV_DATA_STREAM_ALL,
+        rate_hz,
+        1 if rate_hz else 0,
     )
 
 
 def gcs_heartbeat() -> MavlinkMessage:
     """The HEARTBEAT a ground station sends at 1 Hz."""
     m = codec.mavlink_module()
-    return m.MAVLink_heartbeat_message(
-        m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE, 3
+    return codec.message(
+        "heartbeat", m.MAV_TYPE_GCS, m.MAV_AUTOPILOT_INVALID, 0, 0, m.MAV_STATE_ACTIVE, 3
     )
 
 
@@ -221,7 +227,8 @@ def vehicle_heartbeat(
     base_mode = m.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if armed:
         base_mode |= m.MAV_MODE_FLAG_SAFETY_ARMED
-    return m.MAVLink_heartbeat_message(
+    return codec.message(
+        "heartbeat",
         m.MAV_TYPE_FIXED_WING if mav_type is None else mav_type,
         m.MAV_AUTOPILOT_ARDUPILOTMEGA,
         base_mode,

@@ -297,6 +297,14 @@ def make_mavlink(src_system: int, src_component: int, *, robust: bool = True) ->
     return mav
 
 
+def message(name: str, *fields: object, **named: object) -> MavlinkMessage:
+    """The generated ``MAVLink_<name>_message`` built from its fields, e.g.
+    ``message("heartbeat", ...)``: the one typed door to pymavlink's message classes.
+    """
+    made: MavlinkMessage = getattr(mavlink_module(), f"MAVLink_{name}_message")(*fields, **named)
+    return made
+
+
 def pack(mav: Any, message: MavlinkMessage) -> bytes:
     """Serialise ``message`` with ``mav``'s source ids and sequence, advancing the sequence.
 

@@ -120,7 +120,8 @@ class CommandLong:
 
     def to_message(self, confirmation: int = 0) -> MavlinkMessage:
         """The COMMAND_LONG message; ``confirmation`` is 0 first, then 1, 2, ..."""
-        return codec.mavlink_module().MAVLink_command_long_message(
+        return codec.message(
+            "command_long",
             self.target_system,
             self.target_component,
             self.command,
@@ -173,7 +174,8 @@ class CommandInt:
 
     def to_message(self, confirmation: int = 0) -> MavlinkMessage:
         """The COMMAND_INT message (it has no confirmation field; resends are identical)."""
-        return codec.mavlink_module().MAVLink_command_int_message(
+        return codec.message(
+            "command_int",
             self.target_system,
             self.target_component,
             self.frame,

@@ -124,7 +124,8 @@ def _module() -> Any:
 
 def mission_ack(target_system: int, target_component: int, result: int, mission_type: int) -> Send:
     """A MISSION_ACK with ``result`` (MAV_MISSION_RESULT) to the given peer."""
-    msg = _module().MAVLink_mission_ack_message(
+    msg = codec.message(
+        "mission_ack",
         target_system=target_system,
         target_component=target_component,
         type=result,
@@ -135,7 +136,8 @@ def mission_ack(target_system: int, target_component: int, result: int, mission_
 
 def mission_request(target_system: int, target_component: int, seq: int, mission_type: int) -> Send:
     """A MISSION_REQUEST_INT for item ``seq`` to the given peer."""
-    msg = _module().MAVLink_mission_request_int_message(
+    msg = codec.message(
+        "mission_request_int",
         target_system=target_system,
         target_component=target_component,
         seq=seq,
@@ -249,7 +251,8 @@ class MissionUploader(_Client):
     def start(self, now_s: float) -> list[MissionAction]:
         """Send MISSION_COUNT."""
         self._begin()
-        msg = _module().MAVLink_mission_count_message(
+        msg = codec.message(
+            "mission_count",
             target_system=self.target_system,
             target_component=self.target_component,
             count=len(self.items),
@@ -331,7 +334,8 @@ class MissionDownloader(_Client):
     def start(self, now_s: float) -> list[MissionAction]:
         """Send MISSION_REQUEST_LIST."""
         self._begin()
-        msg = _module().MAVLink_mission_request_list_message(
+        msg = codec.message(
+            "mission_request_list",
             target_system=self.target_system,
             target_component=self.target_component,
             mission_type=self.mission_type,

@@ -93,7 +93,7 @@ class MissionItem:
     ) -> MavlinkMessage:
         """The MISSION_ITEM_INT carrying this item."""
         fields = self._fields(target_system, target_component, mission_type)
-        return codec.mavlink_module().MAVLink_mission_item_int_message(x=self.x, y=self.y, **fields)
+        return codec.message("mission_item_int", x=self.x, y=self.y, **fields)
 
     def to_float_message(
         self,
@@ -105,9 +105,7 @@ class MissionItem:
         """The legacy MISSION_ITEM (x/y in degrees) carrying this item, for MISSION_REQUEST."""
         scale = 1e7 if self.frame in GLOBAL_FRAMES else 1e4
         fields = self._fields(target_system, target_component, mission_type)
-        return codec.mavlink_module().MAVLink_mission_item_message(
-            x=self.x / scale, y=self.y / scale, **fields
-        )
+        return codec.message("mission_item", x=self.x / scale, y=self.y / scale, **fields)
 
     def _fields(
         self, target_system: int, target_component: int, mission_type: int

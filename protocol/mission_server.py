@@ -128,7 +128,8 @@ class MissionServer:
             return []
         if kind == "MISSION_REQUEST_LIST":
             count = len(self.download_items(mission_type))
-            reply = codec.mavlink_module().MAVLink_mission_count_message(
+            reply = codec.message(
+                "mission_count",
                 target_system=peer[0],
                 target_component=peer[1],
                 count=count,

@@ -59,7 +59,8 @@ def km_to_cell(area: Area, pos_km: npt.ArrayLike) -> IntArray:
     """The cell containing each position (..., 2), clipped to the grid."""
     p = np.asarray(pos_km, dtype=np.float64)
     idx = np.floor(p / np.array([area.cell_km_x, area.cell_km_y])).astype(np.int64)
-    return np.clip(idx, 0, np.array([area.cells_x - 1, area.cells_y - 1]))
+    cell: IntArray = np.clip(idx, 0, np.array([area.cells_x - 1, area.cells_y - 1]))
+    return cell
 
 
 @lru_cache(maxsize=64)

@@ -45,12 +45,11 @@ class _DepthLimitedLoader(yaml.SafeLoader):
         self.depth = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
-        event = self.peek_event()
-        if not isinstance(event, yaml.MappingStartEvent | yaml.SequenceStartEvent):
+        if not self.check_event(yaml.MappingStartEvent, yaml.SequenceStartEvent):
             return super().compose_node(parent, index)
         self.depth += 1
         if self.depth > MAX_DEPTH:
-            mark = event.start_mark
+            mark = self.current_event.start_mark  # the event check_event peeked at
             raise _TooDeepError(0 if mark is None else mark.line + 1)
         try:
             return super().compose_node(parent, index)

@@ -96,14 +96,16 @@ class PriorTrack:
         if self._track is None:
             return self._pos
         if 0 <= step < self._track.shape[0]:
-            return self._track[step]
+            at_step: npt.NDArray[np.float64] = self._track[step]
+            return at_step
         moved = positions_at(self.scenario, self._pos, self._speed, self._heading, [step])[0]
         return np.where(self._reckoned[:, None], moved, self._pos)
 
     def l_uc_km(self, step: int) -> npt.NDArray[np.float64]:
         """(P,) L_uc of eq. (5) at `step` (grows only with `iapf.l_uc_mode: uncertainty`)."""
         if 0 <= step < self._luc.shape[0]:
-            return self._luc[step]
+            l_uc: npt.NDArray[np.float64] = self._luc[step]
+            return l_uc
         return self.scenario.l_uc_km + self._spread_km_per_step * step
 
     def searched(self, step: int, uavs_km: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
@@ -118,4 +120,5 @@ class PriorTrack:
         p = self.predicted_km(step)
         d2 = ((p[:, None, :] - uavs_km[None, :, :]) ** 2).sum(axis=-1)
         r = self.scenario.sensor_radius_km
-        return (d2 <= r * r + 1e-9).any(axis=1)
+        seen: npt.NDArray[np.bool_] = (d2 <= r * r + 1e-9).any(axis=1)
+        return seen

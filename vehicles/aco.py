@@ -82,7 +82,8 @@ def best_tier(tier: IntArray) -> BoolArray:
     candidate gets an all-False row.
     """
     lowest = tier.min(axis=1, keepdims=True)
-    return (tier == lowest) & (tier < INFEASIBLE)
+    best: BoolArray = (tier == lowest) & (tier < INFEASIBLE)
+    return best
 
 
 def heuristic(
@@ -97,7 +98,8 @@ def heuristic(
     mag = np.linalg.norm(force, axis=-1, keepdims=True)
     f_hat = force / np.where(mag > 0.0, mag, 1.0)
     cos = np.clip(np.einsum("uck,uk->uc", move_unit, f_hat), -1.0, 1.0)
-    return (epsilon + disc_mass_j) * (epsilon + 0.5 * (1.0 + cos))  # (R6)
+    eta: FloatArray = (epsilon + disc_mass_j) * (epsilon + 0.5 * (1.0 + cos))  # (R6)
+    return eta
 
 
 def transition_probabilities(
@@ -130,7 +132,8 @@ def select(probabilities: FloatArray, draws: FloatArray, q0: float) -> IntArray:
     # rounding can leave cdf[-1] a hair below 1: fall back to the last positive P
     last = probabilities.shape[1] - 1 - np.argmax(probabilities[:, ::-1] > 0.0, axis=1)
     roulette = np.minimum(roulette, last)
-    return np.where(draws[:, 0] < q0, exploit, roulette).astype(np.int64)  # (R8)
+    chosen: IntArray = np.where(draws[:, 0] < q0, exploit, roulette).astype(np.int64)  # (R8)
+    return chosen
 
 
 # -- the force --------------------------------------------------------------
@@ -147,7 +150,10 @@ def _gather(grid: FloatArray, cells: IntArray, offsets: IntArray) -> FloatArray:
     padded[margin : margin + nx, margin : margin + ny] = grid
     stride = ny + 2 * margin
     base = (cells[..., 0] + margin) * stride + (cells[..., 1] + margin)
-    return padded.ravel()[base[..., None] + (offsets[:, 0] * stride + offsets[:, 1])]
+    gathered: FloatArray = padded.ravel()[
+        base[..., None] + (offsets[:, 0] * stride + offsets[:, 1])
+    ]
+    return gathered
 
 
 def tpm_attraction(
@@ -183,7 +189,8 @@ def tpm_attraction(
 
 def disc_mass(tpm: FloatArray, cells: IntArray, disc: IntArray) -> FloatArray:
     """TPM mass (...) in the sensor disc (offsets `disc`) around each of `cells` (..., 2)."""
-    return _gather(tpm, cells, disc).sum(axis=-1)
+    mass: FloatArray = _gather(tpm, cells, disc).sum(axis=-1)
+    return mass
 
 
 # -- the planner ------------------------------------------------------------
@@ -265,7 +272,8 @@ class AcoPlanner:
             extra = max(step + 1 - have, self.scenario.steps + 1 - have)
             more = np.stack([g.random((extra, DRAWS_PER_DECISION)) for g in self._streams])
             self._draws = np.concatenate([self._draws, more], axis=1)
-        return self._draws[uav_idx, step]
+        uniforms: FloatArray = self._draws[uav_idx, step]
+        return uniforms
 
     def force(self, knowledge: SwarmKnowledge, uav_idx: IntArray) -> FloatArray:
         """(R5') F (U, 2) at each UAV's cell: TPM attraction (R5) + eq. (9) + eq. (10).

@@ -117,7 +117,7 @@ class SearchBelief:
         sigma = self.scenario.horizon.prior_spread_km
         xs = (np.arange(a.cells_x) + 0.5) * a.cell_km_x - centre_km[0]
         ys = (np.arange(a.cells_y) + 0.5) * a.cell_km_y - centre_km[1]
-        g = np.exp(-(xs[:, None] ** 2 + ys[None, :] ** 2) / (2.0 * sigma * sigma))
+        g: FloatArray = np.exp(-(xs[:, None] ** 2 + ys[None, :] ** 2) / (2.0 * sigma * sigma))
         total = g.sum()
         if total <= 0.0:  # a spread so small that every cell centre underflows: the cell
             g[tuple(km_to_cell(a, centre_km))] = 1.0

@@ -30,7 +30,7 @@ from gcs.server.errors import LinkOpenError, MissionError
 from gcs.server.flight import PLANNERS
 from gcs.server.observe import StepObserver
 from gcs.server.progress import LoggedProgress, StatusLine
-from gcs.server.serve import ServeOutcome, serve
+from gcs.server.serve import ServeOutcome, refused_counts, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command
 from gcs.web.live import LivePage, LiveWeb
 from gcs.web.options import add_web_options, web_settings_from_args
@@ -684,7 +684,7 @@ def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
             f"{d.reason.value}{f' ({escape(d.detail)})' if d.detail else ''}",
             file=sys.stderr,
         )
-    refused = {k: n for k, n in records.refused_counts(outcome).items() if n}
+    refused = {k: n for k, n in refused_counts(outcome).items() if n}
     if refused:
         listed = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in refused.items())
         print(f"refused from the network: {listed} (serve.json)", file=sys.stderr)

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Any, ClassVar, Literal
+from typing import Any, Literal
 
 import gymnasium
 import numpy as np
@@ -108,12 +108,6 @@ def snapshot_of(info: dict[str, Any]) -> Snapshot:
 class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
     """The search mission as a PettingZoo parallel environment (module docstring)."""
 
-    metadata: ClassVar[dict[str, Any]] = {
-        "name": "hlapf_search_v0",
-        "render_modes": [],
-        "is_parallelizable": True,
-    }
-
     def __init__(
         self,
         scenario: str | Scenario = "paper",
@@ -127,6 +121,8 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
         classical planners rank them (`vehicles.airframe.resolve`)."""
         if action_type not in ("move", "ranking"):
             raise ValueError(f"action_type must be 'move' or 'ranking', got {action_type!r}")
+        self.metadata = {"name": "hlapf_search_v0", "render_modes": [], "is_parallelizable": True}
+        """PettingZoo's environment metadata (an instance attribute of `ParallelEnv`)."""
         self.scenario = load_scenario(scenario) if isinstance(scenario, str) else scenario
         self.action_type: ActionType = action_type
         self.target_reward = float(target_reward)

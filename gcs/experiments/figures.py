@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 
 from gcs.experiments.grid import Setting
 from gcs.experiments.record import PAPER_COVERAGE
@@ -42,7 +43,7 @@ def planner_label(planner: str) -> str:
     return PLANNER_LABELS.get(planner, planner)
 
 
-def _save(fig: plt.Figure, path: str | Path) -> Path:
+def _save(fig: Figure, path: str | Path) -> Path:
     return save_figure(fig, path, dpi=DPI)
 
 
@@ -142,7 +143,7 @@ def figure_final_bars(
     return _save(fig, path)
 
 
-def trajectories_figure(settings: Sequence[Setting], seed: int, *, title: str) -> plt.Figure:
+def trajectories_figure(settings: Sequence[Setting], seed: int, *, title: str) -> Figure:
     """Fig. 4 / Fig. 6: one re-simulated run per setting, side by side, one legend below."""
     n = len(settings)
     fig, axes = plt.subplots(1, n, figsize=(5.2 * n, 6.4), squeeze=False)

@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from gcs.sim import RunResult
+from gcs.result import RunResult
 
 RECORD_FORMAT = 2
 """Version of the JSON layout of a record (the `format` key of each line); 2 added both

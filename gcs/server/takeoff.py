@@ -191,9 +191,8 @@ async def _climb(station: Station, sysid: int, target_m: float) -> bool:
 
 async def read_param(station: Station, sysid: int, name: str) -> float | None:
     """A parameter of `sysid`'s autopilot by PARAM_REQUEST_READ, resent; None if no answer."""
-    m = codec.mavlink_module()
-    read = m.MAVLink_param_request_read_message(
-        sysid, ardupilot.AUTOPILOT_COMPONENT, name.encode("ascii"), -1
+    read = codec.message(
+        "param_request_read", sysid, ardupilot.AUTOPILOT_COMPONENT, name.encode("ascii"), -1
     )
     for _ in range(PARAM_ATTEMPTS):
         station.send_to(sysid, read)

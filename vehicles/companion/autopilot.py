@@ -63,7 +63,7 @@ class Beat:
     @property
     def terminated(self) -> bool:
         """MAV_STATE_FLIGHT_TERMINATION: the aircraft is down for good."""
-        return self.system_status == codec.mavlink_module().MAV_STATE_FLIGHT_TERMINATION
+        return self.system_status == int(codec.mavlink_module().MAV_STATE_FLIGHT_TERMINATION)
 
 
 @dataclass(frozen=True, slots=True)

@@ -149,8 +149,8 @@ class StartChecks:
             ),
         ):
             out.extend(self._sends(self._commands.submit(request, now_s), now_s))
-        read = m.MAVLink_param_request_read_message(
-            system, component, FENCE_PARAM.encode("ascii"), -1
+        read = codec.message(
+            "param_request_read", system, component, FENCE_PARAM.encode("ascii"), -1
         )
         out.append(self._param.send(Send(read, system, component), now_s))
         return out

@@ -492,7 +492,8 @@ class Companion:
             result = self._assignment(request)
         else:
             result = m.MAV_RESULT_UNSUPPORTED
-        ack = m.MAVLink_command_ack_message(
+        ack = codec.message(
+            "command_ack",
             command=request.command,
             result=result,
             progress=0,
@@ -562,24 +563,23 @@ class Companion:
         status = m.MAV_STATE_ACTIVE if self.phase is Phase.READY else m.MAV_STATE_STANDBY
         if self.phase is Phase.FAILED:
             status = m.MAV_STATE_CRITICAL
-        beat = m.MAVLink_heartbeat_message(
-            m.MAV_TYPE_ONBOARD_CONTROLLER, m.MAV_AUTOPILOT_INVALID, 0, 0, status, 3
+        beat = codec.message(
+            "heartbeat", m.MAV_TYPE_ONBOARD_CONTROLLER, m.MAV_AUTOPILOT_INVALID, 0, 0, status, 3
         )
         return self._pack(beat)
 
     def _text(self, out: Outbox, severity: int, text: str) -> None:
         """STATUSTEXT to the ground station, in 50-character chunks with an id when longer."""
-        m = codec.mavlink_module()
         data = text.encode("utf-8", "replace")
         if len(data) <= STATUSTEXT_CHUNK:
-            out.gcs.append(self._pack(m.MAVLink_statustext_message(severity, data, 0, 0)))
+            out.gcs.append(self._pack(codec.message("statustext", severity, data, 0, 0)))
             return
         self._text_id = self._text_id % 0xFFFF + 1
         chunks = [data[i : i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)]
         if len(chunks[-1]) == STATUSTEXT_CHUNK:
             chunks.append(b"")
         for seq, chunk in enumerate(chunks):
-            msg = m.MAVLink_statustext_message(severity, chunk, self._text_id, seq)
+            msg = codec.message("statustext", severity, chunk, self._text_id, seq)
             out.gcs.append(self._pack(msg))
 
     def _decode(self, msg: MavlinkMessage) -> PrivateMessage | None:

@@ -153,7 +153,8 @@ def handle(ctx: CommandContext, request: CommandRequest) -> list[MavlinkMessage]
     """The COMMAND_ACK for ``request``, then whatever it asked for."""
     handler = HANDLERS.get(request.command)
     outcome = Outcome(MAV_RESULT_UNSUPPORTED) if handler is None else handler(ctx, request)
-    ack = codec.mavlink_module().MAVLink_command_ack_message(
+    ack = codec.message(
+        "command_ack",
         command=request.command,
         result=outcome.result,
         progress=0,
@@ -291,9 +292,7 @@ def _get_message_interval(ctx: CommandContext, r: CommandRequest) -> Outcome:
         return Outcome(MAV_RESULT_DENIED)
     if msg_id not in ctx.message_ids:
         return Outcome(MAV_RESULT_FAILED)
-    reply = codec.mavlink_module().MAVLink_message_interval_message(
-        msg_id, ctx.schedule.interval_us(msg_id)
-    )
+    reply = codec.message("message_interval", msg_id, ctx.schedule.interval_us(msg_id))
     return Outcome(MAV_RESULT_ACCEPTED, [reply])
 
 

@@ -283,7 +283,8 @@ class ParamTable:
     def value_message(self, name: str) -> MavlinkMessage:
         """The PARAM_VALUE of one parameter."""
         spec = self._specs[name]
-        return codec.mavlink_module().MAVLink_param_value_message(
+        return codec.message(
+            "param_value",
             param_id=name.encode("ascii"),
             param_value=self._values[name],
             param_type=spec.param_type,

@@ -35,7 +35,7 @@ def timesync_reply(msg: MavlinkMessage, boot_ns: int) -> MavlinkMessage | None:
     """The answer to a TIMESYNC request (tc1 = 0); None for someone else's answer."""
     if int(msg.tc1) != 0:
         return None
-    return codec.mavlink_module().MAVLink_timesync_message(max(1, boot_ns), int(msg.ts1))
+    return codec.message("timesync", max(1, boot_ns), int(msg.ts1))
 
 
 def ftp_reply(msg: MavlinkMessage) -> MavlinkMessage | None:
@@ -52,6 +52,6 @@ def ftp_reply(msg: MavlinkMessage) -> MavlinkMessage | None:
         reply, body = FTP_NAK, bytes([FTP_ERROR_UNKNOWN_COMMAND])
     header = FTP_HEADER.pack((seq + 1) & 0xFFFF, session, reply, len(body), opcode, 0, 0, offset)
     payload = (header + body).ljust(FTP_PAYLOAD_BYTES, b"\0")
-    return codec.mavlink_module().MAVLink_file_transfer_protocol_message(
-        0, msg.get_srcSystem(), msg.get_srcComponent(), list(payload)
+    return codec.message(
+        "file_transfer_protocol", 0, msg.get_srcSystem(), msg.get_srcComponent(), list(payload)
     )

@@ -189,7 +189,8 @@ class Telemetry:
             status = m.MAV_STATE_ACTIVE
         else:
             status = m.MAV_STATE_STANDBY
-        return m.MAVLink_heartbeat_message(
+        return codec.message(
+            "heartbeat",
             m.MAV_TYPE_FIXED_WING,
             m.MAV_AUTOPILOT_ARDUPILOTMEGA,
             base_mode(ap.mode, armed=ap.armed),
@@ -201,20 +202,21 @@ class Telemetry:
     def sys_status(self, clock: Clock) -> MavlinkMessage:
         """SYS_STATUS: every simulated sensor present and healthy, a full battery."""
         sensors = self._sensors
-        return self._m.MAVLink_sys_status_message(
-            sensors, sensors, sensors, 50, 12600, -1, 100, 0, 0, 0, 0, 0, 0
+        return codec.message(
+            "sys_status", sensors, sensors, sensors, 50, 12600, -1, 100, 0, 0, 0, 0, 0, 0
         )
 
     def system_time(self, clock: Clock) -> MavlinkMessage:
         """SYSTEM_TIME: Unix time and time since boot."""
-        return self._m.MAVLink_system_time_message(int(clock.unix_s * 1e6), clock.boot_ms)
+        return codec.message("system_time", int(clock.unix_s * 1e6), clock.boot_ms)
 
     def gps_raw_int(self, clock: Clock) -> MavlinkMessage:
         """GPS_RAW_INT: a 3-D fix at the aircraft's position."""
         lat, lon = self._latlon_e7(clock)
         alt_mm = round((self.scenario.origin.alt_m + self._alt_m(clock)) * 1000.0)
         cog_cdeg = round(sector_to_yaw_deg(self.autopilot.heading) * 100.0) % 36000
-        return self._m.MAVLink_gps_raw_int_message(
+        return codec.message(
+            "gps_raw_int",
             int((clock.now_s - clock.boot_s) * 1e6),
             3,
             lat,
@@ -231,8 +233,8 @@ class Telemetry:
         """ATTITUDE: level, banked while turning, yaw along the grid heading."""
         ap = self.autopilot
         roll = -ap.last_turn * BANK_PER_TURN_RAD if ap.flying else 0.0
-        return self._m.MAVLink_attitude_message(
-            clock.boot_ms, roll, 0.0, _yaw_rad(ap.heading), 0.0, 0.0, 0.0
+        return codec.message(
+            "attitude", clock.boot_ms, roll, 0.0, _yaw_rad(ap.heading), 0.0, 0.0, 0.0
         )
 
     def global_position_int(self, clock: Clock) -> MavlinkMessage:
@@ -242,7 +244,8 @@ class Telemetry:
         alt_m = self._alt_m(clock)
         yaw = math.radians(sector_to_yaw_deg(ap.heading))
         speed_cm_s = self._ground_speed_m_s() * 100.0
-        return self._m.MAVLink_global_position_int_message(
+        return codec.message(
+            "global_position_int",
             clock.boot_ms,
             lat,
             lon,
@@ -263,16 +266,15 @@ class Telemetry:
             total, state = 0xFFFF, 1  # MISSION_STATE_NO_MISSION
         else:
             total, state = nav_items, 3 if in_auto else 2  # ACTIVE / NOT_STARTED
-        return self._m.MAVLink_mission_current_message(
-            ap.mission_seq, total, state, 1 if in_auto else 2
-        )
+        return codec.message("mission_current", ap.mission_seq, total, state, 1 if in_auto else 2)
 
     def vfr_hud(self, clock: Clock) -> MavlinkMessage:
         """VFR_HUD: airspeed, ground speed, heading, throttle, altitude, climb."""
         ap = self.autopilot
         speed = self._ground_speed_m_s()
         alt_m = self._alt_m(clock)
-        return self._m.MAVLink_vfr_hud_message(
+        return codec.message(
+            "vfr_hud",
             speed,
             speed,
             round(sector_to_yaw_deg(ap.heading)) % 360,
@@ -283,7 +285,8 @@ class Telemetry:
 
     def autopilot_version(self, clock: Clock) -> MavlinkMessage:
         """AUTOPILOT_VERSION: what the vehicle can do (MAVLink 2, INT commands, ...)."""
-        return self._m.MAVLink_autopilot_version_message(
+        return codec.message(
+            "autopilot_version",
             self._capabilities,
             FLIGHT_SW_VERSION,
             MIDDLEWARE_SW_VERSION,
@@ -301,7 +304,8 @@ class Telemetry:
     def home_position(self, clock: Clock) -> MavlinkMessage:
         """HOME_POSITION: the start cell's centre on the ground."""
         lat, lon = self.geo.cell_to_e7(*self.autopilot.home_cell)
-        return self._m.MAVLink_home_position_message(
+        return codec.message(
+            "home_position",
             lat,
             lon,
             round(self.scenario.origin.alt_m * 1000.0),
@@ -324,7 +328,7 @@ class Telemetry:
             landed = 3  # MAV_LANDED_STATE_TAKEOFF
         else:
             landed = 2  # MAV_LANDED_STATE_IN_AIR
-        return self._m.MAVLink_extended_sys_state_message(0, landed)
+        return codec.message("extended_sys_state", 0, landed)
 
 
 class StreamSchedule:

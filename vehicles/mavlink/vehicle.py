@@ -34,7 +34,7 @@ from scenarios.model import Scenario
 from scenarios.schema import START_HEADING, start_cells
 from vehicles.knowledge import SwarmKnowledge
 from vehicles.mavlink import commands, services
-from vehicles.mavlink.autopilot import Autopilot, Reached, Text
+from vehicles.mavlink.autopilot import MAV_RESULT_DENIED, Autopilot, Reached, Text
 from vehicles.mavlink.failsafe import Cleared, Entered, FailsafeParams, GcsFailsafe, Stage
 from vehicles.mavlink.lockstep import LockstepPlanner, Outgoing, Seat, StatusText
 from vehicles.mavlink.params import ParamTable, vehicle_params
@@ -369,8 +369,9 @@ class Vehicle:
         if msg.base_mode & commands.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             result = self.autopilot.set_mode(int(msg.custom_mode), self._sim_s)
         else:
-            result = commands.MAV_RESULT_DENIED
-        return m.MAVLink_command_ack_message(
+            result = MAV_RESULT_DENIED
+        return codec.message(
+            "command_ack",
             command=m.MAVLINK_MSG_ID_SET_MODE,
             result=result,
             progress=0,
@@ -394,7 +395,6 @@ class Vehicle:
 
     def _guided_request(self, msg: MavlinkMessage) -> MavlinkMessage:
         """A guided request as a mission item (MAVProxy's ``guided``): MISSION_ACK."""
-        m = codec.mavlink_module()
         ap = self.autopilot
         ok = False
         if msg.current == _ALTITUDE_REQUEST:
@@ -405,7 +405,8 @@ class Vehicle:
             if target is not None and ap.set_guided(target[0], target[1], self._sim_s):
                 self.lockstep.assign(self.sysid, target[0])
                 ok = True
-        return m.MAVLink_mission_ack_message(
+        return codec.message(
+            "mission_ack",
             target_system=msg.get_srcSystem(),
             target_component=msg.get_srcComponent(),
             type=0 if ok else 1,  # MAV_MISSION_ACCEPTED / MAV_MISSION_ERROR
@@ -451,26 +452,24 @@ class Vehicle:
 
     def events(self) -> list[MavlinkMessage]:
         """The autopilot's events since last asked, as messages (MISSION_ITEM_REACHED, texts)."""
-        m = codec.mavlink_module()
         out: list[MavlinkMessage] = []
         for event in self.autopilot.take_events():
             if isinstance(event, Reached):
-                out.append(m.MAVLink_mission_item_reached_message(event.seq))
+                out.append(codec.message("mission_item_reached", event.seq))
             elif isinstance(event, Text):
                 out.extend(self.statustext(event.severity, event.text))
         return out
 
     def statustext(self, severity: int, text: str) -> list[MavlinkMessage]:
         """STATUSTEXT, in 50-character chunks with a common id when longer (MAVLink 2)."""
-        m = codec.mavlink_module()
         data = text.encode("utf-8", "replace")
         if len(data) <= STATUSTEXT_CHUNK:
-            return [m.MAVLink_statustext_message(severity, data, 0, 0)]
+            return [codec.message("statustext", severity, data, 0, 0)]
         self._text_id = self._text_id % 0xFFFF + 1
         chunks = [data[i : i + STATUSTEXT_CHUNK] for i in range(0, len(data), STATUSTEXT_CHUNK)]
         if len(chunks[-1]) == STATUSTEXT_CHUNK:
             chunks.append(b"")  # a full last chunk needs a terminator
         return [
-            m.MAVLink_statustext_message(severity, chunk, self._text_id, seq)
+            codec.message("statustext", severity, chunk, self._text_id, seq)
             for seq, chunk in enumerate(chunks)
         ]
