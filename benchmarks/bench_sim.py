@@ -27,6 +27,7 @@ import time
 from gcs.experiments import GridSpec, RunStore, expand_grid, run_grid
 from gcs.experiments.executors import Executor, ProcessExecutor, SerialExecutor, make_executor
 from gcs.sim import PLANNERS, simulate
+from protocol.states import Planner
 from scenarios import load_scenario
 
 
@@ -50,7 +51,7 @@ def main() -> None:
     ap.add_argument("--per-planner", type=int, default=10, help="runs per planner, one process")
     ap.add_argument("--dask", metavar="ADDR", help="run the HL-APF batch on a Dask scheduler")
     args = ap.parse_args()
-    simulate(load_scenario("paper"), "iapf", 0)  # warm caches (viability kernels) and imports
+    simulate(load_scenario("paper"), Planner.IAPF, 0)  # warm caches (viability kernels) and imports
     out: dict[str, object] = {"workers": args.workers, "cpu_count": os.cpu_count()}
     rates = {}
     for planner in PLANNERS:
@@ -59,7 +60,7 @@ def main() -> None:
         rates[planner] = n / wall
     out["runs_per_second_one_process"] = {k: round(v, 2) for k, v in rates.items()}
     executor = make_executor(dask=args.dask) if args.dask else ProcessExecutor(args.workers)
-    spec = GridSpec(planners=("hl-apf",), uavs=(10,), runs=args.runs)
+    spec = GridSpec(planners=(Planner.HL_APF,), uavs=(10,), runs=args.runs)
     wall, compute, n = timed_grid(spec, executor)
     out["executor"] = executor.description
     out[f"hl_apf_{args.runs}_runs_wall_s"] = round(wall, 2)

@@ -24,6 +24,7 @@ import sys
 
 from gcs.cli.common import UsageError, add_scenario_options, scenario_from_args
 from gcs.env import PlannerPolicy, SearchEnv, fly
+from protocol.states import Planner
 from scenarios.errors import ScenarioError
 
 
@@ -40,9 +41,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"iapf_env: error: {exc}", file=sys.stderr)
         return 2
     env = SearchEnv(scenario, action_type=args.action_type)
-    policy = PlannerPolicy(env, args.planner, args.seed)
+    planner = Planner.parse(args.planner)  # argparse's choices: always a name
+    policy = PlannerPolicy(env, planner, args.seed)
     reward = fly(env, policy, args.seed)
-    print(json.dumps(env.result(args.planner).summary(), sort_keys=True), flush=True)
+    print(json.dumps(env.result(planner).summary(), sort_keys=True), flush=True)
     print(f"summed reward {reward:.3f} over {len(env.possible_agents)} agents", file=sys.stderr)
     return 0
 

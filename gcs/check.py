@@ -38,7 +38,7 @@ from protocol import codec, encoding
 from protocol.geo import scenario_geo
 from protocol.messages import MissionStart, PlannerStatus, TargetDetection, ThreatDetection
 from protocol.networks import key_sysid, vehicle_key
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from protocol.tlog import network_tlog, read_tlog
 from scenarios.errors import ScenarioError
 from scenarios.model import Scenario
@@ -181,7 +181,7 @@ class RunRecords:
     """serve.json: the ground station's record."""
     mission_id: int
     """The mission's id."""
-    planner: str
+    planner: Planner
     """Planner flown."""
     seed: int
     """The run's seed."""
@@ -236,7 +236,7 @@ def read_records(run_dir: str | Path) -> RunRecords:
             summary=summary,
             serve=serve,
             mission_id=int(serve["mission_id"]),
-            planner=str(summary["planner"]),
+            planner=Planner.parse(str(summary["planner"])),
             seed=int(summary["seed"]),
             dropouts=_exits(serve["dropouts"]),
         )

@@ -22,7 +22,7 @@ import numpy.typing as npt
 from gcs.cs import Assignment, CsSnapshot, make_scheduler
 from gcs.metrics import MissionMetrics
 from gcs.result import Detection, RunResult
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from scenarios.grid import quantize_km
 from scenarios.model import Scenario, ThreatSpec
 from scenarios.priors import scenario_priors
@@ -145,7 +145,7 @@ class StepReports:
 class MissionLog:
     """The ground station's knowledge and records of one mission."""
 
-    def __init__(self, scenario: Scenario, planner: str, seed: int) -> None:
+    def __init__(self, scenario: Scenario, planner: Planner, seed: int) -> None:
         n = scenario.uavs.count
         self.scenario = scenario
         self.planner = planner

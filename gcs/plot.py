@@ -23,6 +23,7 @@ from matplotlib.patches import Circle, Patch
 from gcs.cs.partition import make_partition
 from gcs.experiments.files import atomic_write_bytes
 from gcs.result import RunResult
+from protocol.states import Planner
 from scenarios.grid import cell_centres_km
 
 LegendEntries = dict[str, Artist]
@@ -76,7 +77,7 @@ def draw_run(ax: Axes, run: RunResult, *, title: str | None = None) -> LegendEnt
     ax.set_aspect("equal")
     ax.set_xlabel("x (km)")
     ax.set_ylabel("y (km)")
-    if run.planner == "hl-apf":
+    if run.planner is Planner.HL_APF:
         part = make_partition(a, s.cs.partitions)
         for e in part.x_edges[1:-1]:
             ax.axvline(e * a.cell_km_x, color="0.85", lw=0.8, zorder=0)
@@ -132,7 +133,7 @@ def draw_run(ax: Axes, run: RunResult, *, title: str | None = None) -> LegendEnt
     c = run.curves
     ax.set_title(
         title
-        or f"{run.planner}, seed {run.seed}: {c.targets_found[-1]}"
+        or f"{run.planner_name}, seed {run.seed}: {c.targets_found[-1]}"
         f"/{len(s.targets)} targets, coverage {100 * c.coverage[-1]:.1f} %",
         fontsize=9,
     )

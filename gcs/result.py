@@ -10,6 +10,7 @@ import numpy.typing as npt
 from gcs.cs import CLOUD_PLANNERS, Assignment
 from gcs.cs.scheduler import CsEvent
 from gcs.metrics import Curves
+from protocol.states import Planner
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 
@@ -32,7 +33,8 @@ class RunResult:
     """Everything one run produced; `summary()` is the JSON of `gcs simulate`."""
 
     scenario: Scenario
-    planner: str
+    planner: Planner | None
+    """The planner flown; None when the PettingZoo environment's agents steered (`gcs.env`)."""
     seed: int
     curves: Curves
     found_step: dict[int, int]
@@ -81,6 +83,11 @@ class RunResult:
                 goals[step, u] = cell
         return goals
 
+    @property
+    def planner_name(self) -> str:
+        """The planner's command-line name, or ``agents`` (`planner` None), as files carry it."""
+        return "agents" if self.planner is None else self.planner.label
+
     def summary(self) -> dict[str, object]:
         """Deterministic JSON-ready summary (no wall time).
 
@@ -93,7 +100,7 @@ class RunResult:
         out: dict[str, object] = {
             "scenario": s.name,
             "scenario_hash": scenario_hash(s),
-            "planner": self.planner,
+            "planner": self.planner_name,
             "seed": self.seed,
             "uavs": s.uavs.count,
             "steps": s.steps,
@@ -150,7 +157,7 @@ def human_summary(run: RunResult) -> str:
     s = run.scenario
     c = run.curves
     lines = [
-        f"scenario {s.name}  planner {run.planner}  seed {run.seed}  "
+        f"scenario {s.name}  planner {run.planner_name}  seed {run.seed}  "
         f"uavs {s.uavs.count}  steps {s.steps}",
         f"targets found     {c.targets_found[-1]} / {len(s.targets)}",
         f"coverage          {100.0 * c.coverage[-1]:.1f} % sensed, "

@@ -30,7 +30,7 @@ import numpy.typing as npt
 
 from gcs.mission import MissionLog, Sighting, StepHook, StepReports, ThreatSighting
 from gcs.result import RunResult
-from protocol.states import PLANNER_NAMES, AssignmentState
+from protocol.states import PLANNER_NAMES, AssignmentState, Planner
 from scenarios.failures import OutageSchedule, failure_schedule
 from scenarios.model import Scenario
 from scenarios.priors import scenario_priors
@@ -58,7 +58,7 @@ class World:
     """
 
     def __init__(
-        self, scenario: Scenario, planner: str, seed: int, *, on_step: StepHook | None = None
+        self, scenario: Scenario, planner: Planner, seed: int, *, on_step: StepHook | None = None
     ) -> None:
         n = scenario.uavs.count
         self.scenario = scenario
@@ -172,13 +172,11 @@ class World:
 
 
 def simulate(
-    scenario: Scenario, planner: str, seed: int, *, on_step: StepHook | None = None
+    scenario: Scenario, planner: Planner, seed: int, *, on_step: StepHook | None = None
 ) -> RunResult:
     """Run one mission in process and return its full record; `on_step` sees every step."""
     t0 = time.perf_counter()
-    if planner not in PLANNER_NAMES:
-        raise ValueError(f"unknown planner {planner!r} (choose from {', '.join(PLANNERS)})")
-    onboard = make_planner(PLANNER_NAMES[planner], scenario, seed)
+    onboard = make_planner(planner, scenario, seed)
     knowledge = SwarmKnowledge(scenario, scenario.uavs.count, scenario_priors(scenario))
     world = World(scenario, planner, seed, on_step=on_step)
     for step in range(scenario.steps + 1):

@@ -25,7 +25,11 @@ class AssignmentState(IntEnum):
 
 
 class Planner(IntEnum):
-    """Which planner a mission runs; HLAPF_PLANNER on the wire."""
+    """Which planner a mission runs; HLAPF_PLANNER on the wire.
+
+    Its text (``str``, f-strings) is its command-line name, `label`; files and
+    payloads carry that name, the wire its number.
+    """
 
     IAPF = 0
     """Improved APF onboard only, no cloud server."""
@@ -36,11 +40,25 @@ class Planner(IntEnum):
     HORIZON = 3
     """Ours: receding-horizon search onboard plus the ground's matching of idle UAVs."""
 
+    @property
+    def label(self) -> str:
+        """The command-line name: ``hl-apf`` for HL_APF."""
+        return self.name.lower().replace("_", "-")
 
-PLANNER_NAMES: dict[str, Planner] = {
-    "iapf": Planner.IAPF,
-    "hl-apf": Planner.HL_APF,
-    "hapf-aco": Planner.HAPF_ACO,
-    "horizon": Planner.HORIZON,
-}
+    def __str__(self) -> str:
+        return self.label
+
+    def __format__(self, format_spec: str) -> str:
+        return format(self.label, format_spec)
+
+    @classmethod
+    def parse(cls, name: str) -> Planner:
+        """The planner called `name` on the command line; ValueError naming the choices."""
+        found = PLANNER_NAMES.get(name)
+        if found is None:
+            raise ValueError(f"unknown planner {name!r} (choose from {', '.join(PLANNER_NAMES)})")
+        return found
+
+
+PLANNER_NAMES: dict[str, Planner] = {p.label: p for p in Planner}
 """Command-line name of each planner, in the order the CLIs list them."""

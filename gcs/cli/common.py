@@ -7,10 +7,12 @@ sub-commands.
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import sys
 
+from protocol.states import PLANNER_NAMES, Planner
 from scenarios.options import (
     UsageError,
     add_scenario_options,
@@ -25,11 +27,22 @@ __all__ = [
     "add_scenario_options",
     "fail_usage",
     "parse_failures",
+    "planner_option",
     "report_error",
     "scenario_args",
     "scenario_from_args",
     "stdout_closed",
 ]
+
+
+def planner_option(name: str) -> Planner:
+    """argparse's `type` of `--planner` (with ``choices=list(Planner)``): the name read once,
+    the enum inside; a bad name is argparse's one-line ``invalid choice`` (exit 2)."""
+    found = PLANNER_NAMES.get(name)
+    if found is None:
+        listed = ", ".join(repr(n) for n in PLANNER_NAMES)
+        raise argparse.ArgumentTypeError(f"invalid choice: {name!r} (choose from {listed})")
+    return found
 
 
 def report_error(prog: str, exc: Exception) -> int:

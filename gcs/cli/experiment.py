@@ -19,7 +19,14 @@ from typing import Any
 
 from gcs.cli.common import UsageError, fail_usage, parse_failures
 from gcs.experiments.executors import DaskExecutor, Executor, ExecutorError, make_executor
-from gcs.experiments.grid import FailureSetting, GridError, GridSpec, OverrideSet, expand_grid
+from gcs.experiments.grid import (
+    FailureSetting,
+    GridError,
+    GridSpec,
+    OverrideSet,
+    expand_grid,
+    parse_planners,
+)
 from gcs.experiments.outputs import summary_table, write_outputs
 from gcs.experiments.provenance import provenance
 from gcs.experiments.results import collect
@@ -229,9 +236,13 @@ def open_store(out: str) -> RunStore:
 
 def run(args: argparse.Namespace) -> int:
     """Execute `gcs experiment`."""
+    try:
+        planners = parse_planners(parse_list("--planners", args.planners))
+    except GridError as exc:
+        raise grid_error(exc) from None
     spec = GridSpec(
         scenario=args.scenario,
-        planners=tuple(parse_list("--planners", args.planners)),
+        planners=planners,
         uavs=parse_uavs(args.uavs),
         sets=parse_sets(args.sets),
         failures=parse_failure_sets(args),

@@ -15,7 +15,13 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from gcs.cli.common import add_scenario_options, fail_usage, scenario_args, scenario_from_args
+from gcs.cli.common import (
+    add_scenario_options,
+    fail_usage,
+    planner_option,
+    scenario_args,
+    scenario_from_args,
+)
 from gcs.cli.keygen import signing_key_option
 from gcs.cli.replay import bind_web_option
 from gcs.mqtt import MissionInfo, MqttBridge
@@ -27,7 +33,6 @@ from gcs.server import checkpoint, records
 from gcs.server.checkpoint import Checkpoint, CheckpointError
 from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.errors import LinkOpenError, MissionError
-from gcs.server.flight import PLANNERS
 from gcs.server.observe import StepObserver
 from gcs.server.progress import LoggedProgress, StatusLine
 from gcs.server.serve import ServeOutcome, refused_counts, serve
@@ -40,13 +45,14 @@ from protocol.link import Address
 from protocol.networks import MAX_VEHICLE_SYSID, SwarmLayout, key_name
 from protocol.peerlog import escape
 from protocol.processes import signal_name, stop_on_signals
+from protocol.states import Planner
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
 
 DEFAULT_LISTEN = "udpin:0.0.0.0:14550"
-DEFAULT_PLANNER = "hl-apf"
+DEFAULT_PLANNER = Planner.HL_APF
 STOP_DEADLINE_S = 2.0
 """A stop signal ends `gcs serve` this soon at the latest; its vehicles are stopped by then
 (or die with it: the parent-death signal)."""
@@ -66,7 +72,8 @@ def add_parser(sub: Any) -> None:
     add_scenario_options(p)
     p.add_argument(
         "--planner",
-        choices=list(PLANNERS),
+        type=planner_option,
+        choices=list(Planner),
         default="hl-apf",
         help="hl-apf (IAPF onboard + cloud server), iapf (onboard only), hapf-aco "
         "(the baseline, onboard only) or horizon (ours: receding-horizon search onboard + "

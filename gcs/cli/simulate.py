@@ -9,14 +9,15 @@ import math
 import sys
 from typing import Any
 
-from gcs.cli.common import add_scenario_options, fail_usage, scenario_from_args
+from gcs.cli.common import add_scenario_options, fail_usage, planner_option, scenario_from_args
 from gcs.cli.replay import bind_web_option, serve_history
 from gcs.mqtt.options import add_mqtt_options, mqtt_settings_from_args
 from gcs.mqtt.replay import replay_over_mqtt
 from gcs.mqtt.settings import MqttSettings
 from gcs.result import RunResult, human_summary
-from gcs.sim import PLANNERS, simulate
+from gcs.sim import simulate
 from gcs.web.options import add_web_options
+from protocol.states import Planner
 
 REPLAY_STEP_S = 0.1
 """Default pace of the --mqtt replay: slow enough to watch, 25 s for the paper's 250 steps."""
@@ -32,7 +33,8 @@ def add_parser(sub: Any) -> None:
     add_scenario_options(p)
     p.add_argument(
         "--planner",
-        choices=PLANNERS,
+        type=planner_option,
+        choices=list(Planner),
         default="hl-apf",
         help="iapf (onboard only), hl-apf (IAPF + cloud server), hapf-aco (baseline), "
         "horizon (ours: receding-horizon search + matching cloud server, docs/planners.md)",
@@ -93,7 +95,10 @@ def run(args: argparse.Namespace) -> int:
 
         recorder = Recorder()
     result = simulate(
-        scenario, args.planner, args.seed, on_step=None if recorder is None else recorder.on_step
+        scenario,
+        args.planner,
+        args.seed,
+        on_step=None if recorder is None else recorder.on_step,
     )
     if settings is not None:
         publish_run(result, settings, step_s)

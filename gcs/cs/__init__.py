@@ -13,6 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from gcs.cs.scheduler import Assignment, CloudScheduler, CsEvent, CsSnapshot
+from protocol.states import Planner
 from scenarios.model import Scenario
 from scenarios.priors import TargetPrior
 
@@ -25,7 +26,7 @@ __all__ = [
     "make_scheduler",
 ]
 
-CLOUD_PLANNERS = ("hl-apf", "horizon")
+CLOUD_PLANNERS = (Planner.HL_APF, Planner.HORIZON)
 """The planners with a cloud server (`make_scheduler` builds it)."""
 
 
@@ -47,12 +48,12 @@ class Scheduler(Protocol):
 
 
 def make_scheduler(
-    planner: str, scenario: Scenario, priors: tuple[TargetPrior, ...]
+    planner: Planner, scenario: Scenario, priors: tuple[TargetPrior, ...]
 ) -> Scheduler | None:
     """The cloud server planner `planner` flies with, or None (an onboard-only planner)."""
-    if planner == "hl-apf":
+    if planner is Planner.HL_APF:
         return CloudScheduler(scenario, priors)
-    if planner == "horizon":
+    if planner is Planner.HORIZON:
         from gcs.cs.matching import MatchingScheduler  # scipy, loaded only when flown
 
         return MatchingScheduler(scenario, priors)

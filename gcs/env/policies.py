@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from gcs.env.search import SearchEnv, agent_name, snapshot_of
-from protocol.states import PLANNER_NAMES
+from protocol.states import Planner
 from scenarios.priors import scenario_priors
 from vehicles.knowledge import SwarmKnowledge
 from vehicles.planner import OnboardPlanner, make_planner
@@ -31,17 +31,15 @@ FloatArray = npt.NDArray[np.float64]
 class PlannerPolicy:
     """An onboard planner deciding for every agent of a `SearchEnv` from the relays alone."""
 
-    def __init__(self, env: SearchEnv, planner: str = "iapf", seed: int = 0) -> None:
+    def __init__(self, env: SearchEnv, planner: Planner = Planner.IAPF, seed: int = 0) -> None:
         """`seed` is the run's (HAPF-ACO draws its transitions from it)."""
-        if planner not in PLANNER_NAMES:
-            names = ", ".join(PLANNER_NAMES)
-            raise ValueError(f"unknown planner {planner!r} (choose from {names})")
-        if planner == "hl-apf":
+        if planner is Planner.HL_APF:
             raise ValueError("hl-apf needs its cloud server; the environment has none: use iapf")
         s = env.scenario
         self.env = env
-        self.planner_name = planner
-        self.planner: OnboardPlanner = make_planner(PLANNER_NAMES[planner], s, seed)
+        self.flown = planner
+        """Which planner decides."""
+        self.planner: OnboardPlanner = make_planner(planner, s, seed)
         self.knowledge = SwarmKnowledge(s, s.uavs.count, scenario_priors(s))
 
     def observe(self, infos: dict[str, dict[str, Any]]) -> None:

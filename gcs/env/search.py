@@ -46,6 +46,7 @@ from pettingzoo import ParallelEnv
 
 from gcs.result import RunResult
 from gcs.sim import World
+from protocol.states import Planner
 from scenarios import load_scenario
 from scenarios.grid import disc_offsets
 from scenarios.model import Scenario
@@ -208,7 +209,7 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
             run_seed = int(self._np_random.integers(0, 2**63 - 1))
         s = self.scenario
         self.seed = run_seed
-        self.world = World(s, "iapf", run_seed)
+        self.world = World(s, Planner.IAPF, run_seed)
         self.knowledge = SwarmKnowledge(s, s.uavs.count, self._priors)
         self.step_count = 0
         self.agents = list(self.possible_agents)
@@ -251,8 +252,9 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
         reward = {a: float(rewards[int(a[4:])]) for a in acting}
         return observations, reward, terminations, truncations, infos
 
-    def result(self, planner: str = "agents") -> RunResult:
-        """The record of the episode so far, as `gcs simulate` returns it, labelled `planner`."""
+    def result(self, planner: Planner | None = None) -> RunResult:
+        """The record of the episode so far, as `gcs simulate` returns it, labelled `planner`
+        (None: ``agents``, a policy of the caller's)."""
         if self.world is None:
             raise RuntimeError("SearchEnv.result: no episode (call reset() first)")
         return dataclasses.replace(self.world.result(0.0), planner=planner)

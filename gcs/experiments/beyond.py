@@ -20,6 +20,7 @@ from gcs.experiments.paper import OURS, PLANNERS_BEYOND
 from gcs.experiments.record import PAPER_COVERAGE
 from gcs.experiments.results import SettingResults
 from gcs.experiments.stats import Describe
+from protocol.states import Planner
 
 NEW_PLANNER = PLANNERS_BEYOND[0]
 """The planner compared: `horizon`."""
@@ -53,7 +54,9 @@ class Comparison:
         return "tie"
 
 
-def _twin(r: SettingResults, planner: str, pool: Sequence[SettingResults]) -> SettingResults | None:
+def _twin(
+    r: SettingResults, planner: Planner, pool: Sequence[SettingResults]
+) -> SettingResults | None:
     """The setting of `planner` with `r`'s UAVs, override set and failures."""
     s = r.setting
     for o in pool:

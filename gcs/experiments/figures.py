@@ -25,22 +25,28 @@ from gcs.experiments.results import SettingResults
 from gcs.experiments.stats import mean_band
 from gcs.plot import add_legend, draw_run, legend_room, save_figure
 from gcs.sim import simulate
+from protocol.states import Planner
 
 DPI = 120
-PLANNER_LABELS = {"hl-apf": "HL-APF", "iapf": "IAPF", "hapf-aco": "HAPF-ACO", "horizon": "Horizon"}
+PLANNER_LABELS = {
+    Planner.HL_APF: "HL-APF",
+    Planner.IAPF: "IAPF",
+    Planner.HAPF_ACO: "HAPF-ACO",
+    Planner.HORIZON: "Horizon",
+}
 PLANNER_COLOURS = {
-    "hl-apf": "tab:red",
-    "iapf": "tab:blue",
-    "hapf-aco": "tab:green",
-    "horizon": "tab:purple",
+    Planner.HL_APF: "tab:red",
+    Planner.IAPF: "tab:blue",
+    Planner.HAPF_ACO: "tab:green",
+    Planner.HORIZON: "tab:purple",
 }
 COVERAGE_LABEL = "area coverage (%), known threats counted"
 """The coverage drawn: the reading compared with the paper's (`PAPER_COVERAGE`)."""
 
 
-def planner_label(planner: str) -> str:
-    """`HL-APF` for `hl-apf`."""
-    return PLANNER_LABELS.get(planner, planner)
+def planner_label(planner: Planner) -> str:
+    """`HL-APF` for `Planner.HL_APF`."""
+    return PLANNER_LABELS[planner]
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
@@ -101,7 +107,7 @@ def figure_final_bars(
 ) -> Path:
     """Fig. 8: final targets found and coverage, bars per planner at each UAV count, 95 % CI."""
     counts = sorted(groups)
-    planners: list[str] = []
+    planners: list[Planner] = []
     for c in counts:
         for r in groups[c]:
             if r.setting.planner not in planners:

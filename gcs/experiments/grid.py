@@ -27,6 +27,7 @@ from functools import cache
 from importlib.metadata import PackageNotFoundError, version
 
 from gcs.sim import PLANNERS
+from protocol.states import PLANNER_NAMES, Planner
 from scenarios import Scenario, ScenarioError, load_scenario, scenario_hash
 from scenarios.seeding import MAX_SEED
 
@@ -79,8 +80,8 @@ class GridSpec:
 
     scenario: str = "paper"
     """Scenario name or YAML path."""
-    planners: tuple[str, ...] = PLANNERS
-    """Planner names (`gcs.sim.PLANNERS`)."""
+    planners: tuple[Planner, ...] = tuple(Planner)
+    """The planners (`parse_planners` reads their names)."""
     uavs: tuple[int | None, ...] = (None,)
     """UAV counts; None keeps the scenario's own."""
     sets: tuple[OverrideSet, ...] = (OverrideSet(name="default"),)
@@ -108,8 +109,8 @@ class Setting:
 
     key: str
     """Readable key, unique in its grid: `hl-apf-u10-default-none`."""
-    planner: str
-    """Planner name."""
+    planner: Planner
+    """The planner flown."""
     uavs: int
     """Number of UAVs."""
     set_name: str
@@ -143,7 +144,7 @@ class Setting:
         """JSON-ready description (no scenario object)."""
         return {
             "key": self.key,
-            "planner": self.planner,
+            "planner": self.planner.label,
             "uavs": self.uavs,
             "set": self.set_name,
             "overrides": list(self.overrides),
@@ -155,11 +156,11 @@ class Setting:
         }
 
 
-def run_id(planner: str, scenario_sha: str, seed: int) -> str:
+def run_id(planner: Planner, scenario_sha: str, seed: int) -> str:
     """Hash of (planner, resolved scenario, seed, package version): equal ids, equal runs."""
     canon = json.dumps(
         {
-            "planner": planner,
+            "planner": planner.label,
             "scenario_hash": scenario_sha,
             "seed": seed,
             "version": package_version(),
@@ -258,18 +259,24 @@ def _check_axis(
         raise GridError(name, f"a {what} is {twice}{listed}")
 
 
-def _check_planners(planners: Sequence[str]) -> None:
+def parse_planners(names: Sequence[str]) -> tuple[Planner, ...]:
+    """The planners called `names` (`--planners`); GridError for an unknown name."""
+    for name in names:
+        if name not in PLANNER_NAMES:
+            raise GridError(
+                "planners", f"unknown planner {name!r} (choose from {', '.join(PLANNERS)})"
+            )
+    return tuple(PLANNER_NAMES[name] for name in names)
+
+
+def _check_planners(planners: Sequence[Planner]) -> None:
     if not planners:
         raise GridError("planners", "at least one planner is needed")
-    for p in planners:
-        if p not in PLANNERS:
-            raise GridError(
-                "planners", f"unknown planner {p!r} (choose from {', '.join(PLANNERS)})"
-            )
-    if "hapf-aco" in planners and importlib.util.find_spec("vehicles.aco") is None:
+    if Planner.HAPF_ACO in planners and importlib.util.find_spec("vehicles.aco") is None:
         raise GridError("planners", "hapf-aco: the baseline (vehicles/aco.py) is not installed")
     if len(set(planners)) != len(planners):
-        raise GridError("planners", f"a planner is listed twice: {', '.join(planners)}")
+        listed = ", ".join(p.label for p in planners)
+        raise GridError("planners", f"a planner is listed twice: {listed}")
 
 
 def _check_runs_and_seeds(spec: GridSpec) -> None:

@@ -76,7 +76,7 @@ def finals_csv(results: Sequence[SettingResults]) -> str:
                 r.run_id,
                 s.key,
                 s.scenario_source,
-                s.planner,
+                s.planner.label,
                 s.uavs,
                 s.set_name,
                 ";".join(s.overrides),
@@ -112,7 +112,7 @@ def grid_json(spec: GridSpec) -> dict[str, object]:
     """The grid as asked for."""
     return {
         "scenario": spec.scenario,
-        "planners": list(spec.planners),
+        "planners": [p.label for p in spec.planners],
         "uavs": list(spec.uavs),
         "sets": {s.name: list(s.overrides) for s in spec.sets},
         "failures": [failure_label(f) for f in spec.failures],
@@ -172,7 +172,7 @@ def summary_table(results: Sequence[SettingResults]) -> str:
     for r in results:
         s = r.setting
         lines.append(
-            f"| {s.key} | {s.planner} | {s.uavs} | {s.set_name} | {s.failure_label} "
+            f"| {s.key} | {s.planner.label} | {s.uavs} | {s.set_name} | {s.failure_label} "
             f"| {r.n}{'' if r.n == r.expected else f'/{r.expected}'} "
             f"| {fmt_ci(r.describe('targets_found'))} "
             f"| {fmt_ci(r.describe('coverage_with_threats'), scale=100.0)} "

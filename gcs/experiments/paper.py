@@ -15,13 +15,14 @@ from dataclasses import dataclass
 from typing import Literal
 
 from gcs.experiments.grid import FailureSetting, Grid, GridSpec, OverrideSet, expand_grid
+from protocol.states import Planner
 from scenarios import load_scenario
 
 PAPER_STEPS = 250
 """Iterations of every run in the paper (Sect. 3.2)."""
 PUBLISHED_RUNS = 100
 """Monte Carlo runs per setting behind the paper's means (Sect. 3)."""
-PLANNERS_32 = ("hl-apf", "iapf", "hapf-aco")
+PLANNERS_32 = (Planner.HL_APF, Planner.IAPF, Planner.HAPF_ACO)
 UAV_COUNTS_33 = (10, 15, 20)
 TABLE4_SETS = (
     OverrideSet(name="set1", overrides=("cs.use_activation=true", "cs.use_cooldown=true")),
@@ -49,7 +50,7 @@ SENSITIVITY_SETS = (
 heading in a straight line; the same with spent priors; release 0.1's whole reading."""
 FIG9_FAILURE_STEPS = (50, 100, 150, 200)
 FIG9_FAILED_UAVS = 4
-PLANNERS_BEYOND = ("horizon", "hl-apf", "hapf-aco", "iapf")
+PLANNERS_BEYOND = (Planner.HORIZON, Planner.HL_APF, Planner.HAPF_ACO, Planner.IAPF)
 """Beyond the paper: our horizon planner (docs/planners.md) first, then the paper's three."""
 UAV_COUNTS_BEYOND = (10, 20)
 UNSEEN_SCENARIOS = ("unseen-1", "unseen-2")
@@ -104,7 +105,7 @@ def paper_grids(
 
     def spec(
         key: str,
-        planners: tuple[str, ...],
+        planners: tuple[Planner, ...],
         uavs: tuple[int, ...],
         sets: tuple[OverrideSet, ...] = (OverrideSet(name="default"),),
         failures: tuple[FailureSetting, ...] = ((),),
@@ -124,9 +125,9 @@ def paper_grids(
     return {
         "sect3.2": spec("sect3.2", PLANNERS_32, (10,)),
         "sect3.3": spec("sect3.3", PLANNERS_32, UAV_COUNTS_33),
-        "sect3.4": spec("sect3.4", ("hl-apf",), (10,), sets=TABLE4_SETS),
-        "sect3.5": spec("sect3.5", ("hl-apf",), (10,), failures=fig9_failures(run_steps)),
-        "sensitivity": spec("sensitivity", ("hl-apf",), (10, 20), sets=SENSITIVITY_SETS),
+        "sect3.4": spec("sect3.4", (Planner.HL_APF,), (10,), sets=TABLE4_SETS),
+        "sect3.5": spec("sect3.5", (Planner.HL_APF,), (10,), failures=fig9_failures(run_steps)),
+        "sensitivity": spec("sensitivity", (Planner.HL_APF,), (10, 20), sets=SENSITIVITY_SETS),
         "beyond": spec(
             "beyond",
             PLANNERS_BEYOND,

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from gcs.result import RunResult
+from protocol.states import Planner
 
 RECORD_FORMAT = 2
 """Version of the JSON layout of a record (the `format` key of each line); 2 added both
@@ -57,8 +58,8 @@ class RunRecord:
 
     run_id: str
     """Stable id (`gcs.experiments.grid.run_id`)."""
-    planner: str
-    """Planner name."""
+    planner: Planner
+    """The planner flown."""
     seed: int
     """The run's seed."""
     scenario_name: str
@@ -96,7 +97,7 @@ class RunRecord:
         return {
             "format": RECORD_FORMAT,
             "run_id": self.run_id,
-            "planner": self.planner,
+            "planner": self.planner.label,
             "seed": self.seed,
             "scenario_name": self.scenario_name,
             "scenario_hash": self.scenario_hash,
@@ -122,7 +123,7 @@ class RunRecord:
         try:
             record = cls(
                 run_id=str(data["run_id"]),
-                planner=str(data["planner"]),
+                planner=Planner.parse(str(data["planner"])),
                 seed=int(data["seed"]),
                 scenario_name=str(data["scenario_name"]),
                 scenario_hash=str(data["scenario_hash"]),
@@ -167,6 +168,8 @@ def make_record(result: RunResult, *, run_id: str, worker: str, package_version:
         "fallback_not_viable": int(fb.get("not_viable", 0)),
         "fallback_stuck": int(fb.get("stuck", 0)),
     }
+    if result.planner is None:
+        raise ValueError("make_record: a run of the environment's agents has no planner to record")
     return RunRecord(
         run_id=run_id,
         planner=result.planner,

@@ -29,6 +29,7 @@ from gcs.experiments.paper import (
 from gcs.experiments.record import PAPER_COVERAGE
 from gcs.experiments.results import SettingResults
 from gcs.experiments.stats import Describe
+from protocol.states import Planner
 
 DISCUSSION_BEGIN = "<!-- BEGIN HUMAN DISCUSSION: included verbatim from {path} -->"
 DISCUSSION_END = "<!-- END HUMAN DISCUSSION -->"
@@ -186,7 +187,7 @@ def comparison_table(comparisons: Sequence[Comparison]) -> str:
     for p in others:
         head += f"| vs {planner_label(p)}: targets | vs {planner_label(p)}: coverage (points) "
         rule += "|---:|---:"
-    rows: dict[str, dict[tuple[str, str], str]] = {}
+    rows: dict[str, dict[tuple[Planner, str], str]] = {}
     for c in comparisons:
         cells = rows.setdefault(_mission(c), {})
         cells[(c.right.setting.planner, c.metric)] = _difference(c.difference, c.metric, c.verdict)
@@ -432,7 +433,7 @@ def render(inputs: ReportInputs, report_path: Path) -> str:
 
 def _distinct(results: Mapping[str, Sequence[SettingResults]]) -> list[SettingResults]:
     """Each setting once (shared settings appear in several experiments)."""
-    seen: set[tuple[str, str]] = set()
+    seen: set[tuple[Planner, str]] = set()
     out = []
     for rs in results.values():
         for r in rs:
@@ -450,7 +451,7 @@ def experiment_command(exp: str, inputs: ReportInputs) -> str:
     parts = [
         "gcs experiment",
         f"--scenario {spec.scenario}",
-        f"--planners {','.join(spec.planners)}",
+        f"--planners {','.join(p.label for p in spec.planners)}",
         f"--uavs {','.join(str(u) for u in spec.uavs)}",
         f"--runs {spec.runs}",
         f"--seed {spec.base_seed}",

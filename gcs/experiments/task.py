@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from gcs.experiments.grid import RunSpec, package_version
 from gcs.experiments.record import RunRecord, make_record
 from gcs.sim import simulate
+from protocol.states import Planner
 from scenarios import Scenario, scenario_hash
 
 
@@ -30,8 +31,8 @@ class RunTask:
 
     run_id: str
     """Stable id of the run."""
-    planner: str
-    """Planner name."""
+    planner: Planner
+    """The planner to fly."""
     seed: int
     """The run's seed."""
     scenario: Scenario

@@ -14,6 +14,7 @@ from functools import cached_property
 
 from protocol.geo import GridGeo, LatLon
 from protocol.networks import SwarmLayout
+from protocol.states import Planner
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 
@@ -32,14 +33,14 @@ def grid_geo(scenario: Scenario) -> GridGeo:
     )
 
 
-def replay_mission_id(scenario: Scenario, planner: str, seed: int) -> int:
+def replay_mission_id(scenario: Scenario, planner: Planner, seed: int) -> int:
     """A uint32 mission id for an in-process run: the same arguments give the same topics.
 
     `gcs serve` chooses its own id (it is on the wire in HLAPF_MISSION_START);
     a simulated run has none, and a stable one lets `mosquitto_sub` filters and
     scripts be written once for a given run.
     """
-    return zlib.crc32(f"{scenario_hash(scenario)}:{planner}:{seed}".encode())
+    return zlib.crc32(f"{scenario_hash(scenario)}:{planner.label}:{seed}".encode())
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -50,8 +51,8 @@ class MissionInfo:
     """The mission's id (uint32, as in HLAPF_MISSION_START)."""
     scenario: Scenario
     """The resolved scenario."""
-    planner: str
-    """Planner name (iapf, hl-apf, hapf-aco, horizon)."""
+    planner: Planner
+    """The planner flown (its name in the payloads: iapf, hl-apf, hapf-aco, horizon)."""
     seed: int
     """Run seed."""
     first_sysid: int = 1

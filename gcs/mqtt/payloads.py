@@ -191,7 +191,7 @@ def mission_status(
         "steps_total": s.steps,
         "scenario": s.name,
         "scenario_hash": info.scenario_hash,
-        "planner": info.planner,
+        "planner": info.planner.label,
         "seed": info.seed,
         "uav_count": s.uavs.count,
         "first_sysid": info.first_sysid,

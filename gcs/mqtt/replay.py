@@ -45,14 +45,17 @@ class ReplayOutcome:
 
 def replay_info(result: RunResult, *, mission_id: int | None = None) -> MissionInfo:
     """The mission a replay publishes (a stable id from scenario, planner and seed)."""
+    planner = result.planner
+    if planner is None:
+        raise ValueError("replay_info: a run of the environment's agents has no planner to publish")
     return MissionInfo(
         mission_id=(
-            replay_mission_id(result.scenario, result.planner, result.seed)
+            replay_mission_id(result.scenario, planner, result.seed)
             if mission_id is None
             else mission_id
         ),
         scenario=result.scenario,
-        planner=result.planner,
+        planner=planner,
         seed=result.seed,
     )
 

@@ -54,7 +54,7 @@ from gcs.server.relay import Relays
 from gcs.server.roster import Dropout, DropReason
 from protocol import ardupilot, codec, encoding
 from protocol.messages import PrivateMessage, SwarmState, TargetDetection, ThreatDetection
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from scenarios.errors import ScenarioError
 from scenarios.load import scenario_hash, scenario_to_dict
 from scenarios.model import Scenario, ThreatSpec
@@ -80,8 +80,8 @@ class Header:
     """The mission id announced (the vehicles fly this one)."""
     seed: int
     """The run's seed."""
-    planner: str
-    """The planner flown (`gcs.server.flight.PLANNERS`)."""
+    planner: Planner
+    """The planner flown."""
     scenario: Scenario
     """The resolved scenario flown."""
     first_sysid: int
@@ -107,7 +107,7 @@ class Header:
             "version": VERSION,
             "mission_id": self.mission_id,
             "seed": self.seed,
-            "planner": self.planner,
+            "planner": self.planner.label,
             "scenario_hash": scenario_hash(self.scenario),
             "scenario": scenario_to_dict(self.scenario),
             "first_sysid": self.first_sysid,
@@ -134,7 +134,7 @@ class Header:
             header = cls(
                 mission_id=int(data["mission_id"]),
                 seed=int(data["seed"]),
-                planner=str(data["planner"]),
+                planner=Planner.parse(str(data["planner"])),
                 scenario=scenario,
                 first_sysid=int(data["first_sysid"]),
                 network_size=None if data["network_size"] is None else int(data["network_size"]),

@@ -41,7 +41,7 @@ from protocol.geo import GridGeo, scenario_geo
 from protocol.messages import MissionStart, PrivateMessage, TargetPrior
 from protocol.networks import SwarmLayout
 from protocol.peerlog import escape
-from protocol.states import PLANNER_NAMES, AssignmentState, Planner
+from protocol.states import AssignmentState, Planner
 from scenarios.failures import OutageSchedule
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
@@ -67,11 +67,6 @@ ANSWER_PREFIX = "HLAPF:"
 _MISSION_IN_TEXT = re.compile(r"\(mission (\d+)\)")
 """How a vehicle's refusal names the mission it refuses (docs/lockstep.md)."""
 
-PLANNERS: dict[str, Planner] = PLANNER_NAMES
-"""The planners `gcs serve` flies: the onboard IAPF alone or with the cloud server, the
-HAPF-ACO baseline (onboard only; its pheromone and probability maps live on each vehicle) and
-the horizon planner (its search map on each vehicle, its matching in the cloud server)."""
-
 
 @dataclass(frozen=True, kw_only=True)
 class MissionPlan:
@@ -79,8 +74,8 @@ class MissionPlan:
 
     scenario: Scenario
     """The mission (hashed into the announcement)."""
-    planner: str
-    """A name of `PLANNERS`."""
+    planner: Planner
+    """The planner flown."""
     seed: int
     """The run's seed; the vehicles draw their truth from it."""
     mission_id: int
@@ -103,7 +98,7 @@ class MissionPlan:
     def make(
         cls,
         scenario: Scenario,
-        planner: str,
+        planner: Planner,
         seed: int,
         *,
         first_sysid: int = 1,
@@ -111,8 +106,6 @@ class MissionPlan:
         mission_id: int | None = None,
     ) -> MissionPlan:
         """A plan with a fresh random mission id unless one is given."""
-        if planner not in PLANNERS:
-            raise ValueError(f"planner {planner!r}: gcs serve flies {', '.join(PLANNERS)}")
         return cls(
             scenario=scenario,
             planner=planner,
@@ -128,7 +121,7 @@ class MissionPlan:
             mission_id=self.mission_id,
             seed=self.seed,
             steps=self.scenario.steps,
-            planner=PLANNERS[self.planner],
+            planner=self.planner,
             scenario_hash=bytes.fromhex(scenario_hash(self.scenario)),
             uav_count=self.scenario.uavs.count,
             first_sysid=self.first_sysid,

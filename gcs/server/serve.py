@@ -34,6 +34,7 @@ from protocol import ardupilot
 from protocol.connection import parse_connection
 from protocol.link import Address, LinkStats, MavlinkLink, open_link
 from protocol.signing import SigningStats
+from protocol.states import Planner
 from protocol.tlog import network_tlog
 from scenarios.model import Scenario
 from scenarios.truth import draw_motion, target_tracks
@@ -95,7 +96,7 @@ class ServeOutcome:
 
 async def serve(
     scenario: Scenario,
-    planner: str,
+    planner: Planner,
     seed: int,
     config: ServeConfig,
     *,

@@ -37,7 +37,7 @@ from gcs.mqtt.records import events_at_step
 from protocol.geo import scenario_geo
 from protocol.heading import sector_to_yaw_deg
 from protocol.networks import SwarmLayout, key_name
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from scenarios.grid import cell_centres_km
 from scenarios.model import Scenario
 from scenarios.priors import scenario_priors
@@ -124,7 +124,7 @@ def geo_lattice(scenario: Scenario) -> Json:
 
 def mission_record(
     scenario: Scenario,
-    planner: str,
+    planner: Planner,
     seed: int,
     *,
     kind: str,
@@ -151,7 +151,7 @@ def mission_record(
         "schema": SCHEMA_VERSION,
         "kind": kind,
         "scenario": scenario.name,
-        "planner": planner,
+        "planner": planner.label,
         "seed": seed,
         "mission_id": mission_id,
         "steps": scenario.steps,
@@ -182,16 +182,16 @@ def mission_record(
             }
             for p in scenario_priors(scenario)
         ],
-        "cloud_server": planner == "hl-apf",
+        "cloud_server": planner is Planner.HL_APF,
         "n_cool": scenario.cs.n_cool if scenario.cs.use_cooldown else None,
         "control": control,
     }
     return out
 
 
-def partition_record(scenario: Scenario, planner: str) -> Json | None:
+def partition_record(scenario: Scenario, planner: Planner) -> Json | None:
     """The sub-area edges in km and their centres (the goals of eq. 14); None without the CS."""
-    if planner != "hl-apf":
+    if planner is not Planner.HL_APF:
         return None
     a = scenario.area
     p = make_partition(a, scenario.cs.partitions)

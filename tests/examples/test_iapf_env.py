@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from gcs.sim import simulate
+from protocol.states import Planner
 from scenarios import load_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -34,7 +35,9 @@ def run_example(*args: str) -> subprocess.CompletedProcess[str]:
 def test_the_env_driven_iapf_equals_gcs_simulate(seed: int) -> None:
     done = run_example("--seed", str(seed))
     assert done.returncode == 0, done.stderr
-    want = json.dumps(simulate(load_scenario("paper"), "iapf", seed).summary(), sort_keys=True)
+    want = json.dumps(
+        simulate(load_scenario("paper"), Planner.IAPF, seed).summary(), sort_keys=True
+    )
     assert done.stdout == want + "\n"
     assert "summed reward" in done.stderr
 

@@ -11,6 +11,7 @@ from gcs import plot
 from gcs.experiments.figures import trajectories_figure
 from gcs.experiments.grid import GridSpec, expand_grid
 from gcs.sim import simulate
+from protocol.states import Planner
 from scenarios import load_scenario
 
 # the cloud server assigns from step 0, and 3 UAVs fail: every kind of mark appears
@@ -25,7 +26,7 @@ def labels(fig: plt.Figure) -> list[str]:
 
 
 def test_the_legend_names_every_mark_of_an_hl_apf_run() -> None:
-    run = simulate(BUSY, "hl-apf", 1)
+    run = simulate(BUSY, Planner.HL_APF, 1)
     assert run.assignments and run.releases and run.detections  # all are drawn
     fig = plot.run_figure(run)
     assert labels(fig) == list(plot.LEGEND_ORDER)
@@ -37,7 +38,7 @@ def test_the_legend_names_every_mark_of_an_hl_apf_run() -> None:
 
 
 def test_the_legend_lists_only_what_is_drawn() -> None:
-    fig = plot.run_figure(simulate(load_scenario("paper", steps=20), "iapf", 1))
+    fig = plot.run_figure(simulate(load_scenario("paper", steps=20), Planner.IAPF, 1))
     got = labels(fig)
     assert plot.SUBAREAS not in got and plot.ASSIGNMENT not in got and plot.RELEASE not in got
     assert plot.UAV_DISABLED not in got
@@ -46,7 +47,9 @@ def test_the_legend_lists_only_what_is_drawn() -> None:
 
 
 def test_fig4_and_fig6_have_one_legend_for_their_panels() -> None:
-    grid = expand_grid(GridSpec(planners=("hl-apf", "iapf"), uavs=(10,), runs=1, steps=40))
+    grid = expand_grid(
+        GridSpec(planners=(Planner.HL_APF, Planner.IAPF), uavs=(10,), runs=1, steps=40)
+    )
     fig = trajectories_figure(grid.settings, 0, title="Fig. 4")
     got = labels(fig)
     assert plot.SUBAREAS in got and plot.UAV_TRACK in got and plot.TARGET_UNKNOWN in got
@@ -55,7 +58,7 @@ def test_fig4_and_fig6_have_one_legend_for_their_panels() -> None:
 
 
 def test_plot_run_writes_the_picture_whole(tmp_path: Path) -> None:
-    out = plot.plot_run(simulate(BUSY, "hl-apf", 1), tmp_path / "run.png")
+    out = plot.plot_run(simulate(BUSY, Planner.HL_APF, 1), tmp_path / "run.png")
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert [p.name for p in tmp_path.iterdir()] == ["run.png"]  # no temporary file left
 

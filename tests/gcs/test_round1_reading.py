@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from gcs.sim import simulate
+from protocol.states import Planner
 from scenarios import load_scenario
 from scenarios.model import Failure
 
@@ -54,7 +55,7 @@ def test_the_release_0_1_reading_reproduces_its_runs(run: dict) -> None:  # type
         s = dataclasses.replace(
             s, failures=tuple(Failure(count=c, step=k) for c, k in run["failures"])
         )
-    result = simulate(s, run["planner"], run["seed"])
+    result = simulate(s, Planner.parse(run["planner"]), run["seed"])
     assert _same(run, result.summary(), result.uav_cells) == []
 
 
@@ -80,5 +81,5 @@ def test_the_four_sets_on_the_command_line_give_the_same_runs() -> None:
 def test_todays_reading_differs() -> None:
     """And the default is not release 0.1's (the golden runs would then test nothing new)."""
     run = GOLDEN["runs"][4]
-    result = simulate(load_scenario("paper"), run["planner"], run["seed"])
+    result = simulate(load_scenario("paper"), Planner.parse(run["planner"]), run["seed"])
     assert _same(run, result.summary(), result.uav_cells) != []

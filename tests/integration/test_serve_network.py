@@ -34,6 +34,7 @@ from gcs.server.serve import ServeOutcome, serve
 from gcs.server.spawn import vehicles_executable
 from gcs.sim import simulate
 from protocol import codec
+from protocol.states import Planner
 from protocol.tlog import read_tlog
 from scenarios import load_scenario
 from scenarios.failures import failure_schedule
@@ -215,7 +216,7 @@ def fly_in_process(
     procs: Processes,
     scenario: Scenario,
     scenario_args: list[str],
-    planner: str,
+    planner: Planner,
     seed: int,
     *,
     observers: Sequence[Any] = (),
@@ -432,7 +433,7 @@ def test_killing_four_of_ten_at_step_100_is_the_papers_robustness_run(
         procs,
         s,
         args,
-        "hl-apf",
+        Planner.HL_APF,
         seed,
         observers=[AtStep(99, kill)],
         started=started,
@@ -470,7 +471,7 @@ def test_a_stopped_vehicle_is_lost_and_readmitted_when_it_comes_back(
             procs,
             s,
             args,
-            "hl-apf",
+            Planner.HL_APF,
             1,
             started=started,
             link_timeout_s=3.0,
@@ -486,7 +487,9 @@ def test_a_stopped_vehicle_is_lost_and_readmitted_when_it_comes_back(
         return
     assert result["rejoins"] == [{"uav": 2, "step": 31}]
     assert "system id 3 is back: re-admitted at the next step" in caplog.text
-    want = simulate(load_scenario("paper", uavs=4, steps=60, outages=[(2, 21, 31)]), "hl-apf", 1)
+    want = simulate(
+        load_scenario("paper", uavs=4, steps=60, outages=[(2, 21, 31)]), Planner.HL_APF, 1
+    )
     expected = want.summary()
     assert result.pop("scenario_hash") != expected.pop("scenario_hash")
     assert result == json.loads(json.dumps(expected))

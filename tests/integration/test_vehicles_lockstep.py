@@ -165,7 +165,7 @@ async def lockstep(link: MavlinkLink, scenario: Scenario) -> MissionLog:
         assert await command(link, ardupilot.set_mode(sysid, ardupilot.PlaneMode.TAKEOFF)) == 0
         assert await command(link, ardupilot.arm(sysid)) == 0
         assert await command(link, ardupilot.set_mode(sysid, ardupilot.PlaneMode.GUIDED)) == 0
-    log = MissionLog(scenario, "hl-apf", SEED)
+    log = MissionLog(scenario, Planner.HL_APF, SEED)
     fails = failure_schedule(scenario, SEED)
     failed: set[int] = set()
     tick = Tick(step=0, mission_id=MISSION, state_count=0, detection_count=0, threat_count=0)
@@ -304,6 +304,6 @@ def test_networked_lockstep_equals_the_simulator() -> None:
         assert proc.wait(timeout=15) == 0
     truth = target_tracks(scenario, draw_motion(scenario, SEED))
     networked = log.result(truth, 0.0).summary()
-    expected = simulate(scenario, "hl-apf", SEED).summary()
+    expected = simulate(scenario, Planner.HL_APF, SEED).summary()
     assert networked == expected
     assert expected["assignments"] and expected["failures"]  # the run exercised both

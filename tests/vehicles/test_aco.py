@@ -12,6 +12,7 @@ from hypothesis.extra.numpy import arrays
 
 import gcs.sim
 from gcs.sim import RunResult, simulate
+from protocol.states import Planner
 from scenarios import Scenario, load_scenario
 from scenarios.grid import disc_offsets
 from scenarios.priors import scenario_priors
@@ -39,7 +40,7 @@ def short() -> Scenario:
 @pytest.fixture(scope="module")
 def runs(short: Scenario) -> dict[int, RunResult]:
     """Seeded 60-iteration runs, shared by the determinism tests."""
-    return {seed: simulate(short, "hapf-aco", seed) for seed in (3, 4)}
+    return {seed: simulate(short, Planner.HAPF_ACO, seed) for seed in (3, 4)}
 
 
 def knowledge_at(
@@ -274,7 +275,7 @@ def test_rank_is_idempotent(paper: Scenario) -> None:
 
 # -- whole runs ------------------------------------------------------------------
 def test_same_seed_same_run(short: Scenario, runs: dict[int, RunResult]) -> None:
-    again = simulate(short, "hapf-aco", 3)
+    again = simulate(short, Planner.HAPF_ACO, 3)
     assert again.summary() == runs[3].summary()
     np.testing.assert_array_equal(again.uav_cells, runs[3].uav_cells)
 
@@ -311,13 +312,13 @@ def test_a_uav_deciding_alone_moves_as_in_the_batch(
         return Checking(scenario, seed)
 
     monkeypatch.setattr(gcs.sim, "make_planner", make)
-    simulate(load_scenario("paper", steps=25), "hapf-aco", 7)
+    simulate(load_scenario("paper", steps=25), Planner.HAPF_ACO, 7)
     assert checked[0] == 25 * short.uavs.count
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_no_known_threat_is_ever_entered(seed: int) -> None:
-    run = simulate(load_scenario("paper"), "hapf-aco", seed)
+    run = simulate(load_scenario("paper"), Planner.HAPF_ACO, seed)
     assert run.threat_known_step, "the test needs a run in which threats become known"
     assert run.threat_violations_known == 0
     assert run.constraint_fallbacks["stuck"] == 0

@@ -369,7 +369,7 @@ def test_a_companion_whose_aircraft_follows_the_plan_moves_as_the_simulator() ->
         "paper", uavs=4, steps=40, overrides=["cs.activation_remaining_targets=12"]
     )
     seed = 3
-    result = simulate(scenario, "hl-apf", seed)
+    result = simulate(scenario, Planner.HL_APF, seed)
     assert result.assignments  # the cloud server takes part
     geo = scenario_geo(scenario)
     rigs = [Rig(Aircraft(scenario, u + 1, start_cell(scenario, u))) for u in range(4)]

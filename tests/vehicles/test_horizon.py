@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from replay import run_snapshot
 
+from protocol.states import Planner
 from scenarios import Scenario, load_scenario
 from scenarios.grid import _disc_offsets
 from scenarios.model import ThreatSpec
@@ -320,7 +321,7 @@ def test_one_uav_alone_equals_the_batch(n: int, seed: int) -> None:
     from gcs.sim import simulate
 
     s = load_scenario("paper", uavs=n)
-    run = simulate(s, "horizon", seed)
+    run = simulate(s, Planner.HORIZON, seed)
     assert run.assignments  # the matching sent goals, which the replay relays
     planner = HorizonPlanner(s)
     k = SwarmKnowledge(s, n, scenario_priors(s))
@@ -345,7 +346,7 @@ def test_same_seed_same_run_and_every_search_move_kept_the_constraints() -> None
     from gcs.sim import simulate
 
     s = load_scenario("paper", steps=120)
-    a, b = simulate(s, "horizon", 9), simulate(s, "horizon", 9)
+    a, b = simulate(s, Planner.HORIZON, 9), simulate(s, Planner.HORIZON, 9)
     assert a.summary() == b.summary()
     assert a.threat_violations_known == 0 and a.shared_cells == 0
-    assert a.summary() != simulate(s, "horizon", 10).summary()
+    assert a.summary() != simulate(s, Planner.HORIZON, 10).summary()

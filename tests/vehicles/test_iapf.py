@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from replay import run_snapshot
 
+from protocol.states import Planner
 from scenarios import Scenario, load_scenario
 from scenarios.model import ThreatSpec
 from scenarios.priors import TargetPrior, scenario_priors
@@ -102,7 +103,7 @@ def test_one_uav_alone_equals_the_batch(name: str, n: int) -> None:
     s = load_scenario(name, uavs=n)
     from gcs.sim import simulate
 
-    run = simulate(s, "hl-apf", 4)
+    run = simulate(s, Planner.HL_APF, 4)
     planner = IapfPlanner(s)
     k = SwarmKnowledge(s, n, scenario_priors(s))
     goals = run.goal_cells()

@@ -45,7 +45,6 @@ from vehicles.mavlink.vehicle import Vehicle, VehicleConfig
 
 GCS = (255, 190)
 MISSION_ID = 77
-PLANNERS = {"iapf": Planner.IAPF, "hl-apf": Planner.HL_APF, "hapf-aco": Planner.HAPF_ACO}
 
 
 def short_mission(**extra: Any) -> Scenario:
@@ -249,15 +248,22 @@ def tick_after(k: int, relays: list[PrivateMessage]) -> Tick:
 
 @pytest.mark.parametrize(
     ("planner", "per_process"),
-    [("hl-apf", 1), ("iapf", 1), ("hapf-aco", 1), ("hl-apf", 4), ("hl-apf", 3), ("hapf-aco", 2)],
+    [
+        (Planner.HL_APF, 1),
+        (Planner.IAPF, 1),
+        (Planner.HAPF_ACO, 1),
+        (Planner.HL_APF, 4),
+        (Planner.HL_APF, 3),
+        (Planner.HAPF_ACO, 2),
+    ],
 )
-def test_every_move_equals_the_simulator(planner: str, per_process: int) -> None:
+def test_every_move_equals_the_simulator(planner: Planner, per_process: int) -> None:
     scenario = short_mission()
     seed = 3
     result = simulate(scenario, planner, seed)
     n = scenario.uavs.count
     station = Station(scenario, processes(scenario, per_process))
-    start_mission(station, PLANNERS[planner], seed)
+    start_mission(station, planner, seed)
     failures = {(u, k) for u, k in result.failures}
     tick = Tick(step=0, mission_id=MISSION_ID, state_count=0, detection_count=0, threat_count=0)
     for k in range(scenario.steps + 1):
@@ -296,7 +302,7 @@ def test_every_move_equals_the_simulator(planner: str, per_process: int) -> None
             station.broadcast(relay)
         assign(station, result, k)
         tick = tick_after(k, relays)
-    if planner == "hl-apf":
+    if planner is Planner.HL_APF:
         assert result.assignments and result.releases and result.failures  # all exercised
 
 
@@ -314,7 +320,7 @@ def test_a_squadron_rejoins_and_its_seat_failed_while_out_stays_down() -> None:
         outages=[(2, out, back), (3, out, back)],
     )
     seed = next(s for s in range(200) if failure_schedule(scenario, s)[fail_at] == [3])
-    result = simulate(scenario, "hl-apf", seed)
+    result = simulate(scenario, Planner.HL_APF, seed)
     assert result.rejoins == [(2, back)] and not result.uav_alive[back:, 3].any()
     headings = headings_of(scenario, result)
     station = Station(scenario, processes(scenario, 2))
@@ -379,7 +385,7 @@ def test_a_squadron_follows_up_its_vehicles_only_when_a_relay_moves_the_mission(
     relays of a swarm of N cost a process of K vehicles O(N), not O(N x K)."""
     scenario = short_mission()
     seed = 3
-    result = simulate(scenario, "hl-apf", seed)
+    result = simulate(scenario, Planner.HL_APF, seed)
     station = Station(scenario, processes(scenario, scenario.uavs.count))
     (squadron,) = station.processes
     assert isinstance(squadron, Squadron)

@@ -9,7 +9,7 @@ import pytest
 
 from gcs.cs import CLOUD_PLANNERS, CloudScheduler, CsSnapshot, make_scheduler
 from gcs.cs.matching import MatchingScheduler
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from scenarios import Scenario, load_scenario
 from scenarios.model import ThreatSpec
 from scenarios.priors import scenario_priors
@@ -44,11 +44,11 @@ def three() -> Scenario:
 
 def test_make_scheduler_names_each_planners_cloud_server(paper: Scenario) -> None:
     priors = scenario_priors(paper)
-    assert isinstance(make_scheduler("hl-apf", paper, priors), CloudScheduler)
-    assert isinstance(make_scheduler("horizon", paper, priors), MatchingScheduler)
-    assert make_scheduler("iapf", paper, priors) is None
-    assert make_scheduler("hapf-aco", paper, priors) is None
-    assert CLOUD_PLANNERS == ("hl-apf", "horizon")
+    assert isinstance(make_scheduler(Planner.HL_APF, paper, priors), CloudScheduler)
+    assert isinstance(make_scheduler(Planner.HORIZON, paper, priors), MatchingScheduler)
+    assert make_scheduler(Planner.IAPF, paper, priors) is None
+    assert make_scheduler(Planner.HAPF_ACO, paper, priors) is None
+    assert CLOUD_PLANNERS == (Planner.HL_APF, Planner.HORIZON)
 
 
 def test_idle_uavs_get_distinct_blocks_by_the_best_total_gain(three: Scenario) -> None:

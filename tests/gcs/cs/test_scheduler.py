@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from gcs.cs import CloudScheduler, CsSnapshot
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from scenarios import Scenario
 from scenarios.model import Area, ThreatSpec
 from scenarios.priors import TargetPrior
@@ -203,7 +203,7 @@ def test_hl_apf_runs_are_seeded(seed: int) -> None:
     from scenarios import load_scenario
 
     s = load_scenario("paper", steps=120, overrides=["cs.use_activation=false"])
-    a, b = simulate(s, "hl-apf", seed), simulate(s, "hl-apf", seed)
+    a, b = simulate(s, Planner.HL_APF, seed), simulate(s, Planner.HL_APF, seed)
     assert a.summary() == b.summary() and len(a.assignments) > 0
-    c = simulate(s, "hl-apf", seed + 1)
+    c = simulate(s, Planner.HL_APF, seed + 1)
     assert c.summary()["assignments"] != a.summary()["assignments"]

@@ -10,6 +10,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 from gcs.env import PlannerPolicy, SearchEnv, fly, parallel_env
 from gcs.env.search import move_preferences, snapshot_info, snapshot_of
 from gcs.sim import simulate
+from protocol.states import Planner
 from scenarios import load_scenario
 from vehicles.airframe import TURNS
 
@@ -26,10 +27,10 @@ def test_pettingzoos_seed_test_passes() -> None:
 
 @pytest.mark.parametrize(
     ("planner", "seed", "steps"),
-    [("iapf", 3, 250), ("iapf", 8, 120), ("hapf-aco", 2, 80)],
+    [(Planner.IAPF, 3, 250), (Planner.IAPF, 8, 120), (Planner.HAPF_ACO, 2, 80)],
 )
 def test_a_planner_as_a_ranking_policy_flies_the_simulators_run(
-    planner: str, seed: int, steps: int
+    planner: Planner, seed: int, steps: int
 ) -> None:
     s = load_scenario("paper", steps=steps)
     env = SearchEnv(s, action_type="ranking")
@@ -40,8 +41,8 @@ def test_a_planner_as_a_ranking_policy_flies_the_simulators_run(
 def test_the_iapf_as_a_ranking_policy_equals_the_simulator_with_failures() -> None:
     s = load_scenario("paper", steps=150, failures=[(4, 100)])
     env = SearchEnv(s, action_type="ranking")
-    fly(env, PlannerPolicy(env, "iapf", 5), 5)
-    flown, simulated = env.result("iapf"), simulate(s, "iapf", 5)
+    fly(env, PlannerPolicy(env, Planner.IAPF, 5), 5)
+    flown, simulated = env.result(Planner.IAPF), simulate(s, Planner.IAPF, 5)
     assert flown.summary() == simulated.summary() and len(flown.failures) == 4
 
 
@@ -49,8 +50,8 @@ def test_the_best_move_only_gives_a_valid_run_of_its_own() -> None:
     """`move` actions: C_c falls back to the nearest turn; the run keeps every constraint."""
     s = load_scenario("paper", steps=120)
     env = SearchEnv(s, action_type="move")
-    fly(env, PlannerPolicy(env, "iapf", 1), 1)
-    r = env.result("iapf")
+    fly(env, PlannerPolicy(env, Planner.IAPF, 1), 1)
+    r = env.result(Planner.IAPF)
     assert r.shared_cells == 0 and r.threat_violations_known == 0
     assert r.curves.targets_found[-1] >= 10
 
@@ -87,11 +88,11 @@ def test_move_preferences_rank_the_other_moves_by_how_far_they_turn() -> None:
 def test_rewards_add_up_to_the_targets_found_and_the_cells_sensed() -> None:
     s = load_scenario("paper", steps=60)
     env = SearchEnv(s, target_reward=1.0, cell_reward=0.0)
-    targets = fly(env, PlannerPolicy(env, "iapf", 4), 4)
+    targets = fly(env, PlannerPolicy(env, Planner.IAPF, 4), 4)
     r = env.result()
     assert targets == pytest.approx(r.curves.targets_found[-1] - r.curves.targets_found[0])
     env = SearchEnv(s, target_reward=0.0, cell_reward=1.0)
-    cells = fly(env, PlannerPolicy(env, "iapf", 4), 4)
+    cells = fly(env, PlannerPolicy(env, Planner.IAPF, 4), 4)
     sensed = env.result().curves.coverage
     n_cells = s.area.cells_x * s.area.cells_y
     assert cells == pytest.approx((sensed[-1] - sensed[0]) * n_cells)
@@ -145,8 +146,6 @@ def test_observations_are_the_relays_and_the_action_mask() -> None:
 def test_the_policy_refuses_a_planner_that_needs_a_cloud_server() -> None:
     env = SearchEnv(load_scenario("paper", steps=3))
     with pytest.raises(ValueError, match="cloud server"):
-        PlannerPolicy(env, "hl-apf")
-    with pytest.raises(ValueError, match="unknown planner"):
-        PlannerPolicy(env, "nope")
+        PlannerPolicy(env, Planner.HL_APF)
     with pytest.raises(ValueError, match="action_type"):
         SearchEnv(load_scenario("paper", steps=3), action_type="teleport")  # type: ignore[arg-type]

@@ -11,6 +11,7 @@ from gcs.experiments import GridSpec, RunStore, expand_grid, run_grid
 from gcs.experiments.executors import Executor
 from gcs.experiments.outputs import write_outputs
 from gcs.experiments.results import collect
+from protocol.states import Planner
 
 STEPS = 30
 """Iterations per test run (the paper: 250)."""
@@ -19,7 +20,9 @@ STEPS = 30
 @pytest.fixture
 def small_spec() -> GridSpec:
     """Two planners, 10 UAVs, 3 seeds, 30 iterations."""
-    return GridSpec(planners=("iapf", "hl-apf"), uavs=(10,), runs=3, steps=STEPS, base_seed=5)
+    return GridSpec(
+        planners=(Planner.IAPF, Planner.HL_APF), uavs=(10,), runs=3, steps=STEPS, base_seed=5
+    )
 
 
 def run_into(spec: GridSpec, out: Path, executor: Executor) -> bytes:

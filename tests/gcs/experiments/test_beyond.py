@@ -7,12 +7,13 @@ import pytest
 from gcs.experiments.beyond import Comparison
 from gcs.experiments.paper import EXPERIMENT_RUNS, OURS, paper_experiments, paper_grids, shortfall
 from gcs.experiments.stats import Describe
+from protocol.states import Planner
 
 
 def test_our_grids_fly_every_planner_on_the_paper_and_the_unseen_layouts() -> None:
     specs = paper_grids()
     beyond = specs["beyond"]
-    assert beyond.planners == ("horizon", "hl-apf", "hapf-aco", "iapf")
+    assert beyond.planners == (Planner.HORIZON, Planner.HL_APF, Planner.HAPF_ACO, Planner.IAPF)
     assert beyond.uavs == (10, 20) and beyond.failures == ((), ((4, 100),))
     assert beyond.scenario == "paper" and beyond.runs == 100
     for name in ("unseen-1", "unseen-2"):

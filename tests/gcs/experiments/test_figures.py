@@ -18,6 +18,7 @@ from gcs.experiments.figures import (
 )
 from gcs.experiments.paper import OURS
 from gcs.experiments.results import collect
+from protocol.states import Planner
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -27,7 +28,7 @@ def _is_png(path: Path, min_bytes: int = 10_000) -> bool:
 
 
 def test_figures_from_stored_results(tmp_path: Path) -> None:
-    spec = GridSpec(planners=("iapf", "hl-apf"), uavs=(10, 12), runs=2, steps=30)
+    spec = GridSpec(planners=(Planner.IAPF, Planner.HL_APF), uavs=(10, 12), runs=2, steps=30)
     grid = expand_grid(spec)
     with RunStore(tmp_path / "res") as store:
         run_grid(grid.runs(), store, SerialExecutor())

@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 
 from gcs.experiments import GridError, GridSpec, OverrideSet, expand_grid
-from gcs.experiments.grid import unique_runs
+from gcs.experiments.grid import parse_planners, unique_runs
+from protocol.states import Planner
 from scenarios import ScenarioError
 
 
@@ -15,9 +16,9 @@ def test_every_setting_runs_the_same_seeds_and_ids_are_distinct(small_spec: Grid
     assert [s.key for s in grid.settings] == ["iapf-u10-default-none", "hl-apf-u10-default-none"]
     assert grid.seeds == (5, 6, 7)
     seeds_by_planner = {
-        p: [r.seed for r in runs if r.setting.planner == p] for p in ("iapf", "hl-apf")
+        p: [r.seed for r in runs if r.setting.planner == p] for p in (Planner.IAPF, Planner.HL_APF)
     }
-    assert seeds_by_planner["iapf"] == seeds_by_planner["hl-apf"] == [5, 6, 7]
+    assert seeds_by_planner[Planner.IAPF] == seeds_by_planner[Planner.HL_APF] == [5, 6, 7]
     ids = [r.run_id for r in runs]
     assert len(set(ids)) == len(ids) == 6
     assert all(len(i) == 16 and int(i, 16) >= 0 for i in ids)
@@ -35,7 +36,7 @@ def test_run_ids_are_stable_across_expansions(small_spec: GridSpec) -> None:
 def test_same_resolved_setting_shares_run_ids() -> None:
     """Table 4 set 1 spells out the defaults: its runs are the default HL-APF runs."""
     spec = GridSpec(
-        planners=("hl-apf",),
+        planners=(Planner.HL_APF,),
         uavs=(10,),
         runs=2,
         steps=30,
@@ -54,7 +55,7 @@ def test_same_resolved_setting_shares_run_ids() -> None:
 
 def test_failure_axis_and_uav_counts() -> None:
     spec = GridSpec(
-        planners=("hl-apf",), uavs=(10, 15), runs=1, steps=30, failures=((), ((4, 10),))
+        planners=(Planner.HL_APF,), uavs=(10, 15), runs=1, steps=30, failures=((), ((4, 10),))
     )
     keys = [s.key for s in expand_grid(spec).settings]
     assert keys == [
@@ -69,8 +70,7 @@ def test_failure_axis_and_uav_counts() -> None:
 @pytest.mark.parametrize(
     ("changes", "field", "text"),
     [
-        ({"planners": ("astar",)}, "planners", "unknown planner 'astar'"),
-        ({"planners": ("iapf", "iapf")}, "planners", "listed twice"),
+        ({"planners": (Planner.IAPF, Planner.IAPF)}, "planners", "listed twice"),
         ({"uavs": (0,)}, "uavs", "must be >= 1"),
         ({"runs": 0}, "runs", "must be >= 1"),
         ({"runs": 100_001}, "runs", "must be <= 100000"),
@@ -82,13 +82,20 @@ def test_failure_axis_and_uav_counts() -> None:
     ],
 )
 def test_bad_grids_name_the_axis(changes: dict[str, object], field: str, text: str) -> None:
-    base = {"planners": ("iapf",), "uavs": (10,), "runs": 1, "steps": 30}
+    base = {"planners": (Planner.IAPF,), "uavs": (10,), "runs": 1, "steps": 30}
     with pytest.raises(GridError) as info:
         expand_grid(GridSpec(**{**base, **changes}))  # type: ignore[arg-type]
     assert info.value.field == field
     assert text in str(info.value)
 
 
+def test_planner_names_are_read_once_an_unknown_one_named() -> None:
+    assert parse_planners(["horizon", "iapf"]) == (Planner.HORIZON, Planner.IAPF)
+    with pytest.raises(GridError, match="unknown planner 'astar'") as info:
+        parse_planners(["iapf", "astar"])
+    assert info.value.field == "planners"
+
+
 def test_a_bad_common_override_is_a_scenario_error() -> None:
     with pytest.raises(ScenarioError, match=r"iapf\.k_atx"):
-        expand_grid(GridSpec(planners=("iapf",), runs=1, overrides=("iapf.k_atx=1",)))
+        expand_grid(GridSpec(planners=(Planner.IAPF,), runs=1, overrides=("iapf.k_atx=1",)))

@@ -12,6 +12,7 @@ from pathlib import Path
 from gcs.experiments import GridSpec, RunStore, RunTask, expand_grid, run_grid, run_one
 from gcs.experiments.executors import ProcessExecutor, SerialExecutor
 from gcs.experiments.record import RunRecord
+from protocol.states import Planner
 
 Runner = Callable[..., bytes]
 
@@ -48,7 +49,9 @@ def test_a_changed_grid_adds_only_the_missing_runs(
 ) -> None:
     out = tmp_path / "res"
     run_small(small_spec, out, SerialExecutor())
-    bigger = GridSpec(**{**small_spec.__dict__, "planners": ("iapf", "hl-apf", "hapf-aco")})
+    bigger = GridSpec(
+        **{**small_spec.__dict__, "planners": (Planner.IAPF, Planner.HL_APF, Planner.HAPF_ACO)}
+    )
     with RunStore(out) as store:
         outcome = run_grid(expand_grid(bigger).runs(), store, SerialExecutor())
     assert (outcome.already_stored, outcome.computed) == (6, 3)

@@ -22,6 +22,7 @@ from gcs.mqtt.control import MissionControl
 from gcs.mqtt.errors import CommandError
 from gcs.mqtt.info import MissionInfo
 from gcs.mqtt.topics import Topics
+from protocol.states import Planner
 from scenarios import Scenario, load_scenario
 
 TOPICS = Topics("swarm/7/")
@@ -30,7 +31,11 @@ TOPICS = Topics("swarm/7/")
 @pytest.fixture(scope="module")
 def info() -> MissionInfo:
     return MissionInfo(
-        mission_id=7, scenario=load_scenario("paper"), planner="hl-apf", seed=0, first_sysid=11
+        mission_id=7,
+        scenario=load_scenario("paper"),
+        planner=Planner.HL_APF,
+        seed=0,
+        first_sysid=11,
     )
 
 

@@ -13,6 +13,7 @@ from gcs.mqtt.control import MissionControl
 from gcs.mqtt.records import StepMetrics
 from gcs.mqtt.replay import REPLAY_UNSUPPORTED, replay, replay_info
 from gcs.sim import simulate
+from protocol.states import Planner
 from scenarios import load_scenario
 
 pytestmark = [pytest.mark.mqtt, pytest.mark.integration]
@@ -41,8 +42,8 @@ def metrics(step: int) -> StepMetrics:
 
 def test_a_broker_restarted_mid_mission_is_survived(broker: Any, recorder: Any, arun: Any) -> None:
     scenario = load_scenario("paper", steps=120)
-    result = simulate(scenario, "hl-apf", 0)
-    reference = simulate(scenario, "hl-apf", 0).summary()
+    result = simulate(scenario, Planner.HL_APF, 0)
+    reference = simulate(scenario, Planner.HL_APF, 0).summary()
     info = replay_info(result)
     settings = MqttSettings.from_url(broker.url, prefix="t/rs", **FAST)
     step_s = 0.02
@@ -97,7 +98,7 @@ def test_the_queue_is_bounded_drops_are_counted_and_catch_up_follows(
     broker: Any, recorder: Any, tcp_proxy: Any, arun: Any
 ) -> None:
     """The bridge's only way to the broker is a proxy the test opens when it chooses."""
-    info = replay_info(simulate(load_scenario("paper", steps=5), "hl-apf", 0))
+    info = replay_info(simulate(load_scenario("paper", steps=5), Planner.HL_APF, 0))
 
     async def body() -> Any:
         proxy = tcp_proxy(broker.port)
@@ -128,7 +129,7 @@ def test_the_queue_is_bounded_drops_are_counted_and_catch_up_follows(
 def test_a_broker_that_stops_answering_never_stalls_the_mission(
     broker: Any, recorder: Any, tcp_proxy: Any, arun: Any
 ) -> None:
-    info = replay_info(simulate(load_scenario("paper", steps=5), "hl-apf", 0))
+    info = replay_info(simulate(load_scenario("paper", steps=5), Planner.HL_APF, 0))
 
     async def body() -> Any:
         proxy = tcp_proxy(broker.port)
@@ -162,7 +163,7 @@ def test_a_broker_that_stops_answering_never_stalls_the_mission(
 
 
 def test_credentials_are_passed_to_the_broker(auth_broker: Any, recorder: Any, arun: Any) -> None:
-    info = replay_info(simulate(load_scenario("paper", steps=5), "hl-apf", 0))
+    info = replay_info(simulate(load_scenario("paper", steps=5), Planner.HL_APF, 0))
     good = MqttSettings.from_url(
         f"mqtt://gcs:s3cret@127.0.0.1:{auth_broker.port}", prefix="t/auth", **FAST
     )
@@ -194,7 +195,7 @@ def test_credentials_are_passed_to_the_broker(auth_broker: Any, recorder: Any, a
 
 
 def test_tls_with_a_private_ca(tls_broker: Any, recorder: Any, arun: Any) -> None:
-    info = replay_info(simulate(load_scenario("paper", steps=5), "hl-apf", 0))
+    info = replay_info(simulate(load_scenario("paper", steps=5), Planner.HL_APF, 0))
     url = f"mqtts://127.0.0.1:{tls_broker.tls_port}"
     trusted = MqttSettings.from_url(url, ca_path=tls_broker.ca, prefix="t/tls", **FAST)
     # without --mqtt-ca the system's CAs are used, and they did not sign this broker

@@ -14,6 +14,7 @@ from gcs.mqtt import MissionControl, MissionInfo, MqttBridge, MqttSettings
 from gcs.mqtt.replay import REPLAY_UNSUPPORTED, replay, replay_info
 from gcs.result import RunResult
 from gcs.sim import simulate
+from protocol.states import Planner
 from scenarios import load_scenario
 
 pytestmark = [pytest.mark.mqtt, pytest.mark.integration]
@@ -24,7 +25,7 @@ CONTROL = {"control": True, "username": "gcs"}
 
 
 def one_run(steps: int) -> RunResult:
-    return simulate(load_scenario("paper", steps=steps), "hl-apf", 0)
+    return simulate(load_scenario("paper", steps=steps), Planner.HL_APF, 0)
 
 
 def state(c: MissionControl) -> tuple[object, ...]:
@@ -36,7 +37,7 @@ def test_commands_are_applied_at_step_boundaries_and_bad_ones_change_nothing(
 ) -> None:
     """A ground station's loop (as gcs serve runs it) with every command the bridge takes."""
     info = MissionInfo(
-        mission_id=5, scenario=load_scenario("paper", steps=40), planner="hl-apf", seed=0
+        mission_id=5, scenario=load_scenario("paper", steps=40), planner=Planner.HL_APF, seed=0
     )
     control = MissionControl(info)
     prior_lat, prior_lon = info.geo.km_to_latlon(30.2, 40.7)

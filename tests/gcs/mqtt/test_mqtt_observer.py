@@ -14,7 +14,7 @@ from gcs.mqtt import MissionInfo, MqttBridge, MqttSettings
 from gcs.mqtt.observer import MqttObserver, OperatorAbortError
 from gcs.server.flight import Flight, MissionPlan
 from gcs.server.roster import DropReason
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from scenarios import Scenario, load_scenario
 from scenarios.schema import start_cells
 
@@ -61,8 +61,8 @@ async def fly(
 
 def setup(broker: Any, steps: int, prefix: str) -> tuple[Flight, MissionInfo, MqttSettings]:
     scenario = load_scenario("paper", uavs=3, steps=steps)
-    plan = MissionPlan.make(scenario, "hl-apf", 0, mission_id=31)
-    info = MissionInfo(mission_id=31, scenario=scenario, planner="hl-apf", seed=0)
+    plan = MissionPlan.make(scenario, Planner.HL_APF, 0, mission_id=31)
+    info = MissionInfo(mission_id=31, scenario=scenario, planner=Planner.HL_APF, seed=0)
     settings = MqttSettings.from_url(
         broker.url, prefix=prefix, control=True, username="gcs", **FAST
     )

@@ -16,7 +16,7 @@ from gcs.mqtt.info import MissionInfo, replay_mission_id
 from gcs.mqtt.payloads import LinkStatus, MissionStatus
 from gcs.mqtt.records import MissionStep, VehicleSample, step_from_log, step_from_result
 from gcs.result import RunResult
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from scenarios import Scenario, load_scenario
 from scenarios.schema import start_cells
 
@@ -53,7 +53,7 @@ def reports(s: Scenario, k: int) -> list[StepReport]:
 @pytest.fixture(scope="module")
 def flown(scenario: Scenario) -> tuple[list[MissionStep], RunResult]:
     """A ground station's log fed step by step, and the record it ends with."""
-    log = MissionLog(scenario, "hl-apf", 0)
+    log = MissionLog(scenario, Planner.HL_APF, 0)
     live = []
     for k in range(scenario.steps + 1):
         r = reports(scenario, k)
@@ -82,7 +82,9 @@ def test_a_live_log_and_a_finished_run_give_the_same_steps(
 
 @pytest.fixture(scope="module")
 def info(scenario: Scenario) -> MissionInfo:
-    return MissionInfo(mission_id=42, scenario=scenario, planner="hl-apf", seed=0, first_sysid=1)
+    return MissionInfo(
+        mission_id=42, scenario=scenario, planner=Planner.HL_APF, seed=0, first_sysid=1
+    )
 
 
 def every_payload(
@@ -146,10 +148,10 @@ def test_an_error_reply_has_no_step_and_says_why(info: MissionInfo) -> None:
 
 
 def test_a_replay_has_a_stable_mission_id(scenario: Scenario) -> None:
-    a = replay_mission_id(scenario, "hl-apf", 1)
-    assert a == replay_mission_id(scenario, "hl-apf", 1) and 0 <= a <= 0xFFFFFFFF
-    assert a != replay_mission_id(scenario, "hl-apf", 2)
-    assert a != replay_mission_id(scenario, "iapf", 1)
+    a = replay_mission_id(scenario, Planner.HL_APF, 1)
+    assert a == replay_mission_id(scenario, Planner.HL_APF, 1) and 0 <= a <= 0xFFFFFFFF
+    assert a != replay_mission_id(scenario, Planner.HL_APF, 2)
+    assert a != replay_mission_id(scenario, Planner.IAPF, 1)
 
 
 def documented_examples() -> list[dict[str, object]]:

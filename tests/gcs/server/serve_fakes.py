@@ -29,6 +29,7 @@ from protocol import ardupilot, codec, encoding
 from protocol.geo import scenario_geo
 from protocol.link import MavlinkLink, open_link
 from protocol.messages import PlannerStatus, PrivateMessage, Tick
+from protocol.states import Planner
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 from vehicles.mavlink.lockstep import LockstepPlanner, StatusText
@@ -255,7 +256,7 @@ class Flown:
 
 async def fly(
     scenario: Scenario,
-    planner: str,
+    planner: Planner,
     seed: int,
     *,
     faults: dict[int, Faults] | None = None,
@@ -302,6 +303,6 @@ async def fly(
     return Flown(outcome, fleet)
 
 
-def simulated(scenario: Scenario, planner: str, seed: int) -> str:
+def simulated(scenario: Scenario, planner: Planner, seed: int) -> str:
     """`gcs simulate --json` of the same run."""
     return json.dumps(simulate(scenario, planner, seed).summary(), sort_keys=True)

@@ -24,6 +24,7 @@ from gcs.server.flight import Flight, MissionPlan
 from gcs.server.roster import Dropout, DropReason
 from gcs.sim import simulate
 from protocol.messages import SwarmState, TargetDetection, ThreatDetection, swarm_states
+from protocol.states import Planner
 from scenarios import load_scenario
 from scenarios.model import Scenario
 
@@ -40,7 +41,7 @@ def header(scenario: Scenario, **changes: object) -> Header:
     fields: dict[str, object] = {
         "mission_id": 1234,
         "seed": SEED,
-        "planner": "hl-apf",
+        "planner": Planner.HL_APF,
         "scenario": scenario,
         "first_sysid": 1,
         "network_size": None,
@@ -83,7 +84,7 @@ def simulated_lines(scenario: Scenario, upto: int) -> tuple[list[StepLine], str]
             )
         )
 
-    result = simulate(scenario, "hl-apf", SEED, on_step=hook)
+    result = simulate(scenario, Planner.HL_APF, SEED, on_step=hook)
     return lines, json.dumps(result.summary(), sort_keys=True)
 
 
@@ -154,7 +155,7 @@ def test_a_replayed_checkpoint_continues_the_same_mission(
     lines, want = simulated_lines(scenario, scenario.steps + 1)
     written(tmp_path, header(scenario), lines[:21])
     cp = load(tmp_path)
-    plan = MissionPlan.make(scenario, "hl-apf", SEED, mission_id=1234)
+    plan = MissionPlan.make(scenario, Planner.HL_APF, SEED, mission_id=1234)
     flight = Flight(plan)
     restored = restore_flight(cp, flight)
     assert restored.step == 20 and flight.next_step == 20
@@ -179,7 +180,7 @@ def test_the_roster_and_the_held_relays_come_back(tmp_path: Path, scenario: Scen
         out=(out, failed),
     )
     written(tmp_path, header(scenario), [*lines[:12], last])
-    flight = Flight(MissionPlan.make(scenario, "hl-apf", SEED, mission_id=1234))
+    flight = Flight(MissionPlan.make(scenario, Planner.HL_APF, SEED, mission_id=1234))
     restore_flight(load(tmp_path), flight)
     assert flight.roster.dropouts == [failed, out]
     assert flight.active_sysids() == [1, 4]
@@ -204,7 +205,7 @@ def test_a_vehicle_readmitted_at_the_resumed_tick_gets_its_rejoin_bundle(
         rejoining=(2,),
     )
     written(tmp_path, header(scenario), [*lines[:9], last])
-    flight = Flight(MissionPlan.make(scenario, "hl-apf", SEED, mission_id=1234))
+    flight = Flight(MissionPlan.make(scenario, Planner.HL_APF, SEED, mission_id=1234))
     restore_flight(load(tmp_path), flight)
     bundle = flight.rejoin_bundles[2]
     want = flight.history.bundle(mission_id=1234, step=9, out_step=5, last=flight.last[1], key=2)
@@ -231,7 +232,7 @@ def test_a_replay_that_assigns_otherwise_is_refused(tmp_path: Path, scenario: Sc
         relays=lines[k].relays,
     )
     written(tmp_path, header(scenario), [*lines[:k], edited, *lines[k + 1 :]])
-    flight = Flight(MissionPlan.make(scenario, "hl-apf", SEED, mission_id=1234))
+    flight = Flight(MissionPlan.make(scenario, Planner.HL_APF, SEED, mission_id=1234))
     with pytest.raises(CheckpointError, match=f"step {k - 1} recorded again gives other"):
         restore_flight(load(tmp_path), flight)
 

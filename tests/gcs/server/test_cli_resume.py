@@ -11,6 +11,7 @@ from test_checkpoint import SEED, header, simulated_lines, written
 from gcs.cli.main import build_parser, main
 from gcs.cli.serve import resume_from_args
 from gcs.server.checkpoint import CHECKPOINT_NAME, mark_done
+from protocol.states import Planner
 from scenarios import load_scenario
 from scenarios.model import Scenario
 
@@ -101,7 +102,7 @@ def test_a_resume_takes_the_checkpoints_mission_and_port(run_dir: Path) -> None:
     args = build_parser().parse_args(["serve", "--resume", str(run_dir), *SCENARIO, *SET])
     cp = resume_from_args(args)
     assert cp.last.tick == 6 and cp.header.mission_id == 1234
-    assert (args.seed, args.planner, args.first_sysid) == (SEED, "hl-apf", 1)
+    assert (args.seed, args.planner, args.first_sysid) == (SEED, Planner.HL_APF, 1)
     assert args.listen == "udpin:127.0.0.1:14599"  # the vehicles send to the old port
     given = build_parser().parse_args(
         ["serve", "--resume", str(run_dir), "--listen", "udpin:127.0.0.1:0", "--seed", str(SEED)]

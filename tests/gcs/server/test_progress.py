@@ -11,13 +11,13 @@ import pytest
 from gcs.mission import StepReport, StepReports
 from gcs.server.flight import Flight, MissionPlan
 from gcs.server.progress import LoggedProgress, StatusLine
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from scenarios import load_scenario
 
 
 def flight_after_step_0() -> Flight:
     s = load_scenario("paper", uavs=3, steps=5)
-    f = Flight(MissionPlan.make(s, "hl-apf", 0, mission_id=1))
+    f = Flight(MissionPlan.make(s, Planner.HL_APF, 0, mission_id=1))
     f.log.record_step(
         0,
         StepReports.of(

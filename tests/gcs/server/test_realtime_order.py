@@ -16,6 +16,7 @@ import serve_fakes
 from serve_fakes import Flown, simulated
 
 from gcs.server.config import Takeoff
+from protocol.states import Planner
 from scenarios import load_scenario
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(60)]
@@ -33,9 +34,9 @@ def run(coro: object) -> Flown:
 
 def test_a_real_time_run_with_assignments_equals_the_simulator() -> None:
     s = load_scenario("paper", uavs=4, steps=25, overrides=["cs.activation_remaining_targets=20"])
-    want = simulated(s, "hl-apf", 3)
+    want = simulated(s, Planner.HL_APF, 3)
     assert json.loads(want)["assignments"], "the scenario must make the cloud server assign"
     # periods of 0.5 s: the fakes keep up even on a loaded machine
-    flown = run(fly(s, "hl-apf", 3, realtime=True, step_s=1.0, speedup=2.0))
+    flown = run(fly(s, Planner.HL_APF, 3, realtime=True, step_s=1.0, speedup=2.0))
     assert flown.outcome.late_reports == {}
     assert flown.summary == want

@@ -14,12 +14,13 @@ from gcs.server.serve import ServeOutcome
 from gcs.server.station import StationStats
 from gcs.sim import simulate
 from protocol.link import LinkStats
+from protocol.states import Planner
 from scenarios import load_scenario
 from scenarios.schema import to_scenario
 
 
 def outcome() -> ServeOutcome:
-    run = simulate(load_scenario("paper", steps=20), "hl-apf", 1)
+    run = simulate(load_scenario("paper", steps=20), Planner.HL_APF, 1)
     return ServeOutcome(
         result=run,
         mission_id=42,

@@ -25,6 +25,7 @@ from gcs.server.flight import Flight
 from gcs.server.roster import DropReason
 from gcs.server.serve import serve
 from protocol import codec
+from protocol.states import Planner
 from protocol.tlog import read_tlog
 from scenarios import load_scenario
 from scenarios.failures import failure_schedule
@@ -60,20 +61,23 @@ class AtStep:
     "planner,seed,uavs,steps,overrides",
     [
         # without CS_ACT the cloud server assigns from step 0: DO_REPOSITION every few steps
-        ("hl-apf", 3, 10, 60, ["cs.use_activation=false"]),
-        ("iapf", 4, 10, 40, []),
-        ("hl-apf", 1, 6, 50, ["cs.use_activation=false"]),
+        (Planner.HL_APF, 3, 10, 60, ["cs.use_activation=false"]),
+        (Planner.IAPF, 4, 10, 40, []),
+        (Planner.HL_APF, 1, 6, 50, ["cs.use_activation=false"]),
         # the horizon planner: its belief on every vehicle, its matching's goals over the wire
-        ("horizon", 2, 10, 120, []),
+        (Planner.HORIZON, 2, 10, 120, []),
     ],
 )
 def test_a_lockstep_run_equals_the_simulator(
-    planner: str, seed: int, uavs: int, steps: int, overrides: list[str]
+    planner: Planner, seed: int, uavs: int, steps: int, overrides: list[str]
 ) -> None:
     s = load_scenario("paper", uavs=uavs, steps=steps, overrides=overrides)
     flown = run(fly(s, planner, seed))
     assert flown.summary == simulated(s, planner, seed)
-    if planner in ("hl-apf", "horizon"):  # the cloud server's assignments went over the wire
+    if planner in (
+        Planner.HL_APF,
+        Planner.HORIZON,
+    ):  # the cloud server's assignments went over the wire
         result = flown.outcome.result
         assert result.assignments and result.releases
         sent = sum(v.commands.count("reposition") for v in flown.fleet)
@@ -83,8 +87,8 @@ def test_a_lockstep_run_equals_the_simulator(
 
 def test_scenario_failures_are_commanded_and_equal_the_simulator() -> None:
     s = load_scenario("paper", steps=60, failures=[(3, 30)])
-    flown = run(fly(s, "hl-apf", 2))
-    assert flown.summary == simulated(s, "hl-apf", 2)
+    flown = run(fly(s, Planner.HL_APF, 2))
+    assert flown.summary == simulated(s, Planner.HL_APF, 2)
     failed = failure_schedule(s, 2)[30]
     assert sorted(v.uav for v in flown.fleet if v.terminated) == failed
     assert [(d.uav, d.step, d.reason) for d in flown.outcome.dropouts] == [
@@ -106,9 +110,9 @@ def test_killed_vehicles_reproduce_the_failure_experiment() -> None:
     doomed = failure_schedule(with_failures, seed)[30]
     s = load_scenario("paper", steps=50)
     faults = {u: Faults(silent_from_step=30) for u in doomed}
-    flown = run(fly(s, "hl-apf", seed, faults=faults, link_timeout_s=1.0))
+    flown = run(fly(s, Planner.HL_APF, seed, faults=faults, link_timeout_s=1.0))
     got = json.loads(flown.summary)
-    want = json.loads(simulated(with_failures, "hl-apf", seed))
+    want = json.loads(simulated(with_failures, Planner.HL_APF, seed))
     got.pop("scenario_hash"), want.pop("scenario_hash")
     assert got == want
     assert got["failures"] == [{"uav": u, "step": 30} for u in doomed]
@@ -124,8 +128,8 @@ def test_lost_reports_and_duplicates_change_nothing() -> None:
         3: Faults(duplicate_reports=True),
         9: Faults(drop_first_report={39}),
     }
-    flown = run(fly(s, "hl-apf", 8, faults=faults, tick_resend_s=0.05))
-    assert flown.summary == simulated(s, "hl-apf", 8)
+    flown = run(fly(s, Planner.HL_APF, 8, faults=faults, tick_resend_s=0.05))
+    assert flown.summary == simulated(s, Planner.HL_APF, 8)
     assert flown.outcome.resends >= 5  # each lost report was asked for again
 
 
@@ -134,24 +138,24 @@ def test_a_slow_step_is_waited_for_not_resent_to() -> None:
     # before twice the step time, so a slow swarm is not flooded with copies
     s = load_scenario("paper", steps=12)
     faults = {2: Faults(step_delay_s=0.3)}
-    flown = run(fly(s, "iapf", 4, faults=faults, tick_resend_s=0.05))
-    assert flown.summary == simulated(s, "iapf", 4)
+    flown = run(fly(s, Planner.IAPF, 4, faults=faults, tick_resend_s=0.05))
+    assert flown.summary == simulated(s, Planner.IAPF, 4)
     # without pacing 0.05, 0.1, 0.2 would resend three times in each of the 13 steps
     assert flown.outcome.resends <= 3
 
 
 def test_a_late_vehicle_is_waited_for() -> None:
     s = load_scenario("paper", steps=30)
-    flown = run(fly(s, "iapf", 6, faults={4: Faults(start_delay_s=1.5)}))
-    assert flown.summary == simulated(s, "iapf", 6)
+    flown = run(fly(s, Planner.IAPF, 6, faults={4: Faults(start_delay_s=1.5)}))
+    assert flown.summary == simulated(s, Planner.IAPF, 6)
     assert flown.outcome.setup_s >= 1.4
 
 
 def test_a_link_lost_before_the_announcement_is_not_a_dropout() -> None:
     s = load_scenario("paper", steps=30)
     faults = {0: Faults(flap_s=1.6), 9: Faults(start_delay_s=2.4)}
-    flown = run(fly(s, "hl-apf", 6, faults=faults, link_timeout_s=0.8))
-    assert flown.summary == simulated(s, "hl-apf", 6)
+    flown = run(fly(s, Planner.HL_APF, 6, faults=faults, link_timeout_s=0.8))
+    assert flown.summary == simulated(s, Planner.HL_APF, 6)
     assert flown.outcome.dropouts == []
 
 
@@ -165,7 +169,7 @@ def test_a_vehicle_that_comes_back_is_readmitted_as_the_simulators_outage(
     # hold the mission at step 25 until the vehicle has spoken again
     pause = AtStep(25, lambda flight: asyncio.sleep(2.2))
     with caplog.at_level("WARNING", logger="gcs.server"):
-        flown = run(fly(s, "hl-apf", 4, faults=faults, link_timeout_s=1.0, observers=[pause]))
+        flown = run(fly(s, Planner.HL_APF, 4, faults=faults, link_timeout_s=1.0, observers=[pause]))
     summary = json.loads(flown.summary)
     assert summary["failures"] == [{"uav": 2, "step": 20}]
     assert summary["rejoins"] == [{"uav": 2, "step": 26}]
@@ -174,7 +178,7 @@ def test_a_vehicle_that_comes_back_is_readmitted_as_the_simulators_outage(
     assert (out.uav, out.step, out.back, out.reason) == (2, 20, 26, DropReason.LOST)
     assert "system id 3 is back: re-admitted at the next step" in caplog.text
     want = json.loads(
-        simulated(load_scenario("paper", steps=60, outages=[(2, 20, 26)]), "hl-apf", 4)
+        simulated(load_scenario("paper", steps=60, outages=[(2, 20, 26)]), Planner.HL_APF, 4)
     )
     summary.pop("scenario_hash"), want.pop("scenario_hash")
     assert summary == want
@@ -190,7 +194,7 @@ def test_with_rejoins_off_a_vehicle_that_comes_back_stays_out(
         flown = run(
             fly(
                 s,
-                "hl-apf",
+                Planner.HL_APF,
                 4,
                 faults=faults,
                 link_timeout_s=1.0,
@@ -214,8 +218,8 @@ def test_the_scenarios_outages_are_flown_as_the_simulator_flies_them() -> None:
         overrides=["cs.use_activation=false"],
         outages=[(2, 10, 18), (2, 30, 31), (5, 40, 55)],
     )
-    flown = run(fly(s, "hl-apf", 3))
-    assert flown.summary == simulated(s, "hl-apf", 3)
+    flown = run(fly(s, Planner.HL_APF, 3))
+    assert flown.summary == simulated(s, Planner.HL_APF, 3)
     summary = json.loads(flown.summary)
     assert summary["rejoins"] == [
         {"uav": 2, "step": 18},
@@ -228,8 +232,8 @@ def test_a_uav_that_fails_while_out_stays_out() -> None:
     seed = 0
     s = load_scenario("paper", steps=50, failures=[(3, 30)], outages=[(6, 20, 40), (1, 25, 35)])
     assert failure_schedule(s, seed)[30] == [0, 2, 6]  # UAV 6 fails while it is out
-    flown = run(fly(s, "iapf", seed))
-    assert flown.summary == simulated(s, "iapf", seed)
+    flown = run(fly(s, Planner.IAPF, seed))
+    assert flown.summary == simulated(s, Planner.IAPF, seed)
     summary = json.loads(flown.summary)
     assert summary["rejoins"] == [{"uav": 1, "step": 35}]  # UAV 1 only
     assert summary["curves"]["alive"][-1] == 7
@@ -237,7 +241,7 @@ def test_a_uav_that_fails_while_out_stays_out() -> None:
 
 def test_a_vehicle_reporting_itself_dead_is_out_from_that_step() -> None:
     s = load_scenario("paper", steps=30)
-    flown = run(fly(s, "iapf", 2, faults={6: Faults(dead_from_step=15)}))
+    flown = run(fly(s, Planner.IAPF, 2, faults={6: Faults(dead_from_step=15)}))
     summary = json.loads(flown.summary)
     assert summary["failures"] == [{"uav": 6, "step": 15}]
     assert [(d.uav, d.step, d.reason) for d in flown.outcome.dropouts] == [
@@ -251,8 +255,8 @@ def test_a_duplicate_system_id_is_refused_and_the_mission_unharmed() -> None:
     twin = FakeVehicle(s, 3, faults=Faults(start_delay_s=0.1))
     # the original registered at discovery; hold step 0 until the twin has spoken
     hold = AtStep(0, lambda flight: asyncio.sleep(0.6))
-    flown = run(fly(s, "hl-apf", 2, extra=[twin], observers=[hold]))
-    assert flown.summary == simulated(s, "hl-apf", 2)
+    flown = run(fly(s, Planner.HL_APF, 2, extra=[twin], observers=[hold]))
+    assert flown.summary == simulated(s, Planner.HL_APF, 2)
     assert flown.outcome.station_stats.refused_packets > 0
     assert twin.ran_step == -1  # it was never ticked
 
@@ -277,15 +281,15 @@ def test_malformed_datagrams_are_counted_and_ignored() -> None:
             for data in junk * 5:
                 sock.sendto(data, ("127.0.0.1", port[0]))
 
-    result = run(fly(s, "iapf", 3, observers=[AtStep(10, spray)], on_port=port.append))
-    assert result.summary == simulated(s, "iapf", 3)
+    result = run(fly(s, Planner.IAPF, 3, observers=[AtStep(10, spray)], on_port=port.append))
+    assert result.summary == simulated(s, Planner.IAPF, 3)
     # the empty datagram may never reach the socket layer as a datagram on some kernels
     assert result.outcome.link_stats.malformed_datagrams >= 5 * (len(junk) - 1)
 
 
 def test_a_vehicle_with_another_scenario_leaves_the_mission_and_the_rest_fly() -> None:
     s = load_scenario("paper", steps=20)
-    flown = run(fly(s, "hl-apf", 0, faults={4: Faults(wrong_scenario=True)}))
+    flown = run(fly(s, Planner.HL_APF, 0, faults={4: Faults(wrong_scenario=True)}))
     (out,) = flown.outcome.dropouts
     assert (out.uav, out.sysid, out.step, out.reason) == (4, 5, 0, DropReason.REFUSED)
     assert "scenario mismatch" in out.detail
@@ -298,13 +302,13 @@ def test_when_every_vehicle_refuses_the_scenario_the_mission_is_aborted() -> Non
     s = load_scenario("paper", uavs=2, steps=5)
     faults = {u: Faults(wrong_scenario=True) for u in range(2)}
     with pytest.raises(NoVehicleLeftError, match=r"system id 1: refused .*scenario mismatch"):
-        run(fly(s, "iapf", 0, faults=faults))
+        run(fly(s, Planner.IAPF, 0, faults=faults))
 
 
 def test_missing_vehicles_are_named_when_discovery_times_out() -> None:
     s = load_scenario("paper", steps=20)
     with pytest.raises(DiscoveryTimeoutError, match=r"system id\(s\) 3, 7"):
-        run(fly(s, "hl-apf", 0, fleet_uavs=[0, 1, 3, 4, 5, 7, 8, 9], discovery_timeout_s=0.8))
+        run(fly(s, Planner.HL_APF, 0, fleet_uavs=[0, 1, 3, 4, 5, 7, 8, 9], discovery_timeout_s=0.8))
 
 
 def test_fewer_vehicles_than_uavs_fly_when_expected_so(caplog: pytest.LogCaptureFixture) -> None:
@@ -315,7 +319,7 @@ def test_fewer_vehicles_than_uavs_fly_when_expected_so(caplog: pytest.LogCapture
         flown = run(
             fly(
                 s,
-                "iapf",
+                Planner.IAPF,
                 0,
                 fleet_uavs=list(range(8)),
                 extra=[straggler],
@@ -332,7 +336,7 @@ def test_fewer_vehicles_than_uavs_fly_when_expected_so(caplog: pytest.LogCapture
 
 def test_a_vehicle_refusing_set_up_commands_leaves_the_mission_naming_the_command() -> None:
     s = load_scenario("paper", steps=20)
-    flown = run(fly(s, "hl-apf", 0, faults={1: Faults(refuse_commands=True)}))
+    flown = run(fly(s, Planner.HL_APF, 0, faults={1: Faults(refuse_commands=True)}))
     (out,) = flown.outcome.dropouts
     assert (out.uav, out.step, out.reason) == (1, 0, DropReason.REFUSED)
     assert out.detail.startswith("answered MAV_CMD_DO_SET_MODE with DENIED")
@@ -342,7 +346,7 @@ def test_a_vehicle_refusing_set_up_commands_leaves_the_mission_naming_the_comman
 def test_the_tlog_holds_every_packet_in_and_out(tmp_path: Any) -> None:
     s = load_scenario("paper", steps=10)
     tlog = tmp_path / "m.tlog"
-    flown = run(fly(s, "iapf", 0, tlog_path=tlog))
+    flown = run(fly(s, Planner.IAPF, 0, tlog_path=tlog))
     records = list(read_tlog(tlog))
     stats = flown.outcome.link_stats
     parser = codec.make_mavlink(0, 0, robust=True)
@@ -359,7 +363,7 @@ def test_real_time_mode_keeps_the_clock_and_completes() -> None:
     flown = run(
         fly(
             s,
-            "hl-apf",
+            Planner.HL_APF,
             0,
             realtime=True,
             step_s=1.0,
@@ -384,7 +388,7 @@ def test_a_failing_watcher_aborts_the_mission_at_once() -> None:
 
     async def go() -> None:
         config = ServeConfig(listen="udpin:127.0.0.1:0", discovery_timeout_s=30.0)
-        await serve(s, "iapf", 0, config, watchers=[spawner_died])
+        await serve(s, Planner.IAPF, 0, config, watchers=[spawner_died])
 
     t0 = time.monotonic()
     with pytest.raises(MissionError, match="exited with code 2"):

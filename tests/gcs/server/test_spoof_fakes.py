@@ -28,6 +28,7 @@ from gcs.server.flight import Flight
 from gcs.server.roster import DropReason
 from protocol import ardupilot, codec
 from protocol.messages import PlannerStatus, PrivateMessage, TargetDetection
+from protocol.states import Planner
 from scenarios import load_scenario
 from vehicles.mavlink.lockstep import StatusText
 
@@ -66,10 +67,10 @@ def test_a_rogue_that_claims_a_system_id_first_does_not_lock_the_vehicle_out() -
             rogue.sendto(heartbeat_as(2), ("127.0.0.1", port))
 
     try:
-        flown = run(fly(s, "iapf", 4, on_port=claim, link_timeout_s=0.6))
+        flown = run(fly(s, Planner.IAPF, 4, on_port=claim, link_timeout_s=0.6))
     finally:
         rogue.close()
-    assert flown.summary == simulated(s, "iapf", 4)
+    assert flown.summary == simulated(s, Planner.IAPF, 4)
     assert flown.outcome.vehicles[2] == flown.fleet[1].link.local_address  # type: ignore[union-attr]
 
 
@@ -89,7 +90,7 @@ def test_a_system_id_claimed_from_two_live_addresses_is_not_flown() -> None:
 
     try:
         with pytest.raises(DiscoveryTimeoutError, match="heartbeating from two addresses: 1"):
-            run(fly(s, "iapf", 0, on_port=claim, link_timeout_s=0.5, discovery_timeout_s=2.0))
+            run(fly(s, Planner.IAPF, 0, on_port=claim, link_timeout_s=0.5, discovery_timeout_s=2.0))
     finally:
         rogue.close()
 
@@ -109,7 +110,7 @@ class Mute(FakeVehicle):
 def test_a_vehicle_that_heartbeats_but_never_reports_is_lost_after_the_report_timeout() -> None:
     s = load_scenario("paper", uavs=3, steps=15)
     mute = Mute(s, 2, step=5)
-    flown = run(fly(s, "iapf", 1, fleet_uavs=[0, 1], extra=[mute], report_timeout_s=0.5))
+    flown = run(fly(s, Planner.IAPF, 1, fleet_uavs=[0, 1], extra=[mute], report_timeout_s=0.5))
     (out,) = flown.outcome.dropouts
     assert (out.uav, out.step, out.reason) == (2, 5, DropReason.LOST)
     assert out.detail == "no complete report of step 5 within 0.5 s"
@@ -133,7 +134,7 @@ def test_a_vehicle_that_never_acknowledges_its_assignment_cannot_hang_the_missio
     flown = run(
         fly(
             s,
-            "hl-apf",
+            Planner.HL_APF,
             3,
             fleet_uavs=fleet,
             extra=[deaf],
@@ -188,7 +189,7 @@ def test_a_vehicle_reporting_the_impossible_leaves_alone_and_is_counted(
 ) -> None:
     s = load_scenario("paper", uavs=3, steps=12)
     bad = Impossible(s, 0, step=4, far=far)
-    flown = run(fly(s, "iapf", 2, fleet_uavs=[1, 2], extra=[bad]))
+    flown = run(fly(s, Planner.IAPF, 2, fleet_uavs=[1, 2], extra=[bad]))
     (out,) = flown.outcome.dropouts
     assert (out.uav, out.step, out.reason) == (0, 4, DropReason.REFUSED)
     assert out.detail.startswith(f"report refused ({reason}: ")
@@ -214,9 +215,15 @@ def test_a_flood_of_hostile_datagrams_with_the_missions_id_changes_nothing(seed:
                 sent[0] += 1
 
     flown = run(
-        fly(s, "hl-apf", 5, observers=[AtStep(3, spray), AtStep(12, spray)], on_port=port.append)
+        fly(
+            s,
+            Planner.HL_APF,
+            5,
+            observers=[AtStep(3, spray), AtStep(12, spray)],
+            on_port=port.append,
+        )
     )
-    assert flown.summary == simulated(s, "hl-apf", 5)
+    assert flown.summary == simulated(s, Planner.HL_APF, 5)
     assert flown.outcome.dropouts == []
     stats = flown.outcome.station_stats
     assert flown.outcome.link_stats.malformed_datagrams > 0

@@ -25,6 +25,7 @@ from gcs.server.errors import NoVehicleLeftError
 from gcs.server.serve import serve
 from protocol import ardupilot, codec
 from protocol.link import open_link
+from protocol.states import Planner
 from scenarios import load_scenario
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
@@ -114,7 +115,7 @@ def test_autopilots_without_tkoff_alt_leave_the_mode_take_off_naming_it() -> Non
     s = load_scenario("paper", uavs=2, steps=3)
 
     async def go() -> object:
-        return await asyncio.wait_for(serve_fakes.fly(s, "iapf", 0, takeoff=Takeoff.MODE), 60)
+        return await asyncio.wait_for(serve_fakes.fly(s, Planner.IAPF, 0, takeoff=Takeoff.MODE), 60)
 
     with pytest.raises(NoVehicleLeftError) as caught:
         asyncio.run(go())
@@ -159,7 +160,7 @@ def test_arming_that_never_passes_takes_the_vehicle_out_naming_the_refusal() -> 
             listen=f"udpin:127.0.0.1:{port}", takeoff_timeout_s=3.0, setup_timeout_s=10.0
         )
         try:
-            await serve(s, "iapf", 0, config)
+            await serve(s, Planner.IAPF, 0, config)
         finally:
             stop.set()
             await autopilot

@@ -15,7 +15,7 @@ from gcs.server.roster import DropReason
 from gcs.server.validate import ReportCheck
 from protocol.geo import scenario_geo
 from protocol.messages import PlannerStatus, TargetDetection, ThreatDetection
-from protocol.states import AssignmentState
+from protocol.states import AssignmentState, Planner
 from scenarios import load_scenario
 
 pytestmark = [pytest.mark.fuzz]
@@ -160,7 +160,7 @@ class _NoStation:
 def test_no_report_crashes_the_record_or_the_cloud_server(
     messages: list[object], uav_order: list[int]
 ) -> None:
-    flight = Flight(MissionPlan.make(SCENARIO, "hl-apf", 0, mission_id=MISSION))
+    flight = Flight(MissionPlan.make(SCENARIO, Planner.HL_APF, 0, mission_id=MISSION))
     flight.started = True
     collector = StepCollector(mission_id=MISSION, step=0, sysids=flight.active_sysids())
     flight.collector = collector
@@ -183,7 +183,7 @@ def test_no_report_crashes_the_record_or_the_cloud_server(
 
 
 def test_a_refusal_naming_another_mission_is_not_about_this_one() -> None:
-    flight = Flight(MissionPlan.make(SCENARIO, "iapf", 0, mission_id=MISSION))
+    flight = Flight(MissionPlan.make(SCENARIO, Planner.IAPF, 0, mission_id=MISSION))
     flight.statustext(2, 3, "HLAPF: scenario mismatch (mission 12345): vehicle 2 has ...")
     assert flight.roster.dropouts == []
     flight.statustext(2, 3, f"HLAPF: scenario mismatch (mission {MISSION}): vehicle 2 has ...")

@@ -15,6 +15,7 @@ import pytest
 from gcs.result import RunResult
 from gcs.sim import simulate
 from gcs.web.replay import Recorder
+from protocol.states import Planner
 from scenarios import load_scenario
 
 for _folder in (Path(__file__).resolve().parent, Path(__file__).resolve().parents[1] / "server"):
@@ -27,4 +28,4 @@ def recorded() -> tuple[Recorder, RunResult]:
     """3 UAVs, 40 steps of the paper's mission, every step's view recorded."""
     scenario = load_scenario("paper", uavs=3, steps=40, overrides=["cs.use_activation=false"])
     recorder = Recorder()
-    return recorder, simulate(scenario, "hl-apf", 2, on_step=recorder.on_step)
+    return recorder, simulate(scenario, Planner.HL_APF, 2, on_step=recorder.on_step)

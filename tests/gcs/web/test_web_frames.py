@@ -15,6 +15,7 @@ from gcs.web.frames import UAV_STATES, geo_lattice, mission_record, partition_re
 from gcs.web.history import MissionHistory
 from gcs.web.replay import Recorder, history_from_simulation
 from protocol.geo import scenario_geo
+from protocol.states import Planner
 from scenarios import load_scenario
 
 
@@ -26,7 +27,7 @@ def flown() -> tuple[Recorder, RunResult]:
         "paper", uavs=6, steps=120, failures=[(1, 40)], overrides=["cs.use_activation=false"]
     )
     recorder = Recorder()
-    result = simulate(scenario, "hl-apf", 3, on_step=recorder.on_step)
+    result = simulate(scenario, Planner.HL_APF, 3, on_step=recorder.on_step)
     return recorder, result
 
 
@@ -109,14 +110,14 @@ def test_sub_areas_hold_eq_12_and_13_and_the_holders(flown: tuple[Recorder, RunR
         json.dumps(sub.to_json(), allow_nan=False)
 
 
-@pytest.mark.parametrize("planner", ["iapf", "horizon"])
-def test_without_hl_apfs_sub_areas_the_layer_is_the_searched_grid(planner: str) -> None:
+@pytest.mark.parametrize("planner", [Planner.IAPF, Planner.HORIZON])
+def test_without_hl_apfs_sub_areas_the_layer_is_the_searched_grid(planner: Planner) -> None:
     # IAPF has no cloud server; the horizon planner's matching has no sub-areas to draw
     scenario = load_scenario("paper", uavs=3, steps=16)
     recorder = Recorder()
     result = simulate(scenario, planner, 1, on_step=recorder.on_step)
     history = history_from_simulation(recorder, result)
-    if planner == "iapf":
+    if planner == Planner.IAPF:
         assert history.partition is None and history.mission["cloud_server"] is False
     view = recorder.views[-1]
     assert view.subareas is None
@@ -127,12 +128,12 @@ def test_without_hl_apfs_sub_areas_the_layer_is_the_searched_grid(planner: str) 
 def test_mission_record_geo_and_partition() -> None:
     scenario = load_scenario("paper", uavs=4, steps=10)
     keys = [11, 12, 267, 268]  # two networks of two, from system id 11
-    m = mission_record(scenario, "hl-apf", 7, kind="live", keys=keys, mission_id=5)
+    m = mission_record(scenario, Planner.HL_APF, 7, kind="live", keys=keys, mission_id=5)
     assert m["uav_count"] == 4 and m["keys"] == keys and m["kind"] == "live"
     assert m["vehicle_names"][1:3] == ["system id 12", "system id 11 of network 1"]
-    assert mission_record(scenario, "iapf", 7, kind="simulate")["keys"] == [1, 2, 3, 4]
+    assert mission_record(scenario, Planner.IAPF, 7, kind="simulate")["keys"] == [1, 2, 3, 4]
     with pytest.raises(ValueError, match="3 vehicle keys for 4 UAVs"):
-        mission_record(scenario, "iapf", 7, kind="simulate", keys=[1, 2, 3])
+        mission_record(scenario, Planner.IAPF, 7, kind="simulate", keys=[1, 2, 3])
     assert len(m["threats"]) == len(scenario.threats)
     geo = scenario_geo(scenario)
     lattice = geo_lattice(scenario)
@@ -140,11 +141,11 @@ def test_mission_record_geo_and_partition() -> None:
     j, i = 3, 4
     x, y = lattice["x_km"][i], lattice["y_km"][j]
     assert lattice["lat_lon_deg"][j][i] == list(geo.km_to_latlon(x, y))
-    p = partition_record(scenario, "hl-apf")
+    p = partition_record(scenario, Planner.HL_APF)
     assert p is not None
     part = make_partition(scenario.area, scenario.cs.partitions)
     assert p["n"] == part.n and len(p["centres_km"]) == part.count
-    assert partition_record(scenario, "iapf") is None
+    assert partition_record(scenario, Planner.IAPF) is None
     MissionHistory(m, partition=p).mission_message()  # encodes
 
 

@@ -21,6 +21,7 @@ from gcs.sim import simulate
 from gcs.web.control import WebControl
 from gcs.web.observer import WebObserver
 from gcs.web.replay import DISABLED_DETAIL, Recorder
+from protocol.states import Planner
 from scenarios import load_scenario
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
@@ -29,7 +30,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.timeout(120)]
 def test_the_page_of_a_served_run_is_the_simulated_one() -> None:
     scenario = load_scenario("paper", uavs=3, steps=25, overrides=["cs.use_activation=false"])
     recorder = Recorder()
-    simulate(scenario, "hl-apf", 4, on_step=recorder.on_step)
+    simulate(scenario, Planner.HL_APF, 4, on_step=recorder.on_step)
     history = empty_history(recorder)
     observer = WebObserver(history)
     rows_seen: list[list[dict[str, object]]] = []
@@ -42,7 +43,7 @@ def test_the_page_of_a_served_run_is_the_simulated_one() -> None:
                 rows_seen.append(history.fleet())
 
     asyncio.run(
-        fly(scenario, "hl-apf", 4, observers=[observer, Peek()], on_station=observer.attach)
+        fly(scenario, Planner.HL_APF, 4, observers=[observer, Peek()], on_station=observer.attach)
     )
     assert history.steps == 26
     for k in range(26):
@@ -59,9 +60,9 @@ def test_the_page_of_a_served_run_is_the_simulated_one() -> None:
 
 def test_pause_disable_and_resume_from_the_page() -> None:
     scenario = load_scenario("paper", uavs=3, steps=12)
-    info = MissionInfo(mission_id=77, scenario=scenario, planner="hl-apf", seed=1)
+    info = MissionInfo(mission_id=77, scenario=scenario, planner=Planner.HL_APF, seed=1)
     recorder = Recorder()
-    simulate(scenario, "hl-apf", 1, on_step=recorder.on_step)
+    simulate(scenario, Planner.HL_APF, 1, on_step=recorder.on_step)
     history = empty_history(recorder, control=True)
     control = WebControl(info)
     observer = WebObserver(history, control)
@@ -78,7 +79,9 @@ def test_pause_disable_and_resume_from_the_page() -> None:
 
     async def body() -> tuple[object, list[object]]:
         task = asyncio.create_task(operator())
-        flown = await fly(scenario, "hl-apf", 1, observers=[observer], on_station=observer.attach)
+        flown = await fly(
+            scenario, Planner.HL_APF, 1, observers=[observer], on_station=observer.attach
+        )
         return flown, await task
 
     flown, said = asyncio.run(body())
