@@ -82,6 +82,15 @@ def parse_yaml(text: str, where: str, *, lines: bool = True) -> Any:
         raise ScenarioError(at, f"not valid YAML: {getattr(exc, 'problem', exc)}") from None
 
 
+def parse_json(text: str, where: str) -> Any:
+    """JSON text -> data (a resolved scenario, `scenario_to_dict`'s: `gcs serve`'s scenario.json);
+    a syntax error names `where` and the line."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ScenarioError(f"{where}:{exc.lineno}", f"not valid JSON: {exc.msg}") from None
+
+
 _BOMS = (
     (codecs.BOM_UTF32_LE, "utf-32"),
     (codecs.BOM_UTF32_BE, "utf-32"),
@@ -130,7 +139,7 @@ def _read_yaml(name_or_path: str, chain: tuple[str, ...], via: str | None = None
     if name_or_path in chain:
         raise ScenarioError(blame, f"cycle: {' -> '.join((*chain, name_or_path))}")
     path = Path(name_or_path)
-    if path.suffix in (".yaml", ".yml") or path.exists():
+    if path.suffix in (".yaml", ".yml", ".json") or path.exists():
         if not path.is_file():
             if via is None:
                 raise ScenarioError(str(path), "no such scenario file")
@@ -148,7 +157,7 @@ def _read_yaml(name_or_path: str, chain: tuple[str, ...], via: str | None = None
         text = shipped.read_text(encoding="utf-8")
         source = f"{name_or_path}.yaml"
         base_dir = None
-    data = parse_yaml(text, source)
+    data = parse_json(text, source) if path.suffix == ".json" else parse_yaml(text, source)
     if not isinstance(data, dict):
         raise ScenarioError(source, "must be a YAML mapping at the top level")
     data.setdefault("name", path.stem)

@@ -50,7 +50,8 @@ def add_scenario_name(g: argparse._ActionsContainer) -> None:
     g.add_argument(
         "--scenario",
         default="paper",
-        help="scenario name (paper, paper-15, paper-20) or a YAML path (default: paper)",
+        help="scenario name (paper, paper-15, paper-20), a YAML path or a resolved scenario's "
+        "JSON (a gcs serve run's scenario.json) (default: paper)",
     )
 
 

@@ -19,7 +19,6 @@ from gcs.cli.common import (
     add_scenario_options,
     fail_usage,
     planner_option,
-    scenario_args,
     scenario_from_args,
 )
 from gcs.cli.keygen import signing_key_option
@@ -607,10 +606,12 @@ async def _fly(
         nonlocal children
         if args.spawn is None:
             return
+        # the vehicles load the resolved scenario flown, not the options again
+        scenario_file = records.write_scenario(folder, scenario)
         children = VehicleProcesses(
             spawn_command(
                 args.spawn,
-                scenario_args(args),
+                scenario_file,
                 bound,
                 per_process=args.per_process,
                 first_sysid=args.first_sysid,

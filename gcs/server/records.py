@@ -11,7 +11,8 @@
                        back), addresses, link
                        counters, what was refused, wall times
         scenario.json  the resolved scenario flown (`scenarios.scenario_to_dict`), so
-                       that `gcs check` can recompute the run from mission.tlog
+                       that `gcs check` can recompute the run from mission.tlog; with
+                       --spawn written first, and the vehicles load it (`--scenario`)
         checkpoint.jsonl  lockstep: the state before each tick, for `gcs serve --resume`
                        (`gcs.server.checkpoint`)
 
@@ -44,6 +45,7 @@ from gcs.result import RunResult
 from gcs.server.serve import ServeOutcome, refused_counts
 from protocol.networks import key_network, key_sysid
 from scenarios.load import scenario_to_dict
+from scenarios.model import Scenario
 
 TLOG_NAME = "mission.tlog"
 SUMMARY_NAME = "summary.json"
@@ -96,15 +98,21 @@ def _write_atomic(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def write_scenario(folder: str | Path, scenario: Scenario) -> Path:
+    """Write scenario.json, the resolved scenario, into `folder`; its path.
+
+    `vehicles --scenario` loads it as it is (`gcs serve --spawn` hands it the file).
+    """
+    path = Path(folder) / SCENARIO_NAME
+    _write_atomic(path, json.dumps(scenario_to_dict(scenario), indent=1, sort_keys=True) + "\n")
+    return path
+
+
 def write_records(folder: str | Path, outcome: ServeOutcome) -> list[Path]:
     """Write summary.json, curves.csv, serve.json and scenario.json into `folder`."""
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    scenario = out / SCENARIO_NAME
-    _write_atomic(
-        scenario,
-        json.dumps(scenario_to_dict(outcome.result.scenario), indent=1, sort_keys=True) + "\n",
-    )
+    scenario = write_scenario(out, outcome.result.scenario)
     summary = out / SUMMARY_NAME
     _write_atomic(summary, json.dumps(summary_record(outcome), sort_keys=True) + "\n")
     curves = out / CURVES_NAME

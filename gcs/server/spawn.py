@@ -54,7 +54,7 @@ def gcs_address_for_vehicles(bound: Address) -> str:
 
 def spawn_command(
     count: int,
-    scenario_args: Sequence[str],
+    scenario_file: Path,
     bound: Address,
     *,
     per_process: int = 1,
@@ -62,7 +62,8 @@ def spawn_command(
     network_size: int | None = None,
     signing_key_path: Path | None = None,
 ) -> list[str]:
-    """The full `vehicles spawn` command line (a key goes by its file, never on the line)."""
+    """The full `vehicles spawn` command line: the vehicles load `scenario_file`, the resolved
+    scenario (`records.write_scenario`), as it is; a key goes by its file, never on the line."""
     key = [] if signing_key_path is None else ["--signing-key", str(signing_key_path.resolve())]
     size = [] if network_size is None else ["--network-size", str(network_size)]
     return [
@@ -75,7 +76,8 @@ def spawn_command(
         "--first-sysid",
         str(first_sysid),
         *size,
-        *scenario_args,
+        "--scenario",
+        str(scenario_file.resolve()),
         "--gcs",
         gcs_address_for_vehicles(bound),
         "--takeoff-command",  # a QuadPlane's take-off: lockstep starts without a climb

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
 import pytest
 
 from scenarios import Scenario, ScenarioError, available_scenarios, load_scenario, scenario_hash
+from scenarios.load import scenario_to_dict
 from scenarios.schema import start_cells
 
 
@@ -130,3 +132,22 @@ def test_failures_option() -> None:
     assert [(f.count, f.step) for f in s.failures] == [(4, 100)]
     with pytest.raises(ScenarioError, match=r"failures\[0\].count: must be in \[0, 10\]"):
         load_scenario("paper", failures=[(11, 100)])
+
+
+def test_a_resolved_scenario_reads_back_from_its_json(tmp_path: Path) -> None:
+    """`gcs serve --spawn` hands the vehicles its scenario.json: the same scenario, hash and all."""
+    flown = load_scenario("paper", steps=33, overrides=["iapf.k_att=8"], failures=[(2, 10)])
+    path = tmp_path / "scenario.json"
+    path.write_text(json.dumps(scenario_to_dict(flown), indent=1, sort_keys=True) + "\n")
+    again = load_scenario(str(path))
+    assert again == flown and scenario_hash(again) == scenario_hash(flown)
+
+
+def test_a_broken_json_scenario_names_the_file_and_line(tmp_path: Path) -> None:
+    path = tmp_path / "scenario.json"
+    path.write_text('{\n  "name": "x",\n  oops\n}\n')
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(str(path))
+    assert str(err.value).startswith(f"{path}:3: not valid JSON")
+    with pytest.raises(ScenarioError, match="no such scenario file"):
+        load_scenario(str(tmp_path / "gone.json"))

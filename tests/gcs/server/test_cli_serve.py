@@ -6,10 +6,12 @@ from pathlib import Path
 
 import pytest
 
+from gcs.cli.common import scenario_from_args
 from gcs.cli.main import build_parser, main
-from gcs.cli.serve import config_from_args, scenario_args
+from gcs.cli.serve import config_from_args
+from gcs.server import records
 from gcs.server.config import Takeoff
-from scenarios import load_scenario
+from scenarios import load_scenario, scenario_hash
 
 
 @pytest.mark.parametrize(
@@ -65,20 +67,15 @@ def test_connect_dials_out_and_a_step_lasts_the_scenarios_dt_by_default() -> Non
     assert config.step_s == 50.0 and config.period_s == 50.0  # one cell flown per step
 
 
-def test_the_vehicles_get_the_same_scenario_options(tmp_path: Path) -> None:
+def test_the_vehicles_get_the_resolved_scenario_as_a_file(tmp_path: Path) -> None:
     yaml = tmp_path / "mine.yaml"
     yaml.write_text("extends: paper\n")
-    argv = ["--scenario", str(yaml), "--uavs", "5", "--steps", "9"]
-    args = build_parser().parse_args(["serve", *argv, "--set", "iapf.k_att=8", "--fail", "1@3"])
-    assert scenario_args(args) == [
-        "--scenario",
-        str(yaml.resolve()),
-        "--uavs",
-        "5",
-        "--steps",
-        "9",
-        "--set",
-        "iapf.k_att=8",
-        "--fail",
-        "1@3",
-    ]
+    argv = ["--scenario", str(yaml), "--uavs", "5", "--steps", "9", "--set", "iapf.k_att=8"]
+    args = build_parser().parse_args(["serve", *argv, "--fail", "1@3", "--outage", "2@4:6"])
+    flown = scenario_from_args(args)
+    (tmp_path / "run").mkdir()
+    path = records.write_scenario(tmp_path / "run", flown)
+    assert path == tmp_path / "run" / records.SCENARIO_NAME
+    vehicles = load_scenario(str(path))  # what `vehicles --scenario PATH` loads
+    assert vehicles == flown and scenario_hash(vehicles) == scenario_hash(flown)
+    assert vehicles.failures == flown.failures and len(vehicles.outages) == 1

@@ -26,10 +26,9 @@ def test_vehicles_are_pointed_at_the_bound_port(bound: tuple[str, int], expected
     assert gcs_address_for_vehicles(bound) == expected
 
 
-def test_the_spawn_command_carries_the_scenario_options() -> None:
-    cmd = spawn_command(
-        4, ["--scenario", "paper", "--steps", "40"], ("127.0.0.1", 9), per_process=2, first_sysid=5
-    )
+def test_the_spawn_command_hands_the_vehicles_the_scenario_file(tmp_path: Path) -> None:
+    scenario_file = tmp_path / "run" / "scenario.json"
+    cmd = spawn_command(4, scenario_file, ("127.0.0.1", 9), per_process=2, first_sysid=5)
     i = cmd.index("spawn")
     assert cmd[i:] == [
         "spawn",
@@ -40,9 +39,7 @@ def test_the_spawn_command_carries_the_scenario_options() -> None:
         "--first-sysid",
         "5",
         "--scenario",
-        "paper",
-        "--steps",
-        "40",
+        str(scenario_file.resolve()),
         "--gcs",
         "udpout:127.0.0.1:9",
         "--takeoff-command",
