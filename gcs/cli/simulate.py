@@ -95,10 +95,7 @@ def run(args: argparse.Namespace) -> int:
 
         recorder = Recorder()
     result = simulate(
-        scenario,
-        args.planner,
-        args.seed,
-        on_step=None if recorder is None else recorder.on_step,
+        scenario, args.planner, args.seed, on_step=None if recorder is None else recorder.on_step
     )
     if settings is not None:
         publish_run(result, settings, step_s)

@@ -34,6 +34,7 @@ from tools import find_tool, required_tools, skip_without
 from gcs.check import load_run_scenario
 from gcs.sim import simulate
 from gcs.web.replay import Recorder
+from protocol.states import Planner
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.timeout(240)]
 
@@ -200,7 +201,8 @@ def test_a_replay_shows_the_start_the_middle_and_the_end(
     scenario = load_run_scenario(stored_run)
     summary = json.loads((stored_run / "summary.json").read_text())
     recorder = Recorder()
-    simulated = simulate(scenario, summary["planner"], summary["seed"], on_step=recorder.on_step)
+    planner = Planner.parse(summary["planner"])
+    simulated = simulate(scenario, planner, summary["seed"], on_step=recorder.on_step)
     ((failed, at),) = [(f["uav"], f["step"]) for f in summary["failures"]]
     assert at == 12
     with (stored_run / "curves.csv").open() as f:
