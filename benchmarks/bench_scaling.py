@@ -25,6 +25,7 @@ import statistics
 import time
 
 from gcs.sim import simulate
+from protocol.states import Planner
 from scenarios import Scenario, load_scenario
 
 
@@ -34,7 +35,7 @@ def scenario_of(grid_cells: int, uavs: int, steps: int) -> Scenario:
     return load_scenario("paper", overrides=area, uavs=uavs, steps=steps)
 
 
-def cpu_per_run_s(scenario: Scenario, planner: str, runs: int) -> float:
+def cpu_per_run_s(scenario: Scenario, planner: Planner, runs: int) -> float:
     """Median CPU seconds of `runs` simulations (seeds 0..runs-1)."""
     times = []
     for seed in range(runs):
@@ -49,7 +50,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--uavs", type=int, nargs="+", default=[10, 20, 50, 100, 160, 200, 500])
     ap.add_argument("--grids", type=int, nargs="+", default=[100, 400])
-    ap.add_argument("--planner", default="hl-apf")
+    ap.add_argument("--planner", type=Planner.parse, default=Planner.HL_APF)
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--steps", type=int, default=250)
     args = ap.parse_args()
@@ -67,7 +68,7 @@ def main() -> None:
                 "us_per_uav_step": round(s / (n * (args.steps + 1)) * 1e6, 1),
             }
             rows[(grid, n)] = row
-            print(json.dumps({"planner": args.planner, **row}), flush=True)
+            print(json.dumps({"planner": args.planner.label, **row}), flush=True)
     head = " | ".join(f"{g} x {g}: ms/run (us/UAV-step)" for g in args.grids)
     print(f"\n| UAVs | {head} |\n|---|" + "---|" * len(args.grids))
     for n in args.uavs:

@@ -15,7 +15,12 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from gcs.cli.common import add_scenario_options, fail_usage, scenario_args, scenario_from_args
+from gcs.cli.common import (
+    add_scenario_options,
+    fail_usage,
+    planner_option,
+    scenario_from_args,
+)
 from gcs.cli.keygen import signing_key_option
 from gcs.cli.replay import bind_web_option
 from gcs.mqtt import MissionInfo, MqttBridge
@@ -27,10 +32,9 @@ from gcs.server import checkpoint, records
 from gcs.server.checkpoint import Checkpoint, CheckpointError
 from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.errors import LinkOpenError, MissionError
-from gcs.server.flight import PLANNERS
 from gcs.server.loop import StepObserver
 from gcs.server.progress import LoggedProgress, StatusLine
-from gcs.server.serve import ServeOutcome, serve
+from gcs.server.serve import ServeOutcome, refused_counts, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command
 from gcs.web.live import LivePage, LiveWeb
 from gcs.web.options import add_web_options, web_settings_from_args
@@ -47,13 +51,14 @@ from protocol.networks import (
 )
 from protocol.peerlog import escape
 from protocol.processes import signal_name, stop_on_signals
+from protocol.states import Planner
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
 
 DEFAULT_LISTEN = "udpin:0.0.0.0:14550"
-DEFAULT_PLANNER = "hl-apf"
+DEFAULT_PLANNER = Planner.HL_APF
 STOP_DEADLINE_S = 2.0
 """A stop signal ends `gcs serve` this soon at the latest; its vehicles are stopped by then
 (or die with it: the parent-death signal)."""
@@ -73,7 +78,8 @@ def add_parser(sub: Any) -> None:
     add_scenario_options(p)
     p.add_argument(
         "--planner",
-        choices=list(PLANNERS),
+        type=planner_option,
+        choices=list(Planner),
         default="hl-apf",
         help="hl-apf (IAPF onboard + cloud server), iapf (onboard only), hapf-aco "
         "(the baseline, onboard only) or horizon (ours: receding-horizon search onboard + "
@@ -609,10 +615,12 @@ async def _fly(
         nonlocal children
         if args.spawn is None:
             return
+        # the vehicles load the resolved scenario flown, not the options again
+        scenario_file = records.write_scenario(folder, scenario)
         children = VehicleProcesses(
             spawn_command(
                 args.spawn,
-                scenario_args(args),
+                scenario_file,
                 bound,
                 per_process=args.per_process,
                 first_sysid=args.first_sysid,
@@ -693,7 +701,7 @@ def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
             f"{d.reason.value}{f' ({escape(d.detail)})' if d.detail else ''}",
             file=sys.stderr,
         )
-    refused = {k: n for k, n in records.refused_counts(outcome).items() if n}
+    refused = {k: n for k, n in refused_counts(outcome).items() if n}
     if refused:
         listed = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in refused.items())
         print(f"refused from the network: {listed} (serve.json)", file=sys.stderr)

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from typing import Any, ClassVar, Literal
+from typing import Any, Literal
 
 import gymnasium
 import numpy as np
@@ -46,6 +46,7 @@ from pettingzoo import ParallelEnv
 
 from gcs.result import RunResult
 from gcs.sim import World
+from protocol.states import Planner
 from scenarios import load_scenario
 from scenarios.grid import disc_offsets, sensed_threat
 from scenarios.model import Scenario
@@ -108,12 +109,6 @@ def snapshot_of(info: dict[str, Any]) -> Snapshot:
 class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
     """The search mission as a PettingZoo parallel environment (module docstring)."""
 
-    metadata: ClassVar[dict[str, Any]] = {
-        "name": "hlapf_search_v0",
-        "render_modes": [],
-        "is_parallelizable": True,
-    }
-
     def __init__(
         self,
         scenario: str | Scenario = "paper",
@@ -127,6 +122,8 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
         classical planners rank them (`vehicles.airframe.resolve`)."""
         if action_type not in ("move", "ranking"):
             raise ValueError(f"action_type must be 'move' or 'ranking', got {action_type!r}")
+        self.metadata = {"name": "hlapf_search_v0", "render_modes": [], "is_parallelizable": True}
+        """PettingZoo's environment metadata (an instance attribute of `ParallelEnv`)."""
         self.scenario = load_scenario(scenario) if isinstance(scenario, str) else scenario
         self.action_type: ActionType = action_type
         self.target_reward = float(target_reward)
@@ -212,7 +209,7 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
             run_seed = int(self._np_random.integers(0, 2**63 - 1))
         s = self.scenario
         self.seed = run_seed
-        self.world = World(s, "iapf", run_seed)
+        self.world = World(s, Planner.IAPF, run_seed)
         self.knowledge = SwarmKnowledge(s, s.uavs.count, self._priors)
         self.step_count = 0
         self.agents = list(self.possible_agents)
@@ -255,8 +252,9 @@ class SearchEnv(ParallelEnv[str, dict[str, Any], Any]):
         reward = {a: float(rewards[int(a[4:])]) for a in acting}
         return observations, reward, terminations, truncations, infos
 
-    def result(self, planner: str = "agents") -> RunResult:
-        """The record of the episode so far, as `gcs simulate` returns it, labelled `planner`."""
+    def result(self, planner: Planner | None = None) -> RunResult:
+        """The record of the episode so far, as `gcs simulate` returns it, labelled `planner`
+        (None: ``agents``, a policy of the caller's)."""
         if self.world is None:
             raise RuntimeError("SearchEnv.result: no episode (call reset() first)")
         return dataclasses.replace(self.world.result(0.0), planner=planner)

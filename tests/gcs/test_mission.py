@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from gcs.mission import MissionLog, StepReports
+from protocol.states import Planner
 from scenarios import load_scenario
 
 
@@ -22,7 +23,7 @@ def reports(tiers: list[int], alive: list[bool] | None = None) -> StepReports:
 
 def test_a_move_that_broke_two_constraints_counts_as_both_fallbacks() -> None:
     scenario = load_scenario("paper", uavs=8, overrides=["cs.use_activation=false"])
-    log = MissionLog(scenario, "iapf", 0)
+    log = MissionLog(scenario, Planner.IAPF, 0)
     log.record_step(0, reports([-1] * 8))
     # 0 best, 1 separation, 2 not viable, 3 both, 4 beyond the turn limit, 5 that and
     # separation, 99 stuck; the dead UAV's tier is not counted
