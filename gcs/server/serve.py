@@ -21,7 +21,7 @@ import numpy as np
 
 from gcs.result import RunResult
 from gcs.server import sequence, takeoff
-from gcs.server.checkpoint import Checkpoint, Header, Journal, restore_flight
+from gcs.server.checkpoint import Checkpoint, Header, Journal, Restored, restore_flight
 from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
 from gcs.server.errors import LinkOpenError
 from gcs.server.flight import Flight, MissionPlan
@@ -144,22 +144,7 @@ async def serve(
     link = links[0]
     journal: Journal | None = None
     try:
-        key = config.signing_key
-        nets = "" if layout.networks == 1 else f" in {layout.networks} networks"
-        _log.info(
-            "%s %s:%d%s; waiting up to %g s for %d vehicle(s), system ids %d..%d%s; "
-            "mission id %d%s",
-            "listening on" if config.connect is None else f"dialling {config.connect} from",
-            *link.local_address,
-            "" if layout.networks == 1 else f" (and the {layout.networks - 1} ports after it)",
-            config.discovery_timeout_s,
-            expect,
-            plan.first_sysid,
-            layout.sysid_of(min(layout.size, layout.uav_count) - 1),
-            nets,
-            plan.mission_id,
-            "" if key is None else f"; signing, key {key.fingerprint}",
-        )
+        _log_listening(config, link.local_address, plan, expect)
         station = Station(links, config)
         station.listener = flight
         if on_station is not None:
@@ -172,25 +157,9 @@ async def serve(
         prior = {} if restored is None else dict(restored.line.refused)
         resumed_at = [] if resume is None else [*resume.resumes, resume.last.tick]
         if checkpoint_path is not None and not config.realtime:
-            if resume is None:
-                host, port = link.local_address
-                header = Header(
-                    mission_id=plan.mission_id,
-                    seed=seed,
-                    planner=planner,
-                    scenario=scenario,
-                    first_sysid=plan.first_sysid,
-                    network_size=plan.network_size,
-                    listen=f"udpin:{host}:{port}",
-                    connect=config.connect,
-                    spawned=spawned,
-                    signing=None if key is None else key.fingerprint,
-                    rejoin=config.rejoin,
-                )
-                journal = Journal(checkpoint_path, header)
-            else:
-                journal = Journal(checkpoint_path, None, keep_bytes=resume.good_bytes)
-                journal.resumed(resume.last.tick)
+            journal = _open_journal(
+                checkpoint_path, plan, config, link.local_address, resume, spawned=spawned
+            )
         driver = StepLoop(
             station,
             flight,
@@ -259,42 +228,11 @@ async def serve(
             driver.facts = facts
             driver.on_checkpoint = checkpointed
 
-        async def fly() -> None:
-            if restored is not None:
-                await sequence.rediscover(
-                    station, flight, step=restored.step, timeout_s=config.discovery_timeout_s
-                )
-            else:
-                await sequence.discover(
-                    station, flight, expect=expect, timeout_s=config.discovery_timeout_s
-                )
-            await sequence.announce(
-                station,
-                flight,
-                period_s=config.announce_period_s,
-                timeout_s=config.setup_timeout_s,
-                step=0 if restored is None else restored.step,
-            )
-            if restored is None:
-                await takeoff.take_off(station, flight, timeout_s=config.setup_timeout_s)
-            if config.stream_rate_hz is not None:  # after the take-off, which reads the climb
-                _request_streams(station, flight.active_sysids(), config.stream_rate_hz)
+        def ticking() -> None:
             times["ticking"] = time.perf_counter()
-            if restored is not None:
-                _log.info(
-                    "resuming at step %d of %d in lockstep with %d vehicle(s)",
-                    restored.step,
-                    scenario.steps,
-                    len(flight.active_sysids()),
-                )
-            else:
-                _log.info(
-                    "flying %d step(s) %s with %d vehicle(s)",
-                    scenario.steps,
-                    "on the wall clock" if config.realtime else "in lockstep",
-                    len(flight.active_sysids()),
-                )
-            await driver.run()
+
+        async def fly() -> None:
+            await _fly(station, flight, driver, config, restored, expect, on_ticking=ticking)
             times["done"] = time.perf_counter()
 
         await station.run(fly, watchers)
@@ -304,6 +242,107 @@ async def serve(
             journal.close()
         for x in links:
             x.close()
+
+
+def _log_listening(
+    config: ServeConfig, local: tuple[str, int], plan: MissionPlan, expect: int
+) -> None:
+    """The ground station's first line: where it listens, whom it waits for."""
+    layout, key = plan.layout, config.signing_key
+    _log.info(
+        "%s %s:%d%s; waiting up to %g s for %d vehicle(s), system ids %d..%d%s; mission id %d%s",
+        "listening on" if config.connect is None else f"dialling {config.connect} from",
+        *local,
+        "" if layout.networks == 1 else f" (and the {layout.networks - 1} ports after it)",
+        config.discovery_timeout_s,
+        expect,
+        plan.first_sysid,
+        layout.sysid_of(min(layout.size, layout.uav_count) - 1),
+        "" if layout.networks == 1 else f" in {layout.networks} networks",
+        plan.mission_id,
+        "" if key is None else f"; signing, key {key.fingerprint}",
+    )
+
+
+def _open_journal(
+    path: Path,
+    plan: MissionPlan,
+    config: ServeConfig,
+    local: tuple[str, int],
+    resume: Checkpoint | None,
+    *,
+    spawned: bool,
+) -> Journal:
+    """The mission's checkpoint journal: a new one with its header, or a resumed one."""
+    if resume is not None:
+        journal = Journal(path, None, keep_bytes=resume.good_bytes)
+        journal.resumed(resume.last.tick)
+        return journal
+    host, port = local
+    key = config.signing_key
+    header = Header(
+        mission_id=plan.mission_id,
+        seed=plan.seed,
+        planner=plan.planner,
+        scenario=plan.scenario,
+        first_sysid=plan.first_sysid,
+        network_size=plan.network_size,
+        listen=f"udpin:{host}:{port}",
+        connect=config.connect,
+        spawned=spawned,
+        signing=None if key is None else key.fingerprint,
+        rejoin=config.rejoin,
+    )
+    return Journal(path, header)
+
+
+async def _fly(
+    station: Station,
+    flight: Flight,
+    driver: StepLoop,
+    config: ServeConfig,
+    restored: Restored | None,
+    expect: int,
+    *,
+    on_ticking: Callable[[], None],
+) -> None:
+    """Discovery (or rediscovery), announcement, take-off, `on_ticking`, then the steps."""
+    steps = flight.plan.scenario.steps
+    if restored is not None:
+        await sequence.rediscover(
+            station, flight, step=restored.step, timeout_s=config.discovery_timeout_s
+        )
+    else:
+        await sequence.discover(
+            station, flight, expect=expect, timeout_s=config.discovery_timeout_s
+        )
+    await sequence.announce(
+        station,
+        flight,
+        period_s=config.announce_period_s,
+        timeout_s=config.setup_timeout_s,
+        step=0 if restored is None else restored.step,
+    )
+    if restored is None:
+        await takeoff.take_off(station, flight, timeout_s=config.setup_timeout_s)
+    if config.stream_rate_hz is not None:  # after the take-off, which reads the climb
+        _request_streams(station, flight.active_sysids(), config.stream_rate_hz)
+    on_ticking()
+    if restored is not None:
+        _log.info(
+            "resuming at step %d of %d in lockstep with %d vehicle(s)",
+            restored.step,
+            steps,
+            len(flight.active_sysids()),
+        )
+    else:
+        _log.info(
+            "flying %d step(s) %s with %d vehicle(s)",
+            steps,
+            "on the wall clock" if config.realtime else "in lockstep",
+            len(flight.active_sysids()),
+        )
+    await driver.run()
 
 
 def refused_counts(outcome: ServeOutcome) -> dict[str, int]:
