@@ -630,6 +630,8 @@ async def _fly(
                     network_size=args.network_size,
                 ).size,
                 signing_key_path=args.signing_key,
+                # real time: the spawned autopilots' clocks run at the speed-up asked for
+                speedup=args.speedup if args.realtime else None,
             ),
             log_path=folder / "vehicles.log",
         )

@@ -61,10 +61,13 @@ def spawn_command(
     first_sysid: int = 1,
     network_size: int | None = None,
     signing_key_path: Path | None = None,
+    speedup: float | None = None,
 ) -> list[str]:
     """The full `vehicles spawn` command line: the vehicles load `scenario_file`, the resolved
-    scenario (`records.write_scenario`), as it is; a key goes by its file, never on the line."""
+    scenario (`records.write_scenario`), as it is; a key goes by its file, never on the line.
+    `speedup`: their simulated seconds per wall second (real time's `--speedup`)."""
     key = [] if signing_key_path is None else ["--signing-key", str(signing_key_path.resolve())]
+    pace = [] if speedup is None else ["--speedup", repr(float(speedup))]
     size = [] if network_size is None else ["--network-size", str(network_size)]
     return [
         *vehicles_executable(),
@@ -81,6 +84,7 @@ def spawn_command(
         "--gcs",
         gcs_address_for_vehicles(bound),
         "--takeoff-command",  # a QuadPlane's take-off: lockstep starts without a climb
+        *pace,
         *key,
     ]
 

@@ -46,6 +46,12 @@ def test_the_spawn_command_hands_the_vehicles_the_scenario_file(tmp_path: Path) 
     ]
 
 
+def test_in_real_time_the_spawned_autopilots_run_at_the_speedup(tmp_path: Path) -> None:
+    cmd = spawn_command(2, tmp_path / "scenario.json", ("127.0.0.1", 9), speedup=10)
+    assert cmd[cmd.index("--speedup") + 1] == "10.0"
+    assert "--speedup" not in spawn_command(2, tmp_path / "scenario.json", ("127.0.0.1", 9))
+
+
 CHILD_TREE = """
 import os, subprocess, sys, time
 kid = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
