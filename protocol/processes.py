@@ -14,6 +14,11 @@ coroutine yields, and a vehicle that is still building its codec or its
 mission does not yield for seconds on a loaded machine), asks the event loop
 to stop cleanly, and exits the process outright if that has not happened
 within a deadline.
+
+A signal the process was started ignoring stays ignored, as Python leaves an
+ignored SIGINT alone: `nohup gcs serve ... &` keeps flying when its terminal
+closes (SIGHUP), and a background job of a script (SIGINT ignored) stops on
+SIGTERM only.
 """
 
 from __future__ import annotations
@@ -66,11 +71,16 @@ def stop_on_signals(
     """On SIGINT, SIGTERM or SIGHUP: `stop(signum)` in `loop`, and `os._exit` after `deadline_s`.
 
     `stop` runs once, at the first signal, in the loop's thread; the exit
-    code of an outright exit is 128 + the signal. Returns a function that
-    puts the previous handlers back and calls the deadline off (a clean stop
-    is done). Main thread only (Python's rule).
+    code of an outright exit is 128 + the signal. A signal that is ignored
+    (SIG_IGN: `nohup`, a script's background job) is left ignored. Returns a
+    function that puts the previous handlers back and calls the deadline off
+    (a clean stop is done). Main thread only (Python's rule).
     """
-    previous = {signum: signal.getsignal(signum) for signum in STOP_SIGNALS}
+    previous = {
+        signum: signal.getsignal(signum)
+        for signum in STOP_SIGNALS
+        if signal.getsignal(signum) is not signal.SIG_IGN
+    }
     timers: list[threading.Timer] = []
 
     def handler(signum: int, frame: object) -> None:
@@ -82,7 +92,7 @@ def stop_on_signals(
         timer.start()
         loop.call_soon_threadsafe(stop, signum)
 
-    for signum in STOP_SIGNALS:
+    for signum in previous:
         signal.signal(signum, handler)
 
     def restore() -> None:

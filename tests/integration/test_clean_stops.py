@@ -47,9 +47,12 @@ def marked(marker: str) -> list[int]:
 
 
 class Started:
-    """A command started with a marker; its stderr goes to a file that can be waited on."""
+    """A command started with a marker; its stderr goes to a file that can be waited on.
 
-    def __init__(self, argv: Sequence[str], tmp: Path) -> None:
+    `ignore`: signals it starts ignoring (SIGHUP: as `nohup` starts it).
+    """
+
+    def __init__(self, argv: Sequence[str], tmp: Path, *, ignore: Sequence[int] = ()) -> None:
         if not Path("/proc/self/environ").exists():
             pytest.skip("needs Linux /proc to find the processes of the mission")
         self.marker = uuid.uuid4().hex
@@ -60,6 +63,9 @@ class Started:
                 stdout=subprocess.DEVNULL,
                 stderr=err,
                 env={**os.environ, "HLAPF_TEST_MARK": self.marker},
+                preexec_fn=(lambda: [signal.signal(s, signal.SIG_IGN) for s in ignore])
+                if ignore
+                else None,
             )
 
     def wait_for(self, text: str, timeout_s: float = 60.0) -> None:
@@ -104,7 +110,7 @@ def started(tmp_path: Path) -> Iterator[list[Started]]:
             run.kill_all()
 
 
-def serve_spawn(tmp: Path, runs: list[Started], *extra: str) -> Started:
+def serve_spawn(tmp: Path, runs: list[Started], *extra: str, ignore: Sequence[int] = ()) -> Started:
     run = Started(
         [
             *gcs_command(),
@@ -118,9 +124,25 @@ def serve_spawn(tmp: Path, runs: list[Started], *extra: str) -> Started:
             *extra,
         ],
         tmp,
+        ignore=ignore,
     )
     runs.append(run)
     return run
+
+
+def test_gcs_serve_under_nohup_flies_on_when_the_terminal_closes(
+    tmp_path: Path, started: list[Started]
+) -> None:
+    """`nohup gcs serve --spawn 10 &`: SIGHUP ignored, as nohup asked; SIGTERM still stops it."""
+    run = serve_spawn(tmp_path, started, ignore=[signal.SIGHUP])
+    run.wait_for("10 vehicle(s) present")
+    before = set(run.processes())
+    run.proc.send_signal(signal.SIGHUP)
+    run.wait_for("flying 100000 step(s)")  # the set-up goes on to the mission
+    time.sleep(1.0)
+    assert run.proc.poll() is None and set(run.processes()) == before
+    run.signal_and_wait_gone(signal.SIGTERM)
+    assert run.proc.wait(timeout=5) == 128 + signal.SIGTERM
 
 
 @pytest.mark.parametrize(
