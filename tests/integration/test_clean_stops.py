@@ -110,7 +110,13 @@ def started(tmp_path: Path) -> Iterator[list[Started]]:
             run.kill_all()
 
 
-def serve_spawn(tmp: Path, runs: list[Started], *extra: str, ignore: Sequence[int] = ()) -> Started:
+def serve_spawn(
+    tmp: Path,
+    runs: list[Started],
+    *extra: str,
+    ignore: Sequence[int] = (),
+    steps: int = 100000,
+) -> Started:
     run = Started(
         [
             *gcs_command(),
@@ -118,7 +124,7 @@ def serve_spawn(tmp: Path, runs: list[Started], *extra: str, ignore: Sequence[in
             "--spawn",
             "10",
             "--steps",
-            "100000",
+            str(steps),
             "--out",
             str(tmp / "run"),
             *extra,
@@ -134,11 +140,13 @@ def test_gcs_serve_under_nohup_flies_on_when_the_terminal_closes(
     tmp_path: Path, started: list[Started]
 ) -> None:
     """`nohup gcs serve --spawn 10 &`: SIGHUP ignored, as nohup asked; SIGTERM still stops it."""
-    run = serve_spawn(tmp_path, started, ignore=[signal.SIGHUP])
+    # 3,000 steps: at the start of a mission of 100,000 each vehicle draws its truth for
+    # seconds (left open: the closing note of stop 26), which this test is not about
+    run = serve_spawn(tmp_path, started, ignore=[signal.SIGHUP], steps=3000)
     run.wait_for("10 vehicle(s) present")
     before = set(run.processes())
     run.proc.send_signal(signal.SIGHUP)
-    run.wait_for("flying 100000 step(s)")  # the set-up goes on to the mission
+    run.wait_for("flying 3000 step(s)")  # the set-up goes on to the mission
     time.sleep(1.0)
     assert run.proc.poll() is None and set(run.processes()) == before
     run.signal_and_wait_gone(signal.SIGTERM)
