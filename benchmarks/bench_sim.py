@@ -26,7 +26,7 @@ import time
 
 from gcs.experiments import GridSpec, RunStore, expand_grid, run_grid
 from gcs.experiments.executors import Executor, ProcessExecutor, SerialExecutor, make_executor
-from gcs.sim import PLANNERS, simulate
+from gcs.sim import simulate
 from protocol.states import Planner
 from scenarios import load_scenario
 
@@ -54,10 +54,10 @@ def main() -> None:
     simulate(load_scenario("paper"), Planner.IAPF, 0)  # warm caches (viability kernels) and imports
     out: dict[str, object] = {"workers": args.workers, "cpu_count": os.cpu_count()}
     rates = {}
-    for planner in PLANNERS:
+    for planner in Planner:
         spec = GridSpec(planners=(planner,), uavs=(10,), runs=args.per_planner)
         wall, _, n = timed_grid(spec, SerialExecutor())
-        rates[planner] = n / wall
+        rates[planner.label] = n / wall
     out["runs_per_second_one_process"] = {k: round(v, 2) for k, v in rates.items()}
     executor = make_executor(dask=args.dask) if args.dask else ProcessExecutor(args.workers)
     spec = GridSpec(planners=(Planner.HL_APF,), uavs=(10,), runs=args.runs)

@@ -1,0 +1,45 @@
+"""The in-process benchmarks still run: a tiny size of each, its JSON read back.
+
+They are not timed here (their figures are in docs/experiments.md); this only
+keeps them working as the code under them changes.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[2] / "benchmarks"
+
+
+def run(script: str, *args: str) -> list[str]:
+    out = subprocess.run(
+        [sys.executable, str(BENCHMARKS / script), *args],
+        capture_output=True,
+        text=True,
+        timeout=240,
+    )
+    assert out.returncode == 0, out.stderr
+    return out.stdout.splitlines()
+
+
+@pytest.mark.timeout(300)
+def test_bench_sim_reports_every_planner_and_the_batch() -> None:
+    (line,) = run("bench_sim.py", "--runs", "2", "--per-planner", "1", "--workers", "1")
+    out = json.loads(line)
+    assert set(out["runs_per_second_one_process"]) == {"iapf", "hl-apf", "hapf-aco", "horizon"}
+    assert out["hl_apf_2_runs_wall_s"] > 0
+
+
+@pytest.mark.timeout(300)
+def test_bench_scaling_prints_its_rows_and_table() -> None:
+    args = ["--uavs", "5", "10", "--grids", "100", "120", "--runs", "1", "--steps", "20"]
+    lines = run("bench_scaling.py", *args)
+    rows = [json.loads(x) for x in lines if x.startswith("{")]
+    assert [(r["grid"], r["uavs"]) for r in rows] == [(100, 5), (100, 10), (120, 5), (120, 10)]
+    assert all(r["cpu_ms_per_run"] > 0 for r in rows)
+    assert "| UAVs | 100 x 100: ms/run (us/UAV-step) | 120 x 120: ms/run (us/UAV-step) |" in lines
