@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.mission import MissionLog, StepHook, StepReport, StepReports
+from gcs.mission import MissionLog, StepHook, StepReport, StepReports, late_report
 from gcs.server.collect import StepCollector, to_step_report
 from gcs.server.records import SCENARIO_NAME, SERVE_NAME, SUMMARY_NAME, TLOG_NAME
 from protocol import codec, encoding
@@ -314,7 +314,7 @@ def rebuild_run(run: str | Path | RunRecords, on_step: StepHook | None = None) -
             elif own is not None:  # a vehicle reporting its own failure counts as reported
                 row = to_step_report(geo, u, collector.reports[sysid])
             else:  # real time: late, recorded where it last reported (`UntilDeadline.late`)
-                row = _late(last[u])
+                row = late_report(last[u])
             rows.append(row)
             last[u] = row
         table = StepReports.of(rows)
@@ -370,14 +370,3 @@ def check_run(run_dir: str | Path) -> CheckReport:
 def _out_of_mission(last: StepReport) -> StepReport:
     """What the ground station records for a UAV out of the mission (`Flight.out_report`)."""
     return replace(last, alive=False, assignment_state=AssignmentState.NONE, targets=(), threats=())
-
-
-def _late(last: StepReport) -> StepReport:
-    """What real time records for a late report (`gcs.server.loop.UntilDeadline.late`)."""
-    held = last.assignment_state is AssignmentState.ACTIVE
-    return replace(
-        last,
-        assignment_state=AssignmentState.ACTIVE if held else AssignmentState.NONE,
-        targets=(),
-        threats=(),
-    )

@@ -14,7 +14,7 @@ results can be compared field by field.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -84,6 +84,19 @@ class StepReport:
     """Constraint tier of this step's move (0: all constraints met; -1: no move)."""
     targets: tuple[Sighting, ...] = ()
     threats: tuple[ThreatSighting, ...] = ()
+
+
+def late_report(last: StepReport) -> StepReport:
+    """A UAV whose report of a step is late, in real time: where it last reported, alive, no
+    new sightings, its assignment kept if it was flying one (`gcs.server.loop.UntilDeadline`,
+    and `gcs check` auditing it)."""
+    held = last.assignment_state is AssignmentState.ACTIVE
+    return replace(
+        last,
+        assignment_state=AssignmentState.ACTIVE if held else AssignmentState.NONE,
+        targets=(),
+        threats=(),
+    )
 
 
 @dataclass(slots=True, kw_only=True)

@@ -47,11 +47,10 @@ from __future__ import annotations
 import asyncio
 import logging
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 from typing import Protocol
 
 from gcs.cs import Assignment
-from gcs.mission import StepReport, StepReports
+from gcs.mission import StepReport, StepReports, late_report
 from gcs.server import rejoin
 from gcs.server.checkpoint import Journal, Restored, StepLine
 from gcs.server.collect import StepCollector, to_step_report
@@ -64,7 +63,6 @@ from gcs.server.station import Station
 from protocol import ardupilot, codec
 from protocol.command import CommandLong, CommandOutcome, CommandRequest
 from protocol.messages import PrivateMessage
-from protocol.states import AssignmentState
 from scenarios.failures import failure_schedule
 
 _log = logging.getLogger("gcs.server")
@@ -482,14 +480,7 @@ class UntilDeadline:
         """Where the UAV last reported: alive, no new sightings, its assignment kept if it was
         flying one (counted in `StepLoop.late`)."""
         loop.late[uav] = loop.late.get(uav, 0) + 1
-        last = loop.flight.last[uav]
-        held = last.assignment_state is AssignmentState.ACTIVE
-        return replace(
-            last,
-            assignment_state=AssignmentState.ACTIVE if held else AssignmentState.NONE,
-            targets=(),
-            threats=(),
-        )
+        return late_report(loop.flight.last[uav])
 
     async def assigned(self, loop: StepLoop, sent: list[asyncio.Task[None]], step: int) -> None:
         """Wait (bounded) for the acknowledgements.
