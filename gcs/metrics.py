@@ -73,6 +73,13 @@ class MissionMetrics:
             self._inside_any |= mask
         self._inside_known = np.zeros(shape, dtype=bool)
         self._known: set[int] = set()
+        self._flags = (
+            self.searched.view(np.uint8),
+            self._with_threats.view(np.uint8),
+            self._inside_any.view(np.uint8),
+            self._inside_known.view(np.uint8),
+        )
+        """The uint8 views of the grids `_grid.metrics_step` reads and writes (updated in place)."""
         self.threat_violations = 0
         self.threat_violations_known = 0
         """Violations of a threat already known to the swarm (constraint C_r broken)."""
@@ -94,14 +101,9 @@ class MissionMetrics:
         UAV inside one known before this step broke constraint C_r.
         """
         live = np.ascontiguousarray(cells[alive], dtype=np.int64)
+        searched, with_threats, inside_any, inside_known = self._flags
         new_s, new_w, violations, violations_known, shared = _grid.metrics_step(
-            self.searched.view(np.uint8),
-            self._with_threats.view(np.uint8),
-            self._inside_any.view(np.uint8),
-            self._inside_known.view(np.uint8),
-            live,
-            self._offsets,
-            self._scratch,
+            searched, with_threats, inside_any, inside_known, live, self._offsets, self._scratch
         )
         self._searched_n += new_s
         self._with_threats_n += new_w

@@ -210,14 +210,14 @@ class MissionLog:
 
     def _absorb_alive(self, step: int, alive: BoolArray) -> None:
         """Failures and rejoins: UAVs whose alive flag changed at `step`."""
-        if self._all_alive and alive.all():
+        if self._all_alive and np.count_nonzero(alive) == alive.size:
             return
         for u in np.flatnonzero(self._was_alive & ~alive):
             self.failures.append((int(u), step))
         for u in np.flatnonzero(~self._was_alive & alive):
             self.rejoins.append((int(u), step))
         np.copyto(self._was_alive, alive)
-        self._all_alive = bool(alive.all())
+        self._all_alive = np.count_nonzero(alive) == alive.size
 
     def _absorb_sightings(self, step: int, reports: StepReports) -> list[int]:
         """First detections of targets and threats by a live UAV; the new target ids."""
@@ -244,6 +244,8 @@ class MissionLog:
 
     def _count_fallbacks(self, tiers: IntArray) -> None:
         """Add the live UAVs' constraint tiers of one step to `fallbacks`."""
+        if not np.count_nonzero(tiers > 0):  # every constraint met (or no move)
+            return
         # histogram of tiers 0..99 (100: no move); tier 3, say, is both a separation and a
         # not-viable fallback
         counts = np.bincount(np.where(tiers < 0, 100, tiers), minlength=101)

@@ -44,6 +44,8 @@ from vehicles.step import StepResult, onboard_step, share
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
+_NONE = int(AssignmentState.NONE)
+"""Every UAV's state at the start of a step (an int: filling with the enum is slower)."""
 PLANNERS: tuple[str, ...] = tuple(PLANNER_NAMES)
 """Planner names of `--planner`: iapf, hl-apf, hapf-aco, horizon."""
 
@@ -92,12 +94,12 @@ class World:
 
     def live(self) -> IntArray:
         """Indices of the live UAVs, ascending."""
-        return np.flatnonzero(self.alive).astype(np.int64)
+        return self.alive.nonzero()[0].astype(np.int64, copy=False)
 
     def fail(self, step: int) -> None:
         """Bring back the UAVs whose outage ends at `step`, disable those scheduled to fail
         then and those whose outage starts then; every UAV's state starts at NONE."""
-        self.states[:] = AssignmentState.NONE
+        self.states.fill(_NONE)
         for u in self.outages.back.get(step, []):
             self.alive[u] = not self.failed[u]
         for u in self.failures.get(step, []):

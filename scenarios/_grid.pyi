@@ -9,10 +9,6 @@ def stamp(
     offsets: npt.NDArray[np.int64],
     value: float | np.uint8,
 ) -> int: ...
-def decay_floor(grid: npt.NDArray[np.float64], tau: float, infimum: float) -> None: ...
-def fill_where(
-    grid: npt.NDArray[np.float64], mask: npt.NDArray[np.uint8], value: float
-) -> None: ...
 def block_sums(
     grid: npt.NDArray[np.float64],
     x_edges: npt.NDArray[np.int64],
@@ -28,6 +24,7 @@ def search_map_update(
     infimum: float,
     gamma: float,
     threat_mask: npt.NDArray[np.uint8],
+    threat_cells: npt.NDArray[np.int64],
     threats: bool,
 ) -> None: ...
 def metrics_step(

@@ -7,6 +7,8 @@
 are passed as their uint8 view.
 """
 
+from libc.stdlib cimport free, malloc
+
 ctypedef fused grid_t:
     unsigned char
     double
@@ -29,75 +31,78 @@ def stamp(grid_t[:, ::1] grid, const long[:, ::1] cells, const long[:, ::1] offs
     return changed
 
 
-def decay_floor(double[:, ::1] grid, double tau, double infimum):
-    """Algorithm 1 lines 5-8: s <- s tau, then every 0 < s < inf(s_map) is raised to inf(s_map)."""
-    cdef long x, y
-    cdef double v
-    with nogil:
-        for x in range(grid.shape[0]):
-            for y in range(grid.shape[1]):
-                v = grid[x, y] * tau
-                if 0.0 < v < infimum:
-                    v = infimum
-                grid[x, y] = v
-
-
-def fill_where(double[:, ::1] grid, const unsigned char[:, ::1] mask, double value):
-    """grid[mask] = value."""
-    cdef long x, y
-    with nogil:
-        for x in range(grid.shape[0]):
-            for y in range(grid.shape[1]):
-                if mask[x, y]:
-                    grid[x, y] = value
-
-
 def block_sums(
     const double[:, ::1] grid, const long[::1] x_edges, const long[::1] y_edges,
     double[::1] out,
 ):
-    """out[r * N + c]: the sum of grid over block (c, r), x_edges[c]..x_edges[c+1]-1 by y likewise.
+    """out[r * N + c]: the sum of grid over block (c, r), x_edges[c]..x_edges[c+1]-1 by y likewise
+    (`block_sums_into`)."""
+    if not block_sums_into(grid, x_edges, y_edges, out):
+        raise MemoryError("block_sums: no memory for the column sums")
+
+
+cdef bint block_sums_into(
+    const double[:, ::1] grid, const long[::1] x_edges, const long[::1] y_edges,
+    double[::1] out,
+) noexcept nogil:
+    """`block_sums` for C callers (`gcs.cs._priority`); False when out of memory.
 
     Summed column by column along x, then those along y, in ascending order:
     the order of `np.add.reduceat` along x and then y for blocks under 8 cells wide.
+    The column sums of all blocks are accumulated row by row of the grid (x
+    ascending, each (block, y) sum in the same order as before), so the grid
+    is read in memory order.
     """
-    cdef long n = x_edges.shape[0] - 1, c, r, x, y
-    cdef double col, total
-    with nogil:
-        for r in range(n):
-            for c in range(n):
-                total = 0.0
-                for y in range(y_edges[r], y_edges[r + 1]):
-                    col = 0.0
-                    for x in range(x_edges[c], x_edges[c + 1]):
-                        col = col + grid[x, y]
-                    total = total + col
-                out[r * n + c] = total
+    cdef long n = x_edges.shape[0] - 1, ny = grid.shape[1], c, r, x, y
+    cdef double total
+    cdef double* cols = <double*> malloc(n * ny * sizeof(double))
+    cdef double* col
+    cdef const double* row
+    if cols == NULL:
+        return False
+    for c in range(n):
+        col = cols + c * ny
+        for y in range(ny):
+            col[y] = 0.0
+        for x in range(x_edges[c], x_edges[c + 1]):
+            row = &grid[x, 0]
+            for y in range(ny):
+                col[y] = col[y] + row[y]
+    for r in range(n):
+        for c in range(n):
+            col = cols + c * ny
+            total = 0.0
+            for y in range(y_edges[r], y_edges[r + 1]):
+                total = total + col[y]
+            out[r * n + c] = total
+    free(cols)
+    return True
 
 
 def search_map_update(
     double[:, ::1] s, const long[:, ::1] uav_cells, const long[:, ::1] assigned_cells,
     const long[:, ::1] offsets, double tau, double infimum, double gamma,
-    const unsigned char[:, ::1] threat_mask, bint threats,
+    const unsigned char[:, ::1] threat_mask, const long[::1] threat_cells, bint threats,
 ):
     """One UPDATE of Algorithm 1 (gcs/cs/search_map.py cites each line).
 
-    In two passes: the decay, the infimum and the known threats' gamma (which
+    The decay and the infimum over the whole grid, then the known threats'
+    gamma on `threat_cells` (the flat indices of `threat_mask`'s cells: it
     overrides everything in a threat's range, lines 17-21, so it may come
-    first), then the stamps outside the threats.
+    before the stamps), then the stamps outside the threats.
     """
-    cdef long x, y, i, j, nx = s.shape[0], ny = s.shape[1]
+    cdef long x, y, i, j, nx = s.shape[0], ny = s.shape[1], n = nx * ny
     cdef double v
+    cdef double* flat = &s[0, 0]
     with nogil:
-        for x in range(nx):
-            for y in range(ny):
-                if threats and threat_mask[x, y]:
-                    s[x, y] = gamma  # lines 17-21
-                    continue
-                v = s[x, y] * tau  # line 5
-                if 0.0 < v < infimum:  # lines 6-8
-                    v = infimum
-                s[x, y] = v
+        # one pass over the grid in memory order, branch-free so that it vectorises
+        for i in range(n):
+            v = flat[i] * tau  # line 5
+            v = infimum if (v > 0.0) & (v < infimum) else v  # lines 6-8
+            flat[i] = v
+        if threats:
+            for i in range(threat_cells.shape[0]):
+                flat[threat_cells[i]] = gamma  # lines 17-21
         for i in range(uav_cells.shape[0]):  # lines 10-12
             for j in range(offsets.shape[0]):
                 x = uav_cells[i, 0] + offsets[j, 0]

@@ -5,6 +5,7 @@ Cell `(ix, iy)` has its centre at `((ix + 0.5) * L_x, (iy + 0.5) * L_y)` km.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -117,13 +118,30 @@ def stamp_discs(
 def cells_in_circles(
     area: Area, centres_km: npt.ArrayLike, radii_km: npt.ArrayLike, *, strict: bool = True
 ) -> BoolArray:
-    """Mask (cells_x, cells_y) of cells whose centre lies inside any circle."""
+    """Mask (cells_x, cells_y) of cells whose centre lies inside any circle.
+
+    Each circle is tested on the cells of its bounding box (and a cell more on
+    every side) only: a cell farther out along x or y is farther than r.
+    """
     centres = np.asarray(centres_km, dtype=np.float64).reshape(-1, 2)
     radii = np.asarray(radii_km, dtype=np.float64).reshape(-1)
     xs = (np.arange(area.cells_x) + 0.5) * area.cell_km_x
     ys = (np.arange(area.cells_y) + 0.5) * area.cell_km_y
     mask = np.zeros((area.cells_x, area.cells_y), dtype=bool)
     for (cx, cy), r in zip(centres, radii, strict=True):
-        d2 = (xs[:, None] - cx) ** 2 + (ys[None, :] - cy) ** 2
-        mask |= d2 < r * r if strict else d2 <= r * r
+        x0, x1 = _cell_span(cx, r, area.cell_km_x, area.cells_x)
+        y0, y1 = _cell_span(cy, r, area.cell_km_y, area.cells_y)
+        d2 = (xs[x0:x1, None] - cx) ** 2 + (ys[None, y0:y1] - cy) ** 2
+        mask[x0:x1, y0:y1] |= d2 < r * r if strict else d2 <= r * r
     return mask
+
+
+def _cell_span(centre_km: float, radius_km: float, cell_km: float, cells: int) -> tuple[int, int]:
+    """Cell indices [lo, hi) along one axis whose centres may lie within `radius_km` (every
+    cell when the circle is not finite: the comparisons then decide, as for any cell)."""
+    reach_km = abs(radius_km)
+    if not (math.isfinite(centre_km) and math.isfinite(reach_km)):
+        return 0, cells
+    lo = math.floor((centre_km - reach_km) / cell_km) - 1
+    hi = math.ceil((centre_km + reach_km) / cell_km) + 1
+    return min(max(lo, 0), cells), min(max(hi, 0), cells)

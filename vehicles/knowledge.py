@@ -78,6 +78,8 @@ class SwarmKnowledge:
         self.headings = np.zeros(n_uavs, dtype=np.int64)
         self.alive = np.ones(n_uavs, dtype=bool)
         self.goal_cells = np.full((n_uavs, 2), NO_GOAL, dtype=np.int64)
+        self._goals_km = np.full((n_uavs, 2), np.nan)
+        """(N, 2) the centres of `goal_cells`, km, NaN for none (kept with them)."""
         self.found_step: dict[int, int] = {}
         """Target id -> iteration it was first reported."""
         self.threats: dict[int, ThreatSpec] = {}
@@ -158,24 +160,26 @@ class SwarmKnowledge:
         np.copyto(self.cells, np.asarray(snap.cells, dtype=np.int64).reshape(n, 2))
         np.copyto(self.headings, np.asarray(snap.headings, dtype=np.int64).reshape(n))
         np.copyto(self.alive, np.asarray(snap.alive, dtype=bool).reshape(n))
-        np.copyto(self.goal_cells, np.asarray(snap.goal_cells, dtype=np.int64).reshape(n, 2))
+        goals = np.asarray(snap.goal_cells, dtype=np.int64).reshape(n, 2)
+        if np.count_nonzero(goals != self.goal_cells):  # goals change with assignments only
+            np.copyto(self.goal_cells, goals)
+            self._goals_km = cell_centres_km(self.scenario.area, self.goal_cells)
+            self._goals_km[self.goal_cells[:, 0] == NO_GOAL] = np.nan
         self._block_alive &= self.alive
         spent = False
-        if self.scenario.iapf.prior_expiry == "searched":
+        # a prior that is not live was found or spent before: only the live ones can be spent
+        if self.scenario.iapf.prior_expiry == "searched" and np.count_nonzero(self._prior_live):
             searched = self._priors.searched(step, self.positions_km()[self.alive])
-            for tid, hit in zip(self._priors.ids, searched, strict=True):
-                if (
-                    hit
-                    and int(tid) not in self.found_step
-                    and int(tid) not in self.prior_spent_step
-                ):
-                    self.prior_spent_step[int(tid)] = step
+            for i in (searched & self._prior_live).nonzero()[0]:
+                tid = int(self._priors.ids[i])
+                if tid not in self.found_step and tid not in self.prior_spent_step:
+                    self.prior_spent_step[tid] = step
                     spent = True
         self._block += cell_centres_km(self.scenario.area, self.cells)
         self._block_count += 1
         if (step + 1) % self._n_srp == 0:
             centres = self._block / self._block_count[:, None]  # eq. (7)
-            born = np.flatnonzero(self._block_alive)
+            born = self._block_alive.nonzero()[0]
             self._add_srp(centres[born], step)
             self._block[:] = 0.0
             self._block_count[:] = 0
@@ -208,11 +212,11 @@ class SwarmKnowledge:
         `iapf.prior_expiry: searched`, until it is spent (`PriorTrack.searched`).
         """
         live = self._prior_live
-        if not live.any():
+        if not np.count_nonzero(live):
             return np.zeros((0, 2)), np.zeros(0), np.zeros(0)
         pts = self._priors.predicted_km(step)
         luc = self._priors.l_uc_km(step)
-        if live.all():
+        if np.count_nonzero(live) == live.size:
             return pts, self._prior_gain, luc
         return pts[live], self._prior_gain[live], luc[live]
 
@@ -271,9 +275,7 @@ class SwarmKnowledge:
 
     def goals_km(self, uavs: IntArray) -> FloatArray:
         """(U, 2) the goal centres of UAVs `uavs`, km; NaN rows for no goal."""
-        g = self.goal_cells[uavs]
-        out = cell_centres_km(self.scenario.area, g)
-        out[g[:, 0] == NO_GOAL] = np.nan
+        out: FloatArray = self._goals_km[uavs]
         return out
 
     def swarm(self) -> Swarm:

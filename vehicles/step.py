@@ -66,7 +66,7 @@ class StepResult:
 def share(knowledge: SwarmKnowledge, planner: OnboardPlanner, snapshot: Snapshot) -> None:
     """Absorb the swarm's snapshot of an iteration, then update the planner's state."""
     knowledge.absorb(snapshot)
-    planner.after_sensing(knowledge, np.flatnonzero(knowledge.alive))
+    planner.after_sensing(knowledge, knowledge.alive.nonzero()[0])
 
 
 def conflict_components(knowledge: SwarmKnowledge, uavs: IntArray) -> IntArray:

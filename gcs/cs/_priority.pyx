@@ -7,6 +7,8 @@
 
 from libc.math cimport INFINITY, sqrt
 
+from scenarios._grid cimport block_sums_into
+
 
 def best_assignment(
     const double[:, ::1] s_map, const long[::1] x_edges, const long[::1] y_edges, bint mean,
@@ -22,21 +24,18 @@ def best_assignment(
     sub-area, then the lower UAV (row-major order). (-1, -1, inf) when nothing
     can be assigned. `part_value` (K,) receives eq. (12)'s values.
     """
-    cdef long n = x_edges.shape[0] - 1, k, c, r, x, y, i, nr = ready_cells.shape[0]
+    cdef long n = x_edges.shape[0] - 1, k, c, r, i, nr = ready_cells.shape[0]
     cdef long best_k = -1, best_i = -1
-    cdef double col, total, v, dx, dy, best = INFINITY, px, py
+    cdef double v, dx, dy, best = INFINITY, px, py
+    if not block_sums_into(s_map, x_edges, y_edges, part_value):  # eq. (12)
+        raise MemoryError("best_assignment: no memory for the column sums")
     with nogil:
-        for r in range(n):
-            for c in range(n):
-                total = 0.0
-                for y in range(y_edges[r], y_edges[r + 1]):
-                    col = 0.0
-                    for x in range(x_edges[c], x_edges[c + 1]):
-                        col = col + s_map[x, y]
-                    total = total + col
-                if mean:
-                    total = total / ((x_edges[c + 1] - x_edges[c]) * (y_edges[r + 1] - y_edges[r]))
-                part_value[r * n + c] = total  # eq. (12)
+        if mean:
+            for r in range(n):
+                for c in range(n):
+                    part_value[r * n + c] = part_value[r * n + c] / (
+                        (x_edges[c + 1] - x_edges[c]) * (y_edges[r + 1] - y_edges[r])
+                    )
         for k in range(n * n):
             if taken[k]:
                 continue

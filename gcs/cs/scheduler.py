@@ -122,11 +122,11 @@ class CloudScheduler:
     def _absorb(self, snap: CsSnapshot) -> None:
         """Update the books from the UAVs' reported assignment states."""
         held = self.subarea >= 0
-        if not held.any():
+        if not np.count_nonzero(held):
             return
         # released (arrived or centre in a threat), or lost / failed
         let_go = held & ((snap.assignment_state >= _RELEASED) | ~snap.alive)
-        for u in np.flatnonzero(let_go):
+        for u in let_go.nonzero()[0]:
             state = int(snap.assignment_state[u])
             alive = bool(snap.alive[u])
             # a lost or failed UAV gives its sub-area back at once, with no cool-down
@@ -162,7 +162,7 @@ class CloudScheduler:
         if not self.active:
             return []
         out: list[Assignment] = []
-        ready = np.flatnonzero(self.ready(snap.alive, snap.step))
+        ready = self.ready(snap.alive, snap.step).nonzero()[0]
         for _ in range(self.scenario.cs.max_assignments_per_step):
             if ready.size == 0:
                 break

@@ -31,7 +31,11 @@ class SearchMap:
         self.values: FloatArray = np.zeros((area.cells_x, area.cells_y))  # Alg. 1 line 2
         self._offsets = disc_offsets(area, radius_km)
         self._threat_mask = np.zeros((area.cells_x, area.cells_y), dtype=np.uint8)
+        self._threat_cells = np.zeros(0, dtype=np.int64)
+        """Flat indices of the cells in `_threat_mask`."""
         self._threat_ids: tuple[int, ...] = ()
+        self._threats: tuple[ThreatSpec, ...] = ()
+        """The threats of the last update, to skip `_threat_ids`' rebuild when unchanged."""
 
     def update(
         self, uav_cells: IntArray, assigned_cells: IntArray, threats: tuple[ThreatSpec, ...]
@@ -44,16 +48,9 @@ class SearchMap:
         13-15); `threats`: the known threats (their range is set to gamma,
         lines 17-21).
         """
-        ids = tuple(t.id for t in threats)
-        if ids != self._threat_ids:
-            self._threat_ids = ids
-            mask = cells_in_circles(
-                self.area,
-                [t.centre_km for t in threats],
-                [t.radius_km for t in threats],
-                strict=False,
-            )
-            self._threat_mask = mask.astype(np.uint8)
+        if threats is not self._threats:  # the known threats change rarely
+            self._threats = threats
+            self._learn_threats(threats)
         _grid.search_map_update(
             self.values,
             np.ascontiguousarray(uav_cells, dtype=np.int64).reshape(-1, 2),
@@ -63,5 +60,21 @@ class SearchMap:
             self.infimum,
             self.gamma,
             self._threat_mask,
-            bool(ids),
+            self._threat_cells,
+            bool(self._threat_ids),
         )
+
+    def _learn_threats(self, threats: tuple[ThreatSpec, ...]) -> None:
+        """The cells in the known threats' range (lines 17-21), when the threats changed."""
+        ids = tuple(t.id for t in threats)
+        if ids == self._threat_ids:
+            return
+        self._threat_ids = ids
+        mask = cells_in_circles(
+            self.area,
+            [t.centre_km for t in threats],
+            [t.radius_km for t in threats],
+            strict=False,
+        )
+        self._threat_mask = mask.astype(np.uint8)
+        self._threat_cells = np.flatnonzero(mask).astype(np.int64)

@@ -207,3 +207,26 @@ def test_hl_apf_runs_are_seeded(seed: int) -> None:
     assert a.summary() == b.summary() and len(a.assignments) > 0
     c = simulate(s, Planner.HL_APF, seed + 1)
     assert c.summary()["assignments"] != a.summary()["assignments"]
+
+
+@pytest.mark.parametrize("part_value", ["sum", "mean"])
+def test_compiled_best_is_the_minimum_of_the_table(paper: Scenario, part_value: str) -> None:
+    """`best` (compiled) and `priorities` (numpy) agree bit for bit on eq. (12) and (13)."""
+    s = dataclasses.replace(
+        paper,
+        cs=dataclasses.replace(paper.cs, partitions=3, part_value=part_value, use_activation=False),
+    )
+    cs = CloudScheduler(s, ())
+    rng = np.random.default_rng(11)
+    cs.search_map.values[:] = rng.random(cs.search_map.values.shape)
+    cells = rng.integers(100, size=(5, 2))
+    now = snap(0, *(uav(i, (int(cells[i, 0]), int(cells[i, 1])), f=i) for i in range(5)))
+    ready = np.arange(5)
+    table = cs.priorities(now, ready)
+    best = cs.best(now, ready)
+    assert best is not None
+    k, chosen, value = best
+    flat = int(np.argmin(table))
+    assert (k, chosen) == (flat // 5, flat % 5) and value == table.min()
+    expected = cs.partition.values(cs.search_map.values, part_value)
+    assert cs._part_value.tobytes() == expected.tobytes()

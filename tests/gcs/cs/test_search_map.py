@@ -6,6 +6,7 @@ import numpy as np
 
 from gcs.cs.partition import make_partition
 from gcs.cs.search_map import SearchMap
+from scenarios.grid import cells_in_circles
 from scenarios.model import Area, ThreatSpec
 
 AREA = Area(size_km_x=6.0, size_km_y=6.0, cells_x=6, cells_y=6)
@@ -66,3 +67,53 @@ def test_partition_values_mean_and_sum() -> None:
     assert np.allclose(part.values(s, "mean"), [0.0, 1.0, 0.1, 0.0])
     assert part.subarea_of((4, 1)) == 1 and part.subarea_of((0, 5)) == 2
     assert [tuple(c) for c in part.centre_cells] == [(1, 1), (4, 1), (1, 4), (4, 4)]
+
+
+def reference_update(
+    s: np.ndarray, uav: np.ndarray, offsets: np.ndarray, mask: np.ndarray, m: SearchMap
+) -> None:
+    """Algorithm 1's UPDATE written out with numpy, line by line, for the compiled one."""
+    s *= m.tau  # line 5
+    s[(s > 0.0) & (s < m.infimum)] = m.infimum  # lines 6-8
+    for x, y in (uav[:, None, :] + offsets[None, :, :]).reshape(-1, 2):
+        if 0 <= x < s.shape[0] and 0 <= y < s.shape[1] and not mask[x, y]:
+            s[x, y] = 1.0  # lines 10-12
+    s[mask] = m.gamma  # lines 17-21
+
+
+def test_compiled_update_equals_algorithm_1_bit_for_bit() -> None:
+    area = Area(size_km_x=20.0, size_km_y=15.0, cells_x=40, cells_y=30)
+    m = SearchMap(area, infimum=0.05, tau=0.93, gamma=0.3, radius_km=1.3)
+    rng = np.random.default_rng(5)
+    threats = (ThreatSpec(id=1, centre_km=(6.0, 7.0), radius_km=2.0),)
+    expected = np.zeros((40, 30))
+    for step in range(60):
+        known = threats if step >= 20 else ()
+        uav = rng.integers(0, [40, 30], size=(7, 2))
+        m.update(uav, np.zeros((0, 2), dtype=np.int64), known)
+        mask = cells_in_circles(
+            area, [(6.0, 7.0)] if known else [], [2.0] if known else [], strict=False
+        )
+        reference_update(expected, uav, m._offsets, mask, m)
+        assert m.values.tobytes() == expected.tobytes(), step
+
+
+def test_block_sums_add_columns_then_rows_in_order() -> None:
+    """eq. (12)'s sums, compiled, in the order of the loop they replace (x, then y)."""
+    from scenarios import _grid
+
+    rng = np.random.default_rng(2)
+    grid = rng.random((23, 17)) * 10.0 ** rng.integers(-8, 8, size=(23, 17))
+    x_edges = np.array([0, 3, 10, 23], dtype=np.int64)
+    y_edges = np.array([0, 7, 8, 17], dtype=np.int64)
+    out = np.empty(9)
+    _grid.block_sums(grid, x_edges, y_edges, out)
+    for r in range(3):
+        for c in range(3):
+            total = 0.0
+            for y in range(y_edges[r], y_edges[r + 1]):
+                col = 0.0
+                for x in range(x_edges[c], x_edges[c + 1]):
+                    col = col + float(grid[x, y])
+                total = total + col
+            assert out[r * 3 + c] == total, (r, c)
