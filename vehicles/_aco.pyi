@@ -40,3 +40,32 @@ def tpm_attraction(
     out: _F,
 ) -> None: ...
 def disc_mass(tpm: _F, cells: _I, disc: _I, out: _F) -> None: ...
+def heuristic(mass: _F, move_unit: _F, force: _F, epsilon: float, out: _F) -> None: ...
+def candidate_weights(
+    tpm: _F,
+    pheromone: _F,
+    cand_cells: _I,
+    cand_headings: _I,
+    unit: _F,
+    disc: _I,
+    force: _F,
+    epsilon: float,
+    alpha_code: int,
+    beta_code: int,
+    tau_out: _F,
+    eta_out: _F,
+    weight_out: _F,
+    magnitude_out: _F,
+) -> bool: ...
+def best_tier(tier: _I, infeasible: int, out: npt.NDArray[np.uint8]) -> None: ...
+def transition_probabilities(weight: _F, feasible: npt.NDArray[np.uint8], out: _F) -> None: ...
+def select(p: _F, draws: _F, q0: float, out: _I) -> None: ...
+def acs_choose(
+    weight: _F,
+    tier: _I,
+    draws: _F,
+    q0: float,
+    infeasible: int,
+    p_out: _F,
+    preference_out: _F,
+) -> None: ...

@@ -1,17 +1,18 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
 # cython: initializedcheck=False, nonecheck=False
-"""Compiled map updates of the HAPF-ACO baseline: (R2) predict, (R3) update, (R4) pheromone.
+"""Compiled rules of the HAPF-ACO baseline: the maps (R2)-(R4), the force (R5), the ACS rule (R6)-(R8).
 
-`vehicles.aco_maps` holds the same rules in numpy, documented; these loops
-compute the same bits in the same order of operations (the separable 3 x 3
+`vehicles.aco_maps` and `vehicles.aco` document the rules; these loops
+compute the bits of their numpy forms (release 0.2) in the same order of operations (the separable 3 x 3
 box sum adds the cell, the one before it, then the one after it, along x and
 then along y, as the array shifts do), and `tests/vehicles/test_aco_kernels.py`
-checks them against those functions bit for bit. One call per snapshot
-instead of about twenty numpy calls on whole grids. The typed signatures are
+checks them against those forms bit for bit. One call per snapshot
+instead of about twenty numpy calls on whole grids, and two per decision of
+all UAVs (`candidate_weights`, `acs_choose`) instead of about forty on (U, 8) arrays. The typed signatures are
 in `_aco.pyi`.
 """
 
-from libc.math cimport hypot
+from libc.math cimport hypot, isnan, sqrt
 from libc.stdlib cimport free, malloc
 
 
@@ -248,3 +249,213 @@ def disc_mass(
                 row[k] = tpm[x, y] if 0 <= x < nx and 0 <= y < ny else 0.0
             out[c] = _pairwise_sum(row, k_n)
     free(row)
+
+
+# -- the ACS transition rule (vehicles/aco.py) -----------------------------------------
+
+cdef inline double _fast_power(double x, int code) noexcept nogil:
+    """x ** e for numpy's fast-path exponents (`vehicles.aco.power_code`): 1 x, 2 x * x, 3 sqrt."""
+    if code == 1:
+        return x  # np.positive
+    if code == 2:
+        return x * x  # np.square
+    return sqrt(x)  # np.sqrt
+
+
+cdef inline double _eta(
+    double mass, double ux, double uy, double hx, double hy, double epsilon
+) noexcept nogil:
+    """(R6) eta of one move (unit ux, uy) under the unit force (hx, hy) (0 without a force)."""
+    cdef double cos = ux * hx + uy * hy  # the einsum, k in order
+    if cos < -1.0:  # np.clip: a NaN stays NaN
+        cos = -1.0
+    elif cos > 1.0:
+        cos = 1.0
+    return (epsilon + mass) * (epsilon + 0.5 * (1.0 + cos))  # (R6)
+
+
+cdef inline double _norm2(double fx, double fy) noexcept nogil:
+    """np.linalg.norm of (fx, fy): sqrt of the sum of the squares, in order."""
+    return sqrt(fx * fx + fy * fy)
+
+
+def heuristic(
+    const double[:, ::1] mass,
+    const double[:, :, ::1] move_unit,
+    const double[:, ::1] force,
+    double epsilon,
+    double[:, ::1] out,
+):
+    """(R6) eta (U, 8) into `out` from the disc masses (U, 8), the moves' unit vectors
+    (U, 8, 2) and the force (U, 2) (`vehicles.aco.heuristic`)."""
+    cdef Py_ssize_t u, j
+    cdef double mag, hx, hy
+    with nogil:
+        for u in range(mass.shape[0]):
+            mag = _norm2(force[u, 0], force[u, 1])
+            hx = force[u, 0] / (mag if mag > 0.0 else 1.0)
+            hy = force[u, 1] / (mag if mag > 0.0 else 1.0)
+            for j in range(mass.shape[1]):
+                out[u, j] = _eta(mass[u, j], move_unit[u, j, 0], move_unit[u, j, 1], hx, hy,
+                                 epsilon)
+
+
+def candidate_weights(
+    const double[:, ::1] tpm,
+    const double[:, ::1] pheromone,
+    const long[:, :, ::1] cand_cells,
+    const long[:, ::1] cand_headings,
+    const double[:, ::1] unit,
+    const long[:, ::1] disc,
+    const double[:, ::1] force,
+    double epsilon,
+    int alpha_code,
+    int beta_code,
+    double[:, ::1] tau_out,
+    double[:, ::1] eta_out,
+    double[:, ::1] weight_out,
+    double[::1] magnitude_out,
+):
+    """Per candidate j of each UAV (U, 8): tau_j, (R6) eta_j and, when both exponents have
+    numpy's fast paths (codes > 0), the (R7) weight tau_j^alpha eta_j^beta; |F| (U,).
+
+    tau_j is the pheromone at the candidate cell clipped into the grid, eta_j uses the
+    TPM mass in the disc `disc` around the cell (`disc_mass`) and the move's unit vector
+    `unit[heading]` (`vehicles.airframe.UNIT_DIRECTIONS`). Returns whether the weights
+    were written; if not, the caller raises tau and eta to the powers with numpy.
+    """
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], k_n = disc.shape[0], u, j, k
+    cdef long x, y, h
+    cdef double mag, hx, hy, mass
+    cdef bint fast = alpha_code > 0 and beta_code > 0
+    cdef double* row = <double*>malloc((k_n if k_n > 0 else 1) * sizeof(double))
+    if row == NULL:
+        raise MemoryError("candidate_weights")
+    with nogil:
+        for u in range(cand_cells.shape[0]):
+            mag = _norm2(force[u, 0], force[u, 1])
+            magnitude_out[u] = mag
+            hx = force[u, 0] / (mag if mag > 0.0 else 1.0)
+            hy = force[u, 1] / (mag if mag > 0.0 else 1.0)
+            for j in range(8):
+                x = cand_cells[u, j, 0]
+                y = cand_cells[u, j, 1]
+                for k in range(k_n):
+                    if 0 <= x + disc[k, 0] < nx and 0 <= y + disc[k, 1] < ny:
+                        row[k] = tpm[x + disc[k, 0], y + disc[k, 1]]
+                    else:
+                        row[k] = 0.0
+                mass = _pairwise_sum(row, k_n)
+                h = cand_headings[u, j]
+                eta_out[u, j] = _eta(mass, unit[h, 0], unit[h, 1], hx, hy, epsilon)  # (R6)
+                x = 0 if x < 0 else (nx - 1 if x > nx - 1 else x)
+                y = 0 if y < 0 else (ny - 1 if y > ny - 1 else y)
+                tau_out[u, j] = pheromone[x, y]
+                if fast:  # (R7) numerator
+                    weight_out[u, j] = (_fast_power(tau_out[u, j], alpha_code)
+                                        * _fast_power(eta_out[u, j], beta_code))
+    free(row)
+    return fast
+
+
+cdef inline void _probabilities_row(
+    const double* weight, const unsigned char* feasible, double* p
+) noexcept nogil:
+    """(R7) one row of 8: the feasible weights over their pairwise sum, else uniform."""
+    cdef double w[8]
+    cdef double total
+    cdef long j, count = 0
+    for j in range(8):
+        w[j] = weight[j] if feasible[j] else 0.0
+        count += feasible[j] != 0
+    total = _pairwise_sum(w, 8)
+    for j in range(8):
+        if total > 0.0:
+            p[j] = w[j] / total  # (R7)
+        else:
+            p[j] = (1.0 if feasible[j] else 0.0) / <double>(count if count > 1 else 1)
+
+
+cdef inline long _select_row(const double* p, double draw0, double draw1, double q0) noexcept nogil:
+    """(R8) one row of 8: argmax P (numpy's ties and NaN) with draw0 < q0, else the roulette."""
+    cdef long j, exploit = 0, roulette = 0, last = 7
+    cdef double best = p[0], cdf = 0.0
+    if not isnan(best):
+        for j in range(1, 8):
+            if not p[j] <= best:
+                best = p[j]
+                exploit = j
+                if isnan(best):
+                    break
+    for j in range(8):
+        cdf = p[j] if j == 0 else cdf + p[j]  # np.cumsum
+        if cdf <= draw1:
+            roulette += 1
+    # rounding can leave the cdf a hair below 1: no further than the last positive P
+    for j in range(7, -1, -1):
+        if p[j] > 0.0:
+            last = j
+            break
+    if last < roulette:
+        roulette = last
+    return exploit if draw0 < q0 else roulette  # (R8)
+
+
+cdef inline void _best_tier_row(const long* tier, long infeasible, unsigned char* best) noexcept nogil:
+    """The candidates of a row's lowest tier, unless that is `infeasible`."""
+    cdef long j, lowest = tier[0]
+    for j in range(1, 8):
+        if tier[j] < lowest:
+            lowest = tier[j]
+    for j in range(8):
+        best[j] = tier[j] == lowest and tier[j] < infeasible
+
+
+def best_tier(const long[:, ::1] tier, long infeasible, unsigned char[:, ::1] out):
+    """The candidates (U, 8) of each UAV's best available tier (`vehicles.aco.best_tier`)."""
+    cdef Py_ssize_t u
+    with nogil:
+        for u in range(tier.shape[0]):
+            _best_tier_row(&tier[u, 0], infeasible, &out[u, 0])
+
+
+def transition_probabilities(
+    const double[:, ::1] weight, const unsigned char[:, ::1] feasible, double[:, ::1] out
+):
+    """(R7) P (U, 8) from the weights tau^alpha eta^beta (`vehicles.aco.transition_probabilities`)."""
+    cdef Py_ssize_t u
+    with nogil:
+        for u in range(weight.shape[0]):
+            _probabilities_row(&weight[u, 0], &feasible[u, 0], &out[u, 0])
+
+
+def select(const double[:, ::1] p, const double[:, ::1] draws, double q0, long[::1] out):
+    """(R8) the chosen candidate (U,) of each row of P (`vehicles.aco.select`)."""
+    cdef Py_ssize_t u
+    with nogil:
+        for u in range(p.shape[0]):
+            out[u] = _select_row(&p[u, 0], draws[u, 0], draws[u, 1], q0)
+
+
+def acs_choose(
+    const double[:, ::1] weight,
+    const long[:, ::1] tier,
+    const double[:, ::1] draws,
+    double q0,
+    long infeasible,
+    double[:, ::1] p_out,
+    double[:, ::1] preference_out,
+):
+    """(R7)-(R8) for each UAV: P over its best tier, the ACS pick, and the preference of
+    `vehicles.aco.AcoPlanner.rank` (0 for the pick, 2 - P_j for the others)."""
+    cdef Py_ssize_t u, j
+    cdef long pick
+    cdef unsigned char feasible[8]
+    with nogil:
+        for u in range(weight.shape[0]):
+            _best_tier_row(&tier[u, 0], infeasible, feasible)
+            _probabilities_row(&weight[u, 0], feasible, &p_out[u, 0])  # (R7)
+            pick = _select_row(&p_out[u, 0], draws[u, 0], draws[u, 1], q0)  # (R8)
+            for j in range(8):
+                preference_out[u, j] = 2.0 - p_out[u, j]
+            preference_out[u, pick] = 0.0

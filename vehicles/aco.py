@@ -58,6 +58,7 @@ __all__ = [
     "heuristic",
     "initial_tpm",
     "pheromone_update",
+    "power_code",
     "select",
     "tpm_attraction",
     "tpm_predict",
@@ -79,10 +80,12 @@ def best_tier(tier: IntArray) -> BoolArray:
 
     Only these may be taken (the range, turn, threat and separation
     constraints of (3) come first, as in the IAPF); a UAV with no feasible
-    candidate gets an all-False row.
+    candidate gets an all-False row (compiled: `vehicles._aco.best_tier`).
     """
-    lowest = tier.min(axis=1, keepdims=True)
-    best: BoolArray = (tier == lowest) & (tier < INFEASIBLE)
+    t = np.ascontiguousarray(tier, dtype=np.int64).reshape(-1, 8)
+    out = np.empty(t.shape, dtype=np.uint8)
+    _aco.best_tier(t, INFEASIBLE, out)
+    best: BoolArray = out.view(np.bool_)
     return best
 
 
@@ -92,14 +95,33 @@ def heuristic(
     """(R6) eta_j = (eps + TPM mass in the disc at j) (eps + (1 + cos theta_j) / 2), (U, 8).
 
     theta_j is the angle between move j (`move_unit` (U, 8, 2)) and the force
-    F (U, 2). Without a force (|F| = 0) the direction term is 1/2 for every
-    move, so only the TPM mass decides.
+    F (U, 2); cos theta_j is clipped to [-1, 1] against rounding. Without a
+    force (|F| = 0) the direction term is 1/2 for every move, so only the TPM
+    mass decides (compiled: `vehicles._aco.heuristic`).
     """
-    mag = np.linalg.norm(force, axis=-1, keepdims=True)
-    f_hat = force / np.where(mag > 0.0, mag, 1.0)
-    cos = np.clip(np.einsum("uck,uk->uc", move_unit, f_hat), -1.0, 1.0)
-    eta: FloatArray = (epsilon + disc_mass_j) * (epsilon + 0.5 * (1.0 + cos))  # (R6)
-    return eta
+    mass = np.ascontiguousarray(disc_mass_j, dtype=np.float64)
+    out = np.empty(mass.shape)
+    _aco.heuristic(  # (R6)
+        mass,
+        np.ascontiguousarray(move_unit, dtype=np.float64),
+        np.ascontiguousarray(force, dtype=np.float64).reshape(-1, 2),
+        epsilon,
+        out,
+    )
+    return out
+
+
+def power_code(exponent: float) -> int:
+    """How `vehicles._aco.candidate_weights` raises to `exponent`: 0 it cannot, else the code
+    of numpy's fast path for `array ** exponent` (1: x, 2: x * x, 3: sqrt x).
+
+    numpy computes these three exactly so (`tests/vehicles/test_aco_kernels.py`
+    checks it); any other exponent, or one that is not a Python float, goes
+    through `np.power` in `AcoPlanner` as before.
+    """
+    if type(exponent) is not float:
+        return 0
+    return {1.0: 1, 2.0: 2, 0.5: 3}.get(exponent, 0)
 
 
 def transition_probabilities(
@@ -109,12 +131,15 @@ def transition_probabilities(
 
     Zero on infeasible candidates; each row with a feasible candidate sums to
     1 (uniform over the feasible ones should every weight underflow to 0); a
-    row without one is all zero.
+    row without one is all zero. The sum over a row is numpy's pairwise sum
+    (compiled: `vehicles._aco.transition_probabilities`).
     """
-    weight = np.where(feasible, tau_j**alpha * eta_j**beta, 0.0)  # (R7)
-    total = weight.sum(axis=1, keepdims=True)
-    uniform = feasible / np.maximum(feasible.sum(axis=1, keepdims=True), 1)
-    return np.where(total > 0.0, weight / np.where(total > 0.0, total, 1.0), uniform)
+    weight = np.ascontiguousarray(tau_j**alpha * eta_j**beta, dtype=np.float64)  # (R7)
+    out = np.empty(weight.shape)
+    _aco.transition_probabilities(
+        weight, np.ascontiguousarray(feasible, dtype=np.bool_).view(np.uint8), out
+    )
+    return out
 
 
 def select(probabilities: FloatArray, draws: FloatArray, q0: float) -> IntArray:
@@ -123,16 +148,14 @@ def select(probabilities: FloatArray, draws: FloatArray, q0: float) -> IntArray:
     `draws` (U, 2) are uniforms in [0, 1): with draw 0 < q0 the UAV exploits
     (argmax P_j, ties to the first candidate in `TURNS` order, straight first);
     otherwise it explores, taking the first j whose cumulative P exceeds draw
-    1 (roulette wheel). Both draws are always consumed. Rows without a
-    feasible candidate return 0 (`resolve` then keeps the UAV in place).
+    1 (roulette wheel; rounding can leave the cumulative sum a hair below 1,
+    so no further than the last positive P_j). Both draws are always consumed.
+    Rows without a feasible candidate return 0 (`resolve` then keeps the UAV
+    in place). Compiled: `vehicles._aco.select`.
     """
-    exploit = np.argmax(probabilities, axis=1)
-    cdf = np.cumsum(probabilities, axis=1)
-    roulette = (cdf <= draws[:, 1:2]).sum(axis=1)
-    # rounding can leave cdf[-1] a hair below 1: fall back to the last positive P
-    last = probabilities.shape[1] - 1 - np.argmax(probabilities[:, ::-1] > 0.0, axis=1)
-    roulette = np.minimum(roulette, last)
-    chosen: IntArray = np.where(draws[:, 0] < q0, exploit, roulette).astype(np.int64)  # (R8)
+    p = np.ascontiguousarray(probabilities, dtype=np.float64)
+    chosen = np.empty(p.shape[0], dtype=np.int64)
+    _aco.select(p, np.ascontiguousarray(draws, dtype=np.float64), q0, chosen)  # (R8)
     return chosen
 
 
@@ -212,6 +235,8 @@ class AcoPlanner:
         self._draws = np.zeros((scenario.uavs.count, 0, DRAWS_PER_DECISION))
         self._streams = [rng(seed, Stream.ACO, u) for u in range(scenario.uavs.count)]
         self._params = iapf.kernel_params(scenario)
+        self._alpha_code = power_code(scenario.aco.alpha)
+        self._beta_code = power_code(scenario.aco.beta)
 
     # -- per snapshot ------------------------------------------------------
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
@@ -341,10 +366,10 @@ class AcoPlanner:
             tier = np.where(cand.pair >= 3, INFEASIBLE, 2 * cand.pair).astype(np.int64)
         return cand, tier
 
-    def probabilities(
+    def _weights(
         self, knowledge: SwarmKnowledge, uav_idx: IntArray
-    ) -> tuple[Candidates, FloatArray, FloatArray]:
-        """Candidates, transition probabilities P (U, 8) and force F (U, 2) of UAVs `uav_idx`."""
+    ) -> tuple[Candidates, IntArray, FloatArray, FloatArray, FloatArray]:
+        """Candidates, tiers, (R7) weights tau_j^alpha eta_j^beta (U, 8), F (U, 2) and |F| (U,)."""
         if self.tpm is None or knowledge.step != self.step:
             raise RuntimeError(
                 f"AcoPlanner: maps at snapshot {self.step}, knowledge at {knowledge.step}: "
@@ -354,17 +379,38 @@ class AcoPlanner:
         uav_idx = np.ascontiguousarray(uav_idx, dtype=np.int64)
         cand, tier = self.tiers(knowledge, uav_idx)
         force = self.force(knowledge, uav_idx)
-        area = self.scenario.area
-        cx = np.clip(cand.cells[..., 0], 0, area.cells_x - 1)
-        cy = np.clip(cand.cells[..., 1], 0, area.cells_y - 1)
-        tau_j = self.pheromone[cx, cy]
-        eta_j = heuristic(
-            disc_mass(self.tpm, cand.cells, self._disc),
-            UNIT_DIRECTIONS[cand.headings],
+        n = uav_idx.shape[0]
+        tau_j = np.empty((n, 8))
+        eta_j = np.empty((n, 8))
+        weight = np.empty((n, 8))
+        magnitude = np.empty(n)
+        fast = _aco.candidate_weights(  # tau_j, (R6) eta_j, (R7) weights
+            self.tpm,
+            self.pheromone,
+            cand.cells,
+            cand.headings,
+            UNIT_DIRECTIONS,
+            self._disc,
             force,
             ac.epsilon,
+            self._alpha_code,
+            self._beta_code,
+            tau_j,
+            eta_j,
+            weight,
+            magnitude,
         )
-        p = transition_probabilities(tau_j, eta_j, best_tier(tier), ac.alpha, ac.beta)
+        if not fast:  # an exponent without numpy's fast path: numpy's own power
+            weight = np.ascontiguousarray(tau_j**ac.alpha * eta_j**ac.beta)  # (R7)
+        return cand, tier, weight, force, magnitude
+
+    def probabilities(
+        self, knowledge: SwarmKnowledge, uav_idx: IntArray
+    ) -> tuple[Candidates, FloatArray, FloatArray]:
+        """Candidates, transition probabilities P (U, 8) and force F (U, 2) of UAVs `uav_idx`."""
+        cand, tier, weight, force, _ = self._weights(knowledge, uav_idx)
+        p = np.empty(weight.shape)
+        _aco.transition_probabilities(weight, best_tier(tier).view(np.uint8), p)  # (R7)
         return cand, p, force
 
     def rank(
@@ -372,22 +418,31 @@ class AcoPlanner:
     ) -> iapf.Ranking:
         """Moves of UAVs `chain` ranked by the ACS rule; `goals_km` must be all NaN.
 
-        HAPF-ACO has no cloud server, so a goal means the planner was wired to
-        a scheduler by mistake: it raises rather than silently ignoring it or
-        borrowing eq. (14).
+        The pick (R8) is ranked first (preference 0), then the other moves by
+        their probability (preference 2 - P_j), so that when C_c takes the pick
+        the UAV takes the likeliest move left. HAPF-ACO has no cloud server, so
+        a goal means the planner was wired to a scheduler by mistake: it raises
+        rather than silently ignoring it or borrowing eq. (14).
         """
         chain = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
         goals = np.asarray(goals_km, dtype=np.float64).reshape(-1, 2)
         if not np.isnan(goals).all():
             raise ValueError("hapf-aco has no cloud server: goals_km must be all NaN")
-        cand, p, force = self.probabilities(knowledge, chain)
-        pick = select(p, self._uniforms(chain, knowledge.step), self.scenario.aco.q0)  # (R8)
-        # the pick first; should C_c take it, the likeliest move left
-        preference = 2.0 - p
-        preference[np.arange(pick.shape[0]), pick] = 0.0
+        cand, tier, weight, _, magnitude = self._weights(knowledge, chain)
+        p = np.empty(weight.shape)
+        preference = np.empty(weight.shape)
+        _aco.acs_choose(  # (R7), (R8)
+            weight,
+            tier,
+            self._uniforms(chain, knowledge.step),
+            self.scenario.aco.q0,
+            INFEASIBLE,
+            p,
+            preference,
+        )
         return iapf.Ranking(
             candidates=cand,
             preference=preference,
-            field_magnitude=np.linalg.norm(force, axis=-1),
+            field_magnitude=magnitude,
             mode=np.full(chain.shape[0], int(iapf.Mode.FIELD), dtype=np.int64),
         )

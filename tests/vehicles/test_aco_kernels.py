@@ -15,11 +15,21 @@ from scenarios import load_scenario
 from scenarios.grid import disc_offsets
 from scenarios.model import Area
 from vehicles import _aco
-from vehicles.aco import disc_mass, tpm_attraction
+from vehicles.aco import (
+    best_tier,
+    disc_mass,
+    heuristic,
+    power_code,
+    select,
+    tpm_attraction,
+    transition_probabilities,
+)
 from vehicles.aco_maps import disc_looks, pheromone_update, tpm_predict, tpm_update
+from vehicles.airframe import INFEASIBLE, UNIT_DIRECTIONS
 
 Floats = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
+Bools = npt.NDArray[np.bool_]
 SCENARIO = load_scenario("paper")
 AREA = SCENARIO.area
 AC = SCENARIO.aco
@@ -95,6 +105,65 @@ def mass_oracle(grid: Floats, cells: Ints, offsets: Ints) -> Floats:
     return out
 
 
+def best_tier_oracle(tier: Ints) -> Bools:
+    lowest = tier.min(axis=1, keepdims=True)
+    best: Bools = (tier == lowest) & (tier < INFEASIBLE)
+    return best
+
+
+def heuristic_oracle(mass: Floats, move_unit: Floats, force: Floats, epsilon: float) -> Floats:
+    mag = np.linalg.norm(force, axis=-1, keepdims=True)
+    f_hat = force / np.where(mag > 0.0, mag, 1.0)
+    cos = np.clip(np.einsum("uck,uk->uc", move_unit, f_hat), -1.0, 1.0)
+    eta: Floats = (epsilon + mass) * (epsilon + 0.5 * (1.0 + cos))
+    return eta
+
+
+def probabilities_oracle(
+    tau: Floats, eta: Floats, feasible: Bools, alpha: float, beta: float
+) -> Floats:
+    weight = np.where(feasible, tau**alpha * eta**beta, 0.0)
+    total = weight.sum(axis=1, keepdims=True)
+    uniform = feasible / np.maximum(feasible.sum(axis=1, keepdims=True), 1)
+    out: Floats = np.where(total > 0.0, weight / np.where(total > 0.0, total, 1.0), uniform)
+    return out
+
+
+def select_oracle(p: Floats, draws: Floats, q0: float) -> Ints:
+    exploit = np.argmax(p, axis=1)
+    cdf = np.cumsum(p, axis=1)
+    roulette = (cdf <= draws[:, 1:2]).sum(axis=1)
+    last = p.shape[1] - 1 - np.argmax(p[:, ::-1] > 0.0, axis=1)
+    roulette = np.minimum(roulette, last)
+    chosen: Ints = np.where(draws[:, 0] < q0, exploit, roulette).astype(np.int64)
+    return chosen
+
+
+def rank_oracle(
+    tpm: Floats,
+    pheromone: Floats,
+    cells: Ints,
+    headings: Ints,
+    tier: Ints,
+    force: Floats,
+    draws: Floats,
+    alpha: float,
+    beta: float,
+) -> tuple[Floats, Floats, Floats]:
+    """`AcoPlanner.rank` of release 0.2 from the candidates on: P, preference, |F|."""
+    cx = np.clip(cells[..., 0], 0, AREA.cells_x - 1)
+    cy = np.clip(cells[..., 1], 0, AREA.cells_y - 1)
+    disc = disc_offsets(AREA, SCENARIO.sensor_radius_km)
+    eta = heuristic_oracle(
+        mass_oracle(tpm, cells, disc), UNIT_DIRECTIONS[headings], force, AC.epsilon
+    )
+    p = probabilities_oracle(pheromone[cx, cy], eta, best_tier_oracle(tier), alpha, beta)
+    pick = select_oracle(p, draws, AC.q0)
+    preference = 2.0 - p
+    preference[np.arange(pick.shape[0]), pick] = 0.0
+    return p, preference, np.linalg.norm(force, axis=-1)
+
+
 def a_tpm(rng: np.random.Generator) -> Floats:
     """A belief surface as the mission makes them: mostly small, some near 0, 1 or exactly so."""
     tpm = rng.random((AREA.cells_x, AREA.cells_y)) ** 3
@@ -166,3 +235,131 @@ def test_the_pairwise_sum_is_ndarray_sum(n: int) -> None:
     rng = np.random.default_rng(n)
     x = rng.standard_normal(n) * 10.0 ** rng.integers(-6, 7, n)
     assert _aco.pairwise_sum(x) == x.sum()
+
+
+def some_candidates(rng: np.random.Generator, n: int) -> tuple[Ints, Ints, Ints]:
+    """Cells (n, 8, 2) partly outside the area, headings (n, 8) and tiers (n, 8) with ties,
+    rows of one tier and rows with none feasible."""
+    cells = some_cells(rng, 8 * n, margin=1).reshape(n, 8, 2)
+    headings = rng.integers(0, 8, (n, 8)).astype(np.int64)
+    tier = rng.choice(np.array([0, 1, 2, 3, 4, 5, INFEASIBLE]), (n, 8)).astype(np.int64)
+    tier[0] = 2
+    tier[1] = INFEASIBLE
+    return cells, headings, tier
+
+
+def some_forces(rng: np.random.Generator, n: int) -> Floats:
+    """Forces (n, 2) over many magnitudes, some zero, some along an axis or a diagonal."""
+    force = rng.standard_normal((n, 2)) * 10.0 ** rng.integers(-8, 4, (n, 1))
+    force[0] = 0.0
+    force[1] = [3.0, 0.0]
+    force[2] = [-2.5, 2.5]
+    force[3] = [0.0, -1e-300]
+    return force
+
+
+def some_probabilities(rng: np.random.Generator, n: int) -> Floats:
+    """Rows of P as `transition_probabilities` makes them, with ties, zeros and an all-zero row."""
+    weight = rng.random((n, 8)) * (rng.random((n, 8)) < 0.7)
+    weight[:, 3] = np.where(rng.random(n) < 0.3, weight[:, 0], weight[:, 3])  # ties
+    weight[0] = 0.0
+    weight[1] = [0.25, 0.25, 0.25, 0.25, 0.0, 0.0, 0.0, 0.0]
+    weight[2] = 1.0 / 3.0
+    p: Floats = weight / np.maximum(weight.sum(axis=1, keepdims=True), 1e-300)
+    return p
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_transition_rule_is_numpys_bits(seed: int) -> None:
+    rng = np.random.default_rng(200 + seed)
+    n = 64
+    _, headings, tier = some_candidates(rng, n)
+    assert np.array_equal(best_tier(tier), best_tier_oracle(tier))
+    mass = rng.random((n, 8)) * 10.0 ** rng.integers(-3, 2, (n, 8))
+    move_unit = UNIT_DIRECTIONS[headings]
+    force = some_forces(rng, n)
+    got = heuristic(mass, move_unit, force, AC.epsilon)
+    assert np.array_equal(got, heuristic_oracle(mass, move_unit, force, AC.epsilon))
+    odd = rng.standard_normal((n, 8, 2)) * 3.0  # not unit: cos beyond [-1, 1], clipped
+    assert np.array_equal(
+        heuristic(mass, odd, force, AC.epsilon), heuristic_oracle(mass, odd, force, AC.epsilon)
+    )
+    tau = 0.05 + rng.random((n, 8))
+    eta = mass + AC.epsilon
+    feasible = best_tier_oracle(tier)
+    for alpha, beta in ((1.0, 2.0), (0.5, 1.0), (1.5, 0.5), (2.0, 3.0), (1, 2)):
+        got = transition_probabilities(tau, eta, feasible, alpha, beta)
+        assert np.array_equal(got, probabilities_oracle(tau, eta, feasible, alpha, beta))
+    tiny = np.full((n, 8), 1e-200)  # every weight underflows: uniform over the feasible
+    assert np.array_equal(
+        transition_probabilities(tiny, eta, feasible, 2.0, 2.0),
+        probabilities_oracle(tiny, eta, feasible, 2.0, 2.0),
+    )
+    p = some_probabilities(rng, n)
+    draws = rng.random((n, 2))
+    draws[:4, 1] = [0.0, 0.25, 0.5, 0.9999999999999999]  # on a cumulative sum's edges
+    for q0 in (0.0, AC.q0, 1.0):
+        assert np.array_equal(select(p, draws, q0), select_oracle(p, draws, q0))
+    nan = p.copy()
+    nan[5, 3] = np.nan
+    nan[6, 0] = np.nan
+    assert np.array_equal(select(nan, draws, AC.q0), select_oracle(nan, draws, AC.q0))
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("exponents", [(1.0, 2.0), (0.5, 1.0), (2.0, 0.5), (1.5, 2.0), (1, 2)])
+def test_the_ranking_of_the_planner_is_numpys_bits(
+    seed: int, exponents: tuple[float, float]
+) -> None:
+    """`candidate_weights` + `acs_choose` (one call each per decision) against the numpy form."""
+    rng = np.random.default_rng(300 + seed)
+    n = 40
+    tpm = a_tpm(rng)
+    pheromone = 0.05 + rng.random(tpm.shape)
+    cells, headings, tier = some_candidates(rng, n)
+    force = some_forces(rng, n)
+    draws = rng.random((n, 2))
+    alpha, beta = exponents
+    tau = np.empty((n, 8))
+    eta = np.empty((n, 8))
+    weight = np.empty((n, 8))
+    magnitude = np.empty(n)
+    codes = power_code(alpha), power_code(beta)
+    fast = _aco.candidate_weights(
+        tpm,
+        pheromone,
+        cells,
+        headings,
+        UNIT_DIRECTIONS,
+        disc_offsets(AREA, SCENARIO.sensor_radius_km),
+        force,
+        AC.epsilon,
+        *codes,
+        tau,
+        eta,
+        weight,
+        magnitude,
+    )
+    assert fast == (min(codes) > 0)
+    if not fast:
+        weight = np.ascontiguousarray(tau**alpha * eta**beta)
+    p = np.empty((n, 8))
+    preference = np.empty((n, 8))
+    _aco.acs_choose(weight, tier, draws, AC.q0, INFEASIBLE, p, preference)
+    want_p, want_preference, want_magnitude = rank_oracle(
+        tpm, pheromone, cells, headings, tier, force, draws, alpha, beta
+    )
+    assert np.array_equal(p, want_p)
+    assert np.array_equal(preference, want_preference)
+    assert np.array_equal(magnitude, want_magnitude)
+
+
+@pytest.mark.parametrize("exponent", [1.0, 2.0, 0.5])
+def test_numpys_fast_powers_are_the_kernels(exponent: float) -> None:
+    """`power_code`'s premise: numpy's `array ** e` for these e is exactly x, x * x, sqrt x."""
+    rng = np.random.default_rng(7)
+    x = rng.random(1000) * 10.0 ** rng.integers(-150, 150, 1000)
+    want = {1.0: x, 2.0: x * x, 0.5: np.sqrt(x)}[exponent]
+    assert power_code(exponent) > 0
+    assert np.array_equal(x**exponent, want)
+    assert power_code(1.5) == power_code(2) == 0
