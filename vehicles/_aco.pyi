@@ -69,3 +69,28 @@ def acs_choose(
     p_out: _F,
     preference_out: _F,
 ) -> None: ...
+def count_sensed_looks(
+    cells: _I,
+    detected: npt.NDArray[np.uint8],
+    disc: _I,
+    detection_looks: _I,
+    empty_looks: _I,
+) -> int: ...
+def snapshot_maps(
+    tpm: _F,
+    times: int,
+    diffusion: float,
+    detection_looks: _I,
+    empty_looks: _I,
+    detect_pow: _F,
+    miss_pow: _F,
+    false_pow: _F,
+    reject_pow: _F,
+    tau: _F,
+    skipped_factor: float,
+    relax_skipped: bool,
+    tau0: float,
+    rho: float,
+    xi: float,
+    tau_min: float,
+) -> None: ...

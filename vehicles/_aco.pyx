@@ -17,31 +17,78 @@ from libc.stdlib cimport free, malloc
 
 
 cdef void _box3(const double[:, ::1] g, double* rows, double* out) noexcept nogil:
-    """`vehicles.aco_maps._box3` of g into out (rows: scratch), both nx * ny."""
+    """`vehicles.aco_maps._box3` of g into out (rows: scratch), both nx * ny.
+
+    The cell, plus the one before, plus the one after, along x and then along
+    y; the interior runs without a test so that the compiler can vectorise it
+    (the same additions in the same order).
+    """
     cdef Py_ssize_t nx = g.shape[0], ny = g.shape[1], i, j
-    cdef double v
+    cdef const double* gi
+    cdef const double* gp
+    cdef const double* gn
+    cdef double* ri
     for i in range(nx):
-        for j in range(ny):
-            v = g[i, j]
-            if i > 0:
-                v = v + g[i - 1, j]
-            if i < nx - 1:
-                v = v + g[i + 1, j]
-            rows[i * ny + j] = v
+        gi = &g[i, 0]
+        ri = rows + i * ny
+        if 0 < i < nx - 1:
+            gp = &g[i - 1, 0]
+            gn = &g[i + 1, 0]
+            for j in range(ny):
+                ri[j] = (gi[j] + gp[j]) + gn[j]
+        else:
+            for j in range(ny):
+                ri[j] = gi[j]
+                if i > 0:
+                    ri[j] = ri[j] + g[i - 1, j]
+                if i < nx - 1:
+                    ri[j] = ri[j] + g[i + 1, j]
     for i in range(nx):
-        for j in range(ny):
-            v = rows[i * ny + j]
-            if j > 0:
-                v = v + rows[i * ny + j - 1]
-            if j < ny - 1:
-                v = v + rows[i * ny + j + 1]
-            out[i * ny + j] = v
+        ri = rows + i * ny
+        if ny == 1:
+            out[i * ny] = ri[0]
+            continue
+        out[i * ny] = ri[0] + ri[1]
+        for j in range(1, ny - 1):
+            out[i * ny + j] = (ri[j] + ri[j - 1]) + ri[j + 1]
+        out[i * ny + ny - 1] = ri[ny - 1] + ri[ny - 2]
+
+
+cdef inline double _kept(
+    Py_ssize_t i, Py_ssize_t j, Py_ssize_t nx, Py_ssize_t ny, double diffusion, double share
+) noexcept nogil:
+    """(R2) the share a cell keeps: 1 - d plus d / 8 per cell of its 3 x 3 block outside
+    the grid (`_outside_neighbours`)."""
+    cdef double outside = 9.0 - <double>((1 + (i > 0) + (i < nx - 1)) * (1 + (j > 0) + (j < ny - 1)))
+    return (1.0 - diffusion) + share * outside
+
+
+cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows, double* box) noexcept nogil:
+    """(R2) `times` predict steps of the TPM in place (scratch rows, box: nx * ny each)."""
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, t
+    cdef double share = diffusion / 8.0, kept_inner = _kept(1, 1, 3, 3, diffusion, share)
+    cdef double* p
+    cdef double* b
+    for t in range(times):
+        _box3(tpm, rows, box)
+        for i in range(nx):
+            p = &tpm[i, 0]
+            b = box + i * ny
+            if 0 < i < nx - 1 and ny > 2:
+                p[0] = _kept(i, 0, nx, ny, diffusion, share) * p[0] + share * (b[0] - p[0])
+                for j in range(1, ny - 1):
+                    p[j] = kept_inner * p[j] + share * (b[j] - p[j])  # (R2)
+                j = ny - 1
+                p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b[j] - p[j])
+            else:
+                for j in range(ny):
+                    p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b[j] - p[j])
+    return 0
 
 
 def tpm_predict(double[:, ::1] tpm, long times, double diffusion):
     """(R2) `times` predict steps of the TPM in place (`vehicles.aco_maps.tpm_predict`)."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, t
-    cdef double share = diffusion / 8.0, kept, outside
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1]
     if times <= 0 or nx == 0 or ny == 0:
         return
     cdef double* rows = <double*>malloc(nx * ny * sizeof(double))
@@ -51,18 +98,22 @@ def tpm_predict(double[:, ::1] tpm, long times, double diffusion):
         free(box)
         raise MemoryError("tpm_predict")
     with nogil:
-        for t in range(times):
-            _box3(tpm, rows, box)
-            for i in range(nx):
-                for j in range(ny):
-                    # 9 minus the cells of the 3 x 3 block inside the grid (_outside_neighbours)
-                    outside = 9.0 - <double>(
-                        (1 + (i > 0) + (i < nx - 1)) * (1 + (j > 0) + (j < ny - 1))
-                    )
-                    kept = (1.0 - diffusion) + share * outside
-                    tpm[i, j] = kept * tpm[i, j] + share * (box[i * ny + j] - tpm[i, j])  # (R2)
+        _predict(tpm, times, diffusion, rows, box)
     free(rows)
     free(box)
+
+
+cdef inline void _count(
+    long cx, long cy, const long[:, ::1] disc, long[:, ::1] looks
+) noexcept nogil:
+    """Add one to every cell of `looks` in the disc around (cx, cy) (outside dropped)."""
+    cdef Py_ssize_t nx = looks.shape[0], ny = looks.shape[1], k
+    cdef long x, y
+    for k in range(disc.shape[0]):
+        x = cx + disc[k, 0]
+        y = cy + disc[k, 1]
+        if 0 <= x < nx and 0 <= y < ny:
+            looks[x, y] += 1
 
 
 def count_looks(
@@ -70,14 +121,60 @@ def count_looks(
 ):
     """Add to `looks` (cells_x, cells_y) one per disc `disc` around each of `cells` (D, 2)
     covering a cell (`vehicles.aco_maps.disc_looks`; parts outside the area dropped)."""
-    cdef Py_ssize_t nx = looks.shape[0], ny = looks.shape[1], d, k, x, y
+    cdef Py_ssize_t d
     with nogil:
         for d in range(cells.shape[0]):
-            for k in range(disc.shape[0]):
-                x = cells[d, 0] + disc[k, 0]
-                y = cells[d, 1] + disc[k, 1]
-                if 0 <= x < nx and 0 <= y < ny:
-                    looks[x, y] += 1
+            _count(cells[d, 0], cells[d, 1], disc, looks)
+
+
+def count_sensed_looks(
+    const long[:, ::1] cells,
+    const unsigned char[::1] detected,
+    const long[:, ::1] disc,
+    long[:, ::1] detection_looks,
+    long[:, ::1] empty_looks,
+):
+    """Zero both grids, then count the discs around `cells` (S, 2): a `detected` one into
+    `detection_looks`, the others into `empty_looks` (`disc_looks` of each part).
+
+    Returns 1 + the largest count in either grid: the length of the power
+    tables of (R3) (`vehicles.aco_maps.tpm_update`).
+    """
+    cdef Py_ssize_t nx = empty_looks.shape[0], ny = empty_looks.shape[1], d, i, j
+    cdef long top = 0
+    with nogil:
+        for i in range(nx):
+            for j in range(ny):
+                detection_looks[i, j] = 0
+                empty_looks[i, j] = 0
+        for d in range(cells.shape[0]):
+            _count(cells[d, 0], cells[d, 1], disc,
+                   detection_looks if detected[d] else empty_looks)
+        for i in range(nx):
+            for j in range(ny):
+                if detection_looks[i, j] > top:
+                    top = detection_looks[i, j]
+                if empty_looks[i, j] > top:
+                    top = empty_looks[i, j]
+    return top + 1
+
+
+cdef inline double _look(
+    double p, long n_d, long n_e, const double* detect_pow, const double* miss_pow,
+    const double* false_pow, const double* reject_pow,
+) noexcept nogil:
+    """(R3) one cell after n_d detections and n_e empty looks (unchanged without a look)."""
+    cdef double num, den, v
+    if n_d <= 0 and n_e <= 0:
+        return p
+    num = (detect_pow[n_d] * miss_pow[n_e]) * p  # (R3)
+    den = num + (false_pow[n_d] * reject_pow[n_e]) * (1.0 - p)
+    v = num / den if den > 0.0 else p
+    if v < 0.0:
+        v = 0.0
+    elif v > 1.0:
+        v = 1.0
+    return v
 
 
 def tpm_update(
@@ -95,24 +192,26 @@ def tpm_update(
     that function builds them, long enough for every count.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j
-    cdef long n_d, n_e
-    cdef double p, num, den, v
     with nogil:
         for i in range(nx):
             for j in range(ny):
-                n_d = detection_looks[i, j]
-                n_e = empty_looks[i, j]
-                if n_d <= 0 and n_e <= 0:
-                    continue
-                p = tpm[i, j]
-                num = (detect_pow[n_d] * miss_pow[n_e]) * p  # (R3)
-                den = num + (false_pow[n_d] * reject_pow[n_e]) * (1.0 - p)
-                v = num / den if den > 0.0 else p
-                if v < 0.0:
-                    v = 0.0
-                elif v > 1.0:
-                    v = 1.0
-                tpm[i, j] = v
+                tpm[i, j] = _look(tpm[i, j], detection_looks[i, j], empty_looks[i, j],
+                                  &detect_pow[0], &miss_pow[0], &false_pow[0], &reject_pow[0])
+
+
+cdef inline double _pheromone(
+    double t, bint searched, double skipped_factor, bint relax_skipped, double tau0,
+    double rho, double xi, double tau_min,
+) noexcept nogil:
+    """(R4) one cell: the skipped iterations' relaxation, one iteration, the reduction."""
+    cdef double relaxed, reduced
+    if relax_skipped:
+        t = tau0 + skipped_factor * (t - tau0)
+    relaxed = (1.0 - rho) * t + rho * tau0  # (R4) over the whole area
+    if searched:
+        reduced = (1.0 - xi) * relaxed
+        relaxed = reduced if not reduced < tau_min else tau_min  # np.maximum
+    return relaxed
 
 
 def pheromone_update(
@@ -129,18 +228,60 @@ def pheromone_update(
     tau_0 + f (tau - tau_0) for the iterations without a snapshot (f = (1 - rho)^skipped),
     then one iteration, the `searched` cells reduced."""
     cdef Py_ssize_t nx = tau.shape[0], ny = tau.shape[1], i, j
-    cdef double t, relaxed, reduced
     with nogil:
         for i in range(nx):
             for j in range(ny):
-                t = tau[i, j]
-                if relax_skipped:
-                    t = tau0 + skipped_factor * (t - tau0)
-                relaxed = (1.0 - rho) * t + rho * tau0  # (R4) over the whole area
-                if searched[i, j]:
-                    reduced = (1.0 - xi) * relaxed
-                    relaxed = reduced if not reduced < tau_min else tau_min  # np.maximum
-                tau[i, j] = relaxed
+                tau[i, j] = _pheromone(tau[i, j], searched[i, j] != 0, skipped_factor,
+                                       relax_skipped, tau0, rho, xi, tau_min)
+
+
+def snapshot_maps(
+    double[:, ::1] tpm,
+    long times,
+    double diffusion,
+    const long[:, ::1] detection_looks,
+    const long[:, ::1] empty_looks,
+    const double[::1] detect_pow,
+    const double[::1] miss_pow,
+    const double[::1] false_pow,
+    const double[::1] reject_pow,
+    double[:, ::1] tau,
+    double skipped_factor,
+    bint relax_skipped,
+    double tau0,
+    double rho,
+    double xi,
+    double tau_min,
+):
+    """Both maps of `AcoPlanner.after_sensing` in place, in one call: `times` (R2) predict
+    steps, the (R3) looks (`tpm_update`), the (R4) pheromone iteration (`pheromone_update`)
+    with the cells of any look as the searched ones."""
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j
+    cdef double* rows = NULL
+    cdef double* box = NULL
+    if times > 0 and nx > 0 and ny > 0:
+        rows = <double*>malloc(nx * ny * sizeof(double))
+        box = <double*>malloc(nx * ny * sizeof(double))
+        if rows == NULL or box == NULL:
+            free(rows)
+            free(box)
+            raise MemoryError("snapshot_maps")
+    with nogil:
+        if rows != NULL:
+            _predict(tpm, times, diffusion, rows, box)  # (R2)
+        for i in range(nx):
+            for j in range(ny):
+                if detection_looks[i, j] > 0 or empty_looks[i, j] > 0:
+                    tpm[i, j] = _look(tpm[i, j], detection_looks[i, j], empty_looks[i, j],
+                                      &detect_pow[0], &miss_pow[0], &false_pow[0],
+                                      &reject_pow[0])  # (R3)
+                    tau[i, j] = _pheromone(tau[i, j], True, skipped_factor, relax_skipped,
+                                           tau0, rho, xi, tau_min)  # (R4)
+                else:
+                    tau[i, j] = _pheromone(tau[i, j], False, skipped_factor, relax_skipped,
+                                           tau0, rho, xi, tau_min)  # (R4)
+    free(rows)
+    free(box)
 
 
 cdef double _pairwise_sum(const double* a, Py_ssize_t n) noexcept nogil:

@@ -35,6 +35,7 @@ from vehicles import _aco, _kernels, iapf
 from vehicles.aco_maps import (
     disc_looks,
     initial_tpm,
+    look_powers,
     pheromone_update,
     tpm_predict,
     tpm_update,
@@ -235,6 +236,8 @@ class AcoPlanner:
         self._draws = np.zeros((scenario.uavs.count, 0, DRAWS_PER_DECISION))
         self._streams = [rng(seed, Stream.ACO, u) for u in range(scenario.uavs.count)]
         self._params = iapf.kernel_params(scenario)
+        self._detection_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
+        self._empty_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
         self._alpha_code = power_code(scenario.aco.alpha)
         self._beta_code = power_code(scenario.aco.beta)
 
@@ -259,33 +262,48 @@ class AcoPlanner:
             raise ValueError(f"after_sensing at snapshot {step} after snapshot {self.step}")
         ac = self.scenario.aco
         area = self.scenario.area
-        radius = self.scenario.sensor_radius_km
         if self.tpm is None:
             prior_km = np.array([p.position_km for p in knowledge.priors], dtype=np.float64)
             prior_cells = km_to_cell(area, prior_km.reshape(-1, 2))
-            self.tpm = initial_tpm(area, prior_cells, radius, ac.prior_mass, ac.background)  # (R1)
+            self.tpm = initial_tpm(  # (R1)
+                area, prior_cells, self.scenario.sensor_radius_km, ac.prior_mass, ac.background
+            )
         # the map of iteration 0 is the prior
-        tpm = tpm_predict(self.tpm, ac.diffusion, times=step - max(self.step, 0))  # (R2)
+        times = step - max(self.step, 0)
+        tpm = self.tpm.copy()
         sensed = np.asarray(sensed_uavs, dtype=np.int64).reshape(-1)
-        cells = knowledge.cells[sensed]
+        cells = np.ascontiguousarray(knowledge.cells[sensed])
         detected = np.zeros(sensed.shape[0], dtype=bool)
         n_new = sum(1 for s in knowledge.found_step.values() if s == step)
-        if n_new and sensed.size:
+        if n_new and sensed.size:  # the detectors by the predicted map
+            _aco.tpm_predict(tpm, times, ac.diffusion)  # (R2)
+            times = 0
             mass = disc_mass(tpm, cells, self._disc)
             detected[np.argsort(-mass, kind="stable")[:n_new]] = True
-        det = disc_looks(area, cells[detected], radius)
-        empty = disc_looks(area, cells[~detected], radius)
-        self.tpm = tpm_update(tpm, det, empty, ac.p_detect, ac.p_false)  # (R3)
-        # iterations without a snapshot only relax: tau_0 + (1 - rho)^n (tau - tau_0)
-        self.pheromone = pheromone_update(  # (R4)
-            self.pheromone,
-            (det + empty) > 0,
+        top = _aco.count_sensed_looks(
+            cells, detected.view(np.uint8), self._disc, self._detection_looks, self._empty_looks
+        )
+        pheromone = self.pheromone.copy()
+        skipped = step - self.step - 1
+        # (R2) predict, (R3) looks, (R4) pheromone; iterations without a snapshot only
+        # relax the pheromone: tau_0 + (1 - rho)^n (tau - tau_0)
+        _aco.snapshot_maps(
+            tpm,
+            times,
+            ac.diffusion,
+            self._detection_looks,
+            self._empty_looks,
+            *look_powers(ac.p_detect, ac.p_false, top),
+            pheromone,
+            (1.0 - ac.rho) ** skipped,
+            True,
             ac.tau0,
             ac.rho,
             ac.xi,
             ac.tau_min,
-            skipped=step - self.step - 1,
         )
+        self.tpm = tpm
+        self.pheromone = pheromone
         self.step = step
 
     # -- per decision ------------------------------------------------------

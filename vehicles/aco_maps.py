@@ -23,6 +23,8 @@ belief surface. Its total mass behaves as follows:
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import numpy.typing as npt
 
@@ -110,14 +112,27 @@ def tpm_update(
     out = np.array(tpm, dtype=np.float64, order="C", copy=True)
     det = np.ascontiguousarray(detection_looks, dtype=np.int64)
     empty = np.ascontiguousarray(empty_looks, dtype=np.int64)
-    # small integer powers by table lookup: much cheaper than a float power per cell
     top = int(max(det.max(initial=0), empty.max(initial=0))) + 1
+    # (R3): L1 = P_D^n_d (1 - P_D)^n_e, L0 = P_F^n_d (1 - P_F)^n_e
+    _aco.tpm_update(out, det, empty, *look_powers(p_detect, p_false, top))
+    return out
+
+
+@lru_cache(maxsize=64)
+def look_powers(
+    p_detect: float, p_false: float, top: int
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The powers 0 .. top - 1 of P_D, 1 - P_D, P_F and 1 - P_F (read-only; cached).
+
+    (R3) raises them to the look counts of a cell: small integer powers by
+    table lookup are much cheaper than a float power per cell.
+    """
     powers = np.arange(top)
     bases = (p_detect, 1.0 - p_detect, p_false, 1.0 - p_false)
     detect, miss, false, reject = (np.asarray(b**powers, dtype=np.float64) for b in bases)
-    # (R3): L1 = P_D^n_d (1 - P_D)^n_e, L0 = P_F^n_d (1 - P_F)^n_e
-    _aco.tpm_update(out, det, empty, detect, miss, false, reject)
-    return out
+    for table in (detect, miss, false, reject):
+        table.flags.writeable = False
+    return detect, miss, false, reject
 
 
 def pheromone_update(

@@ -24,7 +24,13 @@ from vehicles.aco import (
     tpm_attraction,
     transition_probabilities,
 )
-from vehicles.aco_maps import disc_looks, pheromone_update, tpm_predict, tpm_update
+from vehicles.aco_maps import (
+    disc_looks,
+    look_powers,
+    pheromone_update,
+    tpm_predict,
+    tpm_update,
+)
 from vehicles.airframe import INFEASIBLE, UNIT_DIRECTIONS
 
 Floats = npt.NDArray[np.float64]
@@ -363,3 +369,54 @@ def test_numpys_fast_powers_are_the_kernels(exponent: float) -> None:
     assert power_code(exponent) > 0
     assert np.array_equal(x**exponent, want)
     assert power_code(1.5) == power_code(2) == 0
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("times", [0, 1, 3])
+def test_a_snapshot_of_both_maps_in_one_call_is_numpys_bits(seed: int, times: int) -> None:
+    """`count_sensed_looks` + `snapshot_maps` (`AcoPlanner.after_sensing`) against the oracles."""
+    rng = np.random.default_rng(400 + seed)
+    tpm = a_tpm(rng)
+    pheromone = 0.05 + rng.random(tpm.shape)
+    cells = some_cells(rng, 12, margin=3)
+    detected = rng.random(12) < 0.25
+    det = np.full(tpm.shape, 7, dtype=np.int64)  # stale counts: the kernel zeroes them first
+    empty = np.full(tpm.shape, 7, dtype=np.int64)
+    disc = disc_offsets(AREA, SCENARIO.sensor_radius_km)
+    top = _aco.count_sensed_looks(cells, detected.view(np.uint8), disc, det, empty)
+    want_det = looks_oracle(AREA, cells[detected], SCENARIO.sensor_radius_km)
+    want_empty = looks_oracle(AREA, cells[~detected], SCENARIO.sensor_radius_km)
+    assert np.array_equal(det, want_det)
+    assert np.array_equal(empty, want_empty)
+    assert top == max(want_det.max(), want_empty.max()) + 1
+    want = tpm
+    for _ in range(times):
+        want = predict_oracle(want, AC.diffusion)
+    want = update_oracle(want, want_det, want_empty, AC.p_detect, AC.p_false)
+    skipped = int(rng.integers(0, 4))
+    want_tau = pheromone_oracle(pheromone, (want_det + want_empty) > 0, skipped)
+    got, tau = tpm.copy(), pheromone.copy()
+    _aco.snapshot_maps(
+        got,
+        times,
+        AC.diffusion,
+        det,
+        empty,
+        *look_powers(AC.p_detect, AC.p_false, top),
+        tau,
+        (1.0 - AC.rho) ** skipped,
+        True,
+        AC.tau0,
+        AC.rho,
+        AC.xi,
+        AC.tau_min,
+    )
+    assert np.array_equal(got, want)
+    assert np.array_equal(tau, want_tau)
+
+
+def test_the_power_tables_are_shared_read_only() -> None:
+    tables = look_powers(AC.p_detect, AC.p_false, 4)
+    assert tables is look_powers(AC.p_detect, AC.p_false, 4)
+    assert all(not t.flags.writeable for t in tables)
+    assert np.array_equal(tables[1], (1.0 - AC.p_detect) ** np.arange(4))
