@@ -317,6 +317,16 @@ def pairwise_sum(const double[::1] a):
     return _pairwise_sum(&a[0] if a.shape[0] > 0 else NULL, a.shape[0])
 
 
+def cell_distances(double cell_km_x, double cell_km_y, double[:, ::1] out):
+    """out[a, b] = hypot(a cell_km_x, b cell_km_y): the centre distance of cells a apart along
+    x and b along y, the table `tpm_attraction` reads instead of calling hypot per pair."""
+    cdef Py_ssize_t a, b
+    with nogil:
+        for a in range(out.shape[0]):
+            for b in range(out.shape[1]):
+                out[a, b] = hypot(<double>a * cell_km_x, <double>b * cell_km_y)
+
+
 def tpm_attraction(
     const double[:, ::1] tpm,
     const unsigned char[:, ::1] blocked,
@@ -326,16 +336,21 @@ def tpm_attraction(
     double range_km,
     double cell_km_x,
     double cell_km_y,
+    const double[:, ::1] distances_km,
     double[:, ::1] out,
 ):
     """(R5) TPM attraction (U, 2) at `cells` into `out` (`vehicles.aco.tpm_attraction`).
 
     The sources are the cells above `threshold` outside the known threats, in
     ascending (ix, iy) order; each UAV's two sums run over all of them (an
-    inactive source adds its signed zero) in numpy's pairwise order.
+    inactive source adds its signed zero) in numpy's pairwise order. The
+    distance of a source d cells away is `distances_km[|dx|, |dy|]`
+    (`cell_distances`: hypot ignores the signs), or hypot beyond the table.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], n = cells.shape[0]
+    cdef Py_ssize_t tx = distances_km.shape[0], ty = distances_km.shape[1]
     cdef Py_ssize_t i, j, s, m = 0, u
+    cdef long di, dj
     cdef double dx, dy, d, w, reach = range_km + 1e-9
     for i in range(nx):
         for j in range(ny):
@@ -343,10 +358,11 @@ def tpm_attraction(
                 m += 1
     cdef long* sx = <long*>malloc((m if m > 0 else 1) * sizeof(long))
     cdef long* sy = <long*>malloc((m if m > 0 else 1) * sizeof(long))
+    cdef double* sp = <double*>malloc((m if m > 0 else 1) * sizeof(double))
     cdef double* px = <double*>malloc((m if m > 0 else 1) * sizeof(double))
     cdef double* py = <double*>malloc((m if m > 0 else 1) * sizeof(double))
-    if sx == NULL or sy == NULL or px == NULL or py == NULL:
-        free(sx); free(sy); free(px); free(py)
+    if sx == NULL or sy == NULL or sp == NULL or px == NULL or py == NULL:
+        free(sx); free(sy); free(sp); free(px); free(py)
         raise MemoryError("tpm_attraction")
     with nogil:
         s = 0
@@ -355,21 +371,31 @@ def tpm_attraction(
                 if tpm[i, j] > threshold and not blocked[i, j]:
                     sx[s] = i
                     sy[s] = j
+                    sp[s] = tpm[i, j]
                     s += 1
         for u in range(n):
             for s in range(m):
-                dx = <double>(sx[s] - cells[u, 0]) * cell_km_x
-                dy = <double>(sy[s] - cells[u, 1]) * cell_km_y
-                d = hypot(dx, dy)
+                di = sx[s] - cells[u, 0]
+                dj = sy[s] - cells[u, 1]
+                dx = <double>di * cell_km_x
+                dy = <double>dj * cell_km_y
+                if di < 0:
+                    di = -di
+                if dj < 0:
+                    dj = -dj
+                if di < tx and dj < ty:
+                    d = distances_km[di, dj]
+                else:
+                    d = hypot(dx, dy)
                 if d > 0.0 and d <= reach:
-                    w = k_att * tpm[sx[s], sy[s]] / d  # (R5)
+                    w = k_att * sp[s] / d  # (R5)
                 else:
                     w = 0.0
                 px[s] = w * dx
                 py[s] = w * dy
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
-    free(sx); free(sy); free(px); free(py)
+    free(sx); free(sy); free(sp); free(px); free(py)
 
 
 def disc_mass(

@@ -25,6 +25,8 @@ The planner reads only `knowledge`, never the truth.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import numpy.typing as npt
 
@@ -54,6 +56,7 @@ __all__ = [
     "DRAWS_PER_DECISION",
     "AcoPlanner",
     "best_tier",
+    "cell_distances_km",
     "disc_looks",
     "disc_mass",
     "heuristic",
@@ -191,8 +194,18 @@ def tpm_attraction(
         range_km,
         area.cell_km_x,
         area.cell_km_y,
+        cell_distances_km(area.cells_x, area.cells_y, area.cell_km_x, area.cell_km_y),
         out,
     )
+    return out
+
+
+@lru_cache(maxsize=16)
+def cell_distances_km(cells_x: int, cells_y: int, cell_km_x: float, cell_km_y: float) -> FloatArray:
+    """(cells_x, cells_y) centre distance of two cells (a, b) cells apart (read-only; cached)."""
+    out = np.empty((cells_x, cells_y))
+    _aco.cell_distances(cell_km_x, cell_km_y, out)
+    out.flags.writeable = False
     return out
 
 

@@ -17,6 +17,7 @@ from scenarios.model import Area
 from vehicles import _aco
 from vehicles.aco import (
     best_tier,
+    cell_distances_km,
     disc_mass,
     heuristic,
     power_code,
@@ -87,15 +88,22 @@ def pheromone_oracle(pheromone: Floats, searched: npt.NDArray[np.bool_], skipped
     return out
 
 
-def attraction_oracle(tpm: Floats, blocked: npt.NDArray[np.bool_], cells: Ints) -> Floats:
-    src = np.flatnonzero((tpm > AC.attraction_threshold) & ~blocked)
+def attraction_oracle(
+    tpm: Floats,
+    blocked: npt.NDArray[np.bool_],
+    cells: Ints,
+    *,
+    threshold: float = AC.attraction_threshold,
+    range_km: float = AC.attraction_range_km,
+) -> Floats:
+    src = np.flatnonzero((tpm > threshold) & ~blocked)
     if src.size == 0:
         return np.zeros((cells.shape[0], 2))
     sx, sy = np.unravel_index(src, tpm.shape)
     dx_km = (sx[None, :] - cells[:, 0:1]) * AREA.cell_km_x
     dy_km = (sy[None, :] - cells[:, 1:2]) * AREA.cell_km_y
     d_km = np.hypot(dx_km, dy_km)
-    act = (d_km > 0.0) & (d_km <= AC.attraction_range_km + 1e-9)
+    act = (d_km > 0.0) & (d_km <= range_km + 1e-9)
     w = np.where(act, AC.k_att * tpm.ravel()[src][None, :] / np.where(act, d_km, 1.0), 0.0)
     return np.stack([(w * dx_km).sum(axis=1), (w * dy_km).sum(axis=1)], axis=-1)
 
@@ -223,6 +231,11 @@ def test_the_force_and_the_disc_masses_are_numpys_bits(seed: int) -> None:
             AC.attraction_range_km,
         ),
         attraction_oracle(tpm, blocked, cells),
+    )
+    outside = some_cells(rng, 10, margin=8)  # beyond the distance table: hypot itself
+    assert np.array_equal(
+        tpm_attraction(AREA, tpm, blocked, outside, AC.k_att, 0.5, 150.0),
+        attraction_oracle(tpm, blocked, outside, threshold=0.5, range_km=150.0),
     )
     disc = disc_offsets(AREA, SCENARIO.sensor_radius_km)
     candidates = some_cells(rng, 80, margin=1).reshape(10, 8, 2)  # one cell outside, too
@@ -420,3 +433,10 @@ def test_the_power_tables_are_shared_read_only() -> None:
     assert tables is look_powers(AC.p_detect, AC.p_false, 4)
     assert all(not t.flags.writeable for t in tables)
     assert np.array_equal(tables[1], (1.0 - AC.p_detect) ** np.arange(4))
+
+
+def test_the_distance_table_is_hypot() -> None:
+    table = cell_distances_km(AREA.cells_x, AREA.cells_y, 1.0, 0.7)
+    a, b = np.indices(table.shape)
+    assert np.array_equal(table, np.hypot(a * 1.0, b * 0.7))
+    assert not table.flags.writeable
