@@ -82,6 +82,8 @@ def snapshot_maps(
     tpm: _F,
     times: int,
     diffusion: float,
+    cells: _I,
+    disc: _I,
     detection_looks: _I,
     empty_looks: _I,
     detect_pow: _F,

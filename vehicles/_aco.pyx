@@ -16,11 +16,11 @@ from libc.math cimport hypot, isnan, sqrt
 from libc.stdlib cimport free, malloc
 
 
-cdef void _box3(const double[:, ::1] g, double* rows, double* out) noexcept nogil:
-    """`vehicles.aco_maps._box3` of g into out (rows: scratch), both nx * ny.
+cdef void _rows3(const double[:, ::1] g, double* rows) noexcept nogil:
+    """The x half of `vehicles.aco_maps._box3` of g into rows (nx * ny): the cell, plus the
+    one before, plus the one after, along x.
 
-    The cell, plus the one before, plus the one after, along x and then along
-    y; the interior runs without a test so that the compiler can vectorise it
+    The interior runs without a test so that the compiler can vectorise it
     (the same additions in the same order).
     """
     cdef Py_ssize_t nx = g.shape[0], ny = g.shape[1], i, j
@@ -43,15 +43,6 @@ cdef void _box3(const double[:, ::1] g, double* rows, double* out) noexcept nogi
                     ri[j] = ri[j] + g[i - 1, j]
                 if i < nx - 1:
                     ri[j] = ri[j] + g[i + 1, j]
-    for i in range(nx):
-        ri = rows + i * ny
-        if ny == 1:
-            out[i * ny] = ri[0]
-            continue
-        out[i * ny] = ri[0] + ri[1]
-        for j in range(1, ny - 1):
-            out[i * ny + j] = (ri[j] + ri[j - 1]) + ri[j + 1]
-        out[i * ny + ny - 1] = ri[ny - 1] + ri[ny - 2]
 
 
 cdef inline double _kept(
@@ -63,26 +54,45 @@ cdef inline double _kept(
     return (1.0 - diffusion) + share * outside
 
 
-cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows, double* box) noexcept nogil:
-    """(R2) `times` predict steps of the TPM in place (scratch rows, box: nx * ny each)."""
+cdef inline double _box_y(const double* r, Py_ssize_t j, Py_ssize_t ny) noexcept nogil:
+    """The y half of the 3 x 3 box sum at j of a row of x sums (the cell, before, after)."""
+    cdef double v = r[j]
+    if j > 0:
+        v = v + r[j - 1]
+    if j < ny - 1:
+        v = v + r[j + 1]
+    return v
+
+
+cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows) noexcept nogil:
+    """(R2) `times` predict steps of the TPM in place (scratch rows: nx * ny).
+
+    Per cell ((1 - d) + (d / 8) o) p + (d / 8) (B - p), B the 3 x 3 box sum
+    of the old map (x, then y); each row is written after the x sums of the
+    whole map are taken, so the box reads only old values.
+    """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, t
     cdef double share = diffusion / 8.0, kept_inner = _kept(1, 1, 3, 3, diffusion, share)
+    cdef double b
     cdef double* p
-    cdef double* b
+    cdef double* r
     for t in range(times):
-        _box3(tpm, rows, box)
+        _rows3(tpm, rows)
         for i in range(nx):
             p = &tpm[i, 0]
-            b = box + i * ny
+            r = rows + i * ny
             if 0 < i < nx - 1 and ny > 2:
-                p[0] = _kept(i, 0, nx, ny, diffusion, share) * p[0] + share * (b[0] - p[0])
+                b = _box_y(r, 0, ny)
+                p[0] = _kept(i, 0, nx, ny, diffusion, share) * p[0] + share * (b - p[0])
                 for j in range(1, ny - 1):
-                    p[j] = kept_inner * p[j] + share * (b[j] - p[j])  # (R2)
+                    p[j] = kept_inner * p[j] + share * (((r[j] + r[j - 1]) + r[j + 1]) - p[j])  # (R2)
                 j = ny - 1
-                p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b[j] - p[j])
+                b = _box_y(r, j, ny)
+                p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b - p[j])
             else:
                 for j in range(ny):
-                    p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b[j] - p[j])
+                    b = _box_y(r, j, ny)
+                    p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b - p[j])
     return 0
 
 
@@ -92,15 +102,11 @@ def tpm_predict(double[:, ::1] tpm, long times, double diffusion):
     if times <= 0 or nx == 0 or ny == 0:
         return
     cdef double* rows = <double*>malloc(nx * ny * sizeof(double))
-    cdef double* box = <double*>malloc(nx * ny * sizeof(double))
-    if rows == NULL or box == NULL:
-        free(rows)
-        free(box)
+    if rows == NULL:
         raise MemoryError("tpm_predict")
     with nogil:
-        _predict(tpm, times, diffusion, rows, box)
+        _predict(tpm, times, diffusion, rows)
     free(rows)
-    free(box)
 
 
 cdef inline void _count(
@@ -134,28 +140,29 @@ def count_sensed_looks(
     long[:, ::1] detection_looks,
     long[:, ::1] empty_looks,
 ):
-    """Zero both grids, then count the discs around `cells` (S, 2): a `detected` one into
-    `detection_looks`, the others into `empty_looks` (`disc_looks` of each part).
+    """Count the discs around `cells` (S, 2) into the all-zero grids: a `detected` one into
+    `detection_looks`, the others into `empty_looks` (`disc_looks` of each part);
+    `snapshot_maps` leaves them zero again.
 
     Returns 1 + the largest count in either grid: the length of the power
     tables of (R3) (`vehicles.aco_maps.tpm_update`).
     """
-    cdef Py_ssize_t nx = empty_looks.shape[0], ny = empty_looks.shape[1], d, i, j
-    cdef long top = 0
+    cdef Py_ssize_t nx = empty_looks.shape[0], ny = empty_looks.shape[1], d, k
+    cdef long top = 0, x, y, c
     with nogil:
-        for i in range(nx):
-            for j in range(ny):
-                detection_looks[i, j] = 0
-                empty_looks[i, j] = 0
         for d in range(cells.shape[0]):
-            _count(cells[d, 0], cells[d, 1], disc,
-                   detection_looks if detected[d] else empty_looks)
-        for i in range(nx):
-            for j in range(ny):
-                if detection_looks[i, j] > top:
-                    top = detection_looks[i, j]
-                if empty_looks[i, j] > top:
-                    top = empty_looks[i, j]
+            for k in range(disc.shape[0]):
+                x = cells[d, 0] + disc[k, 0]
+                y = cells[d, 1] + disc[k, 1]
+                if 0 <= x < nx and 0 <= y < ny:
+                    if detected[d]:
+                        detection_looks[x, y] += 1
+                        c = detection_looks[x, y]
+                    else:
+                        empty_looks[x, y] += 1
+                        c = empty_looks[x, y]
+                    if c > top:
+                        top = c
     return top + 1
 
 
@@ -199,19 +206,20 @@ def tpm_update(
                                   &detect_pow[0], &miss_pow[0], &false_pow[0], &reject_pow[0])
 
 
-cdef inline double _pheromone(
-    double t, bint searched, double skipped_factor, bint relax_skipped, double tau0,
-    double rho, double xi, double tau_min,
+cdef inline double _relax(
+    double t, double skipped_factor, bint relax_skipped, double tau0, double rho
 ) noexcept nogil:
-    """(R4) one cell: the skipped iterations' relaxation, one iteration, the reduction."""
-    cdef double relaxed, reduced
+    """(R4) the relaxation of one cell: the skipped iterations' tau_0 + f (tau - tau_0), then
+    one iteration."""
     if relax_skipped:
         t = tau0 + skipped_factor * (t - tau0)
-    relaxed = (1.0 - rho) * t + rho * tau0  # (R4) over the whole area
-    if searched:
-        reduced = (1.0 - xi) * relaxed
-        relaxed = reduced if not reduced < tau_min else tau_min  # np.maximum
-    return relaxed
+    return (1.0 - rho) * t + rho * tau0  # (R4) over the whole area
+
+
+cdef inline double _reduce(double t, double xi, double tau_min) noexcept nogil:
+    """(R4) the reduction of a cell in a sensor disc: max((1 - xi) tau, tau_min)."""
+    cdef double reduced = (1.0 - xi) * t
+    return reduced if not reduced < tau_min else tau_min  # np.maximum
 
 
 def pheromone_update(
@@ -231,16 +239,19 @@ def pheromone_update(
     with nogil:
         for i in range(nx):
             for j in range(ny):
-                tau[i, j] = _pheromone(tau[i, j], searched[i, j] != 0, skipped_factor,
-                                       relax_skipped, tau0, rho, xi, tau_min)
+                tau[i, j] = _relax(tau[i, j], skipped_factor, relax_skipped, tau0, rho)
+                if searched[i, j]:
+                    tau[i, j] = _reduce(tau[i, j], xi, tau_min)
 
 
 def snapshot_maps(
     double[:, ::1] tpm,
     long times,
     double diffusion,
-    const long[:, ::1] detection_looks,
-    const long[:, ::1] empty_looks,
+    const long[:, ::1] cells,
+    const long[:, ::1] disc,
+    long[:, ::1] detection_looks,
+    long[:, ::1] empty_looks,
     const double[::1] detect_pow,
     const double[::1] miss_pow,
     const double[::1] false_pow,
@@ -254,34 +265,39 @@ def snapshot_maps(
     double tau_min,
 ):
     """Both maps of `AcoPlanner.after_sensing` in place, in one call: `times` (R2) predict
-    steps, the (R3) looks (`tpm_update`), the (R4) pheromone iteration (`pheromone_update`)
-    with the cells of any look as the searched ones."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j
+    steps; the (R4) relaxation of every cell; then, once per cell of the discs around
+    `cells` (counted by `count_sensed_looks`), the (R3) looks (`tpm_update`) and the (R4)
+    reduction (`pheromone_update`). The look grids are left zero."""
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, d, k
+    cdef long x, y
     cdef double* rows = NULL
-    cdef double* box = NULL
+    cdef double* row
     if times > 0 and nx > 0 and ny > 0:
         rows = <double*>malloc(nx * ny * sizeof(double))
-        box = <double*>malloc(nx * ny * sizeof(double))
-        if rows == NULL or box == NULL:
-            free(rows)
-            free(box)
+        if rows == NULL:
             raise MemoryError("snapshot_maps")
     with nogil:
         if rows != NULL:
-            _predict(tpm, times, diffusion, rows, box)  # (R2)
+            _predict(tpm, times, diffusion, rows)  # (R2)
         for i in range(nx):
+            row = &tau[i, 0]
             for j in range(ny):
-                if detection_looks[i, j] > 0 or empty_looks[i, j] > 0:
-                    tpm[i, j] = _look(tpm[i, j], detection_looks[i, j], empty_looks[i, j],
-                                      &detect_pow[0], &miss_pow[0], &false_pow[0],
-                                      &reject_pow[0])  # (R3)
-                    tau[i, j] = _pheromone(tau[i, j], True, skipped_factor, relax_skipped,
-                                           tau0, rho, xi, tau_min)  # (R4)
-                else:
-                    tau[i, j] = _pheromone(tau[i, j], False, skipped_factor, relax_skipped,
-                                           tau0, rho, xi, tau_min)  # (R4)
+                row[j] = _relax(row[j], skipped_factor, relax_skipped, tau0, rho)  # (R4)
+        for d in range(cells.shape[0]):
+            for k in range(disc.shape[0]):
+                x = cells[d, 0] + disc[k, 0]
+                y = cells[d, 1] + disc[k, 1]
+                if not (0 <= x < nx and 0 <= y < ny):
+                    continue
+                if detection_looks[x, y] == 0 and empty_looks[x, y] == 0:
+                    continue  # done already (or never counted)
+                tpm[x, y] = _look(tpm[x, y], detection_looks[x, y], empty_looks[x, y],
+                                  &detect_pow[0], &miss_pow[0], &false_pow[0],
+                                  &reject_pow[0])  # (R3)
+                tau[x, y] = _reduce(tau[x, y], xi, tau_min)  # (R4) in a sensor disc
+                detection_looks[x, y] = 0
+                empty_looks[x, y] = 0
     free(rows)
-    free(box)
 
 
 cdef double _pairwise_sum(const double* a, Py_ssize_t n) noexcept nogil:

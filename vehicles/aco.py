@@ -249,6 +249,7 @@ class AcoPlanner:
         self._draws = np.zeros((scenario.uavs.count, 0, DRAWS_PER_DECISION))
         self._streams = [rng(seed, Stream.ACO, u) for u in range(scenario.uavs.count)]
         self._params = iapf.kernel_params(scenario)
+        # all-zero grids `_aco.count_sensed_looks` counts looks in (`snapshot_maps` zeroes them)
         self._detection_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
         self._empty_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
         self._alpha_code = power_code(scenario.aco.alpha)
@@ -304,6 +305,8 @@ class AcoPlanner:
             tpm,
             times,
             ac.diffusion,
+            cells,
+            self._disc,
             self._detection_looks,
             self._empty_looks,
             *look_powers(ac.p_detect, ac.p_false, top),

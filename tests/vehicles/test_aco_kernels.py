@@ -393,8 +393,8 @@ def test_a_snapshot_of_both_maps_in_one_call_is_numpys_bits(seed: int, times: in
     pheromone = 0.05 + rng.random(tpm.shape)
     cells = some_cells(rng, 12, margin=3)
     detected = rng.random(12) < 0.25
-    det = np.full(tpm.shape, 7, dtype=np.int64)  # stale counts: the kernel zeroes them first
-    empty = np.full(tpm.shape, 7, dtype=np.int64)
+    det = np.zeros(tpm.shape, dtype=np.int64)
+    empty = np.zeros(tpm.shape, dtype=np.int64)
     disc = disc_offsets(AREA, SCENARIO.sensor_radius_km)
     top = _aco.count_sensed_looks(cells, detected.view(np.uint8), disc, det, empty)
     want_det = looks_oracle(AREA, cells[detected], SCENARIO.sensor_radius_km)
@@ -413,6 +413,8 @@ def test_a_snapshot_of_both_maps_in_one_call_is_numpys_bits(seed: int, times: in
         got,
         times,
         AC.diffusion,
+        cells,
+        disc,
         det,
         empty,
         *look_powers(AC.p_detect, AC.p_false, top),
@@ -426,6 +428,7 @@ def test_a_snapshot_of_both_maps_in_one_call_is_numpys_bits(seed: int, times: in
     )
     assert np.array_equal(got, want)
     assert np.array_equal(tau, want_tau)
+    assert not det.any() and not empty.any()  # left zero for the next snapshot
 
 
 def test_the_power_tables_are_shared_read_only() -> None:
