@@ -343,6 +343,40 @@ def cell_distances(double cell_km_x, double cell_km_y, double[:, ::1] out):
                 out[a, b] = hypot(<double>a * cell_km_x, <double>b * cell_km_y)
 
 
+cdef Py_ssize_t _sources(
+    const double[:, ::1] tpm, const unsigned char[:, ::1] blocked, double threshold,
+    double k_att, long* sx, long* sy, double* ks,
+) noexcept nogil:
+    """The (R5) sources, the cells above `threshold` outside the known threats, in ascending
+    (ix, iy) order: their number, and (unless sx is NULL) their cells and k_att p_c."""
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, j0, j1, m = 0
+    cdef const double* trow
+    cdef const unsigned char* brow
+    for i in range(nx):
+        trow = &tpm[i, 0]
+        brow = &blocked[i, 0]
+        j0 = 0
+        while j0 < ny:  # blocks of 8 cells, one test each: most hold no source
+            j1 = j0 + 8 if j0 + 8 <= ny else ny
+            if j1 - j0 == 8 and not (
+                (trow[j0] > threshold) | (trow[j0 + 1] > threshold)
+                | (trow[j0 + 2] > threshold) | (trow[j0 + 3] > threshold)
+                | (trow[j0 + 4] > threshold) | (trow[j0 + 5] > threshold)
+                | (trow[j0 + 6] > threshold) | (trow[j0 + 7] > threshold)
+            ):
+                j0 = j1
+                continue
+            for j in range(j0, j1):
+                if trow[j] > threshold and not brow[j]:
+                    if sx != NULL:
+                        sx[m] = i
+                        sy[m] = j
+                        ks[m] = k_att * trow[j]  # (R5): k_att p_c / d, left to right
+                    m += 1
+            j0 = j1
+    return m
+
+
 def tpm_attraction(
     const double[:, ::1] tpm,
     const unsigned char[:, ::1] blocked,
@@ -365,53 +399,58 @@ def tpm_attraction(
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], n = cells.shape[0]
     cdef Py_ssize_t tx = distances_km.shape[0], ty = distances_km.shape[1]
-    cdef Py_ssize_t i, j, s, m = 0, u
-    cdef long di, dj
+    cdef Py_ssize_t s, m, u
+    cdef long di, dj, cx, cy
     cdef double dx, dy, d, w, reach = range_km + 1e-9
-    for i in range(nx):
-        for j in range(ny):
-            if tpm[i, j] > threshold and not blocked[i, j]:
-                m += 1
-    cdef long* sx = <long*>malloc((m if m > 0 else 1) * sizeof(long))
-    cdef long* sy = <long*>malloc((m if m > 0 else 1) * sizeof(long))
-    cdef double* sp = <double*>malloc((m if m > 0 else 1) * sizeof(double))
-    cdef double* px = <double*>malloc((m if m > 0 else 1) * sizeof(double))
-    cdef double* py = <double*>malloc((m if m > 0 else 1) * sizeof(double))
-    if sx == NULL or sy == NULL or sp == NULL or px == NULL or py == NULL:
-        free(sx); free(sy); free(sp); free(px); free(py)
+    m = _sources(tpm, blocked, threshold, k_att, NULL, NULL, NULL)
+    cdef long* sx = <long*>malloc((m + 1) * sizeof(long))
+    cdef long* sy = <long*>malloc((m + 1) * sizeof(long))
+    cdef double* ks = <double*>malloc((m + 1) * sizeof(double))
+    cdef double* px = <double*>malloc((m + 1) * sizeof(double))
+    cdef double* py = <double*>malloc((m + 1) * sizeof(double))
+    if sx == NULL or sy == NULL or ks == NULL or px == NULL or py == NULL:
+        free(sx); free(sy); free(ks); free(px); free(py)
         raise MemoryError("tpm_attraction")
     with nogil:
-        s = 0
-        for i in range(nx):
-            for j in range(ny):
-                if tpm[i, j] > threshold and not blocked[i, j]:
-                    sx[s] = i
-                    sy[s] = j
-                    sp[s] = tpm[i, j]
-                    s += 1
+        _sources(tpm, blocked, threshold, k_att, sx, sy, ks)
         for u in range(n):
-            for s in range(m):
-                di = sx[s] - cells[u, 0]
-                dj = sy[s] - cells[u, 1]
-                dx = <double>di * cell_km_x
-                dy = <double>dj * cell_km_y
-                if di < 0:
-                    di = -di
-                if dj < 0:
-                    dj = -dj
-                if di < tx and dj < ty:
-                    d = distances_km[di, dj]
-                else:
-                    d = hypot(dx, dy)
-                if d > 0.0 and d <= reach:
-                    w = k_att * sp[s] / d  # (R5)
-                else:
-                    w = 0.0
-                px[s] = w * dx
-                py[s] = w * dy
+            cx = cells[u, 0]
+            cy = cells[u, 1]
+            if 0 <= cx < nx and 0 <= cy < ny and tx >= nx and ty >= ny:
+                # every |dx|, |dy| is in the table: no test but the range, no branch
+                for s in range(m):
+                    di = sx[s] - cx
+                    dj = sy[s] - cy
+                    dx = <double>di * cell_km_x
+                    dy = <double>dj * cell_km_y
+                    d = distances_km[di if di >= 0 else -di, dj if dj >= 0 else -dj]
+                    w = ks[s] / (d if d > 0.0 else 1.0)  # (R5)
+                    w = w if d > 0.0 and d <= reach else 0.0
+                    px[s] = w * dx
+                    py[s] = w * dy
+            else:
+                for s in range(m):
+                    di = sx[s] - cx
+                    dj = sy[s] - cy
+                    dx = <double>di * cell_km_x
+                    dy = <double>dj * cell_km_y
+                    if di < 0:
+                        di = -di
+                    if dj < 0:
+                        dj = -dj
+                    if di < tx and dj < ty:
+                        d = distances_km[di, dj]
+                    else:
+                        d = hypot(dx, dy)
+                    if d > 0.0 and d <= reach:
+                        w = ks[s] / d  # (R5)
+                    else:
+                        w = 0.0
+                    px[s] = w * dx
+                    py[s] = w * dy
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
-    free(sx); free(sy); free(sp); free(px); free(py)
+    free(sx); free(sy); free(ks); free(px); free(py)
 
 
 def disc_mass(
