@@ -623,6 +623,16 @@ cdef inline long _select_row(const double* p, double draw0, double draw1, double
     return exploit if draw0 < q0 else roulette  # (R8)
 
 
+def pair_tiers(const long[:, ::1] pair, long infeasible, long[:, ::1] out):
+    """The tiers (U, 8) of the candidates' pairs without C_c (`vehicles.airframe`): 2 pair,
+    `infeasible` for pair 3 and above."""
+    cdef Py_ssize_t u, j
+    with nogil:
+        for u in range(pair.shape[0]):
+            for j in range(pair.shape[1]):
+                out[u, j] = infeasible if pair[u, j] >= 3 else 2 * pair[u, j]
+
+
 cdef inline void _best_tier_row(const long* tier, long infeasible, unsigned char* best) noexcept nogil:
     """The candidates of a row's lowest tier, unless that is `infeasible`."""
     cdef long j, lowest = tier[0]

@@ -252,6 +252,9 @@ class AcoPlanner:
         # all-zero grids `_aco.count_sensed_looks` counts looks in (`snapshot_maps` zeroes them)
         self._detection_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
         self._empty_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
+        self._distances_km = cell_distances_km(
+            area.cells_x, area.cells_y, area.cell_km_x, area.cell_km_y
+        )
         self._alpha_code = power_code(scenario.aco.alpha)
         self._beta_code = power_code(scenario.aco.beta)
 
@@ -284,7 +287,7 @@ class AcoPlanner:
             )
         # the map of iteration 0 is the prior
         times = step - max(self.step, 0)
-        tpm = self.tpm.copy()
+        tpm = np.ascontiguousarray(self.tpm, dtype=np.float64)  # both maps change in place
         sensed = np.asarray(sensed_uavs, dtype=np.int64).reshape(-1)
         cells = np.ascontiguousarray(knowledge.cells[sensed])
         detected = np.zeros(sensed.shape[0], dtype=bool)
@@ -297,7 +300,7 @@ class AcoPlanner:
         top = _aco.count_sensed_looks(
             cells, detected.view(np.uint8), self._disc, self._detection_looks, self._empty_looks
         )
-        pheromone = self.pheromone.copy()
+        pheromone = np.ascontiguousarray(self.pheromone, dtype=np.float64)
         skipped = step - self.step - 1
         # (R2) predict, (R3) looks, (R4) pheromone; iterations without a snapshot only
         # relax the pheromone: tau_0 + (1 - rho)^n (tau - tau_0)
@@ -345,20 +348,24 @@ class AcoPlanner:
         sc = self.scenario
         ac = sc.aco
         uav_idx = np.ascontiguousarray(uav_idx, dtype=np.int64)
-        blocked, _ = knowledge.obstacles()
-        cells = knowledge.cells[uav_idx]
-        f = tpm_attraction(
-            sc.area,
-            self.tpm,
+        blocked, _ = knowledge.obstacle_flags()
+        n = uav_idx.shape[0]
+        f = np.empty((n, 2))
+        _aco.tpm_attraction(  # (R5), as `tpm_attraction`
+            np.ascontiguousarray(self.tpm, dtype=np.float64),
             blocked,
-            cells,
+            np.ascontiguousarray(knowledge.cells[uav_idx]),
             ac.k_att,
             ac.attraction_threshold,
             ac.attraction_range_km,
+            sc.area.cell_km_x,
+            sc.area.cell_km_y,
+            self._distances_km,
+            f,
         )
         centres, radii = knowledge.threat_arrays()
-        f_trp = np.empty((uav_idx.shape[0], 2))
-        f_urp = np.empty((uav_idx.shape[0], 2))
+        f_trp = np.empty((n, 2))
+        f_urp = np.empty((n, 2))
         _kernels.repulsion_at(  # eq. (9), eq. (10)
             uav_idx,
             knowledge.cells,
@@ -369,7 +376,9 @@ class AcoPlanner:
             f_trp,
             f_urp,
         )
-        return f + f_trp + f_urp  # (R5')
+        f += f_trp  # (R5'): (F_att + F_trp) + F_urp
+        f += f_urp
+        return f
 
     def tiers(self, knowledge: SwarmKnowledge, uav_idx: IntArray) -> tuple[Candidates, IntArray]:
         """The 8 moves of each UAV and the tiers its transition rule draws among.
@@ -397,7 +406,8 @@ class AcoPlanner:
                 cell_km=sc.area.cell_km_x,
             )
         else:
-            tier = np.where(cand.pair >= 3, INFEASIBLE, 2 * cand.pair).astype(np.int64)
+            tier = np.empty(cand.pair.shape, dtype=np.int64)
+            _aco.pair_tiers(cand.pair, INFEASIBLE, tier)  # 2 pair, or INFEASIBLE for pair 3
         return cand, tier
 
     def _weights(

@@ -294,6 +294,10 @@ def test_the_transition_rule_is_numpys_bits(seed: int) -> None:
     n = 64
     _, headings, tier = some_candidates(rng, n)
     assert np.array_equal(best_tier(tier), best_tier_oracle(tier))
+    pair = rng.integers(0, 4, (n, 8)).astype(np.int64)
+    tiers = np.empty((n, 8), dtype=np.int64)
+    _aco.pair_tiers(pair, INFEASIBLE, tiers)
+    assert np.array_equal(tiers, np.where(pair >= 3, INFEASIBLE, 2 * pair).astype(np.int64))
     mass = rng.random((n, 8)) * 10.0 ** rng.integers(-3, 2, (n, 8))
     move_unit = UNIT_DIRECTIONS[headings]
     force = some_forces(rng, n)
