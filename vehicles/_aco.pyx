@@ -13,7 +13,7 @@ in `_aco.pyi`.
 """
 
 from libc.math cimport hypot, isnan, sqrt
-from libc.stdlib cimport free, malloc
+from libc.stdlib cimport free, malloc, realloc
 
 
 cdef void _rows3(const double[:, ::1] g, double* rows) noexcept nogil:
@@ -345,13 +345,20 @@ def cell_distances(double cell_km_x, double cell_km_y, double[:, ::1] out):
 
 cdef Py_ssize_t _sources(
     const double[:, ::1] tpm, const unsigned char[:, ::1] blocked, double threshold,
-    double k_att, long* sx, long* sy, double* ks,
+    double k_att, long** sx, long** sy, double** ks,
 ) noexcept nogil:
     """The (R5) sources, the cells above `threshold` outside the known threats, in ascending
-    (ix, iy) order: their number, and (unless sx is NULL) their cells and k_att p_c."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, j0, j1, m = 0
+    (ix, iy) order, in one pass: their cells and k_att p_c into the buffers, grown as needed
+    (freed by the caller). Returns their number, or -1 when out of memory."""
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, j0, j1, m = 0, cap = 256
     cdef const double* trow
     cdef const unsigned char* brow
+    cdef void* grown
+    sx[0] = <long*>malloc(cap * sizeof(long))
+    sy[0] = <long*>malloc(cap * sizeof(long))
+    ks[0] = <double*>malloc(cap * sizeof(double))
+    if sx[0] == NULL or sy[0] == NULL or ks[0] == NULL:
+        return -1
     for i in range(nx):
         trow = &tpm[i, 0]
         brow = &blocked[i, 0]
@@ -366,12 +373,25 @@ cdef Py_ssize_t _sources(
             ):
                 j0 = j1
                 continue
+            if m + 8 > cap:
+                cap *= 2
+                grown = realloc(sx[0], cap * sizeof(long))
+                if grown == NULL:
+                    return -1
+                sx[0] = <long*>grown
+                grown = realloc(sy[0], cap * sizeof(long))
+                if grown == NULL:
+                    return -1
+                sy[0] = <long*>grown
+                grown = realloc(ks[0], cap * sizeof(double))
+                if grown == NULL:
+                    return -1
+                ks[0] = <double*>grown
             for j in range(j0, j1):
                 if trow[j] > threshold and not brow[j]:
-                    if sx != NULL:
-                        sx[m] = i
-                        sy[m] = j
-                        ks[m] = k_att * trow[j]  # (R5): k_att p_c / d, left to right
+                    sx[0][m] = i
+                    sy[0][m] = j
+                    ks[0][m] = k_att * trow[j]  # (R5): k_att p_c / d, left to right
                     m += 1
             j0 = j1
     return m
@@ -402,17 +422,20 @@ def tpm_attraction(
     cdef Py_ssize_t s, m, u
     cdef long di, dj, cx, cy
     cdef double dx, dy, d, w, reach = range_km + 1e-9
-    m = _sources(tpm, blocked, threshold, k_att, NULL, NULL, NULL)
-    cdef long* sx = <long*>malloc((m + 1) * sizeof(long))
-    cdef long* sy = <long*>malloc((m + 1) * sizeof(long))
-    cdef double* ks = <double*>malloc((m + 1) * sizeof(double))
-    cdef double* px = <double*>malloc((m + 1) * sizeof(double))
-    cdef double* py = <double*>malloc((m + 1) * sizeof(double))
-    if sx == NULL or sy == NULL or ks == NULL or px == NULL or py == NULL:
+    cdef long* sx = NULL
+    cdef long* sy = NULL
+    cdef double* ks = NULL
+    cdef double* px = NULL
+    cdef double* py = NULL
+    with nogil:
+        m = _sources(tpm, blocked, threshold, k_att, &sx, &sy, &ks)
+    if m >= 0:
+        px = <double*>malloc((m + 1) * sizeof(double))
+        py = <double*>malloc((m + 1) * sizeof(double))
+    if m < 0 or px == NULL or py == NULL:
         free(sx); free(sy); free(ks); free(px); free(py)
         raise MemoryError("tpm_attraction")
     with nogil:
-        _sources(tpm, blocked, threshold, k_att, sx, sy, ks)
         for u in range(n):
             cx = cells[u, 0]
             cy = cells[u, 1]
