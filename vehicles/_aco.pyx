@@ -498,6 +498,13 @@ def disc_mass(
 
 # -- the ACS transition rule (vehicles/aco.py) -----------------------------------------
 
+cdef int _check_rows(str name, Py_ssize_t rows, Py_ssize_t columns, Py_ssize_t want_rows) except -1:
+    """Refuse arrays of the ACS rule that are not (U, 8) with U rows as the others."""
+    if columns != 8 or rows != want_rows:
+        raise ValueError(f"{name}: ({rows}, {columns}), expected ({want_rows}, 8)")
+    return 0
+
+
 cdef inline double _fast_power(double x, int code) noexcept nogil:
     """x ** e for numpy's fast-path exponents (`vehicles.aco.power_code`): 1 x, 2 x * x, 3 sqrt."""
     if code == 1:
@@ -535,6 +542,10 @@ def heuristic(
     (U, 8, 2) and the force (U, 2) (`vehicles.aco.heuristic`)."""
     cdef Py_ssize_t u, j
     cdef double mag, hx, hy
+    if (move_unit.shape[0] != mass.shape[0] or move_unit.shape[1] != mass.shape[1]
+            or move_unit.shape[2] != 2 or force.shape[0] != mass.shape[0]
+            or out.shape[0] != mass.shape[0] or out.shape[1] != mass.shape[1]):
+        raise ValueError("heuristic: mass (U, C), move_unit (U, C, 2), force (U, 2), out (U, C)")
     with nogil:
         for u in range(mass.shape[0]):
             mag = _norm2(force[u, 0], force[u, 1])
@@ -570,14 +581,22 @@ def candidate_weights(
     were written; if not, the caller raises tau and eta to the powers with numpy.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], k_n = disc.shape[0], u, j, k
+    cdef Py_ssize_t n = cand_cells.shape[0]
     cdef long x, y, h
     cdef double mag, hx, hy, mass
     cdef bint fast = alpha_code > 0 and beta_code > 0
+    _check_rows("cand_cells", n, cand_cells.shape[1], n)
+    _check_rows("cand_headings", cand_headings.shape[0], cand_headings.shape[1], n)
+    _check_rows("tau_out", tau_out.shape[0], tau_out.shape[1], n)
+    _check_rows("eta_out", eta_out.shape[0], eta_out.shape[1], n)
+    _check_rows("weight_out", weight_out.shape[0], weight_out.shape[1], n)
+    if force.shape[0] != n or magnitude_out.shape[0] != n or unit.shape[0] != 8:
+        raise ValueError("candidate_weights: force, magnitude_out need U rows, unit 8")
     cdef double* row = <double*>malloc((k_n if k_n > 0 else 1) * sizeof(double))
     if row == NULL:
         raise MemoryError("candidate_weights")
     with nogil:
-        for u in range(cand_cells.shape[0]):
+        for u in range(n):
             mag = _norm2(force[u, 0], force[u, 1])
             magnitude_out[u] = mag
             hx = force[u, 0] / (mag if mag > 0.0 else 1.0)
@@ -669,6 +688,8 @@ cdef inline void _best_tier_row(const long* tier, long infeasible, unsigned char
 def best_tier(const long[:, ::1] tier, long infeasible, unsigned char[:, ::1] out):
     """The candidates (U, 8) of each UAV's best available tier (`vehicles.aco.best_tier`)."""
     cdef Py_ssize_t u
+    _check_rows("tier", tier.shape[0], tier.shape[1], tier.shape[0])
+    _check_rows("out", out.shape[0], out.shape[1], tier.shape[0])
     with nogil:
         for u in range(tier.shape[0]):
             _best_tier_row(&tier[u, 0], infeasible, &out[u, 0])
@@ -679,6 +700,9 @@ def transition_probabilities(
 ):
     """(R7) P (U, 8) from the weights tau^alpha eta^beta (`vehicles.aco.transition_probabilities`)."""
     cdef Py_ssize_t u
+    _check_rows("weight", weight.shape[0], weight.shape[1], weight.shape[0])
+    _check_rows("feasible", feasible.shape[0], feasible.shape[1], weight.shape[0])
+    _check_rows("out", out.shape[0], out.shape[1], weight.shape[0])
     with nogil:
         for u in range(weight.shape[0]):
             _probabilities_row(&weight[u, 0], &feasible[u, 0], &out[u, 0])
@@ -687,6 +711,9 @@ def transition_probabilities(
 def select(const double[:, ::1] p, const double[:, ::1] draws, double q0, long[::1] out):
     """(R8) the chosen candidate (U,) of each row of P (`vehicles.aco.select`)."""
     cdef Py_ssize_t u
+    _check_rows("p", p.shape[0], p.shape[1], p.shape[0])
+    if draws.shape[0] != p.shape[0] or draws.shape[1] != 2 or out.shape[0] != p.shape[0]:
+        raise ValueError("select: draws (U, 2) and out (U,) for P (U, 8)")
     with nogil:
         for u in range(p.shape[0]):
             out[u] = _select_row(&p[u, 0], draws[u, 0], draws[u, 1], q0)
@@ -703,11 +730,17 @@ def acs_choose(
 ):
     """(R7)-(R8) for each UAV: P over its best tier, the ACS pick, and the preference of
     `vehicles.aco.AcoPlanner.rank` (0 for the pick, 2 - P_j for the others)."""
-    cdef Py_ssize_t u, j
+    cdef Py_ssize_t u, j, n = weight.shape[0]
     cdef long pick
     cdef unsigned char feasible[8]
+    _check_rows("weight", n, weight.shape[1], n)
+    _check_rows("tier", tier.shape[0], tier.shape[1], n)
+    _check_rows("p_out", p_out.shape[0], p_out.shape[1], n)
+    _check_rows("preference_out", preference_out.shape[0], preference_out.shape[1], n)
+    if draws.shape[0] != n or draws.shape[1] != 2:
+        raise ValueError("acs_choose: draws (U, 2) for weights (U, 8)")
     with nogil:
-        for u in range(weight.shape[0]):
+        for u in range(n):
             _best_tier_row(&tier[u, 0], infeasible, feasible)
             _probabilities_row(&weight[u, 0], feasible, &p_out[u, 0])  # (R7)
             pick = _select_row(&p_out[u, 0], draws[u, 0], draws[u, 1], q0)  # (R8)

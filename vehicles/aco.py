@@ -86,7 +86,7 @@ def best_tier(tier: IntArray) -> BoolArray:
     constraints of (3) come first, as in the IAPF); a UAV with no feasible
     candidate gets an all-False row (compiled: `vehicles._aco.best_tier`).
     """
-    t = np.ascontiguousarray(tier, dtype=np.int64).reshape(-1, 8)
+    t = np.ascontiguousarray(tier, dtype=np.int64)
     out = np.empty(t.shape, dtype=np.uint8)
     _aco.best_tier(t, INFEASIBLE, out)
     best: BoolArray = out.view(np.bool_)

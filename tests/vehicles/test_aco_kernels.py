@@ -447,3 +447,12 @@ def test_the_distance_table_is_hypot() -> None:
     a, b = np.indices(table.shape)
     assert np.array_equal(table, np.hypot(a * 1.0, b * 0.7))
     assert not table.flags.writeable
+
+
+def test_the_acs_kernels_refuse_rows_that_are_not_8_candidates() -> None:
+    with pytest.raises(ValueError, match="expected"):
+        best_tier(np.zeros((2, 7), dtype=np.int64))
+    with pytest.raises(ValueError, match="draws"):
+        select(np.zeros((3, 8)), np.zeros((2, 2)), AC.q0)
+    with pytest.raises(ValueError, match="heuristic"):
+        heuristic(np.zeros((2, 8)), np.zeros((2, 7, 2)), np.zeros((2, 2)), AC.epsilon)
