@@ -1,67 +1,125 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
 # cython: initializedcheck=False, nonecheck=False
-"""Compiled map updates of the HAPF-ACO baseline: (R2) predict, (R3) update, (R4) pheromone.
+"""Compiled rules of the HAPF-ACO baseline: the maps (R2)-(R4), the force (R5), the ACS rule (R6)-(R8).
 
-`vehicles.aco_maps` holds the same rules in numpy, documented; these loops
-compute the same bits in the same order of operations (the separable 3 x 3
+`vehicles.aco_maps` and `vehicles.aco` document the rules; these loops
+compute the bits of their numpy forms (release 0.2) in the same order of operations (the separable 3 x 3
 box sum adds the cell, the one before it, then the one after it, along x and
 then along y, as the array shifts do), and `tests/vehicles/test_aco_kernels.py`
-checks them against those functions bit for bit. One call per snapshot
-instead of about twenty numpy calls on whole grids. The typed signatures are
+checks them against those forms bit for bit. One call per snapshot
+instead of about twenty numpy calls on whole grids, and two per decision of
+all UAVs (`candidate_weights`, `acs_choose`) instead of about forty on (U, 8) arrays. The typed signatures are
 in `_aco.pyi`.
 """
 
-from libc.math cimport hypot
-from libc.stdlib cimport free, malloc
+from libc.math cimport hypot, isnan, sqrt
+from libc.stdlib cimport free, malloc, realloc
 
 
-cdef void _box3(const double[:, ::1] g, double* rows, double* out) noexcept nogil:
-    """`vehicles.aco_maps._box3` of g into out (rows: scratch), both nx * ny."""
+cdef void _rows3(const double[:, ::1] g, double* rows) noexcept nogil:
+    """The x half of `vehicles.aco_maps._box3` of g into rows (nx * ny): the cell, plus the
+    one before, plus the one after, along x.
+
+    The interior runs without a test so that the compiler can vectorise it
+    (the same additions in the same order).
+    """
     cdef Py_ssize_t nx = g.shape[0], ny = g.shape[1], i, j
-    cdef double v
+    cdef const double* gi
+    cdef const double* gp
+    cdef const double* gn
+    cdef double* ri
     for i in range(nx):
-        for j in range(ny):
-            v = g[i, j]
-            if i > 0:
-                v = v + g[i - 1, j]
-            if i < nx - 1:
-                v = v + g[i + 1, j]
-            rows[i * ny + j] = v
-    for i in range(nx):
-        for j in range(ny):
-            v = rows[i * ny + j]
-            if j > 0:
-                v = v + rows[i * ny + j - 1]
-            if j < ny - 1:
-                v = v + rows[i * ny + j + 1]
-            out[i * ny + j] = v
+        gi = &g[i, 0]
+        ri = rows + i * ny
+        if 0 < i < nx - 1:
+            gp = &g[i - 1, 0]
+            gn = &g[i + 1, 0]
+            for j in range(ny):
+                ri[j] = (gi[j] + gp[j]) + gn[j]
+        else:
+            for j in range(ny):
+                ri[j] = gi[j]
+                if i > 0:
+                    ri[j] = ri[j] + g[i - 1, j]
+                if i < nx - 1:
+                    ri[j] = ri[j] + g[i + 1, j]
+
+
+cdef inline double _kept(
+    Py_ssize_t i, Py_ssize_t j, Py_ssize_t nx, Py_ssize_t ny, double diffusion, double share
+) noexcept nogil:
+    """(R2) the share a cell keeps: 1 - d plus d / 8 per cell of its 3 x 3 block outside
+    the grid (`_outside_neighbours`)."""
+    cdef double outside = 9.0 - <double>((1 + (i > 0) + (i < nx - 1)) * (1 + (j > 0) + (j < ny - 1)))
+    return (1.0 - diffusion) + share * outside
+
+
+cdef inline double _box_y(const double* r, Py_ssize_t j, Py_ssize_t ny) noexcept nogil:
+    """The y half of the 3 x 3 box sum at j of a row of x sums (the cell, before, after)."""
+    cdef double v = r[j]
+    if j > 0:
+        v = v + r[j - 1]
+    if j < ny - 1:
+        v = v + r[j + 1]
+    return v
+
+
+cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows) noexcept nogil:
+    """(R2) `times` predict steps of the TPM in place (scratch rows: nx * ny).
+
+    Per cell ((1 - d) + (d / 8) o) p + (d / 8) (B - p), B the 3 x 3 box sum
+    of the old map (x, then y); each row is written after the x sums of the
+    whole map are taken, so the box reads only old values.
+    """
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, t
+    cdef double share = diffusion / 8.0, kept_inner = _kept(1, 1, 3, 3, diffusion, share)
+    cdef double b
+    cdef double* p
+    cdef double* r
+    for t in range(times):
+        _rows3(tpm, rows)
+        for i in range(nx):
+            p = &tpm[i, 0]
+            r = rows + i * ny
+            if 0 < i < nx - 1 and ny > 2:
+                b = _box_y(r, 0, ny)
+                p[0] = _kept(i, 0, nx, ny, diffusion, share) * p[0] + share * (b - p[0])
+                for j in range(1, ny - 1):
+                    p[j] = kept_inner * p[j] + share * (((r[j] + r[j - 1]) + r[j + 1]) - p[j])  # (R2)
+                j = ny - 1
+                b = _box_y(r, j, ny)
+                p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b - p[j])
+            else:
+                for j in range(ny):
+                    b = _box_y(r, j, ny)
+                    p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b - p[j])
+    return 0
 
 
 def tpm_predict(double[:, ::1] tpm, long times, double diffusion):
     """(R2) `times` predict steps of the TPM in place (`vehicles.aco_maps.tpm_predict`)."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, t
-    cdef double share = diffusion / 8.0, kept, outside
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1]
     if times <= 0 or nx == 0 or ny == 0:
         return
     cdef double* rows = <double*>malloc(nx * ny * sizeof(double))
-    cdef double* box = <double*>malloc(nx * ny * sizeof(double))
-    if rows == NULL or box == NULL:
-        free(rows)
-        free(box)
+    if rows == NULL:
         raise MemoryError("tpm_predict")
     with nogil:
-        for t in range(times):
-            _box3(tpm, rows, box)
-            for i in range(nx):
-                for j in range(ny):
-                    # 9 minus the cells of the 3 x 3 block inside the grid (_outside_neighbours)
-                    outside = 9.0 - <double>(
-                        (1 + (i > 0) + (i < nx - 1)) * (1 + (j > 0) + (j < ny - 1))
-                    )
-                    kept = (1.0 - diffusion) + share * outside
-                    tpm[i, j] = kept * tpm[i, j] + share * (box[i * ny + j] - tpm[i, j])  # (R2)
+        _predict(tpm, times, diffusion, rows)
     free(rows)
-    free(box)
+
+
+cdef inline void _count(
+    long cx, long cy, const long[:, ::1] disc, long[:, ::1] looks
+) noexcept nogil:
+    """Add one to every cell of `looks` in the disc around (cx, cy) (outside dropped)."""
+    cdef Py_ssize_t nx = looks.shape[0], ny = looks.shape[1], k
+    cdef long x, y
+    for k in range(disc.shape[0]):
+        x = cx + disc[k, 0]
+        y = cy + disc[k, 1]
+        if 0 <= x < nx and 0 <= y < ny:
+            looks[x, y] += 1
 
 
 def count_looks(
@@ -69,14 +127,61 @@ def count_looks(
 ):
     """Add to `looks` (cells_x, cells_y) one per disc `disc` around each of `cells` (D, 2)
     covering a cell (`vehicles.aco_maps.disc_looks`; parts outside the area dropped)."""
-    cdef Py_ssize_t nx = looks.shape[0], ny = looks.shape[1], d, k, x, y
+    cdef Py_ssize_t d
+    with nogil:
+        for d in range(cells.shape[0]):
+            _count(cells[d, 0], cells[d, 1], disc, looks)
+
+
+def count_sensed_looks(
+    const long[:, ::1] cells,
+    const unsigned char[::1] detected,
+    const long[:, ::1] disc,
+    long[:, ::1] detection_looks,
+    long[:, ::1] empty_looks,
+):
+    """Count the discs around `cells` (S, 2) into the all-zero grids: a `detected` one into
+    `detection_looks`, the others into `empty_looks` (`disc_looks` of each part);
+    `snapshot_maps` leaves them zero again.
+
+    Returns 1 + the largest count in either grid: the length of the power
+    tables of (R3) (`vehicles.aco_maps.tpm_update`).
+    """
+    cdef Py_ssize_t nx = empty_looks.shape[0], ny = empty_looks.shape[1], d, k
+    cdef long top = 0, x, y, c
     with nogil:
         for d in range(cells.shape[0]):
             for k in range(disc.shape[0]):
                 x = cells[d, 0] + disc[k, 0]
                 y = cells[d, 1] + disc[k, 1]
                 if 0 <= x < nx and 0 <= y < ny:
-                    looks[x, y] += 1
+                    if detected[d]:
+                        detection_looks[x, y] += 1
+                        c = detection_looks[x, y]
+                    else:
+                        empty_looks[x, y] += 1
+                        c = empty_looks[x, y]
+                    if c > top:
+                        top = c
+    return top + 1
+
+
+cdef inline double _look(
+    double p, long n_d, long n_e, const double* detect_pow, const double* miss_pow,
+    const double* false_pow, const double* reject_pow,
+) noexcept nogil:
+    """(R3) one cell after n_d detections and n_e empty looks (unchanged without a look)."""
+    cdef double num, den, v
+    if n_d <= 0 and n_e <= 0:
+        return p
+    num = (detect_pow[n_d] * miss_pow[n_e]) * p  # (R3)
+    den = num + (false_pow[n_d] * reject_pow[n_e]) * (1.0 - p)
+    v = num / den if den > 0.0 else p
+    if v < 0.0:
+        v = 0.0
+    elif v > 1.0:
+        v = 1.0
+    return v
 
 
 def tpm_update(
@@ -94,24 +199,27 @@ def tpm_update(
     that function builds them, long enough for every count.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j
-    cdef long n_d, n_e
-    cdef double p, num, den, v
     with nogil:
         for i in range(nx):
             for j in range(ny):
-                n_d = detection_looks[i, j]
-                n_e = empty_looks[i, j]
-                if n_d <= 0 and n_e <= 0:
-                    continue
-                p = tpm[i, j]
-                num = (detect_pow[n_d] * miss_pow[n_e]) * p  # (R3)
-                den = num + (false_pow[n_d] * reject_pow[n_e]) * (1.0 - p)
-                v = num / den if den > 0.0 else p
-                if v < 0.0:
-                    v = 0.0
-                elif v > 1.0:
-                    v = 1.0
-                tpm[i, j] = v
+                tpm[i, j] = _look(tpm[i, j], detection_looks[i, j], empty_looks[i, j],
+                                  &detect_pow[0], &miss_pow[0], &false_pow[0], &reject_pow[0])
+
+
+cdef inline double _relax(
+    double t, double skipped_factor, bint relax_skipped, double tau0, double rho
+) noexcept nogil:
+    """(R4) the relaxation of one cell: the skipped iterations' tau_0 + f (tau - tau_0), then
+    one iteration."""
+    if relax_skipped:
+        t = tau0 + skipped_factor * (t - tau0)
+    return (1.0 - rho) * t + rho * tau0  # (R4) over the whole area
+
+
+cdef inline double _reduce(double t, double xi, double tau_min) noexcept nogil:
+    """(R4) the reduction of a cell in a sensor disc: max((1 - xi) tau, tau_min)."""
+    cdef double reduced = (1.0 - xi) * t
+    return reduced if not reduced < tau_min else tau_min  # np.maximum
 
 
 def pheromone_update(
@@ -128,18 +236,68 @@ def pheromone_update(
     tau_0 + f (tau - tau_0) for the iterations without a snapshot (f = (1 - rho)^skipped),
     then one iteration, the `searched` cells reduced."""
     cdef Py_ssize_t nx = tau.shape[0], ny = tau.shape[1], i, j
-    cdef double t, relaxed, reduced
     with nogil:
         for i in range(nx):
             for j in range(ny):
-                t = tau[i, j]
-                if relax_skipped:
-                    t = tau0 + skipped_factor * (t - tau0)
-                relaxed = (1.0 - rho) * t + rho * tau0  # (R4) over the whole area
+                tau[i, j] = _relax(tau[i, j], skipped_factor, relax_skipped, tau0, rho)
                 if searched[i, j]:
-                    reduced = (1.0 - xi) * relaxed
-                    relaxed = reduced if not reduced < tau_min else tau_min  # np.maximum
-                tau[i, j] = relaxed
+                    tau[i, j] = _reduce(tau[i, j], xi, tau_min)
+
+
+def snapshot_maps(
+    double[:, ::1] tpm,
+    long times,
+    double diffusion,
+    const long[:, ::1] cells,
+    const long[:, ::1] disc,
+    long[:, ::1] detection_looks,
+    long[:, ::1] empty_looks,
+    const double[::1] detect_pow,
+    const double[::1] miss_pow,
+    const double[::1] false_pow,
+    const double[::1] reject_pow,
+    double[:, ::1] tau,
+    double skipped_factor,
+    bint relax_skipped,
+    double tau0,
+    double rho,
+    double xi,
+    double tau_min,
+):
+    """Both maps of `AcoPlanner.after_sensing` in place, in one call: `times` (R2) predict
+    steps; the (R4) relaxation of every cell; then, once per cell of the discs around
+    `cells` (counted by `count_sensed_looks`), the (R3) looks (`tpm_update`) and the (R4)
+    reduction (`pheromone_update`). The look grids are left zero."""
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, d, k
+    cdef long x, y
+    cdef double* rows = NULL
+    cdef double* row
+    if times > 0 and nx > 0 and ny > 0:
+        rows = <double*>malloc(nx * ny * sizeof(double))
+        if rows == NULL:
+            raise MemoryError("snapshot_maps")
+    with nogil:
+        if rows != NULL:
+            _predict(tpm, times, diffusion, rows)  # (R2)
+        for i in range(nx):
+            row = &tau[i, 0]
+            for j in range(ny):
+                row[j] = _relax(row[j], skipped_factor, relax_skipped, tau0, rho)  # (R4)
+        for d in range(cells.shape[0]):
+            for k in range(disc.shape[0]):
+                x = cells[d, 0] + disc[k, 0]
+                y = cells[d, 1] + disc[k, 1]
+                if not (0 <= x < nx and 0 <= y < ny):
+                    continue
+                if detection_looks[x, y] == 0 and empty_looks[x, y] == 0:
+                    continue  # done already (or never counted)
+                tpm[x, y] = _look(tpm[x, y], detection_looks[x, y], empty_looks[x, y],
+                                  &detect_pow[0], &miss_pow[0], &false_pow[0],
+                                  &reject_pow[0])  # (R3)
+                tau[x, y] = _reduce(tau[x, y], xi, tau_min)  # (R4) in a sensor disc
+                detection_looks[x, y] = 0
+                empty_looks[x, y] = 0
+    free(rows)
 
 
 cdef double _pairwise_sum(const double* a, Py_ssize_t n) noexcept nogil:
@@ -175,6 +333,70 @@ def pairwise_sum(const double[::1] a):
     return _pairwise_sum(&a[0] if a.shape[0] > 0 else NULL, a.shape[0])
 
 
+def cell_distances(double cell_km_x, double cell_km_y, double[:, ::1] out):
+    """out[a, b] = hypot(a cell_km_x, b cell_km_y): the centre distance of cells a apart along
+    x and b along y, the table `tpm_attraction` reads instead of calling hypot per pair."""
+    cdef Py_ssize_t a, b
+    with nogil:
+        for a in range(out.shape[0]):
+            for b in range(out.shape[1]):
+                out[a, b] = hypot(<double>a * cell_km_x, <double>b * cell_km_y)
+
+
+cdef Py_ssize_t _sources(
+    const double[:, ::1] tpm, const unsigned char[:, ::1] blocked, double threshold,
+    double k_att, long** sx, long** sy, double** ks,
+) noexcept nogil:
+    """The (R5) sources, the cells above `threshold` outside the known threats, in ascending
+    (ix, iy) order, in one pass: their cells and k_att p_c into the buffers, grown as needed
+    (freed by the caller). Returns their number, or -1 when out of memory."""
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, j0, j1, m = 0, cap = 256
+    cdef const double* trow
+    cdef const unsigned char* brow
+    cdef void* grown
+    sx[0] = <long*>malloc(cap * sizeof(long))
+    sy[0] = <long*>malloc(cap * sizeof(long))
+    ks[0] = <double*>malloc(cap * sizeof(double))
+    if sx[0] == NULL or sy[0] == NULL or ks[0] == NULL:
+        return -1
+    for i in range(nx):
+        trow = &tpm[i, 0]
+        brow = &blocked[i, 0]
+        j0 = 0
+        while j0 < ny:  # blocks of 8 cells, one test each: most hold no source
+            j1 = j0 + 8 if j0 + 8 <= ny else ny
+            if j1 - j0 == 8 and not (
+                (trow[j0] > threshold) | (trow[j0 + 1] > threshold)
+                | (trow[j0 + 2] > threshold) | (trow[j0 + 3] > threshold)
+                | (trow[j0 + 4] > threshold) | (trow[j0 + 5] > threshold)
+                | (trow[j0 + 6] > threshold) | (trow[j0 + 7] > threshold)
+            ):
+                j0 = j1
+                continue
+            if m + 8 > cap:
+                cap *= 2
+                grown = realloc(sx[0], cap * sizeof(long))
+                if grown == NULL:
+                    return -1
+                sx[0] = <long*>grown
+                grown = realloc(sy[0], cap * sizeof(long))
+                if grown == NULL:
+                    return -1
+                sy[0] = <long*>grown
+                grown = realloc(ks[0], cap * sizeof(double))
+                if grown == NULL:
+                    return -1
+                ks[0] = <double*>grown
+            for j in range(j0, j1):
+                if trow[j] > threshold and not brow[j]:
+                    sx[0][m] = i
+                    sy[0][m] = j
+                    ks[0][m] = k_att * trow[j]  # (R5): k_att p_c / d, left to right
+                    m += 1
+            j0 = j1
+    return m
+
+
 def tpm_attraction(
     const double[:, ::1] tpm,
     const unsigned char[:, ::1] blocked,
@@ -184,50 +406,74 @@ def tpm_attraction(
     double range_km,
     double cell_km_x,
     double cell_km_y,
+    const double[:, ::1] distances_km,
     double[:, ::1] out,
 ):
     """(R5) TPM attraction (U, 2) at `cells` into `out` (`vehicles.aco.tpm_attraction`).
 
     The sources are the cells above `threshold` outside the known threats, in
     ascending (ix, iy) order; each UAV's two sums run over all of them (an
-    inactive source adds its signed zero) in numpy's pairwise order.
+    inactive source adds its signed zero) in numpy's pairwise order. The
+    distance of a source d cells away is `distances_km[|dx|, |dy|]`
+    (`cell_distances`: hypot ignores the signs), or hypot beyond the table.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], n = cells.shape[0]
-    cdef Py_ssize_t i, j, s, m = 0, u
+    cdef Py_ssize_t tx = distances_km.shape[0], ty = distances_km.shape[1]
+    cdef Py_ssize_t s, m, u
+    cdef long di, dj, cx, cy
     cdef double dx, dy, d, w, reach = range_km + 1e-9
-    for i in range(nx):
-        for j in range(ny):
-            if tpm[i, j] > threshold and not blocked[i, j]:
-                m += 1
-    cdef long* sx = <long*>malloc((m if m > 0 else 1) * sizeof(long))
-    cdef long* sy = <long*>malloc((m if m > 0 else 1) * sizeof(long))
-    cdef double* px = <double*>malloc((m if m > 0 else 1) * sizeof(double))
-    cdef double* py = <double*>malloc((m if m > 0 else 1) * sizeof(double))
-    if sx == NULL or sy == NULL or px == NULL or py == NULL:
-        free(sx); free(sy); free(px); free(py)
+    cdef long* sx = NULL
+    cdef long* sy = NULL
+    cdef double* ks = NULL
+    cdef double* px = NULL
+    cdef double* py = NULL
+    with nogil:
+        m = _sources(tpm, blocked, threshold, k_att, &sx, &sy, &ks)
+    if m >= 0:
+        px = <double*>malloc((m + 1) * sizeof(double))
+        py = <double*>malloc((m + 1) * sizeof(double))
+    if m < 0 or px == NULL or py == NULL:
+        free(sx); free(sy); free(ks); free(px); free(py)
         raise MemoryError("tpm_attraction")
     with nogil:
-        s = 0
-        for i in range(nx):
-            for j in range(ny):
-                if tpm[i, j] > threshold and not blocked[i, j]:
-                    sx[s] = i
-                    sy[s] = j
-                    s += 1
         for u in range(n):
-            for s in range(m):
-                dx = <double>(sx[s] - cells[u, 0]) * cell_km_x
-                dy = <double>(sy[s] - cells[u, 1]) * cell_km_y
-                d = hypot(dx, dy)
-                if d > 0.0 and d <= reach:
-                    w = k_att * tpm[sx[s], sy[s]] / d  # (R5)
-                else:
-                    w = 0.0
-                px[s] = w * dx
-                py[s] = w * dy
+            cx = cells[u, 0]
+            cy = cells[u, 1]
+            if 0 <= cx < nx and 0 <= cy < ny and tx >= nx and ty >= ny:
+                # every |dx|, |dy| is in the table: no test but the range, no branch
+                for s in range(m):
+                    di = sx[s] - cx
+                    dj = sy[s] - cy
+                    dx = <double>di * cell_km_x
+                    dy = <double>dj * cell_km_y
+                    d = distances_km[di if di >= 0 else -di, dj if dj >= 0 else -dj]
+                    w = ks[s] / (d if d > 0.0 else 1.0)  # (R5)
+                    w = w if d > 0.0 and d <= reach else 0.0
+                    px[s] = w * dx
+                    py[s] = w * dy
+            else:
+                for s in range(m):
+                    di = sx[s] - cx
+                    dj = sy[s] - cy
+                    dx = <double>di * cell_km_x
+                    dy = <double>dj * cell_km_y
+                    if di < 0:
+                        di = -di
+                    if dj < 0:
+                        dj = -dj
+                    if di < tx and dj < ty:
+                        d = distances_km[di, dj]
+                    else:
+                        d = hypot(dx, dy)
+                    if d > 0.0 and d <= reach:
+                        w = ks[s] / d  # (R5)
+                    else:
+                        w = 0.0
+                    px[s] = w * dx
+                    py[s] = w * dy
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
-    free(sx); free(sy); free(px); free(py)
+    free(sx); free(sy); free(ks); free(px); free(py)
 
 
 def disc_mass(
@@ -248,3 +494,256 @@ def disc_mass(
                 row[k] = tpm[x, y] if 0 <= x < nx and 0 <= y < ny else 0.0
             out[c] = _pairwise_sum(row, k_n)
     free(row)
+
+
+# -- the ACS transition rule (vehicles/aco.py) -----------------------------------------
+
+cdef int _check_rows(str name, Py_ssize_t rows, Py_ssize_t columns, Py_ssize_t want_rows) except -1:
+    """Refuse arrays of the ACS rule that are not (U, 8) with U rows as the others."""
+    if columns != 8 or rows != want_rows:
+        raise ValueError(f"{name}: ({rows}, {columns}), expected ({want_rows}, 8)")
+    return 0
+
+
+cdef inline double _fast_power(double x, int code) noexcept nogil:
+    """x ** e for numpy's fast-path exponents (`vehicles.aco.power_code`): 1 x, 2 x * x, 3 sqrt."""
+    if code == 1:
+        return x  # np.positive
+    if code == 2:
+        return x * x  # np.square
+    return sqrt(x)  # np.sqrt
+
+
+cdef inline double _eta(
+    double mass, double ux, double uy, double hx, double hy, double epsilon
+) noexcept nogil:
+    """(R6) eta of one move (unit ux, uy) under the unit force (hx, hy) (0 without a force)."""
+    cdef double cos = ux * hx + uy * hy  # the einsum, k in order
+    if cos < -1.0:  # np.clip: a NaN stays NaN
+        cos = -1.0
+    elif cos > 1.0:
+        cos = 1.0
+    return (epsilon + mass) * (epsilon + 0.5 * (1.0 + cos))  # (R6)
+
+
+cdef inline double _norm2(double fx, double fy) noexcept nogil:
+    """np.linalg.norm of (fx, fy): sqrt of the sum of the squares, in order."""
+    return sqrt(fx * fx + fy * fy)
+
+
+def heuristic(
+    const double[:, ::1] mass,
+    const double[:, :, ::1] move_unit,
+    const double[:, ::1] force,
+    double epsilon,
+    double[:, ::1] out,
+):
+    """(R6) eta (U, 8) into `out` from the disc masses (U, 8), the moves' unit vectors
+    (U, 8, 2) and the force (U, 2) (`vehicles.aco.heuristic`)."""
+    cdef Py_ssize_t u, j
+    cdef double mag, hx, hy
+    if (move_unit.shape[0] != mass.shape[0] or move_unit.shape[1] != mass.shape[1]
+            or move_unit.shape[2] != 2 or force.shape[0] != mass.shape[0]
+            or out.shape[0] != mass.shape[0] or out.shape[1] != mass.shape[1]):
+        raise ValueError("heuristic: mass (U, C), move_unit (U, C, 2), force (U, 2), out (U, C)")
+    with nogil:
+        for u in range(mass.shape[0]):
+            mag = _norm2(force[u, 0], force[u, 1])
+            hx = force[u, 0] / (mag if mag > 0.0 else 1.0)
+            hy = force[u, 1] / (mag if mag > 0.0 else 1.0)
+            for j in range(mass.shape[1]):
+                out[u, j] = _eta(mass[u, j], move_unit[u, j, 0], move_unit[u, j, 1], hx, hy,
+                                 epsilon)
+
+
+def candidate_weights(
+    const double[:, ::1] tpm,
+    const double[:, ::1] pheromone,
+    const long[:, :, ::1] cand_cells,
+    const long[:, ::1] cand_headings,
+    const double[:, ::1] unit,
+    const long[:, ::1] disc,
+    const double[:, ::1] force,
+    double epsilon,
+    int alpha_code,
+    int beta_code,
+    double[:, ::1] tau_out,
+    double[:, ::1] eta_out,
+    double[:, ::1] weight_out,
+    double[::1] magnitude_out,
+):
+    """Per candidate j of each UAV (U, 8): tau_j, (R6) eta_j and, when both exponents have
+    numpy's fast paths (codes > 0), the (R7) weight tau_j^alpha eta_j^beta; |F| (U,).
+
+    tau_j is the pheromone at the candidate cell clipped into the grid, eta_j uses the
+    TPM mass in the disc `disc` around the cell (`disc_mass`) and the move's unit vector
+    `unit[heading]` (`vehicles.airframe.UNIT_DIRECTIONS`). Returns whether the weights
+    were written; if not, the caller raises tau and eta to the powers with numpy.
+    """
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], k_n = disc.shape[0], u, j, k
+    cdef Py_ssize_t n = cand_cells.shape[0]
+    cdef long x, y, h
+    cdef double mag, hx, hy, mass
+    cdef bint fast = alpha_code > 0 and beta_code > 0
+    _check_rows("cand_cells", n, cand_cells.shape[1], n)
+    _check_rows("cand_headings", cand_headings.shape[0], cand_headings.shape[1], n)
+    _check_rows("tau_out", tau_out.shape[0], tau_out.shape[1], n)
+    _check_rows("eta_out", eta_out.shape[0], eta_out.shape[1], n)
+    _check_rows("weight_out", weight_out.shape[0], weight_out.shape[1], n)
+    if force.shape[0] != n or magnitude_out.shape[0] != n or unit.shape[0] != 8:
+        raise ValueError("candidate_weights: force, magnitude_out need U rows, unit 8")
+    cdef double* row = <double*>malloc((k_n if k_n > 0 else 1) * sizeof(double))
+    if row == NULL:
+        raise MemoryError("candidate_weights")
+    with nogil:
+        for u in range(n):
+            mag = _norm2(force[u, 0], force[u, 1])
+            magnitude_out[u] = mag
+            hx = force[u, 0] / (mag if mag > 0.0 else 1.0)
+            hy = force[u, 1] / (mag if mag > 0.0 else 1.0)
+            for j in range(8):
+                x = cand_cells[u, j, 0]
+                y = cand_cells[u, j, 1]
+                for k in range(k_n):
+                    if 0 <= x + disc[k, 0] < nx and 0 <= y + disc[k, 1] < ny:
+                        row[k] = tpm[x + disc[k, 0], y + disc[k, 1]]
+                    else:
+                        row[k] = 0.0
+                mass = _pairwise_sum(row, k_n)
+                h = cand_headings[u, j]
+                eta_out[u, j] = _eta(mass, unit[h, 0], unit[h, 1], hx, hy, epsilon)  # (R6)
+                x = 0 if x < 0 else (nx - 1 if x > nx - 1 else x)
+                y = 0 if y < 0 else (ny - 1 if y > ny - 1 else y)
+                tau_out[u, j] = pheromone[x, y]
+                if fast:  # (R7) numerator
+                    weight_out[u, j] = (_fast_power(tau_out[u, j], alpha_code)
+                                        * _fast_power(eta_out[u, j], beta_code))
+    free(row)
+    return fast
+
+
+cdef inline void _probabilities_row(
+    const double* weight, const unsigned char* feasible, double* p
+) noexcept nogil:
+    """(R7) one row of 8: the feasible weights over their pairwise sum, else uniform."""
+    cdef double w[8]
+    cdef double total
+    cdef long j, count = 0
+    for j in range(8):
+        w[j] = weight[j] if feasible[j] else 0.0
+        count += feasible[j] != 0
+    total = _pairwise_sum(w, 8)
+    for j in range(8):
+        if total > 0.0:
+            p[j] = w[j] / total  # (R7)
+        else:
+            p[j] = (1.0 if feasible[j] else 0.0) / <double>(count if count > 1 else 1)
+
+
+cdef inline long _select_row(const double* p, double draw0, double draw1, double q0) noexcept nogil:
+    """(R8) one row of 8: argmax P (numpy's ties and NaN) with draw0 < q0, else the roulette."""
+    cdef long j, exploit = 0, roulette = 0, last = 7
+    cdef double best = p[0], cdf = 0.0
+    if not isnan(best):
+        for j in range(1, 8):
+            if not p[j] <= best:
+                best = p[j]
+                exploit = j
+                if isnan(best):
+                    break
+    for j in range(8):
+        cdf = p[j] if j == 0 else cdf + p[j]  # np.cumsum
+        if cdf <= draw1:
+            roulette += 1
+    # rounding can leave the cdf a hair below 1: no further than the last positive P
+    for j in range(7, -1, -1):
+        if p[j] > 0.0:
+            last = j
+            break
+    if last < roulette:
+        roulette = last
+    return exploit if draw0 < q0 else roulette  # (R8)
+
+
+def pair_tiers(const long[:, ::1] pair, long infeasible, long[:, ::1] out):
+    """The tiers (U, 8) of the candidates' pairs without C_c (`vehicles.airframe`): 2 pair,
+    `infeasible` for pair 3 and above."""
+    cdef Py_ssize_t u, j
+    with nogil:
+        for u in range(pair.shape[0]):
+            for j in range(pair.shape[1]):
+                out[u, j] = infeasible if pair[u, j] >= 3 else 2 * pair[u, j]
+
+
+cdef inline void _best_tier_row(const long* tier, long infeasible, unsigned char* best) noexcept nogil:
+    """The candidates of a row's lowest tier, unless that is `infeasible`."""
+    cdef long j, lowest = tier[0]
+    for j in range(1, 8):
+        if tier[j] < lowest:
+            lowest = tier[j]
+    for j in range(8):
+        best[j] = tier[j] == lowest and tier[j] < infeasible
+
+
+def best_tier(const long[:, ::1] tier, long infeasible, unsigned char[:, ::1] out):
+    """The candidates (U, 8) of each UAV's best available tier (`vehicles.aco.best_tier`)."""
+    cdef Py_ssize_t u
+    _check_rows("tier", tier.shape[0], tier.shape[1], tier.shape[0])
+    _check_rows("out", out.shape[0], out.shape[1], tier.shape[0])
+    with nogil:
+        for u in range(tier.shape[0]):
+            _best_tier_row(&tier[u, 0], infeasible, &out[u, 0])
+
+
+def transition_probabilities(
+    const double[:, ::1] weight, const unsigned char[:, ::1] feasible, double[:, ::1] out
+):
+    """(R7) P (U, 8) from the weights tau^alpha eta^beta (`vehicles.aco.transition_probabilities`)."""
+    cdef Py_ssize_t u
+    _check_rows("weight", weight.shape[0], weight.shape[1], weight.shape[0])
+    _check_rows("feasible", feasible.shape[0], feasible.shape[1], weight.shape[0])
+    _check_rows("out", out.shape[0], out.shape[1], weight.shape[0])
+    with nogil:
+        for u in range(weight.shape[0]):
+            _probabilities_row(&weight[u, 0], &feasible[u, 0], &out[u, 0])
+
+
+def select(const double[:, ::1] p, const double[:, ::1] draws, double q0, long[::1] out):
+    """(R8) the chosen candidate (U,) of each row of P (`vehicles.aco.select`)."""
+    cdef Py_ssize_t u
+    _check_rows("p", p.shape[0], p.shape[1], p.shape[0])
+    if draws.shape[0] != p.shape[0] or draws.shape[1] != 2 or out.shape[0] != p.shape[0]:
+        raise ValueError("select: draws (U, 2) and out (U,) for P (U, 8)")
+    with nogil:
+        for u in range(p.shape[0]):
+            out[u] = _select_row(&p[u, 0], draws[u, 0], draws[u, 1], q0)
+
+
+def acs_choose(
+    const double[:, ::1] weight,
+    const long[:, ::1] tier,
+    const double[:, ::1] draws,
+    double q0,
+    long infeasible,
+    double[:, ::1] p_out,
+    double[:, ::1] preference_out,
+):
+    """(R7)-(R8) for each UAV: P over its best tier, the ACS pick, and the preference of
+    `vehicles.aco.AcoPlanner.rank` (0 for the pick, 2 - P_j for the others)."""
+    cdef Py_ssize_t u, j, n = weight.shape[0]
+    cdef long pick
+    cdef unsigned char feasible[8]
+    _check_rows("weight", n, weight.shape[1], n)
+    _check_rows("tier", tier.shape[0], tier.shape[1], n)
+    _check_rows("p_out", p_out.shape[0], p_out.shape[1], n)
+    _check_rows("preference_out", preference_out.shape[0], preference_out.shape[1], n)
+    if draws.shape[0] != n or draws.shape[1] != 2:
+        raise ValueError("acs_choose: draws (U, 2) for weights (U, 8)")
+    with nogil:
+        for u in range(n):
+            _best_tier_row(&tier[u, 0], infeasible, feasible)
+            _probabilities_row(&weight[u, 0], feasible, &p_out[u, 0])  # (R7)
+            pick = _select_row(&p_out[u, 0], draws[u, 0], draws[u, 1], q0)  # (R8)
+            for j in range(8):
+                preference_out[u, j] = 2.0 - p_out[u, j]
+            preference_out[u, pick] = 0.0

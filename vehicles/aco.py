@@ -25,6 +25,8 @@ The planner reads only `knowledge`, never the truth.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import numpy.typing as npt
 
@@ -35,6 +37,7 @@ from vehicles import _aco, _kernels, iapf
 from vehicles.aco_maps import (
     disc_looks,
     initial_tpm,
+    look_powers,
     pheromone_update,
     tpm_predict,
     tpm_update,
@@ -53,11 +56,13 @@ __all__ = [
     "DRAWS_PER_DECISION",
     "AcoPlanner",
     "best_tier",
+    "cell_distances_km",
     "disc_looks",
     "disc_mass",
     "heuristic",
     "initial_tpm",
     "pheromone_update",
+    "power_code",
     "select",
     "tpm_attraction",
     "tpm_predict",
@@ -79,10 +84,12 @@ def best_tier(tier: IntArray) -> BoolArray:
 
     Only these may be taken (the range, turn, threat and separation
     constraints of (3) come first, as in the IAPF); a UAV with no feasible
-    candidate gets an all-False row.
+    candidate gets an all-False row (compiled: `vehicles._aco.best_tier`).
     """
-    lowest = tier.min(axis=1, keepdims=True)
-    best: BoolArray = (tier == lowest) & (tier < INFEASIBLE)
+    t = np.ascontiguousarray(tier, dtype=np.int64)
+    out = np.empty(t.shape, dtype=np.uint8)
+    _aco.best_tier(t, INFEASIBLE, out)
+    best: BoolArray = out.view(np.bool_)
     return best
 
 
@@ -92,14 +99,33 @@ def heuristic(
     """(R6) eta_j = (eps + TPM mass in the disc at j) (eps + (1 + cos theta_j) / 2), (U, 8).
 
     theta_j is the angle between move j (`move_unit` (U, 8, 2)) and the force
-    F (U, 2). Without a force (|F| = 0) the direction term is 1/2 for every
-    move, so only the TPM mass decides.
+    F (U, 2); cos theta_j is clipped to [-1, 1] against rounding. Without a
+    force (|F| = 0) the direction term is 1/2 for every move, so only the TPM
+    mass decides (compiled: `vehicles._aco.heuristic`).
     """
-    mag = np.linalg.norm(force, axis=-1, keepdims=True)
-    f_hat = force / np.where(mag > 0.0, mag, 1.0)
-    cos = np.clip(np.einsum("uck,uk->uc", move_unit, f_hat), -1.0, 1.0)
-    eta: FloatArray = (epsilon + disc_mass_j) * (epsilon + 0.5 * (1.0 + cos))  # (R6)
-    return eta
+    mass = np.ascontiguousarray(disc_mass_j, dtype=np.float64)
+    out = np.empty(mass.shape)
+    _aco.heuristic(  # (R6)
+        mass,
+        np.ascontiguousarray(move_unit, dtype=np.float64),
+        np.ascontiguousarray(force, dtype=np.float64).reshape(-1, 2),
+        epsilon,
+        out,
+    )
+    return out
+
+
+def power_code(exponent: float) -> int:
+    """How `vehicles._aco.candidate_weights` raises to `exponent`: 0 it cannot, else the code
+    of numpy's fast path for `array ** exponent` (1: x, 2: x * x, 3: sqrt x).
+
+    numpy computes these three exactly so (`tests/vehicles/test_aco_kernels.py`
+    checks it); any other exponent, or one that is not a Python float, goes
+    through `np.power` in `AcoPlanner` as before.
+    """
+    if type(exponent) is not float:
+        return 0
+    return {1.0: 1, 2.0: 2, 0.5: 3}.get(exponent, 0)
 
 
 def transition_probabilities(
@@ -109,12 +135,15 @@ def transition_probabilities(
 
     Zero on infeasible candidates; each row with a feasible candidate sums to
     1 (uniform over the feasible ones should every weight underflow to 0); a
-    row without one is all zero.
+    row without one is all zero. The sum over a row is numpy's pairwise sum
+    (compiled: `vehicles._aco.transition_probabilities`).
     """
-    weight = np.where(feasible, tau_j**alpha * eta_j**beta, 0.0)  # (R7)
-    total = weight.sum(axis=1, keepdims=True)
-    uniform = feasible / np.maximum(feasible.sum(axis=1, keepdims=True), 1)
-    return np.where(total > 0.0, weight / np.where(total > 0.0, total, 1.0), uniform)
+    weight = np.ascontiguousarray(tau_j**alpha * eta_j**beta, dtype=np.float64)  # (R7)
+    out = np.empty(weight.shape)
+    _aco.transition_probabilities(
+        weight, np.ascontiguousarray(feasible, dtype=np.bool_).view(np.uint8), out
+    )
+    return out
 
 
 def select(probabilities: FloatArray, draws: FloatArray, q0: float) -> IntArray:
@@ -123,16 +152,14 @@ def select(probabilities: FloatArray, draws: FloatArray, q0: float) -> IntArray:
     `draws` (U, 2) are uniforms in [0, 1): with draw 0 < q0 the UAV exploits
     (argmax P_j, ties to the first candidate in `TURNS` order, straight first);
     otherwise it explores, taking the first j whose cumulative P exceeds draw
-    1 (roulette wheel). Both draws are always consumed. Rows without a
-    feasible candidate return 0 (`resolve` then keeps the UAV in place).
+    1 (roulette wheel; rounding can leave the cumulative sum a hair below 1,
+    so no further than the last positive P_j). Both draws are always consumed.
+    Rows without a feasible candidate return 0 (`resolve` then keeps the UAV
+    in place). Compiled: `vehicles._aco.select`.
     """
-    exploit = np.argmax(probabilities, axis=1)
-    cdf = np.cumsum(probabilities, axis=1)
-    roulette = (cdf <= draws[:, 1:2]).sum(axis=1)
-    # rounding can leave cdf[-1] a hair below 1: fall back to the last positive P
-    last = probabilities.shape[1] - 1 - np.argmax(probabilities[:, ::-1] > 0.0, axis=1)
-    roulette = np.minimum(roulette, last)
-    chosen: IntArray = np.where(draws[:, 0] < q0, exploit, roulette).astype(np.int64)  # (R8)
+    p = np.ascontiguousarray(probabilities, dtype=np.float64)
+    chosen = np.empty(p.shape[0], dtype=np.int64)
+    _aco.select(p, np.ascontiguousarray(draws, dtype=np.float64), q0, chosen)  # (R8)
     return chosen
 
 
@@ -167,8 +194,18 @@ def tpm_attraction(
         range_km,
         area.cell_km_x,
         area.cell_km_y,
+        cell_distances_km(area.cells_x, area.cells_y, area.cell_km_x, area.cell_km_y),
         out,
     )
+    return out
+
+
+@lru_cache(maxsize=16)
+def cell_distances_km(cells_x: int, cells_y: int, cell_km_x: float, cell_km_y: float) -> FloatArray:
+    """(cells_x, cells_y) centre distance of two cells (a, b) cells apart (read-only; cached)."""
+    out = np.empty((cells_x, cells_y))
+    _aco.cell_distances(cell_km_x, cell_km_y, out)
+    out.flags.writeable = False
     return out
 
 
@@ -212,6 +249,14 @@ class AcoPlanner:
         self._draws = np.zeros((scenario.uavs.count, 0, DRAWS_PER_DECISION))
         self._streams = [rng(seed, Stream.ACO, u) for u in range(scenario.uavs.count)]
         self._params = iapf.kernel_params(scenario)
+        # all-zero grids `_aco.count_sensed_looks` counts looks in (`snapshot_maps` zeroes them)
+        self._detection_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
+        self._empty_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
+        self._distances_km = cell_distances_km(
+            area.cells_x, area.cells_y, area.cell_km_x, area.cell_km_y
+        )
+        self._alpha_code = power_code(scenario.aco.alpha)
+        self._beta_code = power_code(scenario.aco.beta)
 
     # -- per snapshot ------------------------------------------------------
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
@@ -234,33 +279,50 @@ class AcoPlanner:
             raise ValueError(f"after_sensing at snapshot {step} after snapshot {self.step}")
         ac = self.scenario.aco
         area = self.scenario.area
-        radius = self.scenario.sensor_radius_km
         if self.tpm is None:
             prior_km = np.array([p.position_km for p in knowledge.priors], dtype=np.float64)
             prior_cells = km_to_cell(area, prior_km.reshape(-1, 2))
-            self.tpm = initial_tpm(area, prior_cells, radius, ac.prior_mass, ac.background)  # (R1)
+            self.tpm = initial_tpm(  # (R1)
+                area, prior_cells, self.scenario.sensor_radius_km, ac.prior_mass, ac.background
+            )
         # the map of iteration 0 is the prior
-        tpm = tpm_predict(self.tpm, ac.diffusion, times=step - max(self.step, 0))  # (R2)
+        times = step - max(self.step, 0)
+        tpm = np.ascontiguousarray(self.tpm, dtype=np.float64)  # both maps change in place
         sensed = np.asarray(sensed_uavs, dtype=np.int64).reshape(-1)
-        cells = knowledge.cells[sensed]
+        cells = np.ascontiguousarray(knowledge.cells[sensed])
         detected = np.zeros(sensed.shape[0], dtype=bool)
         n_new = sum(1 for s in knowledge.found_step.values() if s == step)
-        if n_new and sensed.size:
+        if n_new and sensed.size:  # the detectors by the predicted map
+            _aco.tpm_predict(tpm, times, ac.diffusion)  # (R2)
+            times = 0
             mass = disc_mass(tpm, cells, self._disc)
             detected[np.argsort(-mass, kind="stable")[:n_new]] = True
-        det = disc_looks(area, cells[detected], radius)
-        empty = disc_looks(area, cells[~detected], radius)
-        self.tpm = tpm_update(tpm, det, empty, ac.p_detect, ac.p_false)  # (R3)
-        # iterations without a snapshot only relax: tau_0 + (1 - rho)^n (tau - tau_0)
-        self.pheromone = pheromone_update(  # (R4)
-            self.pheromone,
-            (det + empty) > 0,
+        top = _aco.count_sensed_looks(
+            cells, detected.view(np.uint8), self._disc, self._detection_looks, self._empty_looks
+        )
+        pheromone = np.ascontiguousarray(self.pheromone, dtype=np.float64)
+        skipped = step - self.step - 1
+        # (R2) predict, (R3) looks, (R4) pheromone; iterations without a snapshot only
+        # relax the pheromone: tau_0 + (1 - rho)^n (tau - tau_0)
+        _aco.snapshot_maps(
+            tpm,
+            times,
+            ac.diffusion,
+            cells,
+            self._disc,
+            self._detection_looks,
+            self._empty_looks,
+            *look_powers(ac.p_detect, ac.p_false, top),
+            pheromone,
+            (1.0 - ac.rho) ** skipped,
+            True,
             ac.tau0,
             ac.rho,
             ac.xi,
             ac.tau_min,
-            skipped=step - self.step - 1,
         )
+        self.tpm = tpm
+        self.pheromone = pheromone
         self.step = step
 
     # -- per decision ------------------------------------------------------
@@ -286,20 +348,24 @@ class AcoPlanner:
         sc = self.scenario
         ac = sc.aco
         uav_idx = np.ascontiguousarray(uav_idx, dtype=np.int64)
-        blocked, _ = knowledge.obstacles()
-        cells = knowledge.cells[uav_idx]
-        f = tpm_attraction(
-            sc.area,
-            self.tpm,
+        blocked, _ = knowledge.obstacle_flags()
+        n = uav_idx.shape[0]
+        f = np.empty((n, 2))
+        _aco.tpm_attraction(  # (R5), as `tpm_attraction`
+            np.ascontiguousarray(self.tpm, dtype=np.float64),
             blocked,
-            cells,
+            np.ascontiguousarray(knowledge.cells[uav_idx]),
             ac.k_att,
             ac.attraction_threshold,
             ac.attraction_range_km,
+            sc.area.cell_km_x,
+            sc.area.cell_km_y,
+            self._distances_km,
+            f,
         )
         centres, radii = knowledge.threat_arrays()
-        f_trp = np.empty((uav_idx.shape[0], 2))
-        f_urp = np.empty((uav_idx.shape[0], 2))
+        f_trp = np.empty((n, 2))
+        f_urp = np.empty((n, 2))
         _kernels.repulsion_at(  # eq. (9), eq. (10)
             uav_idx,
             knowledge.cells,
@@ -310,7 +376,9 @@ class AcoPlanner:
             f_trp,
             f_urp,
         )
-        return f + f_trp + f_urp  # (R5')
+        f += f_trp  # (R5'): (F_att + F_trp) + F_urp
+        f += f_urp
+        return f
 
     def tiers(self, knowledge: SwarmKnowledge, uav_idx: IntArray) -> tuple[Candidates, IntArray]:
         """The 8 moves of each UAV and the tiers its transition rule draws among.
@@ -338,13 +406,14 @@ class AcoPlanner:
                 cell_km=sc.area.cell_km_x,
             )
         else:
-            tier = np.where(cand.pair >= 3, INFEASIBLE, 2 * cand.pair).astype(np.int64)
+            tier = np.empty(cand.pair.shape, dtype=np.int64)
+            _aco.pair_tiers(cand.pair, INFEASIBLE, tier)  # 2 pair, or INFEASIBLE for pair 3
         return cand, tier
 
-    def probabilities(
+    def _weights(
         self, knowledge: SwarmKnowledge, uav_idx: IntArray
-    ) -> tuple[Candidates, FloatArray, FloatArray]:
-        """Candidates, transition probabilities P (U, 8) and force F (U, 2) of UAVs `uav_idx`."""
+    ) -> tuple[Candidates, IntArray, FloatArray, FloatArray, FloatArray]:
+        """Candidates, tiers, (R7) weights tau_j^alpha eta_j^beta (U, 8), F (U, 2) and |F| (U,)."""
         if self.tpm is None or knowledge.step != self.step:
             raise RuntimeError(
                 f"AcoPlanner: maps at snapshot {self.step}, knowledge at {knowledge.step}: "
@@ -354,17 +423,38 @@ class AcoPlanner:
         uav_idx = np.ascontiguousarray(uav_idx, dtype=np.int64)
         cand, tier = self.tiers(knowledge, uav_idx)
         force = self.force(knowledge, uav_idx)
-        area = self.scenario.area
-        cx = np.clip(cand.cells[..., 0], 0, area.cells_x - 1)
-        cy = np.clip(cand.cells[..., 1], 0, area.cells_y - 1)
-        tau_j = self.pheromone[cx, cy]
-        eta_j = heuristic(
-            disc_mass(self.tpm, cand.cells, self._disc),
-            UNIT_DIRECTIONS[cand.headings],
+        n = uav_idx.shape[0]
+        tau_j = np.empty((n, 8))
+        eta_j = np.empty((n, 8))
+        weight = np.empty((n, 8))
+        magnitude = np.empty(n)
+        fast = _aco.candidate_weights(  # tau_j, (R6) eta_j, (R7) weights
+            self.tpm,
+            self.pheromone,
+            cand.cells,
+            cand.headings,
+            UNIT_DIRECTIONS,
+            self._disc,
             force,
             ac.epsilon,
+            self._alpha_code,
+            self._beta_code,
+            tau_j,
+            eta_j,
+            weight,
+            magnitude,
         )
-        p = transition_probabilities(tau_j, eta_j, best_tier(tier), ac.alpha, ac.beta)
+        if not fast:  # an exponent without numpy's fast path: numpy's own power
+            weight = np.ascontiguousarray(tau_j**ac.alpha * eta_j**ac.beta)  # (R7)
+        return cand, tier, weight, force, magnitude
+
+    def probabilities(
+        self, knowledge: SwarmKnowledge, uav_idx: IntArray
+    ) -> tuple[Candidates, FloatArray, FloatArray]:
+        """Candidates, transition probabilities P (U, 8) and force F (U, 2) of UAVs `uav_idx`."""
+        cand, tier, weight, force, _ = self._weights(knowledge, uav_idx)
+        p = np.empty(weight.shape)
+        _aco.transition_probabilities(weight, best_tier(tier).view(np.uint8), p)  # (R7)
         return cand, p, force
 
     def rank(
@@ -372,22 +462,31 @@ class AcoPlanner:
     ) -> iapf.Ranking:
         """Moves of UAVs `chain` ranked by the ACS rule; `goals_km` must be all NaN.
 
-        HAPF-ACO has no cloud server, so a goal means the planner was wired to
-        a scheduler by mistake: it raises rather than silently ignoring it or
-        borrowing eq. (14).
+        The pick (R8) is ranked first (preference 0), then the other moves by
+        their probability (preference 2 - P_j), so that when C_c takes the pick
+        the UAV takes the likeliest move left. HAPF-ACO has no cloud server, so
+        a goal means the planner was wired to a scheduler by mistake: it raises
+        rather than silently ignoring it or borrowing eq. (14).
         """
         chain = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
         goals = np.asarray(goals_km, dtype=np.float64).reshape(-1, 2)
         if not np.isnan(goals).all():
             raise ValueError("hapf-aco has no cloud server: goals_km must be all NaN")
-        cand, p, force = self.probabilities(knowledge, chain)
-        pick = select(p, self._uniforms(chain, knowledge.step), self.scenario.aco.q0)  # (R8)
-        # the pick first; should C_c take it, the likeliest move left
-        preference = 2.0 - p
-        preference[np.arange(pick.shape[0]), pick] = 0.0
+        cand, tier, weight, _, magnitude = self._weights(knowledge, chain)
+        p = np.empty(weight.shape)
+        preference = np.empty(weight.shape)
+        _aco.acs_choose(  # (R7), (R8)
+            weight,
+            tier,
+            self._uniforms(chain, knowledge.step),
+            self.scenario.aco.q0,
+            INFEASIBLE,
+            p,
+            preference,
+        )
         return iapf.Ranking(
             candidates=cand,
             preference=preference,
-            field_magnitude=np.linalg.norm(force, axis=-1),
+            field_magnitude=magnitude,
             mode=np.full(chain.shape[0], int(iapf.Mode.FIELD), dtype=np.int64),
         )
