@@ -25,8 +25,9 @@ NETWORK_KEY = 256
 PER_PROCESS_AUTO = "auto"
 """`--per-process auto`: the spawner chooses (`auto_per_process`)."""
 
-SOLO_MAX_VEHICLES = 32
-"""Under `--per-process auto`, a swarm of at most this many flies one vehicle per process."""
+ONE_PROCESS_MAX_VEHICLES = 32
+"""Under `--per-process auto`, a swarm of at most this many flies in one process (one per
+MAVLink network)."""
 
 
 def vehicle_key(network: int, sysid: int) -> int:
@@ -148,14 +149,24 @@ def parse_per_process(text: str) -> int | None:
 def auto_per_process(layout: SwarmLayout, cpus: int) -> int:
     """Vehicles per process under `--per-process auto` on a machine of `cpus` cores.
 
-    Up to `SOLO_MAX_VEHICLES` vehicles, one per process, as autopilots are. A
-    larger swarm goes in as few processes as there are cores (at most a network
+    Up to `ONE_PROCESS_MAX_VEHICLES` vehicles, all in one process (one per
+    network): in lockstep a step waits for the slowest process, and what a
+    process does per step beyond its UAVs' share of the onboard step (a socket,
+    one parse of every relay, the reports) is worth far more than the ranking of
+    a few UAVs, so more processes than cores only queue for them, and each costs
+    its own start (0.25 s of CPU, 50 MB). Measured at N = 10 on 2 cores
+    (benchmarks/bench_serve.py): one process of ten flies the paper's mission in
+    well under half the wall time of ten processes of one (docs/lockstep.md,
+    Squadrons). `--per-process 1` still flies one vehicle per process, as
+    autopilots are (a fault drill that kills one vehicle needs it).
+
+    A larger swarm goes in as few processes as there are cores (at most a network
     each): every process ranks the whole conflict components of its UAVs
     (`vehicles.step.onboard_step`), and at high density those components span
     much of the swarm, so each extra process repeats that work (docs/lockstep.md,
     Scale: at N = 1,000 on 2 cores, 4 processes of 254 fly 3.9 steps/s, 23 of
     50 fly 1.2).
     """
-    if layout.uav_count <= SOLO_MAX_VEHICLES:
-        return 1
+    if layout.uav_count <= ONE_PROCESS_MAX_VEHICLES:
+        return min(layout.size, layout.uav_count)
     return min(layout.size, -(-layout.uav_count // max(1, cpus)))

@@ -121,8 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
         default=networks.PER_PROCESS_AUTO,
         metavar="K",
         help="vehicles per OS process (each keeps its own system id; they share a socket, "
-        f"one knowledge and one step). Default 'auto': one each up to "
-        f"{networks.SOLO_MAX_VEHICLES} vehicles, else as few processes as cores",
+        f"one knowledge and one step). Default 'auto': up to "
+        f"{networks.ONE_PROCESS_MAX_VEHICLES} vehicles all in one, else as few processes as "
+        "cores; 1: one each",
     )
     spawn.add_argument(
         "--network-size",

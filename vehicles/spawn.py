@@ -168,7 +168,8 @@ async def _supervise(plan: SpawnPlan, stop: asyncio.Event) -> int:
         last = layout.sysid_of(min(layout.size, layout.uav_count) - 1)
         _say(
             f"{layout.uav_count} vehicles (system ids {first}..{last}{nets}) "
-            f"in {len(groups)} processes, ground station {plan.connection}"
+            f"in {len(groups)} process{'es' if len(groups) > 1 else ''}, "
+            f"ground station {plan.connection}"
         )
     died = False
     while (child := await supervisor.exited(stop)) is not None:

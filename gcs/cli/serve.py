@@ -43,8 +43,8 @@ from protocol.connection import ConnectionStringError, LinkMode, parse_connectio
 from protocol.link import Address
 from protocol.networks import (
     MAX_VEHICLE_SYSID,
+    ONE_PROCESS_MAX_VEHICLES,
     PER_PROCESS_AUTO,
-    SOLO_MAX_VEHICLES,
     SwarmLayout,
     key_name,
     parse_per_process,
@@ -127,8 +127,9 @@ def add_parser(sub: Any) -> None:
         "--per-process",
         default=PER_PROCESS_AUTO,
         metavar="K",
-        help="with --spawn: vehicles per OS process (default 'auto': one each up to "
-        f"{SOLO_MAX_VEHICLES} vehicles, else as few processes as cores)",
+        help="with --spawn: vehicles per OS process (default 'auto': up to "
+        f"{ONE_PROCESS_MAX_VEHICLES} vehicles all in one, else as few processes as cores; "
+        "1: one each)",
     )
     g.add_argument(
         "--first-sysid",

@@ -192,7 +192,7 @@ def test_sigkill_of_gcs_serve_takes_its_vehicles_along(
     tmp_path: Path, started: list[Started]
 ) -> None:
     """No orphan ever: the spawner and every vehicle have the parent-death signal."""
-    run = serve_spawn(tmp_path, started)
+    run = serve_spawn(tmp_path, started, "--per-process", "1")
     run.wait_for("10 vehicle(s) present")
     assert len(run.processes()) >= 12  # gcs serve, vehicles spawn, ten vehicles
     run.signal_and_wait_gone(signal.SIGKILL)

@@ -256,7 +256,8 @@ def summary(outcome: ServeOutcome) -> str:
 
 @pytest.mark.timeout(240)
 def test_the_papers_mission_over_the_network_equals_the_simulator(tmp_path: Path) -> None:
-    """The one full run: 250 steps, 10 vehicle processes, byte-identical JSON."""
+    """The one full run: 250 steps, the ten vehicles in one process (`--per-process auto`
+    for a small swarm), byte-identical JSON."""
     gcs = GcsProcess(["--spawn", "10", "--seed", "3", "--json"], tmp_path)
     code, out = gcs.finish(timeout_s=200)
     assert code == 0, gcs.stderr
@@ -265,6 +266,8 @@ def test_the_papers_mission_over_the_network_equals_the_simulator(tmp_path: Path
     assert (run / "summary.json").read_text() == out
     assert len((run / "curves.csv").read_text().splitlines()) == 1 + 251
     assert json.loads((run / "serve.json").read_text())["dropouts"] == []
+    log = (run / "vehicles.log").read_text()
+    assert "10 vehicles (system ids 1..10) in 1 process," in log, log
 
 
 @pytest.mark.timeout(180)
@@ -297,7 +300,8 @@ def test_served_runs_equal_the_simulator(args: list[str], tmp_path: Path) -> Non
     if "--fail" in args:
         swarm = ["--per-process", "7", "--network-size", "6"]
     else:
-        swarm = ["--per-process", "2"] if n == "20" else []  # 10 processes either way
+        # 10 processes either way (auto would fly a swarm this small in one)
+        swarm = ["--per-process", "2" if n == "20" else "1"]
     gcs = GcsProcess(["--spawn", n, *swarm, *args, "--json"], tmp_path)
     code, out = gcs.finish()
     assert code == 0, gcs.stderr
@@ -503,7 +507,8 @@ def test_a_stopped_vehicle_is_lost_and_readmitted_when_it_comes_back(
 @pytest.mark.timeout(120)
 def test_a_vehicle_killed_mid_mission_is_lost_and_the_rest_finish(tmp_path: Path) -> None:
     gcs = GcsProcess(
-        ["--spawn", "4", "--uavs", "4", "--steps", "1000", "--link-timeout", "3", "--json"],
+        ["--spawn", "4", "--per-process", "1", "--uavs", "4", "--steps", "1000"]
+        + ["--link-timeout", "3", "--json"],
         tmp_path,
     )
     spawner = int(gcs.wait_for(r"started .* \(pid (\d+)\)").group(1))

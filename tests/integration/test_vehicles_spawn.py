@@ -357,7 +357,9 @@ def test_a_child_that_dies_is_reported_with_its_status(tmp_path: Path) -> None:
     port = free_udp_port()
     log = tmp_path / "spawn.err"
     with log.open("wb") as err:
-        proc = spawn("-n", "2", "--gcs", f"udpout:127.0.0.1:{port}", stderr=err)
+        proc = spawn(
+            "-n", "2", "--per-process", "1", "--gcs", f"udpout:127.0.0.1:{port}", stderr=err
+        )
 
         async def main() -> None:
             link = await open_link(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from protocol.networks import (
-    SOLO_MAX_VEHICLES,
+    ONE_PROCESS_MAX_VEHICLES,
     SwarmLayout,
     auto_per_process,
     keys_text,
@@ -63,9 +63,14 @@ def test_per_process_auto_and_counts() -> None:
     assert parse_per_process("7") == 7
 
 
-def test_auto_flies_small_swarms_one_each_and_large_ones_one_process_per_core() -> None:
-    assert auto_per_process(SwarmLayout(uav_count=10), cpus=2) == 1
-    assert auto_per_process(SwarmLayout(uav_count=SOLO_MAX_VEHICLES), cpus=2) == 1
+def test_auto_flies_small_swarms_in_one_process_and_large_ones_one_process_per_core() -> None:
+    assert auto_per_process(SwarmLayout(uav_count=10), cpus=2) == 10
+    assert auto_per_process(SwarmLayout(uav_count=10), cpus=64) == 10
+    cap = ONE_PROCESS_MAX_VEHICLES
+    assert auto_per_process(SwarmLayout(uav_count=cap), cpus=2) == cap
+    assert auto_per_process(SwarmLayout(uav_count=cap + 1), cpus=2) == -(-(cap + 1) // 2)
+    # one process per network: 20 UAVs in networks of 6 are 4 processes
+    assert auto_per_process(SwarmLayout(uav_count=20, network_size=6), cpus=2) == 6
     assert auto_per_process(SwarmLayout(uav_count=100), cpus=2) == 50
     assert auto_per_process(SwarmLayout(uav_count=100), cpus=64) == 2
     # never more than a network: 1,000 UAVs on 2 cores are 4 networks, a process each
