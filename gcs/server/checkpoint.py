@@ -226,10 +226,26 @@ class Checkpoint:
 class Journal:
     """Appends the lines of one mission's checkpoint, each on disk before its tick is sent."""
 
-    def __init__(self, path: Path, header: Header | None, *, keep_bytes: int | None = None) -> None:
+    def __init__(
+        self,
+        path: Path,
+        header: Header | None,
+        *,
+        keep_bytes: int | None = None,
+        durable: bool = True,
+    ) -> None:
         """A new journal with `header`, or (`header` None) the one at `path` continued
-        after its first `keep_bytes` bytes (a torn last line is cut off)."""
+        after its first `keep_bytes` bytes (a torn last line is cut off).
+
+        `durable`: each line is fsynced before its tick goes (what a resume after a
+        power cut needs). False for a mission whose header says it cannot be resumed
+        (`Header.spawned`: its vehicles die with the ground station): each line is
+        still written (to the OS) before its tick, so a crashed ground station leaves
+        the journal whole, but no step waits for the disk (an fsync is about 0.3 ms,
+        a tenth of a step of ten vehicles).
+        """
         self.path = path
+        self.durable = durable
         if header is None:
             if keep_bytes is None:
                 raise ValueError("a continued journal needs keep_bytes")
@@ -247,7 +263,8 @@ class Journal:
         while view:
             written = os.write(self._fd, view)
             view = view[written:]
-        os.fsync(self._fd)
+        if self.durable:
+            os.fsync(self._fd)
 
     def ticking(self, line: StepLine) -> None:
         """Tick `line.tick` is about to go out: its line first."""

@@ -293,7 +293,7 @@ def _open_journal(
         signing=None if key is None else key.fingerprint,
         rejoin=config.rejoin,
     )
-    return Journal(path, header)
+    return Journal(path, header, durable=not spawned)  # a spawned mission is not resumed
 
 
 async def _fly(
