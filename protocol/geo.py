@@ -29,6 +29,8 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numpy as np
+import numpy.typing as npt
 import pymap3d
 
 from scenarios.model import Scenario
@@ -64,6 +66,9 @@ class Geodetic(NamedTuple):
     lat_deg: float
     lon_deg: float
     alt_m: float
+
+
+FloatArray = npt.NDArray[np.float64]
 
 
 class LatLon(NamedTuple):
@@ -189,6 +194,32 @@ class GridGeo:
         """
         return _en_to_latlon(self, east_m, north_m)
 
+    def _solve_centres(self) -> tuple[FloatArray, FloatArray]:
+        """`_solve_latlon` of every cell centre, as (lat, lon) arrays indexed [ix, iy]: each
+        element takes the scalar solve's steps and stops where it stops."""
+        ix, iy = np.meshgrid(
+            np.arange(self.n_cells_x, dtype=np.float64),
+            np.arange(self.n_cells_y, dtype=np.float64),
+            indexing="ij",
+        )
+        east = (ix + 0.5) * self.cell_size_x_m
+        north = (iy + 0.5) * self.cell_size_y_m
+        up = np.zeros_like(east)
+        origin = (self.origin_lat_deg, self.origin_lon_deg, self.origin_alt_m)
+        lat, lon, alt = (
+            np.asarray(a, dtype=np.float64) for a in _enu2geodetic(east, north, up, origin)
+        )
+        solving = np.ones(east.shape, dtype=bool)
+        for _ in range(_SURFACE_MAX_ITERATIONS):
+            error = alt - self.origin_alt_m
+            solving &= ~(np.abs(error) < _SURFACE_TOLERANCE_M)
+            if not solving.any():
+                break
+            up[solving] -= error[solving]
+            step = _enu2geodetic(east[solving], north[solving], up[solving], origin)
+            lat[solving], lon[solving], alt[solving] = step
+        return lat, lon
+
     def _solve_latlon(self, east_m: float, north_m: float) -> LatLon:
         up = 0.0
         point = self.enu_to_geodetic(east_m, north_m, up)
@@ -240,7 +271,22 @@ class GridGeo:
         return self.enu_to_cell(*self.latlon_to_en(lat_deg, lon_deg))
 
     def cell_to_e7(self, ix: int, iy: int) -> tuple[int, int]:
-        """Centre of cell (ix, iy) as MAVLink (lat, lon) in degE7."""
+        """Centre of cell (ix, iy) as MAVLink (lat, lon) in degE7.
+
+        On a grid of at most `CENTRE_TABLE_MAX_CELLS` cells every centre is solved at
+        once on first use (`_solve_centres`, about 10 ms for the paper's 100 x 100) and
+        looked up after: the ground station converts each new assignment's centre,
+        and one solve (`cell_to_latlon`) is 0.3 ms on the critical path of a lockstep
+        step. The table's lat/lon are `cell_to_latlon`'s within a unit in the last
+        place (numpy's array functions may round the last bit otherwise), 1e-14
+        degrees, far below the degE7's 1e-7; whichever it is, a vehicle maps the
+        point back to the same cell, whose centre is its goal (docs/lockstep.md).
+        """
+        if self.cell_in_bounds(ix, iy) and self.n_cells_x * self.n_cells_y <= (
+            CENTRE_TABLE_MAX_CELLS
+        ):
+            lat_e7, lon_e7 = _centre_table(self)
+            return int(lat_e7[ix, iy]), int(lon_e7[ix, iy])
         lat, lon = self.cell_to_latlon(ix, iy)
         return deg_to_e7(lat), deg_to_e7(lon)
 
@@ -265,6 +311,29 @@ def scenario_geo(scenario: Scenario) -> GridGeo:
         n_cells_x=area.cells_x,
         n_cells_y=area.cells_y,
     )
+
+
+def _enu2geodetic(
+    east: FloatArray, north: FloatArray, up: FloatArray, origin: tuple[float, float, float]
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    lat, lon, alt = pymap3d.enu2geodetic(east, north, up, *origin)
+    return np.asarray(lat), np.asarray(lon), np.asarray(alt)
+
+
+CENTRE_TABLE_MAX_CELLS = 65_536
+"""Grids of at most this many cells look their cell centres' lat/lon up in a table solved
+at once (about 10 ms for the paper's 100 x 100); larger ones solve each centre."""
+
+
+@functools.lru_cache(maxsize=8)
+def _centre_table(geo: GridGeo) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Every cell centre of `geo` in degE7 (rounded to nearest as `deg_to_e7`), [ix, iy]."""
+    lat, lon = geo._solve_centres()
+    return _e7(lat), _e7(lon)
+
+
+def _e7(deg: FloatArray) -> npt.NDArray[np.int64]:
+    return np.array([deg_to_e7(float(d)) for d in deg.ravel()], dtype=np.int64).reshape(deg.shape)
 
 
 LATLON_CACHE_SIZE = 4096
