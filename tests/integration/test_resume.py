@@ -85,7 +85,10 @@ def test_a_killed_ground_station_resumes_the_same_mission(
         timeout=60,
     ).stdout
     vehicles = start_vehicles(
-        tmp_path, "vehicles", ["spawn", "-n", str(UAVS), *scenario], gcs=f"udpout:127.0.0.1:{port}"
+        tmp_path,
+        "vehicles",
+        ["spawn", "-n", str(UAVS), "--per-process", "1", *scenario],  # four processes
+        gcs=f"udpout:127.0.0.1:{port}",
     )
     try:
         err_path = tmp_path / "gcs.err"
