@@ -507,8 +507,10 @@ def test_a_stopped_vehicle_is_lost_and_readmitted_when_it_comes_back(
 @pytest.mark.timeout(120)
 def test_a_vehicle_killed_mid_mission_is_lost_and_the_rest_finish(tmp_path: Path) -> None:
     gcs = GcsProcess(
-        ["--spawn", "4", "--per-process", "1", "--uavs", "4", "--steps", "1000"]
-        + ["--link-timeout", "3", "--json"],
+        [
+            *("--spawn", "4", "--per-process", "1", "--uavs", "4", "--steps", "1000"),
+            *("--link-timeout", "3", "--json"),
+        ],
         tmp_path,
     )
     spawner = int(gcs.wait_for(r"started .* \(pid (\d+)\)").group(1))

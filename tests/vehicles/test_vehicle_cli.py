@@ -34,8 +34,10 @@ GCS = ["--gcs", "udpout:127.0.0.1:14550"]
         (["run", "--sysid", "0", *GCS], "system ids 0..0 do not fit"),
         (["run", "--sysid", "3", "--first-sysid", "4", *GCS], "not all UAVs"),
         (
-            ["spawn", "-n", "3", "--per-process", "1", "--uavs", "3"]
-            + ["--gcs", "udpin:127.0.0.1:65534"],
+            [
+                *("spawn", "-n", "3", "--per-process", "1", "--uavs", "3"),
+                *("--gcs", "udpin:127.0.0.1:65534"),
+            ],
             "port 65536 of process 3 exceeds 65535",
         ),
         (["run", "--sysid", "1", *GCS, "--bind", "192.0.2.1"], "--bind 192.0.2.1: not an address"),
