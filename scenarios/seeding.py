@@ -9,8 +9,10 @@ only on the seed and the id 7.
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 MAX_SEED = 2**64 - 1
 """Largest run seed: HLAPF_MISSION_START carries it as a uint64, so every seed
@@ -32,5 +34,7 @@ def rng(seed: int, stream: Stream, index: int = 0) -> np.random.Generator:
     """The generator of `stream` number `index` of the run with `seed`."""
     if not 0 <= seed <= MAX_SEED:
         raise ValueError(f"seed must be in 0..{MAX_SEED}, got {seed}")
+    import numpy as np  # here: `vehicles spawn` reads scenarios without numpy (0.07 s)
+
     seq = np.random.SeedSequence(entropy=seed, spawn_key=(int(stream), index))
     return np.random.Generator(np.random.PCG64(seq))
