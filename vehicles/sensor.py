@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from scenarios.model import Scenario
+from scenarios.truth import TrackChunks
 from vehicles import _kernels
 
 FloatArray = npt.NDArray[np.float64]
@@ -35,10 +36,13 @@ class Sensed:
 class MockSensor:
     """The truth of one run (targets' tracks, threats) and the disc sensor over it."""
 
-    def __init__(self, scenario: Scenario, tracks_km: FloatArray | None) -> None:
+    def __init__(self, scenario: Scenario, tracks_km: FloatArray | TrackChunks | None) -> None:
         self.scenario = scenario
-        self.tracks_km = np.zeros((1, 0, 2)) if tracks_km is None else tracks_km
-        """(steps + 1, T, 2) true target positions (None given: no targets, threats only)."""
+        self.tracks_km: FloatArray | TrackChunks = (
+            np.zeros((1, 0, 2)) if tracks_km is None else tracks_km
+        )
+        """(steps + 1, T, 2) true target positions, whole or drawn in chunks as they are read
+        (`scenarios.truth.TrackChunks`: a vehicle's); None given: no targets, threats only."""
         ids = [] if tracks_km is None else [t.id for t in scenario.targets]
         self.target_ids = np.array(ids, dtype=np.int64)
         self.threat_ids = np.array([t.id for t in scenario.threats], dtype=np.int64)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from scenarios import Scenario, load_scenario
 from scenarios.motion import reflect
-from scenarios.truth import draw_motion, target_tracks
+from scenarios.truth import TRUTH_CHUNK_STEPS, TrackChunks, draw_motion, target_tracks
 
 
 def test_fixed_targets_follow_table_1(paper: Scenario) -> None:
@@ -61,3 +62,43 @@ def test_each_target_has_its_own_stream(paper: Scenario) -> None:
     assert np.array_equal(a.speed_m_s[1:], b.speed_m_s[1:])
     assert np.array_equal(a.heading_rad, b.heading_rad)
     assert not np.array_equal(draw_motion(paper, 6).heading_rad, a.heading_rad)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "steps", "chunk"),
+    [
+        ((), None, 7),  # the paper's random walk, 250 steps in chunks of 7
+        ((), None, 1),
+        ((), None, TRUTH_CHUNK_STEPS),  # one chunk
+        (("target_motion.heading_model=fixed",), None, 33),  # straight lines
+        ((), 5000, TRUTH_CHUNK_STEPS),  # several chunks of the default size
+    ],
+)
+def test_the_truth_in_chunks_is_the_whole_truth_bit_for_bit(
+    overrides: tuple[str, ...], steps: int | None, chunk: int
+) -> None:
+    """`TrackChunks` draws and sums a chunk at a time: every iteration, every target, the
+    same float as `target_tracks` (each chunk's sum continuing from the last one's)."""
+    scenario = load_scenario("paper", overrides=overrides, steps=steps)
+    whole = target_tracks(scenario, draw_motion(scenario, 17))
+    chunks = TrackChunks(scenario, 17, chunk=chunk)
+    assert chunks.shape == whole.shape
+    read = np.array([chunks[k] for k in range(whole.shape[0])])
+    assert read.tobytes() == whole.tobytes()
+    # going back draws again from the start; [k, t] reads one target
+    k = whole.shape[0] // 3
+    assert chunks[k].tobytes() == whole[k].tobytes()
+    assert chunks[k, 2].tobytes() == whole[k, 2].tobytes()
+    with pytest.raises(IndexError, match="outside"):
+        chunks[whole.shape[0]]
+
+
+def test_a_chunk_of_a_long_mission_is_drawn_without_the_whole_truth() -> None:
+    """100,000 steps: the first iteration is there at once, and only a chunk is held."""
+    scenario = load_scenario("paper", steps=100_000)
+    chunks = TrackChunks(scenario, 3)
+    first = chunks[0]
+    assert first.shape == (len(scenario.targets), 2)
+    assert chunks._rows.shape[0] == TRUTH_CHUNK_STEPS
+    last = chunks[100_000]
+    assert last.shape == first.shape and chunks._rows.shape[0] < TRUTH_CHUNK_STEPS

@@ -51,7 +51,7 @@ from scenarios.model import Scenario
 from scenarios.priors import TargetPrior as KnownPrior
 from scenarios.priors import scenario_priors
 from scenarios.schema import START_HEADING, start_cells
-from scenarios.truth import draw_motion, target_tracks
+from scenarios.truth import TrackChunks
 from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge
 from vehicles.planner import OnboardPlanner, make_planner
 from vehicles.sensor import MockSensor
@@ -221,10 +221,10 @@ class MissionRun:
         self.realtime = realtime
         """The ground station ticks on the wall clock: a late report of ours leaves a stale
         relay of our position (ours wins), and missed steps are caught up (`_catch_up`)."""
-        self.sensor = MockSensor(
-            scenario, target_tracks(scenario, draw_motion(scenario, start.seed))
-        )
-        """The mock sensor over the mission's truth (read only to sense)."""
+        self.sensor = MockSensor(scenario, TrackChunks(scenario, start.seed))
+        """The mock sensor over the mission's truth (read only to sense), drawn a chunk of
+        steps at a time as the steps come (a long mission's whole truth held a vehicle
+        silent for seconds at its start)."""
         self._expected_priors = len(scenario.prior_targets)
         self._priors: dict[int, TargetPrior] = {}
         self.knowledge: SwarmKnowledge | None = None
