@@ -140,17 +140,30 @@ def test_gcs_serve_under_nohup_flies_on_when_the_terminal_closes(
     tmp_path: Path, started: list[Started]
 ) -> None:
     """`nohup gcs serve --spawn 10 &`: SIGHUP ignored, as nohup asked; SIGTERM still stops it."""
-    # 3,000 steps: at the start of a mission of 100,000 each vehicle draws its truth for
-    # seconds (left open: the closing note of stop 26), which this test is not about
-    run = serve_spawn(tmp_path, started, ignore=[signal.SIGHUP], steps=3000)
+    run = serve_spawn(tmp_path, started, ignore=[signal.SIGHUP])
     run.wait_for("10 vehicle(s) present")
     before = set(run.processes())
     run.proc.send_signal(signal.SIGHUP)
-    run.wait_for("flying 3000 step(s)")  # the set-up goes on to the mission
+    run.wait_for("flying 100000 step(s)")  # the set-up goes on to the mission
     time.sleep(1.0)
     assert run.proc.poll() is None and set(run.processes()) == before
     run.signal_and_wait_gone(signal.SIGTERM)
     assert run.proc.wait(timeout=5) == 128 + signal.SIGTERM
+
+
+def test_a_long_missions_vehicles_are_not_lost_at_its_start(
+    tmp_path: Path, started: list[Started]
+) -> None:
+    """100,000 steps, ten vehicle processes on this machine's cores: each draws its truth a
+    chunk at a time (`scenarios.truth.TrackChunks`), so none falls silent past the 5 s link
+    timeout while the mission starts (the whole truth held each for seconds)."""
+    run = serve_spawn(tmp_path, started, "--per-process", "1", "--link-timeout", "5")
+    run.wait_for("flying 100000 step(s) in lockstep with 10 vehicle(s)")
+    time.sleep(7.0)  # past the link timeout, and the report timeout's first steps
+    err = run.err.read_text()
+    assert run.proc.poll() is None, err
+    assert "link lost" not in err and "no complete report" not in err, err
+    run.signal_and_wait_gone(signal.SIGTERM)
 
 
 @pytest.mark.parametrize(
