@@ -47,6 +47,10 @@ def scenario_priors(scenario: Scenario) -> tuple[TargetPrior, ...]:
     )
 
 
+PRIOR_CHUNK_STEPS = 2048
+"""Iterations of the priors' predictions `PriorTrack` computes at a time."""
+
+
 class PriorTrack:
     """Where the priors put their targets over time, vectorised over priors.
 
@@ -74,17 +78,29 @@ class PriorTrack:
                 ]
             )
         self._spread_km_per_step = spread * scenario.dt_s / 1000.0
-        self._track: npt.NDArray[np.float64] | None = None
-        if self._reckoned.any():  # every iteration's predicted positions, once
-            moved = positions_at(
-                scenario, self._pos, self._speed, self._heading, np.arange(scenario.steps + 1)
+        self._first = -1
+        """The first iteration of the chunk held (-1: none yet)."""
+        self._track = np.zeros((0, len(priors), 2))
+        self._luc = np.zeros((0, len(priors)))
+
+    def _chunk_of(self, step: int) -> int:
+        """The chunk holding `step` (computed now if it is not the one held): its row of
+        `step`. Every iteration's prediction is elementwise in the iteration, so a chunk's
+        rows are the whole mission's, computed `PRIOR_CHUNK_STEPS` at a time: a mission of
+        100,000 steps held every vehicle (and the ground station) for over half a second
+        at its start when they were computed at once."""
+        if not self._first <= step < self._first + len(self._luc):
+            first = step - step % PRIOR_CHUNK_STEPS
+            steps = np.arange(first, min(first + PRIOR_CHUNK_STEPS, self.scenario.steps + 1))
+            if self._reckoned.any():
+                moved = positions_at(self.scenario, self._pos, self._speed, self._heading, steps)
+                self._track = np.where(self._reckoned[None, :, None], moved, self._pos[None, :, :])
+            self._luc = (
+                self.scenario.l_uc_km
+                + self._spread_km_per_step[None, :] * steps.astype(np.float64)[:, None]
             )
-            self._track = np.where(self._reckoned[None, :, None], moved, self._pos[None, :, :])
-        self._luc = (
-            scenario.l_uc_km
-            + self._spread_km_per_step[None, :]
-            * np.arange(scenario.steps + 1, dtype=np.float64)[:, None]
-        )
+            self._first = first
+        return step - self._first
 
     def predicted_km(self, step: int) -> npt.NDArray[np.float64]:
         """(P, 2) predicted positions at `step`.
@@ -93,18 +109,20 @@ class PriorTrack:
         dead-reckoned along its course, reflecting at the borders; the others
         (targets 1-8) stay at their last known position.
         """
-        if self._track is None:
+        if not self._reckoned.any():
             return self._pos
-        if 0 <= step < self._track.shape[0]:
-            at_step: npt.NDArray[np.float64] = self._track[step]
+        if 0 <= step <= self.scenario.steps:
+            row = self._chunk_of(step)  # first: it may replace the chunk
+            at_step: npt.NDArray[np.float64] = self._track[row]
             return at_step
         moved = positions_at(self.scenario, self._pos, self._speed, self._heading, [step])[0]
         return np.where(self._reckoned[:, None], moved, self._pos)
 
     def l_uc_km(self, step: int) -> npt.NDArray[np.float64]:
         """(P,) L_uc of eq. (5) at `step` (grows only with `iapf.l_uc_mode: uncertainty`)."""
-        if 0 <= step < self._luc.shape[0]:
-            l_uc: npt.NDArray[np.float64] = self._luc[step]
+        if 0 <= step <= self.scenario.steps:
+            row = self._chunk_of(step)
+            l_uc: npt.NDArray[np.float64] = self._luc[row]
             return l_uc
         return self.scenario.l_uc_km + self._spread_km_per_step * step
 
