@@ -100,6 +100,8 @@ class Swarm:
         self.proc = spawn(
             "-n",
             str(N),
+            "--per-process",
+            "1",  # a process each, as autopilots are
             "--gcs",
             f"udpout:127.0.0.1:{self.port}",
             "--speedup",
