@@ -140,6 +140,8 @@ def test_mavproxy_sees_the_vehicles_flies_them_and_logs_them(tmp_path: Path) -> 
             "spawn",
             "-n",
             "2",
+            "--per-process",
+            "1",  # two autopilots, a port each: MAVProxy's two masters
             "--gcs",
             f"udpin:127.0.0.1:{vehicle_port}",
             "--speedup",
