@@ -149,9 +149,10 @@ class TrackChunks:
     series of draws (whether each move redraws, then the fresh headings) come from
     the target's own stream, the second from the same stream made again and
     advanced past the first (`PCG64.advance`: each double is one 64-bit draw), so
-    every draw is the one the whole truth makes; the walk's cumulative sum continues from the last value of
-    the chunk before (`numpy.cumsum` adds in order), and everything else is
-    elementwise. Going back before the current chunk draws again from the start.
+    every draw is the one the whole truth makes; the walk's cumulative sum
+    continues from the last value of the chunk before (`numpy.cumsum` adds in
+    order), and everything else is elementwise. Going back before the current
+    chunk draws again from the start.
     """
 
     def __init__(self, scenario: Scenario, seed: int, *, chunk: int = TRUTH_CHUNK_STEPS) -> None:
