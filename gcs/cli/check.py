@@ -14,6 +14,7 @@ import sys
 from typing import Any
 
 from gcs.check import CheckError, check_run
+from gcs.cli.commands import COMMANDS
 from gcs.cli.common import fail_usage
 
 
@@ -21,7 +22,7 @@ def add_parser(sub: Any) -> None:
     """Register `check`."""
     p = sub.add_parser(
         "check",
-        help="audit a served mission: recompute its figures from mission.tlog",
+        help=COMMANDS["check"].help,
         description="Read a `gcs serve` run folder (mission.tlog, scenario.json, serve.json, "
         "summary.json), rebuild every step's reports from the log, recompute the mission's "
         "records and compare each figure with summary.json.",

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from gcs.cli.commands import COMMANDS
 from gcs.cli.common import UsageError, fail_usage, parse_failures
 from gcs.experiments.executors import DaskExecutor, Executor, ExecutorError, make_executor
 from gcs.experiments.grid import (
@@ -101,7 +102,7 @@ def add_parser(sub: Any) -> None:
     """Register `experiment`."""
     p = sub.add_parser(
         "experiment",
-        help="run a Monte Carlo grid of missions (resumable)",
+        help=COMMANDS["experiment"].help,
         description="Run planners x UAV counts x override sets x failure settings x seeds, "
         "store every run in OUT/runs.jsonl as it finishes, and write finals.csv, "
         "curves.npz, summary.json and summary.md. Re-running resumes.",

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from gcs.cli.commands import COMMANDS
 from gcs.cli.common import fail_usage
 from protocol.signing import SigningKey, SigningKeyError, generate_key, key_file_is_private
 from protocol.signing import read_key as _read_key
@@ -17,7 +18,7 @@ def add_parser(sub: Any) -> None:
     """Register `keygen`."""
     p = sub.add_parser(
         "keygen",
-        help="write a new MAVLink 2 signing key to a file (for --signing-key)",
+        help=COMMANDS["keygen"].help,
         description=(
             "Write 32 random bytes as 64 hex digits to FILE, readable by its owner only. "
             "Give the same file to gcs serve and to every vehicle (--signing-key FILE); "

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
 
-from gcs.cli import check, experiment, keygen, replay, reproduce, serve, simulate
+from gcs.cli.commands import COMMANDS
 from gcs.cli.common import UsageError, report_error, stdout_closed
 from scenarios import ScenarioError
 
@@ -18,24 +19,32 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The whole `gcs` command line."""
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The `gcs` command line; given `argv`, only the command it names is built in full.
+
+    Every other command is its help line alone, so a run imports the modules of
+    its own command only (`gcs.cli.commands`); without `argv`, all are built.
+    """
+    chosen = _command_of(argv) if argv is not None else None
     parser = _Parser(prog="gcs", description="HL-APF ground station and experiments.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    simulate.add_parser(sub)
-    serve.add_parser(sub)
-    experiment.add_parser(sub)
-    reproduce.add_parser(sub)
-    check.add_parser(sub)
-    replay.add_parser(sub)
-    keygen.add_parser(sub)
+    for name, command in COMMANDS.items():
+        if argv is None or name == chosen:
+            importlib.import_module(command.module).add_parser(sub)
+        else:
+            sub.add_parser(name, help=command.help)
     return parser
+
+
+def _command_of(argv: Sequence[str]) -> str | None:
+    """The sub-command `argv` names (its first word that is not an option), if any."""
+    return next((word for word in argv if not word.startswith("-")), None)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run `gcs`; usage errors and bad scenarios exit with 2 and a one-line message."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser(words).parse_args(words)
     try:
         code = int(args.func(args))
         sys.stdout.flush()  # here, so that a closed pipe is reported below, not at exit

@@ -16,22 +16,23 @@ import argparse
 import asyncio
 import socket
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from gcs.check import CheckError
+from gcs.cli.commands import COMMANDS
 from gcs.cli.common import fail_usage
 from gcs.web.address import bind_web
 from gcs.web.errors import WebOpenError
-from gcs.web.history import MissionHistory
 from gcs.web.options import add_web_options, web_settings_from_args
-from gcs.web.replay import history_from_run
+
+if TYPE_CHECKING:
+    from gcs.web.history import MissionHistory
 
 
 def add_parser(sub: Any) -> None:
     """Register `replay`."""
     p = sub.add_parser(
         "replay",
-        help="show a served mission on the live map, from its records",
+        help=COMMANDS["replay"].help,
         description="Rebuild every step of a `gcs serve` run folder from its tlogs (as "
         "gcs check does) and serve the live map of it, with a time slider, until Ctrl-C.",
     )
@@ -42,6 +43,9 @@ def add_parser(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Rebuild the run, then serve it until stopped."""
+    from gcs.check import CheckError
+    from gcs.web.replay import history_from_run
+
     sock = bind_web_option(args)
     assert sock is not None  # --web is required
     try:

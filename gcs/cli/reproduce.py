@@ -19,6 +19,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from gcs.cli.commands import COMMANDS
 from gcs.cli.common import fail_usage
 from gcs.cli.experiment import (
     EXIT_INTERRUPTED,
@@ -42,7 +43,7 @@ def add_parser(sub: Any) -> None:
     """Register `reproduce`."""
     p = sub.add_parser(
         "reproduce",
-        help="run every Section 3 experiment of the paper and write EXPERIMENTS.md",
+        help=COMMANDS["reproduce"].help,
         description="Run Sect. 3.2-3.5 (Figs. 4-9, Table 4) with shared, resumable runs; write "
         "the figures into --out and the report to --report.",
     )

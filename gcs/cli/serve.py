@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from gcs.cli.commands import COMMANDS
 from gcs.cli.common import (
     add_scenario_options,
     fail_usage,
@@ -69,7 +70,7 @@ def add_parser(sub: Any) -> None:
     """Register `serve`."""
     p = sub.add_parser(
         "serve",
-        help="fly a mission over MAVLink (the cloud server in this process)",
+        help=COMMANDS["serve"].help,
         description=(
             "Wait for the vehicles, announce the mission, take off and fly it in lockstep "
             "(or in real time) over MAVLink/UDP; print the same summary as gcs simulate."

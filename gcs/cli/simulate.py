@@ -9,10 +9,10 @@ import math
 import sys
 from typing import Any
 
+from gcs.cli.commands import COMMANDS
 from gcs.cli.common import add_scenario_options, fail_usage, planner_option, scenario_from_args
 from gcs.cli.replay import bind_web_option, serve_history
 from gcs.mqtt.options import add_mqtt_options, mqtt_settings_from_args
-from gcs.mqtt.replay import replay_over_mqtt
 from gcs.mqtt.settings import MqttSettings
 from gcs.result import RunResult, human_summary
 from gcs.sim import simulate
@@ -27,7 +27,7 @@ def add_parser(sub: Any) -> None:
     """Register `simulate`."""
     p = sub.add_parser(
         "simulate",
-        help="run one mission in process",
+        help=COMMANDS["simulate"].help,
         description="Fly a scenario in process with one planner and print a summary.",
     )
     add_scenario_options(p)
@@ -59,6 +59,8 @@ def add_parser(sub: Any) -> None:
 
 def publish_run(result: RunResult, settings: MqttSettings, step_s: float) -> None:
     """Replay the finished run to the broker (the printed summary does not depend on it)."""
+    from gcs.mqtt.replay import replay_over_mqtt  # aiomqtt: imported only with --mqtt
+
     outcome = asyncio.run(replay_over_mqtt(result, settings, step_s=step_s))
     st = outcome.stats
     how = (

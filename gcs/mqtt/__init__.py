@@ -7,24 +7,68 @@ commands and the reasons for the QoS and retain choices. The command-line
 options are in `gcs.mqtt.options` (not imported here: it pulls in `gcs.cli`).
 """
 
-from gcs.mqtt.bridge import BridgeStats, MqttBridge
-from gcs.mqtt.commands import (
-    COMMAND_NAMES,
-    Abort,
-    Action,
-    AddTargetPrior,
-    Command,
-    DisableVehicle,
-    Pause,
-    Resume,
-)
-from gcs.mqtt.control import MissionControl
-from gcs.mqtt.errors import CommandError, MqttBridgeError, MqttSettingsError
-from gcs.mqtt.info import MissionInfo
-from gcs.mqtt.payloads import SCHEMA_VERSION, LinkStatus, MissionStatus
-from gcs.mqtt.records import MissionStep, step_from_log, step_from_result
-from gcs.mqtt.settings import MqttSettings
-from gcs.mqtt.topics import Topics
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from gcs.mqtt.bridge import BridgeStats, MqttBridge
+    from gcs.mqtt.commands import (
+        COMMAND_NAMES,
+        Abort,
+        Action,
+        AddTargetPrior,
+        Command,
+        DisableVehicle,
+        Pause,
+        Resume,
+    )
+    from gcs.mqtt.control import MissionControl
+    from gcs.mqtt.errors import CommandError, MqttBridgeError, MqttSettingsError
+    from gcs.mqtt.info import MissionInfo
+    from gcs.mqtt.payloads import SCHEMA_VERSION, LinkStatus, MissionStatus
+    from gcs.mqtt.records import MissionStep, step_from_log, step_from_result
+    from gcs.mqtt.settings import MqttSettings
+    from gcs.mqtt.topics import Topics
+
+_HOME = {
+    "Abort": "gcs.mqtt.commands",
+    "Action": "gcs.mqtt.commands",
+    "AddTargetPrior": "gcs.mqtt.commands",
+    "BridgeStats": "gcs.mqtt.bridge",
+    "COMMAND_NAMES": "gcs.mqtt.commands",
+    "Command": "gcs.mqtt.commands",
+    "CommandError": "gcs.mqtt.errors",
+    "DisableVehicle": "gcs.mqtt.commands",
+    "LinkStatus": "gcs.mqtt.payloads",
+    "MissionControl": "gcs.mqtt.control",
+    "MissionInfo": "gcs.mqtt.info",
+    "MissionStatus": "gcs.mqtt.payloads",
+    "MissionStep": "gcs.mqtt.records",
+    "MqttBridge": "gcs.mqtt.bridge",
+    "MqttBridgeError": "gcs.mqtt.errors",
+    "MqttSettings": "gcs.mqtt.settings",
+    "MqttSettingsError": "gcs.mqtt.errors",
+    "Pause": "gcs.mqtt.commands",
+    "Resume": "gcs.mqtt.commands",
+    "SCHEMA_VERSION": "gcs.mqtt.payloads",
+    "Topics": "gcs.mqtt.topics",
+    "step_from_log": "gcs.mqtt.records",
+    "step_from_result": "gcs.mqtt.records",
+}
+"""Where each name lives: imported on first use (PEP 562), so that `gcs.mqtt.options`
+and `gcs.mqtt.settings` load without the client (aiomqtt) for a run without --mqtt."""
+
+
+def __getattr__(name: str) -> Any:
+    """The name from its module, imported now (then cached in this module)."""
+    import importlib
+
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module 'gcs.mqtt' has no attribute {name!r}")
+    value = getattr(importlib.import_module(home), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "COMMAND_NAMES",

@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote, urlsplit
 
-import aiomqtt
+if TYPE_CHECKING:
+    import aiomqtt
 
 from gcs.mqtt.errors import MqttSettingsError
 from gcs.mqtt.topics import check_prefix
@@ -188,6 +189,8 @@ class MqttSettings:
 
     def tls_parameters(self) -> aiomqtt.TLSParameters | None:
         """aiomqtt's TLS parameters (paho's `tls_set`), or None without TLS."""
+        import aiomqtt  # here: the options are parsed without loading the client
+
         if not self.tls:
             return None
         return aiomqtt.TLSParameters(

@@ -79,3 +79,45 @@ def test_bad_yaml_file(tmp_path: Path) -> None:
     p.write_text("extends: paper\nuavs:\n  count: -3\n")
     r = gcs("simulate", "--scenario", str(p))
     assert r.returncode == 2 and "uavs.count: must be in [1, 5000], got -3" in r.stderr
+
+
+HEAVY = ("matplotlib", "gcs.experiments", "gcs.server", "aiomqtt", "aiohttp", "pymavlink")
+"""What a run of `gcs simulate` has no use for (plots, experiments, the MAVLink server, MQTT)."""
+
+
+def loaded_after(*args: str) -> list[str]:
+    """The HEAVY modules loaded by a run of `gcs ARGS` in a fresh interpreter."""
+    code = (
+        "import contextlib, io, sys\n"
+        "from gcs.cli.main import main\n"
+        "try:\n"
+        "    with contextlib.redirect_stdout(io.StringIO()):\n"
+        f"        code = main({list(args)!r})\n"
+        "except SystemExit as stop:\n"
+        "    code = stop.code\n"
+        f"print([m for m in {HEAVY!r} if m in sys.modules], code, file=sys.stderr)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    loaded, _, code_text = out.stderr.strip().splitlines()[-1].rpartition("] ")
+    assert code_text == "0", out.stderr
+    return [m.strip("' ") for m in loaded.strip("[").split(",") if m.strip()]
+
+
+def test_simulate_imports_only_what_it_runs() -> None:
+    """`gcs simulate` builds the parser of `simulate` alone and imports no other command."""
+    assert loaded_after("simulate", "--steps", "3", "--json") == []
+
+
+def test_help_lists_every_command_without_importing_them() -> None:
+    from gcs.cli.commands import COMMANDS
+
+    out = gcs("--help")
+    assert out.returncode == 0, out.stderr
+    text = " ".join(out.stdout.split())
+    for name, command in COMMANDS.items():
+        assert f"{name} {command.help}" in text
+    assert loaded_after("--help") == []
+    bad = gcs("nonsense")
+    assert bad.returncode == 2 and "invalid choice: 'nonsense'" in bad.stderr
