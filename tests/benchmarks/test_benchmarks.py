@@ -7,6 +7,7 @@ keeps them working as the code under them changes.
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -43,3 +44,11 @@ def test_bench_scaling_prints_its_rows_and_table() -> None:
     assert [(r["grid"], r["uavs"]) for r in rows] == [(100, 5), (100, 10), (120, 5), (120, 10)]
     assert all(r["cpu_ms_per_run"] > 0 for r in rows)
     assert "| UAVs | 100 x 100: ms/run (us/UAV-step) | 120 x 120: ms/run (us/UAV-step) |" in lines
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="bench_instructions needs valgrind")
+def test_bench_instructions_counts_a_run() -> None:
+    (line,) = run("bench_instructions.py", "--planners", "iapf", "--runs", "1", "--steps", "5")
+    out = json.loads(line)
+    assert out["steps"] == 5 and out["million_instructions_per_run"]["iapf"] > 0
