@@ -15,6 +15,8 @@ in `_aco.pyi`.
 from libc.math cimport hypot, isnan, sqrt
 from libc.stdlib cimport free, malloc, realloc
 
+from vehicles._kernels cimport _candidate_rows, _release_rows, _resolve, _snapshot_close_rows
+
 
 cdef void _rows3(const double[:, ::1] g, double* rows) noexcept nogil:
     """The x half of `vehicles.aco_maps._box3` of g into rows (nx * ny): the cell, plus the
@@ -417,6 +419,23 @@ def tpm_attraction(
     distance of a source d cells away is `distances_km[|dx|, |dy|]`
     (`cell_distances`: hypot ignores the signs), or hypot beyond the table.
     """
+    _attraction(tpm, blocked, cells, k_att, threshold, range_km, cell_km_x, cell_km_y,
+                distances_km, out)
+
+
+cdef int _attraction(
+    const double[:, ::1] tpm,
+    const unsigned char[:, ::1] blocked,
+    const long[:, ::1] cells,
+    double k_att,
+    double threshold,
+    double range_km,
+    double cell_km_x,
+    double cell_km_y,
+    const double[:, ::1] distances_km,
+    double[:, ::1] out,
+) except -1:
+    """`tpm_attraction` (called by `aco_step` too)."""
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], n = cells.shape[0]
     cdef Py_ssize_t tx = distances_km.shape[0], ty = distances_km.shape[1]
     cdef Py_ssize_t s, m, u
@@ -474,6 +493,7 @@ def tpm_attraction(
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
     free(sx); free(sy); free(ks); free(px); free(py)
+    return 0
 
 
 def disc_mass(
@@ -580,6 +600,27 @@ def candidate_weights(
     `unit[heading]` (`vehicles.airframe.UNIT_DIRECTIONS`). Returns whether the weights
     were written; if not, the caller raises tau and eta to the powers with numpy.
     """
+    return _weights(tpm, pheromone, cand_cells, cand_headings, unit, disc, force, epsilon, alpha_code,
+                    beta_code, tau_out, eta_out, weight_out, magnitude_out) == 1
+
+
+cdef int _weights(
+    const double[:, ::1] tpm,
+    const double[:, ::1] pheromone,
+    const long[:, :, ::1] cand_cells,
+    const long[:, ::1] cand_headings,
+    const double[:, ::1] unit,
+    const long[:, ::1] disc,
+    const double[:, ::1] force,
+    double epsilon,
+    int alpha_code,
+    int beta_code,
+    double[:, ::1] tau_out,
+    double[:, ::1] eta_out,
+    double[:, ::1] weight_out,
+    double[::1] magnitude_out,
+) except -1:
+    """`candidate_weights` (called by `aco_step` too): 1 if the weights were written."""
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], k_n = disc.shape[0], u, j, k
     cdef Py_ssize_t n = cand_cells.shape[0]
     cdef long x, y, h
@@ -619,7 +660,7 @@ def candidate_weights(
                     weight_out[u, j] = (_fast_power(tau_out[u, j], alpha_code)
                                         * _fast_power(eta_out[u, j], beta_code))
     free(row)
-    return fast
+    return 1 if fast else 0
 
 
 cdef inline void _probabilities_row(
@@ -730,9 +771,7 @@ def acs_choose(
 ):
     """(R7)-(R8) for each UAV: P over its best tier, the ACS pick, and the preference of
     `vehicles.aco.AcoPlanner.rank` (0 for the pick, 2 - P_j for the others)."""
-    cdef Py_ssize_t u, j, n = weight.shape[0]
-    cdef long pick
-    cdef unsigned char feasible[8]
+    cdef Py_ssize_t n = weight.shape[0]
     _check_rows("weight", n, weight.shape[1], n)
     _check_rows("tier", tier.shape[0], tier.shape[1], n)
     _check_rows("p_out", p_out.shape[0], p_out.shape[1], n)
@@ -740,10 +779,126 @@ def acs_choose(
     if draws.shape[0] != n or draws.shape[1] != 2:
         raise ValueError("acs_choose: draws (U, 2) for weights (U, 8)")
     with nogil:
-        for u in range(n):
-            _best_tier_row(&tier[u, 0], infeasible, feasible)
-            _probabilities_row(&weight[u, 0], feasible, &p_out[u, 0])  # (R7)
-            pick = _select_row(&p_out[u, 0], draws[u, 0], draws[u, 1], q0)  # (R8)
+        _acs_rows(weight, tier, draws, q0, infeasible, p_out, preference_out)
+
+
+cdef void _acs_rows(
+    const double[:, ::1] weight,
+    const long[:, ::1] tier,
+    const double[:, ::1] draws,
+    double q0,
+    long infeasible,
+    double[:, ::1] p_out,
+    double[:, ::1] preference_out,
+) noexcept nogil:
+    """`acs_choose` (called by `aco_step` too)."""
+    cdef Py_ssize_t u, j
+    cdef long pick
+    cdef unsigned char feasible[8]
+    for u in range(weight.shape[0]):
+        _best_tier_row(&tier[u, 0], infeasible, feasible)
+        _probabilities_row(&weight[u, 0], feasible, &p_out[u, 0])  # (R7)
+        pick = _select_row(&p_out[u, 0], draws[u, 0], draws[u, 1], q0)  # (R8)
+        for j in range(8):
+            preference_out[u, j] = 2.0 - p_out[u, j]
+        preference_out[u, pick] = 0.0
+
+
+# -- the whole HAPF-ACO step of a set of UAVs, in one call -----------------------------
+
+def aco_step(
+    const long[::1] chain,
+    const long[:, ::1] cells,
+    const long[::1] headings,
+    const unsigned char[::1] alive,
+    double[:, ::1] goals_km,
+    const double[:, ::1] thr_km,
+    const double[::1] thr_r,
+    double arrival_km,
+    const unsigned char[:, ::1] blocked,
+    const unsigned char[:, :, ::1] viable,
+    long max_turn_steps,
+    long rule,
+    double d_min_km,
+    double cell_km,
+    double reach_km,
+    long[:, ::1] occupied,
+    const double[:, ::1] tpm,
+    const double[:, ::1] pheromone,
+    const double[:, ::1] distances_km,
+    double k_att,
+    double threshold,
+    double range_km,
+    double cell_km_y,
+    const double[:, ::1] f_trp,
+    const double[:, ::1] f_urp,
+    const double[:, ::1] unit,
+    const long[:, ::1] disc,
+    double epsilon,
+    int alpha_code,
+    int beta_code,
+    const double[:, ::1] draws,
+    double q0,
+    long infeasible,
+    long[:, ::1] work_at,
+    double[:, ::1] work_force,
+    long[:, :, ::1] work_cells,
+    long[:, ::1] work_headings,
+    long[:, ::1] work_pair,
+    long[:, ::1] work_tier,
+    unsigned char[:, ::1] work_close,
+    double[:, ::1] work_tau,
+    double[:, ::1] work_eta,
+    double[:, ::1] work_weight,
+    double[:, ::1] work_p,
+    double[:, ::1] work_pref,
+    long[:, ::1] out_cells,
+    long[::1] out_headings,
+    long[::1] out_tier,
+    double[::1] out_mag,
+    long[::1] out_state,
+):
+    """`vehicles.aco.AcoPlanner.decide` in one call: the release check (`_kernels`), the
+    candidates and their tiers (`vehicles.aco.AcoPlanner.tiers`), the force (R5') from the
+    TPM attraction and the repulsion fields `f_trp`, `f_urp` (`_kernels.repulsion_at`), the
+    weights (R6)-(R7) (`candidate_weights`), the ACS pick (R8) (`acs_choose`) and C_c
+    (`_kernels.resolve`), each as its own function computes it. Only for exponents with
+    numpy's fast paths (codes > 0). Raises ValueError if a goal is left after the release
+    (HAPF-ACO has no cloud server). `cell_km` is the cells' side along x, `cell_km_y`
+    along y (only the attraction reads it)."""
+    cdef Py_ssize_t n = chain.shape[0], c, j
+    if alpha_code <= 0 or beta_code <= 0:
+        raise ValueError("aco_step: alpha and beta need numpy's fast paths (power_code > 0)")
+    with nogil:
+        _release_rows(chain, cells, cell_km, goals_km, thr_km, thr_r, arrival_km, out_state)
+    for c in range(n):
+        if not (isnan(goals_km[c, 0]) and isnan(goals_km[c, 1])):
+            raise ValueError("hapf-aco has no cloud server: goals_km must be all NaN")
+    with nogil:
+        _candidate_rows(chain, cells, headings, blocked, viable, max_turn_steps, work_cells,
+                        work_headings, work_pair)
+        if rule == 1:  # "snapshot": C_c against the cells before the move enters the tier
+            _snapshot_close_rows(chain, work_cells, cells, alive, d_min_km, cell_km, occupied,
+                                 work_close)
+        for c in range(n):
             for j in range(8):
-                preference_out[u, j] = 2.0 - p_out[u, j]
-            preference_out[u, pick] = 0.0
+                if work_pair[c, j] >= 3:
+                    work_tier[c, j] = infeasible
+                elif rule == 1:
+                    work_tier[c, j] = 2 * work_pair[c, j] + work_close[c, j]
+                else:
+                    work_tier[c, j] = 2 * work_pair[c, j]
+            work_at[c, 0] = cells[chain[c], 0]
+            work_at[c, 1] = cells[chain[c], 1]
+    _attraction(tpm, blocked, work_at, k_att, threshold, range_km, cell_km, cell_km_y,
+                distances_km, work_force)  # (R5)
+    with nogil:
+        for c in range(n):  # (R5'): (F_att + F_trp) + F_urp
+            work_force[c, 0] = (work_force[c, 0] + f_trp[c, 0]) + f_urp[c, 0]
+            work_force[c, 1] = (work_force[c, 1] + f_trp[c, 1]) + f_urp[c, 1]
+    _weights(tpm, pheromone, work_cells, work_headings, unit, disc, work_force, epsilon,
+             alpha_code, beta_code, work_tau, work_eta, work_weight, out_mag)  # (R6), (R7)
+    with nogil:
+        _acs_rows(work_weight, work_tier, draws, q0, infeasible, work_p, work_pref)  # (R8)
+    _resolve(chain, work_cells, work_headings, work_pair, work_pref, cells, headings, alive,
+             rule, d_min_km, cell_km, reach_km, occupied, out_cells, out_headings, out_tier)

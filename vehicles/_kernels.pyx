@@ -521,17 +521,28 @@ def candidate_pairs(
     long[:, ::1] out_pair,
 ):
     """The 8 moves of each UAV of `chain`: cells, headings and tier pairs (`_candidate`)."""
+    with nogil:
+        _candidate_rows(chain, cells, headings, blocked, viable, max_turn_steps, out_cells,
+                        out_headings, out_pair)
+
+
+cdef void _candidate_rows(
+    const long[::1] chain, const long[:, ::1] cells, const long[::1] headings,
+    const unsigned char[:, ::1] blocked, const unsigned char[:, :, ::1] viable,
+    long max_turn_steps, long[:, :, ::1] out_cells, long[:, ::1] out_headings,
+    long[:, ::1] out_pair,
+) noexcept nogil:
+    """`candidate_pairs` (its C face, `_kernels.pxd`)."""
     cdef long c, u, j, ix, iy
     cdef long cells_x = blocked.shape[0], cells_y = blocked.shape[1]
-    with nogil:
-        for c in range(chain.shape[0]):
-            u = chain[c]
-            for j in range(8):
-                out_headings[c, j] = _candidate(cells[u, 0], cells[u, 1], headings[u], j,
-                                                blocked, viable, cells_x, cells_y,
-                                                max_turn_steps, &ix, &iy, &out_pair[c, j])
-                out_cells[c, j, 0] = ix
-                out_cells[c, j, 1] = iy
+    for c in range(chain.shape[0]):
+        u = chain[c]
+        for j in range(8):
+            out_headings[c, j] = _candidate(cells[u, 0], cells[u, 1], headings[u], j,
+                                            blocked, viable, cells_x, cells_y,
+                                            max_turn_steps, &ix, &iy, &out_pair[c, j])
+            out_cells[c, j, 0] = ix
+            out_cells[c, j, 1] = iy
 
 
 # -- the IAPF ranking of candidate moves (Sect. 2.2, eqs. 14-15) ---------------------
@@ -1096,26 +1107,36 @@ def snapshot_close(
     What `resolve` computes under rule 1, for planners that must know it before
     they choose (HAPF-ACO's transition rule draws among the best tier only).
     """
+    with nogil:
+        _snapshot_close_rows(chain, cand_cells, cells, alive, d_min_km, cell_km, occupied,
+                             out_close)
+
+
+cdef void _snapshot_close_rows(
+    const long[::1] chain, const long[:, :, ::1] cand_cells, const long[:, ::1] cells,
+    const unsigned char[::1] alive, double d_min_km, double cell_km, long[:, ::1] occupied,
+    unsigned char[:, ::1] out_close,
+) noexcept nogil:
+    """`snapshot_close` (its C face, `_kernels.pxd`)."""
     cdef long c, u, j, i
     cdef long cells_x = occupied.shape[0], cells_y = occupied.shape[1]
     cdef long radius = <long>ceil(d_min_km / cell_km) if d_min_km > 0.0 else -1
-    with nogil:
+    for c in range(chain.shape[0]):
+        for j in range(8):
+            out_close[c, j] = 0
+    if d_min_km > 0.0:
+        for i in range(cells.shape[0]):
+            if alive[i]:
+                occupied[cells[i, 0], cells[i, 1]] += 1
         for c in range(chain.shape[0]):
+            u = chain[c]
             for j in range(8):
-                out_close[c, j] = 0
-        if d_min_km > 0.0:
-            for i in range(cells.shape[0]):
-                if alive[i]:
-                    occupied[cells[i, 0], cells[i, 1]] += 1
-            for c in range(chain.shape[0]):
-                u = chain[c]
-                for j in range(8):
-                    out_close[c, j] = _close(cand_cells[c, j, 0], cand_cells[c, j, 1],
-                                             occupied, cells[u, 0], cells[u, 1], radius,
-                                             d_min_km, cell_km, cells_x, cells_y)
-            for i in range(cells.shape[0]):
-                if alive[i]:
-                    occupied[cells[i, 0], cells[i, 1]] -= 1
+                out_close[c, j] = _close(cand_cells[c, j, 0], cand_cells[c, j, 1],
+                                         occupied, cells[u, 0], cells[u, 1], radius,
+                                         d_min_km, cell_km, cells_x, cells_y)
+        for i in range(cells.shape[0]):
+            if alive[i]:
+                occupied[cells[i, 0], cells[i, 1]] -= 1
 
 
 def conflict_components(

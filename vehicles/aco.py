@@ -25,6 +25,7 @@ The planner reads only `knowledge`, never the truth.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -44,12 +45,16 @@ from vehicles.aco_maps import (
 )
 from vehicles.airframe import (
     INFEASIBLE,
+    SEPARATION_RULES,
     UNIT_DIRECTIONS,
     Candidates,
     as_flags,
     candidates,
+    conflict_reach_km,
+    resolve,
     snapshot_tiers,
 )
+from vehicles.assignment import release_goals
 from vehicles.knowledge import SwarmKnowledge
 
 __all__ = [
@@ -227,6 +232,46 @@ def disc_mass(tpm: FloatArray, cells: IntArray, disc: IntArray) -> FloatArray:
 
 
 # -- the planner ------------------------------------------------------------
+@dataclass(frozen=True, kw_only=True)
+class _StepWork:
+    """The scratch arrays of `_aco.aco_step` for C UAVs (kept per C by `AcoPlanner`)."""
+
+    trp: FloatArray
+    urp: FloatArray
+    at: IntArray
+    force: FloatArray
+    cells: IntArray
+    headings: IntArray
+    pair: IntArray
+    tier: IntArray
+    close: npt.NDArray[np.uint8]
+    tau: FloatArray
+    eta: FloatArray
+    weight: FloatArray
+    p: FloatArray
+    preference: FloatArray
+
+    @classmethod
+    def sized(cls, n: int) -> _StepWork:
+        """Fresh arrays for `n` UAVs."""
+        return cls(
+            trp=np.empty((n, 2)),
+            urp=np.empty((n, 2)),
+            at=np.empty((n, 2), dtype=np.int64),
+            force=np.empty((n, 2)),
+            cells=np.empty((n, 8, 2), dtype=np.int64),
+            headings=np.empty((n, 8), dtype=np.int64),
+            pair=np.empty((n, 8), dtype=np.int64),
+            tier=np.empty((n, 8), dtype=np.int64),
+            close=np.empty((n, 8), dtype=np.uint8),
+            tau=np.empty((n, 8)),
+            eta=np.empty((n, 8)),
+            weight=np.empty((n, 8)),
+            p=np.empty((n, 8)),
+            preference=np.empty((n, 8)),
+        )
+
+
 class AcoPlanner:
     """HAPF-ACO as described in the HL-APF paper, reconstructed (docs/hapf-aco.md).
 
@@ -257,6 +302,9 @@ class AcoPlanner:
         )
         self._alpha_code = power_code(scenario.aco.alpha)
         self._beta_code = power_code(scenario.aco.beta)
+        self._rule = SEPARATION_RULES[scenario.uavs.separation_rule]
+        self._reach_km = conflict_reach_km(scenario.uavs.min_separation_km, area.cell_km_x)
+        self._work: dict[int, _StepWork] = {}
 
     # -- per snapshot ------------------------------------------------------
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
@@ -447,6 +495,123 @@ class AcoPlanner:
         if not fast:  # an exponent without numpy's fast path: numpy's own power
             weight = np.ascontiguousarray(tau_j**ac.alpha * eta_j**ac.beta)  # (R7)
         return cand, tier, weight, force, magnitude
+
+    def decide(
+        self, knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray
+    ) -> iapf.Decided:
+        """`vehicles.assignment.release_goals`, `rank` and `vehicles.airframe.resolve`: what
+        `vehicles.step.onboard_step` would do with `rank`, in two compiled calls
+        (`_kernels.repulsion_at`, `_aco.aco_step`), the same bits. `goals_km` (C, 2) are the
+        goals before the release (NaN: none); released ones become NaN, and one left raises
+        as in `rank`. An exponent without numpy's fast path takes that generic path."""
+        if not (self._alpha_code and self._beta_code):
+            return self._decide_generic(knowledge, chain, goals_km)
+        if self.tpm is None or knowledge.step != self.step:
+            raise RuntimeError(
+                f"AcoPlanner: maps at snapshot {self.step}, knowledge at {knowledge.step}: "
+                "call after_sensing first"
+            )
+        sc = self.scenario
+        ac = sc.aco
+        area = sc.area
+        chain = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
+        n = chain.shape[0]
+        work = self._work.get(n)
+        if work is None:
+            work = _StepWork.sized(n)
+            self._work[n] = work
+        alive = as_flags(knowledge.alive)
+        centres, radii = knowledge.threat_arrays()
+        blocked, viable = knowledge.obstacle_flags()
+        _kernels.repulsion_at(  # eq. (9), eq. (10)
+            chain, knowledge.cells, alive, centres, radii, self._params, work.trp, work.urp
+        )
+        out = iapf.Decided(
+            cells=np.empty((n, 2), dtype=np.int64),
+            headings=np.empty(n, dtype=np.int64),
+            tier=np.empty(n, dtype=np.int64),
+            field_magnitude=np.empty(n, dtype=np.float64),
+            assignment_state=np.empty(n, dtype=np.int64),
+            mode=np.full(n, int(iapf.Mode.FIELD), dtype=np.int64),
+        )
+        _aco.aco_step(
+            chain,
+            knowledge.cells,
+            knowledge.headings,
+            alive,
+            goals_km,
+            centres,
+            radii,
+            sc.arrival_radius_km,
+            blocked,
+            viable,
+            sc.max_turn_steps,
+            self._rule,
+            sc.uavs.min_separation_km,
+            area.cell_km_x,
+            self._reach_km,
+            knowledge.scratch,
+            self.tpm,
+            self.pheromone,
+            self._distances_km,
+            ac.k_att,
+            ac.attraction_threshold,
+            ac.attraction_range_km,
+            area.cell_km_y,
+            work.trp,
+            work.urp,
+            UNIT_DIRECTIONS,
+            self._disc,
+            ac.epsilon,
+            self._alpha_code,
+            self._beta_code,
+            np.ascontiguousarray(self._uniforms(chain, knowledge.step)),
+            ac.q0,
+            INFEASIBLE,
+            work.at,
+            work.force,
+            work.cells,
+            work.headings,
+            work.pair,
+            work.tier,
+            work.close,
+            work.tau,
+            work.eta,
+            work.weight,
+            work.p,
+            work.preference,
+            out.cells,
+            out.headings,
+            out.tier,
+            out.field_magnitude,
+            out.assignment_state,
+        )
+        return out
+
+    def _decide_generic(
+        self, knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray
+    ) -> iapf.Decided:
+        """`decide` as `vehicles.step.onboard_step` does it without one (any exponent)."""
+        sc = self.scenario
+        state = release_goals(knowledge, chain, goals_km)
+        ranking = self.rank(knowledge, chain, goals_km)
+        moves = resolve(
+            ranking.candidates,
+            ranking.preference,
+            chain,
+            knowledge.swarm(),
+            rule=sc.uavs.separation_rule,
+            min_separation_km=sc.uavs.min_separation_km,
+            cell_km=sc.area.cell_km_x,
+        )
+        return iapf.Decided(
+            cells=moves.cells,
+            headings=moves.headings,
+            tier=moves.tier,
+            field_magnitude=ranking.field_magnitude,
+            assignment_state=state,
+            mode=ranking.mode,
+        )
 
     def probabilities(
         self, knowledge: SwarmKnowledge, uav_idx: IntArray

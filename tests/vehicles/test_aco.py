@@ -291,6 +291,12 @@ def test_a_uav_deciding_alone_moves_as_in_the_batch(
     checked = [0]
 
     class Checking(AcoPlanner):
+        def decide(
+            self, knowledge: SwarmKnowledge, chain: np.ndarray, goals_km: np.ndarray
+        ) -> iapf.Decided:
+            self.rank(knowledge, chain, goals_km.copy())  # the checks below
+            return super().decide(knowledge, chain, goals_km)
+
         def rank(
             self, knowledge: SwarmKnowledge, chain: np.ndarray, goals_km: np.ndarray
         ) -> iapf.Ranking:

@@ -11,11 +11,16 @@ import numpy as np
 import numpy.typing as npt
 import pytest
 
-from scenarios import load_scenario
+import gcs.sim
+from gcs.sim import simulate
+from protocol.states import Planner
+from scenarios import Scenario, load_scenario
 from scenarios.grid import disc_offsets
 from scenarios.model import Area
-from vehicles import _aco
+from scenarios.priors import scenario_priors
+from vehicles import _aco, iapf
 from vehicles.aco import (
+    AcoPlanner,
     best_tier,
     cell_distances_km,
     disc_mass,
@@ -32,7 +37,9 @@ from vehicles.aco_maps import (
     tpm_predict,
     tpm_update,
 )
-from vehicles.airframe import INFEASIBLE, UNIT_DIRECTIONS
+from vehicles.airframe import INFEASIBLE, UNIT_DIRECTIONS, resolve
+from vehicles.assignment import release_goals
+from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge
 
 Floats = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
@@ -456,3 +463,115 @@ def test_the_acs_kernels_refuse_rows_that_are_not_8_candidates() -> None:
         select(np.zeros((3, 8)), np.zeros((2, 2)), AC.q0)
     with pytest.raises(ValueError, match="heuristic"):
         heuristic(np.zeros((2, 8)), np.zeros((2, 7, 2)), np.zeros((2, 2)), AC.epsilon)
+
+
+DECIDED = ("cells", "headings", "tier", "field_magnitude", "assignment_state", "mode")
+
+
+def generic_decide(
+    planner: AcoPlanner, knowledge: SwarmKnowledge, chain: Ints, goals_km: Floats
+) -> tuple[iapf.Decided, Ints]:
+    """What `onboard_step` does without `decide`: release_goals, rank, resolve."""
+    sc = planner.scenario
+    state = release_goals(knowledge, chain, goals_km)
+    ranking = planner.rank(knowledge, chain, goals_km)
+    moves = resolve(
+        ranking.candidates,
+        ranking.preference,
+        chain,
+        knowledge.swarm(),
+        rule=sc.uavs.separation_rule,
+        min_separation_km=sc.uavs.min_separation_km,
+        cell_km=sc.area.cell_km_x,
+    )
+    decided = iapf.Decided(
+        cells=moves.cells,
+        headings=moves.headings,
+        tier=moves.tier,
+        field_magnitude=ranking.field_magnitude,
+        assignment_state=state,
+        mode=ranking.mode,
+    )
+    picks = np.take_along_axis(
+        ranking.candidates.cells, ranking.preference.argmin(axis=1)[:, None, None], axis=1
+    )[:, 0]
+    return decided, picks
+
+
+@pytest.mark.parametrize(
+    ("rule", "uavs", "d_min_km", "alpha"),
+    [
+        ("step", 10, 1.0, 1.0),
+        ("step", 30, 3.0, 1.0),
+        ("snapshot", 30, 3.0, 1.0),
+        ("step", 20, 3.0, 1.5),  # no fast path: `decide` takes the generic path itself
+    ],
+)
+def test_decide_is_the_generic_path_bit_for_bit(
+    rule: str, uavs: int, d_min_km: float, alpha: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Every decision of a run: `decide` (two compiled calls) equals release_goals + rank +
+    resolve, on the whole swarm and on every other UAV alone, separation conflicts included."""
+    seen = {"decisions": 0, "taken_by_cc": 0}  # C_c took the pick, or ruled a move out
+
+    class Checking(AcoPlanner):
+        def decide(self, knowledge: SwarmKnowledge, chain: Ints, goals_km: Floats) -> iapf.Decided:
+            for rows in (chain, np.ascontiguousarray(chain[::2])):
+                goals = goals_km[: rows.shape[0]].copy()
+                want, picks = generic_decide(self, knowledge, rows, goals.copy())
+                got = super().decide(knowledge, rows, goals)
+                for name in DECIDED:
+                    assert np.array_equal(getattr(got, name), getattr(want, name)), name
+                    assert getattr(got, name).dtype == getattr(want, name).dtype, name
+                seen["decisions"] += rows.shape[0]
+                seen["taken_by_cc"] += int(np.any(got.cells != picks, axis=1).sum())
+                _, tier = self.tiers(knowledge, rows)  # C_c in the tier ("snapshot")
+                seen["taken_by_cc"] += int(np.any((tier % 2 == 1) & (tier < INFEASIBLE)))
+            return super().decide(knowledge, chain, goals_km)
+
+    def make(name: str, scenario: Scenario, seed: int) -> AcoPlanner:
+        return Checking(scenario, seed)
+
+    monkeypatch.setattr(gcs.sim, "make_planner", make)
+    scenario = load_scenario(
+        "paper",
+        uavs=uavs,
+        steps=40,
+        overrides=(
+            f"uavs.separation_rule={rule}",
+            f"uavs.min_separation_km={d_min_km}",
+            f"aco.alpha={alpha}",
+        ),
+    )
+    simulate(scenario, Planner.HAPF_ACO, 5)
+    assert seen["decisions"] == 40 * (uavs + (uavs + 1) // 2)
+    if d_min_km > 1.0:
+        assert seen["taken_by_cc"] > 0, "the test needs moves that C_c changed"
+
+
+def test_decide_refuses_an_assignment_after_the_release_check() -> None:
+    """As `rank`: a goal kept by the release check raises; one released (arrived) does not."""
+    k = SwarmKnowledge(SCENARIO, SCENARIO.uavs.count, scenario_priors(SCENARIO))
+    n = SCENARIO.uavs.count
+    cells = np.array([[10 + 3 * u, 20] for u in range(n)], dtype=np.int64)
+    k.absorb(
+        Snapshot(
+            step=0,
+            cells=cells,
+            headings=np.full(n, 2, dtype=np.int64),
+            alive=np.ones(n, dtype=bool),
+            goal_cells=np.full((n, 2), NO_GOAL),
+            found=(),
+        )
+    )
+    planner = AcoPlanner(SCENARIO, 0)
+    planner.after_sensing(k, np.arange(n))
+    chain = np.array([0], dtype=np.int64)
+    with pytest.raises(ValueError, match="cloud server"):
+        planner.decide(k, chain, np.array([[80.0, 80.0]]))
+    here = ((cells[:1] + 0.5) * SCENARIO.area.cell_km_x).astype(np.float64)
+    got = planner.decide(k, chain, here.copy())
+    want, _ = generic_decide(planner, k, chain, here.copy())
+    assert got.assignment_state[0] == want.assignment_state[0] == 2  # RELEASED_ARRIVED
+    for name in DECIDED:
+        assert np.array_equal(getattr(got, name), getattr(want, name)), name
