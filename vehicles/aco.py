@@ -51,11 +51,10 @@ from vehicles.airframe import (
     as_flags,
     candidates,
     conflict_reach_km,
-    resolve,
     snapshot_tiers,
 )
-from vehicles.assignment import release_goals
 from vehicles.knowledge import SwarmKnowledge
+from vehicles.step import decide_by_rank
 
 __all__ = [
     "DRAWS_PER_DECISION",
@@ -505,7 +504,7 @@ class AcoPlanner:
         goals before the release (NaN: none); released ones become NaN, and one left raises
         as in `rank`. An exponent without numpy's fast path takes that generic path."""
         if not (self._alpha_code and self._beta_code):
-            return self._decide_generic(knowledge, chain, goals_km)
+            return decide_by_rank(knowledge, chain, goals_km, planner=self)
         if self.tpm is None or knowledge.step != self.step:
             raise RuntimeError(
                 f"AcoPlanner: maps at snapshot {self.step}, knowledge at {knowledge.step}: "
@@ -587,31 +586,6 @@ class AcoPlanner:
             out.assignment_state,
         )
         return out
-
-    def _decide_generic(
-        self, knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray
-    ) -> iapf.Decided:
-        """`decide` as `vehicles.step.onboard_step` does it without one (any exponent)."""
-        sc = self.scenario
-        state = release_goals(knowledge, chain, goals_km)
-        ranking = self.rank(knowledge, chain, goals_km)
-        moves = resolve(
-            ranking.candidates,
-            ranking.preference,
-            chain,
-            knowledge.swarm(),
-            rule=sc.uavs.separation_rule,
-            min_separation_km=sc.uavs.min_separation_km,
-            cell_km=sc.area.cell_km_x,
-        )
-        return iapf.Decided(
-            cells=moves.cells,
-            headings=moves.headings,
-            tier=moves.tier,
-            field_magnitude=ranking.field_magnitude,
-            assignment_state=state,
-            mode=ranking.mode,
-        )
 
     def probabilities(
         self, knowledge: SwarmKnowledge, uav_idx: IntArray

@@ -33,6 +33,7 @@ import numpy.typing as npt
 from vehicles import _kernels
 from vehicles.airframe import as_flags, conflict_reach_km, resolve
 from vehicles.assignment import release_goals
+from vehicles.iapf import Decided
 from vehicles.knowledge import BucketGrid, Snapshot, SwarmKnowledge
 from vehicles.planner import OnboardPlanner
 
@@ -96,6 +97,38 @@ def conflict_components(knowledge: SwarmKnowledge, uavs: IntArray) -> IntArray:
     return label
 
 
+def decide_by_rank(
+    knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray, *, planner: OnboardPlanner
+) -> Decided:
+    """The release check, `planner.rank` and C_c (`resolve`) for UAVs `chain` (ascending,
+    whole conflict components): what `onboard_step` does for a planner without `decide`.
+
+    `goals_km` (C, 2) are the goals before the release (NaN: none); released
+    ones become NaN (onboard, before deciding: release on arrival or a centre
+    in a known threat).
+    """
+    scenario = knowledge.scenario
+    state = release_goals(knowledge, chain, goals_km)
+    ranking = planner.rank(knowledge, chain, goals_km)
+    moves = resolve(
+        ranking.candidates,
+        ranking.preference,
+        chain,
+        knowledge.swarm(),
+        rule=scenario.uavs.separation_rule,
+        min_separation_km=scenario.uavs.min_separation_km,
+        cell_km=scenario.area.cell_km_x,
+    )
+    return Decided(
+        cells=moves.cells,
+        headings=moves.headings,
+        tier=moves.tier,
+        field_magnitude=ranking.field_magnitude,
+        assignment_state=state,
+        mode=ranking.mode,
+    )
+
+
 def onboard_step(
     knowledge: SwarmKnowledge,
     planner: OnboardPlanner,
@@ -122,25 +155,12 @@ def onboard_step(
     if own_goals_km is not None:
         goals[rows] = own_goals_km
     fused = getattr(planner, "decide", None)
-    if fused is not None:  # the same three steps in one compiled call (the IAPF's)
+    if fused is not None:  # the same three steps in compiled calls (the IAPF's, HAPF-ACO's)
         d = fused(knowledge, chain, goals)
-        cells, headings, tier, state = d.cells, d.headings, d.tier, d.assignment_state
-        magnitude, mode = d.field_magnitude, d.mode
     else:
-        # onboard, before deciding: release on arrival or a centre in a known threat
-        state = release_goals(knowledge, chain, goals)
-        ranking = planner.rank(knowledge, chain, goals)
-        moves = resolve(
-            ranking.candidates,
-            ranking.preference,
-            chain,
-            knowledge.swarm(),
-            rule=rule,
-            min_separation_km=scenario.uavs.min_separation_km,
-            cell_km=scenario.area.cell_km_x,
-        )
-        cells, headings, tier = moves.cells, moves.headings, moves.tier
-        magnitude, mode = ranking.field_magnitude, ranking.mode
+        d = decide_by_rank(knowledge, chain, goals, planner=planner)
+    cells, headings, tier, state = d.cells, d.headings, d.tier, d.assignment_state
+    magnitude, mode = d.field_magnitude, d.mode
     if not whole:
         cells, headings, tier = cells[rows], headings[rows], tier[rows]
         magnitude, state, mode = magnitude[rows], state[rows], mode[rows]

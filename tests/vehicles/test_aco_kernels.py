@@ -37,9 +37,9 @@ from vehicles.aco_maps import (
     tpm_predict,
     tpm_update,
 )
-from vehicles.airframe import INFEASIBLE, UNIT_DIRECTIONS, resolve
-from vehicles.assignment import release_goals
+from vehicles.airframe import INFEASIBLE, UNIT_DIRECTIONS
 from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge
+from vehicles.step import decide_by_rank
 
 Floats = npt.NDArray[np.float64]
 Ints = npt.NDArray[np.int64]
@@ -471,31 +471,13 @@ DECIDED = ("cells", "headings", "tier", "field_magnitude", "assignment_state", "
 def generic_decide(
     planner: AcoPlanner, knowledge: SwarmKnowledge, chain: Ints, goals_km: Floats
 ) -> tuple[iapf.Decided, Ints]:
-    """What `onboard_step` does without `decide`: release_goals, rank, resolve."""
-    sc = planner.scenario
-    state = release_goals(knowledge, chain, goals_km)
-    ranking = planner.rank(knowledge, chain, goals_km)
-    moves = resolve(
-        ranking.candidates,
-        ranking.preference,
-        chain,
-        knowledge.swarm(),
-        rule=sc.uavs.separation_rule,
-        min_separation_km=sc.uavs.min_separation_km,
-        cell_km=sc.area.cell_km_x,
-    )
-    decided = iapf.Decided(
-        cells=moves.cells,
-        headings=moves.headings,
-        tier=moves.tier,
-        field_magnitude=ranking.field_magnitude,
-        assignment_state=state,
-        mode=ranking.mode,
-    )
+    """What `onboard_step` does without `decide` (release_goals, rank, resolve), and the ACS
+    pick of each UAV (its move before C_c)."""
+    ranking = planner.rank(knowledge, chain, np.full_like(goals_km, np.nan))
     picks = np.take_along_axis(
         ranking.candidates.cells, ranking.preference.argmin(axis=1)[:, None, None], axis=1
     )[:, 0]
-    return decided, picks
+    return decide_by_rank(knowledge, chain, goals_km, planner=planner), picks
 
 
 @pytest.mark.parametrize(
