@@ -9,14 +9,17 @@ For each planner it runs `gcs.sim.simulate` of the paper's mission under
 once for 1 + `--runs` runs (seeds 0, 1, ...), and prints one JSON object:
 `million_instructions_per_run` of each planner is the difference over
 `--runs`, so the interpreter's start, the imports and the first run's caches
-cancel. Needs valgrind (`apt-get install valgrind`); each planner takes about
-half a minute.
+cancel (both interpreters hash with PYTHONHASHSEED=0, so that string hashing
+does not move the count either; a few million instructions of noise remain,
+small against a mission of 250 steps). Needs valgrind (`apt-get install
+valgrind`); each planner takes about half a minute.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -53,6 +56,7 @@ def instructions(planner: Planner, runs: int, steps: int) -> int:
         capture_output=True,
         text=True,
         check=True,
+        env={**os.environ, "PYTHONHASHSEED": "0"},  # the same dict and set layouts each time
     )
     found = re.search(r"Collected : (\d+)", out.stderr)
     if found is None:

@@ -49,6 +49,7 @@ def test_bench_scaling_prints_its_rows_and_table() -> None:
 @pytest.mark.timeout(300)
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="bench_instructions needs valgrind")
 def test_bench_instructions_counts_a_run() -> None:
-    (line,) = run("bench_instructions.py", "--planners", "iapf", "--runs", "1", "--steps", "5")
+    (line,) = run("bench_instructions.py", "--planners", "iapf", "--runs", "1", "--steps", "60")
     out = json.loads(line)
-    assert out["steps"] == 5 and out["million_instructions_per_run"]["iapf"] > 0
+    # a mission of 60 steps is some 30 million instructions, well above the noise
+    assert out["steps"] == 60 and out["million_instructions_per_run"]["iapf"] > 5
