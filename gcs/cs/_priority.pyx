@@ -1,52 +1,211 @@
 # cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
 # cython: initializedcheck=False, nonecheck=False
-"""The cloud server's choice, compiled: eq. (12) part values and the minimum of eq. (13).
+"""The cloud server's books and choice, compiled: releases, readiness, eq. (12) and eq. (13).
 
-`gcs.cs.scheduler.CloudScheduler.best` is the Python face and documents it.
+`gcs.cs.scheduler.CloudScheduler` is the Python face and documents them.
 """
 
-from libc.math cimport INFINITY, sqrt
+from libc.math cimport INFINITY, isfinite, sqrt
+from libc.stdlib cimport free, malloc
+
+import numpy as np
 
 from scenarios._grid cimport block_sums_into
 
 
-def best_assignment(
-    const double[:, ::1] s_map, const long[::1] x_edges, const long[::1] y_edges, bint mean,
-    const double[:, ::1] centres_km, const long[:, ::1] ready_cells, double cell_km,
-    const double[::1] field, const unsigned char[::1] taken, double w_p0, double w_p1,
-    double w_p2, double[::1] part_value,
+def let_go(
+    const long[::1] holding, const long[::1] state, const unsigned char[::1] alive,
+    long released, long[::1] out,
 ):
-    """(k, i, priority) of the smallest priority_value_k over sub-areas k and ready UAVs i.
+    """How many UAVs let their assignment go, listed ascending in `out`.
 
-    eq. (12): part_value_k, the sum (or mean) of s_map over sub-area k, summed
-    along x then y as `np.add.reduceat` does; eq. (13): w_p0 part_value_k +
-    w_p1 d_ik + w_p2 F_i, sub-areas in `taken` excluded. Ties go to the lower
-    sub-area, then the lower UAV (row-major order). (-1, -1, inf) when nothing
-    can be assigned. `part_value` (K,) receives eq. (12)'s values.
+    UAV u holds one when `holding[u] >= 0`; it lets it go when it reports a
+    state from `released` on (arrived, goal in a threat) or is no longer alive.
     """
-    cdef long n = x_edges.shape[0] - 1, k, c, r, i, nr = ready_cells.shape[0]
-    cdef long best_k = -1, best_i = -1
-    cdef double v, dx, dy, best = INFINITY, px, py
-    if not block_sums_into(s_map, x_edges, y_edges, part_value):  # eq. (12)
-        raise MemoryError("best_assignment: no memory for the column sums")
+    cdef long n = holding.shape[0], u, count = 0
     with nogil:
-        if mean:
+        for u in range(n):
+            if holding[u] >= 0 and (state[u] >= released or not alive[u]):
+                out[count] = u
+                count += 1
+    return count
+
+
+cdef class Chooser:
+    """eq. (12)-(13) over one partition, with the weights and the cool-down rule held once.
+
+    Built once per scheduler, so a step passes only what changes: the search
+    map, the UAVs' reports and the books. `made_subarea`, `made_uav` and
+    `made_priority` (max_count,) hold the last `assign`'s choices,
+    `part_values` (K,) the last call's eq. (12).
+    """
+
+    cdef const long[::1] x_edges
+    cdef const long[::1] y_edges
+    cdef const double[:, ::1] centres_km
+    cdef bint mean, use_cooldown
+    cdef double cell_km, w_p0, w_p1, w_p2
+    cdef long n_cool, max_count
+    cdef double[::1] part_value
+    cdef long[::1] _k
+    cdef long[::1] _u
+    cdef double[::1] _value
+    cdef readonly object made_subarea
+    cdef readonly object made_uav
+    cdef readonly object made_priority
+    cdef readonly object part_values
+
+    def __init__(
+        self, x_edges, y_edges, centres_km, *, bint mean, double cell_km, double w_p0,
+        double w_p1, double w_p2, bint use_cooldown, long n_cool, long max_count,
+    ):
+        self.x_edges = np.ascontiguousarray(x_edges, dtype=np.int64)
+        self.y_edges = np.ascontiguousarray(y_edges, dtype=np.int64)
+        self.centres_km = np.ascontiguousarray(centres_km, dtype=np.float64)
+        self.mean = mean
+        self.cell_km = cell_km
+        self.w_p0 = w_p0
+        self.w_p1 = w_p1
+        self.w_p2 = w_p2
+        self.use_cooldown = use_cooldown
+        self.n_cool = n_cool
+        self.max_count = max_count
+        k = (self.x_edges.shape[0] - 1) * (self.y_edges.shape[0] - 1)
+        self.part_values = np.empty(k, dtype=np.float64)
+        self.part_value = self.part_values
+        self.made_subarea = np.empty(max_count, dtype=np.int64)
+        self.made_uav = np.empty(max_count, dtype=np.int64)
+        self.made_priority = np.empty(max_count, dtype=np.float64)
+        self._k = self.made_subarea
+        self._u = self.made_uav
+        self._value = self.made_priority
+
+    cdef inline bint _ready(
+        self, unsigned char alive, long subarea, long released_step, long step
+    ) noexcept nogil:
+        """Sect. 2.3.5: alive and not assigned; Sect. 2.4: not in the N_cool iterations after
+        its release (when the cool-down is on)."""
+        if not alive or subarea >= 0:
+            return False
+        return not self.use_cooldown or released_step < 0 or step > released_step + self.n_cool
+
+    def ready(
+        self, const unsigned char[::1] alive, const long[::1] subarea,
+        const long[::1] released_step, long step, unsigned char[::1] out,
+    ):
+        """out[u]: UAV u is ready (`_ready`)."""
+        cdef long u
+        with nogil:
+            for u in range(alive.shape[0]):
+                out[u] = self._ready(alive[u], subarea[u], released_step[u], step)
+
+    cdef bint _part_values(self, const double[:, ::1] s_map) noexcept nogil:
+        """eq. (12): part_value_k, the sum (or mean) of s_map over sub-area k (row-major k),
+        summed along x then y as `np.add.reduceat` does; False when out of memory."""
+        cdef long n = self.x_edges.shape[0] - 1, c, r
+        if not block_sums_into(s_map, self.x_edges, self.y_edges, self.part_value):
+            return False
+        if self.mean:
             for r in range(n):
                 for c in range(n):
-                    part_value[r * n + c] = part_value[r * n + c] / (
-                        (x_edges[c + 1] - x_edges[c]) * (y_edges[r + 1] - y_edges[r])
+                    self.part_value[r * n + c] = self.part_value[r * n + c] / (
+                        (self.x_edges[c + 1] - self.x_edges[c])
+                        * (self.y_edges[r + 1] - self.y_edges[r])
                     )
-        for k in range(n * n):
+        return True
+
+    cdef long _choose(
+        self, const long[:, ::1] cells, const double[::1] field, const unsigned char* ready,
+        const unsigned char* taken, double* value,
+    ) noexcept nogil:
+        """The row-major index k * U + u of the smallest eq. (13), w_p0 part_value_k + w_p1
+        d_ik + w_p2 F_i, over free sub-areas k and ready UAVs u (rows of `cells`, `field`);
+        -1 when none. Ties: the lower sub-area, then the lower UAV. `value` gets it (inf)."""
+        cdef long nk = self.part_value.shape[0], nu = cells.shape[0], k, i
+        cdef long best_k = -1, best_i = -1
+        cdef double v, dx, dy, best = INFINITY, px, py
+        for k in range(nk):
             if taken[k]:
                 continue
-            for i in range(nr):
-                px = (ready_cells[i, 0] + 0.5) * cell_km
-                py = (ready_cells[i, 1] + 0.5) * cell_km
-                dx = centres_km[k, 0] - px
-                dy = centres_km[k, 1] - py
-                v = w_p0 * part_value[k] + w_p1 * sqrt(dx * dx + dy * dy) + w_p2 * field[i]
+            for i in range(nu):
+                if not ready[i]:
+                    continue
+                px = (cells[i, 0] + 0.5) * self.cell_km
+                py = (cells[i, 1] + 0.5) * self.cell_km
+                dx = self.centres_km[k, 0] - px
+                dy = self.centres_km[k, 1] - py
+                v = (
+                    self.w_p0 * self.part_value[k]
+                    + self.w_p1 * sqrt(dx * dx + dy * dy)
+                    + self.w_p2 * field[i]
+                )
                 if v < best:  # eq. (13)
                     best = v
                     best_k = k
                     best_i = i
-    return best_k, best_i, best
+        value[0] = best
+        if best_k < 0:
+            return -1
+        return best_k * nu + best_i
+
+    def best(
+        self, const double[:, ::1] s_map, const long[:, ::1] cells, const double[::1] field,
+        const unsigned char[::1] ready, const unsigned char[::1] taken,
+    ):
+        """(k, u, priority) of the smallest priority_value_k over the sub-areas not `taken`
+        and the UAVs flagged `ready`; (-1, -1, inf) when nothing can be assigned."""
+        cdef long pick
+        cdef double value
+        with nogil:
+            if not self._part_values(s_map):  # eq. (12)
+                with gil:
+                    raise MemoryError("Chooser.best: no memory for the column sums")
+            pick = self._choose(cells, field, &ready[0], &taken[0], &value)
+        if pick < 0:
+            return -1, -1, value
+        return pick // cells.shape[0], pick % cells.shape[0], value
+
+    def assign(
+        self, const double[:, ::1] s_map, const long[:, ::1] cells, const double[::1] field,
+        const unsigned char[::1] alive, long[::1] subarea, const long[::1] released_step,
+        long step,
+    ):
+        """Up to `max_count` assignments of one step, each the `best` of what is left.
+
+        The ready UAVs and the free sub-areas come from the books (`subarea`,
+        `released_step`); the search map does not change within a step, so
+        eq. (12) is summed once. Each choice takes its sub-area and its UAV out
+        of the next ones and is written to `subarea`; the loop stops when no
+        finite priority is left. Returns how many were made (`made_*`).
+        """
+        cdef long nu = cells.shape[0], nk = self.part_value.shape[0], u, count = 0, pick
+        cdef double value
+        cdef unsigned char* ready = <unsigned char*> malloc(nu + nk + 1)
+        cdef unsigned char* taken
+        if ready == NULL:
+            raise MemoryError("Chooser.assign: no memory for the flags")
+        taken = ready + nu
+        with nogil:
+            for u in range(nk):
+                taken[u] = 0
+            for u in range(nu):
+                ready[u] = self._ready(alive[u], subarea[u], released_step[u], step)
+                if subarea[u] >= 0:
+                    taken[subarea[u]] = 1
+            if not self._part_values(s_map):  # eq. (12)
+                count = -1
+            while 0 <= count < self.max_count:
+                pick = self._choose(cells, field, ready, taken, &value)
+                if pick < 0 or not isfinite(value):
+                    break
+                self._k[count] = pick // nu
+                self._u[count] = pick % nu
+                self._value[count] = value
+                subarea[pick % nu] = pick // nu
+                taken[pick // nu] = 1
+                ready[pick % nu] = 0
+                count += 1
+        free(ready)
+        if count < 0:
+            raise MemoryError("Chooser.assign: no memory for the column sums")
+        return count

@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
-from gcs.cs.scheduler import Assignment, CsEvent, CsSnapshot
+from gcs.cs.scheduler import Assignment, CsEvent, CsSnapshot, let_go
 from protocol.states import AssignmentState
 from scenarios.grid import cell_centres_km, cells_in_circles, stamp_discs
 from scenarios.model import Scenario
@@ -62,20 +62,18 @@ class MatchingScheduler:
         self.block = np.full(n, -1, dtype=np.int64)
         """(N,) the block each UAV is bound for (x-major index), -1 for none."""
         self.releases: list[CsEvent] = []
+        self._let_go = np.empty(n, dtype=np.int64)
         self.activated_step: int | None = 0
         """The matching runs from the first step (no CS_ACT)."""
 
     # -- books -------------------------------------------------------------
     def _absorb(self, snap: CsSnapshot) -> None:
         """Goals the UAVs released (arrived, goal in a threat) or lost with them."""
-        held = self.block >= 0
-        released = snap.assignment_state >= int(AssignmentState.RELEASED_ARRIVED)
-        let_go = held & (released | ~snap.alive)
-        for u in np.flatnonzero(let_go):
+        for u in let_go(self.block, snap, self._let_go):
             alive = bool(snap.alive[u])
             self.releases.append(
                 CsEvent(
-                    uav_id=int(u),
+                    uav_id=u,
                     step=snap.step,
                     state=(
                         AssignmentState(int(snap.assignment_state[u]))

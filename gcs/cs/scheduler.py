@@ -104,35 +104,49 @@ class CloudScheduler:
         self.released_step = np.full(n, -1, dtype=np.int64)
         """(N,) the step of each UAV's last release, -1 for never."""
         self.releases: list[CsEvent] = []
+        self._held = 0
+        """How many UAVs hold a sub-area (`subarea >= 0`)."""
         self._goals: IntArray | None = None
-        self._part_value = np.empty(self.partition.count, dtype=np.float64)
+        self._held_cells: IntArray = np.zeros((0, 2), dtype=np.int64)
+        """The centre cells of the sub-areas held (`_goals`' rows of those UAVs)."""
+        self._let_go = np.empty(n, dtype=np.int64)
         # Goals are the centres of the centre cells: a cell survives the trip over MAVLink
         # (DO_REPOSITION in degE7) exactly, so both drivers fly to the same point.
         self._centres_km = cell_centres_km(scenario.area, self.partition.centre_cells)
+        self._chooser = _priority.Chooser(
+            self.partition.x_edges,
+            self.partition.y_edges,
+            self._centres_km,
+            mean=cs.part_value == "mean",
+            cell_km=scenario.area.cell_km_x,
+            w_p0=cs.w_p0,
+            w_p1=cs.w_p1,
+            w_p2=cs.w_p2,
+            use_cooldown=cs.use_cooldown,
+            n_cool=cs.n_cool,
+            max_count=cs.max_assignments_per_step,
+        )
+        """eq. (12)-(13) and the readiness rule, compiled (`gcs.cs._priority`)."""
 
     def ready(self, alive: BoolArray, step: int) -> BoolArray:
-        """(N,) ready (Sect. 2.3.5): alive, not assigned, and not in its cool-down."""
-        ok = alive & (self.subarea < 0)
-        if not self.scenario.cs.use_cooldown:
-            return ok
-        # Sect. 2.4: not assigned in the N_cool iterations after its release
-        cooled = (self.released_step < 0) | (step > self.released_step + self.scenario.cs.n_cool)
-        return np.asarray(ok & cooled, dtype=bool)
+        """(N,) ready (Sect. 2.3.5): alive, not assigned, and not in its cool-down (Sect. 2.4:
+        not assigned in the N_cool iterations after its release), compiled (`Chooser.ready`)."""
+        out = np.empty(self.subarea.shape[0], dtype=np.uint8)
+        self._chooser.ready(_flags(alive), self.subarea, self.released_step, step, out)
+        return out.view(bool)
 
     def _absorb(self, snap: CsSnapshot) -> None:
         """Update the books from the UAVs' reported assignment states."""
-        held = self.subarea >= 0
-        if not np.count_nonzero(held):
+        if not self._held:
             return
         # released (arrived or centre in a threat), or lost / failed
-        let_go = held & ((snap.assignment_state >= _RELEASED) | ~snap.alive)
-        for u in let_go.nonzero()[0]:
+        for u in let_go(self.subarea, snap, self._let_go):
             state = int(snap.assignment_state[u])
             alive = bool(snap.alive[u])
             # a lost or failed UAV gives its sub-area back at once, with no cool-down
             self.releases.append(
                 CsEvent(
-                    uav_id=int(u),
+                    uav_id=u,
                     step=snap.step,
                     state=AssignmentState(state) if alive else AssignmentState.NONE,
                     subarea=int(self.subarea[u]),
@@ -140,6 +154,7 @@ class CloudScheduler:
                 )
             )
             self.subarea[u] = -1
+            self._held -= 1
             self._goals = None
             if alive:
                 self.released_step[u] = snap.step
@@ -148,8 +163,8 @@ class CloudScheduler:
         """Update the search map and return this step's new assignments."""
         self._absorb(snap)
         alive_cells = snap.cells[snap.alive]
-        held = self.subarea[self.subarea >= 0]
-        self.search_map.update(alive_cells, self.partition.centre_cells[held], snap.threats)
+        self.goal_cells()  # the held centres are kept with the goals
+        self.search_map.update(alive_cells, self._held_cells, snap.threats)
         if self.scenario.iapf.prior_expiry == "searched":
             live_km = cell_centres_km(self.scenario.area, alive_cells)
             hit = self._prior_track.searched(snap.step, live_km)
@@ -161,17 +176,27 @@ class CloudScheduler:
                 self.activated_step = snap.step
         if not self.active:
             return []
+        chooser = self._chooser
+        count = chooser.assign(
+            self.search_map.values,
+            np.ascontiguousarray(snap.cells, dtype=np.int64),
+            np.ascontiguousarray(snap.field_magnitude, dtype=np.float64),
+            _flags(snap.alive),
+            self.subarea,
+            self.released_step,
+            snap.step,
+        )
+        if not count:
+            return []
+        self._held += count
+        self._goals = None
         out: list[Assignment] = []
-        ready = self.ready(snap.alive, snap.step).nonzero()[0]
-        for _ in range(self.scenario.cs.max_assignments_per_step):
-            if ready.size == 0:
-                break
-            choice = self.best(snap, ready)
-            if choice is None:
-                break
-            k, u, value = choice
-            self.subarea[u] = k
-            self._goals = None
+        for k, u, value in zip(
+            chooser.made_subarea[:count].tolist(),
+            chooser.made_uav[:count].tolist(),
+            chooser.made_priority[:count].tolist(),
+            strict=True,
+        ):
             cell = self.partition.centre_cells[k]
             centre = self._centres_km[k]
             out.append(
@@ -184,7 +209,6 @@ class CloudScheduler:
                     priority=value,
                 )
             )
-            ready = ready[ready != u]
         return out
 
     def priorities(self, snap: CsSnapshot, ready: IntArray) -> FloatArray:
@@ -208,31 +232,26 @@ class CloudScheduler:
     def best(self, snap: CsSnapshot, ready: IntArray) -> tuple[int, int, float] | None:
         """(sub-area, UAV, priority) of the minimum of `priorities`; None when none is finite.
 
-        Compiled (`gcs.cs._priority.best_assignment`): the same sums and the
+        Compiled (`gcs.cs._priority.Chooser.best`): the same sums and the
         same order as the table, without building it. Ties: the lower
-        sub-area, then the lower UAV id.
+        sub-area, then the lower UAV id. `step` makes up to
+        `cs.max_assignments_per_step` of these choices in one compiled call
+        (`Chooser.assign`).
         """
-        cs = self.scenario.cs
         taken = np.zeros(self.partition.count, dtype=np.uint8)
         taken[self.subarea[self.subarea >= 0]] = 1
-        k, i, value = _priority.best_assignment(
+        flags = np.zeros(snap.cells.shape[0], dtype=np.uint8)
+        flags[ready] = 1
+        k, u, value = self._chooser.best(
             self.search_map.values,
-            self.partition.x_edges,
-            self.partition.y_edges,
-            cs.part_value == "mean",
-            self._centres_km,
-            np.ascontiguousarray(snap.cells[ready]),
-            self.scenario.area.cell_km_x,
-            np.ascontiguousarray(snap.field_magnitude[ready]),
+            np.ascontiguousarray(snap.cells, dtype=np.int64),
+            np.ascontiguousarray(snap.field_magnitude, dtype=np.float64),
+            flags,
             taken,
-            cs.w_p0,
-            cs.w_p1,
-            cs.w_p2,
-            self._part_value,
         )
         if k < 0 or not np.isfinite(value):
             return None
-        return k, int(ready[i]), value
+        return k, u, value
 
     def assignment_of(self, uav_id: int) -> int:
         """The sub-area UAV `uav_id` is assigned to, or -1."""
@@ -243,7 +262,22 @@ class CloudScheduler:
         if self._goals is None:
             out = np.full((self.subarea.shape[0], 2), -1, dtype=np.int64)
             held = self.subarea >= 0
-            out[held] = self.partition.centre_cells[self.subarea[held]]
+            self._held_cells = self.partition.centre_cells[self.subarea[held]]
+            out[held] = self._held_cells
             out.setflags(write=False)
             self._goals = out
         return self._goals
+
+
+def let_go(holding: IntArray, snap: CsSnapshot, work: IntArray) -> list[int]:
+    """UAVs (ascending) that let go what they hold (`holding[u] >= 0`): they report a released
+    state (arrived, goal in a threat), or they are lost or failed. `work` is (N,) scratch."""
+    state = np.ascontiguousarray(snap.assignment_state, dtype=np.int64)
+    count = _priority.let_go(holding, state, _flags(snap.alive), _RELEASED, work)
+    out: list[int] = work[:count].tolist()
+    return out
+
+
+def _flags(alive: BoolArray) -> npt.NDArray[np.uint8]:
+    """Alive flags as the uint8 view the kernels read."""
+    return np.ascontiguousarray(alive, dtype=bool).view(np.uint8)

@@ -229,4 +229,50 @@ def test_compiled_best_is_the_minimum_of_the_table(paper: Scenario, part_value: 
     flat = int(np.argmin(table))
     assert (k, chosen) == (flat // 5, flat % 5) and value == table.min()
     expected = cs.partition.values(cs.search_map.values, part_value)
-    assert cs._part_value.tobytes() == expected.tobytes()
+    assert cs._chooser.part_values.tobytes() == expected.tobytes()
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_one_step_of_assignments_is_the_greedy_minimum_of_the_table(
+    paper: Scenario, seed: int
+) -> None:
+    """`step` makes its assignments in one compiled call (`Chooser.assign`): each is the
+    minimum of eq. (13)'s table over the sub-areas and UAVs still free, bit for bit."""
+    s = dataclasses.replace(
+        paper,
+        cs=dataclasses.replace(
+            paper.cs, partitions=3, use_activation=False, max_assignments_per_step=4
+        ),
+    )
+    cs = CloudScheduler(s, ())
+    rng = np.random.default_rng(seed)
+    cells = rng.integers(100, size=(8, 2))
+    now = snap(0, *(uav(i, (int(cells[i, 0]), int(cells[i, 1])), f=rng.random()) for i in range(8)))
+    cs.search_map.update(now.cells[now.alive], np.zeros((0, 2), dtype=np.int64), ())
+    table = cs.priorities(now, np.arange(UAVS))
+    table[:, ~now.alive] = np.inf
+    expected = []
+    for _ in range(4):
+        flat = int(np.argmin(table))
+        k, u = divmod(flat, UAVS)
+        expected.append((k, u, float(table[k, u])))
+        table[k, :] = np.inf
+        table[:, u] = np.inf
+    cs.search_map.values[:] = 0.0  # step stamps the same discs again: the same map
+    made = cs.step(now)
+    assert [(a.subarea, a.uav_id, a.priority) for a in made] == expected
+    assert [int(cs.subarea[u]) for _, u, _ in expected] == [k for k, _, _ in expected]
+
+
+def test_ready_is_alive_unassigned_and_cooled(paper: Scenario) -> None:
+    """`ready` (compiled) against Sect. 2.3.5 and 2.4 written out in numpy."""
+    s = dataclasses.replace(paper, cs=dataclasses.replace(paper.cs, n_cool=5))
+    cs = CloudScheduler(s, ())
+    rng = np.random.default_rng(2)
+    cs.subarea[:] = rng.integers(-1, 3, size=UAVS)
+    cs.released_step[:] = rng.integers(-1, 20, size=UAVS)
+    alive = rng.random(UAVS) < 0.8
+    for step in (0, 7, 12, 30):
+        cooled = (cs.released_step < 0) | (step > cs.released_step + 5)
+        expected = alive & (cs.subarea < 0) & cooled
+        assert cs.ready(alive, step).tolist() == expected.tolist()
