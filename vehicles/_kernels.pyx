@@ -1244,3 +1244,42 @@ def sense(
             if nh < 0:
                 break
     return nt, nh
+
+
+def observe(
+    const long[:, ::1] cells_in, const long[::1] headings_in, const unsigned char[::1] alive_in,
+    const long[:, ::1] goals_in, long[:, ::1] cells, long[::1] headings,
+    unsigned char[::1] alive, long[:, ::1] goal_cells, double[:, ::1] goals_km,
+    double[:, ::1] block, long[::1] block_count, unsigned char[::1] block_alive,
+    double cell_km_x, double cell_km_y, long no_goal,
+):
+    """One snapshot's positions into the knowledge (`SwarmKnowledge._observe` documents it).
+
+    Copies the cells, headings and alive flags; takes the goal cells that
+    changed, with their centres (NaN for `no_goal`); a UAV that is not alive
+    leaves the block of eq. (7) (`block_alive`), and every UAV's cell centre
+    is added to its block sum. Returns whether any goal changed.
+    """
+    cdef long n = cells.shape[0], u
+    cdef bint changed = False
+    with nogil:
+        for u in range(n):
+            cells[u, 0] = cells_in[u, 0]
+            cells[u, 1] = cells_in[u, 1]
+            headings[u] = headings_in[u]
+            alive[u] = alive_in[u]
+            if goals_in[u, 0] != goal_cells[u, 0] or goals_in[u, 1] != goal_cells[u, 1]:
+                changed = True
+                goal_cells[u, 0] = goals_in[u, 0]
+                goal_cells[u, 1] = goals_in[u, 1]
+                if goal_cells[u, 0] == no_goal:
+                    goals_km[u, 0] = NAN
+                    goals_km[u, 1] = NAN
+                else:
+                    goals_km[u, 0] = (<double> goal_cells[u, 0] + 0.5) * cell_km_x
+                    goals_km[u, 1] = (<double> goal_cells[u, 1] + 0.5) * cell_km_y
+            block_alive[u] = block_alive[u] and alive[u]
+            block[u, 0] = block[u, 0] + (<double> cells[u, 0] + 0.5) * cell_km_x  # eq. (7)
+            block[u, 1] = block[u, 1] + (<double> cells[u, 1] + 0.5) * cell_km_y
+            block_count[u] += 1
+    return changed

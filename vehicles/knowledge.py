@@ -102,6 +102,9 @@ class SwarmKnowledge:
         self._block = np.zeros((n_uavs, 2), dtype=np.float64)
         self._block_count = np.zeros(n_uavs, dtype=np.int64)
         self._block_alive = np.ones(n_uavs, dtype=bool)
+        self._alive_flags = as_flags(self.alive)
+        """`alive` as the uint8 view `_kernels.observe` writes."""
+        self._block_alive_flags = as_flags(self._block_alive)
         self._srp_km = np.zeros((max(16, 4 * n_uavs), 2), dtype=np.float64)
         self._srp_birth = np.zeros(self._srp_km.shape[0], dtype=np.float64)
         self._srp_n = 0
@@ -157,15 +160,24 @@ class SwarmKnowledge:
         n = self.n_uavs
         step = snap.step
         self.step = step
-        np.copyto(self.cells, np.asarray(snap.cells, dtype=np.int64).reshape(n, 2))
-        np.copyto(self.headings, np.asarray(snap.headings, dtype=np.int64).reshape(n))
-        np.copyto(self.alive, np.asarray(snap.alive, dtype=bool).reshape(n))
-        goals = np.asarray(snap.goal_cells, dtype=np.int64).reshape(n, 2)
-        if np.count_nonzero(goals != self.goal_cells):  # goals change with assignments only
-            np.copyto(self.goal_cells, goals)
-            self._goals_km = cell_centres_km(self.scenario.area, self.goal_cells)
-            self._goals_km[self.goal_cells[:, 0] == NO_GOAL] = np.nan
-        self._block_alive &= self.alive
+        area = self.scenario.area
+        _kernels.observe(
+            np.ascontiguousarray(snap.cells, dtype=np.int64).reshape(n, 2),
+            np.ascontiguousarray(snap.headings, dtype=np.int64).reshape(n),
+            as_flags(np.asarray(snap.alive, dtype=bool).reshape(n)),
+            np.ascontiguousarray(snap.goal_cells, dtype=np.int64).reshape(n, 2),
+            self.cells,
+            self.headings,
+            self._alive_flags,
+            self.goal_cells,
+            self._goals_km,
+            self._block,
+            self._block_count,
+            self._block_alive_flags,
+            area.cell_km_x,
+            area.cell_km_y,
+            NO_GOAL,
+        )
         spent = False
         # a prior that is not live was found or spent before: only the live ones can be spent
         if self.scenario.iapf.prior_expiry == "searched" and np.count_nonzero(self._prior_live):
@@ -175,15 +187,13 @@ class SwarmKnowledge:
                 if tid not in self.found_step and tid not in self.prior_spent_step:
                     self.prior_spent_step[tid] = step
                     spent = True
-        self._block += cell_centres_km(self.scenario.area, self.cells)
-        self._block_count += 1
         if (step + 1) % self._n_srp == 0:
             centres = self._block / self._block_count[:, None]  # eq. (7)
             born = self._block_alive.nonzero()[0]
             self._add_srp(centres[born], step)
             self._block[:] = 0.0
             self._block_count[:] = 0
-            self._block_alive = self.alive.copy()
+            np.copyto(self._block_alive, self.alive)
         return spent
 
     def _add_srp(self, centres: FloatArray, step: int) -> None:

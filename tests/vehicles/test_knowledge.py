@@ -121,3 +121,36 @@ def test_snapshots_must_follow_each_other(paper: Scenario) -> None:
     k.absorb(snap(0, [[10, 0]], [2], [True]))
     with pytest.raises(ValueError, match="after step 0"):
         k.absorb(snap(2, [[10, 2]], [2], [True]))
+
+
+def test_compiled_observe_is_eq_7_written_out(paper: Scenario) -> None:
+    """`_kernels.observe` (the positions, goals and eq. 7's blocks) against numpy, bit for bit,
+    over 60 random snapshots with goals that change and UAVs that die and come back."""
+    n = 6
+    k = SwarmKnowledge(paper, n, ())
+    rng = np.random.default_rng(5)
+    area = paper.area
+    size = np.array([area.cell_km_x, area.cell_km_y])
+    block = np.zeros((n, 2))
+    block_alive = np.ones(n, dtype=bool)
+    centres: list[np.ndarray] = []
+    goals = np.full((n, 2), NO_GOAL)
+    for step in range(60):
+        cells = rng.integers(0, 100, size=(n, 2))
+        alive = rng.random(n) < 0.97
+        if step % 7 == 0:
+            goals = np.where(rng.random((n, 1)) < 0.5, rng.integers(0, 100, size=(n, 2)), NO_GOAL)
+        k.absorb(snap(step, cells.tolist(), [step % 8] * n, alive.tolist(), goals=goals.tolist()))
+        block_alive &= alive
+        block += (cells.astype(np.float64) + 0.5) * size
+        if (step + 1) % paper.n_srp == 0:
+            centres.extend((block / paper.n_srp)[block_alive])
+            block[:] = 0.0
+            block_alive = alive.copy()
+        expected_km = (goals.astype(np.float64) + 0.5) * size
+        expected_km[goals[:, 0] == NO_GOAL] = np.nan
+        assert k.cells.tolist() == cells.tolist() and k.alive.tolist() == alive.tolist()
+        assert k.goal_cells.tolist() == goals.tolist()
+        assert k.goals_km(np.arange(n)).tobytes() == expected_km.tobytes()
+    got, _, _, _ = k.srp_sources()
+    assert len(centres) > 10 and got.tobytes() == np.array(centres).tobytes()
