@@ -106,9 +106,12 @@ class CloudScheduler:
         self.releases: list[CsEvent] = []
         self._held = 0
         """How many UAVs hold a sub-area (`subarea >= 0`)."""
+        self._goal_buf = np.full((n, 2), -1, dtype=np.int64)
+        """(N, 2) each UAV's goal cell, -1 for none, kept with `subarea`."""
         self._goals: IntArray | None = None
-        self._held_cells: IntArray = np.zeros((0, 2), dtype=np.int64)
-        """The centre cells of the sub-areas held (`_goals`' rows of those UAVs)."""
+        """A read-only copy of `_goal_buf` (`goal_cells`), None once the books changed."""
+        self._held_cells: IntArray | None = None
+        """The goal cells of the UAVs holding a sub-area, ascending; None once changed."""
         self._let_go = np.empty(n, dtype=np.int64)
         # Goals are the centres of the centre cells: a cell survives the trip over MAVLink
         # (DO_REPOSITION in degE7) exactly, so both drivers fly to the same point.
@@ -154,8 +157,9 @@ class CloudScheduler:
                 )
             )
             self.subarea[u] = -1
+            self._goal_buf[u] = -1
             self._held -= 1
-            self._goals = None
+            self._goals = self._held_cells = None
             if alive:
                 self.released_step[u] = snap.step
 
@@ -163,7 +167,8 @@ class CloudScheduler:
         """Update the search map and return this step's new assignments."""
         self._absorb(snap)
         alive_cells = snap.cells[snap.alive]
-        self.goal_cells()  # the held centres are kept with the goals
+        if self._held_cells is None:
+            self._held_cells = self._goal_buf[self.subarea >= 0]
         self.search_map.update(alive_cells, self._held_cells, snap.threats)
         if self.scenario.iapf.prior_expiry == "searched":
             live_km = cell_centres_km(self.scenario.area, alive_cells)
@@ -189,7 +194,7 @@ class CloudScheduler:
         if not count:
             return []
         self._held += count
-        self._goals = None
+        self._goals = self._held_cells = None
         out: list[Assignment] = []
         for k, u, value in zip(
             chooser.made_subarea[:count].tolist(),
@@ -198,6 +203,7 @@ class CloudScheduler:
             strict=True,
         ):
             cell = self.partition.centre_cells[k]
+            self._goal_buf[u] = cell
             centre = self._centres_km[k]
             out.append(
                 Assignment(
@@ -260,12 +266,8 @@ class CloudScheduler:
     def goal_cells(self) -> IntArray:
         """(N, 2) each UAV's goal: the centre cell of its sub-area, -1 without one (read-only)."""
         if self._goals is None:
-            out = np.full((self.subarea.shape[0], 2), -1, dtype=np.int64)
-            held = self.subarea >= 0
-            self._held_cells = self.partition.centre_cells[self.subarea[held]]
-            out[held] = self._held_cells
-            out.setflags(write=False)
-            self._goals = out
+            self._goals = self._goal_buf.copy()
+            self._goals.setflags(write=False)
         return self._goals
 
 
