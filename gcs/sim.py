@@ -85,7 +85,8 @@ class World:
         self.headings = np.full(n, START_HEADING[scenario.uavs.start_edge], dtype=np.int64)
         """(N,) every UAV's heading index."""
         self.alive = np.ones(n, dtype=bool)
-        """(N,) alive flags."""
+        """(N,) alive flags (changed by `fail` only)."""
+        self._live: IntArray | None = None
         self.field_magnitude = np.zeros(n)
         self.tiers = np.full(n, -1, dtype=np.int64)
         self.states = np.zeros(n, dtype=np.int64)
@@ -93,8 +94,11 @@ class World:
         self.threat_known = np.zeros(len(self.threat_index), dtype=bool)
 
     def live(self) -> IntArray:
-        """Indices of the live UAVs, ascending."""
-        return self.alive.nonzero()[0].astype(np.int64, copy=False)
+        """Indices of the live UAVs, ascending (read-only, kept until `fail` changes them)."""
+        if self._live is None:
+            self._live = self.alive.nonzero()[0].astype(np.int64, copy=False)
+            self._live.setflags(write=False)
+        return self._live
 
     def fail(self, step: int) -> None:
         """Bring back the UAVs whose outage ends at `step`, disable those scheduled to fail
@@ -102,11 +106,14 @@ class World:
         self.states.fill(_NONE)
         for u in self.outages.back.get(step, []):
             self.alive[u] = not self.failed[u]
+            self._live = None
         for u in self.failures.get(step, []):
             self.alive[u] = False
             self.failed[u] = True
+            self._live = None
         for u in self.outages.out.get(step, []):
             self.alive[u] = False
+            self._live = None
 
     def move(self, decided: StepResult) -> None:
         """The decided UAVs move (`vehicles.step.onboard_step`'s result, or the same rows)."""

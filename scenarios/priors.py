@@ -66,6 +66,7 @@ class PriorTrack:
         self._reckoned = np.array(
             [p.speed_m_s is not None and p.heading_rad is not None for p in priors], dtype=bool
         )
+        self._any_reckoned = bool(self._reckoned.any())
         self._speed = np.array([p.speed_m_s or 0.0 for p in priors], dtype=np.float64)
         self._heading = np.array([p.heading_rad or 0.0 for p in priors], dtype=np.float64)
         spread = np.zeros(len(priors))
@@ -109,7 +110,7 @@ class PriorTrack:
         dead-reckoned along its course, reflecting at the borders; the others
         (targets 1-8) stay at their last known position.
         """
-        if not self._reckoned.any():
+        if not self._any_reckoned:
             return self._pos
         if 0 <= step <= self.scenario.steps:
             row = self._chunk_of(step)  # first: it may replace the chunk

@@ -36,7 +36,6 @@ from scenarios.grid import cells_in_circles, disc_offsets, km_to_cell, stamp_dis
 from scenarios.model import Scenario
 from scenarios.priors import PriorTrack, TargetPrior
 from vehicles import _horizon
-from vehicles.airframe import as_flags
 from vehicles.iapf import Mode, Ranking
 from vehicles.knowledge import SwarmKnowledge
 
@@ -221,7 +220,7 @@ class HorizonPlanner:
             chain,
             knowledge.cells,
             knowledge.headings,
-            as_flags(knowledge.alive),
+            knowledge.alive_flags,
             belief.value,
             blocked,
             viable,

@@ -32,7 +32,7 @@ import numpy.typing as npt
 
 from scenarios.model import Scenario
 from vehicles import _kernels
-from vehicles.airframe import SEPARATION_RULES, Candidates, as_flags, conflict_reach_km
+from vehicles.airframe import SEPARATION_RULES, Candidates, conflict_reach_km
 from vehicles.knowledge import BucketGrid, SwarmKnowledge, srp_reach_km, urp_reach_km
 
 FloatArray = npt.NDArray[np.float64]
@@ -164,7 +164,7 @@ class IapfPlanner:
             chain,
             knowledge.cells,
             knowledge.headings,
-            as_flags(knowledge.alive),
+            knowledge.alive_flags,
             goals_km,
             prior_km,
             prior_gain,
@@ -214,7 +214,7 @@ class IapfPlanner:
             chain,
             knowledge.cells,
             knowledge.headings,
-            as_flags(knowledge.alive),
+            knowledge.alive_flags,
             goals_km,
             prior_km,
             prior_gain,

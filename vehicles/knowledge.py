@@ -98,6 +98,9 @@ class SwarmKnowledge:
             [scenario.iapf.k_att * p.value for p in priors], dtype=np.float64
         )
         self._prior_live = np.ones(len(priors), dtype=bool)
+        self._n_prior_live = len(priors)
+        self._live_gain = self._prior_gain
+        """The gains of the live priors (`_prior_live`), kept with them."""
         self._n_srp = scenario.n_srp
         self._block = np.zeros((n_uavs, 2), dtype=np.float64)
         self._block_count = np.zeros(n_uavs, dtype=np.int64)
@@ -148,6 +151,8 @@ class SwarmKnowledge:
             self._prior_live = np.array(
                 [self.prior_is_live(p.target_id) for p in self.priors], dtype=bool
             )
+            self._n_prior_live = int(np.count_nonzero(self._prior_live))
+            self._live_gain = self._prior_gain[self._prior_live]
 
     def _observe(self, snap: Snapshot) -> bool:
         """Positions of snapshot k; every N_srp snapshots a search-repulsion centre per UAV.
@@ -180,7 +185,7 @@ class SwarmKnowledge:
         )
         spent = False
         # a prior that is not live was found or spent before: only the live ones can be spent
-        if self.scenario.iapf.prior_expiry == "searched" and np.count_nonzero(self._prior_live):
+        if self.scenario.iapf.prior_expiry == "searched" and self._n_prior_live:
             searched = self._priors.searched(step, self.positions_km()[self.alive])
             for i in (searched & self._prior_live).nonzero()[0]:
                 tid = int(self._priors.ids[i])
@@ -222,13 +227,13 @@ class SwarmKnowledge:
         `iapf.prior_expiry: searched`, until it is spent (`PriorTrack.searched`).
         """
         live = self._prior_live
-        if not np.count_nonzero(live):
+        if not self._n_prior_live:
             return np.zeros((0, 2)), np.zeros(0), np.zeros(0)
         pts = self._priors.predicted_km(step)
         luc = self._priors.l_uc_km(step)
-        if np.count_nonzero(live) == live.size:
+        if self._n_prior_live == live.size:
             return pts, self._prior_gain, luc
-        return pts[live], self._prior_gain[live], luc[live]
+        return pts[live], self._live_gain, luc[live]
 
     def prior_is_live(self, target_id: int) -> bool:
         """The prior still attracts: target not detected and prior not spent."""
@@ -277,7 +282,7 @@ class SwarmKnowledge:
     @property
     def undetected_prior_count(self) -> int:
         """How many priors are still live (neither detected nor spent)."""
-        return int(np.count_nonzero(self._prior_live))
+        return self._n_prior_live
 
     def positions_km(self) -> FloatArray:
         """Every UAV's position (N, 2) km at the last snapshot."""
@@ -287,6 +292,11 @@ class SwarmKnowledge:
         """(U, 2) the goal centres of UAVs `uavs`, km; NaN rows for no goal."""
         out: FloatArray = self._goals_km[uavs]
         return out
+
+    @property
+    def alive_flags(self) -> npt.NDArray[np.uint8]:
+        """`alive` as the uint8 view the kernels read (no copy)."""
+        return self._alive_flags
 
     def swarm(self) -> Swarm:
         """The snapshot's cells, headings and alive flags for `vehicles.airframe.resolve`."""

@@ -22,6 +22,9 @@ FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
 
+_NONE_SENSED = np.empty((0, 2), dtype=np.int64)
+_NONE_SENSED.setflags(write=False)
+
 
 @dataclass(slots=True, kw_only=True)
 class Sensed:
@@ -49,6 +52,10 @@ class MockSensor:
         self._threat_km = np.array([t.centre_km for t in scenario.threats], dtype=np.float64)
         self._threat_km = self._threat_km.reshape(-1, 2)
         self._threat_r = np.array([t.radius_km for t in scenario.threats], dtype=np.float64)
+        self._rows = 0
+        """How many UAVs `_out_t` and `_out_h` have room for (the kernel's outputs)."""
+        self._out_t = np.empty((0, 2), dtype=np.int64)
+        self._out_h = np.empty((0, 2), dtype=np.int64)
 
     def sense(
         self,
@@ -64,8 +71,11 @@ class MockSensor:
         already holds (found targets, known threats): those are not reported again.
         """
         n = uavs.shape[0]
-        out_t = np.empty((n * self.target_ids.shape[0], 2), dtype=np.int64)
-        out_h = np.empty((n * self.threat_ids.shape[0], 2), dtype=np.int64)
+        if n > self._rows:  # room for every (UAV, target) and (UAV, threat) pair
+            self._rows = n
+            self._out_t = np.empty((n * self.target_ids.shape[0], 2), dtype=np.int64)
+            self._out_h = np.empty((n * self.threat_ids.shape[0], 2), dtype=np.int64)
+        out_t, out_h = self._out_t, self._out_h
         nt, nh = _kernels.sense(
             np.ascontiguousarray(uavs, dtype=np.int64),
             np.ascontiguousarray(cells, dtype=np.int64),
@@ -79,4 +89,7 @@ class MockSensor:
             out_t,
             out_h,
         )
-        return Sensed(targets=out_t[:nt], threats=out_h[:nh])
+        return Sensed(
+            targets=out_t[:nt].copy() if nt else _NONE_SENSED,
+            threats=out_h[:nh].copy() if nh else _NONE_SENSED,
+        )

@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from vehicles import _kernels
-from vehicles.airframe import as_flags, conflict_reach_km, resolve
+from vehicles.airframe import conflict_reach_km, resolve
 from vehicles.assignment import release_goals
 from vehicles.iapf import Decided
 from vehicles.knowledge import BucketGrid, Snapshot, SwarmKnowledge
@@ -86,7 +86,7 @@ def conflict_components(knowledge: SwarmKnowledge, uavs: IntArray) -> IntArray:
     _kernels.conflict_components(
         np.ascontiguousarray(uavs, dtype=np.int64),
         knowledge.cells,
-        as_flags(knowledge.alive),
+        knowledge.alive_flags,
         reach,
         cell_km,
         grid.bucket_km,
@@ -146,14 +146,17 @@ def onboard_step(
     uavs = np.ascontiguousarray(uavs, dtype=np.int64)
     rule = scenario.uavs.separation_rule
     chain = uavs
-    n_live = int(np.count_nonzero(knowledge.alive))
-    if rule == "step" and scenario.uavs.min_separation_km > 0 and uavs.shape[0] < n_live:
+    if (
+        rule == "step"
+        and scenario.uavs.min_separation_km > 0
+        and uavs.shape[0] < int(np.count_nonzero(knowledge.alive))
+    ):
         chain = np.flatnonzero(conflict_components(knowledge, uavs) >= 0).astype(np.int64)
     goals = knowledge.goals_km(chain)
     whole = chain.shape[0] == uavs.shape[0]
-    rows = np.arange(uavs.shape[0]) if whole else np.searchsorted(chain, uavs)
+    rows = None if whole else np.searchsorted(chain, uavs)
     if own_goals_km is not None:
-        goals[rows] = own_goals_km
+        goals[slice(None) if rows is None else rows] = own_goals_km
     fused = getattr(planner, "decide", None)
     if fused is not None:  # the same three steps in compiled calls (the IAPF's, HAPF-ACO's)
         d = fused(knowledge, chain, goals)
@@ -161,7 +164,7 @@ def onboard_step(
         d = decide_by_rank(knowledge, chain, goals, planner=planner)
     cells, headings, tier, state = d.cells, d.headings, d.tier, d.assignment_state
     magnitude, mode = d.field_magnitude, d.mode
-    if not whole:
+    if rows is not None:
         cells, headings, tier = cells[rows], headings[rows], tier[rows]
         magnitude, state, mode = magnitude[rows], state[rows], mode[rows]
     return StepResult(
