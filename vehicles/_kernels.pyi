@@ -181,21 +181,21 @@ def sense(
     out_targets: _I,
     out_threats: _I,
 ) -> tuple[int, int]: ...
-def observe(
-    cells_in: _I,
-    headings_in: _I,
-    alive_in: _U8,
-    goals_in: _I,
-    cells: _I,
-    headings: _I,
-    alive: _U8,
-    goal_cells: _I,
-    goals_km: _F,
-    block: _F,
-    block_count: _I,
-    block_alive: _U8,
-    cell_km_x: float,
-    cell_km_y: float,
-    no_goal: int,
-) -> bool: ...
+class Observer:
+    def __init__(
+        self,
+        cells: _I,
+        headings: _I,
+        alive: _U8,
+        goal_cells: _I,
+        goals_km: _F,
+        block: _F,
+        block_count: _I,
+        block_alive: _U8,
+        cell_km_x: float,
+        cell_km_y: float,
+        no_goal: int,
+    ) -> None: ...
+    def observe(self, cells_in: _I, headings_in: _I, alive_in: _U8, goals_in: _I) -> bool: ...
+
 def _params_from(values: dict[str, Any]) -> IapfParams: ...

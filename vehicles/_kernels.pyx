@@ -1246,40 +1246,75 @@ def sense(
     return nt, nh
 
 
-def observe(
-    const long[:, ::1] cells_in, const long[::1] headings_in, const unsigned char[::1] alive_in,
-    const long[:, ::1] goals_in, long[:, ::1] cells, long[::1] headings,
-    unsigned char[::1] alive, long[:, ::1] goal_cells, double[:, ::1] goals_km,
-    double[:, ::1] block, long[::1] block_count, unsigned char[::1] block_alive,
-    double cell_km_x, double cell_km_y, long no_goal,
-):
-    """One snapshot's positions into the knowledge (`SwarmKnowledge._observe` documents it).
 
-    Copies the cells, headings and alive flags; takes the goal cells that
-    changed, with their centres (NaN for `no_goal`); a UAV that is not alive
-    leaves the block of eq. (7) (`block_alive`), and every UAV's cell centre
-    is added to its block sum. Returns whether any goal changed.
+cdef class Observer:
+    """One snapshot's positions into the knowledge (`SwarmKnowledge._observe` documents it),
+    bound once to the knowledge's arrays, so a snapshot passes only its own four.
+
+    `observe` copies the cells, headings and alive flags; takes the goal cells
+    that changed, with their centres (NaN for `no_goal`); a UAV that is not
+    alive leaves the block of eq. (7) (`block_alive`), and every UAV's cell
+    centre is added to its block sum.
     """
-    cdef long n = cells.shape[0], u
-    cdef bint changed = False
-    with nogil:
-        for u in range(n):
-            cells[u, 0] = cells_in[u, 0]
-            cells[u, 1] = cells_in[u, 1]
-            headings[u] = headings_in[u]
-            alive[u] = alive_in[u]
-            if goals_in[u, 0] != goal_cells[u, 0] or goals_in[u, 1] != goal_cells[u, 1]:
-                changed = True
-                goal_cells[u, 0] = goals_in[u, 0]
-                goal_cells[u, 1] = goals_in[u, 1]
-                if goal_cells[u, 0] == no_goal:
-                    goals_km[u, 0] = NAN
-                    goals_km[u, 1] = NAN
-                else:
-                    goals_km[u, 0] = (<double> goal_cells[u, 0] + 0.5) * cell_km_x
-                    goals_km[u, 1] = (<double> goal_cells[u, 1] + 0.5) * cell_km_y
-            block_alive[u] = block_alive[u] and alive[u]
-            block[u, 0] = block[u, 0] + (<double> cells[u, 0] + 0.5) * cell_km_x  # eq. (7)
-            block[u, 1] = block[u, 1] + (<double> cells[u, 1] + 0.5) * cell_km_y
-            block_count[u] += 1
-    return changed
+
+    cdef long[:, ::1] cells
+    cdef long[::1] headings
+    cdef unsigned char[::1] alive
+    cdef long[:, ::1] goal_cells
+    cdef double[:, ::1] goals_km
+    cdef double[:, ::1] block
+    cdef long[::1] block_count
+    cdef unsigned char[::1] block_alive
+    cdef double cell_km_x, cell_km_y
+    cdef long no_goal
+
+    def __init__(
+        self, long[:, ::1] cells, long[::1] headings, unsigned char[::1] alive,
+        long[:, ::1] goal_cells, double[:, ::1] goals_km, double[:, ::1] block,
+        long[::1] block_count, unsigned char[::1] block_alive, double cell_km_x,
+        double cell_km_y, long no_goal,
+    ):
+        self.cells = cells
+        self.headings = headings
+        self.alive = alive
+        self.goal_cells = goal_cells
+        self.goals_km = goals_km
+        self.block = block
+        self.block_count = block_count
+        self.block_alive = block_alive
+        self.cell_km_x = cell_km_x
+        self.cell_km_y = cell_km_y
+        self.no_goal = no_goal
+
+    def observe(
+        self, const long[:, ::1] cells_in, const long[::1] headings_in,
+        const unsigned char[::1] alive_in, const long[:, ::1] goals_in,
+    ):
+        """Take in one snapshot's rows; returns whether any goal changed."""
+        cdef long n = self.cells.shape[0], u
+        cdef bint changed = False
+        with nogil:
+            for u in range(n):
+                self.cells[u, 0] = cells_in[u, 0]
+                self.cells[u, 1] = cells_in[u, 1]
+                self.headings[u] = headings_in[u]
+                self.alive[u] = alive_in[u]
+                if (
+                    goals_in[u, 0] != self.goal_cells[u, 0]
+                    or goals_in[u, 1] != self.goal_cells[u, 1]
+                ):
+                    changed = True
+                    self.goal_cells[u, 0] = goals_in[u, 0]
+                    self.goal_cells[u, 1] = goals_in[u, 1]
+                    if self.goal_cells[u, 0] == self.no_goal:
+                        self.goals_km[u, 0] = NAN
+                        self.goals_km[u, 1] = NAN
+                    else:
+                        self.goals_km[u, 0] = (<double> self.goal_cells[u, 0] + 0.5) * self.cell_km_x
+                        self.goals_km[u, 1] = (<double> self.goal_cells[u, 1] + 0.5) * self.cell_km_y
+                self.block_alive[u] = self.block_alive[u] and self.alive[u]
+                # eq. (7): the block's sum of cell centres
+                self.block[u, 0] = self.block[u, 0] + (<double> self.cells[u, 0] + 0.5) * self.cell_km_x
+                self.block[u, 1] = self.block[u, 1] + (<double> self.cells[u, 1] + 0.5) * self.cell_km_y
+                self.block_count[u] += 1
+        return changed

@@ -106,8 +106,21 @@ class SwarmKnowledge:
         self._block_count = np.zeros(n_uavs, dtype=np.int64)
         self._block_alive = np.ones(n_uavs, dtype=bool)
         self._alive_flags = as_flags(self.alive)
-        """`alive` as the uint8 view `_kernels.observe` writes."""
-        self._block_alive_flags = as_flags(self._block_alive)
+        """`alive` as the uint8 view `_kernels.Observer` writes."""
+        self._observer = _kernels.Observer(
+            self.cells,
+            self.headings,
+            self._alive_flags,
+            self.goal_cells,
+            self._goals_km,
+            self._block,
+            self._block_count,
+            as_flags(self._block_alive),
+            area.cell_km_x,
+            area.cell_km_y,
+            NO_GOAL,
+        )
+        """`_kernels.Observer` bound to the arrays above (which are never replaced)."""
         self._srp_km = np.zeros((max(16, 4 * n_uavs), 2), dtype=np.float64)
         self._srp_birth = np.zeros(self._srp_km.shape[0], dtype=np.float64)
         self._srp_n = 0
@@ -165,23 +178,11 @@ class SwarmKnowledge:
         n = self.n_uavs
         step = snap.step
         self.step = step
-        area = self.scenario.area
-        _kernels.observe(
+        self._observer.observe(
             np.ascontiguousarray(snap.cells, dtype=np.int64).reshape(n, 2),
             np.ascontiguousarray(snap.headings, dtype=np.int64).reshape(n),
             as_flags(np.asarray(snap.alive, dtype=bool).reshape(n)),
             np.ascontiguousarray(snap.goal_cells, dtype=np.int64).reshape(n, 2),
-            self.cells,
-            self.headings,
-            self._alive_flags,
-            self.goal_cells,
-            self._goals_km,
-            self._block,
-            self._block_count,
-            self._block_alive_flags,
-            area.cell_km_x,
-            area.cell_km_y,
-            NO_GOAL,
         )
         spent = False
         # a prior that is not live was found or spent before: only the live ones can be spent
