@@ -39,7 +39,7 @@ from scenarios.schema import START_HEADING, start_cells
 from scenarios.truth import draw_motion, target_tracks
 from vehicles.knowledge import Snapshot, SwarmKnowledge
 from vehicles.planner import make_planner
-from vehicles.sensor import MockSensor
+from vehicles.sensor import MockSensor, Sensed
 from vehicles.step import StepResult, onboard_step, share
 
 FloatArray = npt.NDArray[np.float64]
@@ -126,10 +126,9 @@ class World:
 
     def report(self, step: int) -> Snapshot:
         """The live UAVs sense, the ground station records the step; the snapshot to share."""
-        scenario = self.scenario
         live_idx = self.live()
         sensed = self.sensor.sense(step, live_idx, self.cells, self.target_known, self.threat_known)
-        truth_km = self.truth_km
+        targets, threats = self._sightings(step, live_idx, sensed)
         reports = StepReports(
             cells=self.cells,
             headings=self.headings,
@@ -137,18 +136,8 @@ class World:
             field_magnitude=self.field_magnitude,
             assignment_state=self.states,
             move_tier=self.tiers,
-            targets=tuple(
-                Sighting(
-                    uav=int(live_idx[row]),
-                    target_id=int(self.sensor.target_ids[t]),
-                    position_km=(float(truth_km[step, t, 0]), float(truth_km[step, t, 1])),
-                )
-                for row, t in sensed.targets
-            ),
-            threats=tuple(
-                ThreatSighting(uav=int(live_idx[row]), threat=scenario.threats[m])
-                for row, m in sensed.threats
-            ),
+            targets=targets,
+            threats=threats,
         )
         self.log.record_step(step, reports)
         if self.on_step is not None:
@@ -164,17 +153,42 @@ class World:
             headings=self.headings,
             alive=seen_alive,
             goal_cells=self.log.goal_cells(),
-            found=tuple(s.target_id for s in reports.targets),
-            threats=tuple(
-                sensed_threat(h.threat.id, h.threat.centre_km, h.threat.radius_km)
-                for h in reports.threats
-            ),
         )
-        for t in snapshot.found:
-            self.target_known[self.target_index[t]] = True
-        for h in snapshot.threats:
-            self.threat_known[self.threat_index[h.id]] = True
+        if targets:
+            snapshot.found = tuple(s.target_id for s in targets)
+            for t in snapshot.found:
+                self.target_known[self.target_index[t]] = True
+        if threats:
+            snapshot.threats = tuple(
+                sensed_threat(h.threat.id, h.threat.centre_km, h.threat.radius_km)
+                for h in threats
+            )
+            for h in snapshot.threats:
+                self.threat_known[self.threat_index[h.id]] = True
         return snapshot
+
+    def _sightings(
+        self, step: int, live_idx: IntArray, sensed: Sensed
+    ) -> tuple[tuple[Sighting, ...], tuple[ThreatSighting, ...]]:
+        """What the live UAVs `live_idx` sensed at `step`, as the reports carry it."""
+        targets: tuple[Sighting, ...] = ()
+        threats: tuple[ThreatSighting, ...] = ()
+        if sensed.targets.shape[0]:
+            truth_km = self.truth_km
+            targets = tuple(
+                Sighting(
+                    uav=int(live_idx[row]),
+                    target_id=int(self.sensor.target_ids[t]),
+                    position_km=(float(truth_km[step, t, 0]), float(truth_km[step, t, 1])),
+                )
+                for row, t in sensed.targets
+            )
+        if sensed.threats.shape[0]:
+            threats = tuple(
+                ThreatSighting(uav=int(live_idx[row]), threat=self.scenario.threats[m])
+                for row, m in sensed.threats
+            )
+        return targets, threats
 
     def result(self, wall_time_s: float) -> RunResult:
         """The run's record."""
