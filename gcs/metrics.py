@@ -16,13 +16,14 @@ paper's numbers: its 99.8 % with 20 UAVs is above the first one's ceiling.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
 
 from scenarios import _grid
 from scenarios.grid import cell_centres_km, cells_in_circles, disc_offsets
-from scenarios.model import Scenario, ThreatSpec
+from scenarios.model import Area, Scenario, ThreatSpec
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -139,10 +140,17 @@ class MissionMetrics:
 
 
 def _strictly_inside(scenario: Scenario, threat: ThreatSpec) -> BoolArray:
-    """(cells_x, cells_y): cells whose centre is strictly inside the true threat."""
-    a = scenario.area
+    """(cells_x, cells_y): cells whose centre is strictly inside the true threat (read-only;
+    the same for every run of a scenario, so computed once)."""
+    return _inside_mask(scenario.area, threat)
+
+
+@lru_cache(maxsize=64)
+def _inside_mask(a: Area, threat: ThreatSpec) -> BoolArray:
     xs = cell_centres_km(a, np.stack([np.arange(a.cells_x), np.zeros(a.cells_x)], axis=-1))[:, 0]
     ys = cell_centres_km(a, np.stack([np.zeros(a.cells_y), np.arange(a.cells_y)], axis=-1))[:, 1]
     dx = xs[:, None] - threat.centre_km[0]
     dy = ys[None, :] - threat.centre_km[1]
-    return np.asarray(np.sqrt(dx * dx + dy * dy) < threat.radius_km, dtype=bool)
+    mask = np.asarray(np.sqrt(dx * dx + dy * dy) < threat.radius_km, dtype=bool)
+    mask.setflags(write=False)
+    return mask

@@ -7,6 +7,7 @@ never the truth.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -92,14 +93,7 @@ class PriorTrack:
         at its start when they were computed at once."""
         if not self._first <= step < self._first + len(self._luc):
             first = step - step % PRIOR_CHUNK_STEPS
-            steps = np.arange(first, min(first + PRIOR_CHUNK_STEPS, self.scenario.steps + 1))
-            if self._reckoned.any():
-                moved = positions_at(self.scenario, self._pos, self._speed, self._heading, steps)
-                self._track = np.where(self._reckoned[None, :, None], moved, self._pos[None, :, :])
-            self._luc = (
-                self.scenario.l_uc_km
-                + self._spread_km_per_step[None, :] * steps.astype(np.float64)[:, None]
-            )
+            self._track, self._luc = _prior_chunk(self.scenario, self.priors, first)
             self._first = first
         return step - self._first
 
@@ -141,3 +135,22 @@ class PriorTrack:
         r = self.scenario.sensor_radius_km
         seen: npt.NDArray[np.bool_] = (d2 <= r * r + 1e-9).any(axis=1)
         return seen
+
+
+@lru_cache(maxsize=16)
+def _prior_chunk(
+    scenario: Scenario, priors: tuple[TargetPrior, ...], first: int
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """`PriorTrack`'s predictions and L_uc of iterations `first` .. `first` +
+    `PRIOR_CHUNK_STEPS` - 1 (read-only). They depend on the scenario and its priors only,
+    not on the run's seed, so the runs of an experiment share them."""
+    track = PriorTrack(scenario, priors)
+    steps = np.arange(first, min(first + PRIOR_CHUNK_STEPS, scenario.steps + 1))
+    positions = track._pos[None, :, :]
+    if track._any_reckoned:
+        moved = positions_at(scenario, track._pos, track._speed, track._heading, steps)
+        positions = np.where(track._reckoned[None, :, None], moved, track._pos[None, :, :])
+    luc = scenario.l_uc_km + track._spread_km_per_step[None, :] * steps.astype(np.float64)[:, None]
+    positions.setflags(write=False)
+    luc.setflags(write=False)
+    return positions, luc
