@@ -21,6 +21,8 @@ the same bits as the simulator deciding for the whole swarm.
 from libc.math cimport INFINITY, NAN, acos, ceil, exp, floor, isnan, log, sqrt
 from libc.stdlib cimport free, malloc
 
+import numpy as np
+
 cdef long[8] DX = [1, 1, 0, -1, -1, -1, 0, 1]
 cdef long[8] DY = [0, 1, 1, 1, 0, -1, -1, -1]
 cdef long[8] TURNS = [0, 1, -1, 2, -2, 3, -3, 4]
@@ -758,31 +760,75 @@ cdef long _rank_all(
 
 # -- the whole IAPF step of a set of UAVs, in one call ---------------------------------
 
-def iapf_step(
-    const long[::1] chain,
-    const long[:, ::1] cells, const long[::1] headings, const unsigned char[::1] alive,
-    double[:, ::1] goals_km,
-    const double[:, ::1] prior_km, const double[::1] prior_gain, const double[::1] prior_luc,
-    const double[:, ::1] srp_km, const double[::1] srp_birth,
-    const long[::1] srp_start, const long[::1] srp_order,
-    const double[:, ::1] thr_km, const double[::1] thr_r,
-    const unsigned char[:, ::1] blocked, const unsigned char[:, :, ::1] viable,
-    long step, IapfParams p, double arrival_km, long rule, double reach_km,
-    long[:, ::1] occupied,
-    long[:, :, ::1] work_cells, long[:, ::1] work_headings, long[:, ::1] work_pair,
-    double[:, ::1] work_pref,
-    long[:, ::1] out_cells, long[::1] out_headings, long[::1] out_tier, double[::1] out_mag,
-    long[::1] out_state, long[::1] out_mode,
-):
-    """`release`, `iapf_rank` and `resolve` in one call (vehicles.step.onboard_step's IAPF path)."""
-    with nogil:
-        _release_rows(chain, cells, p.c.cell_km, goals_km, thr_km, thr_r, arrival_km, out_state)
-    _iapf_rank(chain, cells, headings, alive, goals_km, prior_km, prior_gain, prior_luc,
-               srp_km, srp_birth, srp_start, srp_order, thr_km, thr_r, blocked, viable, step,
-               p, work_cells, work_headings, work_pair, work_pref, out_mag, out_mode)
-    _resolve(chain, work_cells, work_headings, work_pair, work_pref, cells, headings, alive,
-             rule, p.c.d_min_km, p.c.cell_km, reach_km, occupied, out_cells, out_headings,
-             out_tier)
+cdef class IapfStep:
+    """`release`, `iapf_rank` and `resolve` in one call (`vehicles.iapf.IapfPlanner.decide`),
+    bound once to a knowledge's swarm arrays (cells, headings, alive flags and the
+    all-zero grid C_c counts in) and to a planner's parameters; it keeps its own work
+    arrays. A step passes only what changes."""
+
+    cdef const long[:, ::1] cells
+    cdef const long[::1] headings
+    cdef const unsigned char[::1] alive
+    cdef long[:, ::1] occupied
+    cdef IapfParams p
+    cdef double arrival_km, reach_km
+    cdef long rule, rows
+    cdef long[:, :, ::1] work_cells
+    cdef long[:, ::1] work_headings
+    cdef long[:, ::1] work_pair
+    cdef double[:, ::1] work_pref
+
+    def __init__(
+        self, const long[:, ::1] cells, const long[::1] headings,
+        const unsigned char[::1] alive, long[:, ::1] occupied, IapfParams p,
+        double arrival_km, long rule, double reach_km,
+    ):
+        self.cells = cells
+        self.headings = headings
+        self.alive = alive
+        self.occupied = occupied
+        self.p = p
+        self.arrival_km = arrival_km
+        self.rule = rule
+        self.reach_km = reach_km
+        self.rows = 0
+
+    def step(
+        self, const long[::1] chain, double[:, ::1] goals_km,
+        const double[:, ::1] prior_km, const double[::1] prior_gain,
+        const double[::1] prior_luc, const double[:, ::1] srp_km, const double[::1] srp_birth,
+        const long[::1] srp_start, const long[::1] srp_order,
+        const double[:, ::1] thr_km, const double[::1] thr_r,
+        const unsigned char[:, ::1] blocked, const unsigned char[:, :, ::1] viable, long step,
+        long[:, ::1] out_cells, long[:, ::1] out_rows, double[::1] out_mag,
+    ):
+        """Decide UAVs `chain`: their moves into `out_cells` (C, 2), |F_i| into `out_mag`
+        (C,), and into the rows of `out_rows` (4, C) the headings, tiers, assignment states
+        and modes. `goals_km` (C, 2): released goals become NaN."""
+        cdef long n = chain.shape[0]
+        if n > self.rows:
+            self.work_cells = np.empty((n, 8, 2), dtype=np.int64)
+            self.work_headings = np.empty((n, 8), dtype=np.int64)
+            self.work_pair = np.empty((n, 8), dtype=np.int64)
+            self.work_pref = np.empty((n, 8), dtype=np.float64)
+            self.rows = n
+        cdef long[::1] out_headings = out_rows[0]
+        cdef long[::1] out_tier = out_rows[1]
+        cdef long[::1] out_state = out_rows[2]
+        cdef long[::1] out_mode = out_rows[3]
+        with nogil:
+            _release_rows(
+                chain, self.cells, self.p.c.cell_km, goals_km, thr_km, thr_r, self.arrival_km,
+                out_state,
+            )
+        _iapf_rank(chain, self.cells, self.headings, self.alive, goals_km, prior_km, prior_gain,
+                   prior_luc, srp_km, srp_birth, srp_start, srp_order, thr_km, thr_r, blocked,
+                   viable, step, self.p, self.work_cells, self.work_headings, self.work_pair,
+                   self.work_pref, out_mag, out_mode)
+        _resolve(chain, self.work_cells, self.work_headings, self.work_pair, self.work_pref,
+                 self.cells, self.headings, self.alive, self.rule, self.p.c.d_min_km,
+                 self.p.c.cell_km, self.reach_km, self.occupied, out_cells, out_headings,
+                 out_tier)
 
 
 # -- constraint C_c among the moves of one step --------------------------------------

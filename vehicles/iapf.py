@@ -130,41 +130,39 @@ class IapfPlanner:
         self._params = kernel_params(scenario)
         self._rule = SEPARATION_RULES[scenario.uavs.separation_rule]
         self._reach_km = conflict_reach_km(scenario.uavs.min_separation_km, scenario.area.cell_km_x)
-        self._work: dict[int, tuple[IntArray, IntArray, IntArray, FloatArray]] = {}
+        self._bound: SwarmKnowledge | None = None
+        """The knowledge `_stepper` is bound to."""
+        self._stepper: _kernels.IapfStep | None = None
 
     def decide(self, knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray) -> Decided:
         """`rank`, with the release check before and `vehicles.airframe.resolve` after, in one
-        compiled call (`_kernels.iapf_step`): what `vehicles.step.onboard_step` would do with
+        compiled call (`_kernels.IapfStep`): what `vehicles.step.onboard_step` would do with
         `rank`, at less cost. `goals_km` (C, 2) are the goals before the release (NaN: none);
         released ones become NaN."""
         n = chain.shape[0]
-        work = self._work.get(n)
-        if work is None:
-            work = (
-                np.empty((n, 8, 2), dtype=np.int64),
-                np.empty((n, 8), dtype=np.int64),
-                np.empty((n, 8), dtype=np.int64),
-                np.empty((n, 8), dtype=np.float64),
+        stepper = self._stepper
+        if stepper is None or self._bound is not knowledge:  # its arrays are never replaced
+            stepper = self._stepper = _kernels.IapfStep(
+                knowledge.cells,
+                knowledge.headings,
+                knowledge.alive_flags,
+                knowledge.scratch,
+                self._params,
+                self.scenario.arrival_radius_km,
+                self._rule,
+                self._reach_km,
             )
-            self._work[n] = work
+            self._bound = knowledge
         step = knowledge.step
         prior_km, prior_gain, prior_luc = knowledge.attraction_sources(step)
         srp_km, srp_birth, srp_start, srp_order = knowledge.srp_sources()
         thr_km, thr_r = knowledge.threat_arrays()
         blocked, viable = knowledge.obstacle_flags()
-        out = Decided(
-            cells=np.empty((n, 2), dtype=np.int64),
-            headings=np.empty(n, dtype=np.int64),
-            tier=np.empty(n, dtype=np.int64),
-            field_magnitude=np.empty(n, dtype=np.float64),
-            assignment_state=np.empty(n, dtype=np.int64),
-            mode=np.empty(n, dtype=np.int64),
-        )
-        _kernels.iapf_step(
+        cells = np.empty((n, 2), dtype=np.int64)
+        rows = np.empty((4, n), dtype=np.int64)
+        magnitude = np.empty(n, dtype=np.float64)
+        stepper.step(
             chain,
-            knowledge.cells,
-            knowledge.headings,
-            knowledge.alive_flags,
             goals_km,
             prior_km,
             prior_gain,
@@ -178,20 +176,18 @@ class IapfPlanner:
             blocked,
             viable,
             step,
-            self._params,
-            self.scenario.arrival_radius_km,
-            self._rule,
-            self._reach_km,
-            knowledge.scratch,
-            *work,
-            out.cells,
-            out.headings,
-            out.tier,
-            out.field_magnitude,
-            out.assignment_state,
-            out.mode,
+            cells,
+            rows,
+            magnitude,
         )
-        return out
+        return Decided(
+            cells=cells,
+            headings=rows[0],
+            tier=rows[1],
+            field_magnitude=magnitude,
+            assignment_state=rows[2],
+            mode=rows[3],
+        )
 
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
         """Nothing to do: every field is derived from the knowledge."""
