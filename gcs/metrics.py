@@ -74,13 +74,15 @@ class MissionMetrics:
             self._inside_any |= mask
         self._inside_known = np.zeros(shape, dtype=bool)
         self._known: set[int] = set()
-        self._flags = (
+        self._step = _grid.MetricsStep(
             self.searched.view(np.uint8),
             self._with_threats.view(np.uint8),
             self._inside_any.view(np.uint8),
             self._inside_known.view(np.uint8),
+            self._offsets,
+            self._scratch,
         )
-        """The uint8 views of the grids `_grid.metrics_step` reads and writes (updated in place)."""
+        """The compiled snapshot, bound to the grids above (updated in place, never replaced)."""
         self.threat_violations = 0
         self.threat_violations_known = 0
         """Violations of a threat already known to the swarm (constraint C_r broken)."""
@@ -102,10 +104,7 @@ class MissionMetrics:
         UAV inside one known before this step broke constraint C_r.
         """
         live = np.ascontiguousarray(cells[alive], dtype=np.int64)
-        searched, with_threats, inside_any, inside_known = self._flags
-        new_s, new_w, violations, violations_known, shared = _grid.metrics_step(
-            searched, with_threats, inside_any, inside_known, live, self._offsets, self._scratch
-        )
+        new_s, new_w, violations, violations_known, shared = self._step.record(live)
         self._searched_n += new_s
         self._with_threats_n += new_w
         self.threat_violations += violations

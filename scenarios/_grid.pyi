@@ -15,24 +15,30 @@ def block_sums(
     y_edges: npt.NDArray[np.int64],
     out: npt.NDArray[np.float64],
 ) -> None: ...
-def search_map_update(
-    s: npt.NDArray[np.float64],
-    uav_cells: npt.NDArray[np.int64],
-    assigned_cells: npt.NDArray[np.int64],
-    offsets: npt.NDArray[np.int64],
-    tau: float,
-    infimum: float,
-    gamma: float,
-    threat_mask: npt.NDArray[np.uint8],
-    threat_cells: npt.NDArray[np.int64],
-    threats: bool,
-) -> None: ...
-def metrics_step(
-    searched: npt.NDArray[np.uint8],
-    with_threats: npt.NDArray[np.uint8],
-    inside_any: npt.NDArray[np.uint8],
-    inside_known: npt.NDArray[np.uint8],
-    live_cells: npt.NDArray[np.int64],
-    offsets: npt.NDArray[np.int64],
-    scratch: npt.NDArray[np.int64],
-) -> tuple[int, int, int, int, int]: ...
+class SearchMapUpdate:
+    def __init__(
+        self,
+        s: npt.NDArray[np.float64],
+        offsets: npt.NDArray[np.int64],
+        tau: float,
+        infimum: float,
+        gamma: float,
+    ) -> None: ...
+    def set_threats(
+        self, threat_mask: npt.NDArray[np.uint8], threat_cells: npt.NDArray[np.int64]
+    ) -> None: ...
+    def update(
+        self, uav_cells: npt.NDArray[np.int64], assigned_cells: npt.NDArray[np.int64]
+    ) -> None: ...
+
+class MetricsStep:
+    def __init__(
+        self,
+        searched: npt.NDArray[np.uint8],
+        with_threats: npt.NDArray[np.uint8],
+        inside_any: npt.NDArray[np.uint8],
+        inside_known: npt.NDArray[np.uint8],
+        offsets: npt.NDArray[np.int64],
+        scratch: npt.NDArray[np.int64],
+    ) -> None: ...
+    def record(self, live_cells: npt.NDArray[np.int64]) -> tuple[int, int, int, int, int]: ...

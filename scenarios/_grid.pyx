@@ -79,75 +79,121 @@ cdef bint block_sums_into(
     return True
 
 
-def search_map_update(
-    double[:, ::1] s, const long[:, ::1] uav_cells, const long[:, ::1] assigned_cells,
-    const long[:, ::1] offsets, double tau, double infimum, double gamma,
-    const unsigned char[:, ::1] threat_mask, const long[::1] threat_cells, bint threats,
-):
-    """One UPDATE of Algorithm 1 (gcs/cs/search_map.py cites each line).
+cdef class SearchMapUpdate:
+    """One UPDATE of Algorithm 1 (gcs/cs/search_map.py cites each line), bound once to the
+    map, the sensor disc's offsets and Algorithm 1's constants.
 
     The decay and the infimum over the whole grid, then the known threats'
     gamma on `threat_cells` (the flat indices of `threat_mask`'s cells: it
     overrides everything in a threat's range, lines 17-21, so it may come
     before the stamps), then the stamps outside the threats.
     """
-    cdef long x, y, i, j, nx = s.shape[0], ny = s.shape[1], n = nx * ny
-    cdef double v
-    cdef double* flat = &s[0, 0]
-    with nogil:
-        # one pass over the grid in memory order, branch-free so that it vectorises
-        for i in range(n):
-            v = flat[i] * tau  # line 5
-            v = infimum if (v > 0.0) & (v < infimum) else v  # lines 6-8
-            flat[i] = v
-        if threats:
-            for i in range(threat_cells.shape[0]):
-                flat[threat_cells[i]] = gamma  # lines 17-21
-        for i in range(uav_cells.shape[0]):  # lines 10-12
-            for j in range(offsets.shape[0]):
-                x = uav_cells[i, 0] + offsets[j, 0]
-                y = uav_cells[i, 1] + offsets[j, 1]
-                if 0 <= x < nx and 0 <= y < ny and not (threats and threat_mask[x, y]):
-                    s[x, y] = 1.0
-        for i in range(assigned_cells.shape[0]):  # lines 13-15
-            for j in range(offsets.shape[0]):
-                x = assigned_cells[i, 0] + offsets[j, 0]
-                y = assigned_cells[i, 1] + offsets[j, 1]
-                if 0 <= x < nx and 0 <= y < ny and not (threats and threat_mask[x, y]):
-                    s[x, y] = 1.0
+
+    cdef double[:, ::1] s
+    cdef const long[:, ::1] offsets
+    cdef double tau, infimum, gamma
+    cdef const unsigned char[:, ::1] threat_mask
+    cdef const long[::1] threat_cells
+    cdef bint threats
+
+    def __init__(
+        self, double[:, ::1] s, const long[:, ::1] offsets, double tau, double infimum,
+        double gamma,
+    ):
+        self.s = s
+        self.offsets = offsets
+        self.tau = tau
+        self.infimum = infimum
+        self.gamma = gamma
+        self.threats = False
+
+    def set_threats(self, const unsigned char[:, ::1] threat_mask, const long[::1] threat_cells):
+        """The known threats' range: its mask and the mask's flat indices (none: all zero)."""
+        self.threat_mask = threat_mask
+        self.threat_cells = threat_cells
+        self.threats = threat_cells.shape[0] > 0
+
+    def update(self, const long[:, ::1] uav_cells, const long[:, ::1] assigned_cells):
+        """Lines 3-21 for the live UAVs at `uav_cells` and the assignments' `assigned_cells`."""
+        cdef long x, y, i, j, nx = self.s.shape[0], ny = self.s.shape[1], n = nx * ny
+        cdef double v, tau = self.tau, infimum = self.infimum
+        cdef double* flat = &self.s[0, 0]
+        cdef bint threats = self.threats
+        cdef const long[:, ::1] offsets = self.offsets
+        with nogil:
+            # one pass over the grid in memory order, branch-free so that it vectorises
+            for i in range(n):
+                v = flat[i] * tau  # line 5
+                v = infimum if (v > 0.0) & (v < infimum) else v  # lines 6-8
+                flat[i] = v
+            if threats:
+                for i in range(self.threat_cells.shape[0]):
+                    flat[self.threat_cells[i]] = self.gamma  # lines 17-21
+            for i in range(uav_cells.shape[0]):  # lines 10-12
+                for j in range(offsets.shape[0]):
+                    x = uav_cells[i, 0] + offsets[j, 0]
+                    y = uav_cells[i, 1] + offsets[j, 1]
+                    if 0 <= x < nx and 0 <= y < ny and not (threats and self.threat_mask[x, y]):
+                        self.s[x, y] = 1.0
+            for i in range(assigned_cells.shape[0]):  # lines 13-15
+                for j in range(offsets.shape[0]):
+                    x = assigned_cells[i, 0] + offsets[j, 0]
+                    y = assigned_cells[i, 1] + offsets[j, 1]
+                    if 0 <= x < nx and 0 <= y < ny and not (threats and self.threat_mask[x, y]):
+                        self.s[x, y] = 1.0
 
 
-def metrics_step(
-    unsigned char[:, ::1] searched, unsigned char[:, ::1] with_threats,
-    const unsigned char[:, ::1] inside_any, const unsigned char[:, ::1] inside_known,
-    const long[:, ::1] live_cells, const long[:, ::1] offsets, long[:, ::1] scratch,
-):
-    """One snapshot of the metrics (gcs/metrics.py): returns the cells newly sensed, those newly
-    counted with the known threats, the live UAVs inside any true threat and inside a known
-    one, and the cells holding two or more live UAVs. `scratch` is all zero and left so."""
-    cdef long i, j, x, y, nx = searched.shape[0], ny = searched.shape[1]
-    cdef long new_s = 0, new_w = 0, viol = 0, viol_known = 0, shared = 0
-    with nogil:
-        for i in range(live_cells.shape[0]):
-            for j in range(offsets.shape[0]):
-                x = live_cells[i, 0] + offsets[j, 0]
-                y = live_cells[i, 1] + offsets[j, 1]
-                if 0 <= x < nx and 0 <= y < ny:
-                    if not searched[x, y]:
-                        searched[x, y] = 1
-                        new_s += 1
-                    if not with_threats[x, y]:
-                        with_threats[x, y] = 1
-                        new_w += 1
-            x = live_cells[i, 0]
-            y = live_cells[i, 1]
-            if inside_any[x, y]:
-                viol += 1
-            if inside_known[x, y]:
-                viol_known += 1
-            scratch[x, y] += 1
-            if scratch[x, y] == 2:
-                shared += 1
-        for i in range(live_cells.shape[0]):
-            scratch[live_cells[i, 0], live_cells[i, 1]] = 0
-    return new_s, new_w, viol, viol_known, shared
+cdef class MetricsStep:
+    """One snapshot of the metrics (gcs/metrics.py), bound once to its grids (uint8 views,
+    updated in place), the sensor disc's offsets and an all-zero scratch grid."""
+
+    cdef unsigned char[:, ::1] searched
+    cdef unsigned char[:, ::1] with_threats
+    cdef const unsigned char[:, ::1] inside_any
+    cdef const unsigned char[:, ::1] inside_known
+    cdef const long[:, ::1] offsets
+    cdef long[:, ::1] scratch
+
+    def __init__(
+        self, unsigned char[:, ::1] searched, unsigned char[:, ::1] with_threats,
+        const unsigned char[:, ::1] inside_any, const unsigned char[:, ::1] inside_known,
+        const long[:, ::1] offsets, long[:, ::1] scratch,
+    ):
+        self.searched = searched
+        self.with_threats = with_threats
+        self.inside_any = inside_any
+        self.inside_known = inside_known
+        self.offsets = offsets
+        self.scratch = scratch
+
+    def record(self, const long[:, ::1] live_cells):
+        """The live UAVs at `live_cells`: returns the cells newly sensed, those newly counted
+        with the known threats, the live UAVs inside any true threat and inside a known one,
+        and the cells holding two or more live UAVs. `scratch` is left all zero."""
+        cdef long i, j, x, y, nx = self.searched.shape[0], ny = self.searched.shape[1]
+        cdef long new_s = 0, new_w = 0, viol = 0, viol_known = 0, shared = 0
+        cdef const long[:, ::1] offsets = self.offsets
+        with nogil:
+            for i in range(live_cells.shape[0]):
+                for j in range(offsets.shape[0]):
+                    x = live_cells[i, 0] + offsets[j, 0]
+                    y = live_cells[i, 1] + offsets[j, 1]
+                    if 0 <= x < nx and 0 <= y < ny:
+                        if not self.searched[x, y]:
+                            self.searched[x, y] = 1
+                            new_s += 1
+                        if not self.with_threats[x, y]:
+                            self.with_threats[x, y] = 1
+                            new_w += 1
+                x = live_cells[i, 0]
+                y = live_cells[i, 1]
+                if self.inside_any[x, y]:
+                    viol += 1
+                if self.inside_known[x, y]:
+                    viol_known += 1
+                self.scratch[x, y] += 1
+                if self.scratch[x, y] == 2:
+                    shared += 1
+            for i in range(live_cells.shape[0]):
+                self.scratch[live_cells[i, 0], live_cells[i, 1]] = 0
+        return new_s, new_w, viol, viol_known, shared

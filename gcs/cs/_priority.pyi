@@ -20,6 +20,9 @@ class Chooser:
         x_edges: npt.NDArray[np.int64],
         y_edges: npt.NDArray[np.int64],
         centres_km: npt.NDArray[np.float64],
+        s_map: npt.NDArray[np.float64],
+        subarea: npt.NDArray[np.int64],
+        released_step: npt.NDArray[np.int64],
         *,
         mean: bool,
         cell_km: float,
@@ -30,17 +33,9 @@ class Chooser:
         n_cool: int,
         max_count: int,
     ) -> None: ...
-    def ready(
-        self,
-        alive: npt.NDArray[np.uint8],
-        subarea: npt.NDArray[np.int64],
-        released_step: npt.NDArray[np.int64],
-        step: int,
-        out: npt.NDArray[np.uint8],
-    ) -> None: ...
+    def ready(self, alive: npt.NDArray[np.uint8], step: int, out: npt.NDArray[np.uint8]) -> None: ...
     def best(
         self,
-        s_map: npt.NDArray[np.float64],
         cells: npt.NDArray[np.int64],
         field: npt.NDArray[np.float64],
         ready: npt.NDArray[np.uint8],
@@ -48,11 +43,8 @@ class Chooser:
     ) -> tuple[int, int, float]: ...
     def assign(
         self,
-        s_map: npt.NDArray[np.float64],
         cells: npt.NDArray[np.int64],
         field: npt.NDArray[np.float64],
         alive: npt.NDArray[np.uint8],
-        subarea: npt.NDArray[np.int64],
-        released_step: npt.NDArray[np.int64],
         step: int,
     ) -> int: ...

@@ -34,8 +34,9 @@ def let_go(
 cdef class Chooser:
     """eq. (12)-(13) over one partition, with the weights and the cool-down rule held once.
 
-    Built once per scheduler, so a step passes only what changes: the search
-    map, the UAVs' reports and the books. `made_subarea`, `made_uav` and
+    Built once per scheduler and bound to its search map and books (`subarea`,
+    `released_step`: arrays never replaced), so a step passes only the UAVs'
+    reports. `made_subarea`, `made_uav` and
     `made_priority` (max_count,) hold the last `assign`'s choices,
     `part_values` (K,) the last call's eq. (12).
     """
@@ -43,6 +44,9 @@ cdef class Chooser:
     cdef const long[::1] x_edges
     cdef const long[::1] y_edges
     cdef const double[:, ::1] centres_km
+    cdef const double[:, ::1] s_map
+    cdef long[::1] subarea
+    cdef const long[::1] released_step
     cdef bint mean, use_cooldown
     cdef double cell_km, w_p0, w_p1, w_p2
     cdef long n_cool, max_count
@@ -56,12 +60,16 @@ cdef class Chooser:
     cdef readonly object part_values
 
     def __init__(
-        self, x_edges, y_edges, centres_km, *, bint mean, double cell_km, double w_p0,
+        self, x_edges, y_edges, centres_km, const double[:, ::1] s_map, long[::1] subarea,
+        const long[::1] released_step, *, bint mean, double cell_km, double w_p0,
         double w_p1, double w_p2, bint use_cooldown, long n_cool, long max_count,
     ):
         self.x_edges = np.ascontiguousarray(x_edges, dtype=np.int64)
         self.y_edges = np.ascontiguousarray(y_edges, dtype=np.int64)
         self.centres_km = np.ascontiguousarray(centres_km, dtype=np.float64)
+        self.s_map = s_map
+        self.subarea = subarea
+        self.released_step = released_step
         self.mean = mean
         self.cell_km = cell_km
         self.w_p0 = w_p0
@@ -89,15 +97,12 @@ cdef class Chooser:
             return False
         return not self.use_cooldown or released_step < 0 or step > released_step + self.n_cool
 
-    def ready(
-        self, const unsigned char[::1] alive, const long[::1] subarea,
-        const long[::1] released_step, long step, unsigned char[::1] out,
-    ):
-        """out[u]: UAV u is ready (`_ready`)."""
+    def ready(self, const unsigned char[::1] alive, long step, unsigned char[::1] out):
+        """out[u]: UAV u is ready (`_ready`) by the books."""
         cdef long u
         with nogil:
             for u in range(alive.shape[0]):
-                out[u] = self._ready(alive[u], subarea[u], released_step[u], step)
+                out[u] = self._ready(alive[u], self.subarea[u], self.released_step[u], step)
 
     cdef bint _part_values(self, const double[:, ::1] s_map) noexcept nogil:
         """eq. (12): part_value_k, the sum (or mean) of s_map over sub-area k (row-major k),
@@ -149,7 +154,7 @@ cdef class Chooser:
         return best_k * nu + best_i
 
     def best(
-        self, const double[:, ::1] s_map, const long[:, ::1] cells, const double[::1] field,
+        self, const long[:, ::1] cells, const double[::1] field,
         const unsigned char[::1] ready, const unsigned char[::1] taken,
     ):
         """(k, u, priority) of the smallest priority_value_k over the sub-areas not `taken`
@@ -157,7 +162,7 @@ cdef class Chooser:
         cdef long pick
         cdef double value
         with nogil:
-            if not self._part_values(s_map):  # eq. (12)
+            if not self._part_values(self.s_map):  # eq. (12)
                 with gil:
                     raise MemoryError("Chooser.best: no memory for the column sums")
             pick = self._choose(cells, field, &ready[0], &taken[0], &value)
@@ -166,22 +171,22 @@ cdef class Chooser:
         return pick // cells.shape[0], pick % cells.shape[0], value
 
     def assign(
-        self, const double[:, ::1] s_map, const long[:, ::1] cells, const double[::1] field,
-        const unsigned char[::1] alive, long[::1] subarea, const long[::1] released_step,
+        self, const long[:, ::1] cells, const double[::1] field, const unsigned char[::1] alive,
         long step,
     ):
         """Up to `max_count` assignments of one step, each the `best` of what is left.
 
-        The ready UAVs and the free sub-areas come from the books (`subarea`,
-        `released_step`); the search map does not change within a step, so
-        eq. (12) is summed once. Each choice takes its sub-area and its UAV out
-        of the next ones and is written to `subarea`; the loop stops when no
-        finite priority is left. Returns how many were made (`made_*`).
+        The ready UAVs and the free sub-areas come from the books; the search
+        map does not change within a step, so eq. (12) is summed once. Each
+        choice takes its sub-area and its UAV out of the next ones and is
+        written to `subarea`; the loop stops when no finite priority is left.
+        Returns how many were made (`made_*`).
         """
         cdef long nu = cells.shape[0], nk = self.part_value.shape[0], u, count = 0, pick
         cdef double value
         cdef unsigned char* ready = <unsigned char*> malloc(nu + nk + 1)
         cdef unsigned char* taken
+        cdef long[::1] subarea = self.subarea
         if ready == NULL:
             raise MemoryError("Chooser.assign: no memory for the flags")
         taken = ready + nu
@@ -189,10 +194,10 @@ cdef class Chooser:
             for u in range(nk):
                 taken[u] = 0
             for u in range(nu):
-                ready[u] = self._ready(alive[u], subarea[u], released_step[u], step)
+                ready[u] = self._ready(alive[u], subarea[u], self.released_step[u], step)
                 if subarea[u] >= 0:
                     taken[subarea[u]] = 1
-            if not self._part_values(s_map):  # eq. (12)
+            if not self._part_values(self.s_map):  # eq. (12)
                 count = -1
             while 0 <= count < self.max_count:
                 pick = self._choose(cells, field, ready, taken, &value)

@@ -120,6 +120,9 @@ class CloudScheduler:
             self.partition.x_edges,
             self.partition.y_edges,
             self._centres_km,
+            self.search_map.values,
+            self.subarea,
+            self.released_step,
             mean=cs.part_value == "mean",
             cell_km=scenario.area.cell_km_x,
             w_p0=cs.w_p0,
@@ -135,7 +138,7 @@ class CloudScheduler:
         """(N,) ready (Sect. 2.3.5): alive, not assigned, and not in its cool-down (Sect. 2.4:
         not assigned in the N_cool iterations after its release), compiled (`Chooser.ready`)."""
         out = np.empty(self.subarea.shape[0], dtype=np.uint8)
-        self._chooser.ready(_flags(alive), self.subarea, self.released_step, step, out)
+        self._chooser.ready(_flags(alive), step, out)
         return out.view(bool)
 
     def _absorb(self, snap: CsSnapshot) -> None:
@@ -183,12 +186,9 @@ class CloudScheduler:
             return []
         chooser = self._chooser
         count = chooser.assign(
-            self.search_map.values,
             np.ascontiguousarray(snap.cells, dtype=np.int64),
             np.ascontiguousarray(snap.field_magnitude, dtype=np.float64),
             _flags(snap.alive),
-            self.subarea,
-            self.released_step,
             snap.step,
         )
         if not count:
@@ -249,7 +249,6 @@ class CloudScheduler:
         flags = np.zeros(snap.cells.shape[0], dtype=np.uint8)
         flags[ready] = 1
         k, u, value = self._chooser.best(
-            self.search_map.values,
             np.ascontiguousarray(snap.cells, dtype=np.int64),
             np.ascontiguousarray(snap.field_magnitude, dtype=np.float64),
             flags,

@@ -1,6 +1,6 @@
 """The cloud server's search map, Algorithm 1 (Sect. 2.3.2).
 
-One UPDATE is one call of the compiled `scenarios._grid.search_map_update`,
+One UPDATE is one call of the compiled `scenarios._grid.SearchMapUpdate`,
 which cites each line of Algorithm 1 where it computes it.
 """
 
@@ -36,6 +36,9 @@ class SearchMap:
         self._threat_ids: tuple[int, ...] = ()
         self._threats: tuple[ThreatSpec, ...] = ()
         """The threats of the last update, to skip `_threat_ids`' rebuild when unchanged."""
+        self._update = _grid.SearchMapUpdate(self.values, self._offsets, tau, infimum, gamma)
+        """Algorithm 1's UPDATE, compiled, bound to `values` (which is never replaced)."""
+        self._update.set_threats(self._threat_mask, self._threat_cells)
 
     def update(
         self, uav_cells: IntArray, assigned_cells: IntArray, threats: tuple[ThreatSpec, ...]
@@ -51,17 +54,9 @@ class SearchMap:
         if threats is not self._threats:  # the known threats change rarely
             self._threats = threats
             self._learn_threats(threats)
-        _grid.search_map_update(
-            self.values,
+        self._update.update(
             np.ascontiguousarray(uav_cells, dtype=np.int64).reshape(-1, 2),
             np.ascontiguousarray(assigned_cells, dtype=np.int64).reshape(-1, 2),
-            self._offsets,
-            self.tau,
-            self.infimum,
-            self.gamma,
-            self._threat_mask,
-            self._threat_cells,
-            bool(self._threat_ids),
         )
 
     def _learn_threats(self, threats: tuple[ThreatSpec, ...]) -> None:
@@ -78,3 +73,4 @@ class SearchMap:
         )
         self._threat_mask = mask.astype(np.uint8)
         self._threat_cells = np.flatnonzero(mask).astype(np.int64)
+        self._update.set_threats(self._threat_mask, self._threat_cells)
