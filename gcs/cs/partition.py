@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -56,17 +56,22 @@ class Partition:
         return r * self.n + c
 
 
+@lru_cache(maxsize=16)
 def make_partition(area: Area, n: int) -> Partition:
-    """Split the grid into n x n sub-areas of (nearly) equal cell counts."""
+    """Split the grid into n x n sub-areas of (nearly) equal cell counts (read-only arrays,
+    made once per area and N: every run of a scenario shares them)."""
     x_edges = np.array([round(i * area.cells_x / n) for i in range(n + 1)], dtype=np.int64)
     y_edges = np.array([round(i * area.cells_y / n) for i in range(n + 1)], dtype=np.int64)
     cx = (x_edges[:-1] + x_edges[1:]) / 2.0 * area.cell_km_x
     cy = (y_edges[:-1] + y_edges[1:]) / 2.0 * area.cell_km_y
     centres = np.array([(x, y) for y in cy for x in cx], dtype=np.float64)
+    centre_cells = km_to_cell(area, centres)
+    for array in (x_edges, y_edges, centres, centre_cells):
+        array.setflags(write=False)
     return Partition(
         n=n,
         x_edges=x_edges,
         y_edges=y_edges,
         centres_km=centres,
-        centre_cells=km_to_cell(area, centres),
+        centre_cells=centre_cells,
     )
