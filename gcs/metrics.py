@@ -92,19 +92,18 @@ class MissionMetrics:
     def record(
         self,
         step: int,
-        cells: IntArray,
-        alive: BoolArray,
+        live_cells: IntArray,
         detected_ids: list[int],
         known: dict[int, ThreatSpec],
     ) -> None:
-        """Add snapshot `step`: live UAVs at `cells`, targets first detected at this step.
+        """Add snapshot `step`: the live UAVs at `live_cells` (M, 2), C-contiguous int64, and
+        the targets first detected at this step.
 
         `known` are the threats known to the swarm after this step's reports:
         their cells count for `coverage_with_threats` from this step on, and a
         UAV inside one known before this step broke constraint C_r.
         """
-        live = np.ascontiguousarray(cells[alive], dtype=np.int64)
-        new_s, new_w, violations, violations_known, shared = self._step.record(live)
+        new_s, new_w, violations, violations_known, shared = self._step.record(live_cells)
         self._searched_n += new_s
         self._with_threats_n += new_w
         self.threat_violations += violations
@@ -123,7 +122,7 @@ class MissionMetrics:
         c.coverage_with_threats.append(self._with_threats_n / self._cells)
         c.threat_violations.append(self.threat_violations)
         c.shared_cells.append(shared)
-        c.alive.append(int(live.shape[0]))
+        c.alive.append(live_cells.shape[0])
 
     def _learn(self, known: dict[int, ThreatSpec]) -> None:
         """Threats newly known: their cells count as searched for `coverage_with_threats`."""

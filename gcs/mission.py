@@ -190,7 +190,8 @@ class MissionLog:
         new_ids = self._absorb_sightings(step, reports)
         if step > 0:
             self._count_fallbacks(reports.move_tier[alive])
-        self.metrics.record(step, cells, alive, sorted(new_ids), self.threats)
+        live_cells = np.ascontiguousarray(cells[alive], dtype=np.int64)
+        self.metrics.record(step, live_cells, sorted(new_ids) if new_ids else [], self.threats)
         self.cells[step] = cells
         self.alive[step] = alive
         if self.scheduler is None:
@@ -203,6 +204,7 @@ class MissionLog:
             alive=alive,
             detected_target_ids=self._found_ids,
             threats=self._known_threats,
+            live_cells=live_cells,
         )
         out = self.scheduler.step(snap)
         self.assignments.extend(out)

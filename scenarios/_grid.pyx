@@ -9,6 +9,32 @@ are passed as their uint8 view.
 
 from libc.stdlib cimport free, malloc
 
+# Two whole-grid loops in C, compiled twice: for AVX2 and for the baseline, the loader
+# picking one for the CPU (GCC's target_clones). Four doubles per instruction instead of
+# two; the same products, comparisons and additions in the same order (no contraction into
+# fused multiply-adds: setup.py builds with -ffp-contract=off), so the same bits.
+cdef extern from *:
+    """
+    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+    #define GRID_CLONES __attribute__((target_clones("avx2", "default")))
+    #else
+    #define GRID_CLONES
+    #endif
+    /* Algorithm 1, lines 5-8: s = s tau, then the infimum for what is left above 0. */
+    GRID_CLONES static void grid_decay(double* s, Py_ssize_t n, double tau, double infimum) {
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double v = s[i] * tau;
+            s[i] = (v > 0.0) & (v < infimum) ? infimum : v;
+        }
+    }
+    /* col[y] += row[y] for y < n: one grid row into a block's column sums. */
+    GRID_CLONES static void grid_add_row(double* col, const double* row, Py_ssize_t n) {
+        for (Py_ssize_t y = 0; y < n; y++) col[y] = col[y] + row[y];
+    }
+    """
+    void grid_decay(double* s, Py_ssize_t n, double tau, double infimum) noexcept nogil
+    void grid_add_row(double* col, const double* row, Py_ssize_t n) noexcept nogil
+
 ctypedef fused grid_t:
     unsigned char
     double
@@ -57,7 +83,6 @@ cdef bint block_sums_into(
     cdef double total
     cdef double* cols = <double*> malloc(n * ny * sizeof(double))
     cdef double* col
-    cdef const double* row
     if cols == NULL:
         return False
     for c in range(n):
@@ -65,9 +90,7 @@ cdef bint block_sums_into(
         for y in range(ny):
             col[y] = 0.0
         for x in range(x_edges[c], x_edges[c + 1]):
-            row = &grid[x, 0]
-            for y in range(ny):
-                col[y] = col[y] + row[y]
+            grid_add_row(col, &grid[x, 0], ny)
     for r in range(n):
         for c in range(n):
             col = cols + c * ny
@@ -116,16 +139,12 @@ cdef class SearchMapUpdate:
     def update(self, const long[:, ::1] uav_cells, const long[:, ::1] assigned_cells):
         """Lines 3-21 for the live UAVs at `uav_cells` and the assignments' `assigned_cells`."""
         cdef long x, y, i, j, nx = self.s.shape[0], ny = self.s.shape[1], n = nx * ny
-        cdef double v, tau = self.tau, infimum = self.infimum
+        cdef double tau = self.tau, infimum = self.infimum
         cdef double* flat = &self.s[0, 0]
         cdef bint threats = self.threats
         cdef const long[:, ::1] offsets = self.offsets
         with nogil:
-            # one pass over the grid in memory order, branch-free so that it vectorises
-            for i in range(n):
-                v = flat[i] * tau  # line 5
-                v = infimum if (v > 0.0) & (v < infimum) else v  # lines 6-8
-                flat[i] = v
+            grid_decay(flat, n, tau, infimum)  # lines 5-8, one pass in memory order
             if threats:
                 for i in range(self.threat_cells.shape[0]):
                     flat[self.threat_cells[i]] = self.gamma  # lines 17-21

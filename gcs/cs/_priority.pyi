@@ -10,6 +10,7 @@ def let_go(
     released: int,
     out: npt.NDArray[np.int64],
 ) -> int: ...
+
 class Chooser:
     made_subarea: npt.NDArray[np.int64]
     made_uav: npt.NDArray[np.int64]
@@ -33,7 +34,9 @@ class Chooser:
         n_cool: int,
         max_count: int,
     ) -> None: ...
-    def ready(self, alive: npt.NDArray[np.uint8], step: int, out: npt.NDArray[np.uint8]) -> None: ...
+    def ready(
+        self, alive: npt.NDArray[np.uint8], step: int, out: npt.NDArray[np.uint8]
+    ) -> None: ...
     def best(
         self,
         cells: npt.NDArray[np.int64],

@@ -47,6 +47,8 @@ class CsSnapshot:
     """Ids of all targets detected so far."""
     threats: tuple[ThreatSpec, ...]
     """Known threats, in id order."""
+    live_cells: IntArray | None = None
+    """(M, 2) `cells[alive]`, C-contiguous, when the caller has it already (None: derived)."""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -169,7 +171,7 @@ class CloudScheduler:
     def step(self, snap: CsSnapshot) -> list[Assignment]:
         """Update the search map and return this step's new assignments."""
         self._absorb(snap)
-        alive_cells = snap.cells[snap.alive]
+        alive_cells = snap.cells[snap.alive] if snap.live_cells is None else snap.live_cells
         if self._held_cells is None:
             self._held_cells = self._goal_buf[self.subarea >= 0]
         self.search_map.update(alive_cells, self._held_cells, snap.threats)
