@@ -22,8 +22,9 @@ setup(
             Extension(
                 path[: -len(".pyx")].replace("/", "."),
                 [path],
-                # no fused multiply-add: the kernels compute the same bits as numpy
-                extra_compile_args=["-O3", "-ffp-contract=off"],
+                # no fused multiply-add: the kernels compute the same bits as numpy; no errno
+                # from sqrt and the like (nothing reads it), so that their loops vectorise
+                extra_compile_args=["-O3", "-ffp-contract=off", "-fno-math-errno"],
             )
             for path in KERNELS
         ],

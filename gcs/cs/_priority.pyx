@@ -5,12 +5,46 @@
 `gcs.cs.scheduler.CloudScheduler` is the Python face and documents them.
 """
 
-from libc.math cimport INFINITY, isfinite, sqrt
+from libc.math cimport INFINITY, isfinite
 from libc.stdlib cimport free, malloc
 
 import numpy as np
 
 from scenarios._grid cimport block_sums_into
+
+# eq. (13) for every (sub-area, UAV) in C, compiled for AVX2 and for the baseline (GCC's
+# target_clones, picked at load; setup.py's -fno-math-errno lets sqrt vectorise): the same
+# operations in the same order for each entry (no fused multiply-adds: -ffp-contract=off;
+# sqrt is correctly rounded either way), so the same bits.
+cdef extern from *:
+    """
+    #include <math.h>
+    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+    #define PRIO_CLONES __attribute__((target_clones("avx2", "default")))
+    #else
+    #define PRIO_CLONES
+    #endif
+    PRIO_CLONES static void prio_table(
+        const double* restrict centres_km, const double* restrict part_value, Py_ssize_t nk,
+        const double* restrict px, const double* restrict py, const double* restrict field,
+        Py_ssize_t nu, double w_p0, double w_p1, double w_p2, double* restrict out
+    ) {
+        for (Py_ssize_t k = 0; k < nk; k++) {
+            double cx = centres_km[2 * k], cy = centres_km[2 * k + 1];
+            double a = w_p0 * part_value[k];
+            double* restrict row = out + k * nu;
+            for (Py_ssize_t i = 0; i < nu; i++) {
+                double dx = cx - px[i], dy = cy - py[i];
+                row[i] = (a + w_p1 * sqrt(dx * dx + dy * dy)) + w_p2 * field[i];
+            }
+        }
+    }
+    """
+    void prio_table(
+        const double* centres_km, const double* part_value, Py_ssize_t nk, const double* px,
+        const double* py, const double* field, Py_ssize_t nu, double w_p0, double w_p1,
+        double w_p2, double* out,
+    ) noexcept nogil
 
 
 def let_go(
@@ -119,31 +153,43 @@ cdef class Chooser:
                     )
         return True
 
+    cdef double* _table(self, const long[:, ::1] cells, const double[::1] field) noexcept nogil:
+        """eq. (13), w_p0 part_value_k + w_p1 d_ik + w_p2 F_i, for every sub-area k and UAV
+        i (rows of `cells` and `field`): a (K, U) row-major table to free; NULL when out of
+        memory. The search map and the reports do not change within a step."""
+        cdef long nk = self.part_value.shape[0], nu = cells.shape[0], i
+        cdef double* table = <double*> malloc((nk * nu + 2 * nu + 1) * sizeof(double))
+        cdef double* px
+        cdef double* py
+        if table == NULL:
+            return NULL
+        px = table + nk * nu
+        py = px + nu
+        for i in range(nu):
+            px[i] = (cells[i, 0] + 0.5) * self.cell_km
+            py[i] = (cells[i, 1] + 0.5) * self.cell_km
+        prio_table(
+            &self.centres_km[0, 0], &self.part_value[0], nk, px, py, &field[0] if nu else NULL,
+            nu, self.w_p0, self.w_p1, self.w_p2, table,
+        )
+        return table
+
     cdef long _choose(
-        self, const long[:, ::1] cells, const double[::1] field, const unsigned char* ready,
+        self, const double* table, long nu, const unsigned char* ready,
         const unsigned char* taken, double* value,
     ) noexcept nogil:
-        """The row-major index k * U + u of the smallest eq. (13), w_p0 part_value_k + w_p1
-        d_ik + w_p2 F_i, over free sub-areas k and ready UAVs u (rows of `cells`, `field`);
-        -1 when none. Ties: the lower sub-area, then the lower UAV. `value` gets it (inf)."""
-        cdef long nk = self.part_value.shape[0], nu = cells.shape[0], k, i
-        cdef long best_k = -1, best_i = -1
-        cdef double v, dx, dy, best = INFINITY, px, py
+        """The row-major index k * U + u of the smallest entry of `_table` over free sub-areas
+        k and ready UAVs u; -1 when none. Ties: the lower sub-area, then the lower UAV.
+        `value` gets it (inf for none)."""
+        cdef long nk = self.part_value.shape[0], k, i, best_k = -1, best_i = -1
+        cdef double v, best = INFINITY
         for k in range(nk):
             if taken[k]:
                 continue
             for i in range(nu):
                 if not ready[i]:
                     continue
-                px = (cells[i, 0] + 0.5) * self.cell_km
-                py = (cells[i, 1] + 0.5) * self.cell_km
-                dx = self.centres_km[k, 0] - px
-                dy = self.centres_km[k, 1] - py
-                v = (
-                    self.w_p0 * self.part_value[k]
-                    + self.w_p1 * sqrt(dx * dx + dy * dy)
-                    + self.w_p2 * field[i]
-                )
+                v = table[k * nu + i]
                 if v < best:  # eq. (13)
                     best = v
                     best_k = k
@@ -161,11 +207,15 @@ cdef class Chooser:
         and the UAVs flagged `ready`; (-1, -1, inf) when nothing can be assigned."""
         cdef long pick
         cdef double value
+        cdef double* table = NULL
         with nogil:
-            if not self._part_values(self.s_map):  # eq. (12)
-                with gil:
-                    raise MemoryError("Chooser.best: no memory for the column sums")
-            pick = self._choose(cells, field, &ready[0], &taken[0], &value)
+            if self._part_values(self.s_map):  # eq. (12)
+                table = self._table(cells, field)
+        if table == NULL:
+            raise MemoryError("Chooser.best: out of memory")
+        with nogil:
+            pick = self._choose(table, cells.shape[0], &ready[0], &taken[0], &value)
+        free(table)
         if pick < 0:
             return -1, -1, value
         return pick // cells.shape[0], pick % cells.shape[0], value
@@ -184,6 +234,7 @@ cdef class Chooser:
         """
         cdef long nu = cells.shape[0], nk = self.part_value.shape[0], u, count = 0, pick
         cdef double value
+        cdef double* table = NULL
         cdef unsigned char* ready = <unsigned char*> malloc(nu + nk + 1)
         cdef unsigned char* taken
         cdef long[::1] subarea = self.subarea
@@ -197,10 +248,12 @@ cdef class Chooser:
                 ready[u] = self._ready(alive[u], subarea[u], self.released_step[u], step)
                 if subarea[u] >= 0:
                     taken[subarea[u]] = 1
-            if not self._part_values(self.s_map):  # eq. (12)
+            if self._part_values(self.s_map):  # eq. (12)
+                table = self._table(cells, field)
+            if table == NULL:
                 count = -1
             while 0 <= count < self.max_count:
-                pick = self._choose(cells, field, ready, taken, &value)
+                pick = self._choose(table, nu, ready, taken, &value)
                 if pick < 0 or not isfinite(value):
                     break
                 self._k[count] = pick // nu
@@ -211,6 +264,7 @@ cdef class Chooser:
                 ready[pick % nu] = 0
                 count += 1
         free(ready)
+        free(table)
         if count < 0:
-            raise MemoryError("Chooser.assign: no memory for the column sums")
+            raise MemoryError("Chooser.assign: out of memory")
         return count
