@@ -10,12 +10,13 @@ are passed as their uint8 view.
 from libc.stdlib cimport free, malloc
 
 # Two whole-grid loops in C, compiled twice: for AVX2 and for the baseline, the loader
-# picking one for the CPU (GCC's target_clones). Four doubles per instruction instead of
-# two; the same products, comparisons and additions in the same order (no contraction into
-# fused multiply-adds: setup.py builds with -ffp-contract=off), so the same bits.
+# picking one for the CPU (GCC's target_clones, with glibc's ifunc; elsewhere compiled
+# once). Four doubles per instruction instead of two; the same products, comparisons and
+# additions in the same order (no contraction into fused multiply-adds: setup.py builds
+# with -ffp-contract=off), so the same bits.
 cdef extern from *:
     """
-    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && defined(__GLIBC__)
     #define GRID_CLONES __attribute__((target_clones("avx2", "default")))
     #else
     #define GRID_CLONES

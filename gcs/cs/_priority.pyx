@@ -19,7 +19,7 @@ from scenarios._grid cimport block_sums_into
 cdef extern from *:
     """
     #include <math.h>
-    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && defined(__GLIBC__)
     #define PRIO_CLONES __attribute__((target_clones("avx2", "default")))
     #else
     #define PRIO_CLONES
@@ -72,7 +72,8 @@ cdef class Chooser:
     `released_step`: arrays never replaced), so a step passes only the UAVs'
     reports. `made_subarea`, `made_uav` and
     `made_priority` (max_count,) hold the last `assign`'s choices,
-    `part_values` (K,) the last call's eq. (12).
+    `part_values` (K,) eq. (12) of the last call that summed it (`assign` does not when
+    no UAV is ready).
     """
 
     cdef const long[::1] x_edges
@@ -153,51 +154,98 @@ cdef class Chooser:
                     )
         return True
 
-    cdef double* _table(self, const long[:, ::1] cells, const double[::1] field) noexcept nogil:
-        """eq. (13), w_p0 part_value_k + w_p1 d_ik + w_p2 F_i, for every sub-area k and UAV
-        i (rows of `cells` and `field`): a (K, U) row-major table to free; NULL when out of
-        memory. The search map and the reports do not change within a step."""
-        cdef long nk = self.part_value.shape[0], nu = cells.shape[0], i
-        cdef double* table = <double*> malloc((nk * nu + 2 * nu + 1) * sizeof(double))
+    cdef double* _table(
+        self, const long[:, ::1] cells, const double[::1] field, const long* rows, long nr,
+    ) noexcept nogil:
+        """eq. (13), w_p0 part_value_k + w_p1 d_ik + w_p2 F_i, for every sub-area k and the
+        UAVs `rows` (ascending rows of `cells` and `field`): a (K, nr) row-major table to
+        free; NULL when out of memory. The search map and the reports do not change within
+        a step."""
+        cdef long nk = self.part_value.shape[0], j
+        cdef double* table = <double*> malloc((nk * nr + 3 * nr + 1) * sizeof(double))
         cdef double* px
         cdef double* py
+        cdef double* f
         if table == NULL:
             return NULL
-        px = table + nk * nu
-        py = px + nu
-        for i in range(nu):
-            px[i] = (cells[i, 0] + 0.5) * self.cell_km
-            py[i] = (cells[i, 1] + 0.5) * self.cell_km
+        px = table + nk * nr
+        py = px + nr
+        f = py + nr
+        for j in range(nr):
+            px[j] = (cells[rows[j], 0] + 0.5) * self.cell_km
+            py[j] = (cells[rows[j], 1] + 0.5) * self.cell_km
+            f[j] = field[rows[j]]
         prio_table(
-            &self.centres_km[0, 0], &self.part_value[0], nk, px, py, &field[0] if nu else NULL,
-            nu, self.w_p0, self.w_p1, self.w_p2, table,
+            &self.centres_km[0, 0], &self.part_value[0], nk, px, py, f, nr, self.w_p0,
+            self.w_p1, self.w_p2, table,
         )
         return table
 
     cdef long _choose(
-        self, const double* table, long nu, const unsigned char* ready,
+        self, const double* table, long nr, const unsigned char* free_row,
         const unsigned char* taken, double* value,
     ) noexcept nogil:
-        """The row-major index k * U + u of the smallest entry of `_table` over free sub-areas
-        k and ready UAVs u; -1 when none. Ties: the lower sub-area, then the lower UAV.
-        `value` gets it (inf for none)."""
-        cdef long nk = self.part_value.shape[0], k, i, best_k = -1, best_i = -1
+        """The index k * nr + j of the smallest entry of `_table` over the free sub-areas k
+        and the rows j still `free_row`; -1 when none. Ties: the lower sub-area, then the
+        lower row. `value` gets it (inf for none)."""
+        cdef long nk = self.part_value.shape[0], k, j, best_k = -1, best_j = -1
         cdef double v, best = INFINITY
         for k in range(nk):
             if taken[k]:
                 continue
-            for i in range(nu):
-                if not ready[i]:
+            for j in range(nr):
+                if not free_row[j]:
                     continue
-                v = table[k * nu + i]
+                v = table[k * nr + j]
                 if v < best:  # eq. (13)
                     best = v
                     best_k = k
-                    best_i = i
+                    best_j = j
         value[0] = best
         if best_k < 0:
             return -1
-        return best_k * nu + best_i
+        return best_k * nr + best_j
+
+    cdef long _assign(
+        self, const long[:, ::1] cells, const double[::1] field, const unsigned char* ready,
+        unsigned char* taken, long max_count, long* out_k, long* out_u, double* out_value,
+    ) noexcept nogil:
+        """Up to `max_count` choices, each the smallest eq. (13) left over the sub-areas not
+        `taken` and the UAVs flagged `ready` (each choice takes its sub-area in `taken`);
+        returns how many, or -1 when out of memory."""
+        cdef long nu = cells.shape[0], nr = 0, u, count = 0, pick
+        cdef double value
+        cdef double* table = NULL
+        cdef long* rows = <long*> malloc((nu + 1) * sizeof(long))
+        cdef unsigned char* free_row = <unsigned char*> malloc(nu + 1)
+        if rows == NULL or free_row == NULL:
+            free(rows)
+            free(free_row)
+            return -1
+        for u in range(nu):
+            if ready[u]:
+                rows[nr] = u
+                free_row[nr] = 1
+                nr += 1
+        if nr > 0:  # else eq. (12) and (13) would choose nothing
+            if self._part_values(self.s_map):  # eq. (12)
+                table = self._table(cells, field, rows, nr)
+            if table == NULL:
+                count = -1
+        while 0 < nr and 0 <= count < max_count:
+            pick = self._choose(table, nr, free_row, taken, &value)
+            if pick < 0 or not isfinite(value):
+                break
+            out_k[count] = pick // nr
+            out_u[count] = rows[pick % nr]
+            out_value[count] = value
+            taken[pick // nr] = 1
+            free_row[pick % nr] = 0
+            count += 1
+        free(rows)
+        free(free_row)
+        free(table)
+        return count
 
     def best(
         self, const long[:, ::1] cells, const double[::1] field,
@@ -205,20 +253,21 @@ cdef class Chooser:
     ):
         """(k, u, priority) of the smallest priority_value_k over the sub-areas not `taken`
         and the UAVs flagged `ready`; (-1, -1, inf) when nothing can be assigned."""
-        cdef long pick
-        cdef double value
-        cdef double* table = NULL
+        cdef long k = -1, u = -1, count
+        cdef double value = INFINITY
+        cdef unsigned char* free_k = <unsigned char*> malloc(taken.shape[0] + 1)
+        if free_k == NULL:
+            raise MemoryError("Chooser.best: no memory for the flags")
         with nogil:
-            if self._part_values(self.s_map):  # eq. (12)
-                table = self._table(cells, field)
-        if table == NULL:
+            for k in range(taken.shape[0]):
+                free_k[k] = taken[k]
+            count = self._assign(cells, field, &ready[0], free_k, 1, &k, &u, &value)
+        free(free_k)
+        if count < 0:
             raise MemoryError("Chooser.best: out of memory")
-        with nogil:
-            pick = self._choose(table, cells.shape[0], &ready[0], &taken[0], &value)
-        free(table)
-        if pick < 0:
-            return -1, -1, value
-        return pick // cells.shape[0], pick % cells.shape[0], value
+        if count == 0:
+            return -1, -1, INFINITY
+        return k, u, value
 
     def assign(
         self, const long[:, ::1] cells, const double[::1] field, const unsigned char[::1] alive,
@@ -232,9 +281,7 @@ cdef class Chooser:
         written to `subarea`; the loop stops when no finite priority is left.
         Returns how many were made (`made_*`).
         """
-        cdef long nu = cells.shape[0], nk = self.part_value.shape[0], u, count = 0, pick
-        cdef double value
-        cdef double* table = NULL
+        cdef long nu = cells.shape[0], nk = self.part_value.shape[0], u, count, c
         cdef unsigned char* ready = <unsigned char*> malloc(nu + nk + 1)
         cdef unsigned char* taken
         cdef long[::1] subarea = self.subarea
@@ -248,23 +295,13 @@ cdef class Chooser:
                 ready[u] = self._ready(alive[u], subarea[u], self.released_step[u], step)
                 if subarea[u] >= 0:
                     taken[subarea[u]] = 1
-            if self._part_values(self.s_map):  # eq. (12)
-                table = self._table(cells, field)
-            if table == NULL:
-                count = -1
-            while 0 <= count < self.max_count:
-                pick = self._choose(table, nu, ready, taken, &value)
-                if pick < 0 or not isfinite(value):
-                    break
-                self._k[count] = pick // nu
-                self._u[count] = pick % nu
-                self._value[count] = value
-                subarea[pick % nu] = pick // nu
-                taken[pick // nu] = 1
-                ready[pick % nu] = 0
-                count += 1
+            count = self._assign(
+                cells, field, ready, taken, self.max_count, &self._k[0], &self._u[0],
+                &self._value[0],
+            )
+            for c in range(count):
+                subarea[self._u[c]] = self._k[c]
         free(ready)
-        free(table)
         if count < 0:
             raise MemoryError("Chooser.assign: out of memory")
         return count
