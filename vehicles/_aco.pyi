@@ -1,5 +1,7 @@
 """Type stubs of the HAPF-ACO baseline's compiled map updates (`_aco.pyx` documents each)."""
 
+from collections.abc import Callable
+
 import numpy as np
 import numpy.typing as npt
 
@@ -151,3 +153,76 @@ def snapshot_maps(
     xi: float,
     tau_min: float,
 ) -> None: ...
+
+class AcoWork:
+    """Scratch and output arrays of `AcoStep.decide` for n UAVs."""
+
+    trp: _F
+    urp: _F
+    cells: _I
+    headings: _I
+    tier: _I
+    magnitude: _F
+    state: _I
+    def __init__(self, n: int) -> None: ...
+
+class AcoStep:
+    """The HAPF-ACO kernels of one run with its constants bound once."""
+
+    def __init__(
+        self,
+        *,
+        unit: _F,
+        disc: _I,
+        distances_km: _F,
+        cells_x: int,
+        cells_y: int,
+        arrival_km: float,
+        max_turn_steps: int,
+        rule: int,
+        d_min_km: float,
+        cell_km: float,
+        cell_km_y: float,
+        reach_km: float,
+        k_att: float,
+        threshold: float,
+        range_km: float,
+        epsilon: float,
+        alpha_code: int,
+        beta_code: int,
+        q0: float,
+        infeasible: int,
+        diffusion: float,
+        tau0: float,
+        rho: float,
+        xi: float,
+        tau_min: float,
+        look_powers: Callable[[int], tuple[_F, _F, _F, _F]],
+    ) -> None: ...
+    def decide(
+        self,
+        work: AcoWork,
+        chain: _I,
+        cells: _I,
+        headings: _I,
+        alive: npt.NDArray[np.bool_],
+        goals_km: _F,
+        thr_km: _F,
+        thr_r: _F,
+        blocked: npt.NDArray[np.uint8],
+        viable: npt.NDArray[np.uint8],
+        occupied: _I,
+        tpm: _F,
+        pheromone: _F,
+        draws: _F,
+        step: int,
+    ) -> None: ...
+    def snapshot(
+        self,
+        tpm: _F,
+        times: int,
+        cells: _I,
+        detected: npt.NDArray[np.uint8],
+        pheromone: _F,
+        skipped_factor: float,
+    ) -> None: ...

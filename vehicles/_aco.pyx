@@ -12,35 +12,65 @@ all UAVs (`candidate_weights`, `acs_choose`) instead of about forty on (U, 8) ar
 in `_aco.pyi`.
 """
 
+cimport cython
 from libc.math cimport hypot, isnan, sqrt
 from libc.stdlib cimport free, malloc, realloc
 
 from vehicles._kernels cimport _candidate_rows, _release_rows, _resolve, _snapshot_close_rows
+
+# The whole-grid loops of a snapshot in C, compiled twice: for AVX2 and for the baseline,
+# the loader picking one for the CPU (GCC's target_clones). Four doubles per instruction
+# instead of two; the same additions and products in the same order (no contraction into
+# fused multiply-adds: setup.py builds with -ffp-contract=off), so the same bits.
+cdef extern from *:
+    """
+    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+    #define ACO_CLONES __attribute__((target_clones("avx2", "default")))
+    #else
+    #define ACO_CLONES
+    #endif
+    ACO_CLONES static void aco_add3(const double* a, const double* b, const double* c,
+                                    double* out, Py_ssize_t n) {
+        for (Py_ssize_t k = 0; k < n; k++) out[k] = (a[k] + b[k]) + c[k];
+    }
+    ACO_CLONES static void aco_diffuse(double* p, const double* r, Py_ssize_t n,
+                                       double kept, double share) {
+        for (Py_ssize_t j = 0; j < n; j++)
+            p[j] = kept * p[j] + share * (((r[j] + r[j - 1]) + r[j + 1]) - p[j]);
+    }
+    ACO_CLONES static void aco_relax(double* t, Py_ssize_t n, double keep, double rest) {
+        for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * t[k] + rest;
+    }
+    ACO_CLONES static void aco_relax_skipped(double* t, Py_ssize_t n, double keep,
+                                             double rest, double tau0, double factor) {
+        for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 + factor * (t[k] - tau0)) + rest;
+    }
+    """
+    void aco_add3(const double* a, const double* b, const double* c, double* out,
+                  Py_ssize_t n) noexcept nogil
+    void aco_diffuse(double* p, const double* r, Py_ssize_t n, double kept,
+                     double share) noexcept nogil
+    void aco_relax(double* t, Py_ssize_t n, double keep, double rest) noexcept nogil
+    void aco_relax_skipped(double* t, Py_ssize_t n, double keep, double rest, double tau0,
+                           double factor) noexcept nogil
 
 
 cdef void _rows3(const double[:, ::1] g, double* rows) noexcept nogil:
     """The x half of `vehicles.aco_maps._box3` of g into rows (nx * ny): the cell, plus the
     one before, plus the one after, along x.
 
-    The interior runs without a test so that the compiler can vectorise it
-    (the same additions in the same order).
+    The interior rows run as one loop without a test (`aco_add3`: the same
+    additions in the same order).
     """
     cdef Py_ssize_t nx = g.shape[0], ny = g.shape[1], i, j
-    cdef const double* gi
-    cdef const double* gp
-    cdef const double* gn
     cdef double* ri
+    if nx > 2:
+        aco_add3(&g[1, 0], &g[0, 0], &g[2, 0], rows + ny, (nx - 2) * ny)
     for i in range(nx):
-        gi = &g[i, 0]
         ri = rows + i * ny
-        if 0 < i < nx - 1:
-            gp = &g[i - 1, 0]
-            gn = &g[i + 1, 0]
+        if not 0 < i < nx - 1:
             for j in range(ny):
-                ri[j] = (gi[j] + gp[j]) + gn[j]
-        else:
-            for j in range(ny):
-                ri[j] = gi[j]
+                ri[j] = g[i, j]
                 if i > 0:
                     ri[j] = ri[j] + g[i - 1, j]
                 if i < nx - 1:
@@ -86,8 +116,7 @@ cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows
             if 0 < i < nx - 1 and ny > 2:
                 b = _box_y(r, 0, ny)
                 p[0] = _kept(i, 0, nx, ny, diffusion, share) * p[0] + share * (b - p[0])
-                for j in range(1, ny - 1):
-                    p[j] = kept_inner * p[j] + share * (((r[j] + r[j - 1]) + r[j + 1]) - p[j])  # (R2)
+                aco_diffuse(p + 1, r + 1, ny - 2, kept_inner, share)  # (R2), j = 1 .. ny - 2
                 j = ny - 1
                 b = _box_y(r, j, ny)
                 p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b - p[j])
@@ -135,13 +164,13 @@ def count_looks(
             _count(cells[d, 0], cells[d, 1], disc, looks)
 
 
-def count_sensed_looks(
+cpdef long count_sensed_looks(
     const long[:, ::1] cells,
     const unsigned char[::1] detected,
     const long[:, ::1] disc,
     long[:, ::1] detection_looks,
     long[:, ::1] empty_looks,
-):
+) except -1:
     """Count the discs around `cells` (S, 2) into the all-zero grids: a `detected` one into
     `detection_looks`, the others into `empty_looks` (`disc_looks` of each part);
     `snapshot_maps` leaves them zero again.
@@ -151,6 +180,8 @@ def count_sensed_looks(
     """
     cdef Py_ssize_t nx = empty_looks.shape[0], ny = empty_looks.shape[1], d, k
     cdef long top = 0, x, y, c
+    if detected.shape[0] != cells.shape[0]:
+        raise ValueError("count_sensed_looks: one detected flag per cell")
     with nogil:
         for d in range(cells.shape[0]):
             for k in range(disc.shape[0]):
@@ -246,7 +277,22 @@ def pheromone_update(
                     tau[i, j] = _reduce(tau[i, j], xi, tau_min)
 
 
-def snapshot_maps(
+cdef void _relax_all(
+    double[:, ::1] tau, double skipped_factor, bint relax_skipped, double tau0, double rho
+) noexcept nogil:
+    """(R4) `_relax` of every cell, as one vectorised loop (the same operations: 1 - rho and
+    rho tau_0 are the same numbers computed once as per cell)."""
+    cdef Py_ssize_t n = tau.shape[0] * tau.shape[1]
+    cdef double keep = 1.0 - rho, rest = rho * tau0
+    if n == 0:
+        return
+    if relax_skipped:
+        aco_relax_skipped(&tau[0, 0], n, keep, rest, tau0, skipped_factor)
+    else:
+        aco_relax(&tau[0, 0], n, keep, rest)
+
+
+cpdef void snapshot_maps(
     double[:, ::1] tpm,
     long times,
     double diffusion,
@@ -270,10 +316,9 @@ def snapshot_maps(
     steps; the (R4) relaxation of every cell; then, once per cell of the discs around
     `cells` (counted by `count_sensed_looks`), the (R3) looks (`tpm_update`) and the (R4)
     reduction (`pheromone_update`). The look grids are left zero."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, d, k
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], d, k
     cdef long x, y
     cdef double* rows = NULL
-    cdef double* row
     if times > 0 and nx > 0 and ny > 0:
         rows = <double*>malloc(nx * ny * sizeof(double))
         if rows == NULL:
@@ -281,10 +326,7 @@ def snapshot_maps(
     with nogil:
         if rows != NULL:
             _predict(tpm, times, diffusion, rows)  # (R2)
-        for i in range(nx):
-            row = &tau[i, 0]
-            for j in range(ny):
-                row[j] = _relax(row[j], skipped_factor, relax_skipped, tau0, rho)  # (R4)
+        _relax_all(tau, skipped_factor, relax_skipped, tau0, rho)  # (R4)
         for d in range(cells.shape[0]):
             for k in range(disc.shape[0]):
                 x = cells[d, 0] + disc[k, 0]
@@ -399,7 +441,7 @@ cdef Py_ssize_t _sources(
     return m
 
 
-def tpm_attraction(
+cpdef void tpm_attraction(
     const double[:, ::1] tpm,
     const unsigned char[:, ::1] blocked,
     const long[:, ::1] cells,
@@ -419,23 +461,6 @@ def tpm_attraction(
     distance of a source d cells away is `distances_km[|dx|, |dy|]`
     (`cell_distances`: hypot ignores the signs), or hypot beyond the table.
     """
-    _attraction(tpm, blocked, cells, k_att, threshold, range_km, cell_km_x, cell_km_y,
-                distances_km, out)
-
-
-cdef int _attraction(
-    const double[:, ::1] tpm,
-    const unsigned char[:, ::1] blocked,
-    const long[:, ::1] cells,
-    double k_att,
-    double threshold,
-    double range_km,
-    double cell_km_x,
-    double cell_km_y,
-    const double[:, ::1] distances_km,
-    double[:, ::1] out,
-) except -1:
-    """`tpm_attraction` (called by `aco_step` too)."""
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], n = cells.shape[0]
     cdef Py_ssize_t tx = distances_km.shape[0], ty = distances_km.shape[1]
     cdef Py_ssize_t s, m, u
@@ -493,7 +518,6 @@ cdef int _attraction(
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
     free(sx); free(sy); free(ks); free(px); free(py)
-    return 0
 
 
 def disc_mass(
@@ -576,35 +600,7 @@ def heuristic(
                                  epsilon)
 
 
-def candidate_weights(
-    const double[:, ::1] tpm,
-    const double[:, ::1] pheromone,
-    const long[:, :, ::1] cand_cells,
-    const long[:, ::1] cand_headings,
-    const double[:, ::1] unit,
-    const long[:, ::1] disc,
-    const double[:, ::1] force,
-    double epsilon,
-    int alpha_code,
-    int beta_code,
-    double[:, ::1] tau_out,
-    double[:, ::1] eta_out,
-    double[:, ::1] weight_out,
-    double[::1] magnitude_out,
-):
-    """Per candidate j of each UAV (U, 8): tau_j, (R6) eta_j and, when both exponents have
-    numpy's fast paths (codes > 0), the (R7) weight tau_j^alpha eta_j^beta; |F| (U,).
-
-    tau_j is the pheromone at the candidate cell clipped into the grid, eta_j uses the
-    TPM mass in the disc `disc` around the cell (`disc_mass`) and the move's unit vector
-    `unit[heading]` (`vehicles.airframe.UNIT_DIRECTIONS`). Returns whether the weights
-    were written; if not, the caller raises tau and eta to the powers with numpy.
-    """
-    return _weights(tpm, pheromone, cand_cells, cand_headings, unit, disc, force, epsilon, alpha_code,
-                    beta_code, tau_out, eta_out, weight_out, magnitude_out) == 1
-
-
-cdef int _weights(
+cpdef bint candidate_weights(
     const double[:, ::1] tpm,
     const double[:, ::1] pheromone,
     const long[:, :, ::1] cand_cells,
@@ -620,7 +616,14 @@ cdef int _weights(
     double[:, ::1] weight_out,
     double[::1] magnitude_out,
 ) except -1:
-    """`candidate_weights` (called by `aco_step` too): 1 if the weights were written."""
+    """Per candidate j of each UAV (U, 8): tau_j, (R6) eta_j and, when both exponents have
+    numpy's fast paths (codes > 0), the (R7) weight tau_j^alpha eta_j^beta; |F| (U,).
+
+    tau_j is the pheromone at the candidate cell clipped into the grid, eta_j uses the
+    TPM mass in the disc `disc` around the cell (`disc_mass`) and the move's unit vector
+    `unit[heading]` (`vehicles.airframe.UNIT_DIRECTIONS`). Returns whether the weights
+    were written; if not, the caller raises tau and eta to the powers with numpy.
+    """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], k_n = disc.shape[0], u, j, k
     cdef Py_ssize_t n = cand_cells.shape[0]
     cdef long x, y, h
@@ -660,7 +663,7 @@ cdef int _weights(
                     weight_out[u, j] = (_fast_power(tau_out[u, j], alpha_code)
                                         * _fast_power(eta_out[u, j], beta_code))
     free(row)
-    return 1 if fast else 0
+    return fast
 
 
 cdef inline void _probabilities_row(
@@ -760,7 +763,7 @@ def select(const double[:, ::1] p, const double[:, ::1] draws, double q0, long[:
             out[u] = _select_row(&p[u, 0], draws[u, 0], draws[u, 1], q0)
 
 
-def acs_choose(
+cpdef void acs_choose(
     const double[:, ::1] weight,
     const long[:, ::1] tier,
     const double[:, ::1] draws,
@@ -771,7 +774,9 @@ def acs_choose(
 ):
     """(R7)-(R8) for each UAV: P over its best tier, the ACS pick, and the preference of
     `vehicles.aco.AcoPlanner.rank` (0 for the pick, 2 - P_j for the others)."""
-    cdef Py_ssize_t n = weight.shape[0]
+    cdef Py_ssize_t n = weight.shape[0], u, j
+    cdef long pick
+    cdef unsigned char feasible[8]
     _check_rows("weight", n, weight.shape[1], n)
     _check_rows("tier", tier.shape[0], tier.shape[1], n)
     _check_rows("p_out", p_out.shape[0], p_out.shape[1], n)
@@ -779,34 +784,18 @@ def acs_choose(
     if draws.shape[0] != n or draws.shape[1] != 2:
         raise ValueError("acs_choose: draws (U, 2) for weights (U, 8)")
     with nogil:
-        _acs_rows(weight, tier, draws, q0, infeasible, p_out, preference_out)
-
-
-cdef void _acs_rows(
-    const double[:, ::1] weight,
-    const long[:, ::1] tier,
-    const double[:, ::1] draws,
-    double q0,
-    long infeasible,
-    double[:, ::1] p_out,
-    double[:, ::1] preference_out,
-) noexcept nogil:
-    """`acs_choose` (called by `aco_step` too)."""
-    cdef Py_ssize_t u, j
-    cdef long pick
-    cdef unsigned char feasible[8]
-    for u in range(weight.shape[0]):
-        _best_tier_row(&tier[u, 0], infeasible, feasible)
-        _probabilities_row(&weight[u, 0], feasible, &p_out[u, 0])  # (R7)
-        pick = _select_row(&p_out[u, 0], draws[u, 0], draws[u, 1], q0)  # (R8)
-        for j in range(8):
-            preference_out[u, j] = 2.0 - p_out[u, j]
-        preference_out[u, pick] = 0.0
+        for u in range(weight.shape[0]):
+            _best_tier_row(&tier[u, 0], infeasible, feasible)
+            _probabilities_row(&weight[u, 0], feasible, &p_out[u, 0])  # (R7)
+            pick = _select_row(&p_out[u, 0], draws[u, 0], draws[u, 1], q0)  # (R8)
+            for j in range(8):
+                preference_out[u, j] = 2.0 - p_out[u, j]
+            preference_out[u, pick] = 0.0
 
 
 # -- the whole HAPF-ACO step of a set of UAVs, in one call -----------------------------
 
-def aco_step(
+cpdef void aco_step(
     const long[::1] chain,
     const long[:, ::1] cells,
     const long[::1] headings,
@@ -890,15 +879,279 @@ def aco_step(
                     work_tier[c, j] = 2 * work_pair[c, j]
             work_at[c, 0] = cells[chain[c], 0]
             work_at[c, 1] = cells[chain[c], 1]
-    _attraction(tpm, blocked, work_at, k_att, threshold, range_km, cell_km, cell_km_y,
-                distances_km, work_force)  # (R5)
+    tpm_attraction(tpm, blocked, work_at, k_att, threshold, range_km, cell_km, cell_km_y,
+                   distances_km, work_force)  # (R5)
     with nogil:
         for c in range(n):  # (R5'): (F_att + F_trp) + F_urp
             work_force[c, 0] = (work_force[c, 0] + f_trp[c, 0]) + f_urp[c, 0]
             work_force[c, 1] = (work_force[c, 1] + f_trp[c, 1]) + f_urp[c, 1]
-    _weights(tpm, pheromone, work_cells, work_headings, unit, disc, work_force, epsilon,
-             alpha_code, beta_code, work_tau, work_eta, work_weight, out_mag)  # (R6), (R7)
-    with nogil:
-        _acs_rows(work_weight, work_tier, draws, q0, infeasible, work_p, work_pref)  # (R8)
+    candidate_weights(tpm, pheromone, work_cells, work_headings, unit, disc, work_force,
+                      epsilon, alpha_code, beta_code, work_tau, work_eta, work_weight,
+                      out_mag)  # (R6), (R7)
+    acs_choose(work_weight, work_tier, draws, q0, infeasible, work_p, work_pref)  # (R8)
     _resolve(chain, work_cells, work_headings, work_pair, work_pref, cells, headings, alive,
              rule, d_min_km, cell_km, reach_km, occupied, out_cells, out_headings, out_tier)
+
+
+# -- the per-run state of the kernels: what a step passes is only what changed ----------
+
+import numpy as np
+
+
+cdef class AcoWork:
+    """The scratch and output arrays of `AcoStep.decide` for `n` UAVs, made once per n.
+
+    `trp`, `urp` (n, 2) are the repulsion fields the caller writes before
+    `decide` (`_kernels.repulsion_at`); `cells` (n, 2), `headings`, `tier`,
+    `state` (n,) and `magnitude` (n,) hold the last decision (copy them: the
+    next `decide` overwrites them).
+    """
+
+    cdef readonly object trp, urp, cells, headings, tier, magnitude, state
+    cdef double[:, ::1] trp_v, urp_v, force, tau, eta, weight, p, pref, draws
+    cdef long[:, ::1] at, cand_headings, pair, tiers, cells_v
+    cdef long[:, :, ::1] cand_cells
+    cdef unsigned char[:, ::1] close
+    cdef long[::1] headings_v, tier_v, state_v
+    cdef double[::1] magnitude_v
+
+    def __reduce__(self):
+        """Copies and pickles are fresh arrays of the same size (nothing is kept across steps)."""
+        return AcoWork, (self.trp_v.shape[0],)
+
+    def __init__(self, Py_ssize_t n):
+        self.trp = np.empty((n, 2))
+        self.urp = np.empty((n, 2))
+        self.cells = np.empty((n, 2), dtype=np.int64)
+        self.headings = np.empty(n, dtype=np.int64)
+        self.tier = np.empty(n, dtype=np.int64)
+        self.magnitude = np.empty(n)
+        self.state = np.empty(n, dtype=np.int64)
+        self.trp_v = self.trp
+        self.urp_v = self.urp
+        self.cells_v = self.cells
+        self.headings_v = self.headings
+        self.tier_v = self.tier
+        self.magnitude_v = self.magnitude
+        self.state_v = self.state
+        self.force = np.empty((n, 2))
+        self.draws = np.empty((n, 2))
+        self.at = np.empty((n, 2), dtype=np.int64)
+        self.cand_cells = np.empty((n, 8, 2), dtype=np.int64)
+        self.cand_headings = np.empty((n, 8), dtype=np.int64)
+        self.pair = np.empty((n, 8), dtype=np.int64)
+        self.tiers = np.empty((n, 8), dtype=np.int64)
+        self.close = np.empty((n, 8), dtype=np.uint8)
+        self.tau = np.empty((n, 8))
+        self.eta = np.empty((n, 8))
+        self.weight = np.empty((n, 8))
+        self.p = np.empty((n, 8))
+        self.pref = np.empty((n, 8))
+
+
+cdef class _Powers:
+    """The (R3) power tables of one length (`vehicles.aco_maps.look_powers`), as views."""
+
+    cdef const double[::1] detect, miss, false_, reject
+
+    def __init__(self, tables):
+        self.detect, self.miss, self.false_, self.reject = tables
+
+
+cdef object _flags(object grid):
+    """A boolean array as the uint8 view the kernels read (`vehicles.airframe.as_flags`)."""
+    return np.ascontiguousarray(grid).view(np.uint8)
+
+
+cdef class AcoStep:
+    """The HAPF-ACO kernels of one run with its constants and per-run arrays bound once.
+
+    `aco_step` and `count_sensed_looks` + `snapshot_maps` take about fifty
+    arguments, and turning each array into a typed view costs about as much as
+    a small kernel; this object converts the constants once, at the planner's
+    construction, and the arrays a step reads (the knowledge's cells, the
+    maps, the draws) only when the caller passes another object than the
+    last time: a view of the same object sees its current contents, so the
+    results are those of the plain functions, bit for bit. `look_powers` is
+    `vehicles.aco_maps.look_powers` for the scenario's P_D, P_F: called once
+    per table length. `decide` needs exponents with numpy's fast paths
+    (`alpha_code`, `beta_code` > 0), as `aco_step`; `snapshot` does not.
+    """
+
+    cdef double arrival_km, d_min_km, cell_km, cell_km_y, reach_km, k_att, threshold
+    cdef double range_km, epsilon, q0, diffusion, tau0, rho, xi, tau_min
+    cdef long max_turn_steps, rule, infeasible
+    cdef int alpha_code, beta_code
+    cdef const double[:, ::1] unit, distances_km
+    cdef const long[:, ::1] disc
+    cdef long[:, ::1] detection_looks, empty_looks
+    cdef object look_powers
+    cdef list powers
+    cdef dict arguments
+    # the per-step arrays, kept while the caller passes the same object
+    cdef object cells_of, headings_of, alive_of, thr_km_of, thr_r_of, blocked_of
+    cdef object viable_of, occupied_of, tpm_of, pheromone_of, draws_of
+    cdef const long[:, ::1] cells
+    cdef const long[::1] headings
+    cdef const unsigned char[::1] alive
+    cdef const double[:, ::1] thr_km
+    cdef const double[::1] thr_r
+    cdef const unsigned char[:, ::1] blocked
+    cdef const unsigned char[:, :, ::1] viable
+    cdef long[:, ::1] occupied
+    cdef double[:, ::1] tpm, pheromone
+    cdef const double[:, :, ::1] draws_all
+
+    def __init__(
+        self, *, unit, disc, distances_km, cells_x, cells_y, arrival_km, max_turn_steps, rule,
+        d_min_km, cell_km, cell_km_y, reach_km, k_att, threshold, range_km, epsilon,
+        alpha_code, beta_code, q0, infeasible, diffusion, tau0, rho, xi, tau_min, look_powers,
+    ):
+        self.arguments = dict(
+            unit=unit, disc=disc, distances_km=distances_km, cells_x=cells_x, cells_y=cells_y,
+            arrival_km=arrival_km, max_turn_steps=max_turn_steps, rule=rule, d_min_km=d_min_km,
+            cell_km=cell_km, cell_km_y=cell_km_y, reach_km=reach_km, k_att=k_att,
+            threshold=threshold, range_km=range_km, epsilon=epsilon, alpha_code=alpha_code,
+            beta_code=beta_code, q0=q0, infeasible=infeasible, diffusion=diffusion, tau0=tau0,
+            rho=rho, xi=xi, tau_min=tau_min, look_powers=look_powers,
+        )
+        self.unit = unit
+        self.disc = disc
+        self.distances_km = distances_km
+        self.detection_looks = np.zeros((cells_x, cells_y), dtype=np.int64)
+        self.empty_looks = np.zeros((cells_x, cells_y), dtype=np.int64)
+        self.arrival_km = arrival_km
+        self.max_turn_steps = max_turn_steps
+        self.rule = rule
+        self.d_min_km = d_min_km
+        self.cell_km = cell_km
+        self.cell_km_y = cell_km_y
+        self.reach_km = reach_km
+        self.k_att = k_att
+        self.threshold = threshold
+        self.range_km = range_km
+        self.epsilon = epsilon
+        self.alpha_code = alpha_code
+        self.beta_code = beta_code
+        self.q0 = q0
+        self.infeasible = infeasible
+        self.diffusion = diffusion
+        self.tau0 = tau0
+        self.rho = rho
+        self.xi = xi
+        self.tau_min = tau_min
+        self.look_powers = look_powers
+        self.powers = []
+
+    def __reduce__(self):
+        """Copies and pickles are made anew from the same arguments (the views are a cache)."""
+        return _new_step, (self.arguments,)
+
+    cdef int _bind(self, cells, headings, alive, thr_km, thr_r, blocked, viable, occupied,
+                   tpm, pheromone) except -1:
+        """Views of the arrays that are not the objects of the last call."""
+        if cells is not self.cells_of:
+            self.cells = cells
+            self.cells_of = cells
+        if headings is not self.headings_of:
+            self.headings = headings
+            self.headings_of = headings
+        if alive is not self.alive_of:
+            self.alive = _flags(alive)
+            self.alive_of = alive if alive.flags.c_contiguous else None  # else a copy
+        if thr_km is not self.thr_km_of:
+            self.thr_km = thr_km
+            self.thr_km_of = thr_km
+        if thr_r is not self.thr_r_of:
+            self.thr_r = thr_r
+            self.thr_r_of = thr_r
+        if blocked is not self.blocked_of:
+            self.blocked = blocked
+            self.blocked_of = blocked
+        if viable is not self.viable_of:
+            self.viable = viable
+            self.viable_of = viable
+        if occupied is not self.occupied_of:
+            self.occupied = occupied
+            self.occupied_of = occupied
+        if tpm is not self.tpm_of:
+            self.tpm = tpm
+            self.tpm_of = tpm
+        if pheromone is not self.pheromone_of:
+            self.pheromone = pheromone
+            self.pheromone_of = pheromone
+        return 0
+
+    @cython.initializedcheck(True)  # a copy made without __init__ raises, not crashes
+    def decide(
+        self, AcoWork work not None, const long[::1] chain, cells, headings, alive,
+        double[:, ::1] goals_km, thr_km, thr_r, blocked, viable, occupied, tpm, pheromone,
+        draws, long step,
+    ):
+        """`aco_step` of UAVs `chain` (C,) into `work` (made for C UAVs, its `trp` and `urp`
+        written): the knowledge's `cells`, `headings`, `alive` (bool), the threats, the
+        obstacle flags and `occupied` (its scratch grid), the maps, and the draws
+        (U, S, 2) of every UAV, of which row `chain[c]`, column `step` is UAV c's."""
+        cdef Py_ssize_t n = chain.shape[0], c
+        if work.trp_v.shape[0] != n or goals_km.shape[0] != n:
+            raise ValueError(f"AcoStep.decide: work and goals_km for {n} UAVs")
+        self._bind(cells, headings, alive, thr_km, thr_r, blocked, viable, occupied, tpm,
+                   pheromone)
+        if draws is not self.draws_of:
+            self.draws_all = draws
+            self.draws_of = draws
+        if not 0 <= step < self.draws_all.shape[1] or self.draws_all.shape[2] != 2:
+            raise ValueError(f"AcoStep.decide: no draws of step {step}")
+        for c in range(n):
+            if not 0 <= chain[c] < self.draws_all.shape[0]:
+                raise ValueError(f"AcoStep.decide: no draws of UAV {chain[c]}")
+            work.draws[c, 0] = self.draws_all[chain[c], step, 0]
+            work.draws[c, 1] = self.draws_all[chain[c], step, 1]
+        aco_step(chain, self.cells, self.headings, self.alive, goals_km, self.thr_km,
+                 self.thr_r, self.arrival_km, self.blocked, self.viable, self.max_turn_steps,
+                 self.rule, self.d_min_km, self.cell_km, self.reach_km, self.occupied,
+                 self.tpm, self.pheromone, self.distances_km, self.k_att, self.threshold,
+                 self.range_km, self.cell_km_y, work.trp_v, work.urp_v, self.unit, self.disc,
+                 self.epsilon, self.alpha_code, self.beta_code, work.draws, self.q0,
+                 self.infeasible, work.at, work.force, work.cand_cells, work.cand_headings,
+                 work.pair, work.tiers, work.close, work.tau, work.eta, work.weight, work.p,
+                 work.pref, work.cells_v, work.headings_v, work.tier_v, work.magnitude_v,
+                 work.state_v)
+
+    @cython.initializedcheck(True)
+    def snapshot(
+        self, tpm, long times, const long[:, ::1] cells, const unsigned char[::1] detected,
+        pheromone, double skipped_factor,
+    ):
+        """`count_sensed_looks` of the discs around `cells` (S, 2) into the object's look
+        grids, then `snapshot_maps` of both maps with the power tables of that length and
+        the scenario's constants (`relax_skipped`)."""
+        cdef long top
+        cdef _Powers tables
+        if tpm is not self.tpm_of:
+            self.tpm = tpm
+            self.tpm_of = tpm
+        if pheromone is not self.pheromone_of:
+            self.pheromone = pheromone
+            self.pheromone_of = pheromone
+        if (self.tpm.shape[0] != self.detection_looks.shape[0]
+                or self.tpm.shape[1] != self.detection_looks.shape[1]
+                or self.pheromone.shape[0] != self.tpm.shape[0]
+                or self.pheromone.shape[1] != self.tpm.shape[1]):
+            raise ValueError("AcoStep.snapshot: the maps are not the area's grid")
+        top = count_sensed_looks(cells, detected, self.disc, self.detection_looks,
+                                 self.empty_looks)
+        while len(self.powers) <= top:
+            self.powers.append(None)
+        if self.powers[top] is None:
+            self.powers[top] = _Powers(self.look_powers(top))
+        tables = self.powers[top]
+        snapshot_maps(self.tpm, times, self.diffusion, cells, self.disc, self.detection_looks,
+                      self.empty_looks, tables.detect, tables.miss, tables.false_,
+                      tables.reject, self.pheromone, skipped_factor, True, self.tau0,
+                      self.rho, self.xi, self.tau_min)
+
+
+def _new_step(arguments):
+    """`AcoStep(**arguments)`: how a copy or a pickle of one is made."""
+    return AcoStep(**arguments)

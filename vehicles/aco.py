@@ -25,8 +25,7 @@ The planner reads only `knowledge`, never the truth.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import lru_cache
+from functools import lru_cache, partial
 
 import numpy as np
 import numpy.typing as npt
@@ -204,6 +203,40 @@ def tpm_attraction(
     return out
 
 
+def _step_kernel(scenario: Scenario, disc: IntArray, distances_km: FloatArray) -> _aco.AcoStep:
+    """`_aco.AcoStep` with the constants of `scenario` (its disc offsets and distance table)."""
+    area = scenario.area
+    ac = scenario.aco
+    return _aco.AcoStep(
+        unit=UNIT_DIRECTIONS,
+        disc=disc,
+        distances_km=distances_km,
+        cells_x=area.cells_x,
+        cells_y=area.cells_y,
+        arrival_km=scenario.arrival_radius_km,
+        max_turn_steps=scenario.max_turn_steps,
+        rule=SEPARATION_RULES[scenario.uavs.separation_rule],
+        d_min_km=scenario.uavs.min_separation_km,
+        cell_km=area.cell_km_x,
+        cell_km_y=area.cell_km_y,
+        reach_km=conflict_reach_km(scenario.uavs.min_separation_km, area.cell_km_x),
+        k_att=ac.k_att,
+        threshold=ac.attraction_threshold,
+        range_km=ac.attraction_range_km,
+        epsilon=ac.epsilon,
+        alpha_code=power_code(ac.alpha),
+        beta_code=power_code(ac.beta),
+        q0=ac.q0,
+        infeasible=INFEASIBLE,
+        diffusion=ac.diffusion,
+        tau0=ac.tau0,
+        rho=ac.rho,
+        xi=ac.xi,
+        tau_min=ac.tau_min,
+        look_powers=partial(look_powers, ac.p_detect, ac.p_false),
+    )
+
+
 @lru_cache(maxsize=16)
 def cell_distances_km(cells_x: int, cells_y: int, cell_km_x: float, cell_km_y: float) -> FloatArray:
     """(cells_x, cells_y) centre distance of two cells (a, b) cells apart (read-only; cached)."""
@@ -231,46 +264,6 @@ def disc_mass(tpm: FloatArray, cells: IntArray, disc: IntArray) -> FloatArray:
 
 
 # -- the planner ------------------------------------------------------------
-@dataclass(frozen=True, kw_only=True)
-class _StepWork:
-    """The scratch arrays of `_aco.aco_step` for C UAVs (kept per C by `AcoPlanner`)."""
-
-    trp: FloatArray
-    urp: FloatArray
-    at: IntArray
-    force: FloatArray
-    cells: IntArray
-    headings: IntArray
-    pair: IntArray
-    tier: IntArray
-    close: npt.NDArray[np.uint8]
-    tau: FloatArray
-    eta: FloatArray
-    weight: FloatArray
-    p: FloatArray
-    preference: FloatArray
-
-    @classmethod
-    def sized(cls, n: int) -> _StepWork:
-        """Fresh arrays for `n` UAVs."""
-        return cls(
-            trp=np.empty((n, 2)),
-            urp=np.empty((n, 2)),
-            at=np.empty((n, 2), dtype=np.int64),
-            force=np.empty((n, 2)),
-            cells=np.empty((n, 8, 2), dtype=np.int64),
-            headings=np.empty((n, 8), dtype=np.int64),
-            pair=np.empty((n, 8), dtype=np.int64),
-            tier=np.empty((n, 8), dtype=np.int64),
-            close=np.empty((n, 8), dtype=np.uint8),
-            tau=np.empty((n, 8)),
-            eta=np.empty((n, 8)),
-            weight=np.empty((n, 8)),
-            p=np.empty((n, 8)),
-            preference=np.empty((n, 8)),
-        )
-
-
 class AcoPlanner:
     """HAPF-ACO as described in the HL-APF paper, reconstructed (docs/hapf-aco.md).
 
@@ -293,17 +286,14 @@ class AcoPlanner:
         self._draws = np.zeros((scenario.uavs.count, 0, DRAWS_PER_DECISION))
         self._streams = [rng(seed, Stream.ACO, u) for u in range(scenario.uavs.count)]
         self._params = iapf.kernel_params(scenario)
-        # all-zero grids `_aco.count_sensed_looks` counts looks in (`snapshot_maps` zeroes them)
-        self._detection_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
-        self._empty_looks = np.zeros((area.cells_x, area.cells_y), dtype=np.int64)
         self._distances_km = cell_distances_km(
             area.cells_x, area.cells_y, area.cell_km_x, area.cell_km_y
         )
         self._alpha_code = power_code(scenario.aco.alpha)
         self._beta_code = power_code(scenario.aco.beta)
-        self._rule = SEPARATION_RULES[scenario.uavs.separation_rule]
-        self._reach_km = conflict_reach_km(scenario.uavs.min_separation_km, area.cell_km_x)
-        self._work: dict[int, _StepWork] = {}
+        self._kernel = _step_kernel(scenario, self._disc, self._distances_km)
+        """The compiled step and snapshot with this run's constants bound."""
+        self._work: dict[int, _aco.AcoWork] = {}
 
     # -- per snapshot ------------------------------------------------------
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
@@ -344,43 +334,30 @@ class AcoPlanner:
             times = 0
             mass = disc_mass(tpm, cells, self._disc)
             detected[np.argsort(-mass, kind="stable")[:n_new]] = True
-        top = _aco.count_sensed_looks(
-            cells, detected.view(np.uint8), self._disc, self._detection_looks, self._empty_looks
-        )
         pheromone = np.ascontiguousarray(self.pheromone, dtype=np.float64)
         skipped = step - self.step - 1
         # (R2) predict, (R3) looks, (R4) pheromone; iterations without a snapshot only
         # relax the pheromone: tau_0 + (1 - rho)^n (tau - tau_0)
-        _aco.snapshot_maps(
-            tpm,
-            times,
-            ac.diffusion,
-            cells,
-            self._disc,
-            self._detection_looks,
-            self._empty_looks,
-            *look_powers(ac.p_detect, ac.p_false, top),
-            pheromone,
-            (1.0 - ac.rho) ** skipped,
-            True,
-            ac.tau0,
-            ac.rho,
-            ac.xi,
-            ac.tau_min,
+        self._kernel.snapshot(
+            tpm, times, cells, detected.view(np.uint8), pheromone, (1.0 - ac.rho) ** skipped
         )
         self.tpm = tpm
         self.pheromone = pheromone
         self.step = step
 
     # -- per decision ------------------------------------------------------
-    def _uniforms(self, uav_idx: IntArray, step: int) -> FloatArray:
-        """Draws (U, 2) of decision `step` of each UAV: entries 2 step, 2 step + 1 of its stream."""
+    def _draws_to(self, step: int) -> FloatArray:
+        """Every UAV's draws (N, S, 2) of decisions 0 .. S - 1, S > `step` (drawn as needed)."""
         have = self._draws.shape[1]
         if step >= have:
             extra = max(step + 1 - have, self.scenario.steps + 1 - have)
             more = np.stack([g.random((extra, DRAWS_PER_DECISION)) for g in self._streams])
             self._draws = np.concatenate([self._draws, more], axis=1)
-        uniforms: FloatArray = self._draws[uav_idx, step]
+        return self._draws
+
+    def _uniforms(self, uav_idx: IntArray, step: int) -> FloatArray:
+        """Draws (U, 2) of decision `step` of each UAV: entries 2 step, 2 step + 1 of its stream."""
+        uniforms: FloatArray = self._draws_to(step)[uav_idx, step]
         return uniforms
 
     def force(self, knowledge: SwarmKnowledge, uav_idx: IntArray) -> FloatArray:
@@ -510,82 +487,50 @@ class AcoPlanner:
                 f"AcoPlanner: maps at snapshot {self.step}, knowledge at {knowledge.step}: "
                 "call after_sensing first"
             )
-        sc = self.scenario
-        ac = sc.aco
-        area = sc.area
         chain = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
         n = chain.shape[0]
         work = self._work.get(n)
         if work is None:
-            work = _StepWork.sized(n)
+            work = _aco.AcoWork(n)
             self._work[n] = work
-        alive = as_flags(knowledge.alive)
         centres, radii = knowledge.threat_arrays()
         blocked, viable = knowledge.obstacle_flags()
         _kernels.repulsion_at(  # eq. (9), eq. (10)
-            chain, knowledge.cells, alive, centres, radii, self._params, work.trp, work.urp
+            chain,
+            knowledge.cells,
+            as_flags(knowledge.alive),
+            centres,
+            radii,
+            self._params,
+            work.trp,
+            work.urp,
         )
-        out = iapf.Decided(
-            cells=np.empty((n, 2), dtype=np.int64),
-            headings=np.empty(n, dtype=np.int64),
-            tier=np.empty(n, dtype=np.int64),
-            field_magnitude=np.empty(n, dtype=np.float64),
-            assignment_state=np.empty(n, dtype=np.int64),
-            mode=np.full(n, int(iapf.Mode.FIELD), dtype=np.int64),
-        )
-        _aco.aco_step(
+        step = knowledge.step
+        self._kernel.decide(  # `_aco.aco_step` with this run's constants
+            work,
             chain,
             knowledge.cells,
             knowledge.headings,
-            alive,
+            knowledge.alive,
             goals_km,
             centres,
             radii,
-            sc.arrival_radius_km,
             blocked,
             viable,
-            sc.max_turn_steps,
-            self._rule,
-            sc.uavs.min_separation_km,
-            area.cell_km_x,
-            self._reach_km,
             knowledge.scratch,
             self.tpm,
             self.pheromone,
-            self._distances_km,
-            ac.k_att,
-            ac.attraction_threshold,
-            ac.attraction_range_km,
-            area.cell_km_y,
-            work.trp,
-            work.urp,
-            UNIT_DIRECTIONS,
-            self._disc,
-            ac.epsilon,
-            self._alpha_code,
-            self._beta_code,
-            np.ascontiguousarray(self._uniforms(chain, knowledge.step)),
-            ac.q0,
-            INFEASIBLE,
-            work.at,
-            work.force,
-            work.cells,
-            work.headings,
-            work.pair,
-            work.tier,
-            work.close,
-            work.tau,
-            work.eta,
-            work.weight,
-            work.p,
-            work.preference,
-            out.cells,
-            out.headings,
-            out.tier,
-            out.field_magnitude,
-            out.assignment_state,
+            self._draws_to(step),
+            step,
         )
-        return out
+        return iapf.Decided(
+            cells=work.cells.copy(),
+            headings=work.headings.copy(),
+            tier=work.tier.copy(),
+            field_magnitude=work.magnitude.copy(),
+            assignment_state=work.state.copy(),
+            mode=np.full(n, int(iapf.Mode.FIELD), dtype=np.int64),
+        )
 
     def probabilities(
         self, knowledge: SwarmKnowledge, uav_idx: IntArray

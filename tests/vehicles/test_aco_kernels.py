@@ -7,6 +7,9 @@ stored HAPF-ACO runs were recorded with those, so equal bits keep them valid.
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import numpy as np
 import numpy.typing as npt
 import pytest
@@ -18,7 +21,7 @@ from scenarios import Scenario, load_scenario
 from scenarios.grid import disc_offsets
 from scenarios.model import Area
 from scenarios.priors import scenario_priors
-from vehicles import _aco, iapf
+from vehicles import _aco, _kernels, aco, iapf
 from vehicles.aco import (
     AcoPlanner,
     best_tier,
@@ -37,7 +40,7 @@ from vehicles.aco_maps import (
     tpm_predict,
     tpm_update,
 )
-from vehicles.airframe import INFEASIBLE, UNIT_DIRECTIONS
+from vehicles.airframe import INFEASIBLE, SEPARATION_RULES, UNIT_DIRECTIONS, conflict_reach_km
 from vehicles.knowledge import NO_GOAL, Snapshot, SwarmKnowledge
 from vehicles.step import decide_by_rank
 
@@ -440,6 +443,145 @@ def test_a_snapshot_of_both_maps_in_one_call_is_numpys_bits(seed: int, times: in
     assert np.array_equal(got, want)
     assert np.array_equal(tau, want_tau)
     assert not det.any() and not empty.any()  # left zero for the next snapshot
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 6), (2, 3), (3, 1), (3, 3), (4, 7), (9, 2)])
+def test_predict_on_small_grids_is_numpys_bits(shape: tuple[int, int]) -> None:
+    """The vectorised loops (`aco_add3`, `aco_diffuse`) at every size of edge and interior."""
+    tpm = np.random.default_rng(shape[0] * 10 + shape[1]).random(shape) ** 3
+    assert np.array_equal(tpm_predict(tpm, 0.3), predict_oracle(tpm, 0.3))
+    assert np.array_equal(
+        tpm_predict(tpm, 0.2, times=3),
+        predict_oracle(predict_oracle(predict_oracle(tpm, 0.2), 0.2), 0.2),
+    )
+
+
+def a_step_kernel(scenario: Scenario = SCENARIO) -> _aco.AcoStep:
+    """What `AcoPlanner` binds for `scenario`."""
+    disc = disc_offsets(scenario.area, scenario.sensor_radius_km)
+    area = scenario.area
+    return aco._step_kernel(
+        scenario,
+        disc,
+        cell_distances_km(area.cells_x, area.cells_y, area.cell_km_x, area.cell_km_y),
+    )
+
+
+def test_the_bound_snapshot_is_count_and_snapshot_maps() -> None:
+    """`AcoStep.snapshot`, several in a row on the same maps, as `count_sensed_looks` +
+    `snapshot_maps` with the power tables of each count; a new map object is followed."""
+    rng = np.random.default_rng(77)
+    kernel = a_step_kernel()
+    disc = disc_offsets(AREA, SCENARIO.sensor_radius_km)
+    tpm, tau = a_tpm(rng), 0.05 + rng.random((AREA.cells_x, AREA.cells_y))
+    want_tpm, want_tau = tpm.copy(), tau.copy()
+    det = np.zeros(tpm.shape, dtype=np.int64)
+    empty = np.zeros(tpm.shape, dtype=np.int64)
+    for k in range(8):
+        if k == 5:  # the caller's maps are new objects now
+            tpm, tau = tpm.copy(), tau.copy()
+        cells = some_cells(rng, int(rng.integers(0, 40)), margin=3)
+        cells[: cells.shape[0] // 3] = cells[0] if cells.shape[0] else 0  # overlapping discs
+        detected = np.asarray(rng.random(cells.shape[0]) < 0.3).view(np.uint8)
+        times = int(rng.integers(0, 3))
+        factor = (1.0 - AC.rho) ** int(rng.integers(0, 3))
+        top = _aco.count_sensed_looks(cells, detected, disc, det, empty)
+        _aco.snapshot_maps(
+            want_tpm,
+            times,
+            AC.diffusion,
+            cells,
+            disc,
+            det,
+            empty,
+            *look_powers(AC.p_detect, AC.p_false, top),
+            want_tau,
+            factor,
+            True,
+            AC.tau0,
+            AC.rho,
+            AC.xi,
+            AC.tau_min,
+        )
+        kernel.snapshot(tpm, times, cells, detected, tau, factor)
+        assert np.array_equal(tpm, want_tpm), k
+        assert np.array_equal(tau, want_tau), k
+    with pytest.raises(ValueError, match="area"):
+        kernel.snapshot(np.zeros((3, 3)), 0, cells, detected, np.zeros((3, 3)), 1.0)
+
+
+def test_the_bound_step_is_aco_step_bit_for_bit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every decision of a run with conflicts: `AcoStep.decide` equals the plain `aco_step`
+    with all its arguments, also after the knowledge's arrays change in place, for other
+    chains (their work arrays) and for a planner copied or pickled mid-run."""
+    calls = [0]
+
+    def plain(
+        planner: AcoPlanner, knowledge: SwarmKnowledge, chain: Ints, goals: Floats
+    ) -> iapf.Decided:
+        sc = planner.scenario
+        ac, area = sc.aco, sc.area
+        n = chain.shape[0]
+        assert planner.tpm is not None
+        w = {name: np.empty((n, 8)) for name in ("tau", "eta", "weight", "p", "pref")}
+        out = iapf.Decided(
+            cells=np.empty((n, 2), dtype=np.int64),
+            headings=np.empty(n, dtype=np.int64),
+            tier=np.empty(n, dtype=np.int64),
+            field_magnitude=np.empty(n),
+            assignment_state=np.empty(n, dtype=np.int64),
+            mode=np.full(n, int(iapf.Mode.FIELD), dtype=np.int64),
+        )
+        alive = knowledge.alive.view(np.uint8)
+        centres, radii = knowledge.threat_arrays()
+        blocked, viable = knowledge.obstacle_flags()
+        trp, urp = np.empty((n, 2)), np.empty((n, 2))
+        _kernels.repulsion_at(
+            chain, knowledge.cells, alive, centres, radii, planner._params, trp, urp
+        )
+        _aco.aco_step(
+            chain, knowledge.cells, knowledge.headings, alive, goals, centres, radii,
+            sc.arrival_radius_km, blocked, viable, sc.max_turn_steps,
+            SEPARATION_RULES[sc.uavs.separation_rule], sc.uavs.min_separation_km,
+            area.cell_km_x, conflict_reach_km(sc.uavs.min_separation_km, area.cell_km_x),
+            knowledge.scratch, planner.tpm, planner.pheromone, planner._distances_km,
+            ac.k_att, ac.attraction_threshold, ac.attraction_range_km, area.cell_km_y, trp, urp,
+            UNIT_DIRECTIONS, disc_offsets(area, sc.sensor_radius_km), ac.epsilon,
+            power_code(ac.alpha), power_code(ac.beta),
+            np.ascontiguousarray(planner._uniforms(chain, knowledge.step)), ac.q0, INFEASIBLE,
+            np.empty((n, 2), dtype=np.int64), np.empty((n, 2)),
+            np.empty((n, 8, 2), dtype=np.int64), np.empty((n, 8), dtype=np.int64),
+            np.empty((n, 8), dtype=np.int64), np.empty((n, 8), dtype=np.int64),
+            np.empty((n, 8), dtype=np.uint8), w["tau"], w["eta"], w["weight"], w["p"], w["pref"],
+            out.cells, out.headings, out.tier, out.field_magnitude, out.assignment_state,
+        )  # fmt: skip
+        return out
+
+    class Checking(AcoPlanner):
+        def decide(self, knowledge: SwarmKnowledge, chain: Ints, goals_km: Floats) -> iapf.Decided:
+            pickled = object.__new__(AcoPlanner)  # the class is local: its state pickled
+            pickled.__dict__.update(pickle.loads(pickle.dumps(self.__dict__)))
+            copies = (copy.deepcopy(self), pickled)
+            for rows in (np.ascontiguousarray(chain[1::3]), chain):
+                want = plain(self, knowledge, rows, goals_km[: rows.shape[0]].copy())
+                for planner in (self, *copies):
+                    got = AcoPlanner.decide(
+                        planner, knowledge, rows, goals_km[: rows.shape[0]].copy()
+                    )
+                    for name in DECIDED:
+                        assert np.array_equal(getattr(got, name), getattr(want, name)), name
+            calls[0] += 1
+            return super().decide(knowledge, chain, goals_km)
+
+    monkeypatch.setattr(gcs.sim, "make_planner", lambda name, sc, seed: Checking(sc, seed))
+    scenario = load_scenario(
+        "paper",
+        uavs=20,
+        steps=30,
+        overrides=("uavs.separation_rule=snapshot", "uavs.min_separation_km=3.0"),
+    )
+    simulate(scenario, Planner.HAPF_ACO, 3)
+    assert calls[0] == 30
 
 
 def test_the_power_tables_are_shared_read_only() -> None:
