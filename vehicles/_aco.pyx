@@ -1074,6 +1074,10 @@ cdef class AcoStep:
         if occupied is not self.occupied_of:
             self.occupied = occupied
             self.occupied_of = occupied
+        return self._bind_maps(tpm, pheromone)
+
+    cdef int _bind_maps(self, tpm, pheromone) except -1:
+        """Views of the maps, as `_bind`."""
         if tpm is not self.tpm_of:
             self.tpm = tpm
             self.tpm_of = tpm
@@ -1128,12 +1132,7 @@ cdef class AcoStep:
         the scenario's constants (`relax_skipped`)."""
         cdef long top
         cdef _Powers tables
-        if tpm is not self.tpm_of:
-            self.tpm = tpm
-            self.tpm_of = tpm
-        if pheromone is not self.pheromone_of:
-            self.pheromone = pheromone
-            self.pheromone_of = pheromone
+        self._bind_maps(tpm, pheromone)
         if (self.tpm.shape[0] != self.detection_looks.shape[0]
                 or self.tpm.shape[1] != self.detection_looks.shape[1]
                 or self.pheromone.shape[0] != self.tpm.shape[0]

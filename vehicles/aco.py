@@ -477,7 +477,8 @@ class AcoPlanner:
     ) -> iapf.Decided:
         """`vehicles.assignment.release_goals`, `rank` and `vehicles.airframe.resolve`: what
         `vehicles.step.onboard_step` would do with `rank`, in two compiled calls
-        (`_kernels.repulsion_at`, `_aco.aco_step`), the same bits. `goals_km` (C, 2) are the
+        (`_kernels.repulsion_at`, `_aco.aco_step` through the run's `_aco.AcoStep`), the
+        same bits. `goals_km` (C, 2) are the
         goals before the release (NaN: none); released ones become NaN, and one left raises
         as in `rank`. An exponent without numpy's fast path takes that generic path."""
         if not (self._alpha_code and self._beta_code):

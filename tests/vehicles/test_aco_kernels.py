@@ -398,6 +398,23 @@ def test_numpys_fast_powers_are_the_kernels(exponent: float) -> None:
     assert power_code(1.5) == power_code(2) == 0
 
 
+def plain_snapshot_maps(
+    tpm: Floats,
+    times: int,
+    cells: Ints,
+    det: Ints,
+    empty: Ints,
+    top: int,
+    tau: Floats,
+    factor: float,
+) -> None:
+    """`_aco.snapshot_maps` with the paper's constants, as `AcoPlanner.after_sensing` called it."""
+    disc = disc_offsets(AREA, SCENARIO.sensor_radius_km)
+    powers = look_powers(AC.p_detect, AC.p_false, top)
+    _aco.snapshot_maps(tpm, times, AC.diffusion, cells, disc, det, empty, *powers, tau, factor,
+                       True, AC.tau0, AC.rho, AC.xi, AC.tau_min)  # fmt: skip
+
+
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("times", [0, 1, 3])
 def test_a_snapshot_of_both_maps_in_one_call_is_numpys_bits(seed: int, times: int) -> None:
@@ -423,23 +440,7 @@ def test_a_snapshot_of_both_maps_in_one_call_is_numpys_bits(seed: int, times: in
     skipped = int(rng.integers(0, 4))
     want_tau = pheromone_oracle(pheromone, (want_det + want_empty) > 0, skipped)
     got, tau = tpm.copy(), pheromone.copy()
-    _aco.snapshot_maps(
-        got,
-        times,
-        AC.diffusion,
-        cells,
-        disc,
-        det,
-        empty,
-        *look_powers(AC.p_detect, AC.p_false, top),
-        tau,
-        (1.0 - AC.rho) ** skipped,
-        True,
-        AC.tau0,
-        AC.rho,
-        AC.xi,
-        AC.tau_min,
-    )
+    plain_snapshot_maps(got, times, cells, det, empty, top, tau, (1.0 - AC.rho) ** skipped)
     assert np.array_equal(got, want)
     assert np.array_equal(tau, want_tau)
     assert not det.any() and not empty.any()  # left zero for the next snapshot
@@ -486,23 +487,7 @@ def test_the_bound_snapshot_is_count_and_snapshot_maps() -> None:
         times = int(rng.integers(0, 3))
         factor = (1.0 - AC.rho) ** int(rng.integers(0, 3))
         top = _aco.count_sensed_looks(cells, detected, disc, det, empty)
-        _aco.snapshot_maps(
-            want_tpm,
-            times,
-            AC.diffusion,
-            cells,
-            disc,
-            det,
-            empty,
-            *look_powers(AC.p_detect, AC.p_false, top),
-            want_tau,
-            factor,
-            True,
-            AC.tau0,
-            AC.rho,
-            AC.xi,
-            AC.tau_min,
-        )
+        plain_snapshot_maps(want_tpm, times, cells, det, empty, top, want_tau, factor)
         kernel.snapshot(tpm, times, cells, detected, tau, factor)
         assert np.array_equal(tpm, want_tpm), k
         assert np.array_equal(tau, want_tau), k
