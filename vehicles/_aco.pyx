@@ -24,7 +24,7 @@ from vehicles._kernels cimport _candidate_rows, _release_rows, _resolve, _snapsh
 # fused multiply-adds: setup.py builds with -ffp-contract=off), so the same bits.
 cdef extern from *:
     """
-    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && defined(__GLIBC__)
     #define ACO_CLONES __attribute__((target_clones("avx2", "default")))
     #else
     #define ACO_CLONES
