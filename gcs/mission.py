@@ -188,9 +188,10 @@ class MissionLog:
         alive = reports.alive
         self._absorb_alive(step, alive)
         new_ids = self._absorb_sightings(step, reports)
+        everyone = self._all_alive  # then the live rows are all the rows
         if step > 0:
-            self._count_fallbacks(reports.move_tier[alive])
-        live_cells = np.ascontiguousarray(cells[alive], dtype=np.int64)
+            self._count_fallbacks(reports.move_tier if everyone else reports.move_tier[alive])
+        live_cells = np.ascontiguousarray(cells if everyone else cells[alive], dtype=np.int64)
         self.metrics.record(step, live_cells, sorted(new_ids) if new_ids else [], self.threats)
         self.cells[step] = cells
         self.alive[step] = alive
@@ -246,7 +247,7 @@ class MissionLog:
 
     def _count_fallbacks(self, tiers: IntArray) -> None:
         """Add the live UAVs' constraint tiers of one step to `fallbacks`."""
-        if not np.count_nonzero(tiers > 0):  # every constraint met (or no move)
+        if not tiers.size or tiers.max() <= 0:  # every constraint met (or no move)
             return
         # histogram of tiers 0..99 (100: no move); tier 3, say, is both a separation and a
         # not-viable fallback

@@ -117,7 +117,9 @@ class World:
 
     def move(self, decided: StepResult) -> None:
         """The decided UAVs move (`vehicles.step.onboard_step`'s result, or the same rows)."""
-        u = decided.uavs
+        u: IntArray | slice = decided.uavs
+        if decided.uavs.shape[0] == self.alive.shape[0]:  # every UAV, in order
+            u = slice(None)
         self.cells[u] = decided.cells
         self.headings[u] = decided.headings
         self.field_magnitude[u] = decided.field_magnitude

@@ -11,11 +11,14 @@ import re
 from dataclasses import dataclass
 
 from scenarios.model import Scenario
-from scenarios.seeding import Stream, rng
+from scenarios.seeding import Stream, check_seed, rng
 
 
 def failure_schedule(scenario: Scenario, seed: int) -> dict[int, list[int]]:
     """Iteration -> UAV indices that fail then; which ones is drawn from the seed."""
+    if not scenario.failures:  # nothing to draw (the stream is the failures' alone)
+        check_seed(seed)
+        return {}
     gen = rng(seed, Stream.FAILURE)
     remaining = list(range(scenario.uavs.count))
     out: dict[int, list[int]] = {}

@@ -30,10 +30,15 @@ class Stream(IntEnum):
     """One stream per UAV index: the HAPF-ACO transition rule."""
 
 
-def rng(seed: int, stream: Stream, index: int = 0) -> np.random.Generator:
-    """The generator of `stream` number `index` of the run with `seed`."""
+def check_seed(seed: int) -> None:
+    """ValueError unless `seed` is a run seed (0..MAX_SEED)."""
     if not 0 <= seed <= MAX_SEED:
         raise ValueError(f"seed must be in 0..{MAX_SEED}, got {seed}")
+
+
+def rng(seed: int, stream: Stream, index: int = 0) -> np.random.Generator:
+    """The generator of `stream` number `index` of the run with `seed`."""
+    check_seed(seed)
     import numpy as np  # here: `vehicles spawn` reads scenarios without numpy (0.07 s)
 
     seq = np.random.SeedSequence(entropy=seed, spawn_key=(int(stream), index))
