@@ -166,19 +166,15 @@ def conflict_components(
     nby: int,
     out_label: _I,
 ) -> None: ...
-def sense(
-    uavs: _I,
-    cells: _I,
-    cell_km: float,
-    radius_km: float,
-    targets_km: _F,
-    target_known: _U8,
-    thr_km: _F,
-    thr_r: _F,
-    thr_known: _U8,
-    out_targets: _I,
-    out_threats: _I,
-) -> tuple[int, int]: ...
+class Sense:
+    out_targets: _I
+    out_threats: _I
+    def __init__(
+        self, thr_km: _F, thr_r: _F, cell_km: float, radius_km: float, n_targets: int
+    ) -> None: ...
+    def sense(
+        self, uavs: _I, cells: _I, targets_km: _F, target_known: _U8, thr_known: _U8
+    ) -> tuple[int, int]: ...
 class Observer:
     def __init__(
         self,

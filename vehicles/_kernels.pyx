@@ -1242,54 +1242,81 @@ def conflict_components(
 
 # -- the mock sensor ------------------------------------------------------------------
 
-def sense(
-    const long[::1] uavs, const long[:, ::1] cells, double cell_km, double radius_km,
-    const double[:, ::1] targets_km, const unsigned char[::1] target_known,
-    const double[:, ::1] thr_km, const double[::1] thr_r, const unsigned char[::1] thr_known,
-    long[:, ::1] out_targets, long[:, ::1] out_threats,
-):
-    """(row, target) pairs within R and (row, threat) pairs whose discs touch, unknown ones only.
+cdef class Sense:
+    """The mock sensor's disc test (`vehicles.sensor.MockSensor.sense` documents it), bound
+    once to the true threats, the cell size, R and its output arrays."""
 
-    Rows are positions in `uavs`; pairs come row by row, then by index. Returns
-    the two counts; -1 where an output array was too small.
-    """
-    cdef long nt = 0, nh = 0, c, u, i
-    cdef double x, y, dx, dy, d
-    with nogil:
-        for c in range(uavs.shape[0]):
-            u = uavs[c]
-            x = (cells[u, 0] + 0.5) * cell_km
-            y = (cells[u, 1] + 0.5) * cell_km
-            for i in range(targets_km.shape[0]):
-                if target_known[i]:
-                    continue
-                dx = x - targets_km[i, 0]
-                dy = y - targets_km[i, 1]
-                if sqrt(dx * dx + dy * dy) <= radius_km:
-                    if nt >= out_targets.shape[0]:
-                        nt = -1
-                        break
-                    out_targets[nt, 0] = c
-                    out_targets[nt, 1] = i
-                    nt += 1
-            if nt < 0:
-                break
-            for i in range(thr_km.shape[0]):
-                if thr_known[i]:
-                    continue
-                dx = x - thr_km[i, 0]
-                dy = y - thr_km[i, 1]
-                d = sqrt(dx * dx + dy * dy)
-                if d - thr_r[i] <= radius_km:
-                    if nh >= out_threats.shape[0]:
-                        nh = -1
-                        break
-                    out_threats[nh, 0] = c
-                    out_threats[nh, 1] = i
-                    nh += 1
-            if nh < 0:
-                break
-    return nt, nh
+    cdef const double[:, ::1] thr_km
+    cdef const double[::1] thr_r
+    cdef double cell_km, radius_km
+    cdef long n_targets, rows
+    cdef long[:, ::1] _out_t
+    cdef long[:, ::1] _out_h
+    cdef readonly object out_targets
+    cdef readonly object out_threats
+
+    def __init__(
+        self, const double[:, ::1] thr_km, const double[::1] thr_r, double cell_km,
+        double radius_km, long n_targets,
+    ):
+        self.thr_km = thr_km
+        self.thr_r = thr_r
+        self.cell_km = cell_km
+        self.radius_km = radius_km
+        self.n_targets = n_targets
+        self.rows = -1
+        self._room(0)
+
+    cdef _room(self, long n):
+        """Outputs for every (UAV, target) and (UAV, threat) pair of `n` UAVs."""
+        if n > self.rows:
+            self.out_targets = np.empty((n * self.n_targets, 2), dtype=np.int64)
+            self.out_threats = np.empty((n * self.thr_km.shape[0], 2), dtype=np.int64)
+            self._out_t = self.out_targets
+            self._out_h = self.out_threats
+            self.rows = n
+
+    def sense(
+        self, const long[::1] uavs, const long[:, ::1] cells, const double[:, ::1] targets_km,
+        const unsigned char[::1] target_known, const unsigned char[::1] thr_known,
+    ):
+        """(row, target) pairs within R and (row, threat) pairs whose discs touch, unknown
+        ones only, into `out_targets` and `out_threats`; returns the two counts.
+
+        Rows are positions in `uavs`; pairs come row by row, then by index.
+        """
+        cdef long nt = 0, nh = 0, c, u, i
+        cdef double x, y, dx, dy, d
+        if targets_km.shape[0] > self.n_targets:
+            raise ValueError(f"Sense: {targets_km.shape[0]} targets, built for {self.n_targets}")
+        self._room(uavs.shape[0])
+        cdef long[:, ::1] out_targets = self._out_t
+        cdef long[:, ::1] out_threats = self._out_h
+        with nogil:
+            for c in range(uavs.shape[0]):
+                u = uavs[c]
+                x = (cells[u, 0] + 0.5) * self.cell_km
+                y = (cells[u, 1] + 0.5) * self.cell_km
+                for i in range(targets_km.shape[0]):
+                    if target_known[i]:
+                        continue
+                    dx = x - targets_km[i, 0]
+                    dy = y - targets_km[i, 1]
+                    if sqrt(dx * dx + dy * dy) <= self.radius_km:
+                        out_targets[nt, 0] = c
+                        out_targets[nt, 1] = i
+                        nt += 1
+                for i in range(self.thr_km.shape[0]):
+                    if thr_known[i]:
+                        continue
+                    dx = x - self.thr_km[i, 0]
+                    dy = y - self.thr_km[i, 1]
+                    d = sqrt(dx * dx + dy * dy)
+                    if d - self.thr_r[i] <= self.radius_km:
+                        out_threats[nh, 0] = c
+                        out_threats[nh, 1] = i
+                        nh += 1
+        return nt, nh
 
 
 

@@ -290,7 +290,9 @@ class SwarmKnowledge:
         return cell_centres_km(self.scenario.area, self.cells)
 
     def goals_km(self, uavs: IntArray) -> FloatArray:
-        """(U, 2) the goal centres of UAVs `uavs`, km; NaN rows for no goal."""
+        """(U, 2) the goal centres of UAVs `uavs` (ascending), km; NaN rows for no goal. A copy."""
+        if uavs.shape[0] == self.n_uavs:  # every UAV, in order
+            return self._goals_km.copy()
         out: FloatArray = self._goals_km[uavs]
         return out
 

@@ -52,10 +52,14 @@ class MockSensor:
         self._threat_km = np.array([t.centre_km for t in scenario.threats], dtype=np.float64)
         self._threat_km = self._threat_km.reshape(-1, 2)
         self._threat_r = np.array([t.radius_km for t in scenario.threats], dtype=np.float64)
-        self._rows = 0
-        """How many UAVs `_out_t` and `_out_h` have room for (the kernel's outputs)."""
-        self._out_t = np.empty((0, 2), dtype=np.int64)
-        self._out_h = np.empty((0, 2), dtype=np.int64)
+        self._sense = _kernels.Sense(
+            self._threat_km,
+            self._threat_r,
+            scenario.area.cell_km_x,
+            scenario.sensor_radius_km,
+            self.target_ids.shape[0],
+        )
+        """The disc test, compiled, bound to the threats (its outputs are reused: copied out)."""
 
     def sense(
         self,
@@ -70,25 +74,15 @@ class MockSensor:
         `target_known` (T,) and `threat_known` (M,) mask what the UAV's knowledge
         already holds (found targets, known threats): those are not reported again.
         """
-        n = uavs.shape[0]
-        if n > self._rows:  # room for every (UAV, target) and (UAV, threat) pair
-            self._rows = n
-            self._out_t = np.empty((n * self.target_ids.shape[0], 2), dtype=np.int64)
-            self._out_h = np.empty((n * self.threat_ids.shape[0], 2), dtype=np.int64)
-        out_t, out_h = self._out_t, self._out_h
-        nt, nh = _kernels.sense(
+        sense = self._sense
+        nt, nh = sense.sense(
             np.ascontiguousarray(uavs, dtype=np.int64),
             np.ascontiguousarray(cells, dtype=np.int64),
-            self.scenario.area.cell_km_x,
-            self.scenario.sensor_radius_km,
             self.tracks_km[step if self.target_ids.size else 0],
             np.ascontiguousarray(target_known).view(np.uint8),
-            self._threat_km,
-            self._threat_r,
             np.ascontiguousarray(threat_known).view(np.uint8),
-            out_t,
-            out_h,
         )
+        out_t, out_h = sense.out_targets, sense.out_threats
         return Sensed(
             targets=out_t[:nt].copy() if nt else _NONE_SENSED,
             threats=out_h[:nh].copy() if nh else _NONE_SENSED,
