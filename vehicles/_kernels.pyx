@@ -1363,9 +1363,18 @@ cdef class Observer:
         self, const long[:, ::1] cells_in, const long[::1] headings_in,
         const unsigned char[::1] alive_in, const long[:, ::1] goals_in,
     ):
-        """Take in one snapshot's rows; returns whether any goal changed."""
+        """Take in one snapshot's rows (one per UAV, or a ValueError); returns whether any goal
+        changed."""
         cdef long n = self.cells.shape[0], u
         cdef bint changed = False
+        if not (
+            cells_in.shape[0] == headings_in.shape[0] == alive_in.shape[0]
+            == goals_in.shape[0] == n
+        ):
+            raise ValueError(
+                f"snapshot of {cells_in.shape[0]} cells, {headings_in.shape[0]} headings, "
+                f"{alive_in.shape[0]} alive flags and {goals_in.shape[0]} goals for {n} UAVs"
+            )
         with nogil:
             for u in range(n):
                 self.cells[u, 0] = cells_in[u, 0]

@@ -145,12 +145,12 @@ class SwarmKnowledge:
         if snap.step != self.step + 1:
             raise ValueError(f"absorb(step={snap.step}) after step {self.step}")
         found = False
-        for target_id in sorted(set(snap.found)):
+        for target_id in sorted(set(snap.found)) if snap.found else ():
             if target_id not in self.found_step:
                 self.found_step[target_id] = snap.step
                 found = True
         new_threat = False
-        for threat in sorted(snap.threats, key=lambda t: t.id):
+        for threat in sorted(snap.threats, key=lambda t: t.id) if snap.threats else ():
             if threat.id not in self.threats:
                 self.threats[threat.id] = threat
                 self.threat_step[threat.id] = snap.step
@@ -175,14 +175,13 @@ class SwarmKnowledge:
         that dies mid-block leaves no centre for that block. Returns whether a
         prior was newly spent (`iapf.prior_expiry: searched`).
         """
-        n = self.n_uavs
         step = snap.step
         self.step = step
-        self._observer.observe(
-            np.ascontiguousarray(snap.cells, dtype=np.int64).reshape(n, 2),
-            np.ascontiguousarray(snap.headings, dtype=np.int64).reshape(n),
-            as_flags(np.asarray(snap.alive, dtype=bool).reshape(n)),
-            np.ascontiguousarray(snap.goal_cells, dtype=np.int64).reshape(n, 2),
+        self._observer.observe(  # it checks that each has a row per UAV
+            np.ascontiguousarray(snap.cells, dtype=np.int64),
+            np.ascontiguousarray(snap.headings, dtype=np.int64),
+            np.ascontiguousarray(snap.alive, dtype=bool).view(np.uint8),
+            np.ascontiguousarray(snap.goal_cells, dtype=np.int64),
         )
         spent = False
         # a prior that is not live was found or spent before: only the live ones can be spent
