@@ -1,7 +1,5 @@
 """`python -m gcs` is `gcs`."""
 
-import sys
+from gcs.cli import entry
 
-from gcs.cli import main
-
-sys.exit(main())
+entry()

@@ -549,33 +549,38 @@ async def _resolve(host: str, port: int) -> tuple[socket.AddressFamily, Address]
     return family, _normalise(sockaddr)
 
 
-async def open_link(
-    connection: str | ConnectionSpec,
-    *,
-    source_system: int,
-    source_component: int,
-    tlog_path: str | Path | None = None,
-    queue_size: int = 4096,
-    clock_us: Callable[[], int] = now_us,
-    signing_key: SigningKey | None = None,
-    link_id: int = 0,
-    bind_host: str | None = None,
-    tlog_append: bool = False,
-) -> MavlinkLink:
-    """Open a link from a connection string such as ``udpin:0.0.0.0:14550``.
+@dataclass(frozen=True, slots=True)
+class BoundSocket:
+    """A link's UDP socket, bound and not yet read: `open_link(bound=...)` makes it a link.
 
-    ``source_system``/``source_component`` go into every packet we send;
-    ``tlog_path`` logs all traffic; ``clock_us`` stamps the log. With
-    ``signing_key`` the link signs what it sends (with ``link_id`` in the
-    signature block) and accepts only correctly signed packets. A udpout link
-    sends from ``bind_host`` if given (the address of this host that the peer
-    should see), else from loopback to a loopback peer and from any address
-    otherwise. With ``tlog_append`` the log is continued, not started afresh.
+    Datagrams that arrive before then wait in its receive buffer.
+    """
+
+    spec: ConnectionSpec
+    sock: socket.socket
+    remote: Address | None
+    """udpout: the peer every packet goes to; udpin: None."""
+
+    @property
+    def local_address(self) -> Address:
+        """The address it is bound to (port 0 resolved by the OS)."""
+        return _normalise(self.sock.getsockname())
+
+    def close(self) -> None:
+        """Close the socket (when it is not made a link after all)."""
+        self.sock.close()
+
+
+async def bind_link(
+    connection: str | ConnectionSpec, *, bind_host: str | None = None
+) -> BoundSocket:
+    """The socket of a link to ``connection``, bound (``open_link``'s first half; OSError when
+    the port is taken, the address not ours, the host unknown).
+
+    A udpout link sends from ``bind_host`` if given, else from loopback to a
+    loopback peer and from any address otherwise.
     """
     spec = parse_connection(connection) if isinstance(connection, str) else connection
-    if queue_size < 1:
-        raise ValueError(f"queue_size: must be >= 1, got {queue_size}")
-    mav = codec.make_mavlink(source_system, source_component)
     family, target = await _resolve(spec.host, spec.port)
     sock = socket.socket(family, socket.SOCK_DGRAM)
     try:
@@ -593,18 +598,59 @@ async def open_link(
     except OSError:
         sock.close()
         raise
-    tlog = TlogWriter(tlog_path, append=tlog_append) if tlog_path is not None else None
-    signing = None if signing_key is None else LinkSigning(signing_key, link_id=link_id)
-    link = MavlinkLink(
-        spec=spec,
-        mav=mav,
-        remote=remote,
-        tlog=tlog,
-        queue_size=queue_size,
-        clock_us=clock_us,
-        signing=signing,
-    )
-    loop = asyncio.get_running_loop()
-    transport, _ = await loop.create_datagram_endpoint(lambda: _Protocol(link), sock=sock)
+    return BoundSocket(spec=spec, sock=sock, remote=remote)
+
+
+async def open_link(
+    connection: str | ConnectionSpec,
+    *,
+    source_system: int,
+    source_component: int,
+    tlog_path: str | Path | None = None,
+    queue_size: int = 4096,
+    clock_us: Callable[[], int] = now_us,
+    signing_key: SigningKey | None = None,
+    link_id: int = 0,
+    bind_host: str | None = None,
+    tlog_append: bool = False,
+    bound: BoundSocket | None = None,
+) -> MavlinkLink:
+    """Open a link from a connection string such as ``udpin:0.0.0.0:14550``.
+
+    ``source_system``/``source_component`` go into every packet we send;
+    ``tlog_path`` logs all traffic; ``clock_us`` stamps the log. With
+    ``signing_key`` the link signs what it sends (with ``link_id`` in the
+    signature block) and accepts only correctly signed packets. A udpout link
+    sends from ``bind_host`` if given (the address of this host that the peer
+    should see), else from loopback to a loopback peer and from any address
+    otherwise. With ``tlog_append`` the log is continued, not started afresh.
+    With ``bound`` (`bind_link`'s, for ``connection``) its socket is used, not
+    a new one; the link owns it from here, and closes it if this fails.
+    """
+    if queue_size < 1:
+        if bound is not None:
+            bound.close()
+        raise ValueError(f"queue_size: must be >= 1, got {queue_size}")
+    if bound is None:
+        bound = await bind_link(connection, bind_host=bind_host)
+    spec, sock, remote = bound.spec, bound.sock, bound.remote
+    try:
+        mav = codec.make_mavlink(source_system, source_component)
+        tlog = TlogWriter(tlog_path, append=tlog_append) if tlog_path is not None else None
+        signing = None if signing_key is None else LinkSigning(signing_key, link_id=link_id)
+        link = MavlinkLink(
+            spec=spec,
+            mav=mav,
+            remote=remote,
+            tlog=tlog,
+            queue_size=queue_size,
+            clock_us=clock_us,
+            signing=signing,
+        )
+        loop = asyncio.get_running_loop()
+        transport, _ = await loop.create_datagram_endpoint(lambda: _Protocol(link), sock=sock)
+    except BaseException:
+        sock.close()
+        raise
     link._transport = transport
     return link

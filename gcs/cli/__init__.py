@@ -1,5 +1,5 @@
 """The `gcs` command line: one module per sub-command, errors handled in one place."""
 
-from gcs.cli.main import main
+from gcs.cli.main import entry, main
 
-__all__ = ["main"]
+__all__ = ["entry", "main"]

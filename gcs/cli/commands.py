@@ -18,12 +18,21 @@ class Command:
     """The module whose `add_parser(sub)` registers it."""
     help: str
     """Its line in `gcs --help`."""
+    exits_at_once: bool = False
+    """Run as the `gcs` program, the process ends as soon as the command has returned and its
+    output is flushed (`gcs.cli.main.entry`), without Python's teardown of every module and
+    object (30 ms after `gcs simulate`, 0.1 s after `gcs serve`): only for commands that
+    leave no thread, child or file of their own behind when they return."""
 
 
 COMMANDS = {
-    "simulate": Command(module="gcs.cli.simulate", help="run one mission in process"),
+    "simulate": Command(
+        module="gcs.cli.simulate", help="run one mission in process", exits_at_once=True
+    ),
     "serve": Command(
-        module="gcs.cli.serve", help="fly a mission over MAVLink (the cloud server in this process)"
+        module="gcs.cli.serve",
+        help="fly a mission over MAVLink (the cloud server in this process)",
+        exits_at_once=True,
     ),
     "experiment": Command(
         module="gcs.cli.experiment", help="run a Monte Carlo grid of missions (resumable)"

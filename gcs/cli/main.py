@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import logging
+import os
 import sys
+import threading
 from collections.abc import Sequence
 
 from gcs.cli.commands import COMMANDS
@@ -58,5 +62,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def entry() -> None:
+    """The `gcs` program: `main`, then exit; at once (`os._exit`, no teardown) after a command
+    that `exits_at_once` when nothing else runs in the process, its output flushed first."""
+    code = main()
+    command = COMMANDS.get(_command_of(sys.argv[1:]) or "")
+    others = [t for t in threading.enumerate() if t is not threading.main_thread()]
+    if command is None or not command.exits_at_once or any(not t.daemon for t in others):
+        sys.exit(code)
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError):  # a reader gone: nothing to tell it
+            stream.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable, Coroutine
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from gcs.cli.commands import COMMANDS
 from gcs.cli.common import (
@@ -24,24 +24,16 @@ from gcs.cli.common import (
 )
 from gcs.cli.keygen import signing_key_option
 from gcs.cli.replay import bind_web_option
-from gcs.mqtt import MissionInfo, MqttBridge
-from gcs.mqtt.observer import MqttObserver
 from gcs.mqtt.options import add_mqtt_options, mqtt_settings_from_args
-from gcs.mqtt.settings import MqttSettings
-from gcs.result import human_summary
-from gcs.server import checkpoint, records
-from gcs.server.checkpoint import Checkpoint, CheckpointError
+from gcs.server import records
 from gcs.server.config import ServeConfig, Takeoff
-from gcs.server.errors import LinkOpenError, MissionError
-from gcs.server.loop import StepObserver
+from gcs.server.errors import CheckpointError, LinkOpenError, MissionError
+from gcs.server.ports import bind_networks
 from gcs.server.progress import LoggedProgress, StatusLine
-from gcs.server.serve import ServeOutcome, refused_counts, serve
 from gcs.server.spawn import VehicleProcesses, spawn_command
-from gcs.web.live import LivePage, LiveWeb
 from gcs.web.options import add_web_options, web_settings_from_args
 from protocol import ardupilot
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
-from protocol.link import Address
 from protocol.networks import (
     MAX_VEHICLE_SYSID,
     ONE_PROCESS_MAX_VEHICLES,
@@ -54,7 +46,19 @@ from protocol.peerlog import escape
 from protocol.processes import signal_name, stop_on_signals
 from protocol.states import Planner
 from scenarios.load import scenario_hash
-from scenarios.model import Scenario
+
+if TYPE_CHECKING:
+    # The station, MQTT and the page are imported when used: with --spawn, after the
+    # vehicles have been started (`_fly`), so that they start while this process does.
+    from gcs.mqtt import MissionInfo
+    from gcs.mqtt.observer import MqttObserver
+    from gcs.mqtt.settings import MqttSettings
+    from gcs.server.checkpoint import Checkpoint
+    from gcs.server.loop import StepObserver
+    from gcs.server.serve import ServeOutcome
+    from gcs.web.live import LivePage, LiveWeb
+    from protocol.link import BoundSocket
+    from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
 
@@ -385,6 +389,8 @@ def resume_from_args(args: argparse.Namespace) -> Checkpoint:
             "mission is not reproducible step by step)"
         )
     try:
+        from gcs.server import checkpoint
+
         cp = checkpoint.load(folder)
     except CheckpointError as exc:
         fail_usage(f"--resume: {exc}")
@@ -494,6 +500,9 @@ def run(args: argparse.Namespace) -> int:
 
     def report(outcome: ServeOutcome) -> None:
         """Records, summary and the station's facts (before a --web-linger)."""
+        from gcs.result import human_summary
+        from gcs.server import checkpoint
+
         if line is not None:
             line.clear()
         records.write_records(folder, outcome)
@@ -506,7 +515,11 @@ def run(args: argparse.Namespace) -> int:
         _report(outcome, folder, time.perf_counter() - t0)
         reported.append(outcome)
 
-    live = None if web is None or web_sock is None else LiveWeb(web, web_sock, report)
+    live = None
+    if web is not None and web_sock is not None:
+        from gcs.web.live import LiveWeb
+
+        live = LiveWeb(web, web_sock, report)
     if resumed is not None and resumed.torn:
         _log.warning(
             "%s: its last line was cut short by the crash (its tick never left): resuming "
@@ -572,6 +585,8 @@ async def _serve(
 
 def _mission_info(args: argparse.Namespace, scenario: Scenario, config: ServeConfig) -> MissionInfo:
     """What the MQTT bridge and the page say about the mission (`config` names its id)."""
+    from gcs.mqtt import MissionInfo
+
     assert config.mission_id is not None
     return MissionInfo(
         mission_id=config.mission_id,
@@ -610,40 +625,29 @@ async def _fly(
 
     restore = stop_on_signals(asyncio.get_running_loop(), on_signal, deadline_s=STOP_DEADLINE_S)
     children: VehicleProcesses | None = None
-    # filled by on_listening, which serve() calls before it starts the watchers
     watchers: list[Callable[[], Coroutine[Any, Any, None]]] = []
-
-    async def on_listening(bound: Address) -> None:
-        nonlocal children
-        if args.spawn is None:
-            return
-        # the vehicles load the resolved scenario flown, not the options again
-        scenario_file = records.write_scenario(folder, scenario)
-        children = VehicleProcesses(
-            spawn_command(
-                args.spawn,
-                scenario_file,
-                bound,
-                per_process=args.per_process,
-                first_sysid=args.first_sysid,
-                network_size=SwarmLayout(
-                    uav_count=scenario.uavs.count,
-                    first_sysid=args.first_sysid,
-                    network_size=args.network_size,
-                ).size,
-                signing_key_path=args.signing_key,
-                # real time: the spawned autopilots' clocks run at the speed-up asked for
-                speedup=args.speedup if args.realtime else None,
-            ),
-            log_path=folder / "vehicles.log",
-        )
-        await children.start()
-        watchers.append(children.watch)
-
+    bound: list[BoundSocket] = []
     try:
+        if args.spawn is not None:
+            layout = SwarmLayout(
+                uav_count=scenario.uavs.count,
+                first_sysid=args.first_sysid,
+                network_size=args.network_size,
+            )
+            # The port first, then the vehicles, and only then the station's imports and
+            # set-up: the vehicle processes start meanwhile, on the other cores.
+            bound = await bind_networks(config, layout.networks)
+            children = await _start_vehicles(args, scenario, folder, bound[0], layout)
+            watchers.append(children.watch)
+        from gcs.server.checkpoint import CHECKPOINT_NAME
+        from gcs.server.serve import serve
+
         async with contextlib.AsyncExitStack() as stack:
             bridge_observer: MqttObserver | None = None
             if mqtt is not None:
+                from gcs.mqtt import MqttBridge
+                from gcs.mqtt.observer import MqttObserver
+
                 info = _mission_info(args, scenario, config)
                 bridge = await stack.enter_async_context(MqttBridge(mqtt, info))
                 bridge_observer = MqttObserver(bridge)
@@ -657,13 +661,13 @@ async def _fly(
                 config,
                 tlog_path=tlog,
                 observers=observers,
-                on_listening=on_listening,
                 watchers=watchers,
                 on_station=None if page is None else page.observer.attach,
-                checkpoint_path=folder / checkpoint.CHECKPOINT_NAME,
+                checkpoint_path=folder / CHECKPOINT_NAME,
                 resume=resumed,
                 on_records=lambda so_far: records.write_records(folder, so_far),
                 spawned=args.spawn is not None,
+                bound=bound or None,
             )
             if bridge_observer is not None:
                 bridge_observer.finish(outcome.result)
@@ -675,7 +679,37 @@ async def _fly(
     finally:
         if children is not None:
             await children.stop()
+        for socket in bound:  # closed with the links already, unless serve() never took them
+            socket.close()
         restore()
+
+
+async def _start_vehicles(
+    args: argparse.Namespace,
+    scenario: Scenario,
+    folder: Path,
+    port: BoundSocket,
+    layout: SwarmLayout,
+) -> VehicleProcesses:
+    """`vehicles spawn` for --spawn, pointed at `port` (network 0's), started."""
+    # the vehicles load the resolved scenario flown, not the options again
+    scenario_file = records.write_scenario(folder, scenario)
+    children = VehicleProcesses(
+        spawn_command(
+            args.spawn,
+            scenario_file,
+            port.local_address,
+            per_process=args.per_process,
+            first_sysid=args.first_sysid,
+            network_size=layout.size,
+            signing_key_path=args.signing_key,
+            # real time: the spawned autopilots' clocks run at the speed-up asked for
+            speedup=args.speedup if args.realtime else None,
+        ),
+        log_path=folder / "vehicles.log",
+    )
+    await children.start()
+    return children
 
 
 class StopSignalError(Exception):
@@ -705,6 +739,8 @@ def _report(outcome: ServeOutcome, folder: Path, total_s: float) -> None:
             f"{d.reason.value}{f' ({escape(d.detail)})' if d.detail else ''}",
             file=sys.stderr,
         )
+    from gcs.server.serve import refused_counts
+
     refused = {k: n for k, n in refused_counts(outcome).items() if n}
     if refused:
         listed = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in refused.items())

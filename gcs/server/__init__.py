@@ -16,13 +16,37 @@ Never imports `vehicles`: it must work with aircraft it did not write.
   what the command line adds.
 """
 
-from gcs.server.config import ServeConfig
-from gcs.server.errors import (
-    DiscoveryTimeoutError,
-    MissionError,
-    NoVehicleLeftError,
-)
-from gcs.server.serve import ServeOutcome, serve
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from gcs.server.config import ServeConfig
+    from gcs.server.errors import DiscoveryTimeoutError, MissionError, NoVehicleLeftError
+    from gcs.server.serve import ServeOutcome, serve
+
+_HOME = {
+    "DiscoveryTimeoutError": "gcs.server.errors",
+    "MissionError": "gcs.server.errors",
+    "NoVehicleLeftError": "gcs.server.errors",
+    "ServeConfig": "gcs.server.config",
+    "ServeOutcome": "gcs.server.serve",
+    "serve": "gcs.server.serve",
+}
+"""Where each name lives: imported on first use (PEP 562), so that `gcs serve --spawn` can
+bind its port and start the vehicles (`gcs.server.ports`, `gcs.server.spawn`) before it
+imports the station, which the vehicles then start beside."""
+
+
+def __getattr__(name: str) -> Any:
+    """The name from its module, imported now (then cached in this package)."""
+    import importlib
+
+    home = _HOME.get(name)
+    if home is None:
+        raise AttributeError(f"module 'gcs.server' has no attribute {name!r}")
+    value = getattr(importlib.import_module(home), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "DiscoveryTimeoutError",

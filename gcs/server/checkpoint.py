@@ -48,6 +48,7 @@ from typing import Any
 
 from gcs.cs import Assignment
 from gcs.mission import Sighting, StepReport, StepReports, ThreatSighting
+from gcs.server.errors import CheckpointError
 from gcs.server.flight import Flight
 from gcs.server.rejoin import rejoins_first
 from gcs.server.relay import Relays
@@ -66,10 +67,6 @@ FORMAT = "hlapf-gcs-checkpoint"
 """The header's `format`: what makes the file ours."""
 VERSION = 1
 """The header's `version`: a journal of another version is not resumed."""
-
-
-class CheckpointError(Exception):
-    """A run folder whose checkpoint cannot be resumed; the message says why, in one line."""
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -16,6 +16,14 @@ class MissionError(Exception):
     """The mission was aborted; the message says why and who."""
 
 
+class CheckpointError(Exception):
+    """A run folder whose checkpoint cannot be resumed; the message says why, in one line.
+
+    Here, not in `gcs.server.checkpoint` (which has it too), so that the command line
+    catches it without importing the station.
+    """
+
+
 class LinkOpenError(Exception):
     """The ground station's UDP port could not be opened (in use, no such address or host).
 

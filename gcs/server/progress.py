@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import logging
 import time
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
-from gcs.server.flight import Flight
+if TYPE_CHECKING:
+    from gcs.server.flight import Flight
 
 _ERASE = "\r\x1b[K"
 _log = logging.getLogger("gcs.server")

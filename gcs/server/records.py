@@ -40,12 +40,15 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from gcs.result import RunResult
-from gcs.server.serve import ServeOutcome, refused_counts
 from protocol.networks import key_network, key_sysid
 from scenarios.load import scenario_to_dict
-from scenarios.model import Scenario
+
+if TYPE_CHECKING:  # `write_scenario` comes before the station is imported (`gcs serve --spawn`)
+    from gcs.result import RunResult
+    from gcs.server.serve import ServeOutcome
+    from scenarios.model import Scenario
 
 TLOG_NAME = "mission.tlog"
 SUMMARY_NAME = "summary.json"
@@ -74,6 +77,8 @@ def summary_record(outcome: ServeOutcome) -> dict[str, object]:
     """summary.json: `RunResult.summary()`, plus "refused" when anything was refused, and
     "incomplete" while the mission is in flight (`incomplete`)."""
     record = outcome.result.summary()
+    from gcs.server.serve import refused_counts
+
     refused = {k: n for k, n in refused_counts(outcome).items() if n}
     if refused:
         record["refused"] = refused
@@ -164,6 +169,8 @@ def write_records(folder: str | Path, outcome: ServeOutcome) -> list[Path]:
 
 def serve_record(outcome: ServeOutcome) -> dict[str, object]:
     """The ground station's facts about a flown mission, JSON-ready."""
+    from gcs.server.serve import refused_counts
+
     return {
         "mission_id": outcome.mission_id,
         "realtime": outcome.realtime,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Awaitable, Callable, Coroutine, Mapping, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -26,11 +26,11 @@ from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
 from gcs.server.errors import LinkOpenError
 from gcs.server.flight import Flight, MissionPlan
 from gcs.server.loop import EveryReport, StepLoop, StepObserver, UntilDeadline
+from gcs.server.ports import bind_networks, connection_of
 from gcs.server.roster import Dropout
 from gcs.server.station import Station, StationStats
 from protocol import ardupilot
-from protocol.connection import parse_connection
-from protocol.link import Address, LinkStats, MavlinkLink, open_link
+from protocol.link import Address, BoundSocket, LinkStats, MavlinkLink, open_link
 from protocol.signing import SigningStats
 from protocol.states import Planner
 from protocol.tlog import network_tlog
@@ -107,6 +107,7 @@ async def serve(
     resume: Checkpoint | None = None,
     on_records: OnRecords | None = None,
     spawned: bool = False,
+    bound: Sequence[BoundSocket] | None = None,
 ) -> ServeOutcome:
     """Fly `scenario` with `planner` and `seed` over MAVLink; raises MissionError on abort.
 
@@ -120,6 +121,9 @@ async def serve(
     journal, read back) the mission continues from its last checkpoint: no
     set-up but discovery and the announcement, the steps from its tick on, the
     .tlog appended to; `scenario`, `planner` and `seed` must be its own.
+    `bound`: the sockets of the links, bound already (`gcs.server.ports`, one
+    per network), else they are bound here; the caller closes its own when
+    this returns or raises (the links closed them already, or never took them).
     """
     plan = MissionPlan.make(
         scenario,
@@ -140,7 +144,9 @@ async def serve(
     restored = None if resume is None else restore_flight(resume, flight)
     if restored is not None:
         expect = len(flight.active_sysids())
-    links = await _open_links(config, layout.networks, tlog_path, append=resume is not None)
+    links = await _open_links(
+        config, layout.networks, tlog_path, append=resume is not None, bound=bound
+    )
     link = links[0]
     journal: Journal | None = None
     try:
@@ -397,58 +403,40 @@ def _request_streams(station: Station, sysids: list[int], rate_hz: int) -> None:
     )
 
 
-PORT_TRIES = 20
-"""With port 0 and several networks: OS-chosen base ports tried until the ports after one
-are free as well."""
-
-
 async def _open_links(
-    config: ServeConfig, networks: int, tlog_path: str | Path | None, *, append: bool = False
+    config: ServeConfig,
+    networks: int,
+    tlog_path: str | Path | None,
+    *,
+    append: bool = False,
+    bound: Sequence[BoundSocket] | None = None,
 ) -> list[MavlinkLink]:
-    """One link per network: network 0 as configured, network j on its port + j (after the
-    port the OS gave network 0, if it was 0), each with its .tlog (`network_tlog`)."""
-    spec = parse_connection(config.connection)
-    tries = PORT_TRIES if spec.port == 0 and config.connect is None and networks > 1 else 1
-    for attempt in range(tries):
-        try:
-            return await _open_networks(config, networks, tlog_path, append=append)
-        except LinkOpenError:
-            if attempt == tries - 1:
-                raise
-    raise AssertionError("unreachable")
-
-
-async def _open_networks(
-    config: ServeConfig, networks: int, tlog_path: str | Path | None, *, append: bool = False
-) -> list[MavlinkLink]:
+    """One link per network (`gcs.server.ports`), each with its .tlog (`network_tlog`): of the
+    sockets `bound` already (the links own them from here), else bound now."""
+    sockets = list(bound) if bound is not None else await bind_networks(config, networks)
     links: list[MavlinkLink] = []
     try:
-        for network in range(networks):
-            connection = config.connection
-            if network:
-                spec = parse_connection(connection)
-                base = links[0].local_address[1] if config.connect is None else spec.port
-                if base + network > 0xFFFF:
-                    raise LinkOpenError(
-                        connection, OSError(f"port {base + network} of network {network}")
-                    )
-                connection = str(replace(spec, port=base + network))
+        for network, socket in enumerate(sockets):
+            connection = connection_of(config, network, sockets[0].local_address[1])
             try:
                 links.append(
                     await open_link(
-                        connection,
+                        socket.spec,
                         source_system=GCS_SYSTEM_ID,
                         source_component=ardupilot.GCS_COMPONENT,
                         tlog_path=network_tlog(tlog_path, network),
                         signing_key=config.signing_key,
                         tlog_append=append,
+                        bound=socket,
                     )
                 )
-            except OSError as exc:  # the port is taken, the address not ours, the host unknown
+            except OSError as exc:  # the .tlog cannot be written
                 raise LinkOpenError(connection, exc) from exc
     except BaseException:
         for x in links:
             x.close()
+        for socket in sockets[len(links) + 1 :]:  # open_link closed the one it failed on
+            socket.close()
         raise
     return links
 
