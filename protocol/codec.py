@@ -303,6 +303,17 @@ def make_mavlink(src_system: int, src_component: int, *, robust: bool = True) ->
     return mav
 
 
+def reset_parser(mav: Any) -> Any:
+    """``mav`` (a receiving ``make_mavlink``'s) with its parse buffer emptied: it parses the
+    next datagram as a fresh one would, without the cost of making one for every datagram
+    (a partial packet at the end of the last one is dropped, not joined to the next)."""
+    mav.buf = bytearray()
+    mav.buf_index = 0
+    mav.expected_length = mavlink_module().HEADER_LEN_V1 + 2
+    mav.have_prefix_error = False
+    return mav
+
+
 def message(name: str, *fields: object, **named: object) -> MavlinkMessage:
     """The generated ``MAVLink_<name>_message`` built from its fields, e.g.
     ``message("heartbeat", ...)``: the one typed door to pymavlink's message classes.

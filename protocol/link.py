@@ -174,6 +174,8 @@ class MavlinkLink:
         self.stats = LinkStats()
         """Traffic and error counters."""
         self._mav = mav
+        self._parser = codec.make_mavlink(0, 0, robust=True)
+        """Parses every datagram received, emptied before each (`codec.reset_parser`)."""
         self._sources: dict[tuple[int, int], Any] = {(mav.srcSystem, mav.srcComponent): mav}
         """A codec per source (system, component) we send as: each has its own sequence."""
         self._remote = remote
@@ -381,7 +383,7 @@ class MavlinkLink:
         if kept is None:
             return
         data, checked = kept
-        parser = codec.make_mavlink(0, 0, robust=True)
+        parser = codec.reset_parser(self._parser)
         try:
             messages = parser.parse_buffer(data) or []
         except Exception:  # robust parsing should not raise; count it if it does

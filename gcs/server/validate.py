@@ -37,7 +37,6 @@ from collections.abc import Iterable
 
 from protocol.geo import GridGeo
 from protocol.messages import PlannerStatus, PrivateMessage, TargetDetection, ThreatDetection
-from scenarios.grid import cell_centres_km
 from scenarios.model import Scenario
 
 REASONS = (
@@ -86,10 +85,12 @@ class ReportCheck:
 
     def report(self, status: PlannerStatus, targets: Iterable[TargetDetection]) -> str | None:
         """Why a complete report (its status and detections) is refused, or None; counted."""
-        here = cell_centres_km(self.scenario.area, [status.cell_x, status.cell_y])
+        area = self.scenario.area  # the cell's centre (`scenarios.grid.cell_centres_km`'s
+        # arithmetic, in Python floats: a numpy call per report cost more than the check)
+        here = ((status.cell_x + 0.5) * area.cell_km_x, (status.cell_y + 0.5) * area.cell_km_y)
         for t in targets:
             x_km, y_km = self.geo.latlon_to_km(t.lat_deg, t.lon_deg)
-            far_km = math.hypot(x_km - float(here[0]), y_km - float(here[1]))
+            far_km = math.hypot(x_km - here[0], y_km - here[1])
             if far_km > self.max_detection_km:
                 return self._count(
                     (

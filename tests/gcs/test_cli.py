@@ -110,6 +110,23 @@ def test_simulate_imports_only_what_it_runs() -> None:
     assert loaded_after("simulate", "--steps", "3", "--json") == []
 
 
+STATION = ("gcs.server.serve", "gcs.server.station", "gcs.server.loop", "aiomqtt", "pymavlink")
+"""What `gcs serve --spawn` imports only once its vehicles are started (`gcs.cli.serve._fly`)."""
+
+
+def test_serve_starts_its_vehicles_before_it_imports_the_station() -> None:
+    """The command's module, its port (`gcs.server.ports`), the spawner and the records'
+    scenario file come without the station: the vehicle processes start while it loads."""
+    code = (
+        "import sys, gcs.cli.serve, gcs.server.ports, gcs.server.spawn, gcs.server.records\n"
+        f"print([m for m in {STATION!r} if m in sys.modules])"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip() == "[]", out.stdout
+
+
 def test_help_lists_every_command_without_importing_them() -> None:
     from gcs.cli.commands import COMMANDS
 

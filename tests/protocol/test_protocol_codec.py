@@ -82,6 +82,24 @@ def test_robust_codec_turns_garbage_into_bad_data() -> None:
     assert types[:-1] and all(t == "BAD_DATA" for t in types[:-1])
 
 
+def test_a_reset_parser_parses_as_a_fresh_one() -> None:
+    """After a packet cut short (or garbage), the next datagram parses alone, as with a new
+    parser (`MavlinkLink` keeps one parser and resets it before each datagram)."""
+    m = codec.mavlink_module()
+    tx = codec.make_mavlink(3, 1)
+    tick = codec.pack(tx, m.MAVLink_hlapf_tick_message(1, 2, 0, 0, 0))
+    beat = codec.pack(tx, m.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
+    parser = codec.make_mavlink(0, 0)
+    for first in (tick[:-3], tick[:5], b"\x00junk\xfd", tick + beat[:9]):
+        parser.parse_buffer(first)
+        assert parser.buf_len() > 0  # a packet begun, waiting for the rest
+        again = codec.reset_parser(parser).parse_buffer(beat + tick) or []
+        fresh = codec.make_mavlink(0, 0).parse_buffer(beat + tick) or []
+        assert [x.get_msgbuf() for x in again] == [x.get_msgbuf() for x in fresh]
+        assert [x.get_type() for x in again] == ["HEARTBEAT", "HLAPF_TICK"]
+        assert parser.buf_len() == 0
+
+
 @pytest.mark.parametrize(("system", "component"), [(-1, 0), (256, 0), (1, 300)])
 def test_make_mavlink_refuses_bad_ids(system: int, component: int) -> None:
     with pytest.raises(ValueError, match="src_"):
