@@ -7,7 +7,9 @@ commands and the reasons for the QoS and retain choices. The command-line
 options are in `gcs.mqtt.options` (not imported here: it pulls in `gcs.cli`).
 """
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from gcs.lazy import lazy_attributes
 
 if TYPE_CHECKING:
     from gcs.mqtt.bridge import BridgeStats, MqttBridge
@@ -58,16 +60,7 @@ _HOME = {
 and `gcs.mqtt.settings` load without the client (aiomqtt) for a run without --mqtt."""
 
 
-def __getattr__(name: str) -> Any:
-    """The name from its module, imported now (then cached in this module)."""
-    import importlib
-
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module 'gcs.mqtt' has no attribute {name!r}")
-    value = getattr(importlib.import_module(home), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_attributes(__name__, _HOME)
 
 
 __all__ = [

@@ -16,7 +16,9 @@ Never imports `vehicles`: it must work with aircraft it did not write.
   what the command line adds.
 """
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from gcs.lazy import lazy_attributes
 
 if TYPE_CHECKING:
     from gcs.server.config import ServeConfig
@@ -36,16 +38,7 @@ bind its port and start the vehicles (`gcs.server.ports`, `gcs.server.spawn`) be
 imports the station, which the vehicles then start beside."""
 
 
-def __getattr__(name: str) -> Any:
-    """The name from its module, imported now (then cached in this package)."""
-    import importlib
-
-    home = _HOME.get(name)
-    if home is None:
-        raise AttributeError(f"module 'gcs.server' has no attribute {name!r}")
-    value = getattr(importlib.import_module(home), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_attributes(__name__, _HOME)
 
 
 __all__ = [
