@@ -16,13 +16,30 @@ Never imports `vehicles`: it must work with aircraft it did not write.
   what the command line adds.
 """
 
-from gcs.server.config import ServeConfig
-from gcs.server.errors import (
-    DiscoveryTimeoutError,
-    MissionError,
-    NoVehicleLeftError,
-)
-from gcs.server.serve import ServeOutcome, serve
+from typing import TYPE_CHECKING
+
+from gcs.lazy import lazy_attributes
+
+if TYPE_CHECKING:
+    from gcs.server.config import ServeConfig
+    from gcs.server.errors import DiscoveryTimeoutError, MissionError, NoVehicleLeftError
+    from gcs.server.serve import ServeOutcome, serve
+
+_HOME = {
+    "DiscoveryTimeoutError": "gcs.server.errors",
+    "MissionError": "gcs.server.errors",
+    "NoVehicleLeftError": "gcs.server.errors",
+    "ServeConfig": "gcs.server.config",
+    "ServeOutcome": "gcs.server.serve",
+    "serve": "gcs.server.serve",
+}
+"""Where each name lives: imported on first use (PEP 562), so that `gcs serve --spawn` can
+bind its port and start the vehicles (`gcs.server.ports`, `gcs.server.spawn`) before it
+imports the station, which the vehicles then start beside."""
+
+
+__getattr__ = lazy_attributes(__name__, _HOME)
+
 
 __all__ = [
     "DiscoveryTimeoutError",
