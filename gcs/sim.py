@@ -162,8 +162,7 @@ class World:
                 self.target_known[self.target_index[t]] = True
         if threats:
             snapshot.threats = tuple(
-                sensed_threat(h.threat.id, h.threat.centre_km, h.threat.radius_km)
-                for h in threats
+                sensed_threat(h.threat.id, h.threat.centre_km, h.threat.radius_km) for h in threats
             )
             for h in snapshot.threats:
                 self.threat_known[self.threat_index[h.id]] = True

@@ -15,6 +15,7 @@ def block_sums(
     y_edges: npt.NDArray[np.int64],
     out: npt.NDArray[np.float64],
 ) -> None: ...
+
 class SearchMapUpdate:
     def __init__(
         self,

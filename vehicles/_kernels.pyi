@@ -95,6 +95,7 @@ def release(
     arrival_km: float,
     out_state: _I,
 ) -> None: ...
+
 class IapfStep:
     def __init__(
         self,
@@ -127,6 +128,7 @@ class IapfStep:
         out_rows: _I,
         out_mag: _F,
     ) -> None: ...
+
 def resolve(
     chain: _I,
     cand_cells: _I,
@@ -166,6 +168,7 @@ def conflict_components(
     nby: int,
     out_label: _I,
 ) -> None: ...
+
 class Sense:
     out_targets: _I
     out_threats: _I
@@ -175,6 +178,7 @@ class Sense:
     def sense(
         self, uavs: _I, cells: _I, targets_km: _F, target_known: _U8, thr_known: _U8
     ) -> tuple[int, int]: ...
+
 class Observer:
     def __init__(
         self,
