@@ -139,28 +139,26 @@ cdef class SearchMapUpdate:
 
     def update(self, const long[:, ::1] uav_cells, const long[:, ::1] assigned_cells):
         """Lines 3-21 for the live UAVs at `uav_cells` and the assignments' `assigned_cells`."""
-        cdef long x, y, i, j, nx = self.s.shape[0], ny = self.s.shape[1], n = nx * ny
-        cdef double tau = self.tau, infimum = self.infimum
+        cdef long i
         cdef double* flat = &self.s[0, 0]
-        cdef bint threats = self.threats
-        cdef const long[:, ::1] offsets = self.offsets
         with nogil:
-            grid_decay(flat, n, tau, infimum)  # lines 5-8, one pass in memory order
-            if threats:
+            grid_decay(flat, self.s.shape[0] * self.s.shape[1], self.tau, self.infimum)  # 5-8
+            if self.threats:
                 for i in range(self.threat_cells.shape[0]):
                     flat[self.threat_cells[i]] = self.gamma  # lines 17-21
-            for i in range(uav_cells.shape[0]):  # lines 10-12
-                for j in range(offsets.shape[0]):
-                    x = uav_cells[i, 0] + offsets[j, 0]
-                    y = uav_cells[i, 1] + offsets[j, 1]
-                    if 0 <= x < nx and 0 <= y < ny and not (threats and self.threat_mask[x, y]):
-                        self.s[x, y] = 1.0
-            for i in range(assigned_cells.shape[0]):  # lines 13-15
-                for j in range(offsets.shape[0]):
-                    x = assigned_cells[i, 0] + offsets[j, 0]
-                    y = assigned_cells[i, 1] + offsets[j, 1]
-                    if 0 <= x < nx and 0 <= y < ny and not (threats and self.threat_mask[x, y]):
-                        self.s[x, y] = 1.0
+            self._stamp(uav_cells)  # lines 10-12
+            self._stamp(assigned_cells)  # lines 13-15
+
+    cdef void _stamp(self, const long[:, ::1] cells) noexcept nogil:
+        """s = 1 on the sensor disc around each of `cells`, outside the known threats."""
+        cdef long i, j, x, y, nx = self.s.shape[0], ny = self.s.shape[1]
+        cdef bint threats = self.threats
+        for i in range(cells.shape[0]):
+            for j in range(self.offsets.shape[0]):
+                x = cells[i, 0] + self.offsets[j, 0]
+                y = cells[i, 1] + self.offsets[j, 1]
+                if 0 <= x < nx and 0 <= y < ny and not (threats and self.threat_mask[x, y]):
+                    self.s[x, y] = 1.0
 
 
 cdef class MetricsStep:

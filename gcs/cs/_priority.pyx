@@ -35,6 +35,7 @@ cdef extern from *:
             double* restrict row = out + k * nu;
             for (Py_ssize_t i = 0; i < nu; i++) {
                 double dx = cx - px[i], dy = cy - py[i];
+                /* eq. (13): w_p0 part_value_k + w_p1 d_ik + w_p2 F_i */
                 row[i] = (a + w_p1 * sqrt(dx * dx + dy * dy)) + w_p2 * field[i];
             }
         }
