@@ -247,7 +247,7 @@ class MissionLog:
 
     def _count_fallbacks(self, tiers: IntArray) -> None:
         """Add the live UAVs' constraint tiers of one step to `fallbacks`."""
-        if not tiers.size or tiers.max() <= 0:  # every constraint met (or no move)
+        if not np.count_nonzero(tiers > 0):  # every constraint met (or no move)
             return
         # histogram of tiers 0..99 (100: no move); tier 3, say, is both a separation and a
         # not-viable fallback
