@@ -240,9 +240,9 @@ class CloudScheduler:
     def best(self, snap: CsSnapshot, ready: IntArray) -> tuple[int, int, float] | None:
         """(sub-area, UAV, priority) of the minimum of `priorities`; None when none is finite.
 
-        Compiled (`gcs.cs._priority.Chooser.best`): the same sums and the
-        same order as the table, without building it. Ties: the lower
-        sub-area, then the lower UAV id. `step` makes up to
+        Compiled (`gcs.cs._priority.Chooser.best`): the same sums and values
+        as the table, in the same order, for the ready UAVs only. Ties: the
+        lower sub-area, then the lower UAV id. `step` makes up to
         `cs.max_assignments_per_step` of these choices in one compiled call
         (`Chooser.assign`).
         """

@@ -48,6 +48,10 @@ SCENARIO_ARGS = [
     str(STEPS),
     "--set",
     "cs.activation_remaining_targets=20",  # the cloud server assigns from step 0
+    # target 1 starts 1 km from the middle UAV's start: found at step 0 whatever the timing
+    # (in real time the later steps depend on which reports are late: CI found none in 30)
+    "--set",
+    "targets[0].start_km=[50.5,1.5]",
 ]
 M = codec.mavlink_module()
 
@@ -183,7 +187,7 @@ def test_companions_fly_the_mission_through_mavproxy_in_real_time(tmp_path: Path
     assert late <= UAVS * (STEPS + 1) // 4, served["late_reports"]  # most reports on time
 
     # detections reached the ground station (from the companions, component 191)
-    assert summary["targets_found"] >= 1, summary
+    assert summary["targets_found"] >= 1 and summary["found_at_step"]["1"] == 0, summary
     reports = [m for m in packets(run_dir / "mission.tlog") if m.get_srcComponent() == 191]
     assert {m.get_type() for m in reports} >= {"HLAPF_PLANNER_STATUS", "HLAPF_TARGET_DETECTION"}
 
