@@ -71,10 +71,9 @@ cdef class Chooser:
 
     Built once per scheduler and bound to its search map and books (`subarea`,
     `released_step`: arrays never replaced), so a step passes only the UAVs'
-    reports. `made_subarea`, `made_uav` and
-    `made_priority` (max_count,) hold the last `assign`'s choices,
-    `part_values` (K,) eq. (12) of the last call that summed it (`assign` does not when
-    no UAV is ready).
+    reports. `made_subarea`, `made_uav` and `made_priority` (max_count,) hold
+    the last `assign`'s choices; `part_values` (K,) eq. (12) of the last call
+    that summed it (`assign` does not when no UAV is ready).
     """
 
     cdef const long[::1] x_edges
