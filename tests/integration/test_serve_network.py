@@ -679,7 +679,9 @@ def test_stream_rate_0_leaves_the_vehicles_heartbeating_only(tmp_path: Path) -> 
     groups, stop); from then on only its HEARTBEATs and the mission's messages come, and the
     mission's result is the one it is without the option."""
     tlog = tmp_path / "mission.tlog"
-    args = ["--spawn", "3", "--uavs", "3", "--steps", "600", "--seed", "2", "--json"]
+    # long enough in wall time for 1 Hz heartbeats after the request (600 steps fly in
+    # about 2 s now, and once in CI no heartbeat came in what was left of them)
+    args = ["--spawn", "3", "--uavs", "3", "--steps", "2000", "--seed", "2", "--json"]
     gcs = GcsProcess([*args, "--tlog", str(tlog), "--stream-rate", "0"], tmp_path)
     code, out = gcs.finish()
     assert code == 0, gcs.stderr
