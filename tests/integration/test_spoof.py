@@ -36,8 +36,8 @@ from scenarios import load_scenario, scenario_hash
 
 pytestmark = [pytest.mark.fuzz, pytest.mark.integration]
 
-OPTIONS = ["--uavs", "3", "--steps", "120", "--set", "cs.use_activation=false", "--seed", "6"]
-SCENARIO = load_scenario("paper", uavs=3, steps=120, overrides=["cs.use_activation=false"])
+OPTIONS = ["--uavs", "3", "--steps", "400", "--set", "cs.use_activation=false", "--seed", "6"]
+SCENARIO = load_scenario("paper", uavs=3, steps=400, overrides=["cs.use_activation=false"])
 GEO = scenario_geo(SCENARIO)
 KINDS = ("terminate", "disarm", "reposition", "mission_start", "detection", "claim")
 
