@@ -121,10 +121,23 @@ def cells_in_circles(
     """Mask (cells_x, cells_y) of cells whose centre lies inside any circle.
 
     Each circle is tested on the cells of its bounding box (and a cell more on
-    every side) only: a cell farther out along x or y is farther than r.
+    every side) only: a cell farther out along x or y is farther than r. The masks
+    are remembered (the threats of a scenario are the same in every run); each
+    call gets its own copy.
     """
     centres = np.asarray(centres_km, dtype=np.float64).reshape(-1, 2)
     radii = np.asarray(radii_km, dtype=np.float64).reshape(-1)
+    key = (tuple(centres.ravel().tolist()), tuple(radii.tolist()))
+    return _circles_mask(area, *key, strict).copy()
+
+
+@lru_cache(maxsize=256)
+def _circles_mask(
+    area: Area, centres_flat_km: tuple[float, ...], radii_km: tuple[float, ...], strict: bool
+) -> BoolArray:
+    """`cells_in_circles`, read-only: the centres as x0, y0, x1, y1, ..."""
+    centres = np.array(centres_flat_km, dtype=np.float64).reshape(-1, 2)
+    radii = np.array(radii_km, dtype=np.float64)
     xs = (np.arange(area.cells_x) + 0.5) * area.cell_km_x
     ys = (np.arange(area.cells_y) + 0.5) * area.cell_km_y
     mask = np.zeros((area.cells_x, area.cells_y), dtype=bool)
@@ -133,6 +146,7 @@ def cells_in_circles(
         y0, y1 = _cell_span(cy, r, area.cell_km_y, area.cells_y)
         d2 = (xs[x0:x1, None] - cx) ** 2 + (ys[None, y0:y1] - cy) ** 2
         mask[x0:x1, y0:y1] |= d2 < r * r if strict else d2 <= r * r
+    mask.setflags(write=False)
     return mask
 
 

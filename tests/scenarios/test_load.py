@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import math
 from pathlib import Path
@@ -53,6 +55,21 @@ def test_override_by_dotted_path() -> None:
 def test_hash_changes_with_any_value(paper: Scenario) -> None:
     assert scenario_hash(paper) == scenario_hash(load_scenario("paper"))
     assert scenario_hash(paper) != scenario_hash(load_scenario("paper", overrides=["cs.tau=0.8"]))
+
+
+def _hash_of_text(s: Scenario) -> str:
+    text = json.dumps(scenario_to_dict(s), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def test_the_remembered_hash_is_the_hash_of_the_text(paper: Scenario) -> None:
+    # equal scenarios whose JSON differs (250.0 steps, a 10 s step as an int) keep their own
+    as_float = dataclasses.replace(paper, steps=float(paper.steps))
+    as_int = dataclasses.replace(paper, dt_s=int(paper.dt_s))
+    for s in (paper, as_float, load_scenario("paper"), paper, as_float, as_int, as_int):
+        assert scenario_hash(s) == _hash_of_text(s)
+    assert as_float == paper == as_int
+    assert len({scenario_hash(paper), scenario_hash(as_float), scenario_hash(as_int)}) == 3
 
 
 @pytest.mark.parametrize(
