@@ -110,18 +110,22 @@ def target_tracks(scenario: Scenario, motion: TargetMotion) -> FloatArray:
     line is: reflecting a walk at the borders mirrors its later moves, and a
     mirrored uniform heading is again uniform.
     """
-    tracks = positions_at(
-        scenario,
-        motion.start_km,
-        motion.speed_m_s,
-        motion.heading_rad,
-        np.arange(scenario.steps + 1),
-    )
+    steps = np.arange(scenario.steps + 1)
     if motion.step_heading_rad is None:
-        return tracks
-    walking = np.array(
-        [t.heading_rad is None for t in scenario.targets], dtype=bool
-    )  # the others keep their straight lines
+        return positions_at(
+            scenario, motion.start_km, motion.speed_m_s, motion.heading_rad, steps
+        )
+    walking = np.array([t.heading_rad is None for t in scenario.targets], dtype=bool)
+    tracks = np.empty((steps.shape[0], walking.shape[0], 2), dtype=np.float64)
+    straight = ~walking  # they keep their straight lines (`positions_at` is per target)
+    if straight.any():
+        tracks[:, straight, :] = positions_at(
+            scenario,
+            motion.start_km[straight],
+            motion.speed_m_s[straight],
+            motion.heading_rad[straight],
+            steps,
+        )
     h = motion.step_heading_rad[walking]
     step_km = (motion.speed_m_s[walking] * scenario.dt_s / 1000.0)[:, None]
     moves = np.stack([np.cos(h) * step_km, np.sin(h) * step_km], axis=-1)  # (W, steps, 2)
