@@ -16,6 +16,8 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
+import threading
 from collections.abc import Callable, Generator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -73,9 +75,14 @@ def _ignore_sigint() -> None:
 
 
 def _default_start_method() -> str:
-    # forkserver: workers fork from a clean server process, never from a parent that
-    # already runs threads (a progress bar, a Dask client), which `fork` can deadlock.
+    """On Linux, `fork` while this process runs no thread but the main one: the workers
+    start at once, with the parent's imports and caches (a forkserver costs 0.5 s of
+    start-up before the first run). Otherwise `forkserver`: workers fork from a clean
+    server process, never from a parent that runs threads (a Dask client, a live map),
+    which `fork` can deadlock; macOS's system libraries are not fork-safe at all."""
     methods = multiprocessing.get_all_start_methods()
+    if sys.platform.startswith("linux") and threading.active_count() == 1:
+        return "fork"
     return "forkserver" if "forkserver" in methods else "spawn"
 
 
@@ -84,7 +91,8 @@ class ProcessExecutor:
 
     def __init__(self, workers: int | None = None, *, start_method: str | None = None) -> None:
         self.workers = max(1, workers or os.cpu_count() or 1)
-        self.start_method = start_method or _default_start_method()
+        self.start_method = start_method
+        """None: `_default_start_method` when the pool starts."""
 
     @property
     def description(self) -> str:
@@ -95,8 +103,9 @@ class ProcessExecutor:
         """Submit every task at once; yield them as they finish."""
         if not tasks:
             return
-        ctx = multiprocessing.get_context(self.start_method)
-        if self.start_method == "forkserver":
+        method = self.start_method or _default_start_method()
+        ctx = multiprocessing.get_context(method)
+        if method == "forkserver":
             ctx.set_forkserver_preload(["gcs.experiments.task"])  # import the simulator once
         pool = ProcessPoolExecutor(
             max_workers=min(self.workers, len(tasks)), mp_context=ctx, initializer=_ignore_sigint

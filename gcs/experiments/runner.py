@@ -135,6 +135,13 @@ def progress_enabled(quiet: bool) -> bool:
     return not quiet and sys.stderr.isatty()
 
 
+class _Bar(tqdm):  # type: ignore[misc]
+    """tqdm without its monitor thread (a thread would make the pool start by forkserver,
+    `executors._default_start_method`); a bar that stalls refreshes at its next update."""
+
+    monitor_interval = 0
+
+
 def run_grid(
     runs: Sequence[RunSpec],
     store: RunStore,
@@ -159,7 +166,7 @@ def run_grid(
         todo = todo[:max_new_runs]
         outcome.stopped_early = True
     by_id = {r.run_id: r for r in todo}
-    bar = tqdm(
+    bar = _Bar(
         total=outcome.total,
         initial=outcome.already_stored,
         desc=description,

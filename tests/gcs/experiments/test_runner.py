@@ -4,29 +4,76 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Generator, Sequence
 from pathlib import Path
 
+import pytest
+
 from gcs.experiments import GridSpec, RunStore, RunTask, expand_grid, run_grid, run_one
-from gcs.experiments.executors import ProcessExecutor, SerialExecutor
+from gcs.experiments.executors import (
+    Finished,
+    ProcessExecutor,
+    RunFn,
+    SerialExecutor,
+    _default_start_method,
+)
 from gcs.experiments.record import RunRecord
 from protocol.states import Planner
 
 Runner = Callable[..., bytes]
 
 
+@pytest.mark.parametrize("start_method", ["fork", "forkserver"])
 def test_serial_and_process_pool_give_identical_results(
-    tmp_path: Path, small_spec: GridSpec, run_small: Runner
+    tmp_path: Path, small_spec: GridSpec, run_small: Runner, start_method: str
 ) -> None:
     serial = run_small(small_spec, tmp_path / "serial", SerialExecutor())
-    pool = run_small(small_spec, tmp_path / "pool", ProcessExecutor(2))
+    pool = run_small(small_spec, tmp_path / "pool", ProcessExecutor(2, start_method=start_method))
     assert serial == pool
     assert serial.count(b"\n") == 7
     assert (tmp_path / "serial" / "curves.npz").read_bytes() == (
         tmp_path / "pool" / "curves.npz"
     ).read_bytes()
+
+
+def test_the_pool_forks_unless_a_thread_runs() -> None:
+    code = "from gcs.experiments.executors import _default_start_method as m; print(m())"
+    alone = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert alone.stdout.strip() == "fork"  # a fresh process: the main thread only
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait, daemon=True)
+    other.start()
+    try:
+        assert _default_start_method() == "forkserver"
+    finally:
+        stop.set()
+        other.join()
+
+
+class _SeesThreads(SerialExecutor):
+    """Runs the tasks in process, noting the threads alive when the pool would start."""
+
+    def __init__(self) -> None:
+        self.threads: list[str] = []
+
+    def run(self, fn: RunFn, tasks: Sequence[RunTask]) -> Generator[Finished, None, None]:
+        self.threads = [t.name for t in threading.enumerate()]
+        return super().run(fn, tasks)
+
+
+@pytest.mark.parametrize("progress", [False, True])
+def test_run_grid_starts_no_thread_before_the_pool(
+    tmp_path: Path, small_spec: GridSpec, progress: bool
+) -> None:
+    seen = _SeesThreads()
+    before = [t.name for t in threading.enumerate()]  # earlier tests may have left some
+    with RunStore(tmp_path / "res") as store:
+        outcome = run_grid(expand_grid(small_spec).runs(), store, seen, progress=progress)
+    assert outcome.complete and seen.threads == before  # no tqdm monitor
 
 
 def test_stop_early_then_resume_equals_an_uninterrupted_run(
