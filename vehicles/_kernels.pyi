@@ -115,14 +115,9 @@ class IapfStep:
         prior_km: _F,
         prior_gain: _F,
         prior_luc: _F,
-        srp_km: _F,
-        srp_birth: _F,
-        srp_start: _I,
-        srp_order: _I,
-        thr_km: _F,
-        thr_r: _F,
-        blocked: _U8,
-        viable: _U8,
+        srp: tuple[_F, _F, _I, _I],
+        threats: tuple[_F, _F],
+        obstacles: tuple[_U8, _U8],
         step: int,
         out_cells: _I,
         out_rows: _I,
@@ -176,7 +171,12 @@ class Sense:
         self, thr_km: _F, thr_r: _F, cell_km: float, radius_km: float, n_targets: int
     ) -> None: ...
     def sense(
-        self, uavs: _I, cells: _I, targets_km: _F, target_known: _U8, thr_known: _U8
+        self,
+        uavs: _I,
+        cells: _I,
+        targets_km: _F,
+        target_known: _U8 | npt.NDArray[np.bool_],
+        thr_known: _U8 | npt.NDArray[np.bool_],
     ) -> tuple[int, int]: ...
 
 class Observer:

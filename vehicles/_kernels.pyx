@@ -777,6 +777,15 @@ cdef class IapfStep:
     cdef long[:, ::1] work_headings
     cdef long[:, ::1] work_pair
     cdef double[:, ::1] work_pref
+    # the knowledge's arrays that change only now and then, converted when they do
+    cdef object srp_src, thr_src, obstacles_src
+    cdef const double[:, ::1] srp_km
+    cdef const double[::1] srp_birth
+    cdef const long[::1] srp_start, srp_order
+    cdef const double[:, ::1] thr_km
+    cdef const double[::1] thr_r
+    cdef const unsigned char[:, ::1] blocked
+    cdef const unsigned char[:, :, ::1] viable
 
     def __init__(
         self, const long[:, ::1] cells, const long[::1] headings,
@@ -796,16 +805,24 @@ cdef class IapfStep:
     def step(
         self, const long[::1] chain, double[:, ::1] goals_km,
         const double[:, ::1] prior_km, const double[::1] prior_gain,
-        const double[::1] prior_luc, const double[:, ::1] srp_km, const double[::1] srp_birth,
-        const long[::1] srp_start, const long[::1] srp_order,
-        const double[:, ::1] thr_km, const double[::1] thr_r,
-        const unsigned char[:, ::1] blocked, const unsigned char[:, :, ::1] viable, long step,
+        const double[::1] prior_luc, tuple srp, tuple threats, tuple obstacles, long step,
         long[:, ::1] out_cells, long[:, ::1] out_rows, double[::1] out_mag,
     ):
         """Decide UAVs `chain`: their moves into `out_cells` (C, 2), |F_i| into `out_mag`
         (C,), and into the rows of `out_rows` (4, C) the headings, tiers, assignment states
-        and modes. `goals_km` (C, 2): released goals become NaN."""
+        and modes. `goals_km` (C, 2): released goals become NaN. `srp`, `threats` and
+        `obstacles` are the knowledge's `srp_sources()`, `threat_arrays()` and
+        `obstacle_flags()`: the same tuple as the last step's is not converted again."""
         cdef long n = chain.shape[0]
+        if srp is not self.srp_src:
+            self.srp_km, self.srp_birth, self.srp_start, self.srp_order = srp
+            self.srp_src = srp
+        if threats is not self.thr_src:
+            self.thr_km, self.thr_r = threats
+            self.thr_src = threats
+        if obstacles is not self.obstacles_src:
+            self.blocked, self.viable = obstacles
+            self.obstacles_src = obstacles
         if n > self.rows:
             self.work_cells = np.empty((n, 8, 2), dtype=np.int64)
             self.work_headings = np.empty((n, 8), dtype=np.int64)
@@ -818,13 +835,14 @@ cdef class IapfStep:
         cdef long[::1] out_mode = out_rows[3]
         with nogil:
             _release_rows(
-                chain, self.cells, self.p.c.cell_km, goals_km, thr_km, thr_r, self.arrival_km,
-                out_state,
+                chain, self.cells, self.p.c.cell_km, goals_km, self.thr_km, self.thr_r,
+                self.arrival_km, out_state,
             )
         _iapf_rank(chain, self.cells, self.headings, self.alive, goals_km, prior_km, prior_gain,
-                   prior_luc, srp_km, srp_birth, srp_start, srp_order, thr_km, thr_r, blocked,
-                   viable, step, self.p, self.work_cells, self.work_headings, self.work_pair,
-                   self.work_pref, out_mag, out_mode)
+                   prior_luc, self.srp_km, self.srp_birth, self.srp_start, self.srp_order,
+                   self.thr_km, self.thr_r, self.blocked, self.viable, step, self.p,
+                   self.work_cells, self.work_headings, self.work_pair, self.work_pref, out_mag,
+                   out_mode)
         _resolve(chain, self.work_cells, self.work_headings, self.work_pair, self.work_pref,
                  self.cells, self.headings, self.alive, self.rule, self.p.c.d_min_km,
                  self.p.c.cell_km, self.reach_km, self.occupied, out_cells, out_headings,
@@ -1242,6 +1260,11 @@ def conflict_components(
 
 # -- the mock sensor ------------------------------------------------------------------
 
+cdef inline bint _aliased(object flags):
+    """`np.ascontiguousarray(flags).view(np.uint8)` is a view of `flags` itself."""
+    return isinstance(flags, np.ndarray) and flags.flags.c_contiguous and flags.itemsize == 1
+
+
 cdef class Sense:
     """The mock sensor's disc test (`vehicles.sensor.MockSensor.sense` documents it), bound
     once to the true threats, the cell size, R and its output arrays."""
@@ -1254,6 +1277,8 @@ cdef class Sense:
     cdef long[:, ::1] _out_h
     cdef readonly object out_targets
     cdef readonly object out_threats
+    cdef object tk_src, hk_src  # the flags last given, when the views below alias them
+    cdef const unsigned char[::1] tk, hk
 
     def __init__(
         self, const double[:, ::1] thr_km, const double[::1] thr_r, double cell_km,
@@ -1278,15 +1303,25 @@ cdef class Sense:
 
     def sense(
         self, const long[::1] uavs, const long[:, ::1] cells, const double[:, ::1] targets_km,
-        const unsigned char[::1] target_known, const unsigned char[::1] thr_known,
+        target_known, thr_known,
     ):
         """(row, target) pairs within R and (row, threat) pairs whose discs touch, unknown
         ones only, into `out_targets` and `out_threats`; returns the two counts.
 
-        Rows are positions in `uavs`; pairs come row by row, then by index.
+        Rows are positions in `uavs`; pairs come row by row, then by index. The known
+        flags (bool or uint8 arrays) are viewed once while the same C-contiguous arrays
+        come back (changed in place or not).
         """
         cdef long nt = 0, nh = 0, c, u, i
         cdef double x, y, dx, dy, d
+        if target_known is not self.tk_src:
+            self.tk = np.ascontiguousarray(target_known).view(np.uint8)
+            self.tk_src = target_known if _aliased(target_known) else None
+        if thr_known is not self.hk_src:
+            self.hk = np.ascontiguousarray(thr_known).view(np.uint8)
+            self.hk_src = thr_known if _aliased(thr_known) else None
+        cdef const unsigned char[::1] target_flags = self.tk
+        cdef const unsigned char[::1] thr_flags = self.hk
         if targets_km.shape[0] > self.n_targets:
             raise ValueError(f"Sense: {targets_km.shape[0]} targets, built for {self.n_targets}")
         self._room(uavs.shape[0])
@@ -1298,7 +1333,7 @@ cdef class Sense:
                 x = (cells[u, 0] + 0.5) * self.cell_km
                 y = (cells[u, 1] + 0.5) * self.cell_km
                 for i in range(targets_km.shape[0]):
-                    if target_known[i]:
+                    if target_flags[i]:
                         continue
                     dx = x - targets_km[i, 0]
                     dy = y - targets_km[i, 1]
@@ -1307,7 +1342,7 @@ cdef class Sense:
                         out_targets[nt, 1] = i
                         nt += 1
                 for i in range(self.thr_km.shape[0]):
-                    if thr_known[i]:
+                    if thr_flags[i]:
                         continue
                     dx = x - self.thr_km[i, 0]
                     dy = y - self.thr_km[i, 1]

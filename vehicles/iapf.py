@@ -155,9 +155,6 @@ class IapfPlanner:
             self._bound = knowledge
         step = knowledge.step
         prior_km, prior_gain, prior_luc = knowledge.attraction_sources(step)
-        srp_km, srp_birth, srp_start, srp_order = knowledge.srp_sources()
-        thr_km, thr_r = knowledge.threat_arrays()
-        blocked, viable = knowledge.obstacle_flags()
         cells = np.empty((n, 2), dtype=np.int64)
         rows = np.empty((4, n), dtype=np.int64)
         magnitude = np.empty(n, dtype=np.float64)
@@ -167,14 +164,9 @@ class IapfPlanner:
             prior_km,
             prior_gain,
             prior_luc,
-            srp_km,
-            srp_birth,
-            srp_start,
-            srp_order,
-            thr_km,
-            thr_r,
-            blocked,
-            viable,
+            knowledge.srp_sources(),
+            knowledge.threat_arrays(),
+            knowledge.obstacle_flags(),
             step,
             cells,
             rows,

@@ -128,8 +128,14 @@ class SwarmKnowledge:
         self.srp_grid = BucketGrid.covering(scenario, reach)
         self._srp_start = np.zeros(self.srp_grid.count + 1, dtype=np.int64)
         self._srp_order = np.zeros(self._srp_km.shape[0], dtype=np.int64)
-        self._threat_centres = np.zeros((0, 2), dtype=np.float64)
-        self._threat_radii = np.zeros(0, dtype=np.float64)
+        self._srp_views: tuple[FloatArray, FloatArray, IntArray, IntArray] | None = None
+        """`srp_sources`, kept until a centre is added (the same objects each step, so a
+        bound kernel converts them once: `_kernels.IapfStep`)."""
+        self._threat_arrays: tuple[FloatArray, FloatArray] = (
+            np.zeros((0, 2), dtype=np.float64),
+            np.zeros(0, dtype=np.float64),
+        )
+        """`threat_arrays`: one tuple until a threat is learnt (see `_srp_views`)."""
         self._obstacles: tuple[BoolArray, BoolArray] | None = None
         self._obstacle_flags: tuple[npt.NDArray[np.uint8], npt.NDArray[np.uint8]] = (
             np.zeros((1, 1), dtype=np.uint8),
@@ -157,8 +163,10 @@ class SwarmKnowledge:
                 new_threat = True
         if new_threat:
             ts = [self.threats[k] for k in sorted(self.threats)]
-            self._threat_centres = np.array([t.centre_km for t in ts], dtype=np.float64)
-            self._threat_radii = np.array([t.radius_km for t in ts], dtype=np.float64)
+            self._threat_arrays = (
+                np.array([t.centre_km for t in ts], dtype=np.float64),
+                np.array([t.radius_km for t in ts], dtype=np.float64),
+            )
             self._obstacles = None
         if self._observe(snap) or found:
             self._prior_live = np.array(
@@ -214,6 +222,7 @@ class SwarmKnowledge:
         self._srp_km[self._srp_n : need] = centres
         self._srp_birth[self._srp_n : need] = float(step)
         self._srp_n = need
+        self._srp_views = None
         g = self.srp_grid
         _kernels.bucket_index(
             self._srp_km[:need], g.bucket_km, g.nbx, g.nby, self._srp_start, self._srp_order
@@ -245,12 +254,16 @@ class SwarmKnowledge:
         The buckets (`srp_grid`, CSR starts and order) let a kernel visit only
         the centres within reach of a UAV (eq. 8 acts within L_srp2).
         """
-        n = self._srp_n
-        return self._srp_km[:n], self._srp_birth[:n], self._srp_start, self._srp_order[:n]
+        views = self._srp_views
+        if views is None:
+            n = self._srp_n
+            views = self._srp_km[:n], self._srp_birth[:n], self._srp_start, self._srp_order[:n]
+            self._srp_views = views
+        return views
 
     def threat_arrays(self) -> tuple[FloatArray, FloatArray]:
         """Known threats' centres (M, 2) km and radii (M,) km, in id order."""
-        return self._threat_centres, self._threat_radii
+        return self._threat_arrays
 
     def obstacles(self) -> tuple[BoolArray, BoolArray]:
         """Blocked cells and the viability kernel for the known threats (cached)."""

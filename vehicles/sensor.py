@@ -79,8 +79,8 @@ class MockSensor:
             np.ascontiguousarray(uavs, dtype=np.int64),
             np.ascontiguousarray(cells, dtype=np.int64),
             self.tracks_km[step if self.target_ids.size else 0],
-            np.ascontiguousarray(target_known).view(np.uint8),
-            np.ascontiguousarray(threat_known).view(np.uint8),
+            target_known,
+            threat_known,
         )
         out_t, out_h = sense.out_targets, sense.out_threats
         return Sensed(
