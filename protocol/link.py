@@ -186,6 +186,8 @@ class MavlinkLink:
         self._peers: dict[int, Address] = {}
         self._transport: asyncio.DatagramTransport | None = None
         self._closed = False
+        self._corked: dict[Address, list[bytes]] | None = None
+        """While corked (`cork`): the datagrams held for each destination, in order."""
         self.signing = signing
         """The link's signing state and counters (None: signing is off)."""
         self.warnings = PeerWarnings(_log)
@@ -289,8 +291,7 @@ class MavlinkLink:
         for data in datagrams:
             if self._tlog is not None:
                 self._tlog.write_packets(data, timestamp_us=stamp)
-            self._transport.sendto(data, destination)
-        self.stats.datagrams_out += len(datagrams)
+            self._sendto(data, destination)
         return len(datagrams)
 
     def send_to_system(self, system_id: int, message: codec.MavlinkMessage | bytes) -> int:
@@ -330,9 +331,36 @@ class MavlinkLink:
         if self._tlog is not None:
             self._tlog.write_packets(data, timestamp_us=self._clock_us())
         for destination in destinations:
-            self._transport.sendto(data, destination)
-            self.stats.datagrams_out += 1
+            self._sendto(data, destination)
         return len(destinations)
+
+    def _sendto(self, data: bytes, destination: Address) -> None:
+        assert self._transport is not None
+        if self._corked is not None:
+            self._corked.setdefault(destination, []).append(data)
+            return
+        self._transport.sendto(data, destination)
+        self.stats.datagrams_out += 1
+
+    def cork(self) -> None:
+        """Hold what is sent from now on until `uncork`: then each destination gets its packets
+        in order, joined into as few datagrams as fit (`join_packets`).
+
+        For a burst that goes out in several calls (a step's relays, its commands, then the
+        tick): one datagram wakes the peer once, instead of once per call. The caller uncorks
+        before it waits on an answer to what it sent.
+        """
+        if self._corked is None:
+            self._corked = {}
+
+    def uncork(self) -> None:
+        """Send what `cork` held (nothing when not corked or closed meanwhile)."""
+        held, self._corked = self._corked, None
+        if not held or self._transport is None or self._closed:
+            return
+        for destination, chunks in held.items():
+            for data in join_packets(chunks):
+                self._sendto(data, destination)
 
     def _route(self, message: codec.MavlinkMessage | bytes) -> list[Address]:
         if not isinstance(message, bytes | bytearray):
@@ -353,6 +381,20 @@ class MavlinkLink:
             raise LinkClosedError(f"{self.spec}: link is closed")
         assert isinstance(item, Received)
         return item
+
+    def drain(self, limit: int) -> list[Received]:
+        """Up to `limit` messages already received, without waiting (the rest of a datagram
+        `recv` returned the first message of); fewer at the close."""
+        out: list[Received] = []
+        queue = self._queue
+        while len(out) < limit and not queue.empty():
+            item = queue.get_nowait()
+            if item is _CLOSED:
+                queue.put_nowait(_CLOSED)  # `recv` raises it next
+                break
+            assert isinstance(item, Received)
+            out.append(item)
+        return out
 
     async def recv_match(
         self, predicate: Callable[[Received], bool], *, timeout_s: float

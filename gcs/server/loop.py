@@ -5,8 +5,8 @@ the relays of k-1, or for k = 0 the announcement and priors), collect the
 live vehicles' reports, resending relays and tick to those that are late,
 record the step in `MissionLog` (the same code as `gcs simulate`), then relay
 the positions and detections of k and send the cloud server's assignments as
-DO_REPOSITION (`send_assignment`), each acknowledged, before the next tick
-(docs/lockstep.md, One step).
+DO_REPOSITION (`send_assignment`), then the next tick (docs/lockstep.md, One
+step).
 
 What differs between the two clocks is only how long the loop waits, where
 it waits: `StepLoop` is written once and a `WaitPolicy` answers the waits, as
@@ -17,7 +17,10 @@ its sync and async clients only drive it.
   vehicle's report, every acknowledgement. Nothing waits on the wall clock
   but resends, the link timeout and the report timeout, so the run is the
   simulator's run for the same scenario and seed, whatever the network's
-  timing. The report timeout (`ServeConfig.report_timeout_s`) bounds every
+  timing. The tick after a step's assignments goes at once, in one datagram
+  with the relays and the commands: a vehicle decides with the relays' goals,
+  its own included, so the acknowledgements are awaited only before the next
+  step's relays. The report timeout (`ServeConfig.report_timeout_s`) bounds every
   wait on one vehicle: a vehicle that heartbeats but has not completed its
   report of a step, or acknowledged its assignment, that long after it was
   asked (or ten times the recent step time, if longer: `gcs.server.resend`)
@@ -30,8 +33,9 @@ its sync and async clients only drive it.
   slower than asked still gets its `dt_s` per step. At the end of its period
   the step records whatever came: a vehicle whose report is late is recorded
   where it last reported (alive, no new sightings, its assignment kept if it
-  was flying one), and its late messages are not waited for. The order is
-  lockstep's, assignments acknowledged before the next tick, but an
+  was flying one), and its late messages are not waited for. The
+  assignments are acknowledged before the next tick (a vehicle in real time
+  decides with its assignment as it came), but an
   acknowledgement that has not come within `ASSIGN_WAIT_FRACTION` of a period
   no longer holds the clock: the tick goes, the command is retried in the
   background, and the vehicle applies it late (logged). So a real-time run
@@ -93,6 +97,10 @@ class WaitPolicy(Protocol):
     the relays again after the assignments); False: after the assignments, the tick alone, and
     at step 0 the priors and the tick. Resends always carry the whole bundle."""
 
+    tick_with_assignments: bool
+    """The tick after a step's assignments goes without waiting for their acknowledgements, in
+    one datagram with the relays and the commands (`Station.cork`); False: `assigned` waits."""
+
     def start(self, loop: StepLoop) -> None:
         """The first tick is about to go out."""
 
@@ -150,6 +158,9 @@ class StepLoop:
         self.late: dict[int, int] = {}
         """UAV -> how many steps were recorded without its report (real time only)."""
         self._background: set[asyncio.Task[None]] = set()
+        self.unacknowledged: list[asyncio.Task[None]] = []
+        """Lockstep: the assignments that went out with the last tick, awaited before the next
+        step's relays (`EveryReport.assigned`)."""
 
     async def run(self) -> None:
         """Fly every step; returns when step `steps` is recorded."""
@@ -174,6 +185,8 @@ class StepLoop:
             for k in range(start, steps + 1):
                 if k > start or self.resume is None:
                     if k > 0:
+                        if self.failures.get(k):
+                            station.uncork()  # the terminations wait on their answers
                         await self._fail(k)
                         rejoin.start_outages(f, k, self.outages)
                     self._checkpoint(k, reports, assignments, relays)
@@ -182,6 +195,7 @@ class StepLoop:
                 )
                 f.collector = collector
                 station.send_bundle(f.active_sysids(), resend if policy.full_ticks else first)
+                station.uncork()
                 await policy.collect(self, collector, resend)
                 reports = self._reports(collector)
                 assignments = f.log.record_step(k, StepReports.of(reports))
@@ -194,6 +208,7 @@ class StepLoop:
                     await observer.step_done(k, f)
                 if k == steps:
                     break
+                await self._acknowledged()
                 admitted = rejoin.admit(station, f, k + 1, self.outages)
                 relays = step_relays(
                     mission_id=f.plan.mission_id,
@@ -207,6 +222,8 @@ class StepLoop:
                 tick = relays.next_tick(f.plan.mission_id)
                 resend = [*relays.messages, tick]
                 if assignments:
+                    if policy.tick_with_assignments:
+                        station.cork()  # relays, commands and the tick: one datagram
                     station.send_bundle(f.active_sysids(), relays.messages)
                     sent = [t for a in assignments if (t := self.send_assignment(a)) is not None]
                     if sent:
@@ -215,8 +232,16 @@ class StepLoop:
                 else:
                     first = resend
         finally:
+            station.uncork()
             for task in self._background:
                 task.cancel()
+
+    async def _acknowledged(self) -> None:
+        """Every assignment that went out with the last tick acknowledged, or its vehicle out of
+        the mission (lockstep: they come while the vehicles fly that step)."""
+        sent, self.unacknowledged = self.unacknowledged, []
+        if sent:
+            await asyncio.gather(*sent)
 
     def _checkpoint(
         self,
@@ -336,7 +361,7 @@ class StepLoop:
 
     async def _until_accepted(self, uav: int, request: CommandRequest, next_step: int) -> None:
         """Resubmit while the vehicle is up and silent, up to the report timeout; a refusal
-        takes it out of the mission."""
+        takes it out of the mission, from `next_step` or the first step not recorded yet."""
         f = self.flight
         clock = self.station.clock
         timeout_s = self.pacer.report_timeout_s(self.station.config.report_timeout_s)
@@ -348,7 +373,7 @@ class StepLoop:
             if done.outcome is CommandOutcome.TIMED_OUT and clock() >= give_up:
                 f.drop(
                     uav,
-                    next_step,
+                    max(next_step, f.next_step),
                     DropReason.LOST,
                     f"no acknowledgement of DO_REPOSITION within {timeout_s:g} s",
                 )
@@ -367,7 +392,7 @@ class StepLoop:
             )
             f.drop(
                 uav,
-                next_step,
+                max(next_step, f.next_step),
                 DropReason.REFUSED,
                 f"answered DO_REPOSITION with {done.outcome.name}",
             )
@@ -378,6 +403,7 @@ class EveryReport:
     """Lockstep: wait for every live vehicle's complete report and every acknowledgement."""
 
     full_ticks = False
+    tick_with_assignments = True
 
     def start(self, loop: StepLoop) -> None:
         """Nothing to start: the ground station is the clock."""
@@ -422,8 +448,12 @@ class EveryReport:
         raise AssertionError(f"UAV {uav}: step {step} recorded before its report")
 
     async def assigned(self, loop: StepLoop, sent: list[asyncio.Task[None]], step: int) -> None:
-        """Each one acknowledged, or its vehicle out of the mission."""
-        await asyncio.gather(*sent)
+        """The commands out, then at once the tick: a vehicle in lockstep decides with the goals
+        of the relays, its own included (the simulator's call), so the tick need not wait for
+        the acknowledgements; they are awaited before the relays of `step` go out
+        (`StepLoop.unacknowledged`), each acknowledged or its vehicle out of the mission."""
+        await asyncio.sleep(0)  # each command's first send, before the tick
+        loop.unacknowledged.extend(sent)
 
 
 class UntilDeadline:
@@ -432,6 +462,7 @@ class UntilDeadline:
     acknowledgements."""
 
     full_ticks = True
+    tick_with_assignments = False
 
     def start(self, loop: StepLoop) -> None:
         """Mission time starts at the first tick (`gcs.server.pace.AutopilotClocks`)."""

@@ -182,6 +182,17 @@ class Station:
                 for data in datagrams:
                     link.send(data, address)
 
+    def cork(self) -> None:
+        """Hold every link's sends until `uncork` (`MavlinkLink.cork`): one datagram per
+        address for a burst sent in several calls."""
+        for link in self.links:
+            link.cork()
+
+    def uncork(self) -> None:
+        """Send what `cork` held."""
+        for link in self.links:
+            link.uncork()
+
     def _addresses(self, sysids: Iterable[int]) -> list[Address]:
         found = (self.fleet.get(s) for s in sysids)
         return list(dict.fromkeys(link.address for link in found if link is not None))

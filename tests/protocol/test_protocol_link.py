@@ -126,6 +126,61 @@ def test_send_many_joins_the_packets_of_many_sources_and_each_keeps_its_ids() ->
     run(scenario)
 
 
+def test_a_corked_link_holds_its_sends_and_uncorks_them_in_order_in_one_datagram() -> None:
+    async def scenario() -> None:
+        gcs, (vehicle,) = await gcs_and_vehicles(1)
+        async with gcs, vehicle:
+            vehicle.send(heartbeat())
+            await gcs.recv_match(of_type("HEARTBEAT"), timeout_s=2)
+            addr = vehicle.local_address
+            gcs.cork()
+            for step in range(3):  # three calls: a packet, bytes, a burst
+                state = SwarmState(
+                    mission_id=1,
+                    step=step,
+                    first_uav=0,
+                    cells=((step, 0),),
+                    headings=(0,),
+                    alive=(True,),
+                    goals=(None,),
+                )
+                if step == 1:
+                    gcs.send(gcs.pack(encoding.to_mavlink(state)), addr)
+                elif step == 2:
+                    gcs.send_many([(encoding.to_mavlink(state), None)], addr)
+                else:
+                    gcs.send(encoding.to_mavlink(state), addr)
+            assert await nothing_arrives(vehicle)  # held
+            assert gcs.stats.datagrams_out == 0
+            gcs.uncork()
+            got = [await vehicle.recv() for _ in range(3)]
+            assert [encoding.from_mavlink(r.message).step for r in got] == [0, 1, 2]
+            assert gcs.stats.datagrams_out == 1 and vehicle.stats.datagrams_in == 1
+            gcs.uncork()  # nothing held: nothing sent
+            assert gcs.stats.datagrams_out == 1
+
+    run(scenario)
+
+
+def test_drain_takes_the_rest_of_a_datagram_without_waiting() -> None:
+    async def scenario() -> None:
+        gcs, (vehicle,) = await gcs_and_vehicles(1)
+        async with gcs, vehicle:
+            vehicle.send_many([(heartbeat(), (sysid, 1)) for sysid in (1, 2, 3)])
+            first = await gcs.recv()
+            rest = gcs.drain(5)
+            assert [r.message.get_srcSystem() for r in (first, *rest)] == [1, 2, 3]
+            assert gcs.drain(5) == []
+            vehicle.send_many([(heartbeat(), (sysid, 1)) for sysid in (4, 5, 6)])
+            await gcs.recv()
+            assert [r.message.get_srcSystem() for r in gcs.drain(1)] == [5]  # at most `limit`
+        assert gcs.drain(5) != [] and gcs.drain(5) == []  # the last one, then the close
+        with pytest.raises(LinkClosedError):
+            await gcs.recv()
+
+    run(scenario)
+
+
 def test_skipped_message_ids_are_logged_and_counted_not_decoded(tmp_path: Path) -> None:
     async def scenario() -> None:
         gcs, (vehicle,) = await gcs_and_vehicles(1, tmp_path / "gcs.tlog")

@@ -501,11 +501,15 @@ class MissionRun:
             fix = self.hooks.position_fix(self, k)
         movers = [seat for seat in seats if seat.alive] if k > 0 else []
         if movers:
+            # Lockstep: the goals of the relays, its own included, as the simulator decides
+            # (the same cell as its DO_REPOSITION, which the ground station no longer waits
+            # for before the tick). Real time: the assignment as it came.
+            own = None if not self.realtime else np.array([s.centre_km for s in movers])
             decided = onboard_step(
                 knowledge,
                 self.planner,
                 np.array([seat.uav for seat in movers], dtype=np.int64),
-                own_goals_km=np.array([seat.centre_km for seat in movers]),
+                own_goals_km=own,
             )
             for i, seat in enumerate(movers):
                 seat.state = AssignmentState(int(decided.assignment_state[i]))

@@ -39,6 +39,9 @@ IDLE_WAIT_S = 1.0
 """Longest wait for a message when the vehicle has nothing scheduled."""
 MIN_WAIT_S = 0.001
 """Shortest wait: a zero timeout would not even look at messages already queued."""
+MAX_BATCH = 256
+"""At most this many messages already received are handled before their answers go out (a
+flood is answered in bursts, and the vehicles' own schedule still runs between them)."""
 SILENCE_WARNING_S = 5.0
 """Nothing heard for this long: say so, then every SILENCE_REPEAT_S (a vehicle waits for
 its ground station forever, heartbeating, and would otherwise wait in silence)."""
@@ -157,31 +160,36 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
                 # not asyncio.wait_for: in Python 3.11 it drops a cancellation that comes
                 # with a message, and a flooded vehicle would then ignore SIGTERM
                 async with asyncio.timeout(wait_s):
-                    received = await link.recv()
+                    first = await link.recv()
             except TimeoutError:
                 continue
-            now = time.monotonic()
-            if not gate.admit(
-                received.message,
-                received.addr,
-                now,
-                gcs_sysid=squadron.lockstep.gcs_sysid,  # SYSID_MYGCS
-                in_mission=squadron.in_mission,
-            ):
-                continue
-            silence.heard(now)
-            try:
-                _send_all(link, squadron.receive(received.message, now), to())
-            except Exception as exc:  # a vehicle survives any message, as an autopilot must
-                errors += 1
-                _warnings.warn(
-                    f"{name}:error",
-                    "vehicle %s: ignored a %s it could not handle: %s",
-                    name,
-                    received.message.get_type(),
-                    f"{type(exc).__name__}: {exc}",
-                )
-                _log.debug("vehicle %s: the error", name, exc_info=True)
+            # The rest of its datagram too (a step's relays, commands and tick), answered in
+            # one burst: one datagram back (acknowledgements and reports), not one per message.
+            answers: list[Sent] = []
+            for received in [first, *link.drain(MAX_BATCH)]:
+                now = time.monotonic()
+                if not gate.admit(
+                    received.message,
+                    received.addr,
+                    now,
+                    gcs_sysid=squadron.lockstep.gcs_sysid,  # SYSID_MYGCS
+                    in_mission=squadron.in_mission,
+                ):
+                    continue
+                silence.heard(now)
+                try:
+                    answers.extend(squadron.receive(received.message, now))
+                except Exception as exc:  # a vehicle survives any message, as an autopilot must
+                    errors += 1
+                    _warnings.warn(
+                        f"{name}:error",
+                        "vehicle %s: ignored a %s it could not handle: %s",
+                        name,
+                        received.message.get_type(),
+                        f"{type(exc).__name__}: {exc}",
+                    )
+                    _log.debug("vehicle %s: the error", name, exc_info=True)
+            _send_all(link, answers, to())
     except LinkClosedError:
         _log.info("vehicle %s: link closed", name)
     finally:

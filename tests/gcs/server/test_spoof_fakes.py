@@ -147,6 +147,62 @@ def test_a_vehicle_that_never_acknowledges_its_assignment_cannot_hang_the_missio
     assert "no acknowledgement of DO_REPOSITION" in lost[0].detail
 
 
+class LateAcknowledging(FakeVehicle):
+    """Acknowledges DO_REPOSITION `delay_s` late and never applies it itself; says which steps
+    it ran with an assignment unacknowledged."""
+
+    def __init__(self, *args: Any, delay_s: float, **kw: Any) -> None:
+        super().__init__(*args, **kw)
+        self.delay_s = delay_s
+        self.unacknowledged = 0
+        self.ran_unacknowledged: list[int] = []
+
+    def _command(self, msg: Any) -> None:
+        m = codec.mavlink_module()
+        if msg.command != m.MAV_CMD_DO_REPOSITION:
+            super()._command(msg)
+            return
+        self.commands.append("reposition")
+        self.unacknowledged += 1
+
+        def acknowledge() -> None:
+            self.unacknowledged -= 1
+            self._send(
+                m.MAVLink_command_ack_message(
+                    command=msg.command,
+                    result=m.MAV_RESULT_ACCEPTED,
+                    progress=0,
+                    result_param2=0,
+                    target_system=msg.get_srcSystem(),
+                    target_component=msg.get_srcComponent(),
+                )
+            )
+
+        asyncio.get_running_loop().call_later(self.delay_s, acknowledge)
+
+    def _tick(self, tick: Any, source: int) -> None:
+        before = self.ran_step
+        super()._tick(tick, source)
+        if self.ran_step > before and self.unacknowledged:
+            self.ran_unacknowledged.append(self.ran_step)
+
+
+def test_lockstep_ticks_without_waiting_for_the_assignments_and_still_equals_the_simulator() -> (
+    None
+):
+    # A vehicle decides with the relays' goals, its own included (the simulator's call): the
+    # tick after an assignment goes at once, and the acknowledgement is awaited before the
+    # next step's relays. This vehicle never applies its DO_REPOSITION and acknowledges it
+    # 0.1 s late: the run is the simulator's all the same.
+    s = load_scenario("paper", uavs=4, steps=30, overrides=["cs.use_activation=false"])
+    late = LateAcknowledging(s, 3, delay_s=0.1)
+    flown = run(fly(s, Planner.HL_APF, 3, fleet_uavs=[0, 1, 2], extra=[late]))
+    assert flown.summary == simulated(s, Planner.HL_APF, 3)
+    assert "reposition" in late.commands
+    assert late.ran_unacknowledged  # it flew the step after its assignment before answering
+    assert not flown.outcome.dropouts
+
+
 def _fast_commands() -> Any:
     from protocol.sansio import RetryPolicy
 
