@@ -10,14 +10,13 @@ from __future__ import annotations
 
 import codecs
 import dataclasses
+import functools
 import hashlib
 import json
 import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
-
-import yaml
 
 from scenarios.errors import ScenarioError, shown
 from scenarios.model import Scenario
@@ -34,28 +33,35 @@ def available_scenarios() -> list[str]:
     return sorted(p.name[: -len(".yaml")] for p in DATA_DIR.iterdir() if p.name.endswith(".yaml"))
 
 
-class _DepthLimitedLoader(yaml.SafeLoader):
+@functools.cache
+def _depth_limited_loader() -> Any:
     """PyYAML's safe loader, refusing collections nested deeper than MAX_DEPTH.
 
     The composer recurses per level, so a file of `[[[[...` would otherwise end
-    in a RecursionError instead of a message.
+    in a RecursionError instead of a message. Made (and PyYAML imported) on the
+    first YAML parsed: a vehicle process loads the resolved scenario.json only,
+    and importing PyYAML was 10 ms of its start.
     """
+    import yaml
 
-    def __init__(self, stream: str) -> None:
-        super().__init__(stream)
-        self.depth = 0
+    class DepthLimitedLoader(yaml.SafeLoader):
+        def __init__(self, stream: str) -> None:
+            super().__init__(stream)
+            self.depth = 0
 
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        if not self.check_event(yaml.MappingStartEvent, yaml.SequenceStartEvent):
-            return super().compose_node(parent, index)
-        self.depth += 1
-        if self.depth > MAX_DEPTH:
-            mark = self.current_event.start_mark  # the event check_event peeked at
-            raise _TooDeepError(0 if mark is None else mark.line + 1)
-        try:
-            return super().compose_node(parent, index)
-        finally:
-            self.depth -= 1
+        def compose_node(self, parent: Any, index: Any) -> Any:
+            if not self.check_event(yaml.MappingStartEvent, yaml.SequenceStartEvent):
+                return super().compose_node(parent, index)
+            self.depth += 1
+            if self.depth > MAX_DEPTH:
+                mark = self.current_event.start_mark  # the event check_event peeked at
+                raise _TooDeepError(0 if mark is None else mark.line + 1)
+            try:
+                return super().compose_node(parent, index)
+            finally:
+                self.depth -= 1
+
+    return DepthLimitedLoader
 
 
 class _TooDeepError(Exception):
@@ -65,8 +71,10 @@ class _TooDeepError(Exception):
 
 def parse_yaml(text: str, where: str, *, lines: bool = True) -> Any:
     """YAML text -> data; a syntax error or too deep a nesting names `where` (and the line)."""
+    import yaml
+
     try:
-        return yaml.load(text, Loader=_DepthLimitedLoader)  # a SafeLoader subclass
+        return yaml.load(text, Loader=_depth_limited_loader())  # a SafeLoader subclass
     except _TooDeepError as exc:
         at = f"{where}:{exc.line}" if lines else where
         raise ScenarioError(at, f"nested deeper than {MAX_DEPTH} levels") from None
