@@ -7,18 +7,14 @@ by every vehicle process. It is turned off before numpy is imported, unless
 the user set it. `gcs` is untouched (a researcher's process keeps its BLAS).
 
 The program (`run`) ends at once once the command has returned, as `gcs serve`
-does (`gcs.cli.main.entry`): a vehicle process stopped at the end of a mission
-spent more time in Python's teardown of numpy and its modules than in
-stopping (60-100 ms against a few), and the ground station waits for it.
+does: a vehicle process stopped at the end of a mission spent more time in
+Python's teardown of numpy and its modules than in stopping (60-100 ms
+against a few), and the ground station waits for it.
 """
 
 from __future__ import annotations
 
-import contextlib
-import logging
 import os
-import sys
-import threading
 from collections.abc import Sequence
 
 BLAS_THREADS_ENV = "OPENBLAS_NUM_THREADS"
@@ -34,14 +30,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def run() -> None:
-    """The `vehicles` program: `main`, then exit; at once (`os._exit`, no teardown) when no
-    other thread of ours is left, the logs and output flushed first."""
+    """The `vehicles` program: `main`, then exit at once (`protocol.quick_exit`)."""
     code = main()
-    others = [t for t in threading.enumerate() if t is not threading.main_thread()]
-    if any(not t.daemon for t in others):
-        sys.exit(code)
-    logging.shutdown()
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(OSError, ValueError):  # a reader gone: nothing to tell it
-            stream.flush()
-    os._exit(code)
+    from protocol.quick_exit import exit_at_once
+
+    exit_at_once(code)

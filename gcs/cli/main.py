@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib
-import logging
-import os
 import sys
-import threading
 from collections.abc import Sequence
 
 from gcs.cli.commands import COMMANDS
 from gcs.cli.common import UsageError, report_error, stdout_closed
+from protocol.quick_exit import exit_at_once
 from scenarios import ScenarioError
 
 
@@ -67,14 +64,9 @@ def entry() -> None:
     that `exits_at_once` when nothing else runs in the process, its output flushed first."""
     code = main()
     command = COMMANDS.get(_command_of(sys.argv[1:]) or "")
-    others = [t for t in threading.enumerate() if t is not threading.main_thread()]
-    if command is None or not command.exits_at_once or any(not t.daemon for t in others):
+    if command is None or not command.exits_at_once:
         sys.exit(code)
-    logging.shutdown()
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(OSError, ValueError):  # a reader gone: nothing to tell it
-            stream.flush()
-    os._exit(code)
+    exit_at_once(code)
 
 
 if __name__ == "__main__":

@@ -160,13 +160,13 @@ async def run_vehicle(launch: VehicleLaunch) -> None:
                 # not asyncio.wait_for: in Python 3.11 it drops a cancellation that comes
                 # with a message, and a flooded vehicle would then ignore SIGTERM
                 async with asyncio.timeout(wait_s):
-                    first = await link.recv()
+                    arrived = await link.recv()
             except TimeoutError:
                 continue
             # The rest of its datagram too (a step's relays, commands and tick), answered in
             # one burst: one datagram back (acknowledgements and reports), not one per message.
             answers: list[Sent] = []
-            for received in [first, *link.drain(MAX_BATCH)]:
+            for received in [arrived, *link.drain(MAX_BATCH)]:
                 now = time.monotonic()
                 if not gate.admit(
                     received.message,
