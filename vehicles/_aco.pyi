@@ -5,6 +5,8 @@ from collections.abc import Callable
 import numpy as np
 import numpy.typing as npt
 
+from vehicles._kernels import IapfParams
+
 _I = npt.NDArray[np.int64]
 _F = npt.NDArray[np.float64]
 
@@ -198,6 +200,7 @@ class AcoStep:
         xi: float,
         tau_min: float,
         look_powers: Callable[[int], tuple[_F, _F, _F, _F]],
+        params: IapfParams,
     ) -> None: ...
     def decide(
         self,

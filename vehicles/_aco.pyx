@@ -16,7 +16,9 @@ cimport cython
 from libc.math cimport hypot, isnan, sqrt
 from libc.stdlib cimport free, malloc, realloc
 
-from vehicles._kernels cimport _candidate_rows, _release_rows, _resolve, _snapshot_close_rows
+from vehicles._kernels cimport (
+    _candidate_rows, _release_rows, _repulsion_rows, _resolve, _snapshot_close_rows,
+)
 
 # The whole-grid loops of a snapshot in C, compiled twice: for AVX2 and for the baseline,
 # the loader picking one for the CPU (GCC's target_clones). Four doubles per instruction
@@ -45,6 +47,38 @@ cdef extern from *:
                                              double rest, double tau0, double factor) {
         for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 + factor * (t[k] - tau0)) + rest;
     }
+    /* The columns j of a row with t[j] > threshold and not b[j], ascending, into cols;
+       their number. Blocks of 16 cells with one test each (four vector comparisons): most
+       hold no source. */
+    typedef double aco_v4d __attribute__((vector_size(32)));
+    typedef long long aco_v4l __attribute__((vector_size(32)));
+    ACO_CLONES static Py_ssize_t aco_sources_row(const double* t, const unsigned char* b,
+                                                 Py_ssize_t n, double threshold, long* cols) {
+        Py_ssize_t m = 0, j0 = 0, j;
+        aco_v4d limit = {threshold, threshold, threshold, threshold}, v0, v1, v2, v3;
+        aco_v4l hit;
+        for (; j0 + 16 <= n; j0 += 16) {
+            __builtin_memcpy(&v0, t + j0, sizeof v0);
+            __builtin_memcpy(&v1, t + j0 + 4, sizeof v1);
+            __builtin_memcpy(&v2, t + j0 + 8, sizeof v2);
+            __builtin_memcpy(&v3, t + j0 + 12, sizeof v3);
+            hit = ((v0 > limit) | (v1 > limit)) | ((v2 > limit) | (v3 > limit));
+            if (!((hit[0] | hit[1]) | (hit[2] | hit[3]))) continue;
+            for (j = j0; j < j0 + 16; j++)
+                if (t[j] > threshold && !b[j]) cols[m++] = j;
+        }
+        for (j = j0; j < n; j++)
+            if (t[j] > threshold && !b[j]) cols[m++] = j;
+        return m;
+    }
+    /* The products w dx of the sources that do not pull (w = +0.0): -0.0 for the `before`
+       first ones, left of the UAV (dx < 0), else +0.0. */
+    ACO_CLONES static void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) {
+        for (Py_ssize_t k = 0; k < n; k++) out[k] = k < before ? -0.0 : 0.0;
+    }
+    ACO_CLONES static void aco_signed_zeros(const long* sy, long cy, double* out, Py_ssize_t n) {
+        for (Py_ssize_t k = 0; k < n; k++) out[k] = sy[k] < cy ? -0.0 : 0.0;
+    }
     """
     void aco_add3(const double* a, const double* b, const double* c, double* out,
                   Py_ssize_t n) noexcept nogil
@@ -53,6 +87,10 @@ cdef extern from *:
     void aco_relax(double* t, Py_ssize_t n, double keep, double rest) noexcept nogil
     void aco_relax_skipped(double* t, Py_ssize_t n, double keep, double rest, double tau0,
                            double factor) noexcept nogil
+    Py_ssize_t aco_sources_row(const double* t, const unsigned char* b, Py_ssize_t n,
+                               double threshold, long* cols) noexcept nogil
+    void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) noexcept nogil
+    void aco_signed_zeros(const long* sy, long cy, double* out, Py_ssize_t n) noexcept nogil
 
 
 cdef void _rows3(const double[:, ::1] g, double* rows) noexcept nogil:
@@ -389,56 +427,35 @@ def cell_distances(double cell_km_x, double cell_km_y, double[:, ::1] out):
 
 cdef Py_ssize_t _sources(
     const double[:, ::1] tpm, const unsigned char[:, ::1] blocked, double threshold,
-    double k_att, long** sx, long** sy, double** ks,
+    double k_att, long* sx, long* sy, double* ks, long* row_start,
 ) noexcept nogil:
     """The (R5) sources, the cells above `threshold` outside the known threats, in ascending
-    (ix, iy) order, in one pass: their cells and k_att p_c into the buffers, grown as needed
-    (freed by the caller). Returns their number, or -1 when out of memory."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, j0, j1, m = 0, cap = 256
-    cdef const double* trow
-    cdef const unsigned char* brow
-    cdef void* grown
-    sx[0] = <long*>malloc(cap * sizeof(long))
-    sy[0] = <long*>malloc(cap * sizeof(long))
-    ks[0] = <double*>malloc(cap * sizeof(double))
-    if sx[0] == NULL or sy[0] == NULL or ks[0] == NULL:
-        return -1
+    (ix, iy) order: their cells and k_att p_c into the buffers (room for every cell), and
+    `row_start` (cells_x + 1): the sources of row i are row_start[i] .. row_start[i + 1] - 1.
+    Returns their number."""
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, s, m = 0, found
     for i in range(nx):
-        trow = &tpm[i, 0]
-        brow = &blocked[i, 0]
-        j0 = 0
-        while j0 < ny:  # blocks of 8 cells, one test each: most hold no source
-            j1 = j0 + 8 if j0 + 8 <= ny else ny
-            if j1 - j0 == 8 and not (
-                (trow[j0] > threshold) | (trow[j0 + 1] > threshold)
-                | (trow[j0 + 2] > threshold) | (trow[j0 + 3] > threshold)
-                | (trow[j0 + 4] > threshold) | (trow[j0 + 5] > threshold)
-                | (trow[j0 + 6] > threshold) | (trow[j0 + 7] > threshold)
-            ):
-                j0 = j1
-                continue
-            if m + 8 > cap:
-                cap *= 2
-                grown = realloc(sx[0], cap * sizeof(long))
-                if grown == NULL:
-                    return -1
-                sx[0] = <long*>grown
-                grown = realloc(sy[0], cap * sizeof(long))
-                if grown == NULL:
-                    return -1
-                sy[0] = <long*>grown
-                grown = realloc(ks[0], cap * sizeof(double))
-                if grown == NULL:
-                    return -1
-                ks[0] = <double*>grown
-            for j in range(j0, j1):
-                if trow[j] > threshold and not brow[j]:
-                    sx[0][m] = i
-                    sy[0][m] = j
-                    ks[0][m] = k_att * trow[j]  # (R5): k_att p_c / d, left to right
-                    m += 1
-            j0 = j1
+        row_start[i] = m
+        if ny == 0:
+            continue
+        found = aco_sources_row(&tpm[i, 0], &blocked[i, 0], ny, threshold, sy + m)
+        for s in range(m, m + found):
+            sx[s] = i
+            ks[s] = k_att * tpm[i, sy[s]]  # (R5): k_att p_c / d, left to right
+        m += found
+    row_start[nx] = m
     return m
+
+
+cdef long _reach_cells(const double* table, Py_ssize_t stride, Py_ssize_t n, double reach) noexcept nogil:
+    """The first a >= 1 of a row (or column) of the distance table with table[a] > reach, or n:
+    a source a cells away along that axis is beyond reach, whatever its other offset
+    (`tpm_attraction` looks one cell further, in case hypot rounds below its leg)."""
+    cdef Py_ssize_t a
+    for a in range(1, n):
+        if table[a * stride] > reach:
+            return a
+    return n
 
 
 cpdef void tpm_attraction(
@@ -460,34 +477,54 @@ cpdef void tpm_attraction(
     inactive source adds its signed zero) in numpy's pairwise order. The
     distance of a source d cells away is `distances_km[|dx|, |dy|]`
     (`cell_distances`: hypot ignores the signs), or hypot beyond the table.
+
+    With the whole area in the table, a UAV computes only the sources in the
+    box of rows and columns within reach (plus one); every other source is
+    out of reach and gets the signed zero w dx, w dy of w = 0 written as such
+    (-0.0 where the offset is negative), so that the sums add the same numbers
+    in the same order as over all sources.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], n = cells.shape[0]
     cdef Py_ssize_t tx = distances_km.shape[0], ty = distances_km.shape[1]
-    cdef Py_ssize_t s, m, u
-    cdef long di, dj, cx, cy
+    cdef Py_ssize_t s, m, u, cap = nx * ny if nx * ny > 0 else 1
+    cdef long di, dj, cx, cy, wx = 0, wy = 0, r0, r1
     cdef double dx, dy, d, w, reach = range_km + 1e-9
-    cdef long* sx = NULL
-    cdef long* sy = NULL
-    cdef double* ks = NULL
+    cdef bint boxed = tx >= nx and ty >= ny and tx > 0 and ty > 0
+    cdef long* sx = <long*>malloc(cap * sizeof(long))
+    cdef long* sy = <long*>malloc(cap * sizeof(long))
+    cdef double* ks = <double*>malloc(cap * sizeof(double))
+    cdef long* row_start = <long*>malloc((nx + 1) * sizeof(long))
     cdef double* px = NULL
     cdef double* py = NULL
-    with nogil:
-        m = _sources(tpm, blocked, threshold, k_att, &sx, &sy, &ks)
-    if m >= 0:
-        px = <double*>malloc((m + 1) * sizeof(double))
-        py = <double*>malloc((m + 1) * sizeof(double))
-    if m < 0 or px == NULL or py == NULL:
-        free(sx); free(sy); free(ks); free(px); free(py)
+    if sx == NULL or sy == NULL or ks == NULL or row_start == NULL:
+        free(sx); free(sy); free(ks); free(row_start)
         raise MemoryError("tpm_attraction")
     with nogil:
+        m = _sources(tpm, blocked, threshold, k_att, sx, sy, ks, row_start)
+    px = <double*>malloc((m + 1) * sizeof(double))
+    py = <double*>malloc((m + 1) * sizeof(double))
+    if px == NULL or py == NULL:
+        free(sx); free(sy); free(ks); free(row_start); free(px); free(py)
+        raise MemoryError("tpm_attraction")
+    with nogil:
+        if boxed:  # the box: |dx| <= wx cells, |dy| <= wy cells
+            wx = _reach_cells(&distances_km[0, 0], distances_km.strides[0] // sizeof(double),
+                              tx, reach)
+            wy = _reach_cells(&distances_km[0, 0], 1, ty, reach)
         for u in range(n):
             cx = cells[u, 0]
             cy = cells[u, 1]
-            if 0 <= cx < nx and 0 <= cy < ny and tx >= nx and ty >= ny:
-                # every |dx|, |dy| is in the table: no test but the range, no branch
-                for s in range(m):
-                    di = sx[s] - cx
+            if boxed and 0 <= cx < nx and 0 <= cy < ny:
+                # every |dx|, |dy| is in the table: no test but the range
+                aco_split_zeros(px, row_start[cx], m)  # w dx, w = 0: -0.0 left of the UAV
+                aco_signed_zeros(sy, cy, py, m)
+                r0 = cx - wx if cx - wx > 0 else 0
+                r1 = cx + wx if cx + wx < nx - 1 else nx - 1
+                for s in range(row_start[r0], row_start[r1 + 1]):
                     dj = sy[s] - cy
+                    if dj < -wy or dj > wy:
+                        continue
+                    di = sx[s] - cx
                     dx = <double>di * cell_km_x
                     dy = <double>dj * cell_km_y
                     d = distances_km[di if di >= 0 else -di, dj if dj >= 0 else -dj]
@@ -517,7 +554,7 @@ cpdef void tpm_attraction(
                     py[s] = w * dy
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
-    free(sx); free(sy); free(ks); free(px); free(py)
+    free(sx); free(sy); free(ks); free(row_start); free(px); free(py)
 
 
 def disc_mass(
@@ -625,9 +662,10 @@ cpdef bint candidate_weights(
     were written; if not, the caller raises tau and eta to the powers with numpy.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], k_n = disc.shape[0], u, j, k
-    cdef Py_ssize_t n = cand_cells.shape[0]
-    cdef long x, y, h
+    cdef Py_ssize_t n = cand_cells.shape[0], stride = tpm.strides[0] // sizeof(double)
+    cdef long x, y, h, reach_x = 0, reach_y = 0
     cdef double mag, hx, hy, mass
+    cdef const double* centre
     cdef bint fast = alpha_code > 0 and beta_code > 0
     _check_rows("cand_cells", n, cand_cells.shape[1], n)
     _check_rows("cand_headings", cand_headings.shape[0], cand_headings.shape[1], n)
@@ -637,9 +675,15 @@ cpdef bint candidate_weights(
     if force.shape[0] != n or magnitude_out.shape[0] != n or unit.shape[0] != 8:
         raise ValueError("candidate_weights: force, magnitude_out need U rows, unit 8")
     cdef double* row = <double*>malloc((k_n if k_n > 0 else 1) * sizeof(double))
-    if row == NULL:
+    cdef Py_ssize_t* offset = <Py_ssize_t*>malloc((k_n if k_n > 0 else 1) * sizeof(Py_ssize_t))
+    if row == NULL or offset == NULL:
+        free(row); free(offset)
         raise MemoryError("candidate_weights")
     with nogil:
+        for k in range(k_n):  # the disc as offsets into the map, and how far it reaches
+            offset[k] = disc[k, 0] * stride + disc[k, 1]
+            reach_x = max(reach_x, disc[k, 0], -disc[k, 0])
+            reach_y = max(reach_y, disc[k, 1], -disc[k, 1])
         for u in range(n):
             mag = _norm2(force[u, 0], force[u, 1])
             magnitude_out[u] = mag
@@ -648,11 +692,16 @@ cpdef bint candidate_weights(
             for j in range(8):
                 x = cand_cells[u, j, 0]
                 y = cand_cells[u, j, 1]
-                for k in range(k_n):
-                    if 0 <= x + disc[k, 0] < nx and 0 <= y + disc[k, 1] < ny:
-                        row[k] = tpm[x + disc[k, 0], y + disc[k, 1]]
-                    else:
-                        row[k] = 0.0
+                if reach_x <= x < nx - reach_x and reach_y <= y < ny - reach_y:
+                    centre = &tpm[x, y]  # the whole disc inside: no test per cell
+                    for k in range(k_n):
+                        row[k] = centre[offset[k]]
+                else:
+                    for k in range(k_n):
+                        if 0 <= x + disc[k, 0] < nx and 0 <= y + disc[k, 1] < ny:
+                            row[k] = tpm[x + disc[k, 0], y + disc[k, 1]]
+                        else:
+                            row[k] = 0.0
                 mass = _pairwise_sum(row, k_n)
                 h = cand_headings[u, j]
                 eta_out[u, j] = _eta(mass, unit[h, 0], unit[h, 1], hx, hy, epsilon)  # (R6)
@@ -663,6 +712,7 @@ cpdef bint candidate_weights(
                     weight_out[u, j] = (_fast_power(tau_out[u, j], alpha_code)
                                         * _fast_power(eta_out[u, j], beta_code))
     free(row)
+    free(offset)
     return fast
 
 
@@ -897,12 +947,14 @@ cpdef void aco_step(
 
 import numpy as np
 
+from vehicles._kernels import IapfParams
+
 
 cdef class AcoWork:
     """The scratch and output arrays of `AcoStep.decide` for `n` UAVs, made once per n.
 
-    `trp`, `urp` (n, 2) are the repulsion fields the caller writes before
-    `decide` (`_kernels.repulsion_at`); `cells` (n, 2), `headings`, `tier`,
+    `trp`, `urp` (n, 2) are the repulsion fields `decide` computes
+    (`_kernels.repulsion_at`); `cells` (n, 2), `headings`, `tier`,
     `state` (n,) and `magnitude` (n,) hold the last decision (copy them: the
     next `decide` overwrites them).
     """
@@ -974,8 +1026,9 @@ cdef class AcoStep:
     last time: a view of the same object sees its current contents, so the
     results are those of the plain functions, bit for bit. `look_powers` is
     `vehicles.aco_maps.look_powers` for the scenario's P_D, P_F: called once
-    per table length. `decide` needs exponents with numpy's fast paths
-    (`alpha_code`, `beta_code` > 0), as `aco_step`; `snapshot` does not.
+    per table length; `params` the repulsion fields' `_kernels.IapfParams`.
+    `decide` needs exponents with numpy's fast paths (`alpha_code`,
+    `beta_code` > 0), as `aco_step`; `snapshot` does not.
     """
 
     cdef double arrival_km, d_min_km, cell_km, cell_km_y, reach_km, k_att, threshold
@@ -985,7 +1038,7 @@ cdef class AcoStep:
     cdef const double[:, ::1] unit, distances_km
     cdef const long[:, ::1] disc
     cdef long[:, ::1] detection_looks, empty_looks
-    cdef object look_powers
+    cdef object look_powers, params
     cdef list powers
     cdef dict arguments
     # the per-step arrays, kept while the caller passes the same object
@@ -1006,6 +1059,7 @@ cdef class AcoStep:
         self, *, unit, disc, distances_km, cells_x, cells_y, arrival_km, max_turn_steps, rule,
         d_min_km, cell_km, cell_km_y, reach_km, k_att, threshold, range_km, epsilon,
         alpha_code, beta_code, q0, infeasible, diffusion, tau0, rho, xi, tau_min, look_powers,
+        params,
     ):
         self.arguments = dict(
             unit=unit, disc=disc, distances_km=distances_km, cells_x=cells_x, cells_y=cells_y,
@@ -1013,8 +1067,11 @@ cdef class AcoStep:
             cell_km=cell_km, cell_km_y=cell_km_y, reach_km=reach_km, k_att=k_att,
             threshold=threshold, range_km=range_km, epsilon=epsilon, alpha_code=alpha_code,
             beta_code=beta_code, q0=q0, infeasible=infeasible, diffusion=diffusion, tau0=tau0,
-            rho=rho, xi=xi, tau_min=tau_min, look_powers=look_powers,
+            rho=rho, xi=xi, tau_min=tau_min, look_powers=look_powers, params=params,
         )
+        if not isinstance(params, IapfParams):
+            raise TypeError("AcoStep: params must be an IapfParams")
+        self.params = params
         self.unit = unit
         self.disc = disc
         self.distances_km = distances_km
@@ -1092,10 +1149,11 @@ cdef class AcoStep:
         double[:, ::1] goals_km, thr_km, thr_r, blocked, viable, occupied, tpm, pheromone,
         draws, long step,
     ):
-        """`aco_step` of UAVs `chain` (C,) into `work` (made for C UAVs, its `trp` and `urp`
-        written): the knowledge's `cells`, `headings`, `alive` (bool), the threats, the
-        obstacle flags and `occupied` (its scratch grid), the maps, and the draws
-        (U, S, 2) of every UAV, of which row `chain[c]`, column `step` is UAV c's."""
+        """`_kernels.repulsion_at` into `work.trp`, `work.urp`, then `aco_step` of UAVs
+        `chain` (C,) into `work` (made for C UAVs): the knowledge's `cells`, `headings`,
+        `alive` (bool), the threats, the obstacle flags and `occupied` (its scratch grid),
+        the maps, and the draws (U, S, 2) of every UAV, of which row `chain[c]`, column
+        `step` is UAV c's."""
         cdef Py_ssize_t n = chain.shape[0], c
         if work.trp_v.shape[0] != n or goals_km.shape[0] != n:
             raise ValueError(f"AcoStep.decide: work and goals_km for {n} UAVs")
@@ -1111,6 +1169,8 @@ cdef class AcoStep:
                 raise ValueError(f"AcoStep.decide: no draws of UAV {chain[c]}")
             work.draws[c, 0] = self.draws_all[chain[c], step, 0]
             work.draws[c, 1] = self.draws_all[chain[c], step, 1]
+        _repulsion_rows(chain, self.cells, self.alive, self.thr_km, self.thr_r, self.params,
+                        work.trp_v, work.urp_v)  # eq. (9), eq. (10)
         aco_step(chain, self.cells, self.headings, self.alive, goals_km, self.thr_km,
                  self.thr_r, self.arrival_km, self.blocked, self.viable, self.max_turn_steps,
                  self.rule, self.d_min_km, self.cell_km, self.reach_km, self.occupied,

@@ -249,6 +249,17 @@ def repulsion_at(
     double[:, ::1] out_trp, double[:, ::1] out_urp,
 ):
     """eq. (9) and eq. (10) fields (C, 2) each at the cells of UAVs `chain` (for HAPF-ACO)."""
+    _repulsion_rows(chain, cells, alive, thr_km, thr_r, p, out_trp, out_urp)
+
+
+cdef int _repulsion_rows(
+    const long[::1] chain, const long[:, ::1] cells, const unsigned char[::1] alive,
+    const double[:, ::1] thr_km, const double[::1] thr_r, object params,
+    double[:, ::1] out_trp, double[:, ::1] out_urp,
+) except -1:
+    """`repulsion_at` on typed views (`vehicles._aco.AcoStep.decide` binds them once);
+    `params` an `IapfParams`."""
+    cdef IapfParams p = params
     cdef long c, u, i, k, m = 0
     cdef double x, y
     cdef double t[2]
@@ -285,6 +296,7 @@ def repulsion_at(
     free(near)
     if m < 0:
         raise RuntimeError(f"repulsion_at: more than {MAX_LOCAL} UAVs within reach of one")
+    return 0
 
 
 # -- buckets: who is near whom, in linear time ---------------------------------------

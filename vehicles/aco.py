@@ -204,7 +204,8 @@ def tpm_attraction(
 
 
 def _step_kernel(scenario: Scenario, disc: IntArray, distances_km: FloatArray) -> _aco.AcoStep:
-    """`_aco.AcoStep` with the constants of `scenario` (its disc offsets and distance table)."""
+    """`_aco.AcoStep` with the constants of `scenario` (its disc offsets and distance table,
+    the IAPF's constants of the repulsion fields)."""
     area = scenario.area
     ac = scenario.aco
     return _aco.AcoStep(
@@ -234,6 +235,7 @@ def _step_kernel(scenario: Scenario, disc: IntArray, distances_km: FloatArray) -
         xi=ac.xi,
         tau_min=ac.tau_min,
         look_powers=partial(look_powers, ac.p_detect, ac.p_false),
+        params=iapf.kernel_params(scenario),
     )
 
 
@@ -476,11 +478,11 @@ class AcoPlanner:
         self, knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray
     ) -> iapf.Decided:
         """`vehicles.assignment.release_goals`, `rank` and `vehicles.airframe.resolve`: what
-        `vehicles.step.onboard_step` would do with `rank`, in two compiled calls
-        (`_kernels.repulsion_at`, `_aco.aco_step` through the run's `_aco.AcoStep`), the
-        same bits. `goals_km` (C, 2) are the
-        goals before the release (NaN: none); released ones become NaN, and one left raises
-        as in `rank`. An exponent without numpy's fast path takes that generic path."""
+        `vehicles.step.onboard_step` would do with `rank`, in one compiled call (the run's
+        `_aco.AcoStep`: `_kernels.repulsion_at`, then `_aco.aco_step`), the same bits.
+        `goals_km` (C, 2) are the goals before the release (NaN: none); released ones become
+        NaN, and one left raises as in `rank`. An exponent without numpy's fast path takes
+        that generic path."""
         if not (self._alpha_code and self._beta_code):
             return decide_by_rank(knowledge, chain, goals_km, planner=self)
         if self.tpm is None or knowledge.step != self.step:
@@ -496,18 +498,8 @@ class AcoPlanner:
             self._work[n] = work
         centres, radii = knowledge.threat_arrays()
         blocked, viable = knowledge.obstacle_flags()
-        _kernels.repulsion_at(  # eq. (9), eq. (10)
-            chain,
-            knowledge.cells,
-            as_flags(knowledge.alive),
-            centres,
-            radii,
-            self._params,
-            work.trp,
-            work.urp,
-        )
         step = knowledge.step
-        self._kernel.decide(  # `_aco.aco_step` with this run's constants
+        self._kernel.decide(  # eq. (9), eq. (10) and `_aco.aco_step` with this run's constants
             work,
             chain,
             knowledge.cells,
