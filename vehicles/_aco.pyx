@@ -33,38 +33,74 @@ cdef extern from *:
     #endif
     ACO_CLONES static void aco_add3(const double* a, const double* b, const double* c,
                                     double* out, Py_ssize_t n) {
+        #pragma GCC unroll 4
         for (Py_ssize_t k = 0; k < n; k++) out[k] = (a[k] + b[k]) + c[k];
+    }
+    ACO_CLONES static void aco_add2(const double* a, const double* b, double* out,
+                                    Py_ssize_t n) {
+        #pragma GCC unroll 4
+        for (Py_ssize_t k = 0; k < n; k++) out[k] = a[k] + b[k];
     }
     ACO_CLONES static void aco_diffuse(double* p, const double* r, Py_ssize_t n,
                                        double kept, double share) {
+        #pragma GCC unroll 4
         for (Py_ssize_t j = 0; j < n; j++)
             p[j] = kept * p[j] + share * (((r[j] + r[j - 1]) + r[j + 1]) - p[j]);
     }
     ACO_CLONES static void aco_relax(double* t, Py_ssize_t n, double keep, double rest) {
+        #pragma GCC unroll 4
         for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * t[k] + rest;
     }
     ACO_CLONES static void aco_relax_skipped(double* t, Py_ssize_t n, double keep,
                                              double rest, double tau0, double factor) {
+        #pragma GCC unroll 4
         for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 + factor * (t[k] - tau0)) + rest;
     }
-    /* The columns j of a row with t[j] > threshold and not b[j], ascending, into cols;
-       their number. Blocks of 16 cells with one test each (four vector comparisons): most
-       hold no source. */
+    /* One block of numpy's pairwise sum, 8 <= n <= 128: eight accumulators (a[k], then
+       + a[k + 8], + a[k + 16], ... each), combined as ((0 + 1) + (2 + 3)) + ((4 + 5) + (6 + 7)),
+       then the n % 8 last ones added in turn. The accumulators are two vectors of four:
+       the same additions in the same order. */
+    ACO_CLONES static double aco_pairwise_block(const double* a, Py_ssize_t n) {
+        double r[8], res;
+        Py_ssize_t i, k, stop = n - n % 8;
+        for (k = 0; k < 8; k++) r[k] = a[k];
+        for (i = 8; i < stop; i += 8)
+            for (k = 0; k < 8; k++) r[k] = r[k] + a[i + k];
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (i = stop; i < n; i++) res = res + a[i];
+        return res;
+    }
+    /* `aco_pairwise_block` of centre[offset[0]], ..., centre[offset[n - 1]] (8 <= n <= 128):
+       the TPM mass of a disc, read where it lies. */
+    static double aco_disc_block(const double* centre, const Py_ssize_t* offset,
+                                 Py_ssize_t n) {
+        double r[8], res;
+        Py_ssize_t i, k, stop = n - n % 8;
+        for (k = 0; k < 8; k++) r[k] = centre[offset[k]];
+        for (i = 8; i < stop; i += 8)
+            for (k = 0; k < 8; k++) r[k] = r[k] + centre[offset[i + k]];
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (i = stop; i < n; i++) res = res + centre[offset[i]];
+        return res;
+    }
+    /* The indices j of t[0 .. n) with t[j] > threshold and not b[j], ascending, into cols;
+       their number. Blocks of 32 cells with one test each (eight vector comparisons):
+       most hold no source. */
     typedef double aco_v4d __attribute__((vector_size(32)));
     typedef long long aco_v4l __attribute__((vector_size(32)));
     ACO_CLONES static Py_ssize_t aco_sources_row(const double* t, const unsigned char* b,
                                                  Py_ssize_t n, double threshold, long* cols) {
-        Py_ssize_t m = 0, j0 = 0, j;
-        aco_v4d limit = {threshold, threshold, threshold, threshold}, v0, v1, v2, v3;
+        Py_ssize_t m = 0, j0 = 0, j, k;
+        aco_v4d limit = {threshold, threshold, threshold, threshold}, v;
         aco_v4l hit;
-        for (; j0 + 16 <= n; j0 += 16) {
-            __builtin_memcpy(&v0, t + j0, sizeof v0);
-            __builtin_memcpy(&v1, t + j0 + 4, sizeof v1);
-            __builtin_memcpy(&v2, t + j0 + 8, sizeof v2);
-            __builtin_memcpy(&v3, t + j0 + 12, sizeof v3);
-            hit = ((v0 > limit) | (v1 > limit)) | ((v2 > limit) | (v3 > limit));
+        for (; j0 + 32 <= n; j0 += 32) {
+            hit = (aco_v4l){0, 0, 0, 0};
+            for (k = 0; k < 32; k += 4) {
+                __builtin_memcpy(&v, t + j0 + k, sizeof v);
+                hit |= v > limit;
+            }
             if (!((hit[0] | hit[1]) | (hit[2] | hit[3]))) continue;
-            for (j = j0; j < j0 + 16; j++)
+            for (j = j0; j < j0 + 32; j++)
                 if (t[j] > threshold && !b[j]) cols[m++] = j;
         }
         for (j = j0; j < n; j++)
@@ -82,6 +118,7 @@ cdef extern from *:
     """
     void aco_add3(const double* a, const double* b, const double* c, double* out,
                   Py_ssize_t n) noexcept nogil
+    void aco_add2(const double* a, const double* b, double* out, Py_ssize_t n) noexcept nogil
     void aco_diffuse(double* p, const double* r, Py_ssize_t n, double kept,
                      double share) noexcept nogil
     void aco_relax(double* t, Py_ssize_t n, double keep, double rest) noexcept nogil
@@ -89,6 +126,9 @@ cdef extern from *:
                            double factor) noexcept nogil
     Py_ssize_t aco_sources_row(const double* t, const unsigned char* b, Py_ssize_t n,
                                double threshold, long* cols) noexcept nogil
+    double aco_pairwise_block(const double* a, Py_ssize_t n) noexcept nogil
+    double aco_disc_block(const double* centre, const Py_ssize_t* offset,
+                          Py_ssize_t n) noexcept nogil
     void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) noexcept nogil
     void aco_signed_zeros(const long* sy, long cy, double* out, Py_ssize_t n) noexcept nogil
 
@@ -97,22 +137,18 @@ cdef void _rows3(const double[:, ::1] g, double* rows) noexcept nogil:
     """The x half of `vehicles.aco_maps._box3` of g into rows (nx * ny): the cell, plus the
     one before, plus the one after, along x.
 
-    The interior rows run as one loop without a test (`aco_add3`: the same
-    additions in the same order).
+    The interior rows run as one loop without a test (`aco_add3`), the first
+    and the last as another (`aco_add2`): the same additions in the same order.
     """
-    cdef Py_ssize_t nx = g.shape[0], ny = g.shape[1], i, j
-    cdef double* ri
+    cdef Py_ssize_t nx = g.shape[0], ny = g.shape[1], j
     if nx > 2:
         aco_add3(&g[1, 0], &g[0, 0], &g[2, 0], rows + ny, (nx - 2) * ny)
-    for i in range(nx):
-        ri = rows + i * ny
-        if not 0 < i < nx - 1:
-            for j in range(ny):
-                ri[j] = g[i, j]
-                if i > 0:
-                    ri[j] = ri[j] + g[i - 1, j]
-                if i < nx - 1:
-                    ri[j] = ri[j] + g[i + 1, j]
+    if nx > 1 and ny > 0:  # the first row has no row before it, the last none after it
+        aco_add2(&g[0, 0], &g[1, 0], rows, ny)
+        aco_add2(&g[nx - 1, 0], &g[nx - 2, 0], rows + (nx - 1) * ny, ny)
+    elif nx == 1:
+        for j in range(ny):
+            rows[j] = g[0, j]
 
 
 cdef inline double _kept(
@@ -142,7 +178,7 @@ cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows
     whole map are taken, so the box reads only old values.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, t
-    cdef double share = diffusion / 8.0, kept_inner = _kept(1, 1, 3, 3, diffusion, share)
+    cdef double share = diffusion / 8.0
     cdef double b
     cdef double* p
     cdef double* r
@@ -151,10 +187,10 @@ cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows
         for i in range(nx):
             p = &tpm[i, 0]
             r = rows + i * ny
-            if 0 < i < nx - 1 and ny > 2:
+            if ny > 2:  # (R2), j = 1 .. ny - 2 in one loop: one kept share along the row
                 b = _box_y(r, 0, ny)
                 p[0] = _kept(i, 0, nx, ny, diffusion, share) * p[0] + share * (b - p[0])
-                aco_diffuse(p + 1, r + 1, ny - 2, kept_inner, share)  # (R2), j = 1 .. ny - 2
+                aco_diffuse(p + 1, r + 1, ny - 2, _kept(i, 1, nx, ny, diffusion, share), share)
                 j = ny - 1
                 b = _box_y(r, j, ny)
                 p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b - p[j])
@@ -386,25 +422,14 @@ cdef double _pairwise_sum(const double* a, Py_ssize_t n) noexcept nogil:
     """Sum of a[0..n) in numpy's pairwise order (blocks of 128, eight accumulators), so a
     row sums to the bits of `ndarray.sum` over a contiguous axis."""
     cdef Py_ssize_t i, n2
-    cdef double res, r0, r1, r2, r3, r4, r5, r6, r7
+    cdef double res
     if n < 8:
         res = 0.0
         for i in range(n):
             res = res + a[i]
         return res
     if n <= 128:
-        r0 = a[0]; r1 = a[1]; r2 = a[2]; r3 = a[3]
-        r4 = a[4]; r5 = a[5]; r6 = a[6]; r7 = a[7]
-        i = 8
-        while i < n - (n % 8):
-            r0 = r0 + a[i]; r1 = r1 + a[i + 1]; r2 = r2 + a[i + 2]; r3 = r3 + a[i + 3]
-            r4 = r4 + a[i + 4]; r5 = r5 + a[i + 5]; r6 = r6 + a[i + 6]; r7 = r7 + a[i + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res = res + a[i]
-            i += 1
-        return res
+        return aco_pairwise_block(a, n)
     n2 = n // 2
     n2 -= n2 % 8
     return _pairwise_sum(a, n2) + _pairwise_sum(a + n2, n - n2)
@@ -434,10 +459,29 @@ cdef Py_ssize_t _sources(
     `row_start` (cells_x + 1): the sources of row i are row_start[i] .. row_start[i + 1] - 1.
     Returns their number."""
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, s, m = 0, found
+    if nx == 0 or ny == 0:
+        for i in range(nx + 1):
+            row_start[i] = 0
+        return 0
+    if (tpm.strides[0] == ny * <Py_ssize_t>sizeof(double)
+            and blocked.strides[0] == ny * <Py_ssize_t>sizeof(unsigned char)):
+        # both grids in one piece: one scan over all cells, then rows and columns
+        m = aco_sources_row(&tpm[0, 0], &blocked[0, 0], nx * ny, threshold, sy)
+        i = 0
+        for s in range(m):
+            while sy[s] >= (i + 1) * ny:  # the rows before this source's
+                i += 1
+                row_start[i] = s
+            sx[s] = i
+            sy[s] -= i * ny
+            ks[s] = k_att * tpm[i, sy[s]]  # (R5): k_att p_c / d, left to right
+        row_start[0] = 0
+        while i < nx:
+            i += 1
+            row_start[i] = m
+        return m
     for i in range(nx):
         row_start[i] = m
-        if ny == 0:
-            continue
         found = aco_sources_row(&tpm[i, 0], &blocked[i, 0], ny, threshold, sy + m)
         for s in range(m, m + found):
             sx[s] = i
@@ -665,7 +709,6 @@ cpdef bint candidate_weights(
     cdef Py_ssize_t n = cand_cells.shape[0], stride = tpm.strides[0] // sizeof(double)
     cdef long x, y, h, reach_x = 0, reach_y = 0
     cdef double mag, hx, hy, mass
-    cdef const double* centre
     cdef bint fast = alpha_code > 0 and beta_code > 0
     _check_rows("cand_cells", n, cand_cells.shape[1], n)
     _check_rows("cand_headings", cand_headings.shape[0], cand_headings.shape[1], n)
@@ -692,17 +735,15 @@ cpdef bint candidate_weights(
             for j in range(8):
                 x = cand_cells[u, j, 0]
                 y = cand_cells[u, j, 1]
-                if reach_x <= x < nx - reach_x and reach_y <= y < ny - reach_y:
-                    centre = &tpm[x, y]  # the whole disc inside: no test per cell
-                    for k in range(k_n):
-                        row[k] = centre[offset[k]]
+                if 8 <= k_n <= 128 and reach_x <= x < nx - reach_x and reach_y <= y < ny - reach_y:
+                    mass = aco_disc_block(&tpm[x, y], offset, k_n)  # the disc inside: no tests
                 else:
                     for k in range(k_n):
                         if 0 <= x + disc[k, 0] < nx and 0 <= y + disc[k, 1] < ny:
                             row[k] = tpm[x + disc[k, 0], y + disc[k, 1]]
                         else:
                             row[k] = 0.0
-                mass = _pairwise_sum(row, k_n)
+                    mass = _pairwise_sum(row, k_n)
                 h = cand_headings[u, j]
                 eta_out[u, j] = _eta(mass, unit[h, 0], unit[h, 1], hx, hy, epsilon)  # (R6)
                 x = 0 if x < 0 else (nx - 1 if x > nx - 1 else x)
