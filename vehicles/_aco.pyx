@@ -32,17 +32,17 @@ cdef extern from *:
     #define ACO_CLONES
     #endif
     ACO_CLONES static void aco_add3(const double* a, const double* b, const double* c,
-                                    double* out, Py_ssize_t n) {
+                                    double* restrict out, Py_ssize_t n) {
         #pragma GCC unroll 4
         for (Py_ssize_t k = 0; k < n; k++) out[k] = (a[k] + b[k]) + c[k];
     }
-    ACO_CLONES static void aco_add2(const double* a, const double* b, double* out,
+    ACO_CLONES static void aco_add2(const double* a, const double* b, double* restrict out,
                                     Py_ssize_t n) {
         #pragma GCC unroll 4
         for (Py_ssize_t k = 0; k < n; k++) out[k] = a[k] + b[k];
     }
-    ACO_CLONES static void aco_diffuse(double* p, const double* r, Py_ssize_t n,
-                                       double kept, double share) {
+    ACO_CLONES static void aco_diffuse(double* restrict p, const double* restrict r,
+                                       Py_ssize_t n, double kept, double share) {
         #pragma GCC unroll 4
         for (Py_ssize_t j = 0; j < n; j++)
             p[j] = kept * p[j] + share * (((r[j] + r[j - 1]) + r[j + 1]) - p[j]);
@@ -53,8 +53,14 @@ cdef extern from *:
     }
     ACO_CLONES static void aco_relax_skipped(double* t, Py_ssize_t n, double keep,
                                              double rest, double tau0, double factor) {
-        #pragma GCC unroll 4
-        for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 + factor * (t[k] - tau0)) + rest;
+        if (factor == 1.0) {  /* no iteration skipped: 1 x is x */
+            #pragma GCC unroll 4
+            for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 + (t[k] - tau0)) + rest;
+        } else {
+            #pragma GCC unroll 4
+            for (Py_ssize_t k = 0; k < n; k++)
+                t[k] = keep * (tau0 + factor * (t[k] - tau0)) + rest;
+        }
     }
     /* One block of numpy's pairwise sum, 8 <= n <= 128: eight accumulators (a[k], then
        + a[k + 8], + a[k + 16], ... each), combined as ((0 + 1) + (2 + 3)) + ((4 + 5) + (6 + 7)),
@@ -227,6 +233,34 @@ cdef inline void _count(
             looks[x, y] += 1
 
 
+cdef Py_ssize_t* _disc_offsets(const long[:, ::1] disc, Py_ssize_t row, long* reach) noexcept nogil:
+    """The disc's cells as offsets disc[k, 0] row + disc[k, 1] into a C-ordered grid with rows
+    of `row` cells (malloc'd, NULL when out of memory), and in reach[0], reach[1] how far it
+    reaches along x and y: around (x, y) with reach[0] <= x < nx - reach[0] and reach[1] <=
+    y < ny - reach[1] it lies inside the grid (`_inside`)."""
+    cdef Py_ssize_t k, k_n = disc.shape[0]
+    cdef Py_ssize_t* offset = <Py_ssize_t*>malloc((k_n if k_n > 0 else 1) * sizeof(Py_ssize_t))
+    reach[0] = 0
+    reach[1] = 0
+    if offset == NULL:
+        return NULL
+    for k in range(k_n):
+        offset[k] = disc[k, 0] * row + disc[k, 1]
+        reach[0] = max(reach[0], disc[k, 0], -disc[k, 0])
+        reach[1] = max(reach[1], disc[k, 1], -disc[k, 1])
+    return offset
+
+
+cdef inline bint _inside(long x, long y, Py_ssize_t nx, Py_ssize_t ny, const long* reach) noexcept nogil:
+    """Whether the disc of `_disc_offsets` around (x, y) lies inside the nx x ny grid."""
+    return reach[0] <= x < nx - reach[0] and reach[1] <= y < ny - reach[1]
+
+
+cdef inline bint _flat(Py_ssize_t stride, Py_ssize_t ny, Py_ssize_t itemsize) noexcept nogil:
+    """Whether a grid's rows of ny items follow one another (one C-ordered block)."""
+    return stride == ny * itemsize
+
+
 def count_looks(
     const long[:, ::1] cells, const long[:, ::1] disc, long[:, ::1] looks
 ):
@@ -252,12 +286,32 @@ cpdef long count_sensed_looks(
     Returns 1 + the largest count in either grid: the length of the power
     tables of (R3) (`vehicles.aco_maps.tpm_update`).
     """
-    cdef Py_ssize_t nx = empty_looks.shape[0], ny = empty_looks.shape[1], d, k
+    cdef Py_ssize_t nx = empty_looks.shape[0], ny = empty_looks.shape[1], d, k, base
     cdef long top = 0, x, y, c
+    cdef long reach[2]
+    cdef Py_ssize_t* offset = NULL
+    cdef long* looks
+    cdef bint flat = (nx > 0 and ny > 0 and detection_looks.shape[0] == nx
+                      and detection_looks.shape[1] == ny
+                      and _flat(empty_looks.strides[0], ny, sizeof(long))
+                      and _flat(detection_looks.strides[0], ny, sizeof(long)))
     if detected.shape[0] != cells.shape[0]:
         raise ValueError("count_sensed_looks: one detected flag per cell")
+    if flat:
+        offset = _disc_offsets(disc, ny, reach)
+        if offset == NULL:
+            raise MemoryError("count_sensed_looks")
     with nogil:
         for d in range(cells.shape[0]):
+            if flat and _inside(cells[d, 0], cells[d, 1], nx, ny, reach):  # no test per cell
+                looks = &detection_looks[0, 0] if detected[d] else &empty_looks[0, 0]
+                base = cells[d, 0] * ny + cells[d, 1]
+                for k in range(disc.shape[0]):
+                    c = looks[base + offset[k]] + 1
+                    looks[base + offset[k]] = c
+                    if c > top:
+                        top = c
+                continue
             for k in range(disc.shape[0]):
                 x = cells[d, 0] + disc[k, 0]
                 y = cells[d, 1] + disc[k, 1]
@@ -270,6 +324,7 @@ cpdef long count_sensed_looks(
                         c = empty_looks[x, y]
                     if c > top:
                         top = c
+    free(offset)
     return top + 1
 
 
@@ -390,18 +445,55 @@ cpdef void snapshot_maps(
     steps; the (R4) relaxation of every cell; then, once per cell of the discs around
     `cells` (counted by `count_sensed_looks`), the (R3) looks (`tpm_update`) and the (R4)
     reduction (`pheromone_update`). The look grids are left zero."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], d, k
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], d, k, i
     cdef long x, y
+    cdef long reach[2]
     cdef double* rows = NULL
+    cdef Py_ssize_t* offset = NULL
+    cdef double* p = NULL
+    cdef double* t = NULL
+    cdef long* n_d = NULL
+    cdef long* n_e = NULL
+    cdef const double* dp = &detect_pow[0]
+    cdef const double* mp = &miss_pow[0]
+    cdef const double* fp = &false_pow[0]
+    cdef const double* rp = &reject_pow[0]
+    cdef bint flat = (nx > 0 and ny > 0 and tau.shape[0] == nx and tau.shape[1] == ny
+                      and detection_looks.shape[0] == nx and detection_looks.shape[1] == ny
+                      and empty_looks.shape[0] == nx and empty_looks.shape[1] == ny
+                      and _flat(tpm.strides[0], ny, sizeof(double))
+                      and _flat(tau.strides[0], ny, sizeof(double))
+                      and _flat(detection_looks.strides[0], ny, sizeof(long))
+                      and _flat(empty_looks.strides[0], ny, sizeof(long)))
+    if flat:
+        offset = _disc_offsets(disc, ny, reach)
+        if offset == NULL:
+            raise MemoryError("snapshot_maps")
     if times > 0 and nx > 0 and ny > 0:
         rows = <double*>malloc(nx * ny * sizeof(double))
         if rows == NULL:
+            free(offset)
             raise MemoryError("snapshot_maps")
     with nogil:
         if rows != NULL:
             _predict(tpm, times, diffusion, rows)  # (R2)
         _relax_all(tau, skipped_factor, relax_skipped, tau0, rho)  # (R4)
+        if flat:
+            p = &tpm[0, 0]
+            t = &tau[0, 0]
+            n_d = &detection_looks[0, 0]
+            n_e = &empty_looks[0, 0]
         for d in range(cells.shape[0]):
+            if flat and _inside(cells[d, 0], cells[d, 1], nx, ny, reach):  # no test per cell
+                for k in range(disc.shape[0]):
+                    i = cells[d, 0] * ny + cells[d, 1] + offset[k]
+                    if n_d[i] == 0 and n_e[i] == 0:
+                        continue  # done already
+                    p[i] = _look(p[i], n_d[i], n_e[i], dp, mp, fp, rp)  # (R3)
+                    t[i] = _reduce(t[i], xi, tau_min)  # (R4) in a sensor disc
+                    n_d[i] = 0
+                    n_e[i] = 0
+                continue
             for k in range(disc.shape[0]):
                 x = cells[d, 0] + disc[k, 0]
                 y = cells[d, 1] + disc[k, 1]
@@ -409,13 +501,13 @@ cpdef void snapshot_maps(
                     continue
                 if detection_looks[x, y] == 0 and empty_looks[x, y] == 0:
                     continue  # done already (or never counted)
-                tpm[x, y] = _look(tpm[x, y], detection_looks[x, y], empty_looks[x, y],
-                                  &detect_pow[0], &miss_pow[0], &false_pow[0],
-                                  &reject_pow[0])  # (R3)
+                tpm[x, y] = _look(tpm[x, y], detection_looks[x, y], empty_looks[x, y], dp, mp,
+                                  fp, rp)  # (R3)
                 tau[x, y] = _reduce(tau[x, y], xi, tau_min)  # (R4) in a sensor disc
                 detection_looks[x, y] = 0
                 empty_looks[x, y] = 0
     free(rows)
+    free(offset)
 
 
 cdef double _pairwise_sum(const double* a, Py_ssize_t n) noexcept nogil:
@@ -707,7 +799,8 @@ cpdef bint candidate_weights(
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], k_n = disc.shape[0], u, j, k
     cdef Py_ssize_t n = cand_cells.shape[0], stride = tpm.strides[0] // sizeof(double)
-    cdef long x, y, h, reach_x = 0, reach_y = 0
+    cdef long x, y, h
+    cdef long reach[2]
     cdef double mag, hx, hy, mass
     cdef bint fast = alpha_code > 0 and beta_code > 0
     _check_rows("cand_cells", n, cand_cells.shape[1], n)
@@ -718,15 +811,11 @@ cpdef bint candidate_weights(
     if force.shape[0] != n or magnitude_out.shape[0] != n or unit.shape[0] != 8:
         raise ValueError("candidate_weights: force, magnitude_out need U rows, unit 8")
     cdef double* row = <double*>malloc((k_n if k_n > 0 else 1) * sizeof(double))
-    cdef Py_ssize_t* offset = <Py_ssize_t*>malloc((k_n if k_n > 0 else 1) * sizeof(Py_ssize_t))
+    cdef Py_ssize_t* offset = _disc_offsets(disc, stride, reach)
     if row == NULL or offset == NULL:
         free(row); free(offset)
         raise MemoryError("candidate_weights")
     with nogil:
-        for k in range(k_n):  # the disc as offsets into the map, and how far it reaches
-            offset[k] = disc[k, 0] * stride + disc[k, 1]
-            reach_x = max(reach_x, disc[k, 0], -disc[k, 0])
-            reach_y = max(reach_y, disc[k, 1], -disc[k, 1])
         for u in range(n):
             mag = _norm2(force[u, 0], force[u, 1])
             magnitude_out[u] = mag
@@ -735,7 +824,7 @@ cpdef bint candidate_weights(
             for j in range(8):
                 x = cand_cells[u, j, 0]
                 y = cand_cells[u, j, 1]
-                if 8 <= k_n <= 128 and reach_x <= x < nx - reach_x and reach_y <= y < ny - reach_y:
+                if 8 <= k_n <= 128 and _inside(x, y, nx, ny, reach):
                     mass = aco_disc_block(&tpm[x, y], offset, k_n)  # the disc inside: no tests
                 else:
                     for k in range(k_n):
