@@ -113,12 +113,74 @@ cdef extern from *:
             if (t[j] > threshold && !b[j]) cols[m++] = j;
         return m;
     }
+    /* (R5) the pull w dx, w dy of n sources (cells sx, sy; k_att p_c in ks) on a UAV at cell
+       (cx, cy) in the grid: w = ks / d within reach (0 < d <= reach), else 0, d from the
+       distance table (rows of `stride` entries) at |sx - cx|, |sy - cy|. The AVX2 form takes
+       four sources per step, the table read by a gather: lane by lane the scalar operations
+       (the integer offsets and their conversions are exact). */
+    static void aco_pull_scalar(const int* sx, const int* sy, const double* ks, Py_ssize_t n,
+                                int cx, int cy, double cell_x, double cell_y,
+                                const double* table, Py_ssize_t stride, double reach,
+                                double* px, double* py) {
+        for (Py_ssize_t s = 0; s < n; s++) {
+            int di = sx[s] - cx, dj = sy[s] - cy;
+            double dx = (double)di * cell_x, dy = (double)dj * cell_y;
+            double d = table[(Py_ssize_t)(di >= 0 ? di : -di) * stride + (dj >= 0 ? dj : -dj)];
+            double w = ks[s] / (d > 0.0 ? d : 1.0);
+            w = d > 0.0 && d <= reach ? w : 0.0;
+            px[s] = w * dx;
+            py[s] = w * dy;
+        }
+    }
+    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && defined(__GLIBC__)
+    #include <immintrin.h>
+    #define ACO_PULL_AVX2 1
+    __attribute__((target("avx2")))
+    static void aco_pull_avx2(const int* sx, const int* sy, const double* ks, Py_ssize_t n,
+                              int cx, int cy, double cell_x, double cell_y,
+                              const double* table, Py_ssize_t stride, double reach,
+                              double* px, double* py) {
+        Py_ssize_t s = 0;
+        const __m128i cx4 = _mm_set1_epi32(cx), cy4 = _mm_set1_epi32(cy);
+        const __m128i stride4 = _mm_set1_epi32((int)stride);
+        const __m256d cellx4 = _mm256_set1_pd(cell_x), celly4 = _mm256_set1_pd(cell_y);
+        const __m256d zero4 = _mm256_setzero_pd(), one4 = _mm256_set1_pd(1.0);
+        const __m256d reach4 = _mm256_set1_pd(reach);
+        for (; s + 4 <= n; s += 4) {
+            __m128i di = _mm_sub_epi32(_mm_loadu_si128((const __m128i*)(sx + s)), cx4);
+            __m128i dj = _mm_sub_epi32(_mm_loadu_si128((const __m128i*)(sy + s)), cy4);
+            __m256d dx = _mm256_mul_pd(_mm256_cvtepi32_pd(di), cellx4);
+            __m256d dy = _mm256_mul_pd(_mm256_cvtepi32_pd(dj), celly4);
+            __m128i at = _mm_add_epi32(_mm_mullo_epi32(_mm_abs_epi32(di), stride4),
+                                       _mm_abs_epi32(dj));
+            __m256d d = _mm256_i32gather_pd(table, at, 8);
+            __m256d pos = _mm256_cmp_pd(d, zero4, _CMP_GT_OQ);
+            __m256d w = _mm256_div_pd(_mm256_loadu_pd(ks + s), _mm256_blendv_pd(one4, d, pos));
+            w = _mm256_and_pd(w, _mm256_and_pd(pos, _mm256_cmp_pd(d, reach4, _CMP_LE_OQ)));
+            _mm256_storeu_pd(px + s, _mm256_mul_pd(w, dx));
+            _mm256_storeu_pd(py + s, _mm256_mul_pd(w, dy));
+        }
+        aco_pull_scalar(sx + s, sy + s, ks + s, n - s, cx, cy, cell_x, cell_y, table, stride,
+                        reach, px + s, py + s);
+    }
+    #endif
+    static void aco_pull(const int* sx, const int* sy, const double* ks, Py_ssize_t n,
+                         int cx, int cy, double cell_x, double cell_y, const double* table,
+                         Py_ssize_t stride, double reach, double* px, double* py) {
+    #ifdef ACO_PULL_AVX2
+        if (__builtin_cpu_supports("avx2")) {
+            aco_pull_avx2(sx, sy, ks, n, cx, cy, cell_x, cell_y, table, stride, reach, px, py);
+            return;
+        }
+    #endif
+        aco_pull_scalar(sx, sy, ks, n, cx, cy, cell_x, cell_y, table, stride, reach, px, py);
+    }
     /* The products w dx of the sources that do not pull (w = +0.0): -0.0 for the `before`
        first ones, left of the UAV (dx < 0), else +0.0. */
     ACO_CLONES static void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) {
         for (Py_ssize_t k = 0; k < n; k++) out[k] = k < before ? -0.0 : 0.0;
     }
-    ACO_CLONES static void aco_signed_zeros(const long* sy, long cy, double* out, Py_ssize_t n) {
+    ACO_CLONES static void aco_signed_zeros(const int* sy, int cy, double* out, Py_ssize_t n) {
         for (Py_ssize_t k = 0; k < n; k++) out[k] = sy[k] < cy ? -0.0 : 0.0;
     }
     """
@@ -136,7 +198,10 @@ cdef extern from *:
     double aco_disc_block(const double* centre, const Py_ssize_t* offset,
                           Py_ssize_t n) noexcept nogil
     void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) noexcept nogil
-    void aco_signed_zeros(const long* sy, long cy, double* out, Py_ssize_t n) noexcept nogil
+    void aco_signed_zeros(const int* sy, int cy, double* out, Py_ssize_t n) noexcept nogil
+    void aco_pull(const int* sx, const int* sy, const double* ks, Py_ssize_t n, int cx, int cy,
+                  double cell_x, double cell_y, const double* table, Py_ssize_t stride,
+                  double reach, double* px, double* py) noexcept nogil
 
 
 cdef void _rows3(const double[:, ::1] g, double* rows) noexcept nogil:
@@ -615,17 +680,20 @@ cpdef void tpm_attraction(
     (`cell_distances`: hypot ignores the signs), or hypot beyond the table.
 
     With the whole area in the table, a UAV computes only the sources in the
-    box of rows and columns within reach (plus one); every other source is
-    out of reach and gets the signed zero w dx, w dy of w = 0 written as such
-    (-0.0 where the offset is negative), so that the sums add the same numbers
-    in the same order as over all sources.
+    rows within reach (plus one), four at a time with AVX2 (`aco_pull`); every
+    other source is out of reach and gets the signed zero w dx, w dy of w = 0
+    written as such (-0.0 where the offset is negative), so that the sums add
+    the same numbers in the same order as over all sources.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], n = cells.shape[0]
     cdef Py_ssize_t tx = distances_km.shape[0], ty = distances_km.shape[1]
-    cdef Py_ssize_t s, m, u, cap = nx * ny if nx * ny > 0 else 1
-    cdef long di, dj, cx, cy, wx = 0, wy = 0, r0, r1
+    cdef Py_ssize_t s, m, u, s0, s1, cap = nx * ny if nx * ny > 0 else 1
+    cdef long di, dj, cx, cy, wx = 0, r0, r1
+    cdef int* sxi = NULL
+    cdef int* syi = NULL
     cdef double dx, dy, d, w, reach = range_km + 1e-9
-    cdef bint boxed = tx >= nx and ty >= ny and tx > 0 and ty > 0
+    cdef bint boxed = (tx >= nx and ty >= ny and tx > 0 and ty > 0  # int offsets into the table
+                       and distances_km.strides[0] // sizeof(double) * tx < 2147483647)
     cdef long* sx = <long*>malloc(cap * sizeof(long))
     cdef long* sy = <long*>malloc(cap * sizeof(long))
     cdef double* ks = <double*>malloc(cap * sizeof(double))
@@ -639,35 +707,34 @@ cpdef void tpm_attraction(
         m = _sources(tpm, blocked, threshold, k_att, sx, sy, ks, row_start)
     px = <double*>malloc((m + 1) * sizeof(double))
     py = <double*>malloc((m + 1) * sizeof(double))
-    if px == NULL or py == NULL:
-        free(sx); free(sy); free(ks); free(row_start); free(px); free(py)
+    sxi = <int*>malloc((m + 1) * sizeof(int))
+    syi = <int*>malloc((m + 1) * sizeof(int))
+    if px == NULL or py == NULL or sxi == NULL or syi == NULL:
+        free(sx); free(sy); free(ks); free(row_start); free(px); free(py); free(sxi); free(syi)
         raise MemoryError("tpm_attraction")
     with nogil:
-        if boxed:  # the box: |dx| <= wx cells, |dy| <= wy cells
+        if boxed:  # the rows within reach: |dx| <= wx cells
             wx = _reach_cells(&distances_km[0, 0], distances_km.strides[0] // sizeof(double),
                               tx, reach)
-            wy = _reach_cells(&distances_km[0, 0], 1, ty, reach)
+            for s in range(m):
+                sxi[s] = sx[s]
+                syi[s] = sy[s]
         for u in range(n):
             cx = cells[u, 0]
             cy = cells[u, 1]
             if boxed and 0 <= cx < nx and 0 <= cy < ny:
                 # every |dx|, |dy| is in the table: no test but the range
-                aco_split_zeros(px, row_start[cx], m)  # w dx, w = 0: -0.0 left of the UAV
-                aco_signed_zeros(sy, cy, py, m)
                 r0 = cx - wx if cx - wx > 0 else 0
                 r1 = cx + wx if cx + wx < nx - 1 else nx - 1
-                for s in range(row_start[r0], row_start[r1 + 1]):
-                    dj = sy[s] - cy
-                    if dj < -wy or dj > wy:
-                        continue
-                    di = sx[s] - cx
-                    dx = <double>di * cell_km_x
-                    dy = <double>dj * cell_km_y
-                    d = distances_km[di if di >= 0 else -di, dj if dj >= 0 else -dj]
-                    w = ks[s] / (d if d > 0.0 else 1.0)  # (R5)
-                    w = w if d > 0.0 and d <= reach else 0.0
-                    px[s] = w * dx
-                    py[s] = w * dy
+                s0 = row_start[r0]
+                s1 = row_start[r1 + 1]
+                aco_split_zeros(px, s0, s0)  # w dx, w = 0: -0.0 left of the UAV
+                aco_split_zeros(px + s1, 0, m - s1)
+                aco_signed_zeros(syi, cy, py, s0)
+                aco_signed_zeros(syi + s1, cy, py + s1, m - s1)
+                aco_pull(sxi + s0, syi + s0, ks + s0, s1 - s0, cx, cy, cell_km_x, cell_km_y,
+                         &distances_km[0, 0], distances_km.strides[0] // sizeof(double), reach,
+                         px + s0, py + s0)  # (R5)
             else:
                 for s in range(m):
                     di = sx[s] - cx
@@ -690,7 +757,7 @@ cpdef void tpm_attraction(
                     py[s] = w * dy
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
-    free(sx); free(sy); free(ks); free(row_start); free(px); free(py)
+    free(sx); free(sy); free(ks); free(row_start); free(px); free(py); free(sxi); free(syi)
 
 
 def disc_mass(
