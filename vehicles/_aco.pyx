@@ -89,30 +89,6 @@ cdef extern from *:
         for (i = stop; i < n; i++) res = res + centre[offset[i]];
         return res;
     }
-    /* The indices j of t[0 .. n) with t[j] > threshold and not b[j], ascending, into cols;
-       their number. Blocks of 32 cells with one test each (eight vector comparisons):
-       most hold no source. */
-    typedef double aco_v4d __attribute__((vector_size(32)));
-    typedef long long aco_v4l __attribute__((vector_size(32)));
-    ACO_CLONES static Py_ssize_t aco_sources_row(const double* t, const unsigned char* b,
-                                                 Py_ssize_t n, double threshold, long* cols) {
-        Py_ssize_t m = 0, j0 = 0, j, k;
-        aco_v4d limit = {threshold, threshold, threshold, threshold}, v;
-        aco_v4l hit;
-        for (; j0 + 32 <= n; j0 += 32) {
-            hit = (aco_v4l){0, 0, 0, 0};
-            for (k = 0; k < 32; k += 4) {
-                __builtin_memcpy(&v, t + j0 + k, sizeof v);
-                hit |= v > limit;
-            }
-            if (!((hit[0] | hit[1]) | (hit[2] | hit[3]))) continue;
-            for (j = j0; j < j0 + 32; j++)
-                if (t[j] > threshold && !b[j]) cols[m++] = j;
-        }
-        for (j = j0; j < n; j++)
-            if (t[j] > threshold && !b[j]) cols[m++] = j;
-        return m;
-    }
     /* (R5) the pull w dx, w dy of n sources (cells sx, sy; k_att p_c in ks) on a UAV at cell
        (cx, cy) in the grid: w = ks / d within reach (0 < d <= reach), else 0, d from the
        distance table (rows of `stride` entries) at |sx - cx|, |sy - cy|. The AVX2 form takes
@@ -174,6 +150,59 @@ cdef extern from *:
         }
     #endif
         aco_pull_scalar(sx, sy, ks, n, cx, cy, cell_x, cell_y, table, stride, reach, px, py);
+    }
+    /* The indices j of t[0 .. n) with t[j] > threshold and not b[j], ascending, into cols;
+       their number. Blocks of 32 cells with one test each: most hold no source (AVX2:
+       eight vector comparisons, then the lanes that passed). */
+    static Py_ssize_t aco_sources_scalar(const double* t, const unsigned char* b,
+                                         Py_ssize_t n, double threshold, long* cols) {
+        Py_ssize_t m = 0, j0 = 0, j;
+        for (; j0 + 32 <= n; j0 += 32) {
+            int any = 0;
+            for (j = j0; j < j0 + 32; j++) any |= t[j] > threshold;
+            if (!any) continue;
+            for (j = j0; j < j0 + 32; j++)
+                if (t[j] > threshold && !b[j]) cols[m++] = j;
+        }
+        for (j = j0; j < n; j++)
+            if (t[j] > threshold && !b[j]) cols[m++] = j;
+        return m;
+    }
+    #ifdef ACO_PULL_AVX2
+    __attribute__((target("avx2")))
+    static Py_ssize_t aco_sources_avx2(const double* t, const unsigned char* b, Py_ssize_t n,
+                                       double threshold, long* cols) {
+        Py_ssize_t m = 0, j0 = 0, j, k;
+        const __m256d limit = _mm256_set1_pd(threshold);
+        for (; j0 + 32 <= n; j0 += 32) {
+            /* the block's largest cell per lane: max(x, top) keeps top where x is NaN, and
+               top starts at -inf, so it is never NaN and a cell above the threshold shows */
+            __m256d top = _mm256_set1_pd(-__builtin_inf());
+            for (k = 0; k < 32; k += 4) top = _mm256_max_pd(_mm256_loadu_pd(t + j0 + k), top);
+            __m256d hit = _mm256_cmp_pd(top, limit, _CMP_GT_OQ);
+            if (_mm256_testz_pd(hit, hit)) continue;
+            for (k = 0; k < 32; k += 4) {
+                int lanes = _mm256_movemask_pd(_mm256_cmp_pd(_mm256_loadu_pd(t + j0 + k), limit,
+                                                             _CMP_GT_OQ));
+                while (lanes) {
+                    j = j0 + k + __builtin_ctz(lanes);
+                    lanes &= lanes - 1;
+                    if (!b[j]) cols[m++] = j;
+                }
+            }
+        }
+        for (j = j0; j < n; j++)
+            if (t[j] > threshold && !b[j]) cols[m++] = j;
+        return m;
+    }
+    #endif
+    static Py_ssize_t aco_sources_row(const double* t, const unsigned char* b, Py_ssize_t n,
+                                      double threshold, long* cols) {
+    #ifdef ACO_PULL_AVX2
+        if (__builtin_cpu_supports("avx2"))
+            return aco_sources_avx2(t, b, n, threshold, cols);
+    #endif
+        return aco_sources_scalar(t, b, n, threshold, cols);
     }
     /* The products w dx of the sources that do not pull (w = +0.0): -0.0 for the `before`
        first ones, left of the UAV (dx < 0), else +0.0. */
@@ -242,7 +271,7 @@ cdef inline double _box_y(const double* r, Py_ssize_t j, Py_ssize_t ny) noexcept
 
 
 cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows) noexcept nogil:
-    """(R2) `times` predict steps of the TPM in place (scratch rows: nx * ny).
+    """(R2) `times` predict steps of the TPM in place (scratch rows: nx * ny + 2 nx).
 
     Per cell ((1 - d) + (d / 8) o) p + (d / 8) (B - p), B the 3 x 3 box sum
     of the old map (x, then y); each row is written after the x sums of the
@@ -253,9 +282,29 @@ cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows
     cdef double b
     cdef double* p
     cdef double* r
+    cdef double* edges = rows + nx * ny
+    cdef double kept_inner = _kept(1, 1, 3, 3, diffusion, share)
+    cdef bint flat = nx > 2 and ny > 2 and tpm.strides[0] == ny * <Py_ssize_t>sizeof(double)
     for t in range(times):
         _rows3(tpm, rows)
+        if flat:
+            # the inner rows as one loop from (1, 1) to (nx - 2, ny - 2): their first and last
+            # cells come out wrong there, so they are kept before and done after it
+            for i in range(1, nx - 1):
+                edges[2 * i] = tpm[i, 0]
+                edges[2 * i + 1] = tpm[i, ny - 1]
+            aco_diffuse(&tpm[1, 1], rows + ny + 1, (nx - 2) * ny - 2, kept_inner, share)
+            for i in range(1, nx - 1):
+                r = rows + i * ny
+                b = _box_y(r, 0, ny)
+                tpm[i, 0] = (_kept(i, 0, nx, ny, diffusion, share) * edges[2 * i]
+                             + share * (b - edges[2 * i]))
+                b = _box_y(r, ny - 1, ny)
+                tpm[i, ny - 1] = (_kept(i, ny - 1, nx, ny, diffusion, share) * edges[2 * i + 1]
+                                  + share * (b - edges[2 * i + 1]))
         for i in range(nx):
+            if flat and 0 < i < nx - 1:
+                continue
             p = &tpm[i, 0]
             r = rows + i * ny
             if ny > 2:  # (R2), j = 1 .. ny - 2 in one loop: one kept share along the row
@@ -277,7 +326,7 @@ def tpm_predict(double[:, ::1] tpm, long times, double diffusion):
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1]
     if times <= 0 or nx == 0 or ny == 0:
         return
-    cdef double* rows = <double*>malloc(nx * ny * sizeof(double))
+    cdef double* rows = <double*>malloc((nx * ny + 2 * nx) * sizeof(double))
     if rows == NULL:
         raise MemoryError("tpm_predict")
     with nogil:
@@ -535,7 +584,7 @@ cpdef void snapshot_maps(
         if offset == NULL:
             raise MemoryError("snapshot_maps")
     if times > 0 and nx > 0 and ny > 0:
-        rows = <double*>malloc(nx * ny * sizeof(double))
+        rows = <double*>malloc((nx * ny + 2 * nx) * sizeof(double))  # `_predict`'s scratch
         if rows == NULL:
             free(offset)
             raise MemoryError("snapshot_maps")
