@@ -196,7 +196,7 @@ cdef extern from *:
         return m;
     }
     #endif
-    static Py_ssize_t aco_sources_row(const double* t, const unsigned char* b, Py_ssize_t n,
+    static Py_ssize_t aco_sources(const double* t, const unsigned char* b, Py_ssize_t n,
                                       double threshold, long* cols) {
     #ifdef ACO_PULL_AVX2
         if (__builtin_cpu_supports("avx2"))
@@ -221,7 +221,7 @@ cdef extern from *:
     void aco_relax(double* t, Py_ssize_t n, double keep, double rest) noexcept nogil
     void aco_relax_skipped(double* t, Py_ssize_t n, double keep, double rest, double tau0,
                            double factor) noexcept nogil
-    Py_ssize_t aco_sources_row(const double* t, const unsigned char* b, Py_ssize_t n,
+    Py_ssize_t aco_sources(const double* t, const unsigned char* b, Py_ssize_t n,
                                double threshold, long* cols) noexcept nogil
     double aco_pairwise_block(const double* a, Py_ssize_t n) noexcept nogil
     double aco_disc_block(const double* centre, const Py_ssize_t* offset,
@@ -284,7 +284,7 @@ cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows
     cdef double* r
     cdef double* edges = rows + nx * ny
     cdef double kept_inner = _kept(1, 1, 3, 3, diffusion, share)
-    cdef bint flat = nx > 2 and ny > 2 and tpm.strides[0] == ny * <Py_ssize_t>sizeof(double)
+    cdef bint flat = nx > 2 and ny > 2  # C order: row i + 1 follows row i
     for t in range(times):
         _rows3(tpm, rows)
         if flat:
@@ -370,10 +370,6 @@ cdef inline bint _inside(long x, long y, Py_ssize_t nx, Py_ssize_t ny, const lon
     return reach[0] <= x < nx - reach[0] and reach[1] <= y < ny - reach[1]
 
 
-cdef inline bint _flat(Py_ssize_t stride, Py_ssize_t ny, Py_ssize_t itemsize) noexcept nogil:
-    """Whether a grid's rows of ny items follow one another (one C-ordered block)."""
-    return stride == ny * itemsize
-
 
 def count_looks(
     const long[:, ::1] cells, const long[:, ::1] disc, long[:, ::1] looks
@@ -405,10 +401,8 @@ cpdef long count_sensed_looks(
     cdef long reach[2]
     cdef Py_ssize_t* offset = NULL
     cdef long* looks
-    cdef bint flat = (nx > 0 and ny > 0 and detection_looks.shape[0] == nx
-                      and detection_looks.shape[1] == ny
-                      and _flat(empty_looks.strides[0], ny, sizeof(long))
-                      and _flat(detection_looks.strides[0], ny, sizeof(long)))
+    cdef bint flat = (nx > 0 and ny > 0 and detection_looks.shape[0] == nx  # one index for both
+                      and detection_looks.shape[1] == ny)
     if detected.shape[0] != cells.shape[0]:
         raise ValueError("count_sensed_looks: one detected flag per cell")
     if flat:
@@ -572,13 +566,9 @@ cpdef void snapshot_maps(
     cdef const double* mp = &miss_pow[0]
     cdef const double* fp = &false_pow[0]
     cdef const double* rp = &reject_pow[0]
-    cdef bint flat = (nx > 0 and ny > 0 and tau.shape[0] == nx and tau.shape[1] == ny
+    cdef bint flat = (nx > 0 and ny > 0 and tau.shape[0] == nx and tau.shape[1] == ny  # one index
                       and detection_looks.shape[0] == nx and detection_looks.shape[1] == ny
-                      and empty_looks.shape[0] == nx and empty_looks.shape[1] == ny
-                      and _flat(tpm.strides[0], ny, sizeof(double))
-                      and _flat(tau.strides[0], ny, sizeof(double))
-                      and _flat(detection_looks.strides[0], ny, sizeof(long))
-                      and _flat(empty_looks.strides[0], ny, sizeof(long)))
+                      and empty_looks.shape[0] == nx and empty_looks.shape[1] == ny)
     if flat:
         offset = _disc_offsets(disc, ny, reach)
         if offset == NULL:
@@ -664,36 +654,24 @@ cdef Py_ssize_t _sources(
     (ix, iy) order: their cells and k_att p_c into the buffers (room for every cell), and
     `row_start` (cells_x + 1): the sources of row i are row_start[i] .. row_start[i + 1] - 1.
     Returns their number."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, s, m = 0, found
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, s, m = 0
     if nx == 0 or ny == 0:
         for i in range(nx + 1):
             row_start[i] = 0
         return 0
-    if (tpm.strides[0] == ny * <Py_ssize_t>sizeof(double)
-            and blocked.strides[0] == ny * <Py_ssize_t>sizeof(unsigned char)):
-        # both grids in one piece: one scan over all cells, then rows and columns
-        m = aco_sources_row(&tpm[0, 0], &blocked[0, 0], nx * ny, threshold, sy)
-        i = 0
-        for s in range(m):
-            while sy[s] >= (i + 1) * ny:  # the rows before this source's
-                i += 1
-                row_start[i] = s
-            sx[s] = i
-            sy[s] -= i * ny
-            ks[s] = k_att * tpm[i, sy[s]]  # (R5): k_att p_c / d, left to right
-        row_start[0] = 0
-        while i < nx:
+    m = aco_sources(&tpm[0, 0], &blocked[0, 0], nx * ny, threshold, sy)  # one scan
+    i = 0
+    for s in range(m):  # the flat indices into rows and columns
+        while sy[s] >= (i + 1) * ny:  # the rows before this source's
             i += 1
-            row_start[i] = m
-        return m
-    for i in range(nx):
+            row_start[i] = s
+        sx[s] = i
+        sy[s] -= i * ny
+        ks[s] = k_att * tpm[i, sy[s]]  # (R5): k_att p_c / d, left to right
+    row_start[0] = 0
+    while i < nx:
+        i += 1
         row_start[i] = m
-        found = aco_sources_row(&tpm[i, 0], &blocked[i, 0], ny, threshold, sy + m)
-        for s in range(m, m + found):
-            sx[s] = i
-            ks[s] = k_att * tpm[i, sy[s]]  # (R5): k_att p_c / d, left to right
-        m += found
-    row_start[nx] = m
     return m
 
 
@@ -752,6 +730,9 @@ cpdef void tpm_attraction(
     if sx == NULL or sy == NULL or ks == NULL or row_start == NULL:
         free(sx); free(sy); free(ks); free(row_start)
         raise MemoryError("tpm_attraction")
+    if blocked.shape[0] != nx or blocked.shape[1] != ny:
+        free(sx); free(sy); free(ks); free(row_start)
+        raise ValueError("tpm_attraction: blocked is not the TPM's grid")
     with nogil:
         m = _sources(tpm, blocked, threshold, k_att, sx, sy, ks, row_start)
     px = <double*>malloc((m + 1) * sizeof(double))

@@ -252,6 +252,27 @@ def test_the_force_and_the_disc_masses_are_numpys_bits(seed: int) -> None:
     assert np.array_equal(disc_mass(tpm, candidates, disc), mass_oracle(tpm, candidates, disc))
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_the_force_is_numpys_bits_for_odd_maps_too(seed: int) -> None:
+    """NaN, -0.0 and infinite cells, blocks of the scan with one source, UAVs on the edges
+    and in the corners: the signs of the zero sums too."""
+    rng = np.random.default_rng(700 + seed)
+    tpm = a_tpm(rng) * (rng.random((AREA.cells_x, AREA.cells_y)) < 0.05)  # sparse sources
+    tpm[rng.random(tpm.shape) < 0.01] = np.nan
+    tpm[rng.random(tpm.shape) < 0.01] = -0.0
+    tpm[3, 7] = np.inf
+    blocked = rng.random(tpm.shape) < 0.05
+    cells = np.concatenate([some_cells(rng, 6), [[0, 0], [0, 99], [99, 0], [99, 99], [50, 0]]])
+    want = attraction_oracle(tpm, blocked, cells)
+    distances = cell_distances_km(AREA.cells_x, AREA.cells_y, AREA.cell_km_x, AREA.cell_km_y)
+    got = np.empty((cells.shape[0], 2))
+    _aco.tpm_attraction(tpm, blocked.view(np.uint8), cells, AC.k_att, AC.attraction_threshold,
+                        AC.attraction_range_km, AREA.cell_km_x, AREA.cell_km_y, distances,
+                        got)  # fmt: skip
+    assert np.array_equal(got, want, equal_nan=True)
+    assert np.array_equal(np.signbit(got), np.signbit(want))
+
+
 def test_no_source_no_force() -> None:
     tpm = np.zeros((AREA.cells_x, AREA.cells_y))
     cells = some_cells(np.random.default_rng(0), 3)
