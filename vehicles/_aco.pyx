@@ -553,7 +553,7 @@ cpdef void snapshot_maps(
     steps; the (R4) relaxation of every cell; then, once per cell of the discs around
     `cells` (counted by `count_sensed_looks`), the (R3) looks (`tpm_update`) and the (R4)
     reduction (`pheromone_update`). The look grids are left zero."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], d, k, i
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], d, k, i, base
     cdef long x, y
     cdef long reach[2]
     cdef double* rows = NULL
@@ -589,8 +589,9 @@ cpdef void snapshot_maps(
             n_e = &empty_looks[0, 0]
         for d in range(cells.shape[0]):
             if flat and _inside(cells[d, 0], cells[d, 1], nx, ny, reach):  # no test per cell
+                base = cells[d, 0] * ny + cells[d, 1]
                 for k in range(disc.shape[0]):
-                    i = cells[d, 0] * ny + cells[d, 1] + offset[k]
+                    i = base + offset[k]
                     if n_d[i] == 0 and n_e[i] == 0:
                         continue  # done already
                     p[i] = _look(p[i], n_d[i], n_e[i], dp, mp, fp, rp)  # (R3)

@@ -295,7 +295,8 @@ class AcoPlanner:
         self._beta_code = power_code(scenario.aco.beta)
         self._kernel = _step_kernel(scenario, self._disc, self._distances_km)
         """The compiled step and snapshot with this run's constants bound."""
-        self._work: dict[int, _aco.AcoWork] = {}
+        self._work: dict[int, tuple[_aco.AcoWork, IntArray]] = {}
+        """Per number of UAVs decided: the kernel's work arrays and their modes (all FIELD)."""
 
     # -- per snapshot ------------------------------------------------------
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
@@ -330,7 +331,7 @@ class AcoPlanner:
         sensed = np.asarray(sensed_uavs, dtype=np.int64).reshape(-1)
         cells = np.ascontiguousarray(knowledge.cells[sensed])
         detected = np.zeros(sensed.shape[0], dtype=bool)
-        n_new = sum(1 for s in knowledge.found_step.values() if s == step)
+        n_new = list(knowledge.found_step.values()).count(step)
         if n_new and sensed.size:  # the detectors by the predicted map
             _aco.tpm_predict(tpm, times, ac.diffusion)  # (R2)
             times = 0
@@ -492,10 +493,9 @@ class AcoPlanner:
             )
         chain = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
         n = chain.shape[0]
-        work = self._work.get(n)
-        if work is None:
-            work = _aco.AcoWork(n)
-            self._work[n] = work
+        if n not in self._work:
+            self._work[n] = (_aco.AcoWork(n), np.full(n, int(iapf.Mode.FIELD), dtype=np.int64))
+        work, field_mode = self._work[n]
         centres, radii = knowledge.threat_arrays()
         blocked, viable = knowledge.obstacle_flags()
         step = knowledge.step
@@ -522,7 +522,7 @@ class AcoPlanner:
             tier=work.tier.copy(),
             field_magnitude=work.magnitude.copy(),
             assignment_state=work.state.copy(),
-            mode=np.full(n, int(iapf.Mode.FIELD), dtype=np.int64),
+            mode=field_mode.copy(),
         )
 
     def probabilities(
