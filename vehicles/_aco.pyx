@@ -14,7 +14,7 @@ in `_aco.pyi`.
 
 cimport cython
 from libc.math cimport hypot, isnan, sqrt
-from libc.stdlib cimport free, malloc, realloc
+from libc.stdlib cimport free, malloc
 
 from vehicles._kernels cimport (
     _candidate_rows, _release_rows, _repulsion_rows, _resolve, _snapshot_close_rows,
@@ -23,7 +23,9 @@ from vehicles._kernels cimport (
 # The whole-grid loops of a snapshot in C, compiled twice: for AVX2 and for the baseline,
 # the loader picking one for the CPU (GCC's target_clones). Four doubles per instruction
 # instead of two; the same additions and products in the same order (no contraction into
-# fused multiply-adds: setup.py builds with -ffp-contract=off), so the same bits.
+# fused multiply-adds: setup.py builds with -ffp-contract=off), so the same bits. The two
+# loops that need AVX2 by name (a gather, a movemask: `aco_pull`, `aco_sources`) are
+# intrinsics in a function compiled for AVX2, run when the CPU has it, else plain C.
 cdef extern from *:
     """
     #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && defined(__GLIBC__)
@@ -152,8 +154,8 @@ cdef extern from *:
         aco_pull_scalar(sx, sy, ks, n, cx, cy, cell_x, cell_y, table, stride, reach, px, py);
     }
     /* The indices j of t[0 .. n) with t[j] > threshold and not b[j], ascending, into cols;
-       their number. Blocks of 32 cells with one test each: most hold no source (AVX2:
-       eight vector comparisons, then the lanes that passed). */
+       their number. Blocks of 32 cells with one test each: most hold no source (AVX2: the
+       block's largest values against the threshold, then the lanes above it). */
     static Py_ssize_t aco_sources_scalar(const double* t, const unsigned char* b,
                                          Py_ssize_t n, double threshold, long* cols) {
         Py_ssize_t m = 0, j0 = 0, j;
@@ -197,7 +199,7 @@ cdef extern from *:
     }
     #endif
     static Py_ssize_t aco_sources(const double* t, const unsigned char* b, Py_ssize_t n,
-                                      double threshold, long* cols) {
+                                  double threshold, long* cols) {
     #ifdef ACO_PULL_AVX2
         if (__builtin_cpu_supports("avx2"))
             return aco_sources_avx2(t, b, n, threshold, cols);
@@ -222,7 +224,7 @@ cdef extern from *:
     void aco_relax_skipped(double* t, Py_ssize_t n, double keep, double rest, double tau0,
                            double factor) noexcept nogil
     Py_ssize_t aco_sources(const double* t, const unsigned char* b, Py_ssize_t n,
-                               double threshold, long* cols) noexcept nogil
+                           double threshold, long* cols) noexcept nogil
     double aco_pairwise_block(const double* a, Py_ssize_t n) noexcept nogil
     double aco_disc_block(const double* centre, const Py_ssize_t* offset,
                           Py_ssize_t n) noexcept nogil
@@ -368,7 +370,6 @@ cdef Py_ssize_t* _disc_offsets(const long[:, ::1] disc, Py_ssize_t row, long* re
 cdef inline bint _inside(long x, long y, Py_ssize_t nx, Py_ssize_t ny, const long* reach) noexcept nogil:
     """Whether the disc of `_disc_offsets` around (x, y) lies inside the nx x ny grid."""
     return reach[0] <= x < nx - reach[0] and reach[1] <= y < ny - reach[1]
-
 
 
 def count_looks(
@@ -677,9 +678,10 @@ cdef Py_ssize_t _sources(
 
 
 cdef long _reach_cells(const double* table, Py_ssize_t stride, Py_ssize_t n, double reach) noexcept nogil:
-    """The first a >= 1 of a row (or column) of the distance table with table[a] > reach, or n:
-    a source a cells away along that axis is beyond reach, whatever its other offset
-    (`tpm_attraction` looks one cell further, in case hypot rounds below its leg)."""
+    """The first a >= 1 of the distance table's column 0 (rows `stride` apart) with
+    table[a] > reach, or n: a source a cells away along x is beyond reach, whatever its
+    offset along y (`tpm_attraction` looks one row further, in case hypot rounds below
+    its leg)."""
     cdef Py_ssize_t a
     for a in range(1, n):
         if table[a * stride] > reach:
