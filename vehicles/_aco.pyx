@@ -14,14 +14,18 @@ in `_aco.pyi`.
 
 cimport cython
 from libc.math cimport hypot, isnan, sqrt
-from libc.stdlib cimport free, malloc, realloc
+from libc.stdlib cimport free, malloc
 
-from vehicles._kernels cimport _candidate_rows, _release_rows, _resolve, _snapshot_close_rows
+from vehicles._kernels cimport (
+    _candidate_rows, _release_rows, _repulsion_rows, _resolve, _snapshot_close_rows,
+)
 
 # The whole-grid loops of a snapshot in C, compiled twice: for AVX2 and for the baseline,
 # the loader picking one for the CPU (GCC's target_clones). Four doubles per instruction
 # instead of two; the same additions and products in the same order (no contraction into
-# fused multiply-adds: setup.py builds with -ffp-contract=off), so the same bits.
+# fused multiply-adds: setup.py builds with -ffp-contract=off), so the same bits. The two
+# loops that need AVX2 by name (a gather, a movemask: `aco_pull`, `aco_sources`) are
+# intrinsics in a function compiled for AVX2, run when the CPU has it, else plain C.
 cdef extern from *:
     """
     #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && defined(__GLIBC__)
@@ -30,51 +34,223 @@ cdef extern from *:
     #define ACO_CLONES
     #endif
     ACO_CLONES static void aco_add3(const double* a, const double* b, const double* c,
-                                    double* out, Py_ssize_t n) {
+                                    double* restrict out, Py_ssize_t n) {
+        #pragma GCC unroll 4
         for (Py_ssize_t k = 0; k < n; k++) out[k] = (a[k] + b[k]) + c[k];
     }
-    ACO_CLONES static void aco_diffuse(double* p, const double* r, Py_ssize_t n,
-                                       double kept, double share) {
+    ACO_CLONES static void aco_add2(const double* a, const double* b, double* restrict out,
+                                    Py_ssize_t n) {
+        #pragma GCC unroll 4
+        for (Py_ssize_t k = 0; k < n; k++) out[k] = a[k] + b[k];
+    }
+    ACO_CLONES static void aco_diffuse(double* restrict p, const double* restrict r,
+                                       Py_ssize_t n, double kept, double share) {
+        #pragma GCC unroll 4
         for (Py_ssize_t j = 0; j < n; j++)
             p[j] = kept * p[j] + share * (((r[j] + r[j - 1]) + r[j + 1]) - p[j]);
     }
     ACO_CLONES static void aco_relax(double* t, Py_ssize_t n, double keep, double rest) {
+        #pragma GCC unroll 4
         for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * t[k] + rest;
     }
     ACO_CLONES static void aco_relax_skipped(double* t, Py_ssize_t n, double keep,
                                              double rest, double tau0, double factor) {
-        for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 + factor * (t[k] - tau0)) + rest;
+        if (factor == 1.0) {  /* no iteration skipped: 1 x is x */
+            #pragma GCC unroll 4
+            for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 + (t[k] - tau0)) + rest;
+        } else {
+            #pragma GCC unroll 4
+            for (Py_ssize_t k = 0; k < n; k++)
+                t[k] = keep * (tau0 + factor * (t[k] - tau0)) + rest;
+        }
+    }
+    /* One block of numpy's pairwise sum, 8 <= n <= 128: eight accumulators (a[k], then
+       + a[k + 8], + a[k + 16], ... each), combined as ((0 + 1) + (2 + 3)) + ((4 + 5) + (6 + 7)),
+       then the n % 8 last ones added in turn. The accumulators are two vectors of four:
+       the same additions in the same order. */
+    ACO_CLONES static double aco_pairwise_block(const double* a, Py_ssize_t n) {
+        double r[8], res;
+        Py_ssize_t i, k, stop = n - n % 8;
+        for (k = 0; k < 8; k++) r[k] = a[k];
+        for (i = 8; i < stop; i += 8)
+            for (k = 0; k < 8; k++) r[k] = r[k] + a[i + k];
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (i = stop; i < n; i++) res = res + a[i];
+        return res;
+    }
+    /* `aco_pairwise_block` of centre[offset[0]], ..., centre[offset[n - 1]] (8 <= n <= 128):
+       the TPM mass of a disc, read where it lies. */
+    static double aco_disc_block(const double* centre, const Py_ssize_t* offset,
+                                 Py_ssize_t n) {
+        double r[8], res;
+        Py_ssize_t i, k, stop = n - n % 8;
+        for (k = 0; k < 8; k++) r[k] = centre[offset[k]];
+        for (i = 8; i < stop; i += 8)
+            for (k = 0; k < 8; k++) r[k] = r[k] + centre[offset[i + k]];
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (i = stop; i < n; i++) res = res + centre[offset[i]];
+        return res;
+    }
+    /* (R5) the pull w dx, w dy of n sources (cells sx, sy; k_att p_c in ks) on a UAV at cell
+       (cx, cy) in the grid: w = ks / d within reach (0 < d <= reach), else 0, d from the
+       distance table (rows of `stride` entries) at |sx - cx|, |sy - cy|. The AVX2 form takes
+       four sources per step, the table read by a gather: lane by lane the scalar operations
+       (the integer offsets and their conversions are exact). */
+    static void aco_pull_scalar(const int* sx, const int* sy, const double* ks, Py_ssize_t n,
+                                int cx, int cy, double cell_x, double cell_y,
+                                const double* table, Py_ssize_t stride, double reach,
+                                double* px, double* py) {
+        for (Py_ssize_t s = 0; s < n; s++) {
+            int di = sx[s] - cx, dj = sy[s] - cy;
+            double dx = (double)di * cell_x, dy = (double)dj * cell_y;
+            double d = table[(Py_ssize_t)(di >= 0 ? di : -di) * stride + (dj >= 0 ? dj : -dj)];
+            double w = ks[s] / (d > 0.0 ? d : 1.0);
+            w = d > 0.0 && d <= reach ? w : 0.0;
+            px[s] = w * dx;
+            py[s] = w * dy;
+        }
+    }
+    #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__) && defined(__GLIBC__)
+    #include <immintrin.h>
+    #define ACO_PULL_AVX2 1
+    __attribute__((target("avx2")))
+    static void aco_pull_avx2(const int* sx, const int* sy, const double* ks, Py_ssize_t n,
+                              int cx, int cy, double cell_x, double cell_y,
+                              const double* table, Py_ssize_t stride, double reach,
+                              double* px, double* py) {
+        Py_ssize_t s = 0;
+        const __m128i cx4 = _mm_set1_epi32(cx), cy4 = _mm_set1_epi32(cy);
+        const __m128i stride4 = _mm_set1_epi32((int)stride);
+        const __m256d cellx4 = _mm256_set1_pd(cell_x), celly4 = _mm256_set1_pd(cell_y);
+        const __m256d zero4 = _mm256_setzero_pd(), one4 = _mm256_set1_pd(1.0);
+        const __m256d reach4 = _mm256_set1_pd(reach);
+        for (; s + 4 <= n; s += 4) {
+            __m128i di = _mm_sub_epi32(_mm_loadu_si128((const __m128i*)(sx + s)), cx4);
+            __m128i dj = _mm_sub_epi32(_mm_loadu_si128((const __m128i*)(sy + s)), cy4);
+            __m256d dx = _mm256_mul_pd(_mm256_cvtepi32_pd(di), cellx4);
+            __m256d dy = _mm256_mul_pd(_mm256_cvtepi32_pd(dj), celly4);
+            __m128i at = _mm_add_epi32(_mm_mullo_epi32(_mm_abs_epi32(di), stride4),
+                                       _mm_abs_epi32(dj));
+            __m256d d = _mm256_i32gather_pd(table, at, 8);
+            __m256d pos = _mm256_cmp_pd(d, zero4, _CMP_GT_OQ);
+            __m256d w = _mm256_div_pd(_mm256_loadu_pd(ks + s), _mm256_blendv_pd(one4, d, pos));
+            w = _mm256_and_pd(w, _mm256_and_pd(pos, _mm256_cmp_pd(d, reach4, _CMP_LE_OQ)));
+            _mm256_storeu_pd(px + s, _mm256_mul_pd(w, dx));
+            _mm256_storeu_pd(py + s, _mm256_mul_pd(w, dy));
+        }
+        aco_pull_scalar(sx + s, sy + s, ks + s, n - s, cx, cy, cell_x, cell_y, table, stride,
+                        reach, px + s, py + s);
+    }
+    #endif
+    static void aco_pull(const int* sx, const int* sy, const double* ks, Py_ssize_t n,
+                         int cx, int cy, double cell_x, double cell_y, const double* table,
+                         Py_ssize_t stride, double reach, double* px, double* py) {
+    #ifdef ACO_PULL_AVX2
+        if (__builtin_cpu_supports("avx2")) {
+            aco_pull_avx2(sx, sy, ks, n, cx, cy, cell_x, cell_y, table, stride, reach, px, py);
+            return;
+        }
+    #endif
+        aco_pull_scalar(sx, sy, ks, n, cx, cy, cell_x, cell_y, table, stride, reach, px, py);
+    }
+    /* The indices j of t[0 .. n) with t[j] > threshold and not b[j], ascending, into cols;
+       their number. Blocks of 32 cells with one test each: most hold no source (AVX2: the
+       block's largest values against the threshold, then the lanes above it). */
+    static Py_ssize_t aco_sources_scalar(const double* t, const unsigned char* b,
+                                         Py_ssize_t n, double threshold, long* cols) {
+        Py_ssize_t m = 0, j0 = 0, j;
+        for (; j0 + 32 <= n; j0 += 32) {
+            int any = 0;
+            for (j = j0; j < j0 + 32; j++) any |= t[j] > threshold;
+            if (!any) continue;
+            for (j = j0; j < j0 + 32; j++)
+                if (t[j] > threshold && !b[j]) cols[m++] = j;
+        }
+        for (j = j0; j < n; j++)
+            if (t[j] > threshold && !b[j]) cols[m++] = j;
+        return m;
+    }
+    #ifdef ACO_PULL_AVX2
+    __attribute__((target("avx2")))
+    static Py_ssize_t aco_sources_avx2(const double* t, const unsigned char* b, Py_ssize_t n,
+                                       double threshold, long* cols) {
+        Py_ssize_t m = 0, j0 = 0, j, k;
+        const __m256d limit = _mm256_set1_pd(threshold);
+        for (; j0 + 32 <= n; j0 += 32) {
+            /* the block's largest cell per lane: max(x, top) keeps top where x is NaN, and
+               top starts at -inf, so it is never NaN and a cell above the threshold shows */
+            __m256d top = _mm256_set1_pd(-__builtin_inf());
+            for (k = 0; k < 32; k += 4) top = _mm256_max_pd(_mm256_loadu_pd(t + j0 + k), top);
+            __m256d hit = _mm256_cmp_pd(top, limit, _CMP_GT_OQ);
+            if (_mm256_testz_pd(hit, hit)) continue;
+            for (k = 0; k < 32; k += 4) {
+                int lanes = _mm256_movemask_pd(_mm256_cmp_pd(_mm256_loadu_pd(t + j0 + k), limit,
+                                                             _CMP_GT_OQ));
+                while (lanes) {
+                    j = j0 + k + __builtin_ctz(lanes);
+                    lanes &= lanes - 1;
+                    if (!b[j]) cols[m++] = j;
+                }
+            }
+        }
+        for (j = j0; j < n; j++)
+            if (t[j] > threshold && !b[j]) cols[m++] = j;
+        return m;
+    }
+    #endif
+    static Py_ssize_t aco_sources(const double* t, const unsigned char* b, Py_ssize_t n,
+                                  double threshold, long* cols) {
+    #ifdef ACO_PULL_AVX2
+        if (__builtin_cpu_supports("avx2"))
+            return aco_sources_avx2(t, b, n, threshold, cols);
+    #endif
+        return aco_sources_scalar(t, b, n, threshold, cols);
+    }
+    /* The products w dx of the sources that do not pull (w = +0.0): -0.0 for the `before`
+       first ones, left of the UAV (dx < 0), else +0.0. */
+    ACO_CLONES static void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) {
+        for (Py_ssize_t k = 0; k < n; k++) out[k] = k < before ? -0.0 : 0.0;
+    }
+    ACO_CLONES static void aco_signed_zeros(const int* sy, int cy, double* out, Py_ssize_t n) {
+        for (Py_ssize_t k = 0; k < n; k++) out[k] = sy[k] < cy ? -0.0 : 0.0;
     }
     """
     void aco_add3(const double* a, const double* b, const double* c, double* out,
                   Py_ssize_t n) noexcept nogil
+    void aco_add2(const double* a, const double* b, double* out, Py_ssize_t n) noexcept nogil
     void aco_diffuse(double* p, const double* r, Py_ssize_t n, double kept,
                      double share) noexcept nogil
     void aco_relax(double* t, Py_ssize_t n, double keep, double rest) noexcept nogil
     void aco_relax_skipped(double* t, Py_ssize_t n, double keep, double rest, double tau0,
                            double factor) noexcept nogil
+    Py_ssize_t aco_sources(const double* t, const unsigned char* b, Py_ssize_t n,
+                           double threshold, long* cols) noexcept nogil
+    double aco_pairwise_block(const double* a, Py_ssize_t n) noexcept nogil
+    double aco_disc_block(const double* centre, const Py_ssize_t* offset,
+                          Py_ssize_t n) noexcept nogil
+    void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) noexcept nogil
+    void aco_signed_zeros(const int* sy, int cy, double* out, Py_ssize_t n) noexcept nogil
+    void aco_pull(const int* sx, const int* sy, const double* ks, Py_ssize_t n, int cx, int cy,
+                  double cell_x, double cell_y, const double* table, Py_ssize_t stride,
+                  double reach, double* px, double* py) noexcept nogil
 
 
 cdef void _rows3(const double[:, ::1] g, double* rows) noexcept nogil:
     """The x half of `vehicles.aco_maps._box3` of g into rows (nx * ny): the cell, plus the
     one before, plus the one after, along x.
 
-    The interior rows run as one loop without a test (`aco_add3`: the same
-    additions in the same order).
+    The interior rows run as one loop without a test (`aco_add3`), the first
+    and the last as another (`aco_add2`): the same additions in the same order.
     """
-    cdef Py_ssize_t nx = g.shape[0], ny = g.shape[1], i, j
-    cdef double* ri
+    cdef Py_ssize_t nx = g.shape[0], ny = g.shape[1], j
     if nx > 2:
         aco_add3(&g[1, 0], &g[0, 0], &g[2, 0], rows + ny, (nx - 2) * ny)
-    for i in range(nx):
-        ri = rows + i * ny
-        if not 0 < i < nx - 1:
-            for j in range(ny):
-                ri[j] = g[i, j]
-                if i > 0:
-                    ri[j] = ri[j] + g[i - 1, j]
-                if i < nx - 1:
-                    ri[j] = ri[j] + g[i + 1, j]
+    if nx > 1 and ny > 0:  # the first row has no row before it, the last none after it
+        aco_add2(&g[0, 0], &g[1, 0], rows, ny)
+        aco_add2(&g[nx - 1, 0], &g[nx - 2, 0], rows + (nx - 1) * ny, ny)
+    elif nx == 1:
+        for j in range(ny):
+            rows[j] = g[0, j]
 
 
 cdef inline double _kept(
@@ -97,26 +273,46 @@ cdef inline double _box_y(const double* r, Py_ssize_t j, Py_ssize_t ny) noexcept
 
 
 cdef int _predict(double[:, ::1] tpm, long times, double diffusion, double* rows) noexcept nogil:
-    """(R2) `times` predict steps of the TPM in place (scratch rows: nx * ny).
+    """(R2) `times` predict steps of the TPM in place (scratch rows: nx * ny + 2 nx).
 
     Per cell ((1 - d) + (d / 8) o) p + (d / 8) (B - p), B the 3 x 3 box sum
     of the old map (x, then y); each row is written after the x sums of the
     whole map are taken, so the box reads only old values.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, t
-    cdef double share = diffusion / 8.0, kept_inner = _kept(1, 1, 3, 3, diffusion, share)
+    cdef double share = diffusion / 8.0
     cdef double b
     cdef double* p
     cdef double* r
+    cdef double* edges = rows + nx * ny
+    cdef double kept_inner = _kept(1, 1, 3, 3, diffusion, share)
+    cdef bint flat = nx > 2 and ny > 2  # C order: row i + 1 follows row i
     for t in range(times):
         _rows3(tpm, rows)
+        if flat:
+            # the inner rows as one loop from (1, 1) to (nx - 2, ny - 2): their first and last
+            # cells come out wrong there, so they are kept before and done after it
+            for i in range(1, nx - 1):
+                edges[2 * i] = tpm[i, 0]
+                edges[2 * i + 1] = tpm[i, ny - 1]
+            aco_diffuse(&tpm[1, 1], rows + ny + 1, (nx - 2) * ny - 2, kept_inner, share)
+            for i in range(1, nx - 1):
+                r = rows + i * ny
+                b = _box_y(r, 0, ny)
+                tpm[i, 0] = (_kept(i, 0, nx, ny, diffusion, share) * edges[2 * i]
+                             + share * (b - edges[2 * i]))
+                b = _box_y(r, ny - 1, ny)
+                tpm[i, ny - 1] = (_kept(i, ny - 1, nx, ny, diffusion, share) * edges[2 * i + 1]
+                                  + share * (b - edges[2 * i + 1]))
         for i in range(nx):
+            if flat and 0 < i < nx - 1:
+                continue
             p = &tpm[i, 0]
             r = rows + i * ny
-            if 0 < i < nx - 1 and ny > 2:
+            if ny > 2:  # (R2), j = 1 .. ny - 2 in one loop: one kept share along the row
                 b = _box_y(r, 0, ny)
                 p[0] = _kept(i, 0, nx, ny, diffusion, share) * p[0] + share * (b - p[0])
-                aco_diffuse(p + 1, r + 1, ny - 2, kept_inner, share)  # (R2), j = 1 .. ny - 2
+                aco_diffuse(p + 1, r + 1, ny - 2, _kept(i, 1, nx, ny, diffusion, share), share)
                 j = ny - 1
                 b = _box_y(r, j, ny)
                 p[j] = _kept(i, j, nx, ny, diffusion, share) * p[j] + share * (b - p[j])
@@ -132,7 +328,7 @@ def tpm_predict(double[:, ::1] tpm, long times, double diffusion):
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1]
     if times <= 0 or nx == 0 or ny == 0:
         return
-    cdef double* rows = <double*>malloc(nx * ny * sizeof(double))
+    cdef double* rows = <double*>malloc((nx * ny + 2 * nx) * sizeof(double))
     if rows == NULL:
         raise MemoryError("tpm_predict")
     with nogil:
@@ -151,6 +347,29 @@ cdef inline void _count(
         y = cy + disc[k, 1]
         if 0 <= x < nx and 0 <= y < ny:
             looks[x, y] += 1
+
+
+cdef Py_ssize_t* _disc_offsets(const long[:, ::1] disc, Py_ssize_t row, long* reach) noexcept nogil:
+    """The disc's cells as offsets disc[k, 0] row + disc[k, 1] into a C-ordered grid with rows
+    of `row` cells (malloc'd, NULL when out of memory), and in reach[0], reach[1] how far it
+    reaches along x and y: around (x, y) with reach[0] <= x < nx - reach[0] and reach[1] <=
+    y < ny - reach[1] it lies inside the grid (`_inside`)."""
+    cdef Py_ssize_t k, k_n = disc.shape[0]
+    cdef Py_ssize_t* offset = <Py_ssize_t*>malloc((k_n if k_n > 0 else 1) * sizeof(Py_ssize_t))
+    reach[0] = 0
+    reach[1] = 0
+    if offset == NULL:
+        return NULL
+    for k in range(k_n):
+        offset[k] = disc[k, 0] * row + disc[k, 1]
+        reach[0] = max(reach[0], disc[k, 0], -disc[k, 0])
+        reach[1] = max(reach[1], disc[k, 1], -disc[k, 1])
+    return offset
+
+
+cdef inline bint _inside(long x, long y, Py_ssize_t nx, Py_ssize_t ny, const long* reach) noexcept nogil:
+    """Whether the disc of `_disc_offsets` around (x, y) lies inside the nx x ny grid."""
+    return reach[0] <= x < nx - reach[0] and reach[1] <= y < ny - reach[1]
 
 
 def count_looks(
@@ -178,12 +397,30 @@ cpdef long count_sensed_looks(
     Returns 1 + the largest count in either grid: the length of the power
     tables of (R3) (`vehicles.aco_maps.tpm_update`).
     """
-    cdef Py_ssize_t nx = empty_looks.shape[0], ny = empty_looks.shape[1], d, k
+    cdef Py_ssize_t nx = empty_looks.shape[0], ny = empty_looks.shape[1], d, k, base
     cdef long top = 0, x, y, c
+    cdef long reach[2]
+    cdef Py_ssize_t* offset = NULL
+    cdef long* looks
+    cdef bint flat = (nx > 0 and ny > 0 and detection_looks.shape[0] == nx  # one index for both
+                      and detection_looks.shape[1] == ny)
     if detected.shape[0] != cells.shape[0]:
         raise ValueError("count_sensed_looks: one detected flag per cell")
+    if flat:
+        offset = _disc_offsets(disc, ny, reach)
+        if offset == NULL:
+            raise MemoryError("count_sensed_looks")
     with nogil:
         for d in range(cells.shape[0]):
+            if flat and _inside(cells[d, 0], cells[d, 1], nx, ny, reach):  # no test per cell
+                looks = &detection_looks[0, 0] if detected[d] else &empty_looks[0, 0]
+                base = cells[d, 0] * ny + cells[d, 1]
+                for k in range(disc.shape[0]):
+                    c = looks[base + offset[k]] + 1
+                    looks[base + offset[k]] = c
+                    if c > top:
+                        top = c
+                continue
             for k in range(disc.shape[0]):
                 x = cells[d, 0] + disc[k, 0]
                 y = cells[d, 1] + disc[k, 1]
@@ -196,6 +433,7 @@ cpdef long count_sensed_looks(
                         c = empty_looks[x, y]
                     if c > top:
                         top = c
+    free(offset)
     return top + 1
 
 
@@ -316,18 +554,52 @@ cpdef void snapshot_maps(
     steps; the (R4) relaxation of every cell; then, once per cell of the discs around
     `cells` (counted by `count_sensed_looks`), the (R3) looks (`tpm_update`) and the (R4)
     reduction (`pheromone_update`). The look grids are left zero."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], d, k
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], d, k, i, base
     cdef long x, y
+    cdef long reach[2]
     cdef double* rows = NULL
+    cdef Py_ssize_t* offset = NULL
+    cdef double* p = NULL
+    cdef double* t = NULL
+    cdef long* n_d = NULL
+    cdef long* n_e = NULL
+    cdef const double* dp = &detect_pow[0]
+    cdef const double* mp = &miss_pow[0]
+    cdef const double* fp = &false_pow[0]
+    cdef const double* rp = &reject_pow[0]
+    cdef bint flat = (nx > 0 and ny > 0 and tau.shape[0] == nx and tau.shape[1] == ny  # one index
+                      and detection_looks.shape[0] == nx and detection_looks.shape[1] == ny
+                      and empty_looks.shape[0] == nx and empty_looks.shape[1] == ny)
+    if flat:
+        offset = _disc_offsets(disc, ny, reach)
+        if offset == NULL:
+            raise MemoryError("snapshot_maps")
     if times > 0 and nx > 0 and ny > 0:
-        rows = <double*>malloc(nx * ny * sizeof(double))
+        rows = <double*>malloc((nx * ny + 2 * nx) * sizeof(double))  # `_predict`'s scratch
         if rows == NULL:
+            free(offset)
             raise MemoryError("snapshot_maps")
     with nogil:
         if rows != NULL:
             _predict(tpm, times, diffusion, rows)  # (R2)
         _relax_all(tau, skipped_factor, relax_skipped, tau0, rho)  # (R4)
+        if flat:
+            p = &tpm[0, 0]
+            t = &tau[0, 0]
+            n_d = &detection_looks[0, 0]
+            n_e = &empty_looks[0, 0]
         for d in range(cells.shape[0]):
+            if flat and _inside(cells[d, 0], cells[d, 1], nx, ny, reach):  # no test per cell
+                base = cells[d, 0] * ny + cells[d, 1]
+                for k in range(disc.shape[0]):
+                    i = base + offset[k]
+                    if n_d[i] == 0 and n_e[i] == 0:
+                        continue  # done already
+                    p[i] = _look(p[i], n_d[i], n_e[i], dp, mp, fp, rp)  # (R3)
+                    t[i] = _reduce(t[i], xi, tau_min)  # (R4) in a sensor disc
+                    n_d[i] = 0
+                    n_e[i] = 0
+                continue
             for k in range(disc.shape[0]):
                 x = cells[d, 0] + disc[k, 0]
                 y = cells[d, 1] + disc[k, 1]
@@ -335,38 +607,27 @@ cpdef void snapshot_maps(
                     continue
                 if detection_looks[x, y] == 0 and empty_looks[x, y] == 0:
                     continue  # done already (or never counted)
-                tpm[x, y] = _look(tpm[x, y], detection_looks[x, y], empty_looks[x, y],
-                                  &detect_pow[0], &miss_pow[0], &false_pow[0],
-                                  &reject_pow[0])  # (R3)
+                tpm[x, y] = _look(tpm[x, y], detection_looks[x, y], empty_looks[x, y], dp, mp,
+                                  fp, rp)  # (R3)
                 tau[x, y] = _reduce(tau[x, y], xi, tau_min)  # (R4) in a sensor disc
                 detection_looks[x, y] = 0
                 empty_looks[x, y] = 0
     free(rows)
+    free(offset)
 
 
 cdef double _pairwise_sum(const double* a, Py_ssize_t n) noexcept nogil:
     """Sum of a[0..n) in numpy's pairwise order (blocks of 128, eight accumulators), so a
     row sums to the bits of `ndarray.sum` over a contiguous axis."""
     cdef Py_ssize_t i, n2
-    cdef double res, r0, r1, r2, r3, r4, r5, r6, r7
+    cdef double res
     if n < 8:
         res = 0.0
         for i in range(n):
             res = res + a[i]
         return res
     if n <= 128:
-        r0 = a[0]; r1 = a[1]; r2 = a[2]; r3 = a[3]
-        r4 = a[4]; r5 = a[5]; r6 = a[6]; r7 = a[7]
-        i = 8
-        while i < n - (n % 8):
-            r0 = r0 + a[i]; r1 = r1 + a[i + 1]; r2 = r2 + a[i + 2]; r3 = r3 + a[i + 3]
-            r4 = r4 + a[i + 4]; r5 = r5 + a[i + 5]; r6 = r6 + a[i + 6]; r7 = r7 + a[i + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < n:
-            res = res + a[i]
-            i += 1
-        return res
+        return aco_pairwise_block(a, n)
     n2 = n // 2
     n2 -= n2 % 8
     return _pairwise_sum(a, n2) + _pairwise_sum(a + n2, n - n2)
@@ -389,56 +650,43 @@ def cell_distances(double cell_km_x, double cell_km_y, double[:, ::1] out):
 
 cdef Py_ssize_t _sources(
     const double[:, ::1] tpm, const unsigned char[:, ::1] blocked, double threshold,
-    double k_att, long** sx, long** sy, double** ks,
+    double k_att, long* sx, long* sy, double* ks, long* row_start,
 ) noexcept nogil:
     """The (R5) sources, the cells above `threshold` outside the known threats, in ascending
-    (ix, iy) order, in one pass: their cells and k_att p_c into the buffers, grown as needed
-    (freed by the caller). Returns their number, or -1 when out of memory."""
-    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, j, j0, j1, m = 0, cap = 256
-    cdef const double* trow
-    cdef const unsigned char* brow
-    cdef void* grown
-    sx[0] = <long*>malloc(cap * sizeof(long))
-    sy[0] = <long*>malloc(cap * sizeof(long))
-    ks[0] = <double*>malloc(cap * sizeof(double))
-    if sx[0] == NULL or sy[0] == NULL or ks[0] == NULL:
-        return -1
-    for i in range(nx):
-        trow = &tpm[i, 0]
-        brow = &blocked[i, 0]
-        j0 = 0
-        while j0 < ny:  # blocks of 8 cells, one test each: most hold no source
-            j1 = j0 + 8 if j0 + 8 <= ny else ny
-            if j1 - j0 == 8 and not (
-                (trow[j0] > threshold) | (trow[j0 + 1] > threshold)
-                | (trow[j0 + 2] > threshold) | (trow[j0 + 3] > threshold)
-                | (trow[j0 + 4] > threshold) | (trow[j0 + 5] > threshold)
-                | (trow[j0 + 6] > threshold) | (trow[j0 + 7] > threshold)
-            ):
-                j0 = j1
-                continue
-            if m + 8 > cap:
-                cap *= 2
-                grown = realloc(sx[0], cap * sizeof(long))
-                if grown == NULL:
-                    return -1
-                sx[0] = <long*>grown
-                grown = realloc(sy[0], cap * sizeof(long))
-                if grown == NULL:
-                    return -1
-                sy[0] = <long*>grown
-                grown = realloc(ks[0], cap * sizeof(double))
-                if grown == NULL:
-                    return -1
-                ks[0] = <double*>grown
-            for j in range(j0, j1):
-                if trow[j] > threshold and not brow[j]:
-                    sx[0][m] = i
-                    sy[0][m] = j
-                    ks[0][m] = k_att * trow[j]  # (R5): k_att p_c / d, left to right
-                    m += 1
-            j0 = j1
+    (ix, iy) order: their cells and k_att p_c into the buffers (room for every cell), and
+    `row_start` (cells_x + 1): the sources of row i are row_start[i] .. row_start[i + 1] - 1.
+    Returns their number."""
+    cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], i, s, m = 0
+    if nx == 0 or ny == 0:
+        for i in range(nx + 1):
+            row_start[i] = 0
+        return 0
+    m = aco_sources(&tpm[0, 0], &blocked[0, 0], nx * ny, threshold, sy)  # one scan
+    i = 0
+    for s in range(m):  # the flat indices into rows and columns
+        while sy[s] >= (i + 1) * ny:  # the rows before this source's
+            i += 1
+            row_start[i] = s
+        sx[s] = i
+        sy[s] -= i * ny
+        ks[s] = k_att * tpm[i, sy[s]]  # (R5): k_att p_c / d, left to right
+    row_start[0] = 0
+    while i < nx:
+        i += 1
+        row_start[i] = m
     return m
+
+
+cdef long _reach_cells(const double* table, Py_ssize_t stride, Py_ssize_t n, double reach) noexcept nogil:
+    """The first a >= 1 of the distance table's column 0 (rows `stride` apart) with
+    table[a] > reach, or n: a source a cells away along x is beyond reach, whatever its
+    offset along y (`tpm_attraction` looks one row further, in case hypot rounds below
+    its leg)."""
+    cdef Py_ssize_t a
+    for a in range(1, n):
+        if table[a * stride] > reach:
+            return a
+    return n
 
 
 cpdef void tpm_attraction(
@@ -460,41 +708,66 @@ cpdef void tpm_attraction(
     inactive source adds its signed zero) in numpy's pairwise order. The
     distance of a source d cells away is `distances_km[|dx|, |dy|]`
     (`cell_distances`: hypot ignores the signs), or hypot beyond the table.
+
+    With the whole area in the table, a UAV computes only the sources in the
+    rows within reach (plus one), four at a time with AVX2 (`aco_pull`); every
+    other source is out of reach and gets the signed zero w dx, w dy of w = 0
+    written as such (-0.0 where the offset is negative), so that the sums add
+    the same numbers in the same order as over all sources.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], n = cells.shape[0]
     cdef Py_ssize_t tx = distances_km.shape[0], ty = distances_km.shape[1]
-    cdef Py_ssize_t s, m, u
-    cdef long di, dj, cx, cy
+    cdef Py_ssize_t s, m, u, s0, s1, cap = nx * ny if nx * ny > 0 else 1
+    cdef long di, dj, cx, cy, wx = 0, r0, r1
+    cdef int* sxi = NULL
+    cdef int* syi = NULL
     cdef double dx, dy, d, w, reach = range_km + 1e-9
-    cdef long* sx = NULL
-    cdef long* sy = NULL
-    cdef double* ks = NULL
+    cdef bint boxed = (tx >= nx and ty >= ny and tx > 0 and ty > 0  # int offsets into the table
+                       and distances_km.strides[0] // sizeof(double) * tx < 2147483647)
+    cdef long* sx = <long*>malloc(cap * sizeof(long))
+    cdef long* sy = <long*>malloc(cap * sizeof(long))
+    cdef double* ks = <double*>malloc(cap * sizeof(double))
+    cdef long* row_start = <long*>malloc((nx + 1) * sizeof(long))
     cdef double* px = NULL
     cdef double* py = NULL
+    if sx == NULL or sy == NULL or ks == NULL or row_start == NULL:
+        free(sx); free(sy); free(ks); free(row_start)
+        raise MemoryError("tpm_attraction")
+    if blocked.shape[0] != nx or blocked.shape[1] != ny:
+        free(sx); free(sy); free(ks); free(row_start)
+        raise ValueError("tpm_attraction: blocked is not the TPM's grid")
     with nogil:
-        m = _sources(tpm, blocked, threshold, k_att, &sx, &sy, &ks)
-    if m >= 0:
-        px = <double*>malloc((m + 1) * sizeof(double))
-        py = <double*>malloc((m + 1) * sizeof(double))
-    if m < 0 or px == NULL or py == NULL:
-        free(sx); free(sy); free(ks); free(px); free(py)
+        m = _sources(tpm, blocked, threshold, k_att, sx, sy, ks, row_start)
+    px = <double*>malloc((m + 1) * sizeof(double))
+    py = <double*>malloc((m + 1) * sizeof(double))
+    sxi = <int*>malloc((m + 1) * sizeof(int))
+    syi = <int*>malloc((m + 1) * sizeof(int))
+    if px == NULL or py == NULL or sxi == NULL or syi == NULL:
+        free(sx); free(sy); free(ks); free(row_start); free(px); free(py); free(sxi); free(syi)
         raise MemoryError("tpm_attraction")
     with nogil:
+        if boxed:  # the rows within reach: |dx| <= wx cells
+            wx = _reach_cells(&distances_km[0, 0], distances_km.strides[0] // sizeof(double),
+                              tx, reach)
+            for s in range(m):
+                sxi[s] = sx[s]
+                syi[s] = sy[s]
         for u in range(n):
             cx = cells[u, 0]
             cy = cells[u, 1]
-            if 0 <= cx < nx and 0 <= cy < ny and tx >= nx and ty >= ny:
-                # every |dx|, |dy| is in the table: no test but the range, no branch
-                for s in range(m):
-                    di = sx[s] - cx
-                    dj = sy[s] - cy
-                    dx = <double>di * cell_km_x
-                    dy = <double>dj * cell_km_y
-                    d = distances_km[di if di >= 0 else -di, dj if dj >= 0 else -dj]
-                    w = ks[s] / (d if d > 0.0 else 1.0)  # (R5)
-                    w = w if d > 0.0 and d <= reach else 0.0
-                    px[s] = w * dx
-                    py[s] = w * dy
+            if boxed and 0 <= cx < nx and 0 <= cy < ny:
+                # every |dx|, |dy| is in the table: no test but the range
+                r0 = cx - wx if cx - wx > 0 else 0
+                r1 = cx + wx if cx + wx < nx - 1 else nx - 1
+                s0 = row_start[r0]
+                s1 = row_start[r1 + 1]
+                aco_split_zeros(px, s0, s0)  # w dx, w = 0: -0.0 left of the UAV
+                aco_split_zeros(px + s1, 0, m - s1)
+                aco_signed_zeros(syi, cy, py, s0)
+                aco_signed_zeros(syi + s1, cy, py + s1, m - s1)
+                aco_pull(sxi + s0, syi + s0, ks + s0, s1 - s0, cx, cy, cell_km_x, cell_km_y,
+                         &distances_km[0, 0], distances_km.strides[0] // sizeof(double), reach,
+                         px + s0, py + s0)  # (R5)
             else:
                 for s in range(m):
                     di = sx[s] - cx
@@ -517,7 +790,7 @@ cpdef void tpm_attraction(
                     py[s] = w * dy
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
-    free(sx); free(sy); free(ks); free(px); free(py)
+    free(sx); free(sy); free(ks); free(row_start); free(px); free(py); free(sxi); free(syi)
 
 
 def disc_mass(
@@ -625,8 +898,9 @@ cpdef bint candidate_weights(
     were written; if not, the caller raises tau and eta to the powers with numpy.
     """
     cdef Py_ssize_t nx = tpm.shape[0], ny = tpm.shape[1], k_n = disc.shape[0], u, j, k
-    cdef Py_ssize_t n = cand_cells.shape[0]
+    cdef Py_ssize_t n = cand_cells.shape[0], stride = tpm.strides[0] // sizeof(double)
     cdef long x, y, h
+    cdef long reach[2]
     cdef double mag, hx, hy, mass
     cdef bint fast = alpha_code > 0 and beta_code > 0
     _check_rows("cand_cells", n, cand_cells.shape[1], n)
@@ -637,7 +911,9 @@ cpdef bint candidate_weights(
     if force.shape[0] != n or magnitude_out.shape[0] != n or unit.shape[0] != 8:
         raise ValueError("candidate_weights: force, magnitude_out need U rows, unit 8")
     cdef double* row = <double*>malloc((k_n if k_n > 0 else 1) * sizeof(double))
-    if row == NULL:
+    cdef Py_ssize_t* offset = _disc_offsets(disc, stride, reach)
+    if row == NULL or offset == NULL:
+        free(row); free(offset)
         raise MemoryError("candidate_weights")
     with nogil:
         for u in range(n):
@@ -648,12 +924,15 @@ cpdef bint candidate_weights(
             for j in range(8):
                 x = cand_cells[u, j, 0]
                 y = cand_cells[u, j, 1]
-                for k in range(k_n):
-                    if 0 <= x + disc[k, 0] < nx and 0 <= y + disc[k, 1] < ny:
-                        row[k] = tpm[x + disc[k, 0], y + disc[k, 1]]
-                    else:
-                        row[k] = 0.0
-                mass = _pairwise_sum(row, k_n)
+                if 8 <= k_n <= 128 and _inside(x, y, nx, ny, reach):
+                    mass = aco_disc_block(&tpm[x, y], offset, k_n)  # the disc inside: no tests
+                else:
+                    for k in range(k_n):
+                        if 0 <= x + disc[k, 0] < nx and 0 <= y + disc[k, 1] < ny:
+                            row[k] = tpm[x + disc[k, 0], y + disc[k, 1]]
+                        else:
+                            row[k] = 0.0
+                    mass = _pairwise_sum(row, k_n)
                 h = cand_headings[u, j]
                 eta_out[u, j] = _eta(mass, unit[h, 0], unit[h, 1], hx, hy, epsilon)  # (R6)
                 x = 0 if x < 0 else (nx - 1 if x > nx - 1 else x)
@@ -663,6 +942,7 @@ cpdef bint candidate_weights(
                     weight_out[u, j] = (_fast_power(tau_out[u, j], alpha_code)
                                         * _fast_power(eta_out[u, j], beta_code))
     free(row)
+    free(offset)
     return fast
 
 
@@ -897,12 +1177,14 @@ cpdef void aco_step(
 
 import numpy as np
 
+from vehicles._kernels import IapfParams
+
 
 cdef class AcoWork:
     """The scratch and output arrays of `AcoStep.decide` for `n` UAVs, made once per n.
 
-    `trp`, `urp` (n, 2) are the repulsion fields the caller writes before
-    `decide` (`_kernels.repulsion_at`); `cells` (n, 2), `headings`, `tier`,
+    `trp`, `urp` (n, 2) are the repulsion fields `decide` computes
+    (`_kernels.repulsion_at`); `cells` (n, 2), `headings`, `tier`,
     `state` (n,) and `magnitude` (n,) hold the last decision (copy them: the
     next `decide` overwrites them).
     """
@@ -974,8 +1256,9 @@ cdef class AcoStep:
     last time: a view of the same object sees its current contents, so the
     results are those of the plain functions, bit for bit. `look_powers` is
     `vehicles.aco_maps.look_powers` for the scenario's P_D, P_F: called once
-    per table length. `decide` needs exponents with numpy's fast paths
-    (`alpha_code`, `beta_code` > 0), as `aco_step`; `snapshot` does not.
+    per table length; `params` the repulsion fields' `_kernels.IapfParams`.
+    `decide` needs exponents with numpy's fast paths (`alpha_code`,
+    `beta_code` > 0), as `aco_step`; `snapshot` does not.
     """
 
     cdef double arrival_km, d_min_km, cell_km, cell_km_y, reach_km, k_att, threshold
@@ -985,7 +1268,7 @@ cdef class AcoStep:
     cdef const double[:, ::1] unit, distances_km
     cdef const long[:, ::1] disc
     cdef long[:, ::1] detection_looks, empty_looks
-    cdef object look_powers
+    cdef object look_powers, params
     cdef list powers
     cdef dict arguments
     # the per-step arrays, kept while the caller passes the same object
@@ -1006,6 +1289,7 @@ cdef class AcoStep:
         self, *, unit, disc, distances_km, cells_x, cells_y, arrival_km, max_turn_steps, rule,
         d_min_km, cell_km, cell_km_y, reach_km, k_att, threshold, range_km, epsilon,
         alpha_code, beta_code, q0, infeasible, diffusion, tau0, rho, xi, tau_min, look_powers,
+        params,
     ):
         self.arguments = dict(
             unit=unit, disc=disc, distances_km=distances_km, cells_x=cells_x, cells_y=cells_y,
@@ -1013,8 +1297,11 @@ cdef class AcoStep:
             cell_km=cell_km, cell_km_y=cell_km_y, reach_km=reach_km, k_att=k_att,
             threshold=threshold, range_km=range_km, epsilon=epsilon, alpha_code=alpha_code,
             beta_code=beta_code, q0=q0, infeasible=infeasible, diffusion=diffusion, tau0=tau0,
-            rho=rho, xi=xi, tau_min=tau_min, look_powers=look_powers,
+            rho=rho, xi=xi, tau_min=tau_min, look_powers=look_powers, params=params,
         )
+        if not isinstance(params, IapfParams):
+            raise TypeError("AcoStep: params must be an IapfParams")
+        self.params = params
         self.unit = unit
         self.disc = disc
         self.distances_km = distances_km
@@ -1092,10 +1379,11 @@ cdef class AcoStep:
         double[:, ::1] goals_km, thr_km, thr_r, blocked, viable, occupied, tpm, pheromone,
         draws, long step,
     ):
-        """`aco_step` of UAVs `chain` (C,) into `work` (made for C UAVs, its `trp` and `urp`
-        written): the knowledge's `cells`, `headings`, `alive` (bool), the threats, the
-        obstacle flags and `occupied` (its scratch grid), the maps, and the draws
-        (U, S, 2) of every UAV, of which row `chain[c]`, column `step` is UAV c's."""
+        """`_kernels.repulsion_at` into `work.trp`, `work.urp`, then `aco_step` of UAVs
+        `chain` (C,) into `work` (made for C UAVs): the knowledge's `cells`, `headings`,
+        `alive` (bool), the threats, the obstacle flags and `occupied` (its scratch grid),
+        the maps, and the draws (U, S, 2) of every UAV, of which row `chain[c]`, column
+        `step` is UAV c's."""
         cdef Py_ssize_t n = chain.shape[0], c
         if work.trp_v.shape[0] != n or goals_km.shape[0] != n:
             raise ValueError(f"AcoStep.decide: work and goals_km for {n} UAVs")
@@ -1111,6 +1399,8 @@ cdef class AcoStep:
                 raise ValueError(f"AcoStep.decide: no draws of UAV {chain[c]}")
             work.draws[c, 0] = self.draws_all[chain[c], step, 0]
             work.draws[c, 1] = self.draws_all[chain[c], step, 1]
+        _repulsion_rows(chain, self.cells, self.alive, self.thr_km, self.thr_r, self.params,
+                        work.trp_v, work.urp_v)  # eq. (9), eq. (10)
         aco_step(chain, self.cells, self.headings, self.alive, goals_km, self.thr_km,
                  self.thr_r, self.arrival_km, self.blocked, self.viable, self.max_turn_steps,
                  self.rule, self.d_min_km, self.cell_km, self.reach_km, self.occupied,

@@ -204,7 +204,8 @@ def tpm_attraction(
 
 
 def _step_kernel(scenario: Scenario, disc: IntArray, distances_km: FloatArray) -> _aco.AcoStep:
-    """`_aco.AcoStep` with the constants of `scenario` (its disc offsets and distance table)."""
+    """`_aco.AcoStep` with the constants of `scenario` (its disc offsets and distance table,
+    the IAPF's constants of the repulsion fields)."""
     area = scenario.area
     ac = scenario.aco
     return _aco.AcoStep(
@@ -234,6 +235,7 @@ def _step_kernel(scenario: Scenario, disc: IntArray, distances_km: FloatArray) -
         xi=ac.xi,
         tau_min=ac.tau_min,
         look_powers=partial(look_powers, ac.p_detect, ac.p_false),
+        params=iapf.kernel_params(scenario),
     )
 
 
@@ -293,7 +295,8 @@ class AcoPlanner:
         self._beta_code = power_code(scenario.aco.beta)
         self._kernel = _step_kernel(scenario, self._disc, self._distances_km)
         """The compiled step and snapshot with this run's constants bound."""
-        self._work: dict[int, _aco.AcoWork] = {}
+        self._work: dict[int, tuple[_aco.AcoWork, IntArray]] = {}
+        """Per number of UAVs decided: the kernel's work arrays and their modes (all FIELD)."""
 
     # -- per snapshot ------------------------------------------------------
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
@@ -328,7 +331,7 @@ class AcoPlanner:
         sensed = np.asarray(sensed_uavs, dtype=np.int64).reshape(-1)
         cells = np.ascontiguousarray(knowledge.cells[sensed])
         detected = np.zeros(sensed.shape[0], dtype=bool)
-        n_new = sum(1 for s in knowledge.found_step.values() if s == step)
+        n_new = list(knowledge.found_step.values()).count(step)
         if n_new and sensed.size:  # the detectors by the predicted map
             _aco.tpm_predict(tpm, times, ac.diffusion)  # (R2)
             times = 0
@@ -476,11 +479,11 @@ class AcoPlanner:
         self, knowledge: SwarmKnowledge, chain: IntArray, goals_km: FloatArray
     ) -> iapf.Decided:
         """`vehicles.assignment.release_goals`, `rank` and `vehicles.airframe.resolve`: what
-        `vehicles.step.onboard_step` would do with `rank`, in two compiled calls
-        (`_kernels.repulsion_at`, `_aco.aco_step` through the run's `_aco.AcoStep`), the
-        same bits. `goals_km` (C, 2) are the
-        goals before the release (NaN: none); released ones become NaN, and one left raises
-        as in `rank`. An exponent without numpy's fast path takes that generic path."""
+        `vehicles.step.onboard_step` would do with `rank`, in one compiled call (the run's
+        `_aco.AcoStep`: `_kernels.repulsion_at`, then `_aco.aco_step`), the same bits.
+        `goals_km` (C, 2) are the goals before the release (NaN: none); released ones become
+        NaN, and one left raises as in `rank`. An exponent without numpy's fast path takes
+        that generic path."""
         if not (self._alpha_code and self._beta_code):
             return decide_by_rank(knowledge, chain, goals_km, planner=self)
         if self.tpm is None or knowledge.step != self.step:
@@ -490,24 +493,13 @@ class AcoPlanner:
             )
         chain = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
         n = chain.shape[0]
-        work = self._work.get(n)
-        if work is None:
-            work = _aco.AcoWork(n)
-            self._work[n] = work
+        if n not in self._work:
+            self._work[n] = (_aco.AcoWork(n), np.full(n, int(iapf.Mode.FIELD), dtype=np.int64))
+        work, field_mode = self._work[n]
         centres, radii = knowledge.threat_arrays()
         blocked, viable = knowledge.obstacle_flags()
-        _kernels.repulsion_at(  # eq. (9), eq. (10)
-            chain,
-            knowledge.cells,
-            as_flags(knowledge.alive),
-            centres,
-            radii,
-            self._params,
-            work.trp,
-            work.urp,
-        )
         step = knowledge.step
-        self._kernel.decide(  # `_aco.aco_step` with this run's constants
+        self._kernel.decide(  # eq. (9), eq. (10) and `_aco.aco_step` with this run's constants
             work,
             chain,
             knowledge.cells,
@@ -530,7 +522,7 @@ class AcoPlanner:
             tier=work.tier.copy(),
             field_magnitude=work.magnitude.copy(),
             assignment_state=work.state.copy(),
-            mode=np.full(n, int(iapf.Mode.FIELD), dtype=np.int64),
+            mode=field_mode.copy(),
         )
 
     def probabilities(
