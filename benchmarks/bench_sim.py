@@ -5,7 +5,9 @@
 Prints one JSON object:
 
 - `runs_per_second_one_process`: runs per second of each planner, in process
-  (`SerialExecutor`, so record building and the store's fsync are included);
+  (`SerialExecutor`, so record building and the store's fsync are included),
+  and `cpu_ms_per_run_one_process`, the CPU time of each of those runs (this
+  process's, records and store included; the fsync's wait is not CPU);
 - `hl_apf_<runs>_runs_wall_s`: wall time of `--runs` HL-APF runs with 10 UAVs
   through `gcs.experiments.run_grid` on all cores (or `--dask`), into a fresh
   store: pool start-up, pickling, storing and fsync included, i.e. what
@@ -54,11 +56,15 @@ def main() -> None:
     simulate(load_scenario("paper"), Planner.IAPF, 0)  # warm caches (viability kernels) and imports
     out: dict[str, object] = {"workers": args.workers, "cpu_count": os.cpu_count()}
     rates = {}
+    cpu_ms = {}
     for planner in Planner:
         spec = GridSpec(planners=(planner,), uavs=(10,), runs=args.per_planner)
+        cpu0 = time.process_time()
         wall, _, n = timed_grid(spec, SerialExecutor())
+        cpu_ms[planner.label] = (time.process_time() - cpu0) / n * 1e3
         rates[planner.label] = n / wall
     out["runs_per_second_one_process"] = {k: round(v, 2) for k, v in rates.items()}
+    out["cpu_ms_per_run_one_process"] = {k: round(v, 2) for k, v in cpu_ms.items()}
     executor = make_executor(dask=args.dask) if args.dask else ProcessExecutor(args.workers)
     spec = GridSpec(planners=(Planner.HL_APF,), uavs=(10,), runs=args.runs)
     wall, compute, n = timed_grid(spec, executor)

@@ -314,15 +314,24 @@ only misses."""
 _HASHES_KEPT = 64
 
 
+_LAST_HASHED: list[tuple[Scenario, str]] = []
+"""The last scenario hashed, itself, and its hash (a frozen dataclass: the same object
+has the same hash; the pickle is skipped)."""
+
+
 def scenario_hash(scenario: Scenario) -> str:
     """SHA-256 of the resolved scenario: two ends agree on a mission by it."""
+    if _LAST_HASHED and _LAST_HASHED[0][0] is scenario:
+        return _LAST_HASHED[0][1]
     key = pickle.dumps(scenario, protocol=pickle.HIGHEST_PROTOCOL)
     known = _HASHES.get(key)
     if known is not None:
+        _LAST_HASHED[:] = [(scenario, known)]
         return known
     text = json.dumps(scenario_to_dict(scenario), sort_keys=True, separators=(",", ":"))
     digest = hashlib.sha256(text.encode("utf-8")).hexdigest()
     if len(_HASHES) >= _HASHES_KEPT:
         _HASHES.pop(next(iter(_HASHES)))  # the oldest
     _HASHES[key] = digest
+    _LAST_HASHED[:] = [(scenario, digest)]
     return digest

@@ -33,6 +33,8 @@ def test_bench_sim_reports_every_planner_and_the_batch() -> None:
     (line,) = run("bench_sim.py", "--runs", "2", "--per-planner", "1", "--workers", "1")
     out = json.loads(line)
     assert set(out["runs_per_second_one_process"]) == {"iapf", "hl-apf", "hapf-aco", "horizon"}
+    cpu = out["cpu_ms_per_run_one_process"]
+    assert set(cpu) == set(out["runs_per_second_one_process"]) and min(cpu.values()) > 0
     assert out["hl_apf_2_runs_wall_s"] > 0
 
 
