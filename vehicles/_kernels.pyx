@@ -282,8 +282,8 @@ cdef int _repulsion_rows(
             t[0] = 0.0; t[1] = 0.0; v[0] = 0.0; v[1] = 0.0
             for i in range(thr_km.shape[0]):
                 _threat_repulsion(x, y, thr_km[i, 0], thr_km[i, 1], thr_r[i], &p.c, t)
-            m = _gather(x, y, reach, pos, starts, order, p.c.uav_bucket_km, p.c.uav_nbx,
-                        p.c.uav_nby, u, near, MAX_LOCAL)
+            m = _gather(x, y, reach, pos, starts, order, ub.bucket_km, ub.nbx, ub.nby, u, near,
+                        MAX_LOCAL)
             for k in range(m):
                 i = near[k]
                 _uav_repulsion(x, y, pos[i, 0], pos[i, 1], &p.c, v)
@@ -313,6 +313,17 @@ cdef inline long _bucket_of(double x, double y, double bucket_km, long nbx, long
     elif by >= nby:
         by = nby - 1
     return bx * nby + by
+
+
+cdef inline double _coarse_side(
+    double side_km, double extent_x_km, double extent_y_km, long n,
+) noexcept nogil:
+    """A bucket side of at least `side_km` giving about `n` buckets or fewer over the extent:
+    a few points need few buckets (building B buckets costs O(B), and a query scans the
+    buckets its reach overlaps, whatever their size, so the points found are the same)."""
+    cdef double per_axis = ceil(sqrt(<double>(n if n > 1 else 1)))
+    cdef double coarse = (extent_x_km if extent_x_km > extent_y_km else extent_y_km) / per_axis
+    return coarse if coarse > side_km else side_km
 
 
 cdef long _fill_buckets(
@@ -429,14 +440,18 @@ cdef class _UavBuckets:
         for i in range(n):
             self.pos[i, 0] = (cells[i, 0] + 0.5) * cell_km
             self.pos[i, 1] = (cells[i, 1] + 0.5) * cell_km
+        cdef double side = _coarse_side(bucket_km, nbx * bucket_km, nby * bucket_km, n)
+        if side > bucket_km:  # the same extent in fewer buckets
+            nbx = max(1, <long>ceil(nbx * bucket_km / side))
+            nby = max(1, <long>ceil(nby * bucket_km / side))
         self.nbx = nbx
         self.nby = nby
-        self.bucket_km = bucket_km
+        self.bucket_km = side
         self.starts = <long*>malloc((nbx * nby + 1) * sizeof(long))
         self.order = <long*>malloc((n if n > 0 else 1) * sizeof(long))
         if self.starts == NULL or self.order == NULL:
             raise MemoryError("UAV buckets")
-        if _fill_buckets(self.pos, &alive[0] if n > 0 else NULL, bucket_km, nbx, nby,
+        if _fill_buckets(self.pos, &alive[0] if n > 0 else NULL, side, nbx, nby,
                          self.starts, self.order) < 0:
             raise MemoryError("UAV buckets")
         return 0
@@ -607,10 +622,14 @@ cdef int _iapf_rank(
     cdef long status = 0
     cdef const long* s_start = &srp_start[0] if srp_km.shape[0] > 0 else NULL
     cdef const long* s_order = &srp_order[0] if srp_km.shape[0] > 0 else NULL
+    cdef KParams kp = p.c  # with the UAV buckets as built
+    kp.uav_bucket_km = ub.bucket_km
+    kp.uav_nbx = ub.nbx
+    kp.uav_nby = ub.nby
     with nogil:
         status = _rank_all(chain, cells, headings, goals_km, prior_km, prior_gain, prior_luc,
                            srp_km, srp_birth, s_start, s_order, thr_km, thr_r, blocked,
-                           viable, step, &p.c, ub.pos, ub.starts, ub.order, near_srp,
+                           viable, step, &kp, ub.pos, ub.starts, ub.order, near_srp,
                            near_uav, decay, out_cells, out_headings, out_pair, out_pref,
                            out_mag, out_mode)
     free(near_srp); free(near_uav); free(decay)
@@ -1021,8 +1040,11 @@ cdef int _resolve(
         free(label); free(near)
         raise MemoryError("resolve")
     # the chain's cells, bucketed, to find the conflict components
-    cdef long nbx = <long>ceil(cells_x * cell_km / reach_km) if reach_km > 0.0 else 1
-    cdef long nby = <long>ceil(cells_y * cell_km / reach_km) if reach_km > 0.0 else 1
+    cdef double side_km = (
+        _coarse_side(reach_km, cells_x * cell_km, cells_y * cell_km, n) if reach_km > 0.0 else 1.0
+    )
+    cdef long nbx = <long>ceil(cells_x * cell_km / side_km) if reach_km > 0.0 else 1
+    cdef long nby = <long>ceil(cells_y * cell_km / side_km) if reach_km > 0.0 else 1
     if nbx < 1:
         nbx = 1
     if nby < 1:
@@ -1035,7 +1057,7 @@ cdef int _resolve(
         free(label); free(near); free(bstarts); free(border)
         raise MemoryError("resolve")
     if n > 0 and reach_km > 0.0:
-        _fill_buckets(pos, NULL, reach_km, nbx, nby, bstarts, border)
+        _fill_buckets(pos, NULL, side_km, nbx, nby, bstarts, border)
     with nogil:
         # each row's feasible moves by (pair, preference, TURNS order)
         for c in range(n):
@@ -1073,7 +1095,7 @@ cdef int _resolve(
                 r = 0
                 while r < m:
                     k = _gather(pos[rows[r], 0], pos[rows[r], 1], reach_km, pos, bstarts, border,
-                                reach_km, nbx, nby, rows[r], near, n)
+                                side_km, nbx, nby, rows[r], near, n)
                     for i in range(k):
                         if label[near[i]] < 0:
                             label[near[i]] = start
@@ -1256,8 +1278,8 @@ def conflict_components(
             while head < tail:
                 u = queue[head]
                 head += 1
-                m = _gather(pos[u, 0], pos[u, 1], reach_km, pos, starts, order, bucket_km, nbx,
-                            nby, u, near, n)
+                m = _gather(pos[u, 0], pos[u, 1], reach_km, pos, starts, order, ub.bucket_km,
+                            ub.nbx, ub.nby, u, near, n)
                 for i in range(m):
                     if out_label[near[i]] < 0:
                         out_label[near[i]] = n
