@@ -329,21 +329,22 @@ class AcoPlanner:
         times = step - max(self.step, 0)
         tpm = np.ascontiguousarray(self.tpm, dtype=np.float64)  # both maps change in place
         sensed = np.asarray(sensed_uavs, dtype=np.int64).reshape(-1)
-        cells = np.ascontiguousarray(knowledge.cells[sensed])
-        detected = np.zeros(sensed.shape[0], dtype=bool)
+        if sensed.shape[0] == knowledge.n_uavs:  # every UAV, in order: no copy
+            cells = knowledge.cells
+        else:
+            cells = np.ascontiguousarray(knowledge.cells[sensed])
+        detected = np.zeros(sensed.shape[0], dtype=np.uint8)
         n_new = list(knowledge.found_step.values()).count(step)
         if n_new and sensed.size:  # the detectors by the predicted map
             _aco.tpm_predict(tpm, times, ac.diffusion)  # (R2)
             times = 0
             mass = disc_mass(tpm, cells, self._disc)
-            detected[np.argsort(-mass, kind="stable")[:n_new]] = True
+            detected[np.argsort(-mass, kind="stable")[:n_new]] = 1
         pheromone = np.ascontiguousarray(self.pheromone, dtype=np.float64)
         skipped = step - self.step - 1
         # (R2) predict, (R3) looks, (R4) pheromone; iterations without a snapshot only
         # relax the pheromone: tau_0 + (1 - rho)^n (tau - tau_0)
-        self._kernel.snapshot(
-            tpm, times, cells, detected.view(np.uint8), pheromone, (1.0 - ac.rho) ** skipped
-        )
+        self._kernel.snapshot(tpm, times, cells, detected, pheromone, (1.0 - ac.rho) ** skipped)
         self.tpm = tpm
         self.pheromone = pheromone
         self.step = step
