@@ -112,9 +112,7 @@ def target_tracks(scenario: Scenario, motion: TargetMotion) -> FloatArray:
     """
     steps = np.arange(scenario.steps + 1)
     if motion.step_heading_rad is None:
-        return positions_at(
-            scenario, motion.start_km, motion.speed_m_s, motion.heading_rad, steps
-        )
+        return positions_at(scenario, motion.start_km, motion.speed_m_s, motion.heading_rad, steps)
     walking = np.array([t.heading_rad is None for t in scenario.targets], dtype=bool)
     tracks = np.empty((steps.shape[0], walking.shape[0], 2), dtype=np.float64)
     straight = ~walking  # they keep their straight lines (`positions_at` is per target)
