@@ -76,8 +76,8 @@ def _ignore_sigint() -> None:
 
 def _default_start_method() -> str:
     """On Linux, `fork` while this process runs no thread but the main one: the workers
-    start at once, with the parent's imports and caches (a forkserver costs 0.5 s of
-    start-up before the first run). Otherwise `forkserver`: workers fork from a clean
+    start at once, with the parent's imports and caches (a forkserver first starts an
+    interpreter and imports the simulator). Otherwise `forkserver`: workers fork from a clean
     server process, never from a parent that runs threads (a Dask client, a live map),
     which `fork` can deadlock; macOS's system libraries are not fork-safe at all."""
     methods = multiprocessing.get_all_start_methods()
