@@ -9,10 +9,10 @@ For each planner it runs `gcs.sim.simulate` of the paper's mission under
 once for 1 + `--runs` runs (seeds 0, 1, ...), and prints one JSON object:
 `million_instructions_per_run` of each planner is the difference over
 `--runs`, so the interpreter's start, the imports and the first run's caches
-cancel (both interpreters hash with PYTHONHASHSEED=0, so that string hashing
-does not move the count either; a few million instructions of noise remain,
-small against a mission of 250 steps). Needs valgrind (`apt-get install
-valgrind`); each planner takes about half a minute.
+cancel. Both interpreters hash with PYTHONHASHSEED=0 and run OpenBLAS and
+OpenMP on one thread (`QUIET`), so the count is the same on every try.
+Needs valgrind (`apt-get install valgrind`); each planner takes about half a
+minute.
 """
 
 from __future__ import annotations
@@ -39,6 +39,16 @@ CHILD = (
 """One interpreter: `runs` simulations of the paper's mission with one planner."""
 
 
+QUIET = {
+    "PYTHONHASHSEED": "0",  # the same dict and set layouts each time
+    # OpenBLAS's and OpenMP's worker threads spin while they wait, and callgrind counts the spin:
+    # with them the same run came out anywhere between 14 and 35 M instructions at 60 steps
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+}
+"""The child's environment on top of ours: what makes its count the same on every try."""
+
+
 def instructions(planner: Planner, runs: int, steps: int) -> int:
     """Instructions of a fresh interpreter that flies `runs` missions (callgrind's Ir)."""
     out = subprocess.run(
@@ -56,7 +66,7 @@ def instructions(planner: Planner, runs: int, steps: int) -> int:
         capture_output=True,
         text=True,
         check=True,
-        env={**os.environ, "PYTHONHASHSEED": "0"},  # the same dict and set layouts each time
+        env={**os.environ, **QUIET},
     )
     found = re.search(r"Collected : (\d+)", out.stderr)
     if found is None:

@@ -53,5 +53,8 @@ def test_bench_scaling_prints_its_rows_and_table() -> None:
 def test_bench_instructions_counts_a_run() -> None:
     (line,) = run("bench_instructions.py", "--planners", "iapf", "--runs", "1", "--steps", "60")
     out = json.loads(line)
-    # a mission of 60 steps is some 30 million instructions, well above the noise
+    # a mission of 60 steps is some 25 million instructions; worker threads spinning in valgrind
+    # once made it anything from -2.5 to 35 M, so the count must now be the same on a second try
+    (again,) = run("bench_instructions.py", "--planners", "iapf", "--runs", "1", "--steps", "60")
     assert out["steps"] == 60 and out["million_instructions_per_run"]["iapf"] > 5
+    assert json.loads(again) == out
