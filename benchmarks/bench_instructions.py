@@ -10,7 +10,8 @@ once for 1 + `--runs` runs (seeds 0, 1, ...), and prints one JSON object:
 `million_instructions_per_run` of each planner is the difference over
 `--runs`, so the interpreter's start, the imports and the first run's caches
 cancel. Both interpreters hash with PYTHONHASHSEED=0 and run OpenBLAS and
-OpenMP on one thread (`QUIET`), so the count is the same on every try.
+OpenMP on one thread (`QUIET`), so two tries of the command agree within a
+million or two instructions.
 Needs valgrind (`apt-get install valgrind`); each planner takes about half a
 minute.
 """

@@ -54,7 +54,9 @@ def test_bench_instructions_counts_a_run() -> None:
     (line,) = run("bench_instructions.py", "--planners", "iapf", "--runs", "1", "--steps", "60")
     out = json.loads(line)
     # a mission of 60 steps is some 25 million instructions; worker threads spinning in valgrind
-    # once made it anything from -2.5 to 35 M, so the count must now be the same on a second try
+    # once made it anything from -2.5 to 35 M: a second try must now come within 2 M (the
+    # interpreter's own noise, about 1 M in a count)
     (again,) = run("bench_instructions.py", "--planners", "iapf", "--runs", "1", "--steps", "60")
-    assert out["steps"] == 60 and out["million_instructions_per_run"]["iapf"] > 5
-    assert json.loads(again) == out
+    first = out["million_instructions_per_run"]["iapf"]
+    second = json.loads(again)["million_instructions_per_run"]["iapf"]
+    assert out["steps"] == 60 and first > 5 and abs(second - first) < 2
