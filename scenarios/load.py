@@ -167,7 +167,7 @@ def _read_yaml(name_or_path: str, chain: tuple[str, ...], via: str | None = None
         text = shipped.read_text(encoding="utf-8")
         source = f"{name_or_path}.yaml"
         base_dir = None
-    data = parse_json(text, source) if path.suffix == ".json" else parse_yaml(text, source)
+    data = _parsed(text, source, json_text=path.suffix == ".json")
     if not isinstance(data, dict):
         raise ScenarioError(source, "must be a YAML mapping at the top level")
     data.setdefault("name", path.stem)
@@ -182,6 +182,34 @@ def _read_yaml(name_or_path: str, chain: tuple[str, ...], via: str | None = None
         parent = str(base_dir / parent)
     base = _read_yaml(parent, (*chain, name_or_path), via=source)
     return _merge(base, data)
+
+
+_PARSED: dict[tuple[str, str, bool], bytes] = {}
+"""(text, source, JSON?) -> the pickle of what it parsed to: a grid or `gcs reproduce`
+loads the same files again and again, and PyYAML's pure-Python parse of paper.yaml
+takes some 12 ms, its pickle's load 0.05 ms. Only a successful parse is kept."""
+_SCENARIOS: dict[bytes, Scenario] = {}
+"""The pickle of a scenario's merged, overridden data -> the Scenario validated from it
+(frozen dataclasses of tuples: one object can be handed out many times)."""
+_KEPT = 64
+"""Entries each memo keeps (it starts afresh when full)."""
+
+
+def _remember(memo: dict[Any, Any], key: Any, value: Any) -> None:
+    if len(memo) >= _KEPT:
+        memo.clear()
+    memo[key] = value
+
+
+def _parsed(text: str, source: str, *, json_text: bool) -> Any:
+    """`parse_json` or `parse_yaml` of `text`, a fresh copy of it if parsed before."""
+    key = (text, source, json_text)
+    known = _PARSED.get(key)
+    if known is not None:
+        return pickle.loads(known)
+    data = parse_json(text, source) if json_text else parse_yaml(text, source)
+    _remember(_PARSED, key, pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL))
+    return data
 
 
 def _merge(base: dict[str, Any], top: Mapping[str, Any]) -> dict[str, Any]:
@@ -276,15 +304,21 @@ def load_scenario(
         if not isinstance(listed, list):
             raise ScenarioError("outages", f"must be a list, got {shown(listed)}")
         data["outages"] = [*listed, *more]
+    key = pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL)
+    known = _SCENARIOS.get(key)
+    if known is not None:
+        return known
     flags = {"steps": "--steps" if steps is not None else None}
     flags["uavs.count"] = "--uavs" if uavs is not None else None
     try:
-        return to_scenario(data)
+        scenario = to_scenario(data)
     except ScenarioError as exc:
         flag = flags.get(exc.path)
         if flag is None:
             raise
         raise ScenarioError(flag, exc.rule) from None
+    _remember(_SCENARIOS, key, scenario)
+    return scenario
 
 
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:

@@ -72,6 +72,30 @@ def test_the_remembered_hash_is_the_hash_of_the_text(paper: Scenario) -> None:
     assert len({scenario_hash(paper), scenario_hash(as_float), scenario_hash(as_int)}) == 3
 
 
+def test_a_file_loaded_again_is_read_again_and_validated_once(tmp_path: Path) -> None:
+    path = tmp_path / "mine.yaml"
+    path.write_text("extends: paper\nsteps: 40\n", encoding="utf-8")
+    first = load_scenario(str(path))
+    assert load_scenario(str(path)) is first  # the same text and options: the same scenario
+    assert load_scenario(str(path), uavs=4).uavs.count == 4
+    assert load_scenario(str(path)).uavs.count == first.uavs.count  # the override did not stick
+    path.write_text("extends: paper\nsteps: 41\n", encoding="utf-8")
+    assert load_scenario(str(path)).steps == 41  # an edited file is parsed again
+    path.write_text("extends: paper\nsteps: -1\n", encoding="utf-8")
+    for _ in range(2):  # a failure is never remembered
+        with pytest.raises(ScenarioError, match="steps"):
+            load_scenario(str(path))
+    path.write_text("extends: paper\nsteps: 40\n", encoding="utf-8")
+    assert load_scenario(str(path)) is first
+
+
+def test_the_remembered_parse_is_a_copy() -> None:
+    a = load_scenario("paper", overrides=["targets[3].value=7"])
+    b = load_scenario("paper")
+    assert a.targets[3].value == 7 and b.targets[3].value != 7
+    assert b == load_scenario("paper", overrides=[]) and b is load_scenario("paper")
+
+
 @pytest.mark.parametrize(
     ("override", "message"),
     [
