@@ -30,11 +30,14 @@ def run(script: str, *args: str) -> list[str]:
 
 @pytest.mark.timeout(300)
 def test_bench_sim_reports_every_planner_and_the_batch() -> None:
-    (line,) = run("bench_sim.py", "--runs", "2", "--per-planner", "1", "--workers", "1")
+    args = ["--runs", "2", "--per-planner", "1", "--workers", "1", "--repeats", "3"]
+    (line,) = run("bench_sim.py", *args)
     out = json.loads(line)
     assert set(out["runs_per_second_one_process"]) == {"iapf", "hl-apf", "hapf-aco", "horizon"}
     cpu = out["cpu_ms_per_run_one_process"]
     assert set(cpu) == set(out["runs_per_second_one_process"]) and min(cpu.values()) > 0
+    for planner, batches in out["cpu_ms_per_run_batches"].items():
+        assert len(batches) == 3 and cpu[planner] == sorted(batches)[1]  # the median batch
     assert out["hl_apf_2_runs_wall_s"] > 0
 
 
