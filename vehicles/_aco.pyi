@@ -1,6 +1,7 @@
 """Type stubs of the HAPF-ACO baseline's compiled map updates (`_aco.pyx` documents each)."""
 
 from collections.abc import Callable
+from typing import Any, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -9,6 +10,7 @@ from vehicles._kernels import IapfParams
 
 _I = npt.NDArray[np.int64]
 _F = npt.NDArray[np.float64]
+_D = TypeVar("_D")
 
 def tpm_predict(tpm: _F, times: int, diffusion: float) -> None: ...
 def count_looks(cells: _I, disc: _I, looks: _I) -> None: ...
@@ -220,6 +222,17 @@ class AcoStep:
         draws: _F,
         step: int,
     ) -> None: ...
+    def decide_knowledge(
+        self,
+        knowledge: Any,
+        chain: _I,
+        goals_km: _F,
+        tpm: _F,
+        pheromone: _F,
+        draws: _F,
+        decided: type[_D],
+        mode: int,
+    ) -> _D: ...
     def snapshot(
         self,
         tpm: _F,

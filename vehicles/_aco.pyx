@@ -14,6 +14,7 @@ in `_aco.pyi`.
 
 cimport cython
 from libc.math cimport hypot, isnan, sqrt
+from cpython.sequence cimport PySequence_GetItem
 from libc.stdlib cimport free, malloc
 
 from vehicles._kernels cimport (
@@ -1231,6 +1232,39 @@ cdef class AcoWork:
         self.pref = np.empty((n, 8))
 
 
+cdef class _Outputs:
+    """Blocks of `slots` rows of `AcoStep.decide_knowledge`'s outputs for `n` UAVs: row s of
+    each block is the s-th decision's (cells (n, 2), headings, tiers, |F|, assignment
+    states, modes, all (n,)); `used` rows are taken. A decision gets views of its rows, so
+    a block lives as long as one of them."""
+
+    cdef readonly object cells, headings, tier, magnitude, state, mode
+    cdef long[:, :, ::1] cells_v
+    cdef long[:, ::1] headings_v, tier_v, state_v
+    cdef double[:, ::1] magnitude_v
+    cdef Py_ssize_t used, slots
+
+    def __init__(self, Py_ssize_t n, long mode, Py_ssize_t slots=256):
+        self.cells = np.empty((slots, n, 2), dtype=np.int64)
+        self.headings = np.empty((slots, n), dtype=np.int64)
+        self.tier = np.empty((slots, n), dtype=np.int64)
+        self.magnitude = np.empty((slots, n))
+        self.state = np.empty((slots, n), dtype=np.int64)
+        self.mode = np.full((slots, n), mode, dtype=np.int64)
+        self.cells_v = self.cells
+        self.headings_v = self.headings
+        self.tier_v = self.tier
+        self.magnitude_v = self.magnitude
+        self.state_v = self.state
+        self.used = 0
+        self.slots = slots
+
+    def __reduce__(self):
+        """Copies and pickles are fresh blocks (a decision's rows are its own already)."""
+        return _Outputs, (self.cells.shape[1], int(self.mode.flat[0]) if self.mode.size else 0,
+                          self.slots)
+
+
 cdef class _Powers:
     """The (R3) power tables of one length (`vehicles.aco_maps.look_powers`), as views."""
 
@@ -1270,7 +1304,7 @@ cdef class AcoStep:
     cdef long[:, ::1] detection_looks, empty_looks
     cdef object look_powers, params
     cdef list powers
-    cdef dict arguments
+    cdef dict arguments, works
     # the per-step arrays, kept while the caller passes the same object
     cdef object cells_of, headings_of, alive_of, thr_km_of, thr_r_of, blocked_of
     cdef object viable_of, occupied_of, tpm_of, pheromone_of, draws_of
@@ -1329,6 +1363,7 @@ cdef class AcoStep:
         self.tau_min = tau_min
         self.look_powers = look_powers
         self.powers = []
+        self.works = {}
 
     def __reduce__(self):
         """Copies and pickles are made anew from the same arguments (the views are a cache)."""
@@ -1384,11 +1419,20 @@ cdef class AcoStep:
         `alive` (bool), the threats, the obstacle flags and `occupied` (its scratch grid),
         the maps, and the draws (U, S, 2) of every UAV, of which row `chain[c]`, column
         `step` is UAV c's."""
+        self._bind(cells, headings, alive, thr_km, thr_r, blocked, viable, occupied, tpm,
+                   pheromone)
+        self._run(work, chain, goals_km, draws, step, work.cells_v, work.headings_v,
+                  work.tier_v, work.magnitude_v, work.state_v)
+
+    cdef int _run(
+        self, AcoWork work, const long[::1] chain, double[:, ::1] goals_km, draws, long step,
+        long[:, ::1] out_cells, long[::1] out_headings, long[::1] out_tier,
+        double[::1] out_mag, long[::1] out_state,
+    ) except -1:
+        """`decide` with the arrays bound (`_bind`), into the given outputs."""
         cdef Py_ssize_t n = chain.shape[0], c
         if work.trp_v.shape[0] != n or goals_km.shape[0] != n:
             raise ValueError(f"AcoStep.decide: work and goals_km for {n} UAVs")
-        self._bind(cells, headings, alive, thr_km, thr_r, blocked, viable, occupied, tpm,
-                   pheromone)
         if draws is not self.draws_of:
             self.draws_all = draws
             self.draws_of = draws
@@ -1409,8 +1453,50 @@ cdef class AcoStep:
                  self.epsilon, self.alpha_code, self.beta_code, work.draws, self.q0,
                  self.infeasible, work.at, work.force, work.cand_cells, work.cand_headings,
                  work.pair, work.tiers, work.close, work.tau, work.eta, work.weight, work.p,
-                 work.pref, work.cells_v, work.headings_v, work.tier_v, work.magnitude_v,
-                 work.state_v)
+                 work.pref, out_cells, out_headings, out_tier, out_mag, out_state)
+        return 0
+
+    @cython.initializedcheck(True)
+    def decide_knowledge(self, knowledge, chain, goals_km, tpm, pheromone, draws, decided,
+                         long mode):
+        """`decide` of UAVs `chain` with the arrays of `knowledge` (a `SwarmKnowledge` at the
+        step of the draws), as a new `decided` (`vehicles.iapf.Decided`) whose arrays are
+        fresh rows of this object's output blocks (`_Outputs`: one block of rows per number
+        of UAVs, a new one when it is used up, so no row is ever written twice) and whose
+        modes are all `mode`. One call instead of the planner's dozen: the work arrays per
+        number of UAVs are kept here."""
+        cdef const long[::1] ch
+        cdef _Outputs outs
+        cdef AcoWork work
+        cdef Py_ssize_t n, s
+        try:
+            ch = chain
+        except (ValueError, TypeError, BufferError):
+            ch = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
+        n = ch.shape[0]
+        pair = self.works.get(n)
+        if pair is None:
+            pair = self.works[n] = (AcoWork(n), _Outputs(n, mode))
+        work, outs = pair
+        if outs.used == outs.slots:
+            outs = _Outputs(n, mode)
+            self.works[n] = (work, outs)
+        s = outs.used
+        thr_km, thr_r = knowledge.threat_arrays()
+        blocked, viable = knowledge.obstacle_flags()
+        self._bind(knowledge.cells, knowledge.headings, knowledge.alive, thr_km, thr_r,
+                   blocked, viable, knowledge.scratch, tpm, pheromone)
+        self._run(work, ch, goals_km, draws, knowledge.step, outs.cells_v[s],
+                  outs.headings_v[s], outs.tier_v[s], outs.magnitude_v[s], outs.state_v[s])
+        outs.used = s + 1
+        d = decided.__new__(decided)
+        d.cells = PySequence_GetItem(outs.cells, s)
+        d.headings = PySequence_GetItem(outs.headings, s)
+        d.tier = PySequence_GetItem(outs.tier, s)
+        d.field_magnitude = PySequence_GetItem(outs.magnitude, s)
+        d.assignment_state = PySequence_GetItem(outs.state, s)
+        d.mode = PySequence_GetItem(outs.mode, s)
+        return d
 
     @cython.initializedcheck(True)
     def snapshot(

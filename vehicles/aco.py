@@ -295,8 +295,8 @@ class AcoPlanner:
         self._beta_code = power_code(scenario.aco.beta)
         self._kernel = _step_kernel(scenario, self._disc, self._distances_km)
         """The compiled step and snapshot with this run's constants bound."""
-        self._work: dict[int, tuple[_aco.AcoWork, IntArray]] = {}
-        """Per number of UAVs decided: the kernel's work arrays and their modes (all FIELD)."""
+        self._field = int(iapf.Mode.FIELD)
+        """The mode of every decision (the kernel keeps its work arrays per number of UAVs)."""
 
     # -- per snapshot ------------------------------------------------------
     def after_sensing(self, knowledge: SwarmKnowledge, sensed_uavs: IntArray) -> None:
@@ -492,38 +492,15 @@ class AcoPlanner:
                 f"AcoPlanner: maps at snapshot {self.step}, knowledge at {knowledge.step}: "
                 "call after_sensing first"
             )
-        chain = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
-        n = chain.shape[0]
-        if n not in self._work:
-            self._work[n] = (_aco.AcoWork(n), np.full(n, int(iapf.Mode.FIELD), dtype=np.int64))
-        work, field_mode = self._work[n]
-        centres, radii = knowledge.threat_arrays()
-        blocked, viable = knowledge.obstacle_flags()
-        step = knowledge.step
-        self._kernel.decide(  # eq. (9), eq. (10) and `_aco.aco_step` with this run's constants
-            work,
+        return self._kernel.decide_knowledge(  # eq. (9), eq. (10) and `_aco.aco_step`
+            knowledge,
             chain,
-            knowledge.cells,
-            knowledge.headings,
-            knowledge.alive,
             goals_km,
-            centres,
-            radii,
-            blocked,
-            viable,
-            knowledge.scratch,
             self.tpm,
             self.pheromone,
-            self._draws_to(step),
-            step,
-        )
-        return iapf.Decided(
-            cells=work.cells.copy(),
-            headings=work.headings.copy(),
-            tier=work.tier.copy(),
-            field_magnitude=work.magnitude.copy(),
-            assignment_state=work.state.copy(),
-            mode=field_mode.copy(),
+            self._draws_to(knowledge.step),
+            iapf.Decided,
+            self._field,
         )
 
     def probabilities(
