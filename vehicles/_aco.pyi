@@ -242,3 +242,13 @@ class AcoStep:
         pheromone: _F,
         skipped_factor: float,
     ) -> None: ...
+    def snapshot_sensed(
+        self,
+        tpm: _F,
+        times: int,
+        cells: _I,
+        sensed: _I,
+        n_new: int,
+        pheromone: _F,
+        skipped_factor: float,
+    ) -> None: ...

@@ -1305,6 +1305,10 @@ cdef class AcoStep:
     cdef object look_powers, params
     cdef list powers
     cdef dict arguments, works
+    cdef object sensed_cells_of
+    cdef const long[:, ::1] sensed_cells
+    cdef long[:, ::1] gathered
+    cdef unsigned char[::1] flags
     # the per-step arrays, kept while the caller passes the same object
     cdef object cells_of, headings_of, alive_of, thr_km_of, thr_r_of, blocked_of
     cdef object viable_of, occupied_of, tpm_of, pheromone_of, draws_of
@@ -1364,6 +1368,8 @@ cdef class AcoStep:
         self.look_powers = look_powers
         self.powers = []
         self.works = {}
+        self.gathered = np.empty((0, 2), dtype=np.int64)
+        self.flags = np.zeros(0, dtype=np.uint8)
 
     def __reduce__(self):
         """Copies and pickles are made anew from the same arguments (the views are a cache)."""
@@ -1506,9 +1512,16 @@ cdef class AcoStep:
         """`count_sensed_looks` of the discs around `cells` (S, 2) into the object's look
         grids, then `snapshot_maps` of both maps with the power tables of that length and
         the scenario's constants (`relax_skipped`)."""
+        self._bind_maps(tpm, pheromone)
+        self._snapshot(times, cells, detected, skipped_factor)
+
+    cdef int _snapshot(
+        self, long times, const long[:, ::1] cells, const unsigned char[::1] detected,
+        double skipped_factor,
+    ) except -1:
+        """`snapshot` with the maps bound (`_bind_maps`)."""
         cdef long top
         cdef _Powers tables
-        self._bind_maps(tpm, pheromone)
         if (self.tpm.shape[0] != self.detection_looks.shape[0]
                 or self.tpm.shape[1] != self.detection_looks.shape[1]
                 or self.pheromone.shape[0] != self.tpm.shape[0]
@@ -1525,6 +1538,53 @@ cdef class AcoStep:
                       self.empty_looks, tables.detect, tables.miss, tables.false_,
                       tables.reject, self.pheromone, skipped_factor, True, self.tau0,
                       self.rho, self.xi, self.tau_min)
+        return 0
+
+    @cython.initializedcheck(True)
+    def snapshot_sensed(
+        self, tpm, long times, cells, sensed, long n_new, pheromone, double skipped_factor,
+    ):
+        """`snapshot` of the discs of UAVs `sensed` (S,) whose cells are rows of `cells`
+        (the knowledge's (N, 2); every UAV, in order, when S = N), `n_new` of them flagged
+        as detections: the discs holding the most TPM mass after the `times` predict steps
+        (`vehicles.aco.AcoPlanner.after_sensing`; ties to the lowest index). The rows and
+        the flags are gathered into buffers of this object, not new arrays."""
+        cdef const long[::1] idx
+        cdef const long[:, ::1] rows
+        cdef Py_ssize_t n_sensed, n_all, d, u
+        try:
+            idx = sensed
+        except (ValueError, TypeError, BufferError):
+            idx = np.asarray(sensed, dtype=np.int64).reshape(-1)
+        self._bind_maps(tpm, pheromone)
+        if cells is not self.sensed_cells_of:
+            self.sensed_cells = cells
+            self.sensed_cells_of = cells
+        n_sensed = idx.shape[0]
+        n_all = self.sensed_cells.shape[0]
+        if self.gathered.shape[0] < n_sensed:
+            self.gathered = np.empty((n_sensed, 2), dtype=np.int64)
+            self.flags = np.zeros(n_sensed, dtype=np.uint8)
+        if n_sensed == n_all:  # every UAV, in order: no copy
+            rows = self.sensed_cells
+        else:  # knowledge.cells[sensed]
+            for d in range(n_sensed):
+                u = idx[d] + n_all if idx[d] < 0 else idx[d]
+                if not 0 <= u < n_all:
+                    raise IndexError(f"index {idx[d]} is out of bounds for {n_all} UAVs")
+                self.gathered[d, 0] = self.sensed_cells[u, 0]
+                self.gathered[d, 1] = self.sensed_cells[u, 1]
+            rows = self.gathered[:n_sensed]
+        if not (n_new and n_sensed):
+            self._snapshot(times, rows, self.flags[:n_sensed], skipped_factor)
+            return
+        # the detectors by the predicted map
+        tpm_predict(self.tpm, times, self.diffusion)  # (R2)
+        mass = np.empty(n_sensed)
+        disc_mass(self.tpm, rows, self.disc, mass)
+        detected = np.zeros(n_sensed, dtype=np.uint8)
+        detected[np.argsort(-mass, kind="stable")[:n_new]] = 1
+        self._snapshot(0, rows, detected, skipped_factor)
 
 
 def _new_step(arguments):

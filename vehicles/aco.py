@@ -295,6 +295,10 @@ class AcoPlanner:
         self._beta_code = power_code(scenario.aco.beta)
         self._kernel = _step_kernel(scenario, self._disc, self._distances_km)
         """The compiled step and snapshot with this run's constants bound."""
+        self._maps: tuple[FloatArray | None, FloatArray | None] = (None, None)
+        """The TPM and pheromone arrays the kernel last updated in place (C-ordered floats)."""
+        self._relax = 1.0 - scenario.aco.rho
+        """(R4) the relaxation factor of one iteration without a snapshot."""
         self._field = int(iapf.Mode.FIELD)
         """The mode of every decision (the kernel keeps its work arrays per number of UAVs)."""
 
@@ -317,36 +321,32 @@ class AcoPlanner:
         step = knowledge.step
         if step <= self.step:
             raise ValueError(f"after_sensing at snapshot {step} after snapshot {self.step}")
-        ac = self.scenario.aco
-        area = self.scenario.area
         if self.tpm is None:
+            ac = self.scenario.aco
+            area = self.scenario.area
             prior_km = np.array([p.position_km for p in knowledge.priors], dtype=np.float64)
             prior_cells = km_to_cell(area, prior_km.reshape(-1, 2))
             self.tpm = initial_tpm(  # (R1)
                 area, prior_cells, self.scenario.sensor_radius_km, ac.prior_mass, ac.background
             )
-        # the map of iteration 0 is the prior
-        times = step - max(self.step, 0)
-        tpm = np.ascontiguousarray(self.tpm, dtype=np.float64)  # both maps change in place
-        sensed = np.asarray(sensed_uavs, dtype=np.int64).reshape(-1)
-        if sensed.shape[0] == knowledge.n_uavs:  # every UAV, in order: no copy
-            cells = knowledge.cells
-        else:
-            cells = np.ascontiguousarray(knowledge.cells[sensed])
-        detected = np.zeros(sensed.shape[0], dtype=np.uint8)
+        tpm, pheromone = self.tpm, self.pheromone
+        if tpm is not self._maps[0] or pheromone is not self._maps[1]:  # they change in place
+            tpm = self.tpm = np.ascontiguousarray(tpm, dtype=np.float64)
+            pheromone = self.pheromone = np.ascontiguousarray(pheromone, dtype=np.float64)
+            self._maps = (tpm, pheromone)
         n_new = list(knowledge.found_step.values()).count(step)
-        if n_new and sensed.size:  # the detectors by the predicted map
-            _aco.tpm_predict(tpm, times, ac.diffusion)  # (R2)
-            times = 0
-            mass = disc_mass(tpm, cells, self._disc)
-            detected[np.argsort(-mass, kind="stable")[:n_new]] = 1
-        pheromone = np.ascontiguousarray(self.pheromone, dtype=np.float64)
-        skipped = step - self.step - 1
-        # (R2) predict, (R3) looks, (R4) pheromone; iterations without a snapshot only
-        # relax the pheromone: tau_0 + (1 - rho)^n (tau - tau_0)
-        self._kernel.snapshot(tpm, times, cells, detected, pheromone, (1.0 - ac.rho) ** skipped)
-        self.tpm = tpm
-        self.pheromone = pheromone
+        # (R2) predict (the map of iteration 0 is the prior), the detectors by the predicted
+        # map, (R3) looks, (R4) pheromone; iterations without a snapshot only relax the
+        # pheromone: tau_0 + (1 - rho)^n (tau - tau_0)
+        self._kernel.snapshot_sensed(
+            tpm,
+            step - max(self.step, 0),
+            knowledge.cells,
+            sensed_uavs,
+            n_new,
+            pheromone,
+            self._relax ** (step - self.step - 1),
+        )
         self.step = step
 
     # -- per decision ------------------------------------------------------
