@@ -207,6 +207,107 @@ cdef extern from *:
     #endif
         return aco_sources_scalar(t, b, n, threshold, cols);
     }
+    /* (R3) the looks and (R4) the reduction of the cells base + offset[k] (k < n) of a disc
+       inside the grid, each cell once: one with n_d = n_e = 0 is done already (or was never
+       counted) and stays; the others get `_look` and `_reduce` of `_aco.pyx`, the same
+       operations, and their counts back to 0. The AVX2 form takes four cells at a time
+       (the cells of one disc are distinct), read by gathers, lane by lane the scalar
+       operations, the results written back one lane at a time. */
+    static inline void aco_look_cell(double* p, double* t, long* nd, long* ne, Py_ssize_t i,
+                                     const double* dp, const double* mp, const double* fp,
+                                     const double* rp, double xi, double tau_min) {
+        long a = nd[i], b = ne[i];
+        double q, num, den, v, r;
+        if (a == 0 && b == 0) return;
+        q = p[i];
+        if (a <= 0 && b <= 0) {
+            v = q;
+        } else {
+            num = (dp[a] * mp[b]) * q;
+            den = num + (fp[a] * rp[b]) * (1.0 - q);
+            v = den > 0.0 ? num / den : q;
+            if (v < 0.0) v = 0.0;
+            else if (v > 1.0) v = 1.0;
+        }
+        p[i] = v;
+        r = (1.0 - xi) * t[i];
+        t[i] = !(r < tau_min) ? r : tau_min;
+        nd[i] = 0;
+        ne[i] = 0;
+    }
+    static void aco_looks_scalar(double* p, double* t, long* nd, long* ne,
+                                 const Py_ssize_t* offset, Py_ssize_t n, Py_ssize_t base,
+                                 const double* dp, const double* mp, const double* fp,
+                                 const double* rp, double xi, double tau_min) {
+        for (Py_ssize_t k = 0; k < n; k++)
+            aco_look_cell(p, t, nd, ne, base + offset[k], dp, mp, fp, rp, xi, tau_min);
+    }
+    #ifdef ACO_PULL_AVX2
+    __attribute__((target("avx2")))
+    static void aco_looks_avx2(double* p, double* t, long* nd, long* ne,
+                               const Py_ssize_t* offset, Py_ssize_t n, Py_ssize_t base,
+                               const double* dp, const double* mp, const double* fp,
+                               const double* rp, double xi, double tau_min) {
+        Py_ssize_t k = 0;
+        int l, todo, neg;
+        long long at[4];
+        double pv[4], tv[4];
+        const __m256i base4 = _mm256_set1_epi64x((long long)base);
+        const __m256d one4 = _mm256_set1_pd(1.0), zero4 = _mm256_setzero_pd();
+        const __m256d keep4 = _mm256_set1_pd(1.0 - xi), floor4 = _mm256_set1_pd(tau_min);
+        for (; k + 4 <= n; k += 4) {
+            __m256i idx = _mm256_add_epi64(base4,
+                                           _mm256_loadu_si256((const __m256i*)(offset + k)));
+            __m256i a = _mm256_i64gather_epi64((const long long*)nd, idx, 8);
+            __m256i b = _mm256_i64gather_epi64((const long long*)ne, idx, 8);
+            __m256i ab = _mm256_or_si256(a, b);
+            todo = ~_mm256_movemask_pd(_mm256_castsi256_pd(
+                _mm256_cmpeq_epi64(ab, _mm256_setzero_si256()))) & 15;
+            if (!todo) continue;  /* all four done already */
+            neg = _mm256_movemask_pd(_mm256_castsi256_pd(ab));  /* a count below 0: scalar */
+            _mm256_storeu_si256((__m256i*)at, idx);
+            if (neg) {
+                for (l = 0; l < 4; l++)
+                    aco_look_cell(p, t, nd, ne, (Py_ssize_t)at[l], dp, mp, fp, rp, xi,
+                                  tau_min);
+                continue;
+            }
+            __m256d q = _mm256_i64gather_pd(p, idx, 8);
+            __m256d num = _mm256_mul_pd(_mm256_mul_pd(_mm256_i64gather_pd(dp, a, 8),
+                                                      _mm256_i64gather_pd(mp, b, 8)), q);
+            __m256d den = _mm256_add_pd(num, _mm256_mul_pd(
+                _mm256_mul_pd(_mm256_i64gather_pd(fp, a, 8), _mm256_i64gather_pd(rp, b, 8)),
+                _mm256_sub_pd(one4, q)));
+            __m256d v = _mm256_blendv_pd(q, _mm256_div_pd(num, den),
+                                         _mm256_cmp_pd(den, zero4, _CMP_GT_OQ));
+            v = _mm256_blendv_pd(v, zero4, _mm256_cmp_pd(v, zero4, _CMP_LT_OQ));
+            v = _mm256_blendv_pd(v, one4, _mm256_cmp_pd(v, one4, _CMP_GT_OQ));
+            __m256d r = _mm256_mul_pd(keep4, _mm256_i64gather_pd(t, idx, 8));
+            r = _mm256_blendv_pd(r, floor4, _mm256_cmp_pd(r, floor4, _CMP_LT_OQ));
+            _mm256_storeu_pd(pv, v);
+            _mm256_storeu_pd(tv, r);
+            for (l = 0; l < 4; l++) {
+                if (!(todo >> l & 1)) continue;
+                p[at[l]] = pv[l];
+                t[at[l]] = tv[l];
+                nd[at[l]] = 0;
+                ne[at[l]] = 0;
+            }
+        }
+        aco_looks_scalar(p, t, nd, ne, offset + k, n - k, base, dp, mp, fp, rp, xi, tau_min);
+    }
+    #endif
+    static void aco_looks(double* p, double* t, long* nd, long* ne, const Py_ssize_t* offset,
+                          Py_ssize_t n, Py_ssize_t base, const double* dp, const double* mp,
+                          const double* fp, const double* rp, double xi, double tau_min) {
+    #ifdef ACO_PULL_AVX2
+        if (__builtin_cpu_supports("avx2")) {
+            aco_looks_avx2(p, t, nd, ne, offset, n, base, dp, mp, fp, rp, xi, tau_min);
+            return;
+        }
+    #endif
+        aco_looks_scalar(p, t, nd, ne, offset, n, base, dp, mp, fp, rp, xi, tau_min);
+    }
     /* The products w dx of the sources that do not pull (w = +0.0): -0.0 for the `before`
        first ones, left of the UAV (dx < 0), else +0.0. */
     ACO_CLONES static void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) {
@@ -229,6 +330,9 @@ cdef extern from *:
     double aco_pairwise_block(const double* a, Py_ssize_t n) noexcept nogil
     double aco_disc_block(const double* centre, const Py_ssize_t* offset,
                           Py_ssize_t n) noexcept nogil
+    void aco_looks(double* p, double* t, long* nd, long* ne, const Py_ssize_t* offset,
+                   Py_ssize_t n, Py_ssize_t base, const double* dp, const double* mp,
+                   const double* fp, const double* rp, double xi, double tau_min) noexcept nogil
     void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) noexcept nogil
     void aco_signed_zeros(const int* sy, int cy, double* out, Py_ssize_t n) noexcept nogil
     void aco_pull(const int* sx, const int* sy, const double* ks, Py_ssize_t n, int cx, int cy,
@@ -592,14 +696,8 @@ cpdef void snapshot_maps(
         for d in range(cells.shape[0]):
             if flat and _inside(cells[d, 0], cells[d, 1], nx, ny, reach):  # no test per cell
                 base = cells[d, 0] * ny + cells[d, 1]
-                for k in range(disc.shape[0]):
-                    i = base + offset[k]
-                    if n_d[i] == 0 and n_e[i] == 0:
-                        continue  # done already
-                    p[i] = _look(p[i], n_d[i], n_e[i], dp, mp, fp, rp)  # (R3)
-                    t[i] = _reduce(t[i], xi, tau_min)  # (R4) in a sensor disc
-                    n_d[i] = 0
-                    n_e[i] = 0
+                aco_looks(p, t, n_d, n_e, offset, disc.shape[0], base, dp, mp, fp, rp, xi,
+                          tau_min)  # (R3) and (R4) in a sensor disc, as below
                 continue
             for k in range(disc.shape[0]):
                 x = cells[d, 0] + disc[k, 0]
