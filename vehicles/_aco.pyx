@@ -54,15 +54,18 @@ cdef extern from *:
         #pragma GCC unroll 4
         for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * t[k] + rest;
     }
+    /* tau_0 + f (t - tau_0) written as tau_0 - f (tau_0 - t): the same number (x - y is
+       -(y - x) exactly, and a + -b is a - b), with t the second operand of a subtraction,
+       which the instruction reads from memory: one load fewer per four cells. */
     ACO_CLONES static void aco_relax_skipped(double* t, Py_ssize_t n, double keep,
                                              double rest, double tau0, double factor) {
         if (factor == 1.0) {  /* no iteration skipped: 1 x is x */
             #pragma GCC unroll 4
-            for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 + (t[k] - tau0)) + rest;
+            for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 - (tau0 - t[k])) + rest;
         } else {
             #pragma GCC unroll 4
             for (Py_ssize_t k = 0; k < n; k++)
-                t[k] = keep * (tau0 + factor * (t[k] - tau0)) + rest;
+                t[k] = keep * (tau0 - factor * (tau0 - t[k])) + rest;
         }
     }
     /* One block of numpy's pairwise sum, 8 <= n <= 128: eight accumulators (a[k], then
