@@ -826,27 +826,28 @@ cpdef void tpm_attraction(
     cdef double dx, dy, d, w, reach = range_km + 1e-9
     cdef bint boxed = (tx >= nx and ty >= ny and tx > 0 and ty > 0  # int offsets into the table
                        and distances_km.strides[0] // sizeof(double) * tx < 2147483647)
-    cdef long* sx = <long*>malloc(cap * sizeof(long))
-    cdef long* sy = <long*>malloc(cap * sizeof(long))
-    cdef double* ks = <double*>malloc(cap * sizeof(double))
-    cdef long* row_start = <long*>malloc((nx + 1) * sizeof(long))
+    # one block for the sources (cells, gains) and the row starts, one for the products
+    cdef long* sx = <long*>malloc(cap * (2 * sizeof(long) + sizeof(double))
+                                  + (nx + 1) * sizeof(long))
+    cdef long* sy = sx + cap
+    cdef double* ks = <double*>(sy + cap)
+    cdef long* row_start = <long*>(ks + cap)
     cdef double* px = NULL
     cdef double* py = NULL
-    if sx == NULL or sy == NULL or ks == NULL or row_start == NULL:
-        free(sx); free(sy); free(ks); free(row_start)
+    if sx == NULL:
         raise MemoryError("tpm_attraction")
     if blocked.shape[0] != nx or blocked.shape[1] != ny:
-        free(sx); free(sy); free(ks); free(row_start)
+        free(sx)
         raise ValueError("tpm_attraction: blocked is not the TPM's grid")
     with nogil:
         m = _sources(tpm, blocked, threshold, k_att, sx, sy, ks, row_start)
-    px = <double*>malloc((m + 1) * sizeof(double))
-    py = <double*>malloc((m + 1) * sizeof(double))
-    sxi = <int*>malloc((m + 1) * sizeof(int))
-    syi = <int*>malloc((m + 1) * sizeof(int))
-    if px == NULL or py == NULL or sxi == NULL or syi == NULL:
-        free(sx); free(sy); free(ks); free(row_start); free(px); free(py); free(sxi); free(syi)
+    px = <double*>malloc((m + 1) * (2 * sizeof(double) + 2 * sizeof(int)))
+    if px == NULL:
+        free(sx)
         raise MemoryError("tpm_attraction")
+    py = px + (m + 1)
+    sxi = <int*>(py + (m + 1))
+    syi = sxi + (m + 1)
     with nogil:
         if boxed:  # the rows within reach: |dx| <= wx cells
             wx = _reach_cells(&distances_km[0, 0], distances_km.strides[0] // sizeof(double),
@@ -892,7 +893,8 @@ cpdef void tpm_attraction(
                     py[s] = w * dy
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
-    free(sx); free(sy); free(ks); free(row_start); free(px); free(py); free(sxi); free(syi)
+    free(sx)
+    free(px)
 
 
 def disc_mass(
