@@ -18,7 +18,7 @@ import gcs.sim
 from gcs.sim import simulate
 from protocol.states import Planner
 from scenarios import Scenario, load_scenario
-from scenarios.grid import disc_offsets
+from scenarios.grid import disc_offsets, km_to_cell
 from scenarios.model import Area
 from scenarios.priors import scenario_priors
 from vehicles import _aco, _kernels, aco, iapf
@@ -705,3 +705,66 @@ def test_decide_refuses_an_assignment_after_the_release_check() -> None:
     assert got.assignment_state[0] == want.assignment_state[0] == 2  # RELEASED_ARRIVED
     for name in DECIDED:
         assert np.array_equal(getattr(got, name), getattr(want, name)), name
+
+
+def _knowledge_at_step_0() -> tuple[SwarmKnowledge, int]:
+    """The paper's knowledge after snapshot 0, the UAVs in a row at y = 20."""
+    n = SCENARIO.uavs.count
+    k = SwarmKnowledge(SCENARIO, n, scenario_priors(SCENARIO))
+    k.absorb(
+        Snapshot(
+            step=0,
+            cells=np.array([[10 + 8 * u, 20] for u in range(n)], dtype=np.int64),
+            headings=np.full(n, 2, dtype=np.int64),
+            alive=np.ones(n, dtype=bool),
+            goal_cells=np.full((n, 2), NO_GOAL),
+            found=(),
+        )
+    )
+    return k, n
+
+
+def test_decisions_keep_their_own_arrays() -> None:
+    """`decide` hands out rows of output blocks: a later decision, also past a block's 256
+    rows, never writes into an earlier one's arrays, and each equals the generic path."""
+    k, n = _knowledge_at_step_0()
+    planner = AcoPlanner(SCENARIO, 0)
+    planner.after_sensing(k, np.arange(n))
+    chain = np.arange(n, dtype=np.int64)
+    first = planner.decide(k, chain, np.full((n, 2), np.nan))
+    kept = {name: getattr(first, name).copy() for name in DECIDED}
+    want, _ = generic_decide(planner, k, chain, np.full((n, 2), np.nan))
+    for _ in range(300):
+        last = planner.decide(k, chain[::-1].copy(), np.full((n, 2), np.nan))
+    for name in DECIDED:
+        assert np.array_equal(getattr(first, name), kept[name]), name
+        assert np.array_equal(kept[name], getattr(want, name)), name
+        assert not np.shares_memory(getattr(first, name), getattr(last, name)), name
+
+
+def test_the_snapshot_of_some_uavs_is_the_snapshot_of_their_cells() -> None:
+    """`AcoStep.snapshot_sensed` of a subset (in any order, negative indices as numpy's)
+    equals `AcoStep.snapshot` of those rows of the cells; an index beyond the UAVs raises."""
+    k, n = _knowledge_at_step_0()
+    sensed = np.array([3, -1, 0, 5], dtype=np.int64)
+    planner = AcoPlanner(SCENARIO, 0)
+    planner.after_sensing(k, sensed)
+    prior_km = np.array([p.position_km for p in k.priors], dtype=np.float64)
+    tpm = aco.initial_tpm(
+        AREA,
+        km_to_cell(AREA, prior_km.reshape(-1, 2)),
+        SCENARIO.sensor_radius_km,
+        AC.prior_mass,
+        AC.background,
+    )
+    pheromone = np.full((AREA.cells_x, AREA.cells_y), AC.tau0)
+    prior = tpm.copy()
+    AcoPlanner(SCENARIO, 0)._kernel.snapshot(  # snapshot 0: no predict, nothing skipped
+        tpm, 0, np.ascontiguousarray(k.cells[sensed]), np.zeros(4, np.uint8), pheromone, 1.0
+    )
+    assert planner.tpm is not None
+    assert np.array_equal(planner.tpm, tpm)
+    assert np.array_equal(planner.pheromone, pheromone)
+    assert not np.array_equal(tpm, prior)  # the four discs were looked at
+    with pytest.raises(IndexError, match="out of bounds"):
+        AcoPlanner(SCENARIO, 0).after_sensing(k, np.array([n], dtype=np.int64))
