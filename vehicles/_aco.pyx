@@ -14,6 +14,7 @@ in `_aco.pyi`.
 
 cimport cython
 from libc.math cimport hypot, isnan, sqrt
+from cpython.sequence cimport PySequence_GetItem
 from libc.stdlib cimport free, malloc
 
 from vehicles._kernels cimport (
@@ -53,15 +54,18 @@ cdef extern from *:
         #pragma GCC unroll 4
         for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * t[k] + rest;
     }
+    /* tau_0 + f (t - tau_0) written as tau_0 - f (tau_0 - t): the same number (x - y is
+       -(y - x) exactly, and a + -b is a - b), with t the second operand of a subtraction,
+       which the instruction reads from memory: one load fewer per four cells. */
     ACO_CLONES static void aco_relax_skipped(double* t, Py_ssize_t n, double keep,
                                              double rest, double tau0, double factor) {
         if (factor == 1.0) {  /* no iteration skipped: 1 x is x */
             #pragma GCC unroll 4
-            for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 + (t[k] - tau0)) + rest;
+            for (Py_ssize_t k = 0; k < n; k++) t[k] = keep * (tau0 - (tau0 - t[k])) + rest;
         } else {
             #pragma GCC unroll 4
             for (Py_ssize_t k = 0; k < n; k++)
-                t[k] = keep * (tau0 + factor * (t[k] - tau0)) + rest;
+                t[k] = keep * (tau0 - factor * (tau0 - t[k])) + rest;
         }
     }
     /* One block of numpy's pairwise sum, 8 <= n <= 128: eight accumulators (a[k], then
@@ -206,6 +210,107 @@ cdef extern from *:
     #endif
         return aco_sources_scalar(t, b, n, threshold, cols);
     }
+    /* (R3) the looks and (R4) the reduction of the cells base + offset[k] (k < n) of a disc
+       inside the grid, each cell once: one with n_d = n_e = 0 is done already (or was never
+       counted) and stays; the others get `_look` and `_reduce` of `_aco.pyx`, the same
+       operations, and their counts back to 0. The AVX2 form takes four cells at a time
+       (the cells of one disc are distinct), read by gathers, lane by lane the scalar
+       operations, the results written back one lane at a time. */
+    static inline void aco_look_cell(double* p, double* t, long* nd, long* ne, Py_ssize_t i,
+                                     const double* dp, const double* mp, const double* fp,
+                                     const double* rp, double xi, double tau_min) {
+        long a = nd[i], b = ne[i];
+        double q, num, den, v, r;
+        if (a == 0 && b == 0) return;
+        q = p[i];
+        if (a <= 0 && b <= 0) {
+            v = q;
+        } else {
+            num = (dp[a] * mp[b]) * q;
+            den = num + (fp[a] * rp[b]) * (1.0 - q);
+            v = den > 0.0 ? num / den : q;
+            if (v < 0.0) v = 0.0;
+            else if (v > 1.0) v = 1.0;
+        }
+        p[i] = v;
+        r = (1.0 - xi) * t[i];
+        t[i] = !(r < tau_min) ? r : tau_min;
+        nd[i] = 0;
+        ne[i] = 0;
+    }
+    static void aco_looks_scalar(double* p, double* t, long* nd, long* ne,
+                                 const Py_ssize_t* offset, Py_ssize_t n, Py_ssize_t base,
+                                 const double* dp, const double* mp, const double* fp,
+                                 const double* rp, double xi, double tau_min) {
+        for (Py_ssize_t k = 0; k < n; k++)
+            aco_look_cell(p, t, nd, ne, base + offset[k], dp, mp, fp, rp, xi, tau_min);
+    }
+    #ifdef ACO_PULL_AVX2
+    __attribute__((target("avx2")))
+    static void aco_looks_avx2(double* p, double* t, long* nd, long* ne,
+                               const Py_ssize_t* offset, Py_ssize_t n, Py_ssize_t base,
+                               const double* dp, const double* mp, const double* fp,
+                               const double* rp, double xi, double tau_min) {
+        Py_ssize_t k = 0;
+        int l, todo, neg;
+        long long at[4];
+        double pv[4], tv[4];
+        const __m256i base4 = _mm256_set1_epi64x((long long)base);
+        const __m256d one4 = _mm256_set1_pd(1.0), zero4 = _mm256_setzero_pd();
+        const __m256d keep4 = _mm256_set1_pd(1.0 - xi), floor4 = _mm256_set1_pd(tau_min);
+        for (; k + 4 <= n; k += 4) {
+            __m256i idx = _mm256_add_epi64(base4,
+                                           _mm256_loadu_si256((const __m256i*)(offset + k)));
+            __m256i a = _mm256_i64gather_epi64((const long long*)nd, idx, 8);
+            __m256i b = _mm256_i64gather_epi64((const long long*)ne, idx, 8);
+            __m256i ab = _mm256_or_si256(a, b);
+            todo = ~_mm256_movemask_pd(_mm256_castsi256_pd(
+                _mm256_cmpeq_epi64(ab, _mm256_setzero_si256()))) & 15;
+            if (!todo) continue;  /* all four done already */
+            neg = _mm256_movemask_pd(_mm256_castsi256_pd(ab));  /* a count below 0: scalar */
+            _mm256_storeu_si256((__m256i*)at, idx);
+            if (neg) {
+                for (l = 0; l < 4; l++)
+                    aco_look_cell(p, t, nd, ne, (Py_ssize_t)at[l], dp, mp, fp, rp, xi,
+                                  tau_min);
+                continue;
+            }
+            __m256d q = _mm256_i64gather_pd(p, idx, 8);
+            __m256d num = _mm256_mul_pd(_mm256_mul_pd(_mm256_i64gather_pd(dp, a, 8),
+                                                      _mm256_i64gather_pd(mp, b, 8)), q);
+            __m256d den = _mm256_add_pd(num, _mm256_mul_pd(
+                _mm256_mul_pd(_mm256_i64gather_pd(fp, a, 8), _mm256_i64gather_pd(rp, b, 8)),
+                _mm256_sub_pd(one4, q)));
+            __m256d v = _mm256_blendv_pd(q, _mm256_div_pd(num, den),
+                                         _mm256_cmp_pd(den, zero4, _CMP_GT_OQ));
+            v = _mm256_blendv_pd(v, zero4, _mm256_cmp_pd(v, zero4, _CMP_LT_OQ));
+            v = _mm256_blendv_pd(v, one4, _mm256_cmp_pd(v, one4, _CMP_GT_OQ));
+            __m256d r = _mm256_mul_pd(keep4, _mm256_i64gather_pd(t, idx, 8));
+            r = _mm256_blendv_pd(r, floor4, _mm256_cmp_pd(r, floor4, _CMP_LT_OQ));
+            _mm256_storeu_pd(pv, v);
+            _mm256_storeu_pd(tv, r);
+            for (l = 0; l < 4; l++) {
+                if (!(todo >> l & 1)) continue;
+                p[at[l]] = pv[l];
+                t[at[l]] = tv[l];
+                nd[at[l]] = 0;
+                ne[at[l]] = 0;
+            }
+        }
+        aco_looks_scalar(p, t, nd, ne, offset + k, n - k, base, dp, mp, fp, rp, xi, tau_min);
+    }
+    #endif
+    static void aco_looks(double* p, double* t, long* nd, long* ne, const Py_ssize_t* offset,
+                          Py_ssize_t n, Py_ssize_t base, const double* dp, const double* mp,
+                          const double* fp, const double* rp, double xi, double tau_min) {
+    #ifdef ACO_PULL_AVX2
+        if (__builtin_cpu_supports("avx2")) {
+            aco_looks_avx2(p, t, nd, ne, offset, n, base, dp, mp, fp, rp, xi, tau_min);
+            return;
+        }
+    #endif
+        aco_looks_scalar(p, t, nd, ne, offset, n, base, dp, mp, fp, rp, xi, tau_min);
+    }
     /* The products w dx of the sources that do not pull (w = +0.0): -0.0 for the `before`
        first ones, left of the UAV (dx < 0), else +0.0. */
     ACO_CLONES static void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) {
@@ -228,6 +333,9 @@ cdef extern from *:
     double aco_pairwise_block(const double* a, Py_ssize_t n) noexcept nogil
     double aco_disc_block(const double* centre, const Py_ssize_t* offset,
                           Py_ssize_t n) noexcept nogil
+    void aco_looks(double* p, double* t, long* nd, long* ne, const Py_ssize_t* offset,
+                   Py_ssize_t n, Py_ssize_t base, const double* dp, const double* mp,
+                   const double* fp, const double* rp, double xi, double tau_min) noexcept nogil
     void aco_split_zeros(double* out, Py_ssize_t before, Py_ssize_t n) noexcept nogil
     void aco_signed_zeros(const int* sy, int cy, double* out, Py_ssize_t n) noexcept nogil
     void aco_pull(const int* sx, const int* sy, const double* ks, Py_ssize_t n, int cx, int cy,
@@ -591,14 +699,8 @@ cpdef void snapshot_maps(
         for d in range(cells.shape[0]):
             if flat and _inside(cells[d, 0], cells[d, 1], nx, ny, reach):  # no test per cell
                 base = cells[d, 0] * ny + cells[d, 1]
-                for k in range(disc.shape[0]):
-                    i = base + offset[k]
-                    if n_d[i] == 0 and n_e[i] == 0:
-                        continue  # done already
-                    p[i] = _look(p[i], n_d[i], n_e[i], dp, mp, fp, rp)  # (R3)
-                    t[i] = _reduce(t[i], xi, tau_min)  # (R4) in a sensor disc
-                    n_d[i] = 0
-                    n_e[i] = 0
+                aco_looks(p, t, n_d, n_e, offset, disc.shape[0], base, dp, mp, fp, rp, xi,
+                          tau_min)  # (R3) and (R4) in a sensor disc, as below
                 continue
             for k in range(disc.shape[0]):
                 x = cells[d, 0] + disc[k, 0]
@@ -724,27 +826,28 @@ cpdef void tpm_attraction(
     cdef double dx, dy, d, w, reach = range_km + 1e-9
     cdef bint boxed = (tx >= nx and ty >= ny and tx > 0 and ty > 0  # int offsets into the table
                        and distances_km.strides[0] // sizeof(double) * tx < 2147483647)
-    cdef long* sx = <long*>malloc(cap * sizeof(long))
-    cdef long* sy = <long*>malloc(cap * sizeof(long))
-    cdef double* ks = <double*>malloc(cap * sizeof(double))
-    cdef long* row_start = <long*>malloc((nx + 1) * sizeof(long))
+    # one block for the sources (cells, gains) and the row starts, one for the products
+    cdef long* sx = <long*>malloc(cap * (2 * sizeof(long) + sizeof(double))
+                                  + (nx + 1) * sizeof(long))
+    cdef long* sy = sx + cap
+    cdef double* ks = <double*>(sy + cap)
+    cdef long* row_start = <long*>(ks + cap)
     cdef double* px = NULL
     cdef double* py = NULL
-    if sx == NULL or sy == NULL or ks == NULL or row_start == NULL:
-        free(sx); free(sy); free(ks); free(row_start)
+    if sx == NULL:
         raise MemoryError("tpm_attraction")
     if blocked.shape[0] != nx or blocked.shape[1] != ny:
-        free(sx); free(sy); free(ks); free(row_start)
+        free(sx)
         raise ValueError("tpm_attraction: blocked is not the TPM's grid")
     with nogil:
         m = _sources(tpm, blocked, threshold, k_att, sx, sy, ks, row_start)
-    px = <double*>malloc((m + 1) * sizeof(double))
-    py = <double*>malloc((m + 1) * sizeof(double))
-    sxi = <int*>malloc((m + 1) * sizeof(int))
-    syi = <int*>malloc((m + 1) * sizeof(int))
-    if px == NULL or py == NULL or sxi == NULL or syi == NULL:
-        free(sx); free(sy); free(ks); free(row_start); free(px); free(py); free(sxi); free(syi)
+    px = <double*>malloc((m + 1) * (2 * sizeof(double) + 2 * sizeof(int)))
+    if px == NULL:
+        free(sx)
         raise MemoryError("tpm_attraction")
+    py = px + (m + 1)
+    sxi = <int*>(py + (m + 1))
+    syi = sxi + (m + 1)
     with nogil:
         if boxed:  # the rows within reach: |dx| <= wx cells
             wx = _reach_cells(&distances_km[0, 0], distances_km.strides[0] // sizeof(double),
@@ -790,7 +893,8 @@ cpdef void tpm_attraction(
                     py[s] = w * dy
             out[u, 0] = _pairwise_sum(px, m)
             out[u, 1] = _pairwise_sum(py, m)
-    free(sx); free(sy); free(ks); free(row_start); free(px); free(py); free(sxi); free(syi)
+    free(sx)
+    free(px)
 
 
 def disc_mass(
@@ -1231,6 +1335,39 @@ cdef class AcoWork:
         self.pref = np.empty((n, 8))
 
 
+cdef class _Outputs:
+    """Blocks of `slots` rows of `AcoStep.decide_knowledge`'s outputs for `n` UAVs: row s of
+    each block is the s-th decision's (cells (n, 2), headings, tiers, |F|, assignment
+    states, modes, all (n,)); `used` rows are taken. A decision gets views of its rows, so
+    a block lives as long as one of them."""
+
+    cdef readonly object cells, headings, tier, magnitude, state, mode
+    cdef long[:, :, ::1] cells_v
+    cdef long[:, ::1] headings_v, tier_v, state_v
+    cdef double[:, ::1] magnitude_v
+    cdef Py_ssize_t used, slots
+
+    def __init__(self, Py_ssize_t n, long mode, Py_ssize_t slots=256):
+        self.cells = np.empty((slots, n, 2), dtype=np.int64)
+        self.headings = np.empty((slots, n), dtype=np.int64)
+        self.tier = np.empty((slots, n), dtype=np.int64)
+        self.magnitude = np.empty((slots, n))
+        self.state = np.empty((slots, n), dtype=np.int64)
+        self.mode = np.full((slots, n), mode, dtype=np.int64)
+        self.cells_v = self.cells
+        self.headings_v = self.headings
+        self.tier_v = self.tier
+        self.magnitude_v = self.magnitude
+        self.state_v = self.state
+        self.used = 0
+        self.slots = slots
+
+    def __reduce__(self):
+        """Copies and pickles are fresh blocks (a decision's rows are its own already)."""
+        return _Outputs, (self.cells.shape[1], int(self.mode.flat[0]) if self.mode.size else 0,
+                          self.slots)
+
+
 cdef class _Powers:
     """The (R3) power tables of one length (`vehicles.aco_maps.look_powers`), as views."""
 
@@ -1270,7 +1407,11 @@ cdef class AcoStep:
     cdef long[:, ::1] detection_looks, empty_looks
     cdef object look_powers, params
     cdef list powers
-    cdef dict arguments
+    cdef dict arguments, works
+    cdef object sensed_cells_of
+    cdef const long[:, ::1] sensed_cells
+    cdef long[:, ::1] gathered
+    cdef unsigned char[::1] flags
     # the per-step arrays, kept while the caller passes the same object
     cdef object cells_of, headings_of, alive_of, thr_km_of, thr_r_of, blocked_of
     cdef object viable_of, occupied_of, tpm_of, pheromone_of, draws_of
@@ -1329,6 +1470,9 @@ cdef class AcoStep:
         self.tau_min = tau_min
         self.look_powers = look_powers
         self.powers = []
+        self.works = {}
+        self.gathered = np.empty((0, 2), dtype=np.int64)
+        self.flags = np.zeros(0, dtype=np.uint8)
 
     def __reduce__(self):
         """Copies and pickles are made anew from the same arguments (the views are a cache)."""
@@ -1384,11 +1528,20 @@ cdef class AcoStep:
         `alive` (bool), the threats, the obstacle flags and `occupied` (its scratch grid),
         the maps, and the draws (U, S, 2) of every UAV, of which row `chain[c]`, column
         `step` is UAV c's."""
+        self._bind(cells, headings, alive, thr_km, thr_r, blocked, viable, occupied, tpm,
+                   pheromone)
+        self._run(work, chain, goals_km, draws, step, work.cells_v, work.headings_v,
+                  work.tier_v, work.magnitude_v, work.state_v)
+
+    cdef int _run(
+        self, AcoWork work, const long[::1] chain, double[:, ::1] goals_km, draws, long step,
+        long[:, ::1] out_cells, long[::1] out_headings, long[::1] out_tier,
+        double[::1] out_mag, long[::1] out_state,
+    ) except -1:
+        """`decide` with the arrays bound (`_bind`), into the given outputs."""
         cdef Py_ssize_t n = chain.shape[0], c
         if work.trp_v.shape[0] != n or goals_km.shape[0] != n:
             raise ValueError(f"AcoStep.decide: work and goals_km for {n} UAVs")
-        self._bind(cells, headings, alive, thr_km, thr_r, blocked, viable, occupied, tpm,
-                   pheromone)
         if draws is not self.draws_of:
             self.draws_all = draws
             self.draws_of = draws
@@ -1409,8 +1562,50 @@ cdef class AcoStep:
                  self.epsilon, self.alpha_code, self.beta_code, work.draws, self.q0,
                  self.infeasible, work.at, work.force, work.cand_cells, work.cand_headings,
                  work.pair, work.tiers, work.close, work.tau, work.eta, work.weight, work.p,
-                 work.pref, work.cells_v, work.headings_v, work.tier_v, work.magnitude_v,
-                 work.state_v)
+                 work.pref, out_cells, out_headings, out_tier, out_mag, out_state)
+        return 0
+
+    @cython.initializedcheck(True)
+    def decide_knowledge(self, knowledge, chain, goals_km, tpm, pheromone, draws, decided,
+                         long mode):
+        """`decide` of UAVs `chain` with the arrays of `knowledge` (a `SwarmKnowledge` at the
+        step of the draws), as a new `decided` (`vehicles.iapf.Decided`) whose arrays are
+        fresh rows of this object's output blocks (`_Outputs`: one block of rows per number
+        of UAVs, a new one when it is used up, so no row is ever written twice) and whose
+        modes are all `mode`. One call instead of the planner's dozen: the work arrays per
+        number of UAVs are kept here."""
+        cdef const long[::1] ch
+        cdef _Outputs outs
+        cdef AcoWork work
+        cdef Py_ssize_t n, s
+        try:
+            ch = chain
+        except (ValueError, TypeError, BufferError):
+            ch = np.ascontiguousarray(chain, dtype=np.int64).reshape(-1)
+        n = ch.shape[0]
+        pair = self.works.get(n)
+        if pair is None:
+            pair = self.works[n] = (AcoWork(n), _Outputs(n, mode))
+        work, outs = pair
+        if outs.used == outs.slots:
+            outs = _Outputs(n, mode)
+            self.works[n] = (work, outs)
+        s = outs.used
+        thr_km, thr_r = knowledge.threat_arrays()
+        blocked, viable = knowledge.obstacle_flags()
+        self._bind(knowledge.cells, knowledge.headings, knowledge.alive, thr_km, thr_r,
+                   blocked, viable, knowledge.scratch, tpm, pheromone)
+        self._run(work, ch, goals_km, draws, knowledge.step, outs.cells_v[s],
+                  outs.headings_v[s], outs.tier_v[s], outs.magnitude_v[s], outs.state_v[s])
+        outs.used = s + 1
+        d = decided.__new__(decided)
+        d.cells = PySequence_GetItem(outs.cells, s)
+        d.headings = PySequence_GetItem(outs.headings, s)
+        d.tier = PySequence_GetItem(outs.tier, s)
+        d.field_magnitude = PySequence_GetItem(outs.magnitude, s)
+        d.assignment_state = PySequence_GetItem(outs.state, s)
+        d.mode = PySequence_GetItem(outs.mode, s)
+        return d
 
     @cython.initializedcheck(True)
     def snapshot(
@@ -1420,9 +1615,16 @@ cdef class AcoStep:
         """`count_sensed_looks` of the discs around `cells` (S, 2) into the object's look
         grids, then `snapshot_maps` of both maps with the power tables of that length and
         the scenario's constants (`relax_skipped`)."""
+        self._bind_maps(tpm, pheromone)
+        self._snapshot(times, cells, detected, skipped_factor)
+
+    cdef int _snapshot(
+        self, long times, const long[:, ::1] cells, const unsigned char[::1] detected,
+        double skipped_factor,
+    ) except -1:
+        """`snapshot` with the maps bound (`_bind_maps`)."""
         cdef long top
         cdef _Powers tables
-        self._bind_maps(tpm, pheromone)
         if (self.tpm.shape[0] != self.detection_looks.shape[0]
                 or self.tpm.shape[1] != self.detection_looks.shape[1]
                 or self.pheromone.shape[0] != self.tpm.shape[0]
@@ -1439,6 +1641,53 @@ cdef class AcoStep:
                       self.empty_looks, tables.detect, tables.miss, tables.false_,
                       tables.reject, self.pheromone, skipped_factor, True, self.tau0,
                       self.rho, self.xi, self.tau_min)
+        return 0
+
+    @cython.initializedcheck(True)
+    def snapshot_sensed(
+        self, tpm, long times, cells, sensed, long n_new, pheromone, double skipped_factor,
+    ):
+        """`snapshot` of the discs of UAVs `sensed` (S,) whose cells are rows of `cells`
+        (the knowledge's (N, 2); every UAV, in order, when S = N), `n_new` of them flagged
+        as detections: the discs holding the most TPM mass after the `times` predict steps
+        (`vehicles.aco.AcoPlanner.after_sensing`; ties to the lowest index). The rows and
+        the flags are gathered into buffers of this object, not new arrays."""
+        cdef const long[::1] idx
+        cdef const long[:, ::1] rows
+        cdef Py_ssize_t n_sensed, n_all, d, u
+        try:
+            idx = sensed
+        except (ValueError, TypeError, BufferError):
+            idx = np.asarray(sensed, dtype=np.int64).reshape(-1)
+        self._bind_maps(tpm, pheromone)
+        if cells is not self.sensed_cells_of:
+            self.sensed_cells = cells
+            self.sensed_cells_of = cells
+        n_sensed = idx.shape[0]
+        n_all = self.sensed_cells.shape[0]
+        if self.gathered.shape[0] < n_sensed:
+            self.gathered = np.empty((n_sensed, 2), dtype=np.int64)
+            self.flags = np.zeros(n_sensed, dtype=np.uint8)
+        if n_sensed == n_all:  # every UAV, in order: no copy
+            rows = self.sensed_cells
+        else:  # knowledge.cells[sensed]
+            for d in range(n_sensed):
+                u = idx[d] + n_all if idx[d] < 0 else idx[d]
+                if not 0 <= u < n_all:
+                    raise IndexError(f"index {idx[d]} is out of bounds for {n_all} UAVs")
+                self.gathered[d, 0] = self.sensed_cells[u, 0]
+                self.gathered[d, 1] = self.sensed_cells[u, 1]
+            rows = self.gathered[:n_sensed]
+        if not (n_new and n_sensed):
+            self._snapshot(times, rows, self.flags[:n_sensed], skipped_factor)
+            return
+        # the detectors by the predicted map
+        tpm_predict(self.tpm, times, self.diffusion)  # (R2)
+        mass = np.empty(n_sensed)
+        disc_mass(self.tpm, rows, self.disc, mass)
+        detected = np.zeros(n_sensed, dtype=np.uint8)
+        detected[np.argsort(-mass, kind="stable")[:n_new]] = 1
+        self._snapshot(0, rows, detected, skipped_factor)
 
 
 def _new_step(arguments):
