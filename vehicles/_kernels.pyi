@@ -124,6 +124,9 @@ class IapfStep:
         out_mag: _F,
     ) -> None: ...
 
+def viability(blocked: _U8, max_turn_steps: int, out: _U8) -> None:
+    """The viability kernel (8, X, Y) into `out` as 0/1: the greatest fixed point."""
+
 def resolve(
     chain: _I,
     cand_cells: _I,

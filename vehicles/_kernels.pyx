@@ -543,6 +543,80 @@ cdef inline long _candidate(
     return nh
 
 
+cdef inline void _lose_move(
+    unsigned char* out, unsigned char* moves, long* queue, long* tail, long s,
+) noexcept nogil:
+    """State `s` lost one of its moves into the set; with none left it leaves the set."""
+    if out[s]:
+        moves[s] -= 1
+        if moves[s] == 0:
+            out[s] = 0
+            queue[tail[0]] = s
+            tail[0] += 1
+
+
+def viability(const unsigned char[:, ::1] blocked, long max_turn_steps,
+              unsigned char[:, :, ::1] out):
+    """The viability kernel into `out` (8, cells_x, cells_y) as 0/1 (`vehicles.airframe.
+    viability_kernel` documents it): the greatest set of unblocked (heading, cell) states
+    each of which has a move within the turn limit to a state of the set.
+
+    By removal: every unblocked state starts in the set with all 2 m + 1 of its moves;
+    each move into a blocked cell or off the grid is taken away (they are found from the
+    blocked cells and the ring of cells around the grid, not by visiting every state); a
+    state with no move left leaves the set, and each of its predecessors loses a move.
+    The greatest fixed point is unique, so this is the set the whole-grid iteration
+    reaches, whatever the order of the removals.
+    """
+    cdef long nx = blocked.shape[0], ny = blocked.shape[1]
+    if out.shape[0] != 8 or out.shape[1] != nx or out.shape[2] != ny:
+        raise ValueError(f"viability: out must be (8, {nx}, {ny})")
+    if not 0 <= max_turn_steps <= 100:
+        raise ValueError(f"viability: max_turn_steps must be in 0..100, got {max_turn_steps}")
+    cdef long plane = nx * ny, states = 8 * nx * ny, turns = 2 * max_turn_steps + 1
+    cdef long h, h2, x, y, t, x2, y2, s, k, head = 0, tail = 0
+    if states == 0:
+        return
+    cdef unsigned char* flat = &out[0, 0, 0]
+    cdef const unsigned char* bl = &blocked[0, 0]
+    cdef unsigned char* moves = <unsigned char*>malloc(states)
+    cdef long* queue = <long*>malloc(states * sizeof(long))
+    if moves == NULL or queue == NULL:
+        free(moves); free(queue)
+        raise MemoryError()
+    with nogil:
+        for h in range(8):
+            for k in range(plane):
+                flat[h * plane + k] = bl[k] == 0
+        for s in range(states):
+            moves[s] = <unsigned char>turns
+        # the moves that end in a blocked cell or off the grid (x2 or y2 one cell outside)
+        for x2 in range(-1, nx + 1):
+            for y2 in range(-1, ny + 1):
+                if 0 <= x2 < nx and 0 <= y2 < ny and not bl[x2 * ny + y2]:
+                    continue
+                for h2 in range(8):
+                    x = x2 - DX[h2]
+                    y = y2 - DY[h2]
+                    if not (0 <= x < nx and 0 <= y < ny):
+                        continue
+                    for t in range(-max_turn_steps, max_turn_steps + 1):
+                        h = (h2 - t) & 7
+                        _lose_move(flat, moves, queue, &tail, (h * nx + x) * ny + y)
+        while head < tail:  # a state left: each of its predecessors loses a move
+            s = queue[head]
+            head += 1
+            h2 = s // plane
+            x = (s // ny) % nx - DX[h2]
+            y = s % ny - DY[h2]
+            if not (0 <= x < nx and 0 <= y < ny):
+                continue
+            for t in range(-max_turn_steps, max_turn_steps + 1):
+                h = (h2 - t) & 7
+                _lose_move(flat, moves, queue, &tail, (h * nx + x) * ny + y)
+    free(moves); free(queue)
+
+
 def candidate_pairs(
     const long[::1] chain, const long[:, ::1] cells, const long[::1] headings,
     const unsigned char[:, ::1] blocked, const unsigned char[:, :, ::1] viable,

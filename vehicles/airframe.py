@@ -67,25 +67,8 @@ SEPARATION_RULES = {"step": 0, "snapshot": 1}
 @lru_cache(maxsize=128)
 def _kernel(cells_x: int, cells_y: int, max_turn_steps: int, blocked_bytes: bytes) -> BoolArray:
     blocked = np.frombuffer(blocked_bytes, dtype=bool).reshape(cells_x, cells_y)
-    viable = np.broadcast_to(~blocked, (8, cells_x, cells_y)).copy()
-    turns = [t for t in range(-max_turn_steps, max_turn_steps + 1)]
-    while True:
-        nxt = np.zeros_like(viable)
-        for h in range(8):
-            reach = np.zeros((cells_x, cells_y), dtype=bool)
-            for t in turns:
-                h2 = (h + t) % 8
-                dx, dy = DIRECTIONS[h2]
-                # reach[x, y] |= viable[h2, x + dx, y + dy] where that cell exists
-                xs = slice(max(0, -dx), cells_x - max(0, dx))
-                ys = slice(max(0, -dy), cells_y - max(0, dy))
-                xd = slice(max(0, dx), cells_x + min(0, dx))
-                yd = slice(max(0, dy), cells_y + min(0, dy))
-                reach[xs, ys] |= viable[h2, xd, yd]
-            nxt[h] = viable[h] & reach
-        if np.array_equal(nxt, viable):
-            break
-        viable = nxt
+    viable = np.empty((8, cells_x, cells_y), dtype=bool)
+    _kernels.viability(blocked.view(np.uint8), max_turn_steps, viable.view(np.uint8))
     viable.setflags(write=False)
     return viable
 

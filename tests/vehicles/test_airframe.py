@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from scenarios import Scenario
+from vehicles import _kernels
 from vehicles.airframe import (
     DIRECTIONS,
     INFEASIBLE,
@@ -78,6 +79,53 @@ def test_viability_kernel_at_the_border(paper: Scenario) -> None:
     assert kernel[0, 98, 50]  # one cell in: turn NE then N
     assert not kernel[1, 99, 98]  # heading NE on the east edge next to the corner: trapped
     assert kernel[2, 50, 0] and kernel[6, 50, 99]  # start edges, heading inwards
+
+
+def kernel_by_iteration(blocked: np.ndarray, max_turn_steps: int) -> np.ndarray:
+    """The viability kernel as the greatest fixed point is defined: from every unblocked
+    state, keep the states with a move within the turn limit into the set, until it stays."""
+    cx, cy = blocked.shape
+    viable = np.broadcast_to(~blocked, (8, cx, cy)).copy()
+    while True:
+        nxt = np.zeros_like(viable)
+        for h in range(8):
+            reach = np.zeros((cx, cy), dtype=bool)
+            for t in range(-max_turn_steps, max_turn_steps + 1):
+                h2 = (h + t) % 8
+                dx, dy = DIRECTIONS[h2]
+                for x in range(cx):
+                    for y in range(cy):
+                        if 0 <= x + dx < cx and 0 <= y + dy < cy and viable[h2, x + dx, y + dy]:
+                            reach[x, y] = True
+            nxt[h] = viable[h] & reach
+        if np.array_equal(nxt, viable):
+            return viable
+        viable = nxt
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    cx=st.integers(1, 14),
+    cy=st.integers(1, 14),
+    turn=st.integers(0, 4),
+    density=st.sampled_from([0.0, 0.05, 0.2, 0.5, 1.0]),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_the_compiled_kernel_is_the_greatest_fixed_point(
+    cx: int, cy: int, turn: int, density: float, seed: int
+) -> None:
+    blocked = np.random.default_rng(seed).random((cx, cy)) < density
+    viable = np.empty((8, cx, cy), dtype=bool)
+    _kernels.viability(blocked.view(np.uint8), turn, viable.view(np.uint8))
+    assert np.array_equal(viable, kernel_by_iteration(blocked, turn))
+
+
+def test_the_kernel_of_a_threat_on_the_paper_grid(paper: Scenario) -> None:
+    blocked, kernel = kernel_for(paper, [(50.0, 50.0, 6.0), (8.0, 90.0, 5.0)])
+    assert np.array_equal(kernel, kernel_by_iteration(blocked, 1))
+    assert not kernel.flags.writeable  # one cached array, shared
+    with pytest.raises(ValueError, match=r"out must be \(8, 100, 100\)"):
+        _kernels.viability(blocked.view(np.uint8), 1, np.empty((8, 100, 99), dtype=np.uint8))
 
 
 def test_a_threat_is_never_entered_and_no_trap(paper: Scenario) -> None:
