@@ -64,12 +64,15 @@ class _Usage:
             try:
                 stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
                 cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+                comm = Path(f"/proc/{pid}/comm").read_bytes().strip()
             except OSError:
                 continue
             self.cpu_s[pid] = (int(stat[11]) + int(stat[12])) / _TICK_S
             rss = int(stat[21]) * _PAGE_MB
             self.rss_mb[pid] = max(rss, self.rss_mb.get(pid, 0.0))
-            if b"vehicles" in cmdline and b"run" in cmdline:
+            # an executed vehicle process says so on its command line, a forked one (with
+            # its parent's command line, protocol.forking) in its name
+            if comm == b"vehicles run" or (b"vehicles" in cmdline and b"run" in cmdline):
                 self.vehicle.add(pid)
 
 

@@ -583,8 +583,11 @@ def _is_loopback(host: str) -> bool:
 
 
 async def _resolve(host: str, port: int) -> tuple[socket.AddressFamily, Address]:
-    loop = asyncio.get_running_loop()
-    infos = await loop.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+    try:  # an address needs no resolver: no thread of the loop's executor either (a process
+        # that runs only its main thread may fork its vehicles, `protocol.supervisor`)
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM, flags=socket.AI_NUMERICHOST)
+    except socket.gaierror:
+        infos = await asyncio.get_running_loop().getaddrinfo(host, port, type=socket.SOCK_DGRAM)
     if not infos:  # pragma: no cover - getaddrinfo raises instead
         raise OSError(f"cannot resolve {host!r}")
     # Prefer IPv4 as MAVProxy does, so "localhost" on both ends meets on 127.0.0.1.

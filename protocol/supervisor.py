@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO
 
+from protocol.forking import ForkedProcess, can_fork, fork_program
 from protocol.processes import die_with_parent, signal_name
 
 _log = logging.getLogger("protocol.supervisor")
@@ -61,7 +62,9 @@ def _group_alive(pgid: int) -> bool:
 class Child:
     """A started child process (with ``session``, also every process it starts)."""
 
-    def __init__(self, process: asyncio.subprocess.Process, *, name: str, session: bool) -> None:
+    def __init__(
+        self, process: asyncio.subprocess.Process | ForkedProcess, *, name: str, session: bool
+    ) -> None:
         self.process = process
         self.name = name
         """What the child is, for the log."""
@@ -99,6 +102,28 @@ class Child:
                 self.process.send_signal(sig)
 
 
+def _fork(
+    program: tuple[str, Sequence[str]], *, session: bool, out: int | IO[bytes] | None
+) -> ForkedProcess:
+    """`program` forked (`protocol.forking`), named "SCRIPT SUBCOMMAND", its output `out`
+    (None: ours; an int: discarded)."""
+    script, args = program
+
+    def fork(output_fd: int | None) -> ForkedProcess:
+        name = " ".join([script, *args[:1]])
+        return fork_program(script, args, name=name, session=session, output_fd=output_fd)
+
+    if out is None:
+        return fork(None)
+    if isinstance(out, int):
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            return fork(null)
+        finally:
+            os.close(null)
+    return fork(out.fileno())
+
+
 class Supervisor:
     """The children of one process: `start` them, learn which `exited`, `stop` them all."""
 
@@ -116,23 +141,31 @@ class Supervisor:
         session: bool = False,
         log_path: Path | None = None,
         inherit_output: bool = False,
+        program: tuple[str, Sequence[str]] | None = None,
     ) -> Child:
         """Start ``command``, dying with us: its stdout and stderr appended to ``log_path``, or
-        ours with ``inherit_output``, else discarded; with ``session`` in a session of its own."""
+        ours with ``inherit_output``, else discarded; with ``session`` in a session of its own.
+
+        ``program``: (console script, arguments) that ``command`` runs; the child is forked
+        from this interpreter instead where `protocol.forking.can_fork` allows it."""
         out: int | IO[bytes] | None = None if inherit_output else asyncio.subprocess.DEVNULL
         log_file = None
         if log_path is not None:
             log_path.parent.mkdir(parents=True, exist_ok=True)
             log_file = out = log_path.open("ab")
         try:
-            process = await asyncio.create_subprocess_exec(
-                *command,
-                stdin=asyncio.subprocess.DEVNULL,
-                stdout=out,
-                stderr=out,
-                start_new_session=session,
-                preexec_fn=die_with_parent(),
-            )
+            process: asyncio.subprocess.Process | ForkedProcess
+            if program is not None and can_fork(program[0]):
+                process = _fork(program, session=session, out=out)
+            else:
+                process = await asyncio.create_subprocess_exec(
+                    *command,
+                    stdin=asyncio.subprocess.DEVNULL,
+                    stdout=out,
+                    stderr=out,
+                    start_new_session=session,
+                    preexec_fn=die_with_parent(),
+                )
         finally:
             if log_file is not None:
                 log_file.close()  # the child holds its own descriptor

@@ -156,10 +156,12 @@ async def _supervise(plan: SpawnPlan, stop: asyncio.Event) -> int:
     for group in groups:
         if stop.is_set():  # a signal during the start: start no more
             break
+        command = plan.command(group)
         await supervisor.start(
-            plan.command(group),
+            command,
             name=f"vehicle process for system ids {group.name}",
             inherit_output=True,
+            program=("vehicles", command[3:]),  # forked from us where it may be
         )
     if not stop.is_set():
         layout = plan.layout

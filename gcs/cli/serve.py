@@ -34,6 +34,7 @@ from gcs.server.spawn import VehicleProcesses, spawn_command
 from gcs.web.options import add_web_options, web_settings_from_args
 from protocol import ardupilot
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
+from protocol.forking import can_fork
 from protocol.networks import (
     MAX_VEHICLE_SYSID,
     ONE_PROCESS_MAX_VEHICLES,
@@ -637,6 +638,11 @@ async def _fly(
             # The port first, then the vehicles, and only then the station's imports and
             # set-up: the vehicle processes start meanwhile, on the other cores.
             bound = await bind_networks(config, layout.networks)
+            if can_fork("vehicles"):  # forked, they have the station's imports and codec
+                from gcs.server import serve as _  # noqa: F401
+                from protocol import codec
+
+                codec.mavlink_module()
             children = await _start_vehicles(args, scenario, folder, bound[0], layout)
             watchers.append(children.watch)
         from gcs.server.checkpoint import CHECKPOINT_NAME

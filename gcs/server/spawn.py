@@ -42,6 +42,13 @@ def vehicles_executable() -> list[str]:
     return [sys.executable, "-c", "import sys; from vehicles.cli import main; sys.exit(main())"]
 
 
+def vehicles_program(command: Sequence[str]) -> tuple[str, list[str]] | None:
+    """("vehicles", its arguments) when `command` runs the `vehicles` script beside our
+    interpreter, which may then be forked from us (`protocol.forking`); else None."""
+    beside = str(Path(sys.executable).with_name("vehicles"))
+    return ("vehicles", list(command[1:])) if command and command[0] == beside else None
+
+
 def gcs_address_for_vehicles(bound: Address) -> str:
     """The udpout string vehicles on this machine use to reach our bound address."""
     host, port = bound
@@ -102,7 +109,11 @@ class VehicleProcesses:
     async def start(self) -> None:
         """Start the spawner in a new session, dying with us."""
         self._child = await self._supervisor.start(
-            self.command, name="vehicles spawn", session=True, log_path=self.log_path
+            self.command,
+            name="vehicles spawn",
+            session=True,
+            log_path=self.log_path,
+            program=vehicles_program(self.command),
         )
         _log.info("started %s (pid %d)", " ".join(self.command), self._child.pid)
 

@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from tools import pid_with_udp_port
 
 from gcs.server.config import ServeConfig
 from gcs.server.flight import Flight
@@ -515,7 +516,7 @@ def test_a_vehicle_killed_mid_mission_is_lost_and_the_rest_finish(tmp_path: Path
     )
     spawner = int(gcs.wait_for(r"started .* \(pid (\d+)\)").group(1))
     gcs.wait_for(r"4 vehicle\(s\) present")
-    victim = _child_with_sysid(spawner, 2)
+    victim = _child_with_sysid(gcs, spawner, 2)
     gcs.wait_for(r"flying 1000 step\(s\) in lockstep with 4 vehicle\(s\)")
     time.sleep(0.3)  # past step 0 (its first report); 1000 steps take over 3 s
     os.kill(victim, signal.SIGKILL)
@@ -528,24 +529,12 @@ def test_a_vehicle_killed_mid_mission_is_lost_and_the_rest_finish(tmp_path: Path
     assert f"UAV 1 (system id 2) out of the mission from step {failure['step']}: lost" in gcs.stderr
 
 
-def _child_with_sysid(parent: int, sysid: int) -> int:
-    """The pid of `vehicles run --sysid SYSID` among `parent`'s children."""
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-            cmdline = (entry / "cmdline").read_bytes().split(b"\0")
-        except OSError:
-            continue
-        ppid = int(stat.rsplit(")", 1)[1].split()[1])
-        if (
-            ppid == parent
-            and b"--sysid" in cmdline
-            and cmdline[cmdline.index(b"--sysid") + 1] == str(sysid).encode()
-        ):
-            return int(entry.name)
-    raise AssertionError(f"no vehicle process with system id {sysid} under pid {parent}")
+def _child_with_sysid(gcs: GcsProcess, parent: int, sysid: int) -> int:
+    """The pid of the vehicle process of `sysid` among `parent`'s children: the one holding
+    the UDP port the ground station heard it from."""
+    port = int(gcs.wait_for(rf"system id {sysid} heard at 127\.0\.0\.1:(\d+)").group(1))
+    children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()
+    return pid_with_udp_port(port, [int(p) for p in children])
 
 
 @pytest.mark.timeout(120)

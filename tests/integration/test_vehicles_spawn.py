@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import pytest
+from tools import pid_with_udp_port
 
 from protocol import ardupilot, codec, encoding
 from protocol.command import CommandInt, CommandLong
@@ -65,12 +66,6 @@ def children_of(pid: int) -> list[int]:
     if not path.exists():
         pytest.skip("needs Linux /proc to find the child processes")
     return [int(p) for p in path.read_text().split()]
-
-
-def sysid_of(pid: int) -> int:
-    """The first --sysid on a child's command line."""
-    args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-    return int(args[args.index(b"--sysid") + 1])
 
 
 def alive(pid: int) -> bool:
@@ -341,11 +336,11 @@ def test_per_process_groups_and_sigterm_stops_every_child(tmp_path: Path) -> Non
         assert sorted(asyncio.run(main())) == [1, 2, 3, 4]
         kids = children_of(proc.pid)
         assert len(kids) == 2
-        # no OpenBLAS thread pool in a vehicle (vehicles.entry), unless the user chose one
-        blas = os.environ.get("OPENBLAS_NUM_THREADS", "1").encode()
-        for kid in kids:
-            environ = Path(f"/proc/{kid}/environ").read_bytes().split(b"\0")
-            assert b"OPENBLAS_NUM_THREADS=" + blas in environ
+        # no OpenBLAS thread pool in a vehicle (vehicles.entry), unless the user chose one:
+        # one thread each, executed or forked (whose /proc environ is its parent's)
+        if os.environ.get("OPENBLAS_NUM_THREADS", "1") == "1":
+            for kid in kids:
+                assert len(list(Path(f"/proc/{kid}/task").iterdir())) == 1, kid
     finally:
         code = stop(proc, signal.SIGTERM)
     assert code == 0
@@ -369,7 +364,7 @@ def test_a_child_that_dies_is_reported_with_its_status(tmp_path: Path) -> None:
             )
             async with link:
                 await heartbeats(link, {1, 2}, timeout_s=30)
-                (victim,) = [k for k in children_of(proc.pid) if sysid_of(k) == 1]
+                victim = pid_with_udp_port(link.peers[1][1], children_of(proc.pid))
                 os.kill(victim, signal.SIGKILL)
                 deadline = time.monotonic() + 10
                 while "killed by SIGKILL" not in log.read_text():

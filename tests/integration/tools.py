@@ -93,3 +93,24 @@ def stop_vehicles(
             os.killpg(p.pid, signal.SIGCONT)
             os.killpg(p.pid, sig)
         p.wait(timeout=10)
+
+
+def pid_with_udp_port(port: int, among: Iterable[int]) -> int:
+    """The process of `among` that holds the UDP socket bound to local `port` (IPv4).
+
+    How a test finds the vehicle process of a system id: by the address its
+    packets come from. A forked vehicle process (`protocol.forking`) keeps its
+    parent's command line, so its `--sysid` is not there to read.
+    """
+    inodes = set()
+    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
+        fields = line.split()
+        if int(fields[1].rsplit(":", 1)[1], 16) == port:
+            inodes.add(f"socket:[{fields[9]}]")
+    for pid in among:
+        with contextlib.suppress(OSError):
+            for fd in Path(f"/proc/{pid}/fd").iterdir():
+                with contextlib.suppress(OSError):
+                    if os.readlink(fd) in inodes:
+                        return pid
+    raise AssertionError(f"no process of {sorted(among)} holds UDP port {port}")
