@@ -134,6 +134,9 @@ def _child(
         if output_fd is not None:
             os.dup2(output_fd, 1)
             os.dup2(output_fd, 2)
+            # ours may write elsewhere than descriptors 1 and 2 (a test's capture)
+            sys.stdout = open(1, "w", buffering=1, closefd=False)  # noqa: SIM115
+            sys.stderr = open(2, "w", buffering=1, closefd=False)  # noqa: SIM115
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None).prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0)
         sys.argv = argv
