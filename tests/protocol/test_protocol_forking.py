@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import asyncio
-import os
+import json
 import signal
-import socket
+import subprocess
 import sys
 import threading
 from pathlib import Path
@@ -13,12 +13,11 @@ from pathlib import Path
 import pytest
 
 from protocol.forking import can_fork, fork_program
-from protocol.supervisor import Supervisor
 
 pytestmark = [
     pytest.mark.integration,
     pytest.mark.timeout(60),
-    pytest.mark.skipif(not can_fork("vehicles"), reason="forks on Linux only"),
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forks on Linux only"),
 ]
 
 
@@ -40,35 +39,53 @@ def test_a_forked_program_runs_its_console_script_with_its_arguments(tmp_path: P
     assert "usage: vehicles run" in text and "--sysid" in text
 
 
+FLY_ONE = """
+import asyncio, json, os, socket, sys
+from pathlib import Path
+from protocol.forking import can_fork
+from protocol.supervisor import Supervisor
+
+log = Path(sys.argv[1])
+with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(30)
+    args = ["run", "--sysid", "7", "--gcs", f"udpout:127.0.0.1:{gcs.getsockname()[1]}"]
+    forks = can_fork("vehicles")
+
+    async def scenario():
+        supervisor = Supervisor()
+        child = await supervisor.start(
+            [sys.executable, "-m", "vehicles", *args], name="vehicle", session=True,
+            log_path=log, program=("vehicles", args),
+        )
+        data, _ = gcs.recvfrom(300)
+        assert data[0] == 0xFD and data[5] == 7, data  # a MAVLink 2 packet of system id 7
+        comm = Path(f"/proc/{child.pid}/comm").read_text().strip()
+        sid = os.getsid(child.pid)
+        await supervisor.stop()
+        return {"forks": forks, "comm": comm, "sid": sid, "pid": child.pid,
+                "code": child.returncode, "our_sid": os.getsid(0)}
+
+    print(json.dumps(asyncio.run(scenario())))
+"""
+
+
 def test_the_supervisor_forks_a_vehicle_that_flies_in_its_own_session_and_stops(
     tmp_path: Path,
 ) -> None:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
-        gcs.bind(("127.0.0.1", 0))
-        gcs.settimeout(30)
-        port = gcs.getsockname()[1]
-        args = ["run", "--sysid", "7", "--gcs", f"udpout:127.0.0.1:{port}"]
-
-        async def scenario() -> tuple[str, int, int, int | None]:
-            supervisor = Supervisor()
-            child = await supervisor.start(
-                [sys.executable, "-m", "vehicles", *args],
-                name="vehicle",
-                session=True,
-                log_path=tmp_path / "vehicle.log",
-                program=("vehicles", args),
-            )
-            data, _ = await asyncio.get_running_loop().run_in_executor(None, gcs.recvfrom, 300)
-            assert data[0] == 0xFD and data[5] == 7  # a MAVLink 2 packet of system id 7
-            comm = Path(f"/proc/{child.pid}/comm").read_text().strip()
-            sid = os.getsid(child.pid)
-            await supervisor.stop()
-            return comm, sid, child.pid, child.returncode
-
-        comm, sid, pid, code = asyncio.run(scenario())
-    assert comm == "vehicles run"
-    assert sid == pid != os.getsid(0)  # a session of its own, as an executed one
-    assert code in (0, -signal.SIGTERM)
+    # in a process of its own: this one may run other tests' threads, which rule a fork out
+    out = subprocess.run(
+        [sys.executable, "-c", FLY_ONE, str(tmp_path / "vehicle.log")],
+        capture_output=True,
+        text=True,
+        timeout=50,
+    )
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout)
+    assert got["forks"] and got["comm"] == "vehicles run"
+    assert got["sid"] == got["pid"] != got["our_sid"]  # a session of its own, as if executed
+    assert got["code"] in (0, -signal.SIGTERM)
+    assert "vehicle 7 on udpout:127.0.0.1:" in (tmp_path / "vehicle.log").read_text()
 
 
 def test_no_fork_while_another_thread_runs() -> None:
@@ -80,5 +97,4 @@ def test_no_fork_while_another_thread_runs() -> None:
     finally:
         release.set()
         thread.join()
-    assert can_fork("vehicles")
     assert not can_fork("no-such-program")
