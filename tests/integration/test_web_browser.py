@@ -29,7 +29,7 @@ from typing import Any
 
 import pytest
 from served import GcsProcess, ServedProcess
-from tools import find_tool, required_tools, skip_without
+from tools import find_tool, required_tools, skip_without, start_vehicles, stop_vehicles
 
 from gcs.check import load_run_scenario
 from gcs.sim import simulate
@@ -141,16 +141,28 @@ def test_the_live_page_follows_the_mission_to_its_summary(page: Any, tmp_path: P
 
 def test_pause_disable_and_resume_from_the_page(page: Any, tmp_path: Path) -> None:
     folder = tmp_path / "run"
+    # two vehicles spawned, the third started by the test once the pause is asked for: the
+    # click comes during discovery however fast the spawned ones come up
+    swarm = ["--spawn", "2", "--expect", "3", *MISSION[2:]]
     served = ServedProcess(
-        [*MISSION, "--seed", "2", "--web", "127.0.0.1:0", "--web-control", "--web-linger", "60"],
+        [*swarm, "--seed", "2", "--web", "127.0.0.1:0", "--web-control", "--web-linger", "60"],
         folder,
     )
+    third = None
     try:
         url = url_of(served)
         assert "#token=" in url
         page.goto(url)
         page.wait_for_function("() => window.hlapf && window.hlapf.shown().kind === 'live'")
         page.click("#pause")  # during discovery: applied after step 0
+        (port,) = served.wait_for(r"listening on 127\.0\.0\.1:(\d+)")
+        scenario = ["--scenario", str(folder / "scenario.json"), "--takeoff-command"]
+        third = start_vehicles(
+            tmp_path,
+            "vehicle-3",
+            ["run", "--sysid", "3", *scenario],
+            gcs=f"udpout:127.0.0.1:{port.group(1)}",
+        )
         page.wait_for_function(
             "() => document.querySelector('#status').dataset.status === 'paused'",
             timeout=90_000,
@@ -182,6 +194,8 @@ def test_pause_disable_and_resume_from_the_page(page: Any, tmp_path: Path) -> No
     finally:
         if served.running:
             served.finish(timeout_s=1)
+        if third is not None:
+            stop_vehicles([third])
 
 
 @pytest.fixture(scope="module")
