@@ -635,8 +635,9 @@ async def _fly(
                 first_sysid=args.first_sysid,
                 network_size=args.network_size,
             )
-            # The port first, then the vehicles, and only then the station's imports and
-            # set-up: the vehicle processes start meanwhile, on the other cores.
+            # The port first, then the vehicles, and only then the station's set-up (and,
+            # for executed vehicles, its imports): the vehicle processes start meanwhile.
+            # Forked vehicles (protocol.forking) start with the imports they share with us.
             bound = await bind_networks(config, layout.networks)
             if can_fork("vehicles"):  # forked, they have the station's imports and codec
                 from gcs.server import serve as _  # noqa: F401
