@@ -193,6 +193,8 @@ _SCENARIOS: dict[bytes, Scenario] = {}
 (frozen dataclasses of tuples: one object can be handed out many times)."""
 _KEPT = 64
 """Entries each memo keeps (it starts afresh when full)."""
+_KEPT_TEXT_CHARS = 256 * 1024
+"""Longer texts are parsed every time, so that the memo stays small (paper.yaml: 11 KB)."""
 
 
 def _remember(memo: dict[Any, Any], key: Any, value: Any) -> None:
@@ -208,7 +210,8 @@ def _parsed(text: str, source: str, *, json_text: bool) -> Any:
     if known is not None:
         return pickle.loads(known)
     data = parse_json(text, source) if json_text else parse_yaml(text, source)
-    _remember(_PARSED, key, pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL))
+    if len(text) <= _KEPT_TEXT_CHARS:
+        _remember(_PARSED, key, pickle.dumps(data, protocol=pickle.HIGHEST_PROTOCOL))
     return data
 
 
