@@ -186,8 +186,8 @@ def _read_yaml(name_or_path: str, chain: tuple[str, ...], via: str | None = None
 
 _PARSED: dict[tuple[str, str, bool], bytes] = {}
 """(text, source, JSON?) -> the pickle of what it parsed to: a grid or `gcs reproduce`
-loads the same files again and again, and PyYAML's pure-Python parse of paper.yaml
-takes some 12 ms, its pickle's load 0.05 ms. Only a successful parse is kept."""
+loads the same files again and again, and PyYAML's pure-Python parse costs far more
+than loading its pickle. Only a successful parse is kept."""
 _SCENARIOS: dict[bytes, Scenario] = {}
 """The pickle of a scenario's merged, overridden data -> the Scenario validated from it
 (frozen dataclasses of tuples: one object can be handed out many times)."""
