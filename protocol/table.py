@@ -37,7 +37,7 @@ from collections.abc import Callable, Sequence
 from enum import IntEnum
 from typing import Any, Literal, TypeVar, dataclass_transform
 
-from protocol import checks
+from protocol import checks, tablegen
 from protocol.geo import deg_to_e7, e7_to_deg
 
 T = TypeVar("T")
@@ -82,6 +82,25 @@ class Kind:
         """`decode` of each of a per-UAV row's entries."""
         return tuple(self.decode(raw) for raw in raws)
 
+    # What `protocol.tablegen` writes out for this kind (``x`` names a local variable).
+
+    def fast_src(self, x: str, ns: dict[str, Any]) -> str | None:
+        """A Python expression true only when `check` would return ``x`` itself (so the
+        generated check stores nothing); None: always ask `check`."""
+        return None
+
+    def encode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """A Python expression for `encode` of ``x``."""
+        if type(self).encode is Kind.encode:
+            return x
+        return f"{tablegen.ref(ns, self.encode, 'enc')}({x})"
+
+    def decode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """A Python expression for `decode` of ``x`` (a simple name: it may appear twice)."""
+        if type(self).decode is Kind.decode:
+            return x
+        return f"{tablegen.ref(ns, self.decode, 'dec')}({x})"
+
 
 def _ints_within(values: Sequence[Any], low: int, high: int) -> bool:
     """Every value a plain int (not a bool, not numpy's) in ``low..high``: the common case,
@@ -105,6 +124,10 @@ class UInt(Kind):
     def takes_as_is(self, values: Sequence[Any]) -> bool:
         """Plain ints that fit."""
         return _ints_within(values, 0, (1 << self.bits) - 1)
+
+    def fast_src(self, x: str, ns: dict[str, Any]) -> str:
+        """A plain int that fits."""
+        return f"(type({x}) is int and 0 <= {x} <= {(1 << self.bits) - 1})"
 
 
 class IntRange(Kind):
@@ -135,6 +158,23 @@ class IntRange(Kind):
         """A plain int (an enum member is one already, but pymavlink packs what it gets)."""
         return int(value)
 
+    def fast_src(self, x: str, ns: dict[str, Any]) -> str:
+        """A plain int (or a member of the enum) in the range."""
+        kind = "int" if self.enum is None else tablegen.ref(ns, self.enum, "enum")
+        return f"(type({x}) is {kind} and {int(self.low)} <= {x} <= {int(self.high)})"
+
+    def encode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """``int(x)`` for an enum member; a checked plain int is one already."""
+        return x if self.enum is None else f"int({x})"
+
+    def decode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """The enum's member of a wire value that has one (what `check` would make of it),
+        else the wire value, which `check` then refuses."""
+        if self.enum is None:
+            return x
+        members = tablegen.ref(ns, self.enum._value2member_map_, "members")
+        return f"({members}.get({x}, {x}) if type({x}) is int else {x})"  # not 0.0, not True
+
 
 def enum_kind(enum: type[IntEnum]) -> IntRange:
     """A uint8 member of ``enum`` (its values 0..max)."""
@@ -156,6 +196,12 @@ class Double(Kind):
         if self.min_value is not None and result < self.min_value:
             raise ValueError(f"{name}: must be >= {self.min_value}, got {result}")
         return result
+
+    def fast_src(self, x: str, ns: dict[str, Any]) -> str:
+        """A finite Python float (at least the minimum)."""
+        at_least = "" if self.min_value is None else f" and {x} >= {float(self.min_value)!r}"
+        isfinite = tablegen.ref(ns, math.isfinite, "isfinite")
+        return f"(type({x}) is float and {isfinite}({x}){at_least})"
 
 
 class Degrees(Kind):
@@ -180,6 +226,19 @@ class Degrees(Kind):
     def decode(self, raw: Any) -> Any:
         """Degrees."""
         return e7_to_deg(raw) if self.e7 else raw
+
+    def fast_src(self, x: str, ns: dict[str, Any]) -> str:
+        """A Python float in range (NaN and the infinities are not)."""
+        top = 90.0 if self.axis == "lat" else 180.0
+        return f"(type({x}) is float and {-top!r} <= {x} <= {top!r})"
+
+    def encode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """degE7, or the double."""
+        return f"{tablegen.ref(ns, deg_to_e7, 'deg_to_e7')}({x})" if self.e7 else x
+
+    def decode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """Degrees."""
+        return f"{tablegen.ref(ns, e7_to_deg, 'e7_to_deg')}({x})" if self.e7 else x
 
 
 class Flag(Kind):
@@ -207,6 +266,18 @@ class Flag(Kind):
         """Each bit as a bool."""
         return tuple(map(bool, raws))
 
+    def fast_src(self, x: str, ns: dict[str, Any]) -> str:
+        """A bool."""
+        return f"(type({x}) is bool)"
+
+    def encode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """1 or 0."""
+        return f"int({x})"
+
+    def decode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """The bit as a bool."""
+        return f"bool({x})"
+
 
 class Digest(Kind):
     """A fixed-size digest: ``bytes`` here, a ``uint8_t[size]`` array on the wire."""
@@ -229,6 +300,18 @@ class Digest(Kind):
     def decode(self, raw: Any) -> bytes:
         """``bytes``."""
         return bytes(raw)
+
+    def fast_src(self, x: str, ns: dict[str, Any]) -> str:
+        """``bytes`` of the size."""
+        return f"(type({x}) is bytes and len({x}) == {self.size})"
+
+    def encode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """A list."""
+        return f"list({x})"
+
+    def decode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """``bytes``."""
+        return f"bytes({x})"
 
 
 def _is_nan(value: Any) -> bool:
@@ -282,6 +365,31 @@ class OrNone(Kind):
         decode = self.inner.decode
         return tuple(None if r[0] == nx or r[1] == ny else decode(r) for r in raws)
 
+    def fast_src(self, x: str, ns: dict[str, Any]) -> str | None:
+        """None, or what the inner kind takes as it is (a NaN is not: `check` makes it None)."""
+        inner = self.inner.fast_src(x, ns)
+        return None if inner is None else f"({x} is None or {inner})"
+
+    def encode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """The sentinel for None."""
+        none = tablegen.ref(ns, self.wire_none, "none")
+        return f"({none} if {x} is None else {self.inner.encode_src(x, ns)})"
+
+    def decode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """None for the sentinel (either coordinate of a pair's; NaN for NaN)."""
+        none = self.wire_none
+        if isinstance(none, tuple):
+            if len(none) != 2 or _is_nan(none[0]) or _is_nan(none[1]):
+                return super().decode_src(x, ns)
+            means = f"{x}[0] == {none[0]!r} or {x}[1] == {none[1]!r}"
+        elif _is_nan(none):
+            means = f"{x} != {x}"
+        elif type(none) is int:
+            means = f"{x} == {none!r}"
+        else:
+            return super().decode_src(x, ns)
+        return f"(None if {means} else {self.inner.decode_src(x, ns)})"
+
 
 def _means_none(raw: Any, none: Any) -> bool:
     if isinstance(none, tuple):
@@ -320,6 +428,24 @@ class Pair(Kind):
         return inner.takes_as_is([v[0] for v in values]) and inner.takes_as_is(
             [v[1] for v in values]
         )
+
+    def fast_src(self, x: str, ns: dict[str, Any]) -> str | None:
+        """A 2-tuple whose coordinates the inner kind takes as they are."""
+        first, second = self.inner.fast_src(f"{x}[0]", ns), self.inner.fast_src(f"{x}[1]", ns)
+        if first is None or second is None:
+            return None
+        return f"(type({x}) is tuple and len({x}) == 2 and {first} and {second})"
+
+    def encode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """Both coordinates' wire values."""
+        inner = self.inner
+        return f"({inner.encode_src(f'{x}[0]', ns)}, {inner.encode_src(f'{x}[1]', ns)})"
+
+    def decode_src(self, x: str, ns: dict[str, Any]) -> str:
+        """Both coordinates (the inner kind's decoding of a simple name only)."""
+        if type(self.inner).decode is Kind.decode:
+            return f"({x}[0], {x}[1])"
+        return super().decode_src(x, ns)
 
     def decode_many(self, raws: Sequence[Any]) -> tuple[Any, ...]:
         """Each (x, y); as they come when the inner kind decodes as identity."""
@@ -379,6 +505,10 @@ class Table:
     """The wire field holding how many entries of the per-UAV arrays are used."""
     length: int
     """The per-UAV arrays' length on the wire."""
+    encode: Callable[[Any], dict[str, Any]] = dataclasses.field(repr=False, compare=False)
+    """`reference_to_wire` of this table, written out (`protocol.tablegen`)."""
+    decode: Callable[[Any], Any] = dataclasses.field(repr=False, compare=False)
+    """`reference_from_wire` of this table, written out."""
 
     @property
     def wire_fields(self) -> dict[str, tuple[str, str | None]]:
@@ -407,10 +537,27 @@ def private_message(
     keyword-only, slotted dataclass that checks itself; `to_wire` and `from_wire` know it."""
 
     def build(cls: type[T]) -> type[T]:
-        setattr(cls, "__post_init__", _post_init)  # noqa: B010 - before dataclass() looks
+        setattr(cls, "__post_init__", reference_post_init)  # noqa: B010 - dataclass() looks
         made = dataclasses.dataclass(frozen=True, kw_only=True, slots=True)(cls)
         rows = tuple(_row(f) for f in dataclasses.fields(made))  # type: ignore[arg-type]
-        table = Table(msg_id=msg_id, name=name, cls=made, rows=rows, count=count, length=length)
+        ns: dict[str, Any] = {}
+
+        def put_row(out: dict[str, Any], row: Row, value: Any) -> int:
+            return _put_row(out, row, value, length)
+
+        table = Table(
+            msg_id=msg_id,
+            name=name,
+            cls=made,
+            rows=rows,
+            count=count,
+            length=length,
+            encode=tablegen.to_wire(rows, count, put_row, ns),
+            decode=tablegen.from_wire(name, made, rows, count, length, _get_row, ns),
+        )
+        # the generated check replaces the reference (dataclass's __init__ calls it by name)
+        checked = tablegen.post_init(made.__name__, rows, hasattr(made, "_check"), ns)
+        made.__post_init__ = checked  # type: ignore[attr-defined]
         TABLES[name] = table
         _BY_CLASS[made] = table
         return made
@@ -442,8 +589,10 @@ def message_fields(cls: type[T]) -> type[T]:
     return dataclasses.dataclass(frozen=True, kw_only=True, slots=True)(cls)
 
 
-def _post_init(self: Any) -> None:
-    """The generated ``__post_init__``: every row's check in order, then the class's ``_check``."""
+def reference_post_init(self: Any) -> None:
+    """What a message's ``__post_init__`` does: every row's check in order, then the class's
+    ``_check`` (the definition; each class runs `protocol.tablegen`'s copy of it written out
+    for its rows)."""
     table = _BY_CLASS[type(self)]
     prefix = type(self).__name__
     for row in table.rows:
@@ -476,21 +625,46 @@ def _put(out: dict[str, Any], name: str, value: Any, bits: int | None) -> None:
         out[name] = out.get(name, 0) | ((value << _shift(bits)) & bits)
 
 
+def _put_row(out: dict[str, Any], row: Row, value: Any, length: int) -> int:
+    """Store a per-UAV row's wire arrays (zero-padded to `length`); how many entries it has."""
+    used = len(value)
+    encoded = [row.kind.encode(v) for v in value]
+    columns = list(map(list, zip(*encoded, strict=True))) if len(row.wire) == 2 else [encoded]
+    for name, column in zip(row.wire, columns, strict=True):
+        _put(out, name, column + [0] * (length - used), row.bits)
+    return used
+
+
+def _get_row(row: Row, msg: Any, used: int) -> Any:
+    """A per-UAV row's decoded entries, the first `used` of its wire arrays."""
+    raws = [getattr(msg, name)[:used] for name in row.wire]
+    if row.bits is not None:
+        bits, shift = row.bits, _shift(row.bits)
+        raws = [[(v & bits) >> shift for v in raw] for raw in raws]
+    items = list(zip(*raws, strict=True)) if len(raws) == 2 else raws[0]
+    return row.kind.decode_many(items)
+
+
 def to_wire(message: object) -> dict[str, Any]:
     """The wire fields of a private message: keyword arguments of pymavlink's message class."""
+    return table_of(message).encode(message)
+
+
+def from_wire(table: Table, msg: Any) -> Any:
+    """The typed message of a parsed pymavlink message of ``table`` (ValueError on bad values)."""
+    return table.decode(msg)
+
+
+def reference_to_wire(message: object) -> dict[str, Any]:
+    """`to_wire` by reading the table row by row (the definition of each table's
+    `Table.encode`)."""
     table = table_of(message)
     out: dict[str, Any] = {}
     used = 0
     for row in table.rows:
         value = getattr(message, row.name)
         if row.per_uav:
-            used = len(value)
-            encoded = [row.kind.encode(v) for v in value]
-            columns = (
-                list(map(list, zip(*encoded, strict=True))) if len(row.wire) == 2 else [encoded]
-            )
-            for name, column in zip(row.wire, columns, strict=True):
-                _put(out, name, column + [0] * (table.length - used), row.bits)
+            used = _put_row(out, row, value, table.length)
         else:
             encoded = row.kind.encode(value)
             parts = encoded if len(row.wire) == 2 else (encoded,)
@@ -501,8 +675,8 @@ def to_wire(message: object) -> dict[str, Any]:
     return out
 
 
-def from_wire(table: Table, msg: Any) -> Any:
-    """The typed message of a parsed pymavlink message of ``table`` (ValueError on bad values)."""
+def reference_from_wire(table: Table, msg: Any) -> Any:
+    """`from_wire` by reading the table row by row (the definition of `Table.decode`)."""
     used = 0
     if table.count is not None:
         used = getattr(msg, table.count)
@@ -510,18 +684,12 @@ def from_wire(table: Table, msg: Any) -> Any:
             raise ValueError(f"{table.name}.{table.count}: 1..{table.length}, got {used}")
     values: dict[str, Any] = {}
     for row in table.rows:
-        raws = [getattr(msg, name) for name in row.wire]
         if row.per_uav:
-            raws = [raw[:used] for raw in raws]
+            values[row.name] = _get_row(row, msg, used)
+            continue
+        raws = [getattr(msg, name) for name in row.wire]
         if row.bits is not None:
             bits, shift = row.bits, _shift(row.bits)
-            raws = [
-                [(v & bits) >> shift for v in raw] if row.per_uav else (raw & bits) >> shift
-                for raw in raws
-            ]
-        if row.per_uav:
-            items = list(zip(*raws, strict=True)) if len(raws) == 2 else raws[0]
-            values[row.name] = row.kind.decode_many(items)
-        else:
-            values[row.name] = row.kind.decode(tuple(raws) if len(raws) == 2 else raws[0])
+            raws = [(raw & bits) >> shift for raw in raws]
+        values[row.name] = row.kind.decode(tuple(raws) if len(raws) == 2 else raws[0])
     return table.cls(**values)

@@ -1,0 +1,157 @@
+"""Straight-line code for a field table: its checks, encoding and decoding, generated once.
+
+`protocol.table` states what a message's fields are (a `Row` per field) and
+applies the rows with loops that read them (`reference_post_init`,
+`reference_to_wire`, `reference_from_wire`). Those loops are the definition;
+they ask each row's kind what to do, field by field, in every message, and a
+lockstep step of ten vehicles makes and parses some thirty messages. So each
+table also gets the same three functions written out for its rows, the way
+`dataclasses` writes ``__init__`` and attrs its validators: one line or two
+per field, the kind's test and conversion inlined (`Kind.fast_src`,
+`Kind.encode_src`, `Kind.decode_src`), with no loop, lookup or call left but
+the kinds' own.
+
+What a generated check skips is only work whose result is known: a value that
+passes its kind's `fast_src` test is the value the kind's ``check`` returns,
+so nothing is stored; any other value goes to the row's ``check``, which
+normalises it or raises with its message, rows in the same order. A test
+(``tests/protocol/test_protocol_tablegen.py``) holds every generated function
+to its reference on random values, the refused ones included.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, Protocol
+
+
+class _Row(Protocol):
+    """What this module reads of a `protocol.table.Row`."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def kind(self) -> Any: ...
+    @property
+    def wire(self) -> tuple[str, ...]: ...
+    @property
+    def bits(self) -> int | None: ...
+    @property
+    def per_uav(self) -> bool: ...
+    @property
+    def none_is_default(self) -> bool: ...
+    def check(self, prefix: str, value: Any) -> Any: ...
+
+
+def ref(ns: dict[str, Any], value: object, hint: str = "c") -> str:
+    """A name under which generated code finds `value` (registered in `ns` once)."""
+    for key, held in ns.items():
+        if held is value:
+            return key
+    key = f"_{hint}{len(ns)}"
+    ns[key] = value
+    return key
+
+
+def _shift(bits: int) -> int:
+    return (bits & -bits).bit_length() - 1
+
+
+def _function(name: str, args: str, body: Sequence[str], ns: dict[str, Any]) -> Callable[..., Any]:
+    source = f"def {name}({args}):\n" + "".join(f"    {line}\n" for line in body)
+    exec(compile(source, f"<protocol.tablegen {name}>", "exec"), ns)
+    made: Callable[..., Any] = ns[name]
+    made.__source__ = source  # type: ignore[attr-defined]  # for a reader and the tests
+    return made
+
+
+def post_init(
+    cls_name: str, rows: Sequence[_Row], has_check: bool, ns: dict[str, Any]
+) -> Callable[[Any], None]:
+    """The ``__post_init__`` of a table's class: each row's test, its check when the test
+    fails (the value normalised and stored, or the error), then the class's ``_check``."""
+    ns.update(_set=object.__setattr__, _P=cls_name)
+    body: list[str] = []
+    for row in rows:
+        check = ref(ns, row.check, "check")
+        fast = None if row.per_uav else row.kind.fast_src("v", ns)
+        body.append(f"v = self.{row.name}")
+        cond = "True" if fast is None else f"not {fast}"
+        if row.none_is_default:
+            cond = f"v is not None and {cond}"
+        body.append(f"if {cond}:")
+        body.append(f"    _set(self, {row.name!r}, {check}(_P, v))")
+    if has_check:
+        body.append("self._check()")
+    if not body:
+        body.append("pass")
+    return _function("__post_init__", "self", body, ns)
+
+
+def to_wire(
+    rows: Sequence[_Row], count: str | None, put_row: Callable[..., int], ns: dict[str, Any]
+) -> Callable[[Any], dict[str, Any]]:
+    """A table's `reference_to_wire`, written out: the keyword arguments of pymavlink's class.
+
+    `put_row(out, row, value)` stores a per-UAV row (the reference's code) and returns how
+    many entries it used."""
+    body = ["out = {}", "used = 0"]
+    shared = {n for row in rows if row.bits is not None and not row.per_uav for n in row.wire}
+    body.extend(f"out[{name!r}] = 0" for name in sorted(shared))
+    for row in rows:
+        if row.per_uav:
+            put = ref(ns, put_row, "put")
+            body.append(f"used = {put}(out, {ref(ns, row, 'row')}, m.{row.name})")
+            continue
+        body.append(f"v = m.{row.name}")
+        encoded = row.kind.encode_src("v", ns)
+        if len(row.wire) == 2:
+            body.append(f"e = {encoded}")
+            parts = ["e[0]", "e[1]"]
+        else:
+            parts = [encoded]
+        for name, part in zip(row.wire, parts, strict=True):
+            if row.bits is None:
+                body.append(f"out[{name!r}] = {part}")
+            else:
+                bits = row.bits
+                body.append(f"out[{name!r}] |= ({part} << {_shift(bits)}) & {bits}")
+    if count is not None:
+        body.append(f"out[{count!r}] = used")
+    body.append("return out")
+    return _function("to_wire", "m", body, ns)
+
+
+def from_wire(
+    table_name: str,
+    cls: type,
+    rows: Sequence[_Row],
+    count: str | None,
+    length: int,
+    get_row: Callable[..., Any],
+    ns: dict[str, Any],
+) -> Callable[[Any], Any]:
+    """A table's `reference_from_wire`, written out: the typed message of a parsed one.
+
+    `get_row(row, msg, used)` decodes a per-UAV row (the reference's code)."""
+    ns["_cls"] = cls
+    body: list[str] = []
+    if count is not None:
+        body.append(f"used = msg.{count}")
+        body.append(f"if not 1 <= used <= {length}:")
+        message = f"{table_name}.{count}: 1..{length}, got "
+        body.append(f"    raise ValueError({message!r} + str(used))")
+    names: list[str] = []
+    for i, row in enumerate(rows):
+        var = f"v{i}"
+        names.append(f"{row.name}={var}")
+        if row.per_uav:
+            body.append(f"{var} = {ref(ns, get_row, 'get')}({ref(ns, row, 'row')}, msg, used)")
+            continue
+        raws = [f"msg.{name}" for name in row.wire]
+        if row.bits is not None:
+            raws = [f"(({r} & {row.bits}) >> {_shift(row.bits)})" for r in raws]
+        body.append(f"r = {raws[0]}" if len(raws) == 1 else f"r = ({raws[0]}, {raws[1]})")
+        body.append(f"{var} = {row.kind.decode_src('r', ns)}")
+    body.append(f"return _cls({', '.join(names)})")
+    return _function("from_wire", "msg", body, ns)
