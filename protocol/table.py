@@ -95,6 +95,11 @@ class Kind:
             return x
         return f"{tablegen.ref(ns, self.encode, 'enc')}({x})"
 
+    def convert_src(self, x: str, ns: dict[str, Any]) -> str | None:
+        """A Python expression for what `check` returns for a common ``x`` that `fast_src`
+        does not take as it is, None where `check` must say; or None: always ask `check`."""
+        return None
+
     def decode_src(self, x: str, ns: dict[str, Any]) -> str:
         """A Python expression for `decode` of ``x`` (a simple name: it may appear twice)."""
         if type(self).decode is Kind.decode:
@@ -162,6 +167,14 @@ class IntRange(Kind):
         """A plain int (or a member of the enum) in the range."""
         kind = "int" if self.enum is None else tablegen.ref(ns, self.enum, "enum")
         return f"(type({x}) is {kind} and {int(self.low)} <= {x} <= {int(self.high)})"
+
+    def convert_src(self, x: str, ns: dict[str, Any]) -> str | None:
+        """A plain int in the range: the enum's member of it (None: it has none)."""
+        if self.enum is None:
+            return None
+        members = tablegen.ref(ns, self.enum._value2member_map_, "members")
+        low, high = int(self.low), int(self.high)
+        return f"({members}.get({x}) if type({x}) is int and {low} <= {x} <= {high} else None)"
 
     def encode_src(self, x: str, ns: dict[str, Any]) -> str:
         """``int(x)`` for an enum member; a checked plain int is one already."""

@@ -13,8 +13,10 @@ the kinds' own.
 
 What a generated check skips is only work whose result is known: a value that
 passes its kind's `fast_src` test is the value the kind's ``check`` returns,
-so nothing is stored; any other value goes to the row's ``check``, which
-normalises it or raises with its message, rows in the same order. A test
+so nothing is stored; a common value it does not take (a plain int for an
+enum) may be converted as ``check`` would (`Kind.convert_src`); any other
+value goes to the row's ``check``, which normalises it or raises with its
+message, rows in the same order. A test
 (``tests/protocol/test_protocol_tablegen.py``) holds every generated function
 to its reference on random values, the refused ones included.
 """
@@ -80,7 +82,12 @@ def post_init(
         if row.none_is_default:
             cond = f"v is not None and {cond}"
         body.append(f"if {cond}:")
-        body.append(f"    _set(self, {row.name!r}, {check}(_P, v))")
+        convert = None if row.per_uav else row.kind.convert_src("v", ns)
+        if convert is None:
+            body.append(f"    _set(self, {row.name!r}, {check}(_P, v))")
+        else:
+            body.append(f"    c = {convert}")
+            body.append(f"    _set(self, {row.name!r}, {check}(_P, v) if c is None else c)")
     if has_check:
         body.append("self._check()")
     if not body:

@@ -229,20 +229,20 @@ class Journal:
         header: Header | None,
         *,
         keep_bytes: int | None = None,
-        durable: bool = True,
+        resumable: bool = True,
     ) -> None:
         """A new journal with `header`, or (`header` None) the one at `path` continued
         after its first `keep_bytes` bytes (a torn last line is cut off).
 
-        `durable`: each line is fsynced before its tick goes (what a resume after a
-        power cut needs). False for a mission whose header says it cannot be resumed
-        (`Header.spawned`: its vehicles die with the ground station): each line is
-        still written (to the OS) before its tick, so a crashed ground station leaves
-        the journal whole, but no step waits for the disk (an fsync is about 0.3 ms,
-        a tenth of a step of ten vehicles).
+        `resumable`: each step's line is written and fsynced before its tick goes (what
+        a resume after a power cut needs). False for a mission whose header says it
+        cannot be resumed (`Header.spawned`: its vehicles die with the ground station):
+        the journal is its header alone (and ``done`` at the end), which is what
+        ``--resume`` reads to refuse it, and no step waits on a line (at N = 10 a line
+        was about a tenth of the ground station's step, and its fsync as much again).
         """
         self.path = path
-        self.durable = durable
+        self.resumable = resumable
         if header is None:
             if keep_bytes is None:
                 raise ValueError("a continued journal needs keep_bytes")
@@ -260,12 +260,13 @@ class Journal:
         while view:
             written = os.write(self._fd, view)
             view = view[written:]
-        if self.durable:
+        if self.resumable:
             os.fsync(self._fd)
 
     def ticking(self, line: StepLine) -> None:
-        """Tick `line.tick` is about to go out: its line first."""
-        self._append(_line_json(line, self._mav))
+        """Tick `line.tick` is about to go out: its line first (`resumable` journals only)."""
+        if self.resumable:
+            self._append(_line_json(line, self._mav))
 
     def resumed(self, tick: int) -> None:
         """A resumed ground station continues at `tick`."""

@@ -253,6 +253,20 @@ class StepLoop:
         """Tick `k` is about to go out: its checkpoint first (`gcs.server.checkpoint`)."""
         if self.journal is None:
             return
+        if self.journal.resumable:
+            self._write_line(k, reports, assignments, relays)
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(k)
+
+    def _write_line(
+        self,
+        k: int,
+        reports: list[StepReport],
+        assignments: list[Assignment],
+        relays: Relays | None,
+    ) -> None:
+        """Step `k`'s line of the journal: what a resume at tick `k` needs."""
+        assert self.journal is not None
         f = self.flight
         out, past, sealed = f.roster.exits()
         refused, mission_s = self.facts()
@@ -273,8 +287,6 @@ class StepLoop:
                 mission_s=mission_s,
             )
         )
-        if self.on_checkpoint is not None:
-            self.on_checkpoint(k)
 
     def _reports(self, collector: StepCollector) -> list[StepReport]:
         """One report per UAV for `MissionLog`: complete, out of the mission, or (real time)

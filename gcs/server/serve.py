@@ -299,7 +299,7 @@ def _open_journal(
         signing=None if key is None else key.fingerprint,
         rejoin=config.rejoin,
     )
-    return Journal(path, header, durable=not spawned)  # a spawned mission is not resumed
+    return Journal(path, header, resumable=not spawned)  # a spawned mission's vehicles die with us
 
 
 async def _fly(

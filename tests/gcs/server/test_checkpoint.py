@@ -101,24 +101,29 @@ def written(tmp_path: Path, head: Header, lines: list[StepLine]) -> Path:
 def test_a_journal_fsyncs_every_line_unless_it_cannot_be_resumed(
     tmp_path: Path, scenario: Scenario, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Durable: one fsync per line, before its tick. A spawned mission's journal (never
-    resumed) writes the same bytes, line by line, without waiting for the disk."""
+    """Resumable: one fsync per line, before its tick. A spawned mission's journal (never
+    resumed: its vehicles die with the ground station) is its header alone, so that
+    `--resume` can say why not, and no step waits on it."""
     synced: list[int] = []
     real_fsync = os.fsync
     monkeypatch.setattr(os, "fsync", lambda fd: synced.append(fd) or real_fsync(fd))
     lines, _ = simulated_lines(scenario, 5)
-    durable = written(tmp_path, header(scenario), lines)
+    resumable = written(tmp_path, header(scenario), lines)
     assert len(synced) == 1 + len(lines)  # the header and each line
     synced.clear()
-    (tmp_path / "fast").mkdir()
-    path = tmp_path / "fast" / CHECKPOINT_NAME
-    journal = Journal(path, header(scenario), durable=False)
-    for i, line in enumerate(lines):
+    (tmp_path / "spawned").mkdir()
+    path = tmp_path / "spawned" / CHECKPOINT_NAME
+    journal = Journal(path, header(scenario, spawned=True), resumable=False)
+    for line in lines:
         journal.ticking(line)
-        assert len(path.read_bytes().splitlines()) == 2 + i  # on its way before the tick
     journal.close()
     assert synced == []
-    assert path.read_bytes() == durable.read_bytes()
+    only = path.read_bytes().splitlines()
+    assert len(only) == 1 and json.loads(only[0])["spawned"] is True
+    assert (
+        only[0].replace(b'"spawned":true', b'"spawned":false')
+        == (resumable.read_bytes().splitlines()[0])
+    )
 
 
 def test_a_line_reads_back_as_it_was_written(tmp_path: Path, scenario: Scenario) -> None:
