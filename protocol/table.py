@@ -565,7 +565,7 @@ def private_message(
             rows=rows,
             count=count,
             length=length,
-            encode=tablegen.to_wire(rows, count, put_row, ns),
+            encode=tablegen.to_wire(rows, count, length, put_row, ns),
             decode=tablegen.from_wire(name, made, rows, count, length, _get_row, ns),
         )
         # the generated check replaces the reference (dataclass's __init__ calls it by name)

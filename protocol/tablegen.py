@@ -96,7 +96,11 @@ def post_init(
 
 
 def to_wire(
-    rows: Sequence[_Row], count: str | None, put_row: Callable[..., int], ns: dict[str, Any]
+    rows: Sequence[_Row],
+    count: str | None,
+    length: int,
+    put_row: Callable[..., int],
+    ns: dict[str, Any],
 ) -> Callable[[Any], dict[str, Any]]:
     """A table's `reference_to_wire`, written out: the keyword arguments of pymavlink's class.
 
@@ -105,10 +109,15 @@ def to_wire(
     body = ["out = {}", "used = 0"]
     shared = {n for row in rows if row.bits is not None and not row.per_uav for n in row.wire}
     body.extend(f"out[{name!r}] = 0" for name in sorted(shared))
+    arrays = {n for row in rows if row.bits is not None and row.per_uav for n in row.wire}
+    body.extend(f"out[{name!r}] = [0] * {length}" for name in sorted(arrays))
     for row in rows:
-        if row.per_uav:
-            put = ref(ns, put_row, "put")
+        if row.per_uav and row.bits is not None and len(row.wire) == 2:
+            put = ref(ns, put_row, "put")  # no table has one: the reference's code
             body.append(f"used = {put}(out, {ref(ns, row, 'row')}, m.{row.name})")
+            continue
+        if row.per_uav:
+            body.extend(_per_uav_to_wire(row, length, ns))
             continue
         body.append(f"v = m.{row.name}")
         encoded = row.kind.encode_src("v", ns)
@@ -127,6 +136,29 @@ def to_wire(
         body.append(f"out[{count!r}] = used")
     body.append("return out")
     return _function("to_wire", "m", body, ns)
+
+
+def _per_uav_to_wire(row: _Row, length: int, ns: dict[str, Any]) -> list[str]:
+    """A per-UAV row's wire arrays, zero-padded to `length` (ORed into a shared bitmask's)."""
+    encoded = row.kind.encode_src("x", ns)
+    lines = [
+        f"v = m.{row.name}",
+        "used = len(v)",
+        "e = list(v)" if encoded == "x" else f"e = [{encoded} for x in v]",
+        f"pad = [0] * ({length} - used)",
+    ]
+    if row.bits is not None:
+        (name,) = row.wire
+        shift, bits = _shift(row.bits), row.bits
+        ored = f"o | ((x << {shift}) & {bits})"
+        lines.append(f"out[{name!r}] = [{ored} for o, x in zip(out[{name!r}], e + pad)]")
+    elif len(row.wire) == 2:
+        first, second = row.wire
+        lines.append(f"out[{first!r}] = [x[0] for x in e] + pad")
+        lines.append(f"out[{second!r}] = [x[1] for x in e] + pad")
+    else:
+        lines.append(f"out[{row.wire[0]!r}] = e + pad")
+    return lines
 
 
 def from_wire(
