@@ -333,7 +333,9 @@ def _centre_table(geo: GridGeo) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.i
 
 
 def _e7(deg: FloatArray) -> npt.NDArray[np.int64]:
-    return np.array([deg_to_e7(float(d)) for d in deg.ravel()], dtype=np.int64).reshape(deg.shape)
+    """`deg_to_e7` of each element: the same IEEE product, rounded half to even as Python's
+    ``round`` is (``np.rint``), exact in int64 for any degrees."""
+    return np.rint(np.asarray(deg, dtype=np.float64) * DEG_E7).astype(np.int64)
 
 
 LATLON_CACHE_SIZE = 4096

@@ -642,8 +642,12 @@ async def _fly(
             if can_fork("vehicles"):  # forked, they have the station's imports and codec
                 from gcs.server import serve as _  # noqa: F401
                 from protocol import codec
+                from protocol.geo import scenario_geo
 
                 codec.mavlink_module()
+                # and the grid's cell centres, solved once (each vehicle places its home by
+                # them, the station its assignments)
+                scenario_geo(scenario).cell_to_e7(0, 0)
             children = await _start_vehicles(args, scenario, folder, bound[0], layout)
             watchers.append(children.watch)
         from gcs.server.checkpoint import CHECKPOINT_NAME

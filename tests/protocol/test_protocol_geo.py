@@ -5,14 +5,17 @@ from __future__ import annotations
 import random
 from dataclasses import replace
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocol.geo import (
     CENTRE_TABLE_MAX_CELLS,
+    DEG_E7,
     CellLookup,
     GridGeo,
+    _e7,
     _en_to_latlon,
     deg_to_e7,
     e7_to_deg,
@@ -183,3 +186,21 @@ def test_the_centre_table_gives_each_cell_the_deg_e7_of_its_own_solve() -> None:
     large = replace(geo, n_cells_x=0xFFFF, n_cells_y=0xFFFF)
     far = large.cell_to_latlon(40_000, 30_000)
     assert large.cell_to_e7(40_000, 30_000) == (deg_to_e7(far.lat_deg), deg_to_e7(far.lon_deg))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.floats(-180, 180)
+        | st.integers(-1_800_000_000, 1_800_000_000).map(lambda e7: (e7 + 0.5) / 1e7),
+        min_size=1,
+        max_size=50,
+    )
+)
+def test_the_table_s_deg_e7_are_deg_to_e7_of_each_element(degrees: list[float]) -> None:
+    """The whole table at once rounds as `deg_to_e7` does, halfway products too (to even)."""
+    table = _e7(np.array(degrees))
+    assert table.dtype == np.int64
+    assert table.tolist() == [deg_to_e7(d) for d in degrees]
+    halves = np.array([0.5, 1.5, 2.5, -0.5, -1.5]) / DEG_E7
+    assert _e7(halves).tolist() == [deg_to_e7(float(d)) for d in halves]
