@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from protocol.connection import ConnectionSpec, LinkMode, offset_connection
+from protocol.forking import can_fork
 from protocol.networks import SwarmLayout
 from protocol.processes import stop_on_signals
 from protocol.supervisor import Child, Supervisor, describe_exit
@@ -152,6 +153,10 @@ def _say(text: str) -> None:
 
 async def _supervise(plan: SpawnPlan, stop: asyncio.Event) -> int:
     groups = plan.groups()
+    if len(groups) > 1 and can_fork("vehicles"):
+        # forked, each `vehicles run` starts with the modules it runs on, imported once here
+        # for all of them (one child would only import them here instead of there)
+        from vehicles.mavlink import runner as _  # noqa: F401
     supervisor = Supervisor()
     for group in groups:
         if stop.is_set():  # a signal during the start: start no more
