@@ -2,16 +2,20 @@
 
     python benchmarks/bench_serve.py [--sizes 10 100 500 1000] [--steps 250] [--seed 3]
                                      [--runs 1] [--per-process auto] [--startup]
-                                     [--stream-rate HZ]
+                                     [--stream-rate HZ] [--baseline TREE]
 
 For each swarm size N it flies `gcs serve --spawn N --uavs N` in lockstep over
-loopback UDP and `gcs simulate --uavs N` for the same seed, checks that both
-print the same `--json` line, and reports (the median of `--runs`):
+loopback UDP and `gcs simulate --uavs N` for the same seed, one after the other
+in each of `--runs` rounds, checks that both print the same `--json` line, and
+reports (the median of the rounds):
 
 - `serve_s`, the whole `gcs serve` command (start-up, spawning, discovery,
   set-up, the steps, stopping the vehicles), its `setup_s` and `steps_s`, and
   `steps_per_s` = (steps + 1) / steps_s;
-- `simulate_s`, `gcs simulate` as a command, and `serve_over_simulate`;
+- `simulate_s`, `gcs simulate` as a command, and `serve_over_simulate`, the
+  median of each round's ratio (`serve_over_simulate_rounds`: a shared
+  machine's speed changes from minute to minute, and both sides of a ratio are
+  measured together);
 - `gcs_cpu_s`, the ground station's CPU, and per vehicle `vehicle_cpu_s` and
   `vehicle_rss_mb` (the vehicle processes' CPU and peak resident memory, summed
   and divided by N), sampled from /proc every 0.2 s (the last sample before a
@@ -19,6 +23,15 @@ print the same `--json` line, and reports (the median of `--runs`):
 - N = 10 is flown twice, one vehicle per process and all ten in one; larger
   swarms with `--per-process` (default `auto`, as `gcs serve --spawn` does:
   as few processes as cores), and `vehicle_processes` says how many there were.
+
+`--baseline TREE` flies another version beside this one: TREE is a directory
+its packages import from (a checkout with its extensions built in place, or a
+site-packages), run as `python -m gcs` with TREE first on the path; in each
+round the baseline goes first, then this version, and each row has a
+`baseline` row of the same figures.
+
+A command's wall time ends when its process exits (its pidfd, not the 0.2 s
+sampling: before 2026-12-17 `serve_s` came up to 0.2 s late, 0.1 s on average).
 
 `--startup` also starts one `vehicles run` and reports its CPU time and
 resident memory when its first HEARTBEAT arrives (issue 14's targets: under
@@ -29,9 +42,11 @@ Scale): N = 10 serve/simulate <= 3x; N = 1000 >= 2 steps/s.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
+import select
 import socket
 import statistics
 import subprocess
@@ -46,9 +61,16 @@ _TICK_S = os.sysconf("SC_CLK_TCK")
 _PAGE_MB = os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def _tool(name: str) -> list[str]:
+def _tool(name: str, tree: Path | None = None) -> tuple[list[str], dict[str, str] | None]:
+    """The command that runs program `name` (of `tree`, if given) and its environment."""
+    if tree is not None:
+        env = {
+            **os.environ,
+            "PYTHONPATH": os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")]),
+        }
+        return [sys.executable, "-m", name], env
     beside = Path(sys.executable).with_name(name)
-    return [str(beside)] if beside.exists() else [sys.executable, "-m", name]
+    return ([str(beside)] if beside.exists() else [sys.executable, "-m", name]), None
 
 
 @dataclass
@@ -93,18 +115,30 @@ def _descendants(root: int) -> list[int]:
     return out
 
 
-def _watched(cmd: list[str], timeout_s: float = 3600.0) -> tuple[float, str, str, _Usage]:
-    """Run `cmd`, sampling its process tree; (wall s, stdout, stderr, usage)."""
+def _watched(
+    cmd: list[str], env: dict[str, str] | None = None, timeout_s: float = 3600.0
+) -> tuple[float, str, str, _Usage]:
+    """Run `cmd`, sampling its process tree every 0.2 s; (wall s to its exit, stdout, stderr,
+    usage)."""
     usage = _Usage()
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=out, stderr=err, text=True)
-        while proc.poll() is None:
-            usage.sample(proc.pid)
-            if time.perf_counter() - t0 > timeout_s:
-                proc.kill()
-            time.sleep(0.2)
-        elapsed = time.perf_counter() - t0
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, text=True, env=env)
+        pidfd = os.pidfd_open(proc.pid) if hasattr(os, "pidfd_open") else None
+        try:
+            while proc.poll() is None:
+                usage.sample(proc.pid)
+                if time.perf_counter() - t0 > timeout_s:
+                    proc.kill()
+                if pidfd is not None:  # wakes when it exits
+                    select.select([pidfd], [], [], 0.2)
+                else:
+                    with contextlib.suppress(subprocess.TimeoutExpired):
+                        proc.wait(timeout=0.2)
+            elapsed = time.perf_counter() - t0
+        finally:
+            if pidfd is not None:
+                os.close(pidfd)
         out.seek(0)
         err.seek(0)
         stdout, stderr = out.read(), err.read()
@@ -113,23 +147,31 @@ def _watched(cmd: list[str], timeout_s: float = 3600.0) -> tuple[float, str, str
     return elapsed, stdout, stderr, usage
 
 
-def simulate_once(n: int, steps: int, seed: int) -> tuple[float, str]:
-    """(command wall time, JSON) of `gcs simulate`."""
+def simulate_once(n: int, steps: int, seed: int, tree: Path | None = None) -> tuple[float, str]:
+    """(command wall time, JSON) of `gcs simulate` (of `tree`)."""
     args = ["--uavs", str(n), "--steps", str(steps), "--seed", str(seed), "--json"]
+    gcs, env = _tool("gcs", tree)
     t0 = time.perf_counter()
-    out = subprocess.run([*_tool("gcs"), "simulate", *args], capture_output=True, text=True)
+    out = subprocess.run([*gcs, "simulate", *args], capture_output=True, text=True, env=env)
     if out.returncode != 0:
         raise SystemExit(f"gcs simulate failed:\n{out.stderr}")
     return time.perf_counter() - t0, out.stdout
 
 
 def serve_once(
-    n: int, steps: int, seed: int, per_process: int | str, stream_rate_hz: int | None = None
+    n: int,
+    steps: int,
+    seed: int,
+    per_process: int | str,
+    stream_rate_hz: int | None = None,
+    tree: Path | None = None,
 ) -> dict[str, object]:
-    """One `gcs serve --spawn N` run (with `--stream-rate`): times, CPU, memory and its JSON."""
+    """One `gcs serve --spawn N` run (with `--stream-rate`; of `tree`): times, CPU, memory and
+    its JSON."""
+    gcs, env = _tool("gcs", tree)
     with tempfile.TemporaryDirectory(prefix="bench-serve-") as out_dir:
         cmd = [
-            *_tool("gcs"),
+            *gcs,
             "serve",
             "--spawn",
             str(n),
@@ -146,7 +188,7 @@ def serve_once(
             out_dir,
             *([] if stream_rate_hz is None else ["--stream-rate", str(stream_rate_hz)]),
         ]
-        elapsed, stdout, stderr, usage = _watched(cmd)
+        elapsed, stdout, stderr, usage = _watched(cmd, env)
     m = _WALL.search(stderr)
     if m is None:
         raise SystemExit(f"no wall time in gcs serve's stderr:\n{stderr[-3000:]}")
@@ -174,7 +216,7 @@ def startup() -> dict[str, float]:
         port = gcs.getsockname()[1]
         t0 = time.perf_counter()
         proc = subprocess.Popen(
-            [*_tool("vehicles"), "run", "--sysid", "1", "--gcs", f"udpout:127.0.0.1:{port}"],
+            [*_tool("vehicles")[0], "run", "--sysid", "1", "--gcs", f"udpout:127.0.0.1:{port}"],
             stderr=subprocess.DEVNULL,
         )
         try:
@@ -196,6 +238,16 @@ def _rounded(runs: list[dict[str, object]]) -> dict[str, object]:
     return {k: round(statistics.median(float(r[k]) for r in runs), 3) for k in keys}  # type: ignore[arg-type]
 
 
+def _row(rounds: list[dict[str, object]], rate: int | None) -> dict[str, object]:
+    """The medians of a version's rounds, each round's ratio beside them."""
+    row = _rounded(rounds)
+    row["serve_over_simulate"] = round(float(row["serve_over_simulate"]), 2)  # type: ignore[arg-type]
+    row["serve_over_simulate_rounds"] = [round(float(r["serve_over_simulate"]), 2) for r in rounds]  # type: ignore[arg-type]
+    row["equal_json"] = True
+    row["stream_rate_hz"] = rate
+    return row
+
+
 def main() -> None:
     """Run the benchmark and print one JSON object."""
     ap = argparse.ArgumentParser(description=__doc__)
@@ -212,25 +264,38 @@ def main() -> None:
         type=int,
         help="gcs serve --stream-rate HZ for N > 10 (default: the vehicles' own telemetry rates)",
     )
+    ap.add_argument(
+        "--baseline",
+        type=Path,
+        help="a tree of another version to fly beside this one, round by round (see above)",
+    )
     args = ap.parse_args()
+    if args.baseline is not None and not (args.baseline / "gcs" / "__init__.py").is_file():
+        ap.error(f"--baseline {args.baseline}: no gcs package in it")
     out: dict[str, object] = {"seed": args.seed, "steps": args.steps, "runs": args.runs}
     if args.startup:
         out["vehicle_startup"] = startup()
-    simulate_once(10, 1, args.seed)  # warm the codec cache and the page cache
+    trees: list[Path | None] = [None] if args.baseline is None else [args.baseline, None]
+    for tree in trees:  # warm the codec cache, the page cache and the bytecode caches
+        simulate_once(10, 1, args.seed, tree)
+        serve_once(2, 1, args.seed, 1, None, tree)
     for n in args.sizes:
-        sims = [simulate_once(n, args.steps, args.seed) for _ in range(args.runs)]
-        sim_s = statistics.median(s[0] for s in sims)
         per: list[int | str] = [1, 10] if n == 10 else [args.per_process]
         for k in per:
             rate = None if n <= 10 else args.stream_rate
-            runs = [serve_once(n, args.steps, args.seed, k, rate) for _ in range(args.runs)]
-            if any(r["json"] != sims[0][1] for r in runs):
-                raise SystemExit(f"N = {n}, {k} per process: gcs serve's JSON differs")
-            row = _rounded(runs)
-            row["simulate_s"] = round(sim_s, 3)
-            row["serve_over_simulate"] = round(float(row["serve_s"]) / sim_s, 2)  # type: ignore[arg-type]
-            row["equal_json"] = True
-            row["stream_rate_hz"] = rate
+            rounds: dict[Path | None, list[dict[str, object]]] = {tree: [] for tree in trees}
+            for _ in range(args.runs):
+                for tree in trees:  # the baseline first, then this version, in every round
+                    sim_s, sim_json = simulate_once(n, args.steps, args.seed, tree)
+                    run = serve_once(n, args.steps, args.seed, k, rate, tree)
+                    if run["json"] != sim_json:
+                        raise SystemExit(f"N = {n}, {k} per process: gcs serve's JSON differs")
+                    run["simulate_s"] = sim_s
+                    run["serve_over_simulate"] = float(run["serve_s"]) / sim_s  # type: ignore[arg-type]
+                    rounds[tree].append(run)
+            row = _row(rounds[None], rate)
+            if args.baseline is not None:
+                row["baseline"] = _row(rounds[args.baseline], rate)
             out[f"n{n}_per_process_{k}"] = row
             print(json.dumps({f"n{n}_per_process_{k}": row}), file=sys.stderr, flush=True)
     print(json.dumps(out, indent=2))

@@ -63,3 +63,34 @@ def test_bench_instructions_counts_a_run() -> None:
     first = out["million_instructions_per_run"]["iapf"]
     second = json.loads(again)["million_instructions_per_run"]["iapf"]
     assert out["steps"] == 60 and first > 5 and abs(second - first) < 2
+
+
+@pytest.mark.timeout(400)
+def test_bench_serve_flies_n10_beside_a_baseline_round_by_round() -> None:
+    """Both N = 10 rows (one process per vehicle, and one for all), this tree flown against
+    itself as the baseline: equal JSON everywhere, each round's ratio, and a whole command
+    that lasts longer than the set-up and steps it contains."""
+    root = Path(__file__).resolve().parents[2]
+    args = ["--sizes", "10", "--steps", "20", "--runs", "2", "--baseline", str(root)]
+    out = json.loads("\n".join(run("bench_serve.py", *args)))
+    assert out["runs"] == 2
+    for key in ("n10_per_process_1", "n10_per_process_10"):
+        for row in (out[key], out[key]["baseline"]):
+            assert row["equal_json"] is True
+            assert len(row["serve_over_simulate_rounds"]) == 2
+            low, high = sorted(row["serve_over_simulate_rounds"])
+            assert low <= row["serve_over_simulate"] <= high
+            assert row["serve_s"] > row["setup_s"] + row["steps_s"] > 0
+            assert row["steps_per_s"] > 0
+    assert out["n10_per_process_1"]["vehicle_processes"] == 10
+    assert out["n10_per_process_10"]["vehicle_processes"] == 1
+
+
+def test_bench_serve_refuses_a_baseline_without_the_packages(tmp_path: Path) -> None:
+    out = subprocess.run(
+        [sys.executable, str(BENCHMARKS / "bench_serve.py"), "--baseline", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2 and f"--baseline {tmp_path}: no gcs package in it" in out.stderr
