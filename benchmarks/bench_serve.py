@@ -28,7 +28,8 @@ reports (the median of the rounds):
 its packages import from (a checkout with its extensions built in place, or a
 site-packages), run as `python -m gcs` with TREE first on the path; in each
 round the baseline goes first, then this version, and each row has a
-`baseline` row of the same figures.
+`baseline` row of the same figures; `packages` and `baseline_packages` say
+where each imported `gcs` and `vehicles` from.
 
 A command's wall time ends when its process exits (its pidfd, not the 0.2 s
 sampling: before 2026-12-17 `serve_s` came up to 0.2 s late, 0.1 s on average).
@@ -61,16 +62,25 @@ _TICK_S = os.sysconf("SC_CLK_TCK")
 _PAGE_MB = os.sysconf("SC_PAGE_SIZE") / 2**20
 
 
-def _tool(name: str, tree: Path | None = None) -> tuple[list[str], dict[str, str] | None]:
-    """The command that runs program `name` (of `tree`, if given) and its environment."""
+@dataclass(frozen=True)
+class _Program:
+    """How to run one of our programs: its command, environment and working directory."""
+
+    cmd: list[str]
+    env: dict[str, str] | None = None
+    cwd: Path | None = None
+
+
+def _tool(name: str, tree: Path | None = None) -> _Program:
+    """Program `name`: the one installed beside this interpreter, or `tree`'s (``python -m``
+    in `tree`, which is first on the path: the directory ``-m`` puts first is the current
+    one, and what it forks or executes finds `tree` first on PYTHONPATH)."""
     if tree is not None:
-        env = {
-            **os.environ,
-            "PYTHONPATH": os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")]),
-        }
-        return [sys.executable, "-m", name], env
+        paths = [str(tree), *filter(None, [os.environ.get("PYTHONPATH")])]
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths)}
+        return _Program([sys.executable, "-m", name], env, tree)
     beside = Path(sys.executable).with_name(name)
-    return ([str(beside)] if beside.exists() else [sys.executable, "-m", name]), None
+    return _Program([str(beside)] if beside.exists() else [sys.executable, "-m", name])
 
 
 @dataclass
@@ -115,15 +125,33 @@ def _descendants(root: int) -> list[int]:
     return out
 
 
+def imported_from(tree: Path | None) -> list[str]:
+    """Where the programs of `tree` (None: the installed ones) import `gcs` and `vehicles`
+    from: that a baseline really is the other tree."""
+    program = _tool("gcs", tree)
+    with tempfile.TemporaryDirectory() as elsewhere:  # not the current directory's packages
+        out = subprocess.run(
+            [sys.executable, "-c", "import gcs, vehicles; print(gcs.__file__, vehicles.__file__)"],
+            capture_output=True,
+            text=True,
+            env=program.env,
+            cwd=program.cwd or elsewhere,
+            check=True,
+        )
+    return [str(Path(f).parent) for f in out.stdout.split()]
+
+
 def _watched(
-    cmd: list[str], env: dict[str, str] | None = None, timeout_s: float = 3600.0
+    cmd: list[str], program: _Program, timeout_s: float = 3600.0
 ) -> tuple[float, str, str, _Usage]:
     """Run `cmd`, sampling its process tree every 0.2 s; (wall s to its exit, stdout, stderr,
     usage)."""
     usage = _Usage()
     with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
         t0 = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=out, stderr=err, text=True, env=env)
+        proc = subprocess.Popen(
+            cmd, stdout=out, stderr=err, text=True, env=program.env, cwd=program.cwd
+        )
         pidfd = os.pidfd_open(proc.pid) if hasattr(os, "pidfd_open") else None
         try:
             while proc.poll() is None:
@@ -150,9 +178,11 @@ def _watched(
 def simulate_once(n: int, steps: int, seed: int, tree: Path | None = None) -> tuple[float, str]:
     """(command wall time, JSON) of `gcs simulate` (of `tree`)."""
     args = ["--uavs", str(n), "--steps", str(steps), "--seed", str(seed), "--json"]
-    gcs, env = _tool("gcs", tree)
+    gcs = _tool("gcs", tree)
     t0 = time.perf_counter()
-    out = subprocess.run([*gcs, "simulate", *args], capture_output=True, text=True, env=env)
+    out = subprocess.run(
+        [*gcs.cmd, "simulate", *args], capture_output=True, text=True, env=gcs.env, cwd=gcs.cwd
+    )
     if out.returncode != 0:
         raise SystemExit(f"gcs simulate failed:\n{out.stderr}")
     return time.perf_counter() - t0, out.stdout
@@ -168,10 +198,10 @@ def serve_once(
 ) -> dict[str, object]:
     """One `gcs serve --spawn N` run (with `--stream-rate`; of `tree`): times, CPU, memory and
     its JSON."""
-    gcs, env = _tool("gcs", tree)
+    gcs = _tool("gcs", tree)
     with tempfile.TemporaryDirectory(prefix="bench-serve-") as out_dir:
         cmd = [
-            *gcs,
+            *gcs.cmd,
             "serve",
             "--spawn",
             str(n),
@@ -188,7 +218,7 @@ def serve_once(
             out_dir,
             *([] if stream_rate_hz is None else ["--stream-rate", str(stream_rate_hz)]),
         ]
-        elapsed, stdout, stderr, usage = _watched(cmd, env)
+        elapsed, stdout, stderr, usage = _watched(cmd, gcs)
     m = _WALL.search(stderr)
     if m is None:
         raise SystemExit(f"no wall time in gcs serve's stderr:\n{stderr[-3000:]}")
@@ -216,7 +246,7 @@ def startup() -> dict[str, float]:
         port = gcs.getsockname()[1]
         t0 = time.perf_counter()
         proc = subprocess.Popen(
-            [*_tool("vehicles")[0], "run", "--sysid", "1", "--gcs", f"udpout:127.0.0.1:{port}"],
+            [*_tool("vehicles").cmd, "run", "--sysid", "1", "--gcs", f"udpout:127.0.0.1:{port}"],
             stderr=subprocess.DEVNULL,
         )
         try:
@@ -273,6 +303,9 @@ def main() -> None:
     if args.baseline is not None and not (args.baseline / "gcs" / "__init__.py").is_file():
         ap.error(f"--baseline {args.baseline}: no gcs package in it")
     out: dict[str, object] = {"seed": args.seed, "steps": args.steps, "runs": args.runs}
+    out["packages"] = imported_from(None)
+    if args.baseline is not None:
+        out["baseline_packages"] = imported_from(args.baseline)
     if args.startup:
         out["vehicle_startup"] = startup()
     trees: list[Path | None] = [None] if args.baseline is None else [args.baseline, None]

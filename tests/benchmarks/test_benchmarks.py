@@ -74,6 +74,7 @@ def test_bench_serve_flies_n10_beside_a_baseline_round_by_round() -> None:
     args = ["--sizes", "10", "--steps", "20", "--runs", "2", "--baseline", str(root)]
     out = json.loads("\n".join(run("bench_serve.py", *args)))
     assert out["runs"] == 2
+    assert out["baseline_packages"] == [str(root / "gcs"), str(root / "vehicles")]
     for key in ("n10_per_process_1", "n10_per_process_10"):
         for row in (out[key], out[key]["baseline"]):
             assert row["equal_json"] is True
