@@ -21,6 +21,11 @@ copies of each message drifted apart. This is h11's lesson (its state machine
 is a table read by one function): the rules are data a reader sees in one
 screen, the code that applies them is written once.
 
+The three are written here once as loops over the rows (`reference_post_init`,
+`reference_to_wire`, `reference_from_wire`), which are their definition; each
+class runs them written out for its own rows (`protocol.tablegen`, from each
+kind's `Kind.fast_src`, `convert_src`, `encode_src` and `decode_src`).
+
 A row may name two wire fields (a `Pair`: a cell's x and y), take some bits of
 a wire field another row shares (``bits``: HLAPF_SWARM_STATE's ``state`` holds
 the heading and the alive flag), or be one entry per UAV of the message's
