@@ -22,7 +22,8 @@ reports (the median of the rounds):
   process ends: a slight undercount);
 - N = 10 is flown twice, one vehicle per process and all ten in one; larger
   swarms with `--per-process` (default `auto`, as `gcs serve --spawn` does:
-  as few processes as cores), and `vehicle_processes` says how many there were.
+  as few processes as cores), and `vehicle_processes` says how many there were
+  (as `vehicles spawn` logs it).
 
 `--baseline TREE` flies another version beside this one: TREE is a directory
 its packages import from (a checkout with its extensions built in place, or a
@@ -57,6 +58,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+_PROCESSES = re.compile(r"^vehicles spawn: \d+ vehicles .* in (\d+) process", re.MULTILINE)
 _WALL = re.compile(r"wall time ([\d.]+) s \(set-up ([\d.]+) s, steps ([\d.]+) s\)")
 _TICK_S = os.sysconf("SC_CLK_TCK")
 _PAGE_MB = os.sysconf("SC_PAGE_SIZE") / 2**20
@@ -219,6 +221,8 @@ def serve_once(
             *([] if stream_rate_hz is None else ["--stream-rate", str(stream_rate_hz)]),
         ]
         elapsed, stdout, stderr, usage = _watched(cmd, gcs)
+        log = Path(out_dir) / "vehicles.log"
+        spawned = _PROCESSES.search(log.read_text()) if log.is_file() else None
     m = _WALL.search(stderr)
     if m is None:
         raise SystemExit(f"no wall time in gcs serve's stderr:\n{stderr[-3000:]}")
@@ -233,7 +237,8 @@ def serve_once(
         "gcs_cpu_s": gcs_cpu,
         "vehicle_cpu_s": sum(usage.cpu_s[p] for p in vehicles) / n,
         "vehicle_rss_mb": sum(usage.rss_mb[p] for p in vehicles) / n,
-        "vehicle_processes": len(vehicles),
+        # as `vehicles spawn` says: a short run may end between two samples of /proc
+        "vehicle_processes": len(vehicles) if spawned is None else int(spawned.group(1)),
         "json": stdout,
     }
 
