@@ -559,10 +559,6 @@ def private_message(
         made = dataclasses.dataclass(frozen=True, kw_only=True, slots=True)(cls)
         rows = tuple(_row(f) for f in dataclasses.fields(made))  # type: ignore[arg-type]
         ns: dict[str, Any] = {}
-
-        def put_row(out: dict[str, Any], row: Row, value: Any) -> int:
-            return _put_row(out, row, value, length)
-
         table = Table(
             msg_id=msg_id,
             name=name,
@@ -570,7 +566,7 @@ def private_message(
             rows=rows,
             count=count,
             length=length,
-            encode=tablegen.to_wire(rows, count, length, put_row, ns),
+            encode=tablegen.to_wire(rows, count, length, ns),
             decode=tablegen.from_wire(name, made, rows, count, length, _get_row, ns),
         )
         # the generated check replaces the reference (dataclass's __init__ calls it by name)
@@ -628,19 +624,17 @@ def table_of(message: object) -> Table:
     return _BY_CLASS[type(message)]
 
 
-def _shift(bits: int) -> int:
-    return (bits & -bits).bit_length() - 1
-
-
 def _put(out: dict[str, Any], name: str, value: Any, bits: int | None) -> None:
     """Store a wire value, or OR it into its ``bits`` of a shared bitmask."""
     if bits is None:
         out[name] = value
     elif isinstance(value, list):
         old = out.get(name, [0] * len(value))
-        out[name] = [o | ((v << _shift(bits)) & bits) for o, v in zip(old, value, strict=True)]
+        out[name] = [
+            o | ((v << tablegen.shift_of(bits)) & bits) for o, v in zip(old, value, strict=True)
+        ]
     else:
-        out[name] = out.get(name, 0) | ((value << _shift(bits)) & bits)
+        out[name] = out.get(name, 0) | ((value << tablegen.shift_of(bits)) & bits)
 
 
 def _put_row(out: dict[str, Any], row: Row, value: Any, length: int) -> int:
@@ -657,7 +651,7 @@ def _get_row(row: Row, msg: Any, used: int) -> Any:
     """A per-UAV row's decoded entries, the first `used` of its wire arrays."""
     raws = [getattr(msg, name)[:used] for name in row.wire]
     if row.bits is not None:
-        bits, shift = row.bits, _shift(row.bits)
+        bits, shift = row.bits, tablegen.shift_of(row.bits)
         raws = [[(v & bits) >> shift for v in raw] for raw in raws]
     items = list(zip(*raws, strict=True)) if len(raws) == 2 else raws[0]
     return row.kind.decode_many(items)
@@ -707,7 +701,7 @@ def reference_from_wire(table: Table, msg: Any) -> Any:
             continue
         raws = [getattr(msg, name) for name in row.wire]
         if row.bits is not None:
-            bits, shift = row.bits, _shift(row.bits)
+            bits, shift = row.bits, tablegen.shift_of(row.bits)
             raws = [(raw & bits) >> shift for raw in raws]
         values[row.name] = row.kind.decode(tuple(raws) if len(raws) == 2 else raws[0])
     return table.cls(**values)

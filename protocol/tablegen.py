@@ -55,7 +55,8 @@ def ref(ns: dict[str, Any], value: object, hint: str = "c") -> str:
     return key
 
 
-def _shift(bits: int) -> int:
+def shift_of(bits: int) -> int:
+    """Where a bitmask's lowest set bit is: how far its value is shifted into it."""
     return (bits & -bits).bit_length() - 1
 
 
@@ -96,26 +97,16 @@ def post_init(
 
 
 def to_wire(
-    rows: Sequence[_Row],
-    count: str | None,
-    length: int,
-    put_row: Callable[..., int],
-    ns: dict[str, Any],
+    rows: Sequence[_Row], count: str | None, length: int, ns: dict[str, Any]
 ) -> Callable[[Any], dict[str, Any]]:
-    """A table's `reference_to_wire`, written out: the keyword arguments of pymavlink's class.
-
-    `put_row(out, row, value)` stores a per-UAV row (the reference's code) and returns how
-    many entries it used."""
+    """A table's `reference_to_wire`, written out: the keyword arguments of pymavlink's
+    class."""
     body = ["out = {}", "used = 0"]
     shared = {n for row in rows if row.bits is not None and not row.per_uav for n in row.wire}
     body.extend(f"out[{name!r}] = 0" for name in sorted(shared))
     arrays = {n for row in rows if row.bits is not None and row.per_uav for n in row.wire}
     body.extend(f"out[{name!r}] = [0] * {length}" for name in sorted(arrays))
     for row in rows:
-        if row.per_uav and row.bits is not None and len(row.wire) == 2:
-            put = ref(ns, put_row, "put")  # no table has one: the reference's code
-            body.append(f"used = {put}(out, {ref(ns, row, 'row')}, m.{row.name})")
-            continue
         if row.per_uav:
             body.extend(_per_uav_to_wire(row, length, ns))
             continue
@@ -131,7 +122,7 @@ def to_wire(
                 body.append(f"out[{name!r}] = {part}")
             else:
                 bits = row.bits
-                body.append(f"out[{name!r}] |= ({part} << {_shift(bits)}) & {bits}")
+                body.append(f"out[{name!r}] |= ({part} << {shift_of(bits)}) & {bits}")
     if count is not None:
         body.append(f"out[{count!r}] = used")
     body.append("return out")
@@ -147,17 +138,13 @@ def _per_uav_to_wire(row: _Row, length: int, ns: dict[str, Any]) -> list[str]:
         "e = list(v)" if encoded == "x" else f"e = [{encoded} for x in v]",
         f"pad = [0] * ({length} - used)",
     ]
-    if row.bits is not None:
-        (name,) = row.wire
-        shift, bits = _shift(row.bits), row.bits
-        ored = f"o | ((x << {shift}) & {bits})"
-        lines.append(f"out[{name!r}] = [{ored} for o, x in zip(out[{name!r}], e + pad)]")
-    elif len(row.wire) == 2:
-        first, second = row.wire
-        lines.append(f"out[{first!r}] = [x[0] for x in e] + pad")
-        lines.append(f"out[{second!r}] = [x[1] for x in e] + pad")
-    else:
-        lines.append(f"out[{row.wire[0]!r}] = e + pad")
+    for j, name in enumerate(row.wire):
+        column = "e" if len(row.wire) == 1 else f"[x[{j}] for x in e]"
+        if row.bits is None:
+            lines.append(f"out[{name!r}] = {column} + pad")
+        else:
+            ored = f"o | ((x << {shift_of(row.bits)}) & {row.bits})"
+            lines.append(f"out[{name!r}] = [{ored} for o, x in zip(out[{name!r}], {column} + pad)]")
     return lines
 
 
@@ -189,7 +176,7 @@ def from_wire(
             continue
         raws = [f"msg.{name}" for name in row.wire]
         if row.bits is not None:
-            raws = [f"(({r} & {row.bits}) >> {_shift(row.bits)})" for r in raws]
+            raws = [f"(({r} & {row.bits}) >> {shift_of(row.bits)})" for r in raws]
         body.append(f"r = {raws[0]}" if len(raws) == 1 else f"r = ({raws[0]}, {raws[1]})")
         body.append(f"{var} = {row.kind.decode_src('r', ns)}")
     body.append(f"return _cls({', '.join(names)})")

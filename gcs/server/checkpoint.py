@@ -238,8 +238,7 @@ class Journal:
         a resume after a power cut needs). False for a mission whose header says it
         cannot be resumed (`Header.spawned`: its vehicles die with the ground station):
         the journal is its header alone (and ``done`` at the end), which is what
-        ``--resume`` reads to refuse it, and no step waits on a line (at N = 10 a line
-        was about a tenth of the ground station's step, and its fsync as much again).
+        ``--resume`` reads to refuse it, and no step builds, writes or waits on a line.
         """
         self.path = path
         self.resumable = resumable
