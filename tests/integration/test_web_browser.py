@@ -1,6 +1,7 @@
 """The live map in a real headless Chromium (Debian's, driven by playwright).
 
-- `gcs serve --spawn 3 --steps 30 --web`: the page, opened while the vehicles
+- `gcs serve --spawn 2 --expect 3 --steps 30 --web` (the third vehicle started by the
+  test once the page is live): the page, opened while the vehicles
   come up, follows the mission to step 30 and then shows 3 UAVs, the targets
   found and the coverage of summary.json; its screenshot is the figure of
   docs/ground-station.md (HLAPF_WRITE_FIGURES=1 writes it to docs/figures/).
@@ -22,6 +23,7 @@ import json
 import os
 import shutil
 import signal
+import subprocess
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
@@ -100,13 +102,33 @@ def finish(served: ServedProcess) -> tuple[int, str]:
     return served.finish(timeout_s=30)
 
 
+def start_third(served: ServedProcess, folder: Path, tmp_path: Path) -> subprocess.Popen[bytes]:
+    """System id 3 of `SWARM`, started by the test when it is ready for the mission to go."""
+    (port,) = served.wait_for(r"listening on 127\.0\.0\.1:(\d+)")
+    scenario = ["--scenario", str(folder / "scenario.json"), "--takeoff-command"]
+    return start_vehicles(
+        tmp_path,
+        "vehicle-3",
+        ["run", "--sysid", "3", *scenario],
+        gcs=f"udpout:127.0.0.1:{port.group(1)}",
+    )
+
+
+SWARM = ["--spawn", "2", "--expect", "3", *MISSION[2:]]
+"""Two vehicles spawned, the third started by the test (`start_third`): the mission waits for
+it in discovery however fast the spawned ones come up."""
+
+
 def test_the_live_page_follows_the_mission_to_its_summary(page: Any, tmp_path: Path) -> None:
     folder = tmp_path / "run"
     served = ServedProcess(
-        [*MISSION, "--seed", "5", "--web", "127.0.0.1:0", "--web-linger", "60"], folder
+        [*SWARM, "--seed", "5", "--web", "127.0.0.1:0", "--web-linger", "60"], folder
     )
+    third = None
     try:
         page.goto(url_of(served))  # while the vehicles come up
+        page.wait_for_function("() => window.hlapf && window.hlapf.shown().kind === 'live'")
+        third = start_third(served, folder, tmp_path)  # a 30-step mission is over in a second
         page.wait_for_function(
             "() => window.hlapf && window.hlapf.shown().status === 'finished'", timeout=90_000
         )
@@ -137,15 +159,15 @@ def test_the_live_page_follows_the_mission_to_its_summary(page: Any, tmp_path: P
     finally:
         if served.running:
             served.finish(timeout_s=1)
+        if third is not None:
+            stop_vehicles([third])
 
 
 def test_pause_disable_and_resume_from_the_page(page: Any, tmp_path: Path) -> None:
     folder = tmp_path / "run"
-    # two vehicles spawned, the third started by the test once the pause is asked for: the
-    # click comes during discovery however fast the spawned ones come up
-    swarm = ["--spawn", "2", "--expect", "3", *MISSION[2:]]
+    # the third vehicle started once the pause is asked for: the click comes during discovery
     served = ServedProcess(
-        [*swarm, "--seed", "2", "--web", "127.0.0.1:0", "--web-control", "--web-linger", "60"],
+        [*SWARM, "--seed", "2", "--web", "127.0.0.1:0", "--web-control", "--web-linger", "60"],
         folder,
     )
     third = None
@@ -155,14 +177,7 @@ def test_pause_disable_and_resume_from_the_page(page: Any, tmp_path: Path) -> No
         page.goto(url)
         page.wait_for_function("() => window.hlapf && window.hlapf.shown().kind === 'live'")
         page.click("#pause")  # during discovery: applied after step 0
-        (port,) = served.wait_for(r"listening on 127\.0\.0\.1:(\d+)")
-        scenario = ["--scenario", str(folder / "scenario.json"), "--takeoff-command"]
-        third = start_vehicles(
-            tmp_path,
-            "vehicle-3",
-            ["run", "--sysid", "3", *scenario],
-            gcs=f"udpout:127.0.0.1:{port.group(1)}",
-        )
+        third = start_third(served, folder, tmp_path)
         page.wait_for_function(
             "() => document.querySelector('#status').dataset.status === 'paused'",
             timeout=90_000,
