@@ -28,6 +28,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import ctypes
+import importlib
 import os
 import signal
 import sys
@@ -49,6 +50,17 @@ def can_fork(script: str) -> bool:
         and threading.active_count() == 1
         and _entry_point(script) is not None
     )
+
+
+def preload(script: str) -> None:
+    """Import what a forked `script` runs on, once, here: its entry point's module and
+    whatever that module's ``preload()`` imports."""
+    entry = _entry_point(script)
+    if entry is None:
+        return
+    warm = getattr(importlib.import_module(entry.module), "preload", None)
+    if callable(warm):
+        warm()
 
 
 def _entry_point(script: str) -> metadata.EntryPoint | None:

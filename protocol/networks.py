@@ -14,6 +14,7 @@ any other; what joins them travels in the dialect
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 MAX_VEHICLE_SYSID = 254
@@ -144,6 +145,19 @@ def parse_per_process(text: str) -> int | None:
     if count < 1:
         raise ValueError(f"--per-process must be 'auto' or a count >= 1, got {text!r}")
     return count
+
+
+def resolve_per_process(text: str, layout: SwarmLayout) -> int:
+    """`--per-process` for `layout` on this machine: the count given, else `auto_per_process`'s
+    for its cores (ValueError names the flag)."""
+    count = parse_per_process(text)
+    return auto_per_process(layout, os.cpu_count() or 1) if count is None else count
+
+
+def process_count(layout: SwarmLayout, per_process: int) -> int:
+    """How many vehicle processes `vehicles spawn` starts for `layout`, `per_process` vehicles
+    to a process (each network's vehicles in processes of their own)."""
+    return sum(-(-len(layout.uavs(n)) // per_process) for n in range(layout.networks))
 
 
 def auto_per_process(layout: SwarmLayout, cpus: int) -> int:

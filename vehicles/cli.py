@@ -14,14 +14,13 @@ from __future__ import annotations
 import argparse
 import asyncio
 import logging
-import os
 import socket
 import sys
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
 
-from protocol import networks
+from protocol import affinity, networks
 from protocol.connection import (
     ConnectionSpec,
     ConnectionStringError,
@@ -124,6 +123,13 @@ def build_parser() -> argparse.ArgumentParser:
         f"one knowledge and one step). Default 'auto': up to "
         f"{networks.ONE_PROCESS_MAX_VEHICLES} vehicles all in one, else as few processes as "
         "cores; 1: one each",
+    )
+    spawn.add_argument(
+        "--cpus",
+        metavar="LIST",
+        help="run the spawner and its vehicle processes on these CPUs only, e.g. 1, 0,2 or "
+        "0-3 (gcs serve --spawn pins a one-process swarm and itself to one CPU for lockstep; "
+        "default: any)",
     )
     spawn.add_argument(
         "--network-size",
@@ -443,12 +449,11 @@ def _spawn(args: argparse.Namespace) -> int:
         flag = "--network-size" if "network size" in str(exc) else "--first-sysid"
         raise UsageError(f"{flag}: {exc}") from None
     try:
-        per_process = networks.parse_per_process(args.per_process)
+        per_process = networks.resolve_per_process(args.per_process, layout)
     except ValueError as exc:
         raise UsageError(str(exc)) from None
-    if per_process is None:
-        per_process = networks.auto_per_process(layout, os.cpu_count() or 1)
     plan_groups = process_groups(layout, per_process)
+    cpus = None if args.cpus is None else _cpus_of(args.cpus)
     check_ports(spec, len(plan_groups), layout.networks)
     signing_key_of(args.signing_key)  # a bad key file is refused here, not by every child
     plan = SpawnPlan(
@@ -463,8 +468,19 @@ def _spawn(args: argparse.Namespace) -> int:
         takeoff_command=args.takeoff_command,
         signing_key_path=None if args.signing_key is None else args.signing_key.resolve(),
         bind_host=bind_of(args.bind, spec),
+        cpus=cpus,
     )
     return asyncio.run(spawn(plan))
+
+
+def _cpus_of(text: str) -> frozenset[int]:
+    """`--cpus`' CPUs, each one this process may run on (UsageError saying which is not)."""
+    try:
+        cpus = affinity.parse_cpus(text)
+        affinity.check_allowed(cpus)
+    except ValueError as exc:
+        raise UsageError(f"--cpus: {exc}") from None
+    return cpus
 
 
 def _attach(args: argparse.Namespace) -> int:

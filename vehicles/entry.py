@@ -29,6 +29,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     return cli_main(argv)
 
 
+def preload() -> None:
+    """Import the modules `vehicles spawn` and `vehicles run` run on (`protocol.forking`)."""
+    from vehicles import cli, spawn  # noqa: F401
+    from vehicles.mavlink import runner  # noqa: F401
+
+
 def run() -> None:
     """The `vehicles` program: `main`, then exit at once (`protocol.quick_exit`)."""
     code = main()

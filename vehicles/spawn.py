@@ -19,6 +19,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from protocol import affinity
 from protocol.connection import ConnectionSpec, LinkMode, offset_connection
 from protocol.forking import can_fork
 from protocol.networks import SwarmLayout
@@ -88,6 +89,8 @@ class SpawnPlan:
     """The children's ``--signing-key`` file (the key is never on a command line)."""
     bind_host: str | None = None
     """The children's ``--bind`` address (udpout: the address they send from)."""
+    cpus: frozenset[int] | None = None
+    """The CPUs the spawner and so its children run on (``--cpus``; None: any)."""
 
     def groups(self) -> list[ProcessGroup]:
         """The vehicles of each child process."""
@@ -153,6 +156,8 @@ def _say(text: str) -> None:
 
 async def _supervise(plan: SpawnPlan, stop: asyncio.Event) -> int:
     groups = plan.groups()
+    if plan.cpus is not None:  # before the first child: each inherits the set
+        _say(f"on CPU {affinity.cpus_text(affinity.pin(plan.cpus))}, with its vehicle processes")
     if len(groups) > 1 and can_fork("vehicles"):
         # forked, each `vehicles run` starts with the modules it runs on, imported once here
         # for all of them (one child would only import them here instead of there)

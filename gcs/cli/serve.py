@@ -32,7 +32,7 @@ from gcs.server.ports import bind_networks
 from gcs.server.progress import LoggedProgress, StatusLine
 from gcs.server.spawn import VehicleProcesses, spawn_command
 from gcs.web.options import add_web_options, web_settings_from_args
-from protocol import ardupilot
+from protocol import affinity, ardupilot
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
 from protocol.forking import can_fork
 from protocol.networks import (
@@ -42,6 +42,8 @@ from protocol.networks import (
     SwarmLayout,
     key_name,
     parse_per_process,
+    process_count,
+    resolve_per_process,
 )
 from protocol.peerlog import escape
 from protocol.processes import signal_name, stop_on_signals
@@ -136,6 +138,14 @@ def add_parser(sub: Any) -> None:
         help="with --spawn: vehicles per OS process (default 'auto': up to "
         f"{ONE_PROCESS_MAX_VEHICLES} vehicles all in one, else as few processes as cores; "
         "1: one each)",
+    )
+    g.add_argument(
+        "--lockstep-cpu",
+        default=affinity.AUTO,
+        metavar="CPU",
+        help="lockstep: run the steps on CPU, with the spawned vehicles (default 'auto': the "
+        "highest CPU when --spawn starts one vehicle process, which hands each step to and "
+        "from the ground station; 'off': anywhere)",
     )
     g.add_argument(
         "--first-sysid",
@@ -302,6 +312,7 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         )
     expect = args.expect if args.expect is not None else args.spawn
     return ServeConfig(
+        lockstep_cpu=lockstep_cpu_of(args),
         listen=listen,
         expect=expect,
         first_sysid=args.first_sysid,
@@ -318,6 +329,27 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
         rejoin=not args.no_rejoin,
         signing_key=signing_key_option(args.signing_key),
     )
+
+
+def spawned_layout(args: argparse.Namespace) -> SwarmLayout:
+    """The swarm `vehicles spawn` starts for --spawn (its -n, --first-sysid, --network-size)."""
+    return SwarmLayout(
+        uav_count=args.spawn, first_sysid=args.first_sysid, network_size=args.network_size
+    )
+
+
+def lockstep_cpu_of(args: argparse.Namespace) -> int | None:
+    """--lockstep-cpu, resolved (`protocol.affinity.lockstep_cpu`; raises UsageError)."""
+    processes = None
+    if args.spawn is not None:
+        layout = spawned_layout(args)
+        processes = process_count(layout, resolve_per_process(args.per_process, layout))
+    try:
+        return affinity.lockstep_cpu(
+            args.lockstep_cpu, vehicle_processes=processes, lockstep=not args.realtime
+        )
+    except ValueError as exc:
+        fail_usage(f"--lockstep-cpu: {exc}")
 
 
 def takeoff_of(args: argparse.Namespace) -> Takeoff:
@@ -640,15 +672,18 @@ async def _fly(
             # Forked vehicles (protocol.forking) start with the imports they share with us.
             bound = await bind_networks(config, layout.networks)
             if can_fork("vehicles"):  # forked, they have the station's imports and codec
-                from gcs.server import serve as _  # noqa: F401
                 from protocol import codec
+                from protocol.forking import preload
                 from protocol.geo import scenario_geo
 
+                preload("vehicles")
                 codec.mavlink_module()
                 # and the grid's cell centres, solved once (each vehicle places its home by
                 # them, the station its assignments)
                 scenario_geo(scenario).cell_to_e7(0, 0)
-            children = await _start_vehicles(args, scenario, folder, bound[0], layout)
+            children = await _start_vehicles(
+                args, scenario, folder, bound[0], layout, cpu=config.lockstep_cpu
+            )
             watchers.append(children.watch)
         from gcs.server.checkpoint import CHECKPOINT_NAME
         from gcs.server.serve import serve
@@ -701,8 +736,11 @@ async def _start_vehicles(
     folder: Path,
     port: BoundSocket,
     layout: SwarmLayout,
+    *,
+    cpu: int | None,
 ) -> VehicleProcesses:
-    """`vehicles spawn` for --spawn, pointed at `port` (network 0's), started."""
+    """`vehicles spawn` for --spawn, pointed at `port` (network 0's), started (on `cpu` only,
+    unless None)."""
     # the vehicles load the resolved scenario flown, not the options again
     scenario_file = records.write_scenario(folder, scenario)
     children = VehicleProcesses(
@@ -716,6 +754,7 @@ async def _start_vehicles(
             signing_key_path=args.signing_key,
             # real time: the spawned autopilots' clocks run at the speed-up asked for
             speedup=args.speedup if args.realtime else None,
+            cpus=None if cpu is None else frozenset({cpu}),
         ),
         log_path=folder / "vehicles.log",
     )

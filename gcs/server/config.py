@@ -98,6 +98,9 @@ class ServeConfig:
     (REQUEST_DATA_STREAM, all groups; 0: heartbeats only), as MAVProxy's `set streamrate`
     does; None: the vehicles' own rates. The lockstep mission needs none of it; a swarm of
     hundreds spends most of its CPU on it otherwise (docs/lockstep.md, Scale)."""
+    lockstep_cpu: int | None = None
+    """Lockstep: the CPU the ground station runs the steps on, beside its one vehicle process
+    (`protocol.affinity`); None: wherever the scheduler puts it."""
     signing_key: SigningKey | None = field(default=None, repr=False)
     """MAVLink 2 signing: sign every packet and accept only packets signed with this key
     (None: signing off)."""
@@ -142,6 +145,8 @@ class ServeConfig:
                 "ServeConfig.stream_rate_hz: 0 stops the telemetry real time paces the steps by "
                 "(the autopilots' time_boot_ms)"
             )
+        if self.lockstep_cpu is not None and self.lockstep_cpu < 0:
+            raise ValueError(f"ServeConfig.lockstep_cpu: must be >= 0, got {self.lockstep_cpu}")
         if self.mission_id is not None and not 0 <= self.mission_id < 2**32:
             raise ValueError(f"ServeConfig.mission_id: must be a uint32, got {self.mission_id}")
 

@@ -199,6 +199,7 @@ def serve_record(outcome: ServeOutcome) -> dict[str, object]:
         "resends": outcome.resends,
         "setup_s": round(outcome.setup_s, 3),
         "mission_s": round(outcome.mission_s, 3),
+        "steps_cpus": outcome.steps_cpus,
         **({"resumed_at": list(outcome.resumed_at)} if outcome.resumed_at else {}),
         **({} if outcome.complete else {"incomplete": incomplete(outcome)}),
     }

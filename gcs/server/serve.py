@@ -29,7 +29,7 @@ from gcs.server.loop import EveryReport, StepLoop, StepObserver, UntilDeadline
 from gcs.server.ports import bind_networks, connection_of
 from gcs.server.roster import Dropout
 from gcs.server.station import Station, StationStats
-from protocol import ardupilot
+from protocol import affinity, ardupilot
 from protocol.link import Address, BoundSocket, LinkStats, MavlinkLink, open_link
 from protocol.signing import SigningStats
 from protocol.states import Planner
@@ -90,6 +90,9 @@ class ServeOutcome:
     """The steps at which a ground station resumed this mission from its checkpoint."""
     prior_refused: dict[str, int] = field(default_factory=dict)
     """What the ground stations before the resume refused from the network (summed in)."""
+    steps_cpus: list[int] | None = None
+    """Lockstep with `ServeConfig.lockstep_cpu`: the CPUs the kernel let the ground station run
+    the steps on (None: not pinned)."""
 
 
 async def serve(
@@ -210,6 +213,7 @@ async def serve(
                 complete=flight.next_step > scenario.steps,
                 resumed_at=resumed_at,
                 prior_refused=prior,
+                steps_cpus=list(steps_cpus) or None,
             )
 
         if journal is not None:
@@ -234,7 +238,10 @@ async def serve(
             driver.facts = facts
             driver.on_checkpoint = checkpointed
 
+        steps_cpus: list[int] = []
+
         def ticking() -> None:
+            steps_cpus[:] = _pin_steps(config)
             times["ticking"] = time.perf_counter()
 
         async def fly() -> None:
@@ -300,6 +307,16 @@ def _open_journal(
         rejoin=config.rejoin,
     )
     return Journal(path, header, resumable=not spawned)  # a spawned mission's vehicles die with us
+
+
+def _pin_steps(config: ServeConfig) -> list[int]:
+    """Lockstep with `ServeConfig.lockstep_cpu`: this process on that CPU from now on; the
+    CPUs the kernel then reports (none: not pinned)."""
+    if config.lockstep_cpu is None or config.realtime:
+        return []
+    cpus = affinity.pin(frozenset({config.lockstep_cpu}))
+    _log.info("the steps run on CPU %s", affinity.cpus_text(cpus))
+    return sorted(cpus)
 
 
 async def _fly(

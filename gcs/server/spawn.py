@@ -25,6 +25,7 @@ from types import TracebackType
 from typing import Self
 
 from gcs.server.errors import MissionError
+from protocol import affinity
 from protocol.link import Address
 from protocol.supervisor import Child, Supervisor
 
@@ -69,13 +70,16 @@ def spawn_command(
     network_size: int | None = None,
     signing_key_path: Path | None = None,
     speedup: float | None = None,
+    cpus: frozenset[int] | None = None,
 ) -> list[str]:
     """The full `vehicles spawn` command line: the vehicles load `scenario_file`, the resolved
     scenario (`records.write_scenario`), as it is; a key goes by its file, never on the line.
-    `speedup`: their simulated seconds per wall second (real time's `--speedup`)."""
+    `speedup`: their simulated seconds per wall second (real time's `--speedup`); `cpus`: the
+    CPUs they run on (`--cpus`; None: any)."""
     key = [] if signing_key_path is None else ["--signing-key", str(signing_key_path.resolve())]
     pace = [] if speedup is None else ["--speedup", repr(float(speedup))]
     size = [] if network_size is None else ["--network-size", str(network_size)]
+    pinned = [] if cpus is None else ["--cpus", affinity.cpus_text(cpus)]
     return [
         *vehicles_executable(),
         "spawn",
@@ -92,6 +96,7 @@ def spawn_command(
         gcs_address_for_vehicles(bound),
         "--takeoff-command",  # a QuadPlane's take-off: lockstep starts without a climb
         *pace,
+        *pinned,
         *key,
     ]
 

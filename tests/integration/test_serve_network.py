@@ -269,6 +269,26 @@ def test_the_papers_mission_over_the_network_equals_the_simulator(tmp_path: Path
     assert json.loads((run / "serve.json").read_text())["dropouts"] == []
     log = (run / "vehicles.log").read_text()
     assert "10 vehicles (system ids 1..10) in 1 process," in log, log
+    # one vehicle process in lockstep: it and the ground station share a CPU (the highest)
+    allowed = os.sched_getaffinity(0)
+    if len(allowed) > 1:
+        cpu = max(allowed)
+        assert f"vehicles spawn: on CPU {cpu}, with its vehicle processes" in log, log
+        assert json.loads((run / "serve.json").read_text())["steps_cpus"] == [cpu]
+        assert f"the steps run on CPU {cpu}" in gcs.stderr
+
+
+@pytest.mark.timeout(180)
+def test_the_lockstep_pair_is_left_to_the_scheduler_when_told(tmp_path: Path) -> None:
+    args = ["--seed", "6", "--steps", "40"]
+    gcs = GcsProcess(["--spawn", "10", "--lockstep-cpu", "off", *args, "--json"], tmp_path)
+    code, out = gcs.finish()
+    assert code == 0, gcs.stderr
+    assert out == simulate_json(*args)
+    run = tmp_path / "run"
+    assert json.loads((run / "serve.json").read_text())["steps_cpus"] is None
+    assert "--cpus" not in gcs.stderr and "the steps run on CPU" not in gcs.stderr
+    assert "on CPU" not in (run / "vehicles.log").read_text()
 
 
 @pytest.mark.timeout(180)

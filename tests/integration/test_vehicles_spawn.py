@@ -350,6 +350,38 @@ def test_per_process_groups_and_sigterm_stops_every_child(tmp_path: Path) -> Non
     assert not any(alive(k) for k in kids)
 
 
+def test_cpus_puts_every_vehicle_process_on_the_cpus_given() -> None:
+    if not hasattr(os, "sched_getaffinity"):
+        pytest.skip("needs Linux's sched_setaffinity")
+    cpu = max(os.sched_getaffinity(0))
+    port = free_udp_port()
+    proc = spawn(
+        *("-n", "4", "--per-process", "2", "--cpus", str(cpu)),
+        *("--gcs", f"udpout:127.0.0.1:{port}"),
+        stderr=subprocess.PIPE,
+    )
+
+    async def main() -> dict[int, Any]:
+        link = await open_link(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+        async with link:
+            return await heartbeats(link, {1, 2, 3, 4}, timeout_s=30)
+
+    try:
+        assert sorted(asyncio.run(main())) == [1, 2, 3, 4]
+        kids = children_of(proc.pid)
+        assert len(kids) == 2
+        for pid in [proc.pid, *kids]:  # as the kernel holds them, not as we asked
+            status = Path(f"/proc/{pid}/status").read_text()
+            assert f"Cpus_allowed_list:\t{cpu}\n" in status, (pid, status)
+    finally:
+        code = stop(proc, signal.SIGTERM)
+    assert code == 0
+    assert proc.stderr is not None
+    assert (
+        f"vehicles spawn: on CPU {cpu}, with its vehicle processes" in proc.stderr.read().decode()
+    )
+
+
 def test_a_child_that_dies_is_reported_with_its_status(tmp_path: Path) -> None:
     port = free_udp_port()
     log = tmp_path / "spawn.err"

@@ -31,6 +31,8 @@ GCS = ["--gcs", "udpout:127.0.0.1:14550"]
         (["spawn", "-n", "2", "--scenario", "no-such-scenario", *GCS], "no-such-scenario"),
         (["spawn", "-n", "2", "--fail", "two@3", *GCS], "--fail 'two@3'"),
         (["spawn", "-n", "2", "--outage", "1@3", *GCS], "--outage '1@3'"),
+        (["spawn", "-n", "2", "--cpus", "0-", *GCS], "--cpus: '0-' is not a CPU number or range"),
+        (["spawn", "-n", "2", "--cpus", "4096", *GCS], "--cpus: CPU 4096 not among those"),
         (["run", "--sysid", "0", *GCS], "system ids 0..0 do not fit"),
         (["run", "--sysid", "3", "--first-sysid", "4", *GCS], "not all UAVs"),
         (
@@ -94,3 +96,17 @@ def test_spawn_puts_each_network_on_its_port_and_each_process_on_its_uavs() -> N
         "udpout:127.0.0.1:14550",
         "udpout:127.0.0.1:14551",
     ]
+
+
+@pytest.mark.parametrize(
+    "uavs,network_size,per_process",
+    [(10, None, 10), (10, None, 1), (10, 4, 3), (300, 200, 150), (1000, None, 254), (7, 3, 5)],
+)
+def test_the_ground_station_counts_the_processes_the_spawner_starts(
+    uavs: int, network_size: int | None, per_process: int
+) -> None:
+    from protocol.networks import SwarmLayout, process_count
+    from vehicles.spawn import process_groups
+
+    layout = SwarmLayout(uav_count=uavs, network_size=network_size)
+    assert process_count(layout, per_process) == len(process_groups(layout, per_process))

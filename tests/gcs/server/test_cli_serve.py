@@ -36,6 +36,8 @@ from scenarios import load_scenario, scenario_hash
         (["--connect", "bad"], "--connect: bad connection string"),
         (["--stream-rate", "51"], "--stream-rate must be in 0..50 Hz, got 51"),
         (["--stream-rate", "0", "--realtime"], "--stream-rate 0: not with --realtime"),
+        (["--lockstep-cpu", "one"], "--lockstep-cpu: must be 'auto', 'off' or a CPU number"),
+        (["--lockstep-cpu", "4096", "--spawn", "2"], "--lockstep-cpu: CPU 4096 not among those"),
     ],
 )
 def test_bad_options_exit_2_naming_the_flag(
@@ -56,6 +58,26 @@ def test_options_become_the_servers_config() -> None:
     assert config.expect == 4 and config.first_sysid == 7 and config.link_timeout_s == 2.5
     plain = build_parser().parse_args(["serve"])
     assert config_from_args(plain, load_scenario("paper")).listen == "udpin:0.0.0.0:14550"
+
+
+@pytest.mark.parametrize(
+    "argv,pinned",
+    [
+        (["--spawn", "10"], True),  # one vehicle process in lockstep
+        (["--spawn", "10", "--per-process", "5"], False),  # two compute side by side
+        (["--spawn", "10", "--realtime"], False),
+        (["--spawn", "10", "--lockstep-cpu", "off"], False),
+        ([], False),  # vehicles not ours
+        (["--lockstep-cpu", "0"], None),  # as said
+    ],
+)
+def test_the_lockstep_pair_shares_a_cpu_when_the_swarm_is_one_process(
+    argv: list[str], pinned: bool | None, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr("os.sched_getaffinity", lambda pid: {0, 1, 2, 3})
+    monkeypatch.setattr("os.cpu_count", lambda: 4)
+    config = config_from_args(build_parser().parse_args(["serve", *argv]), load_scenario("paper"))
+    assert config.lockstep_cpu == {True: 3, False: None, None: 0}[pinned]
 
 
 def test_connect_dials_out_and_a_step_lasts_the_scenarios_dt_by_default() -> None:

@@ -46,6 +46,12 @@ def test_the_spawn_command_hands_the_vehicles_the_scenario_file(tmp_path: Path) 
     ]
 
 
+def test_the_spawned_vehicles_may_be_held_to_cpus(tmp_path: Path) -> None:
+    cmd = spawn_command(2, tmp_path / "scenario.json", ("127.0.0.1", 9), cpus=frozenset({0, 2, 3}))
+    assert cmd[cmd.index("--cpus") + 1] == "0,2-3"
+    assert "--cpus" not in spawn_command(2, tmp_path / "scenario.json", ("127.0.0.1", 9))
+
+
 def test_in_real_time_the_spawned_autopilots_run_at_the_speedup(tmp_path: Path) -> None:
     cmd = spawn_command(2, tmp_path / "scenario.json", ("127.0.0.1", 9), speedup=10)
     assert cmd[cmd.index("--speedup") + 1] == "10.0"
