@@ -98,3 +98,22 @@ def test_no_fork_while_another_thread_runs() -> None:
         release.set()
         thread.join()
     assert not can_fork("no-such-program")
+
+
+PRELOAD = """
+import sys
+from protocol.forking import preload
+preload("no-such-program")  # nothing installed by that name: nothing to do
+before = set(sys.modules)
+preload("vehicles")
+print(sorted(m for m in set(sys.modules) - before if m.startswith("vehicles")))
+"""
+
+
+def test_preload_imports_what_a_forked_vehicle_runs_on() -> None:
+    out = subprocess.run(
+        [sys.executable, "-c", PRELOAD], capture_output=True, text=True, check=True, timeout=60
+    ).stdout
+    loaded = set(json.loads(out.replace("'", '"')))
+    # the spawner, the CLI and the vehicle's runner: a forked child imports none of them again
+    assert {"vehicles.entry", "vehicles.cli", "vehicles.spawn", "vehicles.mavlink.runner"} <= loaded
