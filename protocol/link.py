@@ -660,6 +660,7 @@ async def open_link(
     link_id: int = 0,
     bind_host: str | None = None,
     tlog_append: bool = False,
+    tlog_flush_s: float = 0.0,
     bound: BoundSocket | None = None,
 ) -> MavlinkLink:
     """Open a link from a connection string such as ``udpin:0.0.0.0:14550``.
@@ -670,7 +671,8 @@ async def open_link(
     signature block) and accepts only correctly signed packets. A udpout link
     sends from ``bind_host`` if given (the address of this host that the peer
     should see), else from loopback to a loopback peer and from any address
-    otherwise. With ``tlog_append`` the log is continued, not started afresh.
+    otherwise. With ``tlog_append`` the log is continued, not started afresh;
+    ``tlog_flush_s`` is its `TlogWriter.flush_every_s` (0: flushed every datagram).
     With ``bound`` (`bind_link`'s, for ``connection``) its socket is used, not
     a new one; the link owns it from here, and closes it if this fails.
     """
@@ -683,7 +685,11 @@ async def open_link(
     spec, sock, remote = bound.spec, bound.sock, bound.remote
     try:
         mav = codec.make_mavlink(source_system, source_component)
-        tlog = TlogWriter(tlog_path, append=tlog_append) if tlog_path is not None else None
+        tlog = (
+            None
+            if tlog_path is None
+            else TlogWriter(tlog_path, append=tlog_append, flush_every_s=tlog_flush_s)
+        )
         signing = None if signing_key is None else LinkSigning(signing_key, link_id=link_id)
         link = MavlinkLink(
             spec=spec,

@@ -11,6 +11,7 @@ datagram are written as several records (``split_packets``).
 
 from __future__ import annotations
 
+import math
 import struct
 import time
 from collections.abc import Iterator
@@ -72,15 +73,29 @@ def split_packets(data: bytes | bytearray) -> list[bytes]:
 
 class TlogWriter:
     """Appends records to a .tlog, flushed as they come so a crashed run keeps its log
-    (one flush per record, or per datagram: `write_packets`, `write(flush=False)` + `flush`)."""
+    (one flush per record, or per datagram: `write_packets`, `write(flush=False)` + `flush`).
 
-    def __init__(self, path: str | Path, *, append: bool = False) -> None:
+    With `flush_every_s` a flush hands the records to the operating system only when that
+    long has passed since the last one did (and `close` hands over the rest): for a log
+    that must be whole at the end, where a crash that loses its last fraction of a second
+    costs nothing (a spawned mission, whose vehicles die with its ground station), one
+    write a datagram is a fixed cost of every step (issue 14).
+    """
+
+    def __init__(
+        self, path: str | Path, *, append: bool = False, flush_every_s: float = 0.0
+    ) -> None:
+        if not flush_every_s >= 0.0:
+            raise ValueError(f"flush_every_s: must be >= 0, got {flush_every_s}")
         self.path = Path(path)
         """Where the log is written."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file: BinaryIO | None = open(self.path, "ab" if append else "wb")  # noqa: SIM115
         self.records_written = 0
         """Number of records written so far."""
+        self.flush_every_s = flush_every_s
+        """Least time between two flushes that reach the operating system (0: every one)."""
+        self._flushed_s = -math.inf
 
     def write(
         self, packet: bytes | bytearray, *, timestamp_us: int | None = None, flush: bool = True
@@ -96,9 +111,16 @@ class TlogWriter:
         self.records_written += 1
 
     def flush(self) -> None:
-        """Hand the records written so far to the operating system."""
-        if self._file is not None:
-            self._file.flush()
+        """Hand the records written so far to the operating system (with `flush_every_s`:
+        unless the last flush that did is more recent)."""
+        if self._file is None:
+            return
+        if self.flush_every_s:
+            now = time.monotonic()
+            if now - self._flushed_s < self.flush_every_s:
+                return
+            self._flushed_s = now
+        self._file.flush()
 
     def write_packets(self, data: bytes | bytearray, *, timestamp_us: int | None = None) -> None:
         """Write a buffer of one or more packets, one record each, with one timestamp.

@@ -51,6 +51,12 @@ of a checkpointed flight: the partial records."""
 RECORDS_PERIOD_S = 2.0
 """A checkpointed lockstep flight writes its partial records this often (wall time) at most."""
 
+SPAWNED_TLOG_FLUSH_S = 0.5
+"""A spawned mission's .tlog reaches the operating system this often at most, and whole at
+the end (`protocol.tlog.TlogWriter.flush_every_s`): it cannot be resumed, so a crash that
+loses its last half second loses nothing a resume would read; every other mission's .tlog
+is flushed every datagram (`gcs serve --resume` and `gcs check` read it after a crash)."""
+
 
 @dataclass(kw_only=True)
 class ServeOutcome:
@@ -148,7 +154,12 @@ async def serve(
     if restored is not None:
         expect = len(flight.active_sysids())
     links = await _open_links(
-        config, layout.networks, tlog_path, append=resume is not None, bound=bound
+        config,
+        layout.networks,
+        tlog_path,
+        append=resume is not None,
+        bound=bound,
+        tlog_flush_s=SPAWNED_TLOG_FLUSH_S if spawned else 0.0,
     )
     link = links[0]
     journal: Journal | None = None
@@ -427,9 +438,11 @@ async def _open_links(
     *,
     append: bool = False,
     bound: Sequence[BoundSocket] | None = None,
+    tlog_flush_s: float = 0.0,
 ) -> list[MavlinkLink]:
-    """One link per network (`gcs.server.ports`), each with its .tlog (`network_tlog`): of the
-    sockets `bound` already (the links own them from here), else bound now."""
+    """One link per network (`gcs.server.ports`), each with its .tlog (`network_tlog`,
+    flushed at most every `tlog_flush_s`): of the sockets `bound` already (the links own
+    them from here), else bound now."""
     sockets = list(bound) if bound is not None else await bind_networks(config, networks)
     links: list[MavlinkLink] = []
     try:
@@ -444,6 +457,7 @@ async def _open_links(
                         tlog_path=network_tlog(tlog_path, network),
                         signing_key=config.signing_key,
                         tlog_append=append,
+                        tlog_flush_s=tlog_flush_s,
                         bound=socket,
                     )
                 )

@@ -86,3 +86,37 @@ def test_mavutil_reads_our_tlog(tmp_path: Path, monkeypatch: pytest.MonkeyPatch)
     assert ack is not None and ack.command == 400
     assert ack._timestamp == pytest.approx(1_700_000_001.5)
     log.close()
+
+
+def test_a_flush_period_holds_records_until_it_has_passed_and_close_writes_the_rest(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    clock = [100.0]
+    monkeypatch.setattr("protocol.tlog.time.monotonic", lambda: clock[0])
+    packets = _packets()
+    path = tmp_path / "run.tlog"
+    writer = TlogWriter(path, flush_every_s=0.5)
+    writer.write_packets(packets[0])  # the first flush goes through
+    assert [r.packet for r in read_tlog(path)] == packets[:1]
+    clock[0] += 0.2
+    writer.write_packets(packets[1])  # held: the last flush was 0.2 s ago
+    assert [r.packet for r in read_tlog(path)] == packets[:1]
+    clock[0] += 0.3
+    writer.write_packets(packets[2])  # 0.5 s: both go
+    assert [r.packet for r in read_tlog(path)] == packets
+    clock[0] += 0.1
+    writer.write_packets(packets[0])
+    assert len(list(read_tlog(path))) == 3
+    writer.close()
+    assert [r.packet for r in read_tlog(path)] == [*packets, packets[0]]
+    with pytest.raises(ValueError, match="flush_every_s: must be >= 0"):
+        TlogWriter(tmp_path / "other.tlog", flush_every_s=-1.0)
+
+
+def test_without_a_flush_period_every_datagram_is_on_disk_at_once(tmp_path: Path) -> None:
+    path = tmp_path / "run.tlog"
+    writer = TlogWriter(path)
+    for i, packet in enumerate(_packets()):
+        writer.write_packets(packet)
+        assert len(list(read_tlog(path))) == i + 1  # what a crash right now would leave
+    writer.close()
