@@ -11,8 +11,9 @@ about a third slower than with both processes on one core
 for the pair).
 
 `gcs serve --spawn` therefore runs `vehicles spawn --cpus C` (its vehicle
-processes inherit the set) and moves itself onto C when the steps start,
-when the swarm is one vehicle process (`lockstep_cpu`). A swarm of several
+processes inherit the set), keeps off C while they start (`step_aside`: both
+sides import and set up at once) and moves onto C when the steps start, when
+the swarm is one vehicle process (`lockstep_cpu`). A swarm of several
 processes computes on every core at once and is left alone.
 
 Linux only (`os.sched_setaffinity`); elsewhere nothing is pinned.
@@ -82,10 +83,26 @@ def check_allowed(cpus: frozenset[int]) -> None:
 
 def pin(cpus: frozenset[int]) -> frozenset[int]:
     """Run this process (its calling thread, and every process it starts after) on `cpus`;
-    the set the kernel reports afterwards."""
-    check_allowed(cpus)
-    os.sched_setaffinity(0, cpus)
+    the set the kernel reports afterwards.
+
+    `cpus` may hold CPUs outside the current set (this process stepped aside, `step_aside`):
+    the kernel takes any of the machine's that its cpuset allows, and refuses with
+    ValueError a set it holds none of. A user's choice is checked against the CPUs the
+    process was started with first (`check_allowed`)."""
+    try:
+        os.sched_setaffinity(0, cpus)
+    except OSError as exc:
+        raise ValueError(f"cannot run on CPU {cpus_text(cpus)}: {exc.strerror}") from None
     return allowed_cpus()
+
+
+def step_aside(cpu: int) -> None:
+    """Run this process on every CPU it may use but `cpu`, if there is another: while the
+    processes just started on `cpu` import and bind, ours must not hold that core (the
+    scheduler leaves a busy process where it is for a while)."""
+    others = allowed_cpus() - {cpu}
+    if others:
+        pin(others)
 
 
 def lockstep_cpu(choice: str, *, vehicle_processes: int | None, lockstep: bool) -> int | None:

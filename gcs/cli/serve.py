@@ -684,6 +684,8 @@ async def _fly(
             children = await _start_vehicles(
                 args, scenario, folder, bound[0], layout, cpu=config.lockstep_cpu
             )
+            if config.lockstep_cpu is not None:  # their start beside ours, not on our core
+                affinity.step_aside(config.lockstep_cpu)
             watchers.append(children.watch)
         from gcs.server.checkpoint import CHECKPOINT_NAME
         from gcs.server.serve import serve

@@ -117,3 +117,31 @@ def test_pinning_holds_the_process_and_what_it_starts_after() -> None:
         timeout=60,
     ).stdout.split("\n")
     assert out[:2] == [f"[{cpu}]", f"[{cpu}]"]
+
+
+ASIDE_CHILD = """
+import os, sys
+from protocol import affinity
+affinity.step_aside(int(sys.argv[1]))
+print(sorted(os.sched_getaffinity(0)), flush=True)
+print(sorted(affinity.pin(frozenset({int(sys.argv[1])}))), flush=True)  # and back onto it
+"""
+
+
+def test_stepping_aside_leaves_the_cpu_to_the_processes_starting_there() -> None:
+    allowed = affinity.allowed_cpus()
+    cpu = max(allowed)
+    out = subprocess.run(
+        [sys.executable, "-c", ASIDE_CHILD, str(cpu)],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=60,
+    ).stdout.split("\n")
+    # on a single CPU there is nowhere else to go: it stays
+    assert out[:2] == [str(sorted(allowed - {cpu} or allowed)), f"[{cpu}]"]
+
+
+def test_a_set_the_kernel_holds_no_cpu_of_is_refused() -> None:
+    with pytest.raises(ValueError, match="cannot run on CPU 4096-4097: Invalid argument"):
+        affinity.pin(frozenset({4096, 4097}))
