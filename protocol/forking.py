@@ -28,6 +28,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import ctypes
+import functools
 import importlib
 import os
 import signal
@@ -63,8 +64,13 @@ def preload(script: str) -> None:
         warm()
 
 
+@functools.cache
 def _entry_point(script: str) -> metadata.EntryPoint | None:
-    """`script`'s console-script entry point, if this interpreter's installation has it."""
+    """`script`'s console-script entry point, if this interpreter's installation has it.
+
+    Looked up once a process (a scan of every installed distribution's metadata, a few
+    milliseconds), and a forked child inherits the answer: an installation does not change
+    under a running mission."""
     found = metadata.entry_points(group="console_scripts", name=script)
     return next(iter(found), None)
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
+import numpy.typing as npt
 
 from gcs.result import RunResult
 from gcs.server import sequence, takeoff
@@ -199,12 +200,12 @@ async def serve(
                 return None
             return _summed(SigningStats, [x.signing.stats for x in links if x.signing is not None])
 
+        # drawn now while the vehicles we forked start up, which takes them longer; else at
+        # the end
+        truth = _TruthTracks(scenario, seed, now=spawned)
+
         def so_far(*, final: bool = False) -> ServeOutcome:
-            if final:  # the true tracks, for the plots only: drawn at the end
-                truth_km = target_tracks(scenario, draw_motion(scenario, seed))
-            else:  # not for the partial records, which have no plot (a long mission's tracks
-                # take seconds to draw, and would hold the event loop, stop signals too)
-                truth_km = np.zeros((0, len(scenario.targets), 2))
+            truth_km = truth.of_record(final=final)
             ticking = times.get("ticking", time.perf_counter())
             return ServeOutcome(
                 result=flight.log.result(truth_km, mission_s()),
@@ -318,6 +319,29 @@ def _open_journal(
         rejoin=config.rejoin,
     )
     return Journal(path, header, resumable=not spawned)  # a spawned mission's vehicles die with us
+
+
+class _TruthTracks:
+    """The targets' true tracks of a mission, for its plots: drawn once, when first asked for
+    (`draw_motion`, the simulator's draw from the seed)."""
+
+    def __init__(self, scenario: Scenario, seed: int, *, now: bool = False) -> None:
+        self.scenario = scenario
+        self.seed = seed
+        self._km: npt.NDArray[np.float64] | None = None
+        if now:
+            self.drawn()
+
+    def drawn(self) -> npt.NDArray[np.float64]:
+        """(steps + 1, T, 2) kilometres."""
+        if self._km is None:
+            self._km = target_tracks(self.scenario, draw_motion(self.scenario, self.seed))
+        return self._km
+
+    def of_record(self, *, final: bool) -> npt.NDArray[np.float64]:
+        """The tracks for the final record; none for the partial ones, which have no plot (a
+        long mission's tracks take seconds to draw, and would hold the event loop)."""
+        return self.drawn() if final else np.zeros((0, len(self.scenario.targets), 2))
 
 
 def _pin_steps(config: ServeConfig) -> list[int]:
