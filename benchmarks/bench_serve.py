@@ -2,7 +2,8 @@
 
     python benchmarks/bench_serve.py [--sizes 10 100 500 1000] [--steps 250] [--seed 3]
                                      [--runs 1] [--per-process auto] [--startup]
-                                     [--stream-rate HZ] [--baseline TREE]
+                                     [--stream-rate HZ] [--lockstep-cpu CPU]
+                                     [--baseline TREE]
 
 For each swarm size N it flies `gcs serve --spawn N --uavs N` in lockstep over
 loopback UDP and `gcs simulate --uavs N` for the same seed, one after the other
@@ -16,6 +17,8 @@ reports (the median of the rounds):
   median of each round's ratio (`serve_over_simulate_rounds`: a shared
   machine's speed changes from minute to minute, and both sides of a ratio are
   measured together);
+- `steps_pinned`, the share of rounds whose steps ran on one CPU beside the
+  vehicles (`gcs serve --lockstep-cpu`, serve.json's `steps_cpus`);
 - `gcs_cpu_s`, the ground station's CPU, and per vehicle `vehicle_cpu_s` and
   `vehicle_rss_mb` (the vehicle processes' CPU and peak resident memory, summed
   and divided by N), sampled from /proc every 0.2 s (the last sample before a
@@ -34,6 +37,11 @@ where each imported `gcs` and `vehicles` from.
 
 A command's wall time ends when its process exits (its pidfd, not the 0.2 s
 sampling: before 2026-12-17 `serve_s` came up to 0.2 s late, 0.1 s on average).
+
+`--lockstep-cpu CPU` flies this version's missions with `gcs serve
+--lockstep-cpu CPU` (the baseline keeps its default): `--baseline` a checkout
+of the same commit and `--lockstep-cpu off` measure what keeping the lockstep
+pair on one core gives (docs/lockstep.md, One core for the pair).
 
 `--startup` also starts one `vehicles run` and reports its CPU time and
 resident memory when its first HEARTBEAT arrives (issue 14's targets: under
@@ -197,9 +205,10 @@ def serve_once(
     per_process: int | str,
     stream_rate_hz: int | None = None,
     tree: Path | None = None,
+    lockstep_cpu: str | None = None,
 ) -> dict[str, object]:
-    """One `gcs serve --spawn N` run (with `--stream-rate`; of `tree`): times, CPU, memory and
-    its JSON."""
+    """One `gcs serve --spawn N` run (with `--stream-rate`, `--lockstep-cpu`; of `tree`): times,
+    CPU, memory and its JSON."""
     gcs = _tool("gcs", tree)
     with tempfile.TemporaryDirectory(prefix="bench-serve-") as out_dir:
         cmd = [
@@ -219,10 +228,12 @@ def serve_once(
             "--out",
             out_dir,
             *([] if stream_rate_hz is None else ["--stream-rate", str(stream_rate_hz)]),
+            *([] if lockstep_cpu is None else ["--lockstep-cpu", lockstep_cpu]),
         ]
         elapsed, stdout, stderr, usage = _watched(cmd, gcs)
         log = Path(out_dir) / "vehicles.log"
         spawned = _PROCESSES.search(log.read_text()) if log.is_file() else None
+        record = json.loads((Path(out_dir) / "serve.json").read_text())
     m = _WALL.search(stderr)
     if m is None:
         raise SystemExit(f"no wall time in gcs serve's stderr:\n{stderr[-3000:]}")
@@ -239,6 +250,9 @@ def serve_once(
         "vehicle_rss_mb": sum(usage.rss_mb[p] for p in vehicles) / n,
         # as `vehicles spawn` says: a short run may end between two samples of /proc
         "vehicle_processes": len(vehicles) if spawned is None else int(spawned.group(1)),
+        # 1: the steps ran on one CPU beside the vehicles (serve.json's steps_cpus; a version
+        # before --lockstep-cpu has none)
+        "steps_pinned": 1.0 if record.get("steps_cpus") else 0.0,
         "json": stdout,
     }
 
@@ -300,6 +314,12 @@ def main() -> None:
         help="gcs serve --stream-rate HZ for N > 10 (default: the vehicles' own telemetry rates)",
     )
     ap.add_argument(
+        "--lockstep-cpu",
+        metavar="CPU",
+        help="gcs serve --lockstep-cpu CPU|auto|off for this version (not the baseline's): with "
+        "--baseline of the same commit, --lockstep-cpu off measures what the pinning gives",
+    )
+    ap.add_argument(
         "--baseline",
         type=Path,
         help="a tree of another version to fly beside this one, round by round (see above)",
@@ -308,6 +328,7 @@ def main() -> None:
     if args.baseline is not None and not (args.baseline / "gcs" / "__init__.py").is_file():
         ap.error(f"--baseline {args.baseline}: no gcs package in it")
     out: dict[str, object] = {"seed": args.seed, "steps": args.steps, "runs": args.runs}
+    out["lockstep_cpu"] = args.lockstep_cpu  # None: gcs serve's default (auto)
     out["packages"] = imported_from(None)
     if args.baseline is not None:
         out["baseline_packages"] = imported_from(args.baseline)
@@ -325,7 +346,8 @@ def main() -> None:
             for _ in range(args.runs):
                 for tree in trees:  # the baseline first, then this version, in every round
                     sim_s, sim_json = simulate_once(n, args.steps, args.seed, tree)
-                    run = serve_once(n, args.steps, args.seed, k, rate, tree)
+                    cpu = args.lockstep_cpu if tree is None else None
+                    run = serve_once(n, args.steps, args.seed, k, rate, tree, cpu)
                     if run["json"] != sim_json:
                         raise SystemExit(f"N = {n}, {k} per process: gcs serve's JSON differs")
                     run["simulate_s"] = sim_s

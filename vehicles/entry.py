@@ -30,7 +30,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def preload() -> None:
-    """Import the modules `vehicles spawn` and `vehicles run` run on (`protocol.forking`)."""
+    """Import the modules `vehicles spawn` and `vehicles run` run on (`protocol.forking`),
+    numpy's random generators among them: a vehicle draws the mission's truth with them when
+    it accepts the mission (10 ms of its set-up, imported then)."""
+    import numpy.random  # noqa: F401
+
     from vehicles import cli, spawn  # noqa: F401
     from vehicles.mavlink import runner  # noqa: F401
 

@@ -7,6 +7,7 @@ keeps them working as the code under them changes.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -72,8 +73,13 @@ def test_bench_serve_flies_n10_beside_a_baseline_round_by_round() -> None:
     that lasts longer than the set-up and steps it contains."""
     root = Path(__file__).resolve().parents[2]
     args = ["--sizes", "10", "--steps", "20", "--runs", "2", "--baseline", str(root)]
-    out = json.loads("\n".join(run("bench_serve.py", *args)))
-    assert out["runs"] == 2
+    # this version with the pair left to the scheduler, the baseline with its default
+    out = json.loads("\n".join(run("bench_serve.py", *args, "--lockstep-cpu", "off")))
+    assert out["runs"] == 2 and out["lockstep_cpu"] == "off"
+    pinned = out["n10_per_process_10"]
+    assert pinned["steps_pinned"] == 0.0
+    assert pinned["baseline"]["steps_pinned"] == (1.0 if len(os.sched_getaffinity(0)) > 1 else 0.0)
+    assert out["n10_per_process_1"]["baseline"]["steps_pinned"] == 0.0  # ten processes
     assert out["baseline_packages"] == [str(root / "gcs"), str(root / "vehicles")]
     for key in ("n10_per_process_1", "n10_per_process_10"):
         for row in (out[key], out[key]["baseline"]):

@@ -106,7 +106,7 @@ from protocol.forking import preload
 preload("no-such-program")  # nothing installed by that name: nothing to do
 before = set(sys.modules)
 preload("vehicles")
-print(sorted(m for m in set(sys.modules) - before if m.startswith("vehicles")))
+print(sorted(m for m in set(sys.modules) - before if m.startswith(("vehicles", "numpy.random"))))
 """
 
 
@@ -117,3 +117,4 @@ def test_preload_imports_what_a_forked_vehicle_runs_on() -> None:
     loaded = set(json.loads(out.replace("'", '"')))
     # the spawner, the CLI and the vehicle's runner: a forked child imports none of them again
     assert {"vehicles.entry", "vehicles.cli", "vehicles.spawn", "vehicles.mavlink.runner"} <= loaded
+    assert "numpy.random" in loaded  # the truth a vehicle draws when it accepts a mission
