@@ -38,6 +38,7 @@ from typing import Any, Self
 
 from protocol import codec
 from protocol.connection import ConnectionSpec, LinkMode, parse_connection
+from protocol.fastparse import PlainDecoder
 from protocol.peerlog import PeerWarnings
 from protocol.signing import LinkSigning, SigningKey, Verdict
 from protocol.tlog import TlogWriter, now_us, split_packets
@@ -175,7 +176,10 @@ class MavlinkLink:
         """Traffic and error counters."""
         self._mav = mav
         self._parser = codec.make_mavlink(0, 0, robust=True)
-        """Parses every datagram received, emptied before each (`codec.reset_parser`)."""
+        """Parses every datagram received that `_plain` does not, emptied before each
+        (`codec.reset_parser`)."""
+        self._plain = PlainDecoder()
+        """Decodes the plain datagrams (`protocol.fastparse`): most of them."""
         self._sources: dict[tuple[int, int], Any] = {(mav.srcSystem, mav.srcComponent): mav}
         """A codec per source (system, component) we send as: each has its own sequence."""
         self._remote = remote
@@ -425,6 +429,10 @@ class MavlinkLink:
         if kept is None:
             return
         data, checked = kept
+        plain = self._plain.messages(data)
+        if plain is not None:  # whole, unsigned, known and sound: no byte-by-byte parse
+            self._deliver(plain, addr, checked=checked)
+            return
         parser = codec.reset_parser(self._parser)
         try:
             messages = parser.parse_buffer(data) or []
