@@ -331,7 +331,7 @@ def config_from_args(args: argparse.Namespace, scenario: Scenario) -> ServeConfi
     )
 
 
-def spawned_layout(args: argparse.Namespace) -> SwarmLayout:
+def _spawned_layout(args: argparse.Namespace) -> SwarmLayout:
     """The swarm `vehicles spawn` starts for --spawn (its -n, --first-sysid, --network-size)."""
     return SwarmLayout(
         uav_count=args.spawn, first_sysid=args.first_sysid, network_size=args.network_size
@@ -342,7 +342,7 @@ def lockstep_cpu_of(args: argparse.Namespace) -> int | None:
     """--lockstep-cpu, resolved (`protocol.affinity.lockstep_cpu`; raises UsageError)."""
     processes = None
     if args.spawn is not None:
-        layout = spawned_layout(args)
+        layout = _spawned_layout(args)
         processes = process_count(layout, resolve_per_process(args.per_process, layout))
     try:
         return affinity.lockstep_cpu(
@@ -671,7 +671,7 @@ async def _fly(
             # for executed vehicles, its imports): the vehicle processes start meanwhile.
             # Forked vehicles (protocol.forking) start with the imports they share with us.
             bound = await bind_networks(config, layout.networks)
-            if can_fork("vehicles"):  # forked, they have the station's imports and codec
+            if can_fork("vehicles"):  # forked, they start with what they run on, the codec too
                 from protocol import codec
                 from protocol.forking import preload
                 from protocol.geo import scenario_geo

@@ -349,7 +349,11 @@ def _pin_steps(config: ServeConfig) -> list[int]:
     CPUs the kernel then reports (none: not pinned)."""
     if config.lockstep_cpu is None or config.realtime:
         return []
-    cpus = affinity.pin(frozenset({config.lockstep_cpu}))
+    try:
+        cpus = affinity.pin(frozenset({config.lockstep_cpu}))
+    except ValueError as exc:  # the machine's CPUs changed under us (a cpuset, a hot unplug)
+        _log.warning("the steps run where the scheduler puts them: %s", exc)
+        return []
     _log.info("the steps run on CPU %s", affinity.cpus_text(cpus))
     return sorted(cpus)
 
