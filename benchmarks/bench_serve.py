@@ -119,6 +119,19 @@ class _Usage:
 
 
 def _descendants(root: int) -> list[int]:
+    """`root` and its descendants: from each process's children list (Linux's
+    /proc/PID/task/TID/children), else from a scan of every process's parent. The sampling
+    shares the machine with what it measures: a scan of all of /proc five times a second
+    was CPU taken from the process on the other core."""
+    if Path(f"/proc/{root}/task/{root}/children").exists():
+        out, todo = [], [root]
+        while todo:
+            pid = todo.pop()
+            out.append(pid)
+            with contextlib.suppress(OSError, ValueError):
+                for task in Path(f"/proc/{pid}/task").iterdir():
+                    todo.extend(int(c) for c in (task / "children").read_text().split())
+        return out
     children: dict[int, list[int]] = {}
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit():
