@@ -136,6 +136,17 @@ async def heartbeats(link: MavlinkLink, sysids: set[int], *, timeout_s: float) -
     return seen
 
 
+def heard_at(port: int, sysids: set[int]) -> dict[int, Any]:
+    """The first HEARTBEAT of each of `sysids` at a link of ours on `port`."""
+
+    async def main() -> dict[int, Any]:
+        link = await open_link(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
+        async with link:
+            return await heartbeats(link, sysids, timeout_s=30)
+
+    return asyncio.run(main())
+
+
 def of(kind: str, sysid: int) -> Callable[[Received], bool]:
     return lambda r: r.message.get_type() == kind and r.message.get_srcSystem() == sysid
 
@@ -326,14 +337,8 @@ def test_each_vehicle_writes_a_tlog(swarm: Swarm) -> None:
 def test_per_process_groups_and_sigterm_stops_every_child(tmp_path: Path) -> None:
     port = free_udp_port()
     proc = spawn("-n", "4", "--per-process", "2", "--gcs", f"udpout:127.0.0.1:{port}")
-
-    async def main() -> dict[int, Any]:
-        link = await open_link(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
-        async with link:
-            return await heartbeats(link, {1, 2, 3, 4}, timeout_s=30)
-
     try:
-        assert sorted(asyncio.run(main())) == [1, 2, 3, 4]
+        assert sorted(heard_at(port, {1, 2, 3, 4})) == [1, 2, 3, 4]
         kids = children_of(proc.pid)
         assert len(kids) == 2
         # no OpenBLAS thread pool in a vehicle (vehicles.entry), unless the user chose one:
@@ -360,14 +365,8 @@ def test_cpus_puts_every_vehicle_process_on_the_cpus_given() -> None:
         *("--gcs", f"udpout:127.0.0.1:{port}"),
         stderr=subprocess.PIPE,
     )
-
-    async def main() -> dict[int, Any]:
-        link = await open_link(f"udpin:127.0.0.1:{port}", source_system=255, source_component=190)
-        async with link:
-            return await heartbeats(link, {1, 2, 3, 4}, timeout_s=30)
-
     try:
-        assert sorted(asyncio.run(main())) == [1, 2, 3, 4]
+        assert sorted(heard_at(port, {1, 2, 3, 4})) == [1, 2, 3, 4]
         kids = children_of(proc.pid)
         assert len(kids) == 2
         for pid in [proc.pid, *kids]:  # as the kernel holds them, not as we asked
