@@ -6,8 +6,8 @@ two cores at once. Left to the scheduler, each waits on a core of its own,
 and every hand-over wakes an idle core (an inter-processor interrupt; on a
 virtual machine, the host must run that core's thread again). On the 2-core
 reference machine those wake-ups made the paper's 10-UAV mission's steps
-about a third slower than with both processes on one core
-(`benchmarks/bench_serve.py --lockstep-cpu off`; docs/lockstep.md, One core
+a third slower than with both processes on one core (0.57 s against 0.42 s:
+`benchmarks/bench_serve.py --lockstep-cpu off`; docs/lockstep.md, One core
 for the pair).
 
 `gcs serve --spawn` therefore runs `vehicles spawn --cpus C` (its vehicle

@@ -68,9 +68,9 @@ def preload(script: str) -> None:
 def _entry_point(script: str) -> metadata.EntryPoint | None:
     """`script`'s console-script entry point, if this interpreter's installation has it.
 
-    Looked up once a process (a scan of every installed distribution's metadata, a few
-    milliseconds), and a forked child inherits the answer: an installation does not change
-    under a running mission."""
+    Looked up once a process (a scan of every installed distribution's metadata), and a
+    forked child inherits the answer: an installation does not change under a running
+    mission."""
     found = metadata.entry_points(group="console_scripts", name=script)
     return next(iter(found), None)
 

@@ -32,7 +32,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 def preload() -> None:
     """Import the modules `vehicles spawn` and `vehicles run` run on (`protocol.forking`),
     numpy's random generators among them: a vehicle draws the mission's truth with them when
-    it accepts the mission (10 ms of its set-up, imported then)."""
+    it accepts the mission (imported then, they held up the announcement)."""
     import numpy.random  # noqa: F401
 
     from vehicles import cli, spawn  # noqa: F401
