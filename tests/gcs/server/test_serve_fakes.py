@@ -25,6 +25,7 @@ from gcs.server.flight import Flight
 from gcs.server.roster import DropReason
 from gcs.server.serve import serve
 from protocol import codec
+from protocol.sansio import RetryPolicy
 from protocol.states import Planner
 from protocol.tlog import read_tlog
 from scenarios import load_scenario
@@ -72,7 +73,11 @@ def test_a_lockstep_run_equals_the_simulator(
     planner: Planner, seed: int, uavs: int, steps: int, overrides: list[str]
 ) -> None:
     s = load_scenario("paper", uavs=uavs, steps=steps, overrides=overrides)
-    flown = run(fly(s, planner, seed))
+    # no resend within the test's bound: the fakes count every DO_REPOSITION they receive,
+    # and a machine that stalled a quarter second (the default first wait) once made a
+    # resend the 51st of 50 (resends are protocol/command.py's tests)
+    patient = RetryPolicy(timeout_s=30.0, max_timeout_s=30.0, max_attempts=2)
+    flown = run(fly(s, planner, seed, command_policy=patient))
     assert flown.summary == simulated(s, planner, seed)
     if planner in (
         Planner.HL_APF,
