@@ -22,7 +22,7 @@ the same objects for every message of the dialect.
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import ModuleType
 from typing import Any
 
@@ -76,8 +76,7 @@ def _layout(cls: Any) -> _Layout:
     layout = _Layout(cls, cls.crc_extra, cls.unpacker, size, plain, spans, ())
     # which fields are bytes: as the struct unpacks them (a zero payload has every type)
     zero = layout.fields(cls.unpacker.unpack(bytes(size)))
-    chars = tuple(i for i, value in enumerate(zero) if type(value) is bytes)
-    return _Layout(cls, cls.crc_extra, cls.unpacker, size, plain, spans, chars)
+    return replace(layout, chars=tuple(i for i, v in enumerate(zero) if type(v) is bytes))
 
 
 class PlainDecoder:

@@ -107,16 +107,21 @@ os.waitpid(pid, 0)
 """
 
 
-def test_pinning_holds_the_process_and_what_it_starts_after() -> None:
-    cpu = max(affinity.allowed_cpus())
-    out = subprocess.run(
-        [sys.executable, "-c", PINNED_CHILD, str(cpu)],
+def _lines_of(script: str, cpu: int) -> list[str]:
+    """What `script` prints, run with `cpu` as its argument in a process of its own (what it
+    pins is its own, not the test run's)."""
+    return subprocess.run(
+        [sys.executable, "-c", script, str(cpu)],
         capture_output=True,
         text=True,
         check=True,
         timeout=60,
     ).stdout.split("\n")
-    assert out[:2] == [f"[{cpu}]", f"[{cpu}]"]
+
+
+def test_pinning_holds_the_process_and_what_it_starts_after() -> None:
+    cpu = max(affinity.allowed_cpus())
+    assert _lines_of(PINNED_CHILD, cpu)[:2] == [f"[{cpu}]", f"[{cpu}]"]
 
 
 ASIDE_CHILD = """
@@ -131,15 +136,8 @@ print(sorted(affinity.pin(frozenset({int(sys.argv[1])}))), flush=True)  # and ba
 def test_stepping_aside_leaves_the_cpu_to_the_processes_starting_there() -> None:
     allowed = affinity.allowed_cpus()
     cpu = max(allowed)
-    out = subprocess.run(
-        [sys.executable, "-c", ASIDE_CHILD, str(cpu)],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=60,
-    ).stdout.split("\n")
     # on a single CPU there is nowhere else to go: it stays
-    assert out[:2] == [str(sorted(allowed - {cpu} or allowed)), f"[{cpu}]"]
+    assert _lines_of(ASIDE_CHILD, cpu)[:2] == [str(sorted(allowed - {cpu} or allowed)), f"[{cpu}]"]
 
 
 def test_a_set_the_kernel_holds_no_cpu_of_is_refused() -> None:
