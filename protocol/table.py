@@ -567,7 +567,7 @@ def private_message(
             count=count,
             length=length,
             encode=tablegen.to_wire(rows, count, length, ns),
-            decode=tablegen.from_wire(name, made, rows, count, length, _get_row, ns),
+            decode=tablegen.from_wire(name, made, rows, count, length, ns),
         )
         # the generated check replaces the reference (dataclass's __init__ calls it by name)
         checked = tablegen.post_init(made.__name__, rows, hasattr(made, "_check"), ns)

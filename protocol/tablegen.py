@@ -77,13 +77,16 @@ def post_init(
     body: list[str] = []
     for row in rows:
         check = ref(ns, row.check, "check")
-        fast = None if row.per_uav else row.kind.fast_src("v", ns)
+        if row.per_uav:
+            body.extend(_per_uav_post_init(row, check, ns))
+            continue
+        fast = row.kind.fast_src("v", ns)
         body.append(f"v = self.{row.name}")
         cond = "True" if fast is None else f"not {fast}"
         if row.none_is_default:
             cond = f"v is not None and {cond}"
         body.append(f"if {cond}:")
-        convert = None if row.per_uav else row.kind.convert_src("v", ns)
+        convert = row.kind.convert_src("v", ns)
         if convert is None:
             body.append(f"    _set(self, {row.name!r}, {check}(_P, v))")
         else:
@@ -94,6 +97,25 @@ def post_init(
     if not body:
         body.append("pass")
     return _function("__post_init__", "self", body, ns)
+
+
+def _per_uav_post_init(row: _Row, check: str, ns: dict[str, Any]) -> list[str]:
+    """A per-UAV row's part of ``__post_init__``: a tuple whose every entry passes the kind's
+    test is kept; else a tuple whose every entry the kind converts becomes the converted
+    tuple; anything else goes to the row's check."""
+    lines = [f"v = self.{row.name}"]
+    entry = row.kind.fast_src("x", ns)
+    if entry is None:
+        return [*lines, f"_set(self, {row.name!r}, {check}(_P, v))"]
+    lines.append(f"if not (type(v) is tuple and all({entry} for x in v)):")
+    convert = row.kind.convert_src("x", ns)
+    if convert is None:
+        return [*lines, f"    _set(self, {row.name!r}, {check}(_P, v))"]
+    return [
+        *lines,
+        f"    c = [{convert} for x in v] if type(v) is tuple else None",
+        f"    _set(self, {row.name!r}, {check}(_P, v) if c is None or None in c else tuple(c))",
+    ]
 
 
 def to_wire(
@@ -148,18 +170,29 @@ def _per_uav_to_wire(row: _Row, length: int, ns: dict[str, Any]) -> list[str]:
     return lines
 
 
+def _per_uav_from_wire(row: _Row, var: str, ns: dict[str, Any]) -> list[str]:
+    """A per-UAV row's entries into `var`: the first ``used`` of its wire arrays (the bits
+    it takes of a shared bitmask's), each decoded as the kind decodes one value."""
+    columns = [f"msg.{name}[:used]" for name in row.wire]
+    if row.bits is not None:
+        bits, shift = row.bits, shift_of(row.bits)
+        columns = [f"[(y & {bits}) >> {shift} for y in {c}]" for c in columns]
+    raws = columns[0] if len(columns) == 1 else f"zip({columns[0]}, {columns[1]})"
+    decoded = row.kind.decode_src("x", ns)
+    if decoded == "x":
+        return [f"{var} = tuple({raws})"]
+    return [f"{var} = tuple([{decoded} for x in {raws}])"]
+
+
 def from_wire(
     table_name: str,
     cls: type,
     rows: Sequence[_Row],
     count: str | None,
     length: int,
-    get_row: Callable[..., Any],
     ns: dict[str, Any],
 ) -> Callable[[Any], Any]:
-    """A table's `reference_from_wire`, written out: the typed message of a parsed one.
-
-    `get_row(row, msg, used)` decodes a per-UAV row (the reference's code)."""
+    """A table's `reference_from_wire`, written out: the typed message of a parsed one."""
     ns["_cls"] = cls
     body: list[str] = []
     if count is not None:
@@ -172,7 +205,7 @@ def from_wire(
         var = f"v{i}"
         names.append(f"{row.name}={var}")
         if row.per_uav:
-            body.append(f"{var} = {ref(ns, get_row, 'get')}({ref(ns, row, 'row')}, msg, used)")
+            body.extend(_per_uav_from_wire(row, var, ns))
             continue
         raws = [f"msg.{name}" for name in row.wire]
         if row.bits is not None:
