@@ -21,6 +21,17 @@ pipe), it is put in a session of its own if asked, dies with its parent
 itself (`/proc/PID/comm`, e.g. "vehicles run": ps and the benchmarks tell it
 from its parent, whose command line it keeps) and ends with `os._exit`, never
 returning into the parent's frames.
+
+Before each fork every object the garbage collector tracks is frozen
+(`gc.freeze`, CPython's advice for a fork without exec): the parent's
+modules, scenario and tables, shared with the child page by page, are then
+never walked by either side's collector. Unfrozen, the child's first full
+collection (a vehicle process has one a few hundred steps into a mission)
+walked every object it inherited, touching each, so copying every page of
+them (20-40 ms, in the middle of the steps), and the ground station's walked
+them again; frozen, the collections see only what came after. What is
+frozen is still freed when its last reference goes; only a reference cycle
+made before the fork stays.
 """
 
 from __future__ import annotations
@@ -29,6 +40,7 @@ import asyncio
 import contextlib
 import ctypes
 import functools
+import gc
 import importlib
 import os
 import signal
@@ -123,6 +135,7 @@ def fork_program(
         with contextlib.suppress(OSError, ValueError):
             stream.flush()
     parent = os.getpid()
+    gc.freeze()  # the collectors leave what both share alone (above)
     pid = os.fork()
     if pid == 0:  # pragma: no cover - the child; its coverage is its program's
         _child(entry.load, [script, *args], name, session, output_fd, parent)

@@ -118,3 +118,31 @@ def test_preload_imports_what_a_forked_vehicle_runs_on() -> None:
     # the spawner, the CLI and the vehicle's runner: a forked child imports none of them again
     assert {"vehicles.entry", "vehicles.cli", "vehicles.spawn", "vehicles.mavlink.runner"} <= loaded
     assert "numpy.random" in loaded  # the truth a vehicle draws when it accepts a mission
+
+
+FREEZE = """
+import asyncio, gc, json, os
+from protocol.forking import fork_program
+
+shared = [object() for _ in range(1000)]  # tracked by the collector before the fork
+tracked = len(gc.get_objects())
+async def main():
+    null = os.open(os.devnull, os.O_WRONLY)
+    child = fork_program("vehicles", ["run", "--help"], name="x", session=False, output_fd=null)
+    return await child.wait()
+code = asyncio.run(main())
+print(json.dumps({"code": code, "tracked": tracked, "frozen": gc.get_freeze_count(),
+                  "shared_in_a_generation": any(o is shared for o in gc.get_objects())}))
+"""
+
+
+def test_what_parent_and_child_share_at_a_fork_is_frozen_for_the_collector() -> None:
+    """`gc.freeze` before the fork: the objects tracked then are in the permanent generation,
+    which no collection of either process walks (so none copies the pages they share)."""
+    out = subprocess.run(
+        [sys.executable, "-c", FREEZE], capture_output=True, text=True, check=True, timeout=60
+    )
+    got = json.loads(out.stdout)
+    assert got["code"] == 0
+    assert got["frozen"] >= got["tracked"]
+    assert not got["shared_in_a_generation"]  # gc.get_objects() leaves the frozen out
