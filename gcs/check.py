@@ -3,9 +3,11 @@
 A served mission's folder (`gcs.server.records`) holds every MAVLink packet in
 and out (mission.tlog), the scenario flown (scenario.json), the ground
 station's record (serve.json) and the summary it printed (summary.json). This
-module reads the vehicles' reports back out of the log (HLAPF_PLANNER_STATUS
-with the HLAPF_TARGET_DETECTION and HLAPF_THREAT_DETECTION messages it counts,
-each from the system id it names, of the mission's id), assembles each step as
+module reads the vehicles' reports back out of the log (HLAPF_PLANNER_STATUS,
+or a vehicle's entry of an HLAPF_SQUADRON_STATUS, with the
+HLAPF_TARGET_DETECTION and HLAPF_THREAT_DETECTION messages it counts, each
+from the system id it names, or for a squadron's from one of the system ids it
+names, of the mission's id), assembles each step as
 the ground station did (`gcs.server.collect`: complete reports only, resends
 counted once; a UAV that left the mission reported not alive at its last
 cell), feeds a fresh `MissionLog` (the cloud server's records and metrics,
@@ -36,8 +38,14 @@ from gcs.server.collect import StepCollector, to_step_report
 from gcs.server.records import SCENARIO_NAME, SERVE_NAME, SUMMARY_NAME, TLOG_NAME
 from protocol import codec, encoding
 from protocol.geo import scenario_geo
-from protocol.messages import MissionStart, PlannerStatus, TargetDetection, ThreatDetection
-from protocol.networks import key_sysid, vehicle_key
+from protocol.messages import (
+    MissionStart,
+    PlannerStatus,
+    SquadronStatus,
+    TargetDetection,
+    ThreatDetection,
+)
+from protocol.networks import key_network, key_sysid, vehicle_key
 from protocol.states import AssignmentState, Planner
 from protocol.tlog import network_tlog, read_tlog
 from scenarios.errors import ScenarioError
@@ -77,7 +85,8 @@ class CheckReport:
     packets: int
     """MAVLink packets read from the log."""
     reports: int
-    """Vehicle report messages of the mission taken from it."""
+    """Vehicle reports of the mission taken from it: detections and statuses (each entry of
+    a squadron status one)."""
     figures: list[Figure] = field(default_factory=list)
     """Every figure compared."""
     shared_cells_from_positions: int = 0
@@ -92,7 +101,7 @@ class CheckReport:
         """A table for a person: one line per figure, the differing ones marked."""
         width = max((len(f.name) for f in self.figures), default=10)
         out = [
-            f"{self.run_dir}: {self.packets} packets, {self.reports} vehicle report messages"
+            f"{self.run_dir}: {self.packets} packets, {self.reports} vehicle reports"
             + ("  (real time: late reports cannot be told apart)" if self.realtime else ""),
         ]
         for f in self.figures:
@@ -209,7 +218,8 @@ class Rebuilt:
     packets: int
     """MAVLink packets read from the log."""
     reports: int
-    """Vehicle report messages of the mission taken from it."""
+    """Vehicle reports of the mission taken from it: detections and statuses (each entry of
+    a squadron status one)."""
     shared_cells_from_positions: int
     """Cells holding two or more live UAVs, summed over steps, counted from the positions."""
 
@@ -255,6 +265,10 @@ def _exits(rows: list[dict[str, Any]]) -> dict[int, list[tuple[int, int | None]]
     return out
 
 
+_REPORTS = (PlannerStatus, SquadronStatus, TargetDetection, ThreatDetection)
+"""The vehicles' messages a step's reports are made of."""
+
+
 def rebuild_run(run: str | Path | RunRecords, on_step: StepHook | None = None) -> Rebuilt:
     """Every step of a run (its folder, or its records read) recorded again from its log.
 
@@ -281,11 +295,18 @@ def rebuild_run(run: str | Path | RunRecords, on_step: StepHook | None = None) -
     reports = 0
     for sender, msg in messages:
         typed = encoding.from_mavlink(msg)
-        if not isinstance(typed, PlannerStatus | TargetDetection | ThreatDetection):
+        if not isinstance(typed, _REPORTS):
             continue
         if typed.mission_id != mission_id or not 0 <= typed.step <= scenario.steps:
             continue
-        if key_sysid(sender) == typed.vehicle_id:  # a vehicle's own (relays come from us)
+        if isinstance(typed, SquadronStatus):  # its vehicles' own, from one of them
+            if key_sysid(sender) not in typed.vehicle_ids:
+                continue
+            network = key_network(sender)
+            for status in typed.statuses():
+                reports += 1
+                collectors[typed.step].add(vehicle_key(network, status.vehicle_id), status)
+        elif key_sysid(sender) == typed.vehicle_id:  # a vehicle's own (relays come from us)
             reports += 1
             collectors[typed.step].add(sender, typed)
     log = MissionLog(scenario, rec.planner, rec.seed)

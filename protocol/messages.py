@@ -1,4 +1,4 @@
-"""Typed forms of the HL-APF private messages (dialect ids 60100..60105, 60107 and 60110).
+"""Typed forms of the HL-APF private messages (dialect ids 60100..60105, 60107, 60108 and 60110).
 
 Why dataclasses over pymavlink's message objects: pymavlink's fields are wire
 units without names for them (``lat`` in degE7, ``heading`` a sector,
@@ -54,6 +54,7 @@ __all__ = [
     "PlannerStatus",
     "PrivateMessage",
     "Rejoin",
+    "SquadronStatus",
     "SwarmState",
     "TargetDetection",
     "TargetPrior",
@@ -76,6 +77,8 @@ ALIVE_BIT = 0b1000
 """HLAPF_SWARM_STATE ``state``: bit 3 alive."""
 SWARM_STATE_UAVS = 24
 """UAVs per HLAPF_SWARM_STATE (its arrays' length)."""
+SQUADRON_STATUS_VEHICLES = 12
+"""Vehicles per HLAPF_SQUADRON_STATUS (its arrays' length: 249 bytes of MAVLink's 255)."""
 
 # The kinds the tables share.
 U8, U16, U32, U64 = UInt(8), UInt(16), UInt(32), UInt(64)
@@ -320,6 +323,100 @@ def swarm_states(
     )
 
 
+@private_message(60108, "HLAPF_SQUADRON_STATUS", count="count", length=SQUADRON_STATUS_VEHICLES)
+class SquadronStatus:
+    """HLAPF_SQUADRON_STATUS: the `PlannerStatus` of up to `SQUADRON_STATUS_VEHICLES`
+    vehicles of one endpoint after a step, one message for all of them.
+
+    Each field is a tuple with one entry per vehicle, the vehicle of entry i
+    being `vehicle_ids[i]`; `statuses` gives them back one `PlannerStatus`
+    each. Their detections are still their own messages.
+    """
+
+    mission_id: int = wire(U32)
+    """Mission this status belongs to (uint32)."""
+    step: int = wire(U32)
+    """Step the statuses are of."""
+    vehicle_ids: tuple[int, ...] = wire(VEHICLE_ID, "vehicle_id", per_uav=True)
+    """System id of each reporting vehicle (1..255), none twice."""
+    cells: tuple[tuple[int, int], ...] = wire(Pair(U16), ("cell_x", "cell_y"), per_uav=True)
+    """Grid cell (x, y) of each vehicle, uint16 each."""
+    heading_sectors: tuple[int, ...] = wire(SECTOR, "state", bits=SECTOR_BITS, per_uav=True)
+    """Grid heading of each vehicle, 0..7 counter-clockwise from east."""
+    alive: tuple[bool, ...] = wire(Flag(), "state", bits=ALIVE_BIT, per_uav=True)
+    """Each vehicle is alive and searching."""
+    field_magnitudes: tuple[float, ...] = wire(
+        Double(min_value=0.0), "field_magnitude", per_uav=True
+    )
+    """Magnitude of each vehicle's potential-field force (dimensionless, >= 0)."""
+    assignment_states: tuple[AssignmentState, ...] = wire(
+        enum_kind(AssignmentState), "assignment_state", per_uav=True
+    )
+    """Each vehicle's assignment state."""
+    assignment_subareas: tuple[int | None, ...] = wire(
+        OrNone(IntRange(0, 0x7FFF, mavlink_type="int16_t"), NO_SUBAREA),
+        "assignment_subarea",
+        per_uav=True,
+    )
+    """Each vehicle's assigned sub-area index (0..32767), or None (-1 on the wire)."""
+    detection_counts: tuple[int, ...] = wire(U8, "detections", per_uav=True)
+    """How many HLAPF_TARGET_DETECTION messages each vehicle produced this step."""
+    threat_counts: tuple[int, ...] = wire(U8, "threats", per_uav=True)
+    """How many HLAPF_THREAT_DETECTION messages each vehicle produced this step."""
+    move_tiers: tuple[int | None, ...] = wire(
+        OrNone(IntRange(0, 254), NO_MOVE), "move_tier", per_uav=True
+    )
+    """Each vehicle's move's constraint tier (0..254), or None: no move (255 on the wire)."""
+
+    def _check(self) -> None:
+        p = type(self).__name__
+        n = len(self.vehicle_ids)
+        if not 1 <= n <= SQUADRON_STATUS_VEHICLES:
+            raise ValueError(
+                f"{p}.vehicle_ids: 1..{SQUADRON_STATUS_VEHICLES} vehicles per message, got {n}"
+            )
+        if len(set(self.vehicle_ids)) != n:
+            raise ValueError(f"{p}.vehicle_ids: a vehicle twice in {self.vehicle_ids}")
+        for name in _SQUADRON_COLUMNS:
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"{p}.{name}: {len(getattr(self, name))} entries for {n} vehicles")
+
+    def statuses(self) -> tuple[PlannerStatus, ...]:
+        """The vehicles' statuses, one `PlannerStatus` each, in entry order."""
+        return tuple(
+            PlannerStatus(
+                mission_id=self.mission_id,
+                step=self.step,
+                vehicle_id=self.vehicle_ids[i],
+                cell_x=self.cells[i][0],
+                cell_y=self.cells[i][1],
+                heading_sector=self.heading_sectors[i],
+                field_magnitude=self.field_magnitudes[i],
+                assignment_state=self.assignment_states[i],
+                assignment_subarea=self.assignment_subareas[i],
+                detection_count=self.detection_counts[i],
+                threat_count=self.threat_counts[i],
+                alive=self.alive[i],
+                move_tier=self.move_tiers[i],
+            )
+            for i in range(len(self.vehicle_ids))
+        )
+
+
+_SQUADRON_COLUMNS = (
+    "cells",
+    "heading_sectors",
+    "alive",
+    "field_magnitudes",
+    "assignment_states",
+    "assignment_subareas",
+    "detection_counts",
+    "threat_counts",
+    "move_tiers",
+)
+"""`SquadronStatus`'s per-vehicle fields besides `vehicle_ids`."""
+
+
 @private_message(60110, "HLAPF_REJOIN")
 class Rejoin:
     """HLAPF_REJOIN: a vehicle that was out of the mission is in again from `step`."""
@@ -351,6 +448,7 @@ PrivateMessage = (
     | MissionStart
     | TargetPrior
     | SwarmState
+    | SquadronStatus
     | Rejoin
 )
 """Any of the dialect's private messages."""

@@ -158,11 +158,17 @@ class WireFuzzer:
         msg = self.message(r.choice(self._private))
         if self.mission_id is not None and hasattr(msg, "mission_id") and r.random() < 0.8:
             msg.mission_id = self.mission_id
-        if hasattr(msg, "vehicle_id") and r.random() < 0.8:
-            msg.vehicle_id = r.choice(self.vehicle_sysids)
+        vehicle = getattr(msg, "vehicle_id", None)
+        if isinstance(vehicle, list):  # a squadron's entries: mostly of the vehicles here
+            msg.vehicle_id = [
+                r.choice(self.vehicle_sysids) if r.random() < 0.8 else v for v in vehicle
+            ]
+            vehicle = msg.vehicle_id[0]
+        elif vehicle is not None and r.random() < 0.8:
+            msg.vehicle_id = vehicle = r.choice(self.vehicle_sysids)
         if hasattr(msg, "step") and r.random() < 0.8:
             msg.step = r.randrange(0, 300)
-        source = self.gcs_ids if r.random() < 0.5 else (getattr(msg, "vehicle_id", 1) or 1, 1)
+        source = self.gcs_ids if r.random() < 0.5 else (vehicle or 1, 1)
         return self.pack(msg, source)
 
     def _bundle(self) -> bytes:

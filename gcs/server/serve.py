@@ -435,6 +435,7 @@ def refusals(
         "malformed_datagrams": link.malformed_datagrams,
         "duplicate_sysid_packets": station.refused_packets,
         "bad_private_messages": station.bad_private,
+        "foreign_squadron_entries": station.foreign_entries,
         "unsigned_packets": 0 if signing is None else signing.unsigned_in,
         "bad_signature_packets": 0 if signing is None else signing.bad_signature_in,
         "replayed_packets": 0 if signing is None else signing.replayed_in,

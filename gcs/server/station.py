@@ -29,7 +29,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import time
-from collections.abc import Awaitable, Callable, Coroutine, Iterable, Sequence
+from collections.abc import Awaitable, Callable, Coroutine, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
 
@@ -44,7 +44,7 @@ from protocol import ardupilot, encoding
 from protocol.codec import MavlinkMessage
 from protocol.geo import e7_to_deg
 from protocol.link import Address, LinkClosedError, MavlinkLink, Received, join_packets
-from protocol.messages import PrivateMessage
+from protocol.messages import PlannerStatus, PrivateMessage, SquadronStatus
 from protocol.peerlog import PeerWarnings
 from protocol.statustext import StatustextAssembler
 
@@ -99,6 +99,8 @@ class StationStats:
     """Private messages of our dialect whose values our types refuse."""
     unregistered_packets: int = 0
     """Packets of system ids not registered (by a HEARTBEAT) yet: ignored."""
+    foreign_entries: int = 0
+    """HLAPF_SQUADRON_STATUS entries for a vehicle not registered at the message's address."""
 
 
 class Station:
@@ -216,7 +218,7 @@ class Station:
             heartbeat=kind == "HEARTBEAT",
         )
         if self._admitted(sysid, verdict, received):
-            self._absorb(sysid, kind, msg)
+            self._absorb(sysid, kind, msg, received.addr)
 
     def _admitted(self, sysid: int, verdict: Heard, received: Received) -> bool:
         """Whether the fleet's `verdict` on a packet lets it in; arrivals and returns told."""
@@ -252,7 +254,7 @@ class Station:
                 self.listener.back(sysid)
         return True
 
-    def _absorb(self, sysid: int, kind: str, msg: Any) -> None:
+    def _absorb(self, sysid: int, kind: str, msg: Any, address: Address) -> None:
         """What one admitted message of `sysid` tells the fleet, the commander or the listener."""
         if kind in TIMED_MESSAGES:
             self.clocks.heard(sysid, int(msg.time_boot_ms))
@@ -289,10 +291,11 @@ class Station:
                 if self.listener is not None:
                     self.listener.statustext(sysid, int(msg.severity), text)
         elif msg.get_msgId() in encoding.PRIVATE_MESSAGE_IDS:
-            self._private(sysid, kind, msg)
+            self._private(sysid, kind, msg, address)
 
-    def _private(self, sysid: int, kind: str, msg: Any) -> None:
-        """One of our HLAPF_* messages, decoded and checked, to the listener."""
+    def _private(self, sysid: int, kind: str, msg: Any, address: Address) -> None:
+        """One of our HLAPF_* messages, decoded and checked, to the listener (a squadron's
+        status as its vehicles' own, `_squadron`)."""
         if kind == "HLAPF_PLANNER_STATUS":  # the planner's own (a payload's are not)
             self.fleet[sysid].planner_component = msg.get_srcComponent()
         try:
@@ -303,8 +306,36 @@ class Station:
                 f"bad-private:{sysid}", "%s sent a bad %s: %s", key_name(sysid), kind, str(exc)
             )
             return
-        if typed is not None and self.listener is not None:
+        if typed is None or self.listener is None:
+            return
+        if isinstance(typed, SquadronStatus):
+            for key, status in self._squadron(sysid, typed, address, msg.get_srcComponent()):
+                self.listener.private(key, status)
+        else:
             self.listener.private(sysid, typed)
+
+    def _squadron(
+        self, sysid: int, squadron: SquadronStatus, address: Address, component: int
+    ) -> Iterator[tuple[int, PlannerStatus]]:
+        """The entries of `sysid`'s HLAPF_SQUADRON_STATUS, each as its vehicle's own status:
+        only those of vehicles registered at `address`, the endpoint they all share (the
+        trust a packet of theirs gets), the others counted and said once per sender."""
+        network = key_network(sysid)
+        for status in squadron.statuses():
+            key = vehicle_key(network, status.vehicle_id)
+            link = self.fleet.get(key)
+            if link is None or link.address != address:
+                self.stats.foreign_entries += 1
+                self._peer_log.warn(
+                    f"foreign-entry:{sysid}",
+                    "%s reported for %s, not registered at %s:%d: its entry ignored",
+                    key_name(sysid),
+                    key_name(key),
+                    *address,
+                )
+                continue
+            link.planner_component = component
+            yield key, status
 
     def _say(self, sysid: int, severity: int, text: str) -> None:
         # A vehicle repeats itself (e.g. answering each repeated announcement):

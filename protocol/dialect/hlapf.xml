@@ -170,6 +170,22 @@
       <field type="uint16_t[24]" name="goal_y" invalid="65535">Grid cell index along y of that goal, 65535 for none.</field>
       <field type="uint8_t[24]" name="state">Bits 0-2: the grid heading sector (HLAPF_HEADING_SECTOR); bit 3: alive (the UAV is alive and taking part in the search).</field>
     </message>
+    <message id="60108" name="HLAPF_SQUADRON_STATUS">
+      <description>HLAPF_PLANNER_STATUS of up to 12 vehicles that share one MAVLink endpoint (the vehicles of one process, `vehicles run --count`) after a step: one message where PLANNER_STATUS would be one per vehicle, so that a step's reports cost a few messages per process, not one per vehicle. Entry i is vehicle vehicle_id[i]'s status, field for field as in HLAPF_PLANNER_STATUS (state packs its heading and alive bit as HLAPF_SWARM_STATE does); its HLAPF_TARGET_DETECTION and HLAPF_THREAT_DETECTION messages are still its own. Sent from the system id of one of the vehicles it reports; the ground station accepts an entry only for a vehicle it knows at the address the message came from.</description>
+      <field type="uint32_t" name="mission_id">Mission this status belongs to (from HLAPF_MISSION_START).</field>
+      <field type="uint32_t" name="step">Lockstep step this status belongs to.</field>
+      <field type="uint8_t" name="count">Entries used, 1..12.</field>
+      <field type="uint8_t[12]" name="vehicle_id">System id of each reporting vehicle.</field>
+      <field type="uint16_t[12]" name="cell_x">Grid cell index along x (east) of each vehicle.</field>
+      <field type="uint16_t[12]" name="cell_y">Grid cell index along y (north) of each vehicle.</field>
+      <field type="uint8_t[12]" name="state">Bits 0-2: the grid heading sector (HLAPF_HEADING_SECTOR); bit 3: alive (HLAPF_VEHICLE_FLAGS_ALIVE).</field>
+      <field type="double[12]" name="field_magnitude">Magnitude of each planner's potential-field force (dimensionless), as in HLAPF_PLANNER_STATUS.</field>
+      <field type="uint8_t[12]" name="assignment_state">Assignment state of each vehicle (HLAPF_ASSIGNMENT_STATE).</field>
+      <field type="int16_t[12]" name="assignment_subarea" invalid="-1">Index of each vehicle's assigned sub-area, -1 for none.</field>
+      <field type="uint8_t[12]" name="detections">Number of HLAPF_TARGET_DETECTION messages each vehicle sent for this step.</field>
+      <field type="uint8_t[12]" name="threats">Number of HLAPF_THREAT_DETECTION messages each vehicle sent for this step.</field>
+      <field type="uint8_t[12]" name="move_tier" invalid="255">Constraint tier of each vehicle's move this step (0 = the best tier), 255 when it did not move.</field>
+    </message>
     <message id="60110" name="HLAPF_REJOIN">
       <description>The ground station re-admits a vehicle that was out of the mission (its link was lost) from step `step` on. Sent to that vehicle only, first in a bundle holding the relays of every step it missed, each followed by the HLAPF_TICK that counts them: the vehicle absorbs them without running those steps (it was out of them), takes the cell and heading below as its own (the ground station recorded it there since), drops its assignment, and runs step `step` with the others.</description>
       <field type="uint32_t" name="mission_id">Mission this belongs to (from HLAPF_MISSION_START).</field>

@@ -253,3 +253,74 @@ def test_companions_fly_the_mission_through_mavproxy_in_real_time(tmp_path: Path
         end = track[-1]
         assert len({(c.ix, c.iy) for c in track}) >= STEPS // 2  # it flew (circling covers ~8)
         assert max(abs(end.ix - last.cell_x), abs(end.iy - last.cell_y)) <= 3  # where planned
+
+
+@pytest.mark.skipif(
+    skip_without(MAVPROXY, "mavproxy.py"), reason="mavproxy.py (pip install MAVProxy) not installed"
+)
+def test_a_squadron_flies_the_simulators_run_through_mavproxy_in_lockstep(tmp_path: Path) -> None:
+    """Simulated vehicles, four to a process, behind the same bridge in lockstep::
+
+        vehicles spawn -n 4 --per-process 4 --gcs udpout:M --takeoff-command
+        mavproxy.py --master=udpin:M --out=udpin:G --non-interactive
+        gcs serve --connect udpout:G --takeoff command --json
+
+    MAVProxy forwards the squadron's HLAPF_SQUADRON_STATUS (it cannot decode it: a
+    target-less message goes to every link) and the ground station's relays: the run
+    is `gcs simulate`'s, and MAVProxy's own log holds one status per step."""
+    assert MAVPROXY is not None
+    procs = Processes(tmp_path)
+    master, out = free_udp_port(), free_udp_port()
+    uavs, steps = 4, 20
+    scenario = ["--scenario", "paper", "--uavs", str(uavs), "--steps", str(steps)]
+    scenario += ["--set", "cs.activation_remaining_targets=20"]  # assignments from step 0
+    try:
+        procs.children["vehicles"] = start_vehicles(
+            tmp_path,
+            "vehicles",
+            ["spawn", "-n", str(uavs), "--per-process", str(uavs), "--takeoff-command", *scenario],
+            gcs=f"udpout:127.0.0.1:{master}",
+        )
+        procs.start(
+            "mavproxy",
+            [
+                MAVPROXY,
+                f"--master=udpin:127.0.0.1:{master}",
+                f"--out=udpin:127.0.0.1:{out}",
+                "--non-interactive",
+                f"--state-basedir={tmp_path}",
+                f"--logfile={tmp_path / 'mav.tlog'}",
+                "--default-modules=link,log",
+            ],
+        )
+        gcs = procs.start(
+            "gcs",
+            [
+                *(sys.executable, "-m", "gcs", "serve", *scenario, "--seed", "4"),
+                *("--connect", f"udpout:127.0.0.1:{out}", "--takeoff", "command"),
+                *("--discovery-timeout", "60", "--out", str(tmp_path / "run"), "--json"),
+            ],
+        )
+        try:
+            assert gcs.wait(timeout=90) == 0, procs.log("gcs")
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"gcs serve did not finish:\n{procs.log('gcs')}")
+    finally:
+        procs.stop()
+    lines = [line for line in procs.log("gcs").splitlines() if line.startswith("{")]
+    assert len(lines) == 1, procs.log("gcs") + procs.log("vehicles") + procs.log("mavproxy")
+    served = lines[0]
+    simulated = subprocess.run(
+        [sys.executable, "-m", "gcs", "simulate", *scenario, "--seed", "4", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
+    assert served == simulated, procs.log("gcs")
+    assert json.loads(served)["assignments"]  # DO_REPOSITION went through MAVProxy too
+    statuses = {
+        m.step
+        for m in packets(tmp_path / "mav.tlog")
+        if m.get_type() == "HLAPF_SQUADRON_STATUS" and list(m.vehicle_id[: m.count]) == [1, 2, 3, 4]
+    }
+    assert statuses == set(range(steps + 1))

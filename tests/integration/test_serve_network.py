@@ -419,7 +419,7 @@ def test_the_tlog_is_read_by_mavlogdump_and_by_our_codec(tmp_path: Path) -> None
     records = list(read_tlog(tlog))
     parser = codec.make_mavlink(0, 0, robust=True)
     kinds = [parser.parse_buffer(r.packet)[0].get_type() for r in records]
-    assert kinds.count("HLAPF_PLANNER_STATUS") >= 3 * 16
+    assert kinds.count("HLAPF_SQUADRON_STATUS") >= 16  # one process: one status a step
     assert {"HEARTBEAT", "COMMAND_LONG", "COMMAND_ACK", "HLAPF_TICK"} <= set(kinds)
     dump = subprocess.run(
         [str(BIN / "mavlogdump.py"), str(tlog)],
@@ -704,6 +704,6 @@ def test_stream_rate_0_leaves_the_vehicles_heartbeating_only(tmp_path: Path) -> 
     after = {m.get_type() for t, m in records if t > settled_us and m.get_srcSystem() != 255}
     before = {m.get_type() for t, m in records if t < min(asked) and m.get_srcSystem() != 255}
     assert {"SYS_STATUS", "GLOBAL_POSITION_INT"} <= before  # they streamed until asked
-    assert "HEARTBEAT" in after and "HLAPF_PLANNER_STATUS" in after
+    assert "HEARTBEAT" in after and "HLAPF_SQUADRON_STATUS" in after
     streamed = {"SYS_STATUS", "GPS_RAW_INT", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD"}
     assert not after & streamed, after & streamed

@@ -28,6 +28,7 @@ from protocol.messages import (
     Planner,
     PlannerStatus,
     PrivateMessage,
+    SquadronStatus,
     SwarmState,
     TargetDetection,
     TargetPrior,
@@ -128,6 +129,9 @@ async def collect(
                 c.threats[typed.threat_id] = typed
             elif isinstance(typed, PlannerStatus):
                 c.status = typed
+            elif isinstance(typed, SquadronStatus):  # a process's vehicles, from its last
+                for status in typed.statuses():
+                    got[status.vehicle_id].status = status
     return got
 
 

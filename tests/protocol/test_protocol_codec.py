@@ -25,6 +25,7 @@ def test_module_has_private_and_common_messages() -> None:
         "HLAPF_MISSION_START": 60104,
         "HLAPF_TARGET_PRIOR": 60105,
         "HLAPF_SWARM_STATE": 60107,
+        "HLAPF_SQUADRON_STATUS": 60108,
         "HLAPF_REJOIN": 60110,
     }
     assert set(private.values()) == encoding.PRIVATE_MESSAGE_IDS
@@ -209,6 +210,7 @@ def test_wire_format_is_pinned() -> None:
         60104: (49, 53),
         60105: (117, 48),
         60107: (231, 227),
+        60108: (211, 249),
         60110: (231, 18),
     }
     actual = {

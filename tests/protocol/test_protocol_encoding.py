@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import pytest
@@ -11,6 +12,7 @@ from hypothesis import strategies as st
 
 from protocol import codec, encoding
 from protocol.messages import (
+    SQUADRON_STATUS_VEHICLES,
     SWARM_STATE_UAVS,
     AssignmentState,
     MissionStart,
@@ -18,6 +20,7 @@ from protocol.messages import (
     PlannerStatus,
     PrivateMessage,
     Rejoin,
+    SquadronStatus,
     SwarmState,
     TargetDetection,
     TargetPrior,
@@ -75,6 +78,58 @@ planner_statuses = st.builds(
     alive=st.booleans(),
     move_tier=st.none() | st.integers(0, 254),
 )
+
+
+def squadron_statuses(statuses: Sequence[PlannerStatus]) -> tuple[SquadronStatus, ...]:
+    """`statuses` (one mission and step, each vehicle once) as HLAPF_SQUADRON_STATUS messages
+    of up to `SQUADRON_STATUS_VEHICLES` vehicles each, in their order: `statuses()`'s
+    inverse."""
+    if not statuses:
+        return ()
+    first = statuses[0]
+    if any((s.mission_id, s.step) != (first.mission_id, first.step) for s in statuses):
+        raise ValueError("squadron_statuses: the statuses of one mission and step only")
+    k = SQUADRON_STATUS_VEHICLES
+    return tuple(
+        SquadronStatus(
+            mission_id=first.mission_id,
+            step=first.step,
+            vehicle_ids=tuple(s.vehicle_id for s in chunk),
+            cells=tuple((s.cell_x, s.cell_y) for s in chunk),
+            heading_sectors=tuple(s.heading_sector for s in chunk),
+            alive=tuple(s.alive for s in chunk),
+            field_magnitudes=tuple(s.field_magnitude for s in chunk),
+            assignment_states=tuple(s.assignment_state for s in chunk),
+            assignment_subareas=tuple(s.assignment_subarea for s in chunk),
+            detection_counts=tuple(s.detection_count for s in chunk),
+            threat_counts=tuple(s.threat_count for s in chunk),
+            move_tiers=tuple(s.move_tier for s in chunk),
+        )
+        for chunk in (statuses[i : i + k] for i in range(0, len(statuses), k))
+    )
+
+
+squadron_statuses_of = st.tuples(u32, u32).flatmap(
+    lambda mission_step: st.lists(
+        planner_statuses.map(
+            lambda s: PlannerStatus(
+                **{**vars_of(s), "mission_id": mission_step[0], "step": mission_step[1]}
+            )
+        ),
+        min_size=1,
+        max_size=SQUADRON_STATUS_VEHICLES,
+        unique_by=lambda s: s.vehicle_id,
+    )
+)
+"""The statuses of one mission and step, each vehicle once: one squadron's."""
+squadron_status_messages = squadron_statuses_of.map(lambda ss: squadron_statuses(ss)[0])
+
+
+def vars_of(message: Any) -> dict[str, Any]:
+    """A slotted message's fields by name."""
+    return {name: getattr(message, name) for name in message.__dataclass_fields__}
+
+
 ticks = st.builds(
     Tick,
     step=u32,
@@ -146,6 +201,7 @@ private_messages = st.one_of(
     mission_starts,
     target_priors,
     swarm_states,
+    squadron_status_messages,
     rejoins,
 )
 
@@ -290,3 +346,14 @@ def test_out_of_range_wire_value_names_the_field() -> None:
     raw = m.MAVLink_hlapf_planner_status_message(7, 1, 2, 3, 4, 5, 1.0, 9, -1, 0, 0, 1, 255)
     with pytest.raises(ValueError, match="assignment_state"):
         encoding.from_mavlink(raw)
+
+
+@given(squadron_statuses_of)
+def test_a_squadron_status_carries_each_vehicles_status_unchanged(
+    statuses: list[PlannerStatus],
+) -> None:
+    (message,) = squadron_statuses(statuses)
+    decoded, raw = _round_trip(message)
+    assert isinstance(decoded, SquadronStatus)
+    assert decoded.statuses() == tuple(statuses)
+    assert raw.count == len(statuses)

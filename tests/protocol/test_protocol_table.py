@@ -47,7 +47,7 @@ def test_the_tables_are_the_dialect_s_private_messages() -> None:
     module = codec.mavlink_module()
     ids = {getattr(module, f"MAVLINK_MSG_ID_{name}") for name in TABLES}
     assert ids == {table.msg_id for table in TABLES.values()} == encoding.PRIVATE_MESSAGE_IDS
-    assert ids == {*range(60100, 60106), 60107, 60110}
+    assert ids == {*range(60100, 60106), 60107, 60108, 60110}
 
 
 def test_shared_bits_are_ored_into_one_wire_field_and_split_again() -> None:

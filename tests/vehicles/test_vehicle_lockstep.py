@@ -29,6 +29,7 @@ from protocol.messages import (
     PlannerStatus,
     PrivateMessage,
     Rejoin,
+    SquadronStatus,
     SwarmState,
     TargetDetection,
     TargetPrior,
@@ -124,6 +125,29 @@ class Station:
 
 def private(replies: list[Any]) -> list[PrivateMessage]:
     return [t for r in replies if (t := encoding.from_mavlink(r)) is not None]
+
+
+def vehicle_reports(
+    reports: dict[int, list[PrivateMessage]],
+) -> dict[int, tuple[list[PrivateMessage], PlannerStatus]]:
+    """Each vehicle's sightings and status of a step, from what each vehicle sent: its own
+    HLAPF_PLANNER_STATUS (a vehicle alone), or its entry of the HLAPF_SQUADRON_STATUS its
+    squadron's last vehicle sends (a squadron), which comes after every sighting."""
+    statuses: dict[int, PlannerStatus] = {}
+    sightings: dict[int, list[PrivateMessage]] = {}
+    for sender, messages in reports.items():
+        sightings[sender] = []
+        for m in messages:
+            if isinstance(m, PlannerStatus):
+                assert m.vehicle_id == sender and m is messages[-1]
+                statuses[sender] = m
+            elif isinstance(m, SquadronStatus):
+                assert m.vehicle_ids[-1] == sender and m is messages[-1]
+                statuses.update((s.vehicle_id, s) for s in m.statuses())
+            else:
+                sightings[sender].append(m)
+    assert sorted(statuses) == sorted(reports)
+    return {sysid: (sightings[sysid], statuses[sysid]) for sysid in reports}
 
 
 def start_mission(station: Station, planner: Planner, seed: int) -> None:
@@ -277,13 +301,18 @@ def test_every_move_equals_the_simulator(planner: Planner, per_process: int) -> 
                     param1=1.0,
                 )
                 assert station.command(u + 1, terminate) == m.MAV_RESULT_ACCEPTED
-        reports = {sysid: private(r) for sysid, r in station.broadcast(tick).items()}
+        sent = {sysid: private(r) for sysid, r in station.broadcast(tick).items()}
+        kinds = {type(m) for messages in sent.values() for m in messages}
+        assert (SquadronStatus in kinds, PlannerStatus in kinds) == (
+            per_process > 1,
+            per_process == 1,
+        )
+        reports = vehicle_reports(sent)
         found_now = {t for t, s in result.found_step.items() if s == k}
         threats_now = {t for t, s in result.threat_known_step.items() if s == k}
         reported_threats: set[int] = set()
         for u in range(n):
-            *sightings, status = reports[u + 1]
-            assert isinstance(status, PlannerStatus)
+            sightings, status = reports[u + 1]
             assert (status.step, status.mission_id) == (k, MISSION_ID)
             assert (status.cell_x, status.cell_y) == tuple(result.uav_cells[k, u]), (k, u)
             assert status.alive == bool(result.uav_alive[k, u]), (k, u)
@@ -304,6 +333,46 @@ def test_every_move_equals_the_simulator(planner: Planner, per_process: int) -> 
         tick = tick_after(k, relays)
     if planner is Planner.HL_APF:
         assert result.assignments and result.releases and result.failures  # all exercised
+
+
+def test_a_squadron_of_thirteen_reports_in_two_squadron_statuses_equal_to_thirteen_alone() -> None:
+    """Twelve vehicles to an HLAPF_SQUADRON_STATUS (MAVLink's 255-byte payload): a squadron
+    of 13 sends two each step, from system ids 12 and 13, whose entries are, field for
+    field, the HLAPF_PLANNER_STATUS each vehicle sends in a process of its own."""
+    scenario = load_scenario("paper", uavs=13, steps=6)
+    squadron = Station(scenario, processes(scenario, 13))
+    alone = Station(scenario, processes(scenario, 1))
+    tick = Tick(step=0, mission_id=MISSION_ID, state_count=0, detection_count=0, threat_count=0)
+    for station in (squadron, alone):
+        start_mission(station, Planner.HL_APF, 5)
+    for k in range(scenario.steps + 1):
+        grouped = {sysid: private(r) for sysid, r in squadron.broadcast(tick).items()}
+        single = {sysid: private(r) for sysid, r in alone.broadcast(tick).items()}
+        senders = {
+            sysid: m.vehicle_ids
+            for sysid, messages in grouped.items()
+            for m in messages
+            if isinstance(m, SquadronStatus)
+        }
+        assert senders == {12: tuple(range(1, 13)), 13: (13,)}, k
+        assert vehicle_reports(grouped) == vehicle_reports(single), k
+        if k == scenario.steps:
+            break
+        statuses = [status for _, status in vehicle_reports(single).values()]
+        relays = swarm_states(
+            mission_id=MISSION_ID,
+            step=k,
+            cells=[(s.cell_x, s.cell_y) for s in statuses],
+            headings=[int(s.heading_sector) for s in statuses],
+            alive=[s.alive for s in statuses],
+            goals=[None] * 13,
+        )
+        for station in (squadron, alone):
+            for relay in relays:
+                station.broadcast(relay)
+        tick = Tick(
+            step=k + 1, mission_id=MISSION_ID, state_count=1, detection_count=0, threat_count=0
+        )
 
 
 def test_a_squadron_rejoins_and_its_seat_failed_while_out_stays_down() -> None:
@@ -346,8 +415,9 @@ def test_a_squadron_rejoins_and_its_seat_failed_while_out_stays_down() -> None:
         for process in live:
             reports.update(station._deliver(process, encoding.to_mavlink(tick)))
         assert len(reports) == 2 * len(live)
-        for sysid, replies in reports.items():
-            (status,) = [m for m in private(replies) if isinstance(m, PlannerStatus)]
+        for sysid, (_, status) in vehicle_reports(
+            {s: private(replies) for s, replies in reports.items()}
+        ).items():
             assert status.step == k
             assert (status.cell_x, status.cell_y) == tuple(result.uav_cells[k, sysid - 1]), k
             assert status.alive == bool(result.uav_alive[k, sysid - 1]), (k, sysid)

@@ -35,10 +35,12 @@ import numpy.typing as npt
 
 from protocol.geo import GridGeo
 from protocol.messages import (
+    SQUADRON_STATUS_VEHICLES,
     MissionStart,
     PlannerStatus,
     PrivateMessage,
     Rejoin,
+    SquadronStatus,
     SwarmState,
     TargetDetection,
     TargetPrior,
@@ -201,6 +203,7 @@ class MissionRun:
         source_sysid: int,
         hooks: StepHooks | None = None,
         realtime: bool = False,
+        squadron_status: bool = False,
     ) -> None:
         self.scenario = scenario
         self.geo = geo
@@ -221,6 +224,9 @@ class MissionRun:
         self.realtime = realtime
         """The ground station ticks on the wall clock: a late report of ours leaves a stale
         relay of our position (ours wins), and missed steps are caught up (`_catch_up`)."""
+        self.squadron_status = squadron_status
+        """The seats' statuses go out as HLAPF_SQUADRON_STATUS (up to 12 in one message, each
+        from the system id of its last vehicle), not one HLAPF_PLANNER_STATUS each."""
         self.sensor = MockSensor(scenario, TrackChunks(scenario, start.seed))
         """The mock sensor over the mission's truth (read only to sense), drawn a chunk of
         steps at a time as the steps come (a long mission's whole truth held a vehicle
@@ -533,23 +539,56 @@ class MissionRun:
         out: list[Said] = []
         for seat in seats:
             targets, threats = seen.get(seat.sysid, ([], []))
-            status = PlannerStatus(
+            out.extend((seat.sysid, m) for m in (*targets, *threats))
+            if not self.squadron_status:
+                out.append((seat.sysid, self._status(k, seat, len(targets), len(threats))))
+        if self.squadron_status:
+            out.extend(self._squadron_statuses(k, seats, seen))
+        return tuple(out)
+
+    def _status(self, k: int, seat: Seat, detections: int, threats: int) -> PlannerStatus:
+        """`seat`'s HLAPF_PLANNER_STATUS of step k."""
+        return PlannerStatus(
+            mission_id=self.start.mission_id,
+            step=k,
+            vehicle_id=seat.sysid,
+            cell_x=seat.cell[0],
+            cell_y=seat.cell[1],
+            heading_sector=seat.heading,
+            field_magnitude=seat.field_magnitude,
+            assignment_state=seat.state,
+            assignment_subarea=None,  # the ground station keeps the partition's books
+            detection_count=detections,
+            threat_count=threats,
+            alive=seat.alive,
+            move_tier=seat.move_tier,
+        )
+
+    def _squadron_statuses(
+        self, k: int, seats: list[Seat], seen: Mapping[int, tuple[list[Outgoing], list[Outgoing]]]
+    ) -> list[Said]:
+        """The seats' statuses of step k as HLAPF_SQUADRON_STATUS messages (`_status` field for
+        field), each from the system id of its last vehicle: after their detections."""
+        out: list[Said] = []
+        size = SQUADRON_STATUS_VEHICLES
+        for chunk in (seats[i : i + size] for i in range(0, len(seats), size)):
+            counts = [seen.get(seat.sysid, ((), ())) for seat in chunk]
+            status = SquadronStatus(
                 mission_id=self.start.mission_id,
                 step=k,
-                vehicle_id=seat.sysid,
-                cell_x=seat.cell[0],
-                cell_y=seat.cell[1],
-                heading_sector=seat.heading,
-                field_magnitude=seat.field_magnitude,
-                assignment_state=seat.state,
-                assignment_subarea=None,  # the ground station keeps the partition's books
-                detection_count=len(targets),
-                threat_count=len(threats),
-                alive=seat.alive,
-                move_tier=seat.move_tier,
+                vehicle_ids=tuple(seat.sysid for seat in chunk),
+                cells=tuple(seat.cell for seat in chunk),
+                heading_sectors=tuple(seat.heading for seat in chunk),
+                alive=tuple(seat.alive for seat in chunk),
+                field_magnitudes=tuple(seat.field_magnitude for seat in chunk),
+                assignment_states=tuple(seat.state for seat in chunk),
+                assignment_subareas=(None,) * len(chunk),
+                detection_counts=tuple(len(targets) for targets, _ in counts),
+                threat_counts=tuple(len(threats) for _, threats in counts),
+                move_tiers=tuple(seat.move_tier for seat in chunk),
             )
-            out.extend((seat.sysid, m) for m in (*targets, *threats, status))
-        return tuple(out)
+            out.append((chunk[-1].sysid, status))
+        return out
 
     def sense_truth(
         self, k: int, knowledge: SwarmKnowledge, cell: Cell | None = None
@@ -638,6 +677,7 @@ class LockstepPlanner:
         uav_of: Mapping[int, int] | None = None,
         hooks: StepHooks | None = None,
         realtime: bool = False,
+        squadron_status: bool = False,
     ) -> None:
         self.scenario = scenario
         self.geo = geo
@@ -658,6 +698,8 @@ class LockstepPlanner:
         """Given to every accepted mission (`MissionRun.hooks`)."""
         self.realtime = realtime
         """Given to every accepted mission (`MissionRun.realtime`)."""
+        self.squadron_status = squadron_status
+        """Given to every accepted mission (`MissionRun.squadron_status`)."""
 
     @property
     def active(self) -> bool:
@@ -727,6 +769,7 @@ class LockstepPlanner:
             source_sysid=source_sysid,
             hooks=self.hooks,
             realtime=self.realtime,
+            squadron_status=self.squadron_status,
         )
         _log.info("vehicle %s accepts mission %d", _ids(self.run.seats), start.mission_id)
         return self._accepted(start, self.run.seats) + refusals

@@ -9,7 +9,9 @@ share one `LockstepPlanner`: each private message of the ground station is
 decoded once and handled once for all of them, their knowledge is one
 `SwarmKnowledge` and their moves one `vehicles.step.onboard_step` call
 (issue 14: per step the swarm's relay cost is O(N), and K vehicles cost one
-share and one compiled call, not K).
+share and one compiled call, not K). Their statuses of a step go out
+together, twelve to an HLAPF_SQUADRON_STATUS (`MissionRun.squadron_status`),
+each from the system id of the last vehicle it reports.
 
 Everything else is per vehicle: a message addressed to a system id goes to
 that vehicle, a broadcast to each. Sans I/O, like `Vehicle`: messages and
@@ -64,6 +66,7 @@ class Squadron:
             sysids=sysids,
             scenario_digest=bytes.fromhex(scenario_hash(scenario)),
             uav_of={c.sysid: c.uav for c in configs},
+            squadron_status=True,
         )
         """The one lockstep planner of the process."""
         self.vehicles: dict[int, Vehicle] = {

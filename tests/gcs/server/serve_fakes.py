@@ -28,7 +28,7 @@ from gcs.sim import simulate
 from protocol import ardupilot, codec, encoding
 from protocol.geo import scenario_geo
 from protocol.link import MavlinkLink, open_link
-from protocol.messages import PlannerStatus, PrivateMessage, Tick
+from protocol.messages import PlannerStatus, PrivateMessage, SquadronStatus, Tick
 from protocol.states import Planner
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
@@ -69,7 +69,13 @@ class FakeVehicle:
     """One vehicle process-alike: autopilot commands, lockstep steps, mock sensing."""
 
     def __init__(
-        self, scenario: Scenario, uav: int, *, first_sysid: int = 1, faults: Faults | None = None
+        self,
+        scenario: Scenario,
+        uav: int,
+        *,
+        first_sysid: int = 1,
+        faults: Faults | None = None,
+        squadron_status: bool = False,
     ) -> None:
         self.scenario = scenario
         self.uav = uav
@@ -80,7 +86,11 @@ class FakeVehicle:
         self.link: MavlinkLink | None = None
         digest = bytes(32) if self.faults.wrong_scenario else bytes.fromhex(scenario_hash(scenario))
         self.planner = LockstepPlanner(
-            scenario=scenario, geo=self.geo, sysids=[self.sysid], scenario_digest=digest
+            scenario=scenario,
+            geo=self.geo,
+            sysids=[self.sysid],
+            scenario_digest=digest,
+            squadron_status=squadron_status,
         )
         """The vehicles' own lockstep planner: the mission logic of this fake."""
         self.ran_step = -1
@@ -212,7 +222,9 @@ class FakeVehicle:
         if first and dead is not None and tick.step >= dead and self.planner.run is not None:
             self.planner.run.only.terminate()  # it fails on its own: reported not alive
         out = [m for _, m in self.planner.receive(tick, source)]
-        ran = any(isinstance(m, PlannerStatus) and m.step == tick.step for m in out)
+        ran = any(
+            isinstance(m, PlannerStatus | SquadronStatus) and m.step == tick.step for m in out
+        )
         if not ran:
             return
         if first:
@@ -266,12 +278,18 @@ async def fly(
     tlog_path: Path | None = None,
     on_port: Callable[[int], None] | None = None,
     on_station: OnStation | None = None,
+    squadron_status: bool = False,
     **config: Any,
 ) -> Flown:
-    """Serve `scenario` to fake vehicles (UAVs `fleet_uavs`, default all) on a free port."""
+    """Serve `scenario` to fake vehicles (UAVs `fleet_uavs`, default all) on a free port, each
+    reporting its status as HLAPF_PLANNER_STATUS (or, `squadron_status`, as a squadron of
+    one's HLAPF_SQUADRON_STATUS)."""
     faults = faults or {}
     uavs = range(scenario.uavs.count) if fleet_uavs is None else fleet_uavs
-    fleet = [FakeVehicle(scenario, u, faults=faults.get(u)) for u in uavs]
+    fleet = [
+        FakeVehicle(scenario, u, faults=faults.get(u), squadron_status=squadron_status)
+        for u in uavs
+    ]
     fleet.extend(extra or [])
 
     async def on_listening(address: tuple[str, int]) -> None:

@@ -26,9 +26,10 @@ from wirefuzz import WireFuzzer
 from gcs.server.errors import DiscoveryTimeoutError
 from gcs.server.flight import Flight
 from gcs.server.roster import DropReason
-from protocol import ardupilot, codec
-from protocol.messages import PlannerStatus, PrivateMessage, TargetDetection
-from protocol.states import Planner
+from gcs.server.serve import refused_counts
+from protocol import ardupilot, codec, encoding
+from protocol.messages import PlannerStatus, PrivateMessage, SquadronStatus, TargetDetection
+from protocol.states import AssignmentState, Planner
 from scenarios import load_scenario
 from vehicles.mavlink.lockstep import StatusText
 
@@ -285,3 +286,62 @@ def test_a_flood_of_hostile_datagrams_with_the_missions_id_changes_nothing(seed:
     assert flown.outcome.link_stats.malformed_datagrams > 0
     assert stats.refused_packets + stats.unregistered_packets > 0
     assert sent[0] == 3000
+
+
+def test_squadron_statuses_are_their_vehicles_own_reports() -> None:
+    """Vehicles that report as squadrons of one (HLAPF_SQUADRON_STATUS from their own
+    address) fly the simulator's run; the station refuses none of their entries."""
+    s = load_scenario("paper", uavs=4, steps=30, overrides=["cs.use_activation=false"])
+    flown = run(fly(s, Planner.HL_APF, 2, squadron_status=True))
+    assert flown.summary == simulated(s, Planner.HL_APF, 2)
+    assert flown.outcome.station_stats.foreign_entries == 0
+    assert all(f.planner.run is not None and f.planner.run.squadron_status for f in flown.fleet)
+
+
+def test_a_rogue_squadron_status_for_vehicles_at_other_addresses_changes_nothing() -> None:
+    """A system registered at its own address (it heartbeats as system id 9) sends, before
+    every tick, an HLAPF_SQUADRON_STATUS of the step to come for vehicles 1 to 3, which
+    live at other addresses: complete reports, all of them wrong. The station takes no
+    entry of it (each counted), so the run is the simulator's."""
+    s = load_scenario("paper", uavs=3, steps=20, overrides=["cs.use_activation=false"])
+    port: list[int] = []
+    rogue = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    mav = codec.make_mavlink(9, 1)
+    forged: list[int] = []
+
+    def register(p: int) -> None:
+        port.append(p)
+        rogue.sendto(heartbeat_as(9), ("127.0.0.1", p))
+
+    def forge(step: int, flight: Flight) -> None:
+        status = SquadronStatus(
+            mission_id=flight.plan.mission_id,
+            step=step + 1,
+            vehicle_ids=(1, 2, 3),
+            cells=((0, 0),) * 3,
+            heading_sectors=(0,) * 3,
+            alive=(True,) * 3,
+            field_magnitudes=(0.0,) * 3,
+            assignment_states=(AssignmentState.NONE,) * 3,
+            assignment_subareas=(None,) * 3,
+            detection_counts=(0,) * 3,
+            threat_counts=(0,) * 3,
+            move_tiers=(0,) * 3,
+        )
+        rogue.sendto(heartbeat_as(9) + encoding.encode(status, mav), ("127.0.0.1", port[0]))
+        forged.append(step + 1)
+
+    class Forger:
+        async def step_done(self, step: int, flight: Flight) -> None:
+            if step < s.steps:
+                forge(step, flight)
+
+    try:
+        flown = run(fly(s, Planner.HL_APF, 6, observers=[Forger()], on_port=register))
+    finally:
+        rogue.close()
+    assert flown.summary == simulated(s, Planner.HL_APF, 6)
+    assert flown.outcome.dropouts == []
+    assert forged == list(range(1, s.steps + 1))
+    assert flown.outcome.station_stats.foreign_entries == 3 * s.steps
+    assert refused_counts(flown.outcome)["foreign_squadron_entries"] == 3 * s.steps
