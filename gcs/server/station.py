@@ -139,6 +139,9 @@ class Station:
         self._said: dict[int, set[str]] = {}
         self._peer_log = PeerWarnings(_log)
         self._texts = StatustextAssembler()
+        self._greet: set[tuple[int, Address]] = set()
+        """(network, address) of systems heard first since the messages in hand came in: each
+        gets one HEARTBEAT of ours once they are dispatched (`_greet_new`)."""
 
     @property
     def link(self) -> MavlinkLink:
@@ -237,8 +240,12 @@ class Station:
         if verdict in (Heard.NEW, Heard.MOVED):
             _log.info("%s heard at %s:%d", key_name(sysid), *received.addr)
             # our HEARTBEAT at once, not up to a period later: its GCS failsafe is armed from
-            # now on (it tracks us from our first HEARTBEAT, as ArduPilot does)
-            self.links[key_network(sysid)].send(ardupilot.gcs_heartbeat(), received.addr)
+            # now on (it tracks us from our first HEARTBEAT, as ArduPilot does); one to an
+            # address for all the systems heard first there in the same burst, which share
+            # it (a process of 250 vehicles got 250, each delivered to all 250)
+            if not self._greet:
+                asyncio.get_running_loop().call_soon(self._greet_new)
+            self._greet.add((key_network(sysid), received.addr))
             self.changed.set()
             if self.listener is not None:
                 self.listener.arrived(sysid)
@@ -253,6 +260,12 @@ class Station:
             if self.listener is not None:
                 self.listener.back(sysid)
         return True
+
+    def _greet_new(self) -> None:
+        """One HEARTBEAT of ours to each address where systems were heard first just now."""
+        greet, self._greet = self._greet, set()
+        for network, address in sorted(greet):
+            self.links[network].send(ardupilot.gcs_heartbeat(), address)
 
     def _absorb(self, sysid: int, kind: str, msg: Any, address: Address) -> None:
         """What one admitted message of `sysid` tells the fleet, the commander or the listener."""

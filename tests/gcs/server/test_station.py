@@ -1,8 +1,9 @@
-"""The station's link: what it sends a vehicle it has just heard (real UDP on loopback)."""
+"""The station's link: what it sends vehicles it has just heard (real UDP on loopback)."""
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import socket
 
 from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
@@ -38,3 +39,52 @@ def test_a_vehicle_heard_first_gets_our_heartbeat_at_once_not_a_period_later() -
             link.close()
 
     assert asyncio.run(main()) == [f"HEARTBEAT:{GCS_SYSTEM_ID}"]
+
+
+def test_systems_heard_first_together_at_one_address_share_one_heartbeat() -> None:
+    """A vehicle process's first datagram holds the HEARTBEATs of all its vehicles: one of ours
+    answers them (each vehicle there receives it), not one each, which a process of 250 got
+    250 times and delivered to every vehicle; another address gets its own."""
+
+    async def main() -> tuple[list[int], list[int]]:
+        link = await open_link(
+            "udpin:127.0.0.1:0", source_system=GCS_SYSTEM_ID, source_component=190
+        )
+        squadron, alone = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+        try:
+            for sock in (squadron, alone):
+                sock.bind(("127.0.0.1", 0))
+                sock.settimeout(0.0)
+            station = Station(link, ServeConfig(heartbeat_period_s=3600.0))
+            beats = b"".join(
+                codec.pack(codec.make_mavlink(s, 1), ardupilot.vehicle_heartbeat(15, armed=True))
+                for s in range(1, 11)
+            )
+            squadron.sendto(beats, link.local_address)
+            alone.sendto(
+                codec.pack(codec.make_mavlink(11, 1), ardupilot.vehicle_heartbeat(15, armed=True)),
+                link.local_address,
+            )
+            await asyncio.sleep(0.05)  # both datagrams in
+            first = await asyncio.wait_for(link.recv(), timeout=5)
+            for received in [first, *link.drain(100)]:  # as the receive loop takes a burst
+                station.dispatch(received)
+            await asyncio.sleep(0.05)
+            return [_heartbeats_at(squadron), _heartbeats_at(alone)]
+        finally:
+            squadron.close()
+            alone.close()
+            link.close()
+
+    assert asyncio.run(main()) == [[GCS_SYSTEM_ID], [GCS_SYSTEM_ID]]
+
+
+def _heartbeats_at(sock: socket.socket) -> list[int]:
+    """The system ids of the HEARTBEATs waiting at `sock`."""
+    got = []
+    with contextlib.suppress(BlockingIOError):
+        while True:
+            data, _ = sock.recvfrom(4096)
+            parsed = codec.make_mavlink(0, 0).parse_buffer(data) or []
+            got += [m.get_srcSystem() for m in parsed if m.get_type() == "HEARTBEAT"]
+    return got
