@@ -332,12 +332,14 @@ class Station:
     ) -> Iterator[tuple[int, PlannerStatus]]:
         """The entries of `sysid`'s HLAPF_SQUADRON_STATUS, each as its vehicle's own status:
         only those of vehicles registered at `address`, the endpoint they all share (the
-        trust a packet of theirs gets), the others counted and said once per sender."""
+        trust a packet of theirs gets), and only when `sysid` is one of them (as `gcs check`
+        reads the log); the others counted and said (rate-limited, per sender)."""
         network = key_network(sysid)
+        sender_named = key_sysid(sysid) in squadron.vehicle_ids
         for status in squadron.statuses():
             key = vehicle_key(network, status.vehicle_id)
             link = self.fleet.get(key)
-            if link is None or link.address != address:
+            if not sender_named or link is None or link.address != address:
                 self.stats.foreign_entries += 1
                 self._peer_log.warn(
                     f"foreign-entry:{sysid}",

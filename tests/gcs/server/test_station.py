@@ -5,11 +5,14 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import socket
+from typing import Any
 
 from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
 from gcs.server.station import Station
-from protocol import ardupilot, codec
+from protocol import ardupilot, codec, encoding
 from protocol.link import open_link
+from protocol.messages import SquadronStatus
+from protocol.states import AssignmentState
 
 
 def test_a_vehicle_heard_first_gets_our_heartbeat_at_once_not_a_period_later() -> None:
@@ -88,3 +91,78 @@ def _heartbeats_at(sock: socket.socket) -> list[int]:
             parsed = codec.make_mavlink(0, 0).parse_buffer(data) or []
             got += [m.get_srcSystem() for m in parsed if m.get_type() == "HEARTBEAT"]
     return got
+
+
+class _Heard:
+    """A listener that keeps the private messages (by the system they are filed under)."""
+
+    def __init__(self) -> None:
+        self.private_messages: list[tuple[int, Any]] = []
+
+    def private(self, sysid: int, message: Any) -> None:
+        self.private_messages.append((sysid, message))
+
+    def statustext(self, sysid: int, severity: int, text: str) -> None: ...
+    def lost(self, sysid: int) -> None: ...
+    def arrived(self, sysid: int) -> None: ...
+    def back(self, sysid: int) -> None: ...
+
+
+def _squadron_status(*vehicles: int) -> SquadronStatus:
+    n = len(vehicles)
+    return SquadronStatus(
+        mission_id=7,
+        step=3,
+        vehicle_ids=vehicles,
+        cells=tuple((v, v + 1) for v in vehicles),
+        heading_sectors=(2,) * n,
+        alive=(True,) * n,
+        field_magnitudes=(0.5,) * n,
+        assignment_states=(AssignmentState.NONE,) * n,
+        assignment_subareas=(None,) * n,
+        detection_counts=(0,) * n,
+        threat_counts=(0,) * n,
+        move_tiers=(0,) * n,
+    )
+
+
+def test_a_squadron_status_speaks_only_for_the_vehicles_at_its_address() -> None:
+    """Vehicles 1 and 2 share address A, vehicle 3 has B. From A, vehicle 2's status for 1 and
+    2 is theirs; vehicle 1's for 2 alone is not (its sender is not among them); from B,
+    vehicle 3's for 1, 2 and 3 is only 3's own."""
+
+    async def main() -> tuple[list[tuple[int, int, int]], int]:
+        link = await open_link(
+            "udpin:127.0.0.1:0", source_system=GCS_SYSTEM_ID, source_component=190
+        )
+        a, b = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+        try:
+            for sock in (a, b):
+                sock.bind(("127.0.0.1", 0))
+            station = Station(link, ServeConfig(heartbeat_period_s=3600.0))
+            heard = _Heard()
+            station.listener = heard
+
+            def packet(sysid: int, message: Any) -> bytes:
+                return codec.pack(codec.make_mavlink(sysid, 1), message)
+
+            def beat(sysid: int) -> bytes:
+                return packet(sysid, ardupilot.vehicle_heartbeat(15, armed=True))
+
+            a.sendto(beat(1) + beat(2), link.local_address)
+            b.sendto(beat(3), link.local_address)
+            a.sendto(packet(2, encoding.to_mavlink(_squadron_status(1, 2))), link.local_address)
+            a.sendto(packet(1, encoding.to_mavlink(_squadron_status(2))), link.local_address)
+            b.sendto(packet(3, encoding.to_mavlink(_squadron_status(1, 2, 3))), link.local_address)
+            for _ in range(6):  # the heartbeats and the three statuses
+                station.dispatch(await asyncio.wait_for(link.recv(), timeout=5))
+            filed = [(s, m.vehicle_id, m.cell_x) for s, m in heard.private_messages]
+            return filed, station.stats.foreign_entries
+        finally:
+            a.close()
+            b.close()
+            link.close()
+
+    filed, foreign = asyncio.run(main())
+    assert sorted(filed) == [(1, 1, 1), (2, 2, 2), (3, 3, 3)]
+    assert foreign == 1 + 2
