@@ -9,6 +9,7 @@ of the bad value and the rule: `targets[3].speed_m_s: must be >= 0, got -5`.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -478,6 +479,13 @@ def start_cells(s: Scenario) -> list[tuple[int, int]]:
         spots = [min(along - 1, int((i + 0.5) * along / n)) for i in range(n)]
         out.extend(place[u.start_edge](k, row) for k in spots)
     return out
+
+
+@functools.lru_cache(maxsize=8)
+def start_cell_table(s: Scenario) -> tuple[tuple[int, int], ...]:
+    """`start_cells`, worked out once per scenario: a process of K vehicles builds K of them,
+    each asking for its own (K x N work, 80 ms at K = 250 of N = 1,000)."""
+    return tuple(start_cells(s))
 
 
 START_HEADING = {"south": 2, "north": 6, "west": 0, "east": 4}

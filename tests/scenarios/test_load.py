@@ -12,7 +12,7 @@ import pytest
 
 from scenarios import Scenario, ScenarioError, available_scenarios, load_scenario, scenario_hash
 from scenarios.load import scenario_to_dict
-from scenarios.schema import start_cells
+from scenarios.schema import start_cell_table, start_cells
 
 
 def test_paper_encodes_section_3_1_and_tables(paper: Scenario) -> None:
@@ -192,3 +192,14 @@ def test_a_broken_json_scenario_names_the_file_and_line(tmp_path: Path) -> None:
     assert str(err.value).startswith(f"{path}:3: not valid JSON")
     with pytest.raises(ScenarioError, match="no such scenario file"):
         load_scenario(str(tmp_path / "gone.json"))
+
+
+def test_the_start_cell_table_is_start_cells_worked_out_once() -> None:
+    """A process of K vehicles looks its start cells up K times: once per scenario."""
+    s = load_scenario("paper", uavs=300)
+    table = start_cell_table(s)
+    assert table == tuple(start_cells(s)) and len(table) == 300
+    assert start_cell_table(s) is table
+    assert start_cell_table(load_scenario("paper", uavs=12)) == tuple(
+        start_cells(load_scenario("paper", uavs=12))
+    )

@@ -303,10 +303,8 @@ def test_every_move_equals_the_simulator(planner: Planner, per_process: int) -> 
                 assert station.command(u + 1, terminate) == m.MAV_RESULT_ACCEPTED
         sent = {sysid: private(r) for sysid, r in station.broadcast(tick).items()}
         kinds = {type(m) for messages in sent.values() for m in messages}
-        assert (SquadronStatus in kinds, PlannerStatus in kinds) == (
-            per_process > 1,
-            per_process == 1,
-        )
+        sizes = {len(p.sysids) for p in station.processes}  # a process of one: its own status
+        assert (SquadronStatus in kinds, PlannerStatus in kinds) == (max(sizes) > 1, 1 in sizes)
         reports = vehicle_reports(sent)
         found_now = {t for t, s in result.found_step.items() if s == k}
         threats_now = {t for t, s in result.threat_known_step.items() if s == k}
@@ -333,6 +331,18 @@ def test_every_move_equals_the_simulator(planner: Planner, per_process: int) -> 
         tick = tick_after(k, relays)
     if planner is Planner.HL_APF:
         assert result.assignments and result.releases and result.failures  # all exercised
+
+
+def test_a_process_of_one_vehicle_reports_its_own_planner_status() -> None:
+    """A squadron status is for vehicles that share an endpoint: one vehicle alone in its
+    process sends HLAPF_PLANNER_STATUS (41 bytes on the wire, not a squadron's arrays)."""
+    scenario = short_mission()
+    station = Station(scenario, [Squadron([VehicleConfig(sysid=1, scenario=scenario)], now_s=0.0)])
+    start_mission(station, Planner.IAPF, 3)
+    tick = Tick(step=0, mission_id=MISSION_ID, state_count=0, detection_count=0, threat_count=0)
+    sent = private(station.broadcast(tick)[1])
+    assert [type(m) for m in sent][-1:] == [PlannerStatus]
+    assert not any(isinstance(m, SquadronStatus) for m in sent)
 
 
 def test_a_squadron_of_thirteen_reports_in_two_squadron_statuses_equal_to_thirteen_alone() -> None:

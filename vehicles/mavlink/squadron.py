@@ -11,7 +11,8 @@ decoded once and handled once for all of them, their knowledge is one
 (issue 14: per step the swarm's relay cost is O(N), and K vehicles cost one
 share and one compiled call, not K). Their statuses of a step go out
 together, twelve to an HLAPF_SQUADRON_STATUS (`MissionRun.squadron_status`),
-each from the system id of the last vehicle it reports.
+each from the system id of the last vehicle it reports; a process of one
+vehicle sends its HLAPF_PLANNER_STATUS, the smaller message.
 
 Everything else is per vehicle: a message addressed to a system id goes to
 that vehicle, a broadcast to each. Sans I/O, like `Vehicle`: messages and
@@ -66,7 +67,7 @@ class Squadron:
             sysids=sysids,
             scenario_digest=bytes.fromhex(scenario_hash(scenario)),
             uav_of={c.sysid: c.uav for c in configs},
-            squadron_status=True,
+            squadron_status=len(configs) > 1,  # one vehicle: its own status, as a companion's
         )
         """The one lockstep planner of the process."""
         self.vehicles: dict[int, Vehicle] = {

@@ -31,7 +31,7 @@ from protocol.sansio import Send, addressed_to
 from protocol.states import AssignmentState
 from scenarios.load import scenario_hash
 from scenarios.model import Scenario
-from scenarios.schema import START_HEADING, start_cells
+from scenarios.schema import START_HEADING, start_cell_table
 from vehicles.knowledge import SwarmKnowledge
 from vehicles.mavlink import commands, services
 from vehicles.mavlink.autopilot import MAV_RESULT_DENIED, Autopilot, Reached, Text
@@ -115,7 +115,7 @@ class Vehicle:
         self.config = config
         self.sysid = config.sysid
         self.geo = scenario_geo(scenario)
-        start = start_cells(scenario)[config.uav]
+        start = start_cell_table(scenario)[config.uav]
         self.autopilot = Autopilot(
             scenario=scenario,
             geo=self.geo,
