@@ -94,6 +94,24 @@ class Processes:
                 child.wait()
 
 
+def start_mavproxy(procs: Processes, *, master: int, out: int) -> None:
+    """The bridge: one udpin master that every vehicle side sends to, an out that the ground
+    station dials, its log in the test's folder (mav.tlog)."""
+    assert MAVPROXY is not None
+    procs.start(
+        "mavproxy",
+        [
+            MAVPROXY,
+            f"--master=udpin:127.0.0.1:{master}",
+            f"--out=udpin:127.0.0.1:{out}",
+            "--non-interactive",
+            f"--state-basedir={procs.folder}",
+            f"--logfile={procs.folder / 'mav.tlog'}",
+            "--default-modules=link,log",
+        ],
+    )
+
+
 @pytest.mark.skipif(
     skip_without(MAVPROXY, "mavproxy.py"), reason="mavproxy.py (pip install MAVProxy) not installed"
 )
@@ -135,18 +153,7 @@ def test_companions_fly_the_mission_through_mavproxy_in_real_time(tmp_path: Path
                 gcs=f"udpout:127.0.0.1:{master}",
                 log_level=None,
             )
-        procs.start(
-            "mavproxy",
-            [
-                MAVPROXY,
-                f"--master=udpin:127.0.0.1:{master}",
-                f"--out=udpin:127.0.0.1:{out}",
-                "--non-interactive",
-                f"--state-basedir={tmp_path}",
-                f"--logfile={tmp_path / 'mav.tlog'}",
-                "--default-modules=link,log",
-            ],
-        )
+        start_mavproxy(procs, master=master, out=out)
         gcs = procs.start(
             "gcs",
             [
@@ -281,18 +288,7 @@ def test_a_squadron_flies_the_simulators_run_through_mavproxy_in_lockstep(tmp_pa
             ["spawn", "-n", str(uavs), "--per-process", str(uavs), "--takeoff-command", *scenario],
             gcs=f"udpout:127.0.0.1:{master}",
         )
-        procs.start(
-            "mavproxy",
-            [
-                MAVPROXY,
-                f"--master=udpin:127.0.0.1:{master}",
-                f"--out=udpin:127.0.0.1:{out}",
-                "--non-interactive",
-                f"--state-basedir={tmp_path}",
-                f"--logfile={tmp_path / 'mav.tlog'}",
-                "--default-modules=link,log",
-            ],
-        )
+        start_mavproxy(procs, master=master, out=out)
         gcs = procs.start(
             "gcs",
             [

@@ -10,7 +10,7 @@ from typing import Any
 from gcs.server.config import GCS_SYSTEM_ID, ServeConfig
 from gcs.server.station import Station
 from protocol import ardupilot, codec, encoding
-from protocol.link import open_link
+from protocol.link import MavlinkLink, open_link
 from protocol.messages import SquadronStatus
 from protocol.states import AssignmentState
 
@@ -44,20 +44,24 @@ def test_a_vehicle_heard_first_gets_our_heartbeat_at_once_not_a_period_later() -
     assert asyncio.run(main()) == [f"HEARTBEAT:{GCS_SYSTEM_ID}"]
 
 
+async def _link_and_peers(n: int) -> tuple[MavlinkLink, list[socket.socket]]:
+    """The station's link on a free loopback port, and `n` peers' sockets (non-blocking)."""
+    link = await open_link("udpin:127.0.0.1:0", source_system=GCS_SYSTEM_ID, source_component=190)
+    peers = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    for sock in peers:
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(0.0)
+    return link, peers
+
+
 def test_systems_heard_first_together_at_one_address_share_one_heartbeat() -> None:
     """A vehicle process's first datagram holds the HEARTBEATs of all its vehicles: one of ours
     answers them (each vehicle there receives it), not one each, which a process of 250 got
     250 times and delivered to every vehicle; another address gets its own."""
 
     async def main() -> tuple[list[int], list[int]]:
-        link = await open_link(
-            "udpin:127.0.0.1:0", source_system=GCS_SYSTEM_ID, source_component=190
-        )
-        squadron, alone = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+        link, (squadron, alone) = await _link_and_peers(2)
         try:
-            for sock in (squadron, alone):
-                sock.bind(("127.0.0.1", 0))
-                sock.settimeout(0.0)
             station = Station(link, ServeConfig(heartbeat_period_s=3600.0))
             beats = b"".join(
                 codec.pack(codec.make_mavlink(s, 1), ardupilot.vehicle_heartbeat(15, armed=True))
@@ -132,13 +136,8 @@ def test_a_squadron_status_speaks_only_for_the_vehicles_at_its_address() -> None
     vehicle 3's for 1, 2 and 3 is only 3's own."""
 
     async def main() -> tuple[list[tuple[int, int, int]], int]:
-        link = await open_link(
-            "udpin:127.0.0.1:0", source_system=GCS_SYSTEM_ID, source_component=190
-        )
-        a, b = (socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2))
+        link, (a, b) = await _link_and_peers(2)
         try:
-            for sock in (a, b):
-                sock.bind(("127.0.0.1", 0))
             station = Station(link, ServeConfig(heartbeat_period_s=3600.0))
             heard = _Heard()
             station.listener = heard
