@@ -28,8 +28,8 @@ modules, scenario and tables, shared with the child page by page, are then
 never walked by either side's collector. Unfrozen, the child's first full
 collection (a vehicle process has one a few hundred steps into a mission)
 walked every object it inherited, touching each, so copying every page of
-them (20-40 ms, in the middle of the steps), and the ground station's walked
-them again; frozen, the collections see only what came after. What is
+them (in the middle of the steps), and the ground station's walked them
+again; frozen, the collections see only what came after. What is
 frozen is still freed when its last reference goes; only a reference cycle
 made before the fork stays.
 """

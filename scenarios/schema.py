@@ -484,7 +484,7 @@ def start_cells(s: Scenario) -> list[tuple[int, int]]:
 @functools.lru_cache(maxsize=8)
 def start_cell_table(s: Scenario) -> tuple[tuple[int, int], ...]:
     """`start_cells`, worked out once per scenario: a process of K vehicles builds K of them,
-    each asking for its own (K x N work, 80 ms at K = 250 of N = 1,000)."""
+    each asking for its own (K x N work)."""
     return tuple(start_cells(s))
 
 
