@@ -9,7 +9,8 @@ table also gets the same three functions written out for its rows, the way
 `dataclasses` writes ``__init__`` and attrs its validators: one line or two
 per field, the kind's test and conversion inlined (`Kind.fast_src`,
 `Kind.encode_src`, `Kind.decode_src`), with no loop, lookup or call left but
-the kinds' own.
+the kinds' own; a per-UAV row (an array) gets the same inlined into one
+comprehension over its entries.
 
 What a generated check skips is only work whose result is known: a value that
 passes its kind's `fast_src` test is the value the kind's ``check`` returns,
