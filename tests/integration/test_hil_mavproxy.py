@@ -81,6 +81,13 @@ class Processes:
     def log(self, name: str) -> str:
         return (self.folder / f"{name}.log").read_text(errors="replace")
 
+    def finish(self, gcs: subprocess.Popen[bytes]) -> None:
+        """Wait for `gcs serve` (started here as "gcs") to end well within 90 s."""
+        try:
+            assert gcs.wait(timeout=90) == 0, self.log("gcs")
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"gcs serve did not finish:\n{self.log('gcs')}")
+
     def stop(self) -> None:
         for child in self.children.values():
             if child.poll() is None:
@@ -176,10 +183,7 @@ def test_companions_fly_the_mission_through_mavproxy_in_real_time(tmp_path: Path
                 "--json",
             ],
         )
-        try:
-            assert gcs.wait(timeout=90) == 0, procs.log("gcs")
-        except subprocess.TimeoutExpired:
-            pytest.fail(f"gcs serve did not finish:\n{procs.log('gcs')}")
+        procs.finish(gcs)
     finally:
         procs.stop()
 
@@ -297,10 +301,7 @@ def test_a_squadron_flies_the_simulators_run_through_mavproxy_in_lockstep(tmp_pa
                 *("--discovery-timeout", "60", "--out", str(tmp_path / "run"), "--json"),
             ],
         )
-        try:
-            assert gcs.wait(timeout=90) == 0, procs.log("gcs")
-        except subprocess.TimeoutExpired:
-            pytest.fail(f"gcs serve did not finish:\n{procs.log('gcs')}")
+        procs.finish(gcs)
     finally:
         procs.stop()
     lines = [line for line in procs.log("gcs").splitlines() if line.startswith("{")]
