@@ -3,12 +3,12 @@
 The planner thinks in grid cells and kilometres (x east, y north, from the
 area's south-west corner); MAVLink speaks WGS84 latitude/longitude in degE7.
 ``GridGeo`` is the one place that converts, so that the ground station and
-every vehicle map a position to the same cell. All geodesy is pymap3d's.
+every vehicle map a position to the same cell. All geodesy is `protocol.wgs84`'s.
 
 Frames:
 
 - ENU: east, north, up in metres from the origin (the SW corner at
-  ``origin_alt_m``), pymap3d's local tangent plane.
+  ``origin_alt_m``), the WGS84 local tangent plane.
 - Horizontal mapping (cells, km, lat/lon without altitude): the grid is laid on
   the surface at the origin's altitude. A lat/lon maps to the east/north of the
   point at that lat/lon and ``origin_alt_m``; the inverse finds the lat/lon
@@ -17,7 +17,7 @@ Frames:
   (On the bare tangent plane the surface falls away: 100 km from the origin the
   plane is ~800 m above it.)
 
-Altitudes are in the datum of ``origin_alt_m`` (pymap3d treats it as height
+Altitudes are in the datum of ``origin_alt_m`` (`protocol.wgs84` treats it as height
 above the ellipsoid; over one search area using AMSL instead shifts everything
 by a near-constant geoid offset, which is harmless for the grid).
 """
@@ -31,8 +31,8 @@ from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-import pymap3d
 
+from protocol import wgs84
 from scenarios.model import Scenario
 
 DEG_E7 = 10_000_000
@@ -159,21 +159,20 @@ class GridGeo:
         iy = min(max(iy, 0), self.n_cells_y - 1)
         return CellLookup(ix, iy, inside)
 
-    # --- ENU <-> WGS84 (3-D, pymap3d's tangent plane) ------------------------------
+    # --- ENU <-> WGS84 (3-D, the tangent plane at the origin) ----------------------
 
     def enu_to_geodetic(self, east_m: float, north_m: float, up_m: float) -> Geodetic:
         """A point of the ENU frame in WGS84."""
-        lat, lon, alt = pymap3d.enu2geodetic(
-            east_m, north_m, up_m, self.origin_lat_deg, self.origin_lon_deg, self.origin_alt_m
-        )
-        return Geodetic(float(lat), float(lon), float(alt))
+        lat, lon, alt = wgs84.enu_to_geodetic(east_m, north_m, up_m, self._origin)
+        return Geodetic(lat, lon, alt)
 
     def geodetic_to_enu(self, lat_deg: float, lon_deg: float, alt_m: float) -> Enu:
         """A WGS84 point in the ENU frame."""
-        east, north, up = pymap3d.geodetic2enu(
-            lat_deg, lon_deg, alt_m, self.origin_lat_deg, self.origin_lon_deg, self.origin_alt_m
-        )
-        return Enu(float(east), float(north), float(up))
+        return Enu(*wgs84.geodetic_to_enu(lat_deg, lon_deg, alt_m, self._origin))
+
+    @property
+    def _origin(self) -> wgs84.Origin:
+        return self.origin_lat_deg, self.origin_lon_deg, self.origin_alt_m
 
     # --- horizontal: east/north on the surface <-> lat/lon -------------------------
 
@@ -189,36 +188,11 @@ class GridGeo:
         ``origin_alt_m``; the altitude changes with ``up`` at a rate of about
         1, so this converges in two or three steps. Remembered for the last
         `LATLON_CACHE_SIZE` points: an aircraft in lockstep waits at a cell
-        centre and reports it several times a second (each solve is about
-        0.6 ms of pymap3d).
+        centre and reports it several times a second, and the ground station
+        sends cell centres as assignments (a solve is two or three conversions
+        of `protocol.wgs84`, about 10 us).
         """
         return _en_to_latlon(self, east_m, north_m)
-
-    def _solve_centres(self) -> tuple[FloatArray, FloatArray]:
-        """`_solve_latlon` of every cell centre, as (lat, lon) arrays indexed [ix, iy]: each
-        element takes the scalar solve's steps and stops where it stops."""
-        ix, iy = np.meshgrid(
-            np.arange(self.n_cells_x, dtype=np.float64),
-            np.arange(self.n_cells_y, dtype=np.float64),
-            indexing="ij",
-        )
-        east = (ix + 0.5) * self.cell_size_x_m
-        north = (iy + 0.5) * self.cell_size_y_m
-        up = np.zeros_like(east)
-        origin = (self.origin_lat_deg, self.origin_lon_deg, self.origin_alt_m)
-        lat, lon, alt = (
-            np.asarray(a, dtype=np.float64) for a in _enu2geodetic(east, north, up, origin)
-        )
-        solving = np.ones(east.shape, dtype=bool)
-        for _ in range(_SURFACE_MAX_ITERATIONS):
-            error = alt - self.origin_alt_m
-            solving &= ~(np.abs(error) < _SURFACE_TOLERANCE_M)
-            if not solving.any():
-                break
-            up[solving] -= error[solving]
-            step = _enu2geodetic(east[solving], north[solving], up[solving], origin)
-            lat[solving], lon[solving], alt[solving] = step
-        return lat, lon
 
     def _solve_latlon(self, east_m: float, north_m: float) -> LatLon:
         up = 0.0
@@ -271,22 +245,8 @@ class GridGeo:
         return self.enu_to_cell(*self.latlon_to_en(lat_deg, lon_deg))
 
     def cell_to_e7(self, ix: int, iy: int) -> tuple[int, int]:
-        """Centre of cell (ix, iy) as MAVLink (lat, lon) in degE7.
-
-        On a grid of at most `CENTRE_TABLE_MAX_CELLS` cells every centre is solved at
-        once on first use (`_solve_centres`, about 10 ms for the paper's 100 x 100) and
-        looked up after: the ground station converts each new assignment's centre,
-        and one solve (`cell_to_latlon`) is 0.3 ms on the critical path of a lockstep
-        step. The table's lat/lon are `cell_to_latlon`'s within a unit in the last
-        place (numpy's array functions may round the last bit otherwise), 1e-14
-        degrees, far below the degE7's 1e-7; whichever it is, a vehicle maps the
-        point back to the same cell, whose centre is its goal (docs/lockstep.md).
-        """
-        if self.cell_in_bounds(ix, iy) and self.n_cells_x * self.n_cells_y <= (
-            CENTRE_TABLE_MAX_CELLS
-        ):
-            lat_e7, lon_e7 = _centre_table(self)
-            return int(lat_e7[ix, iy]), int(lon_e7[ix, iy])
+        """Centre of cell (ix, iy) as MAVLink (lat, lon) in degE7 (`cell_to_latlon`, rounded
+        to nearest)."""
         lat, lon = self.cell_to_latlon(ix, iy)
         return deg_to_e7(lat), deg_to_e7(lon)
 
@@ -311,31 +271,6 @@ def scenario_geo(scenario: Scenario) -> GridGeo:
         n_cells_x=area.cells_x,
         n_cells_y=area.cells_y,
     )
-
-
-def _enu2geodetic(
-    east: FloatArray, north: FloatArray, up: FloatArray, origin: tuple[float, float, float]
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    lat, lon, alt = pymap3d.enu2geodetic(east, north, up, *origin)
-    return np.asarray(lat), np.asarray(lon), np.asarray(alt)
-
-
-CENTRE_TABLE_MAX_CELLS = 65_536
-"""Grids of at most this many cells look their cell centres' lat/lon up in a table solved
-at once (about 10 ms for the paper's 100 x 100); larger ones solve each centre."""
-
-
-@functools.lru_cache(maxsize=8)
-def _centre_table(geo: GridGeo) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
-    """Every cell centre of `geo` in degE7 (rounded to nearest as `deg_to_e7`), [ix, iy]."""
-    lat, lon = geo._solve_centres()
-    return _e7(lat), _e7(lon)
-
-
-def _e7(deg: FloatArray) -> npt.NDArray[np.int64]:
-    """`deg_to_e7` of each element: the same IEEE product, rounded half to even as Python's
-    ``round`` is (``np.rint``), exact in int64 for any degrees."""
-    return np.rint(np.asarray(deg, dtype=np.float64) * DEG_E7).astype(np.int64)
 
 
 LATLON_CACHE_SIZE = 4096

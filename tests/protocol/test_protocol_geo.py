@@ -5,17 +5,13 @@ from __future__ import annotations
 import random
 from dataclasses import replace
 
-import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocol.geo import (
-    CENTRE_TABLE_MAX_CELLS,
-    DEG_E7,
     CellLookup,
     GridGeo,
-    _e7,
     _en_to_latlon,
     deg_to_e7,
     e7_to_deg,
@@ -162,45 +158,12 @@ def test_a_remembered_lat_lon_is_the_solved_one_and_is_not_solved_again() -> Non
     assert south.en_to_latlon(12_345.5, 67_890.25).lat_deg < 0  # keyed by the grid too
 
 
-def test_the_centre_table_gives_each_cell_the_deg_e7_of_its_own_solve() -> None:
-    """`cell_to_e7` looks the centres up in a table solved over arrays: the degE7 of each
-    cell are those of the scalar solve, the lat/lon within 1e-12 degrees."""
+def test_a_cell_s_deg_e7_are_its_solved_centre_rounded() -> None:
     geo = scenario_geo(load_scenario("paper"))
-    assert geo.n_cells_x * geo.n_cells_y <= CENTRE_TABLE_MAX_CELLS
-    lat, lon = geo._solve_centres()
     rng = random.Random(14)
     corners = [(0, 0), (geo.n_cells_x - 1, 0), (0, geo.n_cells_y - 1)]
-    cells = [*corners, (geo.n_cells_x - 1, geo.n_cells_y - 1)]
-    cells += [(rng.randrange(geo.n_cells_x), rng.randrange(geo.n_cells_y)) for _ in range(150)]
+    cells = [*corners, (geo.n_cells_x - 1, geo.n_cells_y - 1), (-1, geo.n_cells_y)]
+    cells += [(rng.randrange(geo.n_cells_x), rng.randrange(geo.n_cells_y)) for _ in range(50)]
     for ix, iy in cells:
-        solved = geo.cell_to_latlon(ix, iy)  # the scalar solve
+        solved = geo.cell_to_latlon(ix, iy)
         assert geo.cell_to_e7(ix, iy) == (deg_to_e7(solved.lat_deg), deg_to_e7(solved.lon_deg))
-        assert abs(lat[ix, iy] - solved.lat_deg) < 1e-12
-        assert abs(lon[ix, iy] - solved.lon_deg) < 1e-12
-    # outside the grid, and on a grid too large for a table: the solve itself
-    outside = geo.cell_to_latlon(-1, geo.n_cells_y)
-    assert geo.cell_to_e7(-1, geo.n_cells_y) == (
-        deg_to_e7(outside.lat_deg),
-        deg_to_e7(outside.lon_deg),
-    )
-    large = replace(geo, n_cells_x=0xFFFF, n_cells_y=0xFFFF)
-    far = large.cell_to_latlon(40_000, 30_000)
-    assert large.cell_to_e7(40_000, 30_000) == (deg_to_e7(far.lat_deg), deg_to_e7(far.lon_deg))
-
-
-@settings(max_examples=300, deadline=None)
-@given(
-    st.lists(
-        st.floats(-180, 180)
-        | st.integers(-1_800_000_000, 1_800_000_000).map(lambda e7: (e7 + 0.5) / 1e7),
-        min_size=1,
-        max_size=50,
-    )
-)
-def test_the_table_s_deg_e7_are_deg_to_e7_of_each_element(degrees: list[float]) -> None:
-    """The whole table at once rounds as `deg_to_e7` does, halfway products too (to even)."""
-    table = _e7(np.array(degrees))
-    assert table.dtype == np.int64
-    assert table.tolist() == [deg_to_e7(d) for d in degrees]
-    halves = np.array([0.5, 1.5, 2.5, -0.5, -1.5]) / DEG_E7
-    assert _e7(halves).tolist() == [deg_to_e7(float(d)) for d in halves]
