@@ -29,7 +29,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import IO
 
-from protocol.forking import ForkedProcess, can_fork, fork_program
+from protocol.forking import ForkedProcess, Preforked, can_fork, fork_program
 from protocol.processes import die_with_parent, signal_name
 
 _log = logging.getLogger("protocol.supervisor")
@@ -103,13 +103,19 @@ class Child:
 
 
 def _fork(
-    program: tuple[str, Sequence[str]], *, session: bool, out: int | IO[bytes] | None
+    program: tuple[str, Sequence[str]],
+    *,
+    session: bool,
+    out: int | IO[bytes] | None,
+    preforked: Preforked | None = None,
 ) -> ForkedProcess:
     """`program` forked (`protocol.forking`), named "SCRIPT SUBCOMMAND", its output `out`
-    (None: ours; an int: discarded)."""
+    (None: ours; an int: discarded); `preforked`: launched in that child, forked earlier."""
     script, args = program
 
     def fork(output_fd: int | None) -> ForkedProcess:
+        if preforked is not None:
+            return preforked.launch(args, output_fd=output_fd)
         name = " ".join([script, *args[:1]])
         return fork_program(script, args, name=name, session=session, output_fd=output_fd)
 
@@ -142,12 +148,15 @@ class Supervisor:
         log_path: Path | None = None,
         inherit_output: bool = False,
         program: tuple[str, Sequence[str]] | None = None,
+        preforked: Preforked | None = None,
     ) -> Child:
         """Start ``command``, dying with us: its stdout and stderr appended to ``log_path``, or
         ours with ``inherit_output``, else discarded; with ``session`` in a session of its own.
 
         ``program``: (console script, arguments) that ``command`` runs; the child is forked
-        from this interpreter instead where `protocol.forking.can_fork` allows it."""
+        from this interpreter instead where `protocol.forking.can_fork` allows it; or launched
+        in ``preforked``, a child forked for it earlier (`protocol.forking.prefork`, with the
+        same ``session``), which then runs ``program``."""
         out: int | IO[bytes] | None = None if inherit_output else asyncio.subprocess.DEVNULL
         log_file = None
         if log_path is not None:
@@ -155,7 +164,10 @@ class Supervisor:
             log_file = out = log_path.open("ab")
         try:
             process: asyncio.subprocess.Process | ForkedProcess
-            if program is not None and can_fork(program[0]):
+            if program is not None and preforked is not None:
+                assert preforked.script == program[0], (preforked.script, program[0])
+                process = _fork(program, session=session, out=out, preforked=preforked)
+            elif program is not None and can_fork(program[0]):
                 process = _fork(program, session=session, out=out)
             else:
                 process = await asyncio.create_subprocess_exec(

@@ -159,9 +159,11 @@ async def _supervise(plan: SpawnPlan, stop: asyncio.Event) -> int:
     if plan.cpus is not None:  # before the first child: each inherits the set
         _say(f"on CPU {affinity.cpus_text(affinity.pin(plan.cpus))}, with its vehicle processes")
     if len(groups) > 1 and can_fork("vehicles"):
-        # forked, each `vehicles run` starts with the modules it runs on, imported once here
-        # for all of them (one child would only import them here instead of there)
-        from vehicles.mavlink import runner as _  # noqa: F401
+        # forked, each `vehicles run` starts with the modules and the codec it runs on,
+        # loaded once here for all of them (one child would only load them here instead)
+        from vehicles.entry import preload
+
+        preload()
     supervisor = Supervisor()
     for group in groups:
         if stop.is_set():  # a signal during the start: start no more

@@ -30,11 +30,16 @@ from gcs.server.config import ServeConfig, Takeoff
 from gcs.server.errors import CheckpointError, LinkOpenError, MissionError
 from gcs.server.ports import bind_networks
 from gcs.server.progress import LoggedProgress, StatusLine
-from gcs.server.spawn import VehicleProcesses, spawn_command
+from gcs.server.spawn import (
+    VehicleProcesses,
+    spawn_command,
+    vehicles_executable,
+    vehicles_program,
+)
 from gcs.web.options import add_web_options, web_settings_from_args
 from protocol import affinity, ardupilot
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
-from protocol.forking import can_fork
+from protocol.forking import Preforked, prefork
 from protocol.networks import (
     MAX_VEHICLE_SYSID,
     ONE_PROCESS_MAX_VEHICLES,
@@ -503,7 +508,26 @@ def _with_defaults(args: argparse.Namespace) -> argparse.Namespace:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Execute `gcs serve`."""
+    """Execute `gcs serve`.
+
+    With --spawn, the `vehicles spawn` process is forked first of all, where it may be
+    (`protocol.forking.prefork`): it imports what the vehicles run on while we load the
+    scenario and import the station, on the other core, and starts the vehicles the moment
+    `_start_vehicles` gives it its command line. Unlaunched (an error before), it is ended."""
+    preforked = (
+        prefork("vehicles", name="vehicles spawn", session=True)
+        if args.spawn is not None and vehicles_program(vehicles_executable()) is not None
+        else None
+    )
+    try:
+        return _run(args, preforked)
+    finally:
+        if preforked is not None:
+            preforked.abandon()
+
+
+def _run(args: argparse.Namespace, preforked: Preforked | None) -> int:
+    """`gcs serve`, its vehicles' process forked already (`run`) or not (None)."""
     resumed = resume_from_args(args) if args.resume is not None else None
     _defaults(args)
     scenario = scenario_from_args(args) if resumed is None else resumed.header.scenario
@@ -561,7 +585,7 @@ def run(args: argparse.Namespace) -> int:
         )
     try:
         outcome = asyncio.run(
-            _serve(args, scenario, config, tlog, folder, observers, mqtt, live, resumed)
+            _serve(args, scenario, config, tlog, folder, observers, mqtt, live, resumed, preforked)
         )
         flown = True
     except LinkOpenError as exc:
@@ -601,14 +625,27 @@ async def _serve(
     mqtt: MqttSettings | None,
     live: LiveWeb | None = None,
     resumed: Checkpoint | None = None,
+    preforked: Preforked | None = None,
 ) -> ServeOutcome:
     """The mission, with the page (if any) around it, from before discovery to after the
     vehicles are stopped (then its summary, and a --web-linger)."""
     if live is None:
-        return await _fly(args, scenario, config, tlog, folder, observers, mqtt, resumed=resumed)
+        return await _fly(
+            args,
+            scenario,
+            config,
+            tlog,
+            folder,
+            observers,
+            mqtt,
+            resumed=resumed,
+            preforked=preforked,
+        )
     async with live.page(_mission_info(args, scenario, config)) as page:
         try:
-            outcome = await _fly(args, scenario, config, tlog, folder, observers, mqtt, page)
+            outcome = await _fly(
+                args, scenario, config, tlog, folder, observers, mqtt, page, preforked=preforked
+            )
         except MissionError as exc:
             page.aborted(str(exc))
             raise
@@ -642,8 +679,10 @@ async def _fly(
     page: LivePage | None = None,
     *,
     resumed: Checkpoint | None = None,
+    preforked: Preforked | None = None,
 ) -> ServeOutcome:
-    """The mission, with the spawned vehicles and the MQTT bridge (if any) around it.
+    """The mission, with the spawned vehicles (launched in `preforked`, if any) and the MQTT
+    bridge (if any) around it.
 
     SIGINT, SIGTERM and SIGHUP (a closed terminal) cancel it, and the vehicles
     are stopped either way (StopSignalError names the signal).
@@ -667,22 +706,17 @@ async def _fly(
                 first_sysid=args.first_sysid,
                 network_size=args.network_size,
             )
-            # The port first, then the vehicles, and only then the station's set-up (and,
-            # for executed vehicles, its imports): the vehicle processes start meanwhile.
-            # Forked vehicles (protocol.forking) start with the imports they share with us.
+            # The port first, then the vehicles, and only then the station's set-up (and its
+            # imports): the vehicle processes start meanwhile.
             bound = await bind_networks(config, layout.networks)
-            if can_fork("vehicles"):  # forked, they start with what they run on, the codec too
-                from protocol import codec
-                from protocol.forking import preload
-                from protocol.geo import scenario_geo
-
-                preload("vehicles")
-                codec.mavlink_module()
-                # and the grid's cell centres, solved once (each vehicle places its home by
-                # them, the station its assignments)
-                scenario_geo(scenario).cell_to_e7(0, 0)
             children = await _start_vehicles(
-                args, scenario, folder, bound[0], layout, cpu=config.lockstep_cpu
+                args,
+                scenario,
+                folder,
+                bound[0],
+                layout,
+                cpu=config.lockstep_cpu,
+                preforked=preforked,
             )
             if config.lockstep_cpu is not None:  # their start beside ours, not on our core
                 affinity.step_aside(config.lockstep_cpu)
@@ -740,9 +774,10 @@ async def _start_vehicles(
     layout: SwarmLayout,
     *,
     cpu: int | None,
+    preforked: Preforked | None = None,
 ) -> VehicleProcesses:
     """`vehicles spawn` for --spawn, pointed at `port` (network 0's), started (on `cpu` only,
-    unless None)."""
+    unless None; in `preforked`, if given)."""
     # the vehicles load the resolved scenario flown, not the options again
     scenario_file = records.write_scenario(folder, scenario)
     children = VehicleProcesses(
@@ -759,6 +794,7 @@ async def _start_vehicles(
             cpus=None if cpu is None else frozenset({cpu}),
         ),
         log_path=folder / "vehicles.log",
+        preforked=preforked,
     )
     await children.start()
     return children

@@ -26,6 +26,7 @@ from typing import Self
 
 from gcs.server.errors import MissionError
 from protocol import affinity
+from protocol.forking import Preforked
 from protocol.link import Address
 from protocol.supervisor import Child, Supervisor
 
@@ -104,21 +105,32 @@ def spawn_command(
 class VehicleProcesses:
     """The `vehicles spawn` child and everything it starts, as an async context manager."""
 
-    def __init__(self, command: Sequence[str], *, log_path: Path | None = None) -> None:
+    def __init__(
+        self,
+        command: Sequence[str],
+        *,
+        log_path: Path | None = None,
+        preforked: Preforked | None = None,
+    ) -> None:
         self.command = list(command)
         self.log_path = log_path
+        self.preforked = preforked
+        """The child forked for it already (`protocol.forking.prefork`), if any: `start`
+        launches the command there."""
         self._supervisor = Supervisor()
         self._child: Child | None = None
         self._stopping = False
 
     async def start(self) -> None:
         """Start the spawner in a new session, dying with us."""
+        program = vehicles_program(self.command)
         self._child = await self._supervisor.start(
             self.command,
             name="vehicles spawn",
             session=True,
             log_path=self.log_path,
-            program=vehicles_program(self.command),
+            program=program,
+            preforked=self.preforked if program is not None else None,
         )
         _log.info("started %s (pid %d)", " ".join(self.command), self._child.pid)
 

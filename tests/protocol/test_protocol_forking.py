@@ -12,7 +12,14 @@ from pathlib import Path
 
 import pytest
 
-from protocol.forking import can_fork, fork_program
+from protocol.forking import (
+    EntryPoint,
+    _entry_point,
+    can_fork,
+    can_prefork,
+    fork_program,
+    script_entry,
+)
 
 pytestmark = [
     pytest.mark.integration,
@@ -146,3 +153,148 @@ def test_what_parent_and_child_share_at_a_fork_is_frozen_for_the_collector() -> 
     assert got["code"] == 0
     assert got["frozen"] >= got["tracked"]
     assert not got["shared_in_a_generation"]  # gc.get_objects() leaves the frozen out
+
+
+def test_the_entry_point_is_read_from_the_script_an_installer_wrote(tmp_path: Path) -> None:
+    pip = tmp_path / "pip-style"
+    pip.write_text(
+        "#!/venv/bin/python\nimport sys\nfrom vehicles.entry import run\n"
+        "if __name__ == '__main__':\n    sys.argv[0] = sys.argv[0].removesuffix('.exe')\n"
+        "    sys.exit(run())\n"
+    )
+    uv = tmp_path / "uv-style"
+    uv.write_text(
+        "#!/venv/bin/python3\n# -*- coding: utf-8 -*-\nimport sys\nfrom gcs.cli import entry\n"
+        'if __name__ == "__main__":\n    if sys.argv[0].endswith("-script.pyw"):\n'
+        "        sys.argv[0] = sys.argv[0][:-11]\n    sys.exit(entry())\n"
+    )
+    assert script_entry(pip) == EntryPoint("vehicles.entry", "run")
+    assert script_entry(uv) == EntryPoint("gcs.cli", "entry")
+    others = {
+        "shell": '#!/bin/sh\nexec python -m vehicles "$@"\n',
+        "two imports": "#!/p\nimport sys\nfrom a import b\nfrom c import d\nsys.exit(b())\n",
+        "exits with another": "#!/p\nimport sys\nfrom a import b\nsys.exit(main())\n",
+        "no shebang": "import sys\nfrom a import b\nsys.exit(b())\n",
+    }
+    for name, text in others.items():
+        (tmp_path / name).write_text(text)
+        assert script_entry(tmp_path / name) is None, name
+    assert script_entry(tmp_path / "missing") is None
+    (tmp_path / "binary").write_bytes(b"#!\xff\xfe\x00")
+    assert script_entry(tmp_path / "binary") is None
+
+
+def test_our_scripts_entry_points_are_those_of_the_installation() -> None:
+    from importlib import metadata
+
+    for script in ("gcs", "vehicles"):
+        installed = next(iter(metadata.entry_points(group="console_scripts", name=script)))
+        assert _entry_point(script) == EntryPoint(installed.module, installed.attr)
+
+
+PREFORK = """
+import asyncio, json, os, sys, time
+from pathlib import Path
+from protocol.forking import prefork
+
+log = Path(sys.argv[1])
+child = prefork("vehicles", name="vehicles spawn", session=True)
+assert child is not None
+ours = Path("/proc/self/comm").read_text().strip()
+for _ in range(500):  # it names itself first thing (not yet, the instant it is forked)
+    comm = Path(f"/proc/{child.pid}/comm").read_text().strip()
+    if comm != ours:
+        break
+    time.sleep(0.01)
+sid = os.getsid(child.pid)
+
+async def main():
+    with log.open("wb") as out:
+        running = child.launch(["run", "--sysid", "0"], output_fd=out.fileno())
+    return await running.wait()
+
+code = asyncio.run(main())
+child.abandon()  # launched: nothing to end
+print(json.dumps({"pid": child.pid, "comm": comm, "sid": sid, "code": code,
+                  "our_sid": os.getsid(0)}))
+"""
+
+
+def test_a_preforked_child_runs_the_program_once_launched(tmp_path: Path) -> None:
+    log = tmp_path / "out.log"
+    out = subprocess.run(
+        [sys.executable, "-c", PREFORK, str(log)], capture_output=True, text=True, timeout=50
+    )
+    assert out.returncode == 0, out.stderr
+    got = json.loads(out.stdout)
+    assert got["comm"] == "vehicles spawn"  # named at the fork, before it runs anything
+    assert got["sid"] == got["pid"] != got["our_sid"]
+    assert got["code"] == 2  # the program's own usage error, in its own output
+    assert "--sysid" in log.read_text() and "usage: vehicles run" in log.read_text()
+
+
+ABANDON = """
+import json, os, sys, time
+from protocol.forking import prefork
+
+abandoned = prefork("vehicles", name="x", session=True)
+closed = prefork("vehicles", name="x", session=False)
+abandoned.abandon()
+gone = True
+try:
+    os.waitpid(abandoned.pid, os.WNOHANG)
+    gone = False
+except ChildProcessError:
+    pass
+closed._sock.close()  # as at our exit: the child sees the end of its socket
+_, status = os.waitpid(closed.pid, 0)
+print(json.dumps({"abandoned_collected": gone, "closed_code": os.waitstatus_to_exitcode(status)}))
+"""
+
+
+def test_a_preforked_child_never_launched_ends() -> None:
+    out = subprocess.run(
+        [sys.executable, "-c", ABANDON], capture_output=True, text=True, timeout=50
+    )
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == {"abandoned_collected": True, "closed_code": 0}
+
+
+EXECUTED = """
+import asyncio, os, sys
+from pathlib import Path
+from protocol import forking
+
+fake = Path(sys.argv[1])
+forking.script_beside = lambda script: fake  # a script beside us that is not a console script
+child = forking.prefork("fake", name="fake", session=False)
+
+async def main():
+    return await child.launch(["one", "two"], output_fd=None).wait()
+
+sys.exit(asyncio.run(main()))
+"""
+
+
+def test_a_preforked_child_of_a_script_with_no_entry_point_executes_it(tmp_path: Path) -> None:
+    fake = tmp_path / "fake"
+    fake.write_text('#!/bin/sh\necho "executed with $*"\nexit 3\n')
+    fake.chmod(0o755)
+    out = subprocess.run(
+        [sys.executable, "-c", EXECUTED, str(fake)], capture_output=True, text=True, timeout=50
+    )
+    assert out.returncode == 3, out.stderr
+    assert out.stdout == "executed with one two\n"
+
+
+def test_no_prefork_while_another_thread_runs() -> None:
+    release = threading.Event()
+    thread = threading.Thread(target=release.wait)
+    thread.start()
+    try:
+        assert not can_prefork("vehicles")
+    finally:
+        release.set()
+        thread.join()
+    assert can_prefork("vehicles")
+    assert not can_prefork("no-such-program")

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -102,3 +105,40 @@ def test_the_vehicles_get_the_resolved_scenario_as_a_file(tmp_path: Path) -> Non
     vehicles = load_scenario(str(path))  # what `vehicles --scenario PATH` loads
     assert vehicles == flown and scenario_hash(vehicles) == scenario_hash(flown)
     assert vehicles.failures == flown.failures and len(vehicles.outages) == 1
+
+
+ERROR_AFTER_PREFORK = """
+import json, os, sys
+import gcs.cli.serve as serve
+from gcs.cli.main import main
+
+forked = []
+def prefork(*args, **kwargs):
+    child = real(*args, **kwargs)
+    forked.append(child.pid)
+    return child
+real, serve.prefork = serve.prefork, prefork
+code = main(["serve", "--spawn", "2", "--uavs", "2", "--scenario", sys.argv[1]])
+try:
+    os.waitpid(-1, os.WNOHANG)
+    left = True
+except ChildProcessError:
+    left = False
+print(json.dumps({"code": code, "forked": len(forked), "left": left}))
+"""
+
+
+def test_an_error_after_the_vehicles_were_preforked_leaves_no_process(tmp_path: Path) -> None:
+    """`gcs serve --spawn` forks its `vehicles spawn` first thing (`protocol.forking.prefork`);
+    a bad scenario found after is the usual one-line error, and the child is ended and
+    collected (run in a process of its own: a fork needs a process without other threads)."""
+    out = subprocess.run(
+        [sys.executable, "-c", ERROR_AFTER_PREFORK, str(tmp_path / "missing.yaml")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
+    )
+    assert json.loads(out.stdout) == {"code": 2, "forked": 1, "left": False}, out.stderr
+    assert out.stderr.startswith("gcs: error: ") and "missing.yaml" in out.stderr
+    assert "Traceback" not in out.stderr
