@@ -31,20 +31,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def preload() -> None:
     """Import the modules `vehicles spawn` and `vehicles run` run on (`protocol.forking`),
-    numpy's random generators among them (a vehicle draws the mission's truth with them when
-    it accepts the mission: imported then, they held up the announcement), and load the
-    MAVLink codec module: the processes forked after share them.
+    and what the vehicles load when they start (`vehicles.mavlink.runner.preload`): the
+    processes forked after share them.
 
     Called in a process forked for `vehicles` before numpy is imported
     (`protocol.forking.prefork`), it turns OpenBLAS's threads off first, as `main` does."""
     os.environ.setdefault(BLAS_THREADS_ENV, "1")
-    import numpy.random  # noqa: F401
-
-    from protocol import codec
     from vehicles import cli, spawn  # noqa: F401
-    from vehicles.mavlink import runner  # noqa: F401
+    from vehicles.mavlink import runner
 
-    codec.mavlink_module()
+    runner.preload()
 
 
 def run() -> None:

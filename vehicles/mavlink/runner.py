@@ -116,6 +116,17 @@ class VehicleLaunch:
         return str(ids[0]) if len(ids) == 1 else f"{ids[0]}..{ids[-1]}"
 
 
+def preload() -> None:
+    """Load what a process of vehicles runs on beyond its modules, for the processes forked
+    after to share: numpy's random generators (a vehicle draws the mission's truth with them
+    when it accepts the mission: imported then, they held up the announcement) and the
+    MAVLink codec module."""
+    import numpy.random  # noqa: F401
+
+    from protocol import codec
+
+    codec.mavlink_module()
+
 def _send_all(link: MavlinkLink, messages: list[Sent], to: Address | None) -> None:
     # a listening vehicle answers its ground station only, not whoever spoke last
     if to is None and link.remote_address is None:
