@@ -64,6 +64,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NamedTuple, NoReturn
 
+from protocol import collector
 from protocol.processes import STOP_SIGNALS, die_with_parent
 
 _PR_SET_NAME = 15
@@ -362,7 +363,7 @@ def _waiting_child(
             ctypes.CDLL(None).prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0)
         entry = _entry_point(script)
         # a failure is the program's to report: it imports the same when it runs
-        with contextlib.suppress(Exception):
+        with contextlib.suppress(Exception), collector.paused():
             preload(script)
         message, fds, _, _ = socket.recv_fds(sock, _LAUNCH_MAX_BYTES, 1)
         sock.close()

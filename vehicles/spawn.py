@@ -161,9 +161,11 @@ async def _supervise(plan: SpawnPlan, stop: asyncio.Event) -> int:
     if len(groups) > 1 and can_fork("vehicles"):
         # forked, each `vehicles run` starts with the modules and the codec it runs on,
         # loaded once here for all of them (one child would only load them here instead)
+        from protocol import collector
         from vehicles.mavlink import runner
 
-        runner.preload()
+        with collector.paused():
+            runner.preload()
     supervisor = Supervisor()
     for group in groups:
         if stop.is_set():  # a signal during the start: start no more

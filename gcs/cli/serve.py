@@ -37,7 +37,7 @@ from gcs.server.spawn import (
     vehicles_program,
 )
 from gcs.web.options import add_web_options, web_settings_from_args
-from protocol import affinity, ardupilot
+from protocol import affinity, ardupilot, collector
 from protocol.connection import ConnectionStringError, LinkMode, parse_connection
 from protocol.forking import Preforked, prefork
 from protocol.networks import (
@@ -65,7 +65,7 @@ if TYPE_CHECKING:
     from gcs.server.loop import StepObserver
     from gcs.server.serve import ServeOutcome
     from gcs.web.live import LivePage, LiveWeb
-    from protocol.link import BoundSocket
+    from protocol.link import Address, BoundSocket
     from scenarios.model import Scenario
 
 _log = logging.getLogger("gcs.server")
@@ -696,6 +696,12 @@ async def _fly(
             task.cancel()
 
     restore = stop_on_signals(asyncio.get_running_loop(), on_signal, deadline_s=STOP_DEADLINE_S)
+    # no collections in the station's start (its imports, the codec): back on once it listens
+    resume_collector = collector.pause()
+
+    async def listening(_: Address) -> None:
+        resume_collector()
+
     children: VehicleProcesses | None = None
     watchers: list[Callable[[], Coroutine[Any, Any, None]]] = []
     bound: list[BoundSocket] = []
@@ -750,6 +756,7 @@ async def _fly(
                 on_records=lambda so_far: records.write_records(folder, so_far),
                 spawned=args.spawn is not None,
                 bound=bound or None,
+                on_listening=listening,
             )
             if bridge_observer is not None:
                 bridge_observer.finish(outcome.result)
@@ -759,6 +766,7 @@ async def _fly(
             raise
         raise StopSignalError(stopped_by[0]) from None
     finally:
+        resume_collector()
         if children is not None:
             await children.stop()
         for socket in bound:  # closed with the links already, unless serve() never took them

@@ -142,3 +142,39 @@ def test_an_error_after_the_vehicles_were_preforked_leaves_no_process(tmp_path: 
     assert json.loads(out.stdout) == {"code": 2, "forked": 1, "left": False}, out.stderr
     assert out.stderr.startswith("gcs: error: ") and "missing.yaml" in out.stderr
     assert "Traceback" not in out.stderr
+
+
+COLLECTOR_IN_THE_STEPS = """
+import gc, json, sys
+import gcs.server.loop as loop
+from gcs.cli.main import main
+
+seen = {}
+run = loop.StepLoop.run
+async def steps(self):
+    seen.update(enabled=gc.isenabled(), frozen=gc.get_freeze_count())
+    await run(self)
+loop.StepLoop.run = steps
+argv = ["serve", "--spawn", "2", "--uavs", "2", "--steps", "3", "--json", "--out", sys.argv[1]]
+code = main(argv)
+print(json.dumps({"code": code, "enabled_before": gc.isenabled(), **seen}))
+"""
+
+
+def test_the_station_collects_garbage_in_the_steps_with_its_start_up_frozen(
+    tmp_path: Path,
+) -> None:
+    """The collector is off for the station's start (`protocol.collector`) and on again, what
+    the start made frozen, by the time the steps fly."""
+    out = subprocess.run(
+        [sys.executable, "-c", COLLECTOR_IN_THE_STEPS, str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    lines = out.stdout.strip().splitlines()
+    assert lines, out.stderr
+    got = json.loads(lines[-1])
+    assert got["code"] == 0 and got["enabled"] and got["enabled_before"], out.stderr
+    assert got["frozen"] > 10_000  # the station's modules, the codec, the scenario
