@@ -127,6 +127,7 @@ def preload() -> None:
 
     codec.mavlink_module()
 
+
 def _send_all(link: MavlinkLink, messages: list[Sent], to: Address | None) -> None:
     # a listening vehicle answers its ground station only, not whoever spoke last
     if to is None and link.remote_address is None:
