@@ -304,14 +304,18 @@ class Preforked:
 
     def launch(self, args: Sequence[str], *, output_fd: int | None) -> ForkedProcess:
         """Run the program with `args` (in the running event loop), its stdout and stderr
-        `output_fd` (None: ours)."""
+        `output_fd` (None: ours). OSError if the child is gone (it died in its preload):
+        then it is collected, and the caller starts the program another way."""
         assert self._sock is not None, "launched or abandoned already"
-        sock, self._sock = self._sock, None
         message = json.dumps(list(args)).encode()
         if len(message) > _LAUNCH_MAX_BYTES:
             raise ValueError(f"{self.script}'s arguments are {len(message)} bytes as JSON")
+        sock, self._sock = self._sock, None
         try:
             socket.send_fds(sock, [message], [] if output_fd is None else [output_fd])
+        except OSError:
+            self._end()
+            raise
         finally:
             sock.close()
         return ForkedProcess(self.pid)
@@ -322,6 +326,9 @@ class Preforked:
             return
         self._sock.close()
         self._sock = None
+        self._end()
+
+    def _end(self) -> None:
         with contextlib.suppress(ProcessLookupError):
             os.kill(self.pid, signal.SIGKILL)
         with contextlib.suppress(ChildProcessError):

@@ -130,6 +130,43 @@ def _fork(
     return fork(out.fileno())
 
 
+def _launch(
+    program: tuple[str, Sequence[str]],
+    preforked: Preforked,
+    *,
+    session: bool,
+    out: int | IO[bytes] | None,
+    name: str,
+) -> ForkedProcess | None:
+    """`program` launched in `preforked`; None if that child is gone (it died before)."""
+    assert preforked.script == program[0], (preforked.script, program[0])
+    try:
+        return _fork(program, session=session, out=out, preforked=preforked)
+    except OSError as exc:
+        _log.warning("%s, forked ahead, is gone (%s): starting it now", name, exc)
+        return None
+
+
+async def _start(
+    command: Sequence[str],
+    program: tuple[str, Sequence[str]] | None,
+    *,
+    session: bool,
+    out: int | IO[bytes] | None,
+) -> asyncio.subprocess.Process | ForkedProcess:
+    """`program` forked where `protocol.forking.can_fork` allows it, else `command` executed."""
+    if program is not None and can_fork(program[0]):
+        return _fork(program, session=session, out=out)
+    return await asyncio.create_subprocess_exec(
+        *command,
+        stdin=asyncio.subprocess.DEVNULL,
+        stdout=out,
+        stderr=out,
+        start_new_session=session,
+        preexec_fn=die_with_parent(),
+    )
+
+
 class Supervisor:
     """The children of one process: `start` them, learn which `exited`, `stop` them all."""
 
@@ -163,21 +200,11 @@ class Supervisor:
             log_path.parent.mkdir(parents=True, exist_ok=True)
             log_file = out = log_path.open("ab")
         try:
-            process: asyncio.subprocess.Process | ForkedProcess
+            process: asyncio.subprocess.Process | ForkedProcess | None = None
             if program is not None and preforked is not None:
-                assert preforked.script == program[0], (preforked.script, program[0])
-                process = _fork(program, session=session, out=out, preforked=preforked)
-            elif program is not None and can_fork(program[0]):
-                process = _fork(program, session=session, out=out)
-            else:
-                process = await asyncio.create_subprocess_exec(
-                    *command,
-                    stdin=asyncio.subprocess.DEVNULL,
-                    stdout=out,
-                    stderr=out,
-                    start_new_session=session,
-                    preexec_fn=die_with_parent(),
-                )
+                process = _launch(program, preforked, session=session, out=out, name=name)
+            if process is None:
+                process = await _start(command, program, session=session, out=out)
         finally:
             if log_file is not None:
                 log_file.close()  # the child holds its own descriptor

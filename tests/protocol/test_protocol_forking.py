@@ -298,3 +298,45 @@ def test_no_prefork_while_another_thread_runs() -> None:
         thread.join()
     assert can_prefork("vehicles")
     assert not can_prefork("no-such-program")
+
+
+GONE = """
+import asyncio, json, os, signal, sys, time
+from pathlib import Path
+from protocol.forking import prefork
+from protocol.supervisor import Supervisor
+
+log = Path(sys.argv[1])
+child = prefork("vehicles", name="vehicles run", session=True)
+os.kill(child.pid, signal.SIGKILL)  # as if its preload had crashed; not collected yet
+time.sleep(0.2)
+
+async def main():
+    args = ["run", "--help"]
+    started = await Supervisor().start(
+        ["vehicles", *args], name="vehicle", log_path=log, program=("vehicles", args),
+        preforked=child,
+    )
+    return started.pid, await started.wait()
+
+pid, code = asyncio.run(main())
+try:
+    os.waitpid(child.pid, os.WNOHANG)
+    collected = False
+except ChildProcessError:
+    collected = True
+print(json.dumps({"fresh": pid != child.pid, "code": code, "collected": collected}))
+"""
+
+
+def test_a_preforked_child_gone_before_its_launch_is_collected_and_started_afresh(
+    tmp_path: Path,
+) -> None:
+    log = tmp_path / "out.log"
+    out = subprocess.run(
+        [sys.executable, "-c", GONE, str(log)], capture_output=True, text=True, timeout=50
+    )
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == {"fresh": True, "code": 0, "collected": True}
+    assert "usage: vehicles run" in log.read_text()
+    assert "vehicle, forked ahead, is gone" in out.stderr
