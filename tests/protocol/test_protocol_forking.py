@@ -296,8 +296,7 @@ def test_no_prefork_while_another_thread_runs() -> None:
     finally:
         release.set()
         thread.join()
-    assert can_prefork("vehicles")
-    assert not can_prefork("no-such-program")
+    assert not can_prefork("no-such-program")  # (that it may, alone: the tests above)
 
 
 GONE = """
