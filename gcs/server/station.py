@@ -177,12 +177,15 @@ class Station:
         by_network: dict[int, list[int]] = {}
         for sysid in sysids:
             by_network.setdefault(key_network(sysid), []).append(sysid)
+        built: list[MavlinkMessage] | None = None  # once for every network's link
         for network, keys in sorted(by_network.items()):
             link = self.links[network]
             addresses = self._addresses(keys)
             if not addresses:
                 continue
-            datagrams = self._datagrams(link, messages)
+            if built is None:
+                built = [encoding.to_mavlink(m) for m in messages]
+            datagrams = join_packets(link.pack(m) for m in built)
             for address in addresses:
                 for data in datagrams:
                     link.send(data, address)
@@ -201,10 +204,6 @@ class Station:
     def _addresses(self, sysids: Iterable[int]) -> list[Address]:
         found = (self.fleet.get(s) for s in sysids)
         return list(dict.fromkeys(link.address for link in found if link is not None))
-
-    @staticmethod
-    def _datagrams(link: MavlinkLink, messages: Sequence[PrivateMessage]) -> list[bytes]:
-        return join_packets(link.pack(encoding.to_mavlink(m)) for m in messages)
 
     # --- receiving --------------------------------------------------------------
 
