@@ -206,11 +206,21 @@ def _child(
     output_fd: int | None,
     parent: int,
 ) -> None:  # pragma: no cover - runs in the forked child
-    code = 1
-    try:
+    def body() -> int:
         _detach(session, parent)
         _run(load, argv, name, output_fd)
-        code = 0
+        return 0
+
+    _as_child(body)
+
+
+def _as_child(body: Callable[[], int]) -> NoReturn:  # pragma: no cover - in the child
+    """Run a child's `body` and end the process with its exit code (a program's SystemExit
+    its code, anything else raised 1 and its traceback), never returning to the frames it
+    was forked in."""
+    code = 1
+    try:
+        code = body()
     except SystemExit as stop:
         code = _exit_code(stop)
     except BaseException:
@@ -363,8 +373,7 @@ def prefork(script: str, *, name: str, session: bool) -> Preforked | None:
 def _waiting_child(
     script: str, sock: socket.socket, name: str, session: bool, parent: int
 ) -> None:  # pragma: no cover - runs in the preforked child
-    code = 1
-    try:
+    def body() -> int:
         _detach(session, parent)
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None).prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0)
@@ -375,16 +384,11 @@ def _waiting_child(
         message, fds, _, _ = socket.recv_fds(sock, _LAUNCH_MAX_BYTES, 1)
         sock.close()
         if not message:  # the parent closed its end without a launch: nothing to run
-            code = 0
-            return
+            return 0
         argv = [script, *json.loads(message)]
         if entry is None:
             argv[0] = str(script_beside(script))
         _run(None if entry is None else entry.load, argv, name, fds[0] if fds else None)
-        code = 0
-    except SystemExit as stop:
-        code = _exit_code(stop)
-    except BaseException:
-        traceback.print_exc()
-    finally:
-        _flush_and_exit(code)
+        return 0
+
+    _as_child(body)

@@ -80,13 +80,18 @@ def _from_ecef(x: Any, y: Any, z: Any, m: Any) -> tuple[Any, Any, Any]:
     return lat * _DEG, m.atan2(y, x) * _DEG, alt
 
 
+def _frame(origin: Origin) -> tuple[float, float, float, float, tuple[float, float, float]]:
+    """The ENU frame at `origin`: the sines and cosines of its latitude and longitude, and its
+    ECEF position."""
+    lat0, lon0 = origin[0] * _RAD, origin[1] * _RAD
+    ecef = _to_ecef(origin[0], origin[1], origin[2], _SCALAR)
+    return math.sin(lat0), math.cos(lat0), math.sin(lon0), math.cos(lon0), ecef
+
+
 def _enu_to_geodetic(
     east: Any, north: Any, up: Any, origin: Origin, m: Any
 ) -> tuple[Any, Any, Any]:
-    lat0, lon0 = origin[0] * _RAD, origin[1] * _RAD
-    sin_lat0, cos_lat0 = math.sin(lat0), math.cos(lat0)
-    sin_lon0, cos_lon0 = math.sin(lon0), math.cos(lon0)
-    x0, y0, z0 = _to_ecef(origin[0], origin[1], origin[2], _SCALAR)
+    sin_lat0, cos_lat0, sin_lon0, cos_lon0, (x0, y0, z0) = _frame(origin)
     t = cos_lat0 * up - sin_lat0 * north  # the local vector rotated into ECEF
     x = x0 + cos_lon0 * t - sin_lon0 * east
     y = y0 + sin_lon0 * t + cos_lon0 * east
@@ -97,10 +102,7 @@ def _enu_to_geodetic(
 def _geodetic_to_enu(
     lat_deg: Any, lon_deg: Any, alt_m: Any, origin: Origin, m: Any
 ) -> tuple[Any, Any, Any]:
-    lat0, lon0 = origin[0] * _RAD, origin[1] * _RAD
-    sin_lat0, cos_lat0 = math.sin(lat0), math.cos(lat0)
-    sin_lon0, cos_lon0 = math.sin(lon0), math.cos(lon0)
-    x0, y0, z0 = _to_ecef(origin[0], origin[1], origin[2], _SCALAR)
+    sin_lat0, cos_lat0, sin_lon0, cos_lon0, (x0, y0, z0) = _frame(origin)
     x, y, z = _to_ecef(lat_deg, lon_deg, alt_m, m)
     dx, dy, dz = x - x0, y - y0, z - z0
     t = cos_lon0 * dx + sin_lon0 * dy

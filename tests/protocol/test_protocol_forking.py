@@ -95,16 +95,18 @@ def test_the_supervisor_forks_a_vehicle_that_flies_in_its_own_session_and_stops(
     assert "vehicle 7 on udpout:127.0.0.1:" in (tmp_path / "vehicle.log").read_text()
 
 
-def test_no_fork_while_another_thread_runs() -> None:
+def test_no_fork_or_prefork_while_another_thread_runs() -> None:
     release = threading.Event()
     thread = threading.Thread(target=release.wait)
     thread.start()
     try:
         assert not can_fork("vehicles")
+        assert not can_prefork("vehicles")
     finally:
         release.set()
         thread.join()
-    assert not can_fork("no-such-program")
+    # nor of a program not installed (that they may, alone: the subprocess tests)
+    assert not can_fork("no-such-program") and not can_prefork("no-such-program")
 
 
 PRELOAD = """
@@ -285,18 +287,6 @@ def test_a_preforked_child_of_a_script_with_no_entry_point_executes_it(tmp_path:
     )
     assert out.returncode == 3, out.stderr
     assert out.stdout == "executed with one two\n"
-
-
-def test_no_prefork_while_another_thread_runs() -> None:
-    release = threading.Event()
-    thread = threading.Thread(target=release.wait)
-    thread.start()
-    try:
-        assert not can_prefork("vehicles")
-    finally:
-        release.set()
-        thread.join()
-    assert not can_prefork("no-such-program")  # (that it may, alone: the tests above)
 
 
 GONE = """

@@ -107,6 +107,13 @@ def test_the_vehicles_get_the_resolved_scenario_as_a_file(tmp_path: Path) -> Non
     assert vehicles.failures == flown.failures and len(vehicles.outages) == 1
 
 
+def _in_a_process(script: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    """`script` run by a Python of its own (a fork needs a process without other threads)."""
+    return subprocess.run(
+        [sys.executable, "-c", script, *args], capture_output=True, text=True, timeout=120, cwd=cwd
+    )
+
+
 ERROR_AFTER_PREFORK = """
 import json, os, sys
 import gcs.cli.serve as serve
@@ -131,14 +138,8 @@ print(json.dumps({"code": code, "forked": len(forked), "left": left}))
 def test_an_error_after_the_vehicles_were_preforked_leaves_no_process(tmp_path: Path) -> None:
     """`gcs serve --spawn` forks its `vehicles spawn` first thing (`protocol.forking.prefork`);
     a bad scenario found after is the usual one-line error, and the child is ended and
-    collected (run in a process of its own: a fork needs a process without other threads)."""
-    out = subprocess.run(
-        [sys.executable, "-c", ERROR_AFTER_PREFORK, str(tmp_path / "missing.yaml")],
-        capture_output=True,
-        text=True,
-        timeout=60,
-        cwd=tmp_path,
-    )
+    collected."""
+    out = _in_a_process(ERROR_AFTER_PREFORK, str(tmp_path / "missing.yaml"), cwd=tmp_path)
     assert json.loads(out.stdout) == {"code": 2, "forked": 1, "left": False}, out.stderr
     assert out.stderr.startswith("gcs: error: ") and "missing.yaml" in out.stderr
     assert "Traceback" not in out.stderr
@@ -166,13 +167,7 @@ def test_the_station_collects_garbage_in_the_steps_with_its_start_up_frozen(
 ) -> None:
     """The collector is off for the station's start (`protocol.collector`) and on again, what
     the start made frozen, by the time the steps fly."""
-    out = subprocess.run(
-        [sys.executable, "-c", COLLECTOR_IN_THE_STEPS, str(tmp_path / "run")],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        cwd=tmp_path,
-    )
+    out = _in_a_process(COLLECTOR_IN_THE_STEPS, str(tmp_path / "run"), cwd=tmp_path)
     lines = out.stdout.strip().splitlines()
     assert lines, out.stderr
     got = json.loads(lines[-1])
