@@ -3,13 +3,13 @@
 A start-up (imports, the MAVLink codec module, the scenario: hundreds of
 classes and tens of thousands of objects, almost none of them in a reference
 cycle) sets the collector off every 700 allocations, and each older
-generation's collection walks everything young again: about 7 ms of
-collections in `gcs serve`'s own start before discovery, and as much in a
-forked vehicle process's preload, for a few hundred objects collected in a
-whole mission. `pause` turns the collector off for such a stretch; at its end
-(`resume`) what it made is frozen (`gc.freeze`: no later collection walks it,
-as at a fork, `protocol.forking`) and the collector is on again. A collector
-that was off already stays off: that was someone else's choice.
+generation's collection walks everything young again, in `gcs serve`'s own
+start before discovery and in a forked vehicle process's preload, for a few
+hundred objects collected in a whole mission. `pause` turns the collector
+off for such a stretch; at its end (`resume`) what it made is frozen
+(`gc.freeze`: no later collection walks it, as at a fork, `protocol.forking`)
+and the collector is on again. A collector that was off already stays off:
+that was someone else's choice.
 """
 
 from __future__ import annotations

@@ -131,7 +131,7 @@ def _entry_point(script: str) -> EntryPoint | None:
 
     Read from the script beside this interpreter (`script_entry`: what the script on
     PATH runs), else looked up in the installation's metadata (a scan of every
-    installed distribution's, and importlib.metadata's import: 15-20 ms of a process's
+    installed distribution's, and importlib.metadata's import, a part of a process's
     start), once a process; a forked child inherits the answer: an installation does
     not change under a running mission."""
     beside = script_entry(script_beside(script))

@@ -190,7 +190,7 @@ class GridGeo:
         `LATLON_CACHE_SIZE` points: an aircraft in lockstep waits at a cell
         centre and reports it several times a second, and the ground station
         sends cell centres as assignments (a solve is two or three conversions
-        of `protocol.wgs84`, about 10 us).
+        of `protocol.wgs84`).
         """
         return _en_to_latlon(self, east_m, north_m)
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -23,14 +22,14 @@ def test_the_ellipsoid_is_wgs84() -> None:
 
 
 def test_known_points_of_the_ellipsoid() -> None:
-    equator = wgs84._to_ecef(0.0, 0.0, 0.0, math)
+    equator = wgs84._to_ecef(0.0, 0.0, 0.0)
     assert equator == pytest.approx((wgs84.A_M, 0.0, 0.0), abs=1e-9)
-    pole = wgs84._to_ecef(90.0, 0.0, 0.0, math)
+    pole = wgs84._to_ecef(90.0, 0.0, 0.0)
     assert pole == pytest.approx((0.0, 0.0, wgs84.B_M), abs=1e-6)
-    assert wgs84._from_ecef(0.0, 0.0, wgs84.B_M + 10.0, math) == pytest.approx(
+    assert wgs84._from_ecef(0.0, 0.0, wgs84.B_M + 10.0) == pytest.approx(
         (90.0, 0.0, 10.0), abs=1e-9
     )
-    assert wgs84._from_ecef(0.0, -wgs84.A_M - 5.0, 0.0, math) == pytest.approx(
+    assert wgs84._from_ecef(0.0, -wgs84.A_M - 5.0, 0.0) == pytest.approx(
         (0.0, -90.0, 5.0), abs=1e-9
     )
 
@@ -75,17 +74,3 @@ def test_the_same_conversions_as_pymap3d(
     assert wgs84.geodetic_to_enu(lat, lon, alt, origin) == pytest.approx(
         tuple(float(v) for v in back), abs=1e-6
     )
-
-
-@settings(max_examples=50, deadline=None)
-@given(origins, st.lists(offsets, min_size=1, max_size=30))
-def test_arrays_convert_each_element_as_the_scalar_form(
-    origin: tuple[float, float, float], points: list[tuple[float, float, float]]
-) -> None:
-    east, north, up = (np.array(column) for column in zip(*points, strict=True))
-    lat, lon, alt = wgs84.enu_to_geodetic_arrays(east, north, up, origin)
-    assert lat.shape == lon.shape == alt.shape == (len(points),)
-    for k, point in enumerate(points):
-        one = wgs84.enu_to_geodetic(*point, origin)
-        assert abs(lat[k] - one[0]) < 1e-12 and abs(lon[k] - one[1]) < 1e-12
-        assert alt[k] == pytest.approx(one[2], abs=1e-6)
